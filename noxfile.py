@@ -1,0 +1,60 @@
+"""Sessions that install, test and regenerate every result of the study.
+
+``python3 -m nox -s reproduce_paper`` writes ``reports/out/reproduce_paper.pdf``;
+``python3 -m nox -s tests`` runs the test suite.  Long sessions are not run by
+default; ``--quick`` (after ``--``) builds a report faster, as CI does.
+"""
+
+from __future__ import annotations
+
+import nox
+
+nox.options.sessions = ["lint", "tests"]
+nox.options.reuse_venv = "yes"
+nox.options.error_on_external_run = True
+
+PYTHON = "3.11"
+ENV = {"MPLBACKEND": "Agg", "PYTHONHASHSEED": "0"}
+
+
+def _install(session: nox.Session, extras: str = "") -> None:
+    session.install("-e", f".[{extras}]" if extras else ".")
+
+
+@nox.session(python=PYTHON)
+def tests(session: nox.Session) -> None:
+    """Run the test suite (pass pytest options after ``--``)."""
+    _install(session, "test")
+    session.run("pytest", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON)
+def lint(session: nox.Session) -> None:
+    """Static checks with ruff."""
+    session.install("ruff>=0.5")
+    session.run("ruff", "check", "twr", "mpc", "study", "reports", "tests", "noxfile.py")
+
+
+@nox.session(python=PYTHON, default=False)
+def reproduce_paper(session: nox.Session) -> None:
+    """Reproduce Secs. 1-4 of the paper: reports/out/reproduce_paper.pdf, metrics.json, claims.json.
+
+    ``-- --quick`` builds the same report with shorter runs (for CI);
+    ``-- --study FILE.toml`` runs a study described in a TOML file.
+    """
+    _install(session)
+    session.run("python", "-m", "study.reproduce_paper", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def tune(session: nox.Session) -> None:
+    """Re-run the LQR weight search and rewrite twr/data/tuned_weights.json."""
+    _install(session)
+    session.run("python", "-m", "study.tune", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def bench(session: nox.Session) -> None:
+    """Benchmarks: wall time of one closed-loop run and of the reproduce_paper session."""
+    _install(session)
+    session.run("python", "-m", "study.bench", *session.posargs, env=ENV)

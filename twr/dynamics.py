@@ -1,0 +1,143 @@
+r"""Equations of motion of the two-wheeled robot with a reaction wheel.
+
+Derived here from the Lagrangian (and checked independently in
+``tests/test_dynamics.py`` by a SymPy derivation)::
+
+    T = 1/2 m_T x_dot^2 + a cos(theta) x_dot theta_dot + 1/2 I_O theta_dot^2
+        + 1/2 I_W phi_dot^2 + 1/2 I_R omega^2,        V = a g cos(theta)
+
+with ``a = m_P c_P``.  The drive torque ``T_M`` acts on the wheels and ``-T_M``
+on the body, the RW torque ``T_R`` on the RW and ``-T_R`` on the body.  The
+ground pushes the wheels forward with ``F = mu N`` at the contact.
+
+**No-slip** (Eq. 4 ``x = r phi``; Eqs. 5-6 are correct as printed once
+``a = m_P c_P``)::
+
+    m_O x_dd + a c theta_dd = a s theta_dot^2 + T_M / r
+    a c x_dd + I_O theta_dd = a g s - T_M - T_R
+
+**Slip-inclusive** (Eqs. 7-10), with ``N = m_T g - a (s theta_dd + c theta_dot^2)``::
+
+    m_T x_dd + a c theta_dd - a s theta_dot^2 = mu N
+    a c x_dd + I_O theta_dd = a g s - T_M - T_R
+    I_W phi_dd = T_M - r mu N
+
+Both use Eq. 11, ``omega_dot = T_R / I_R``.  All functions take NumPy values
+or CasADi symbols.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from twr import backend as bk
+from twr.motor import motor_torques, saturate
+from twr.params import PlantParams
+from twr.state import OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT
+from twr.surfaces import Surface
+
+__all__ = [
+    "slip_accelerations",
+    "no_slip_accelerations",
+    "relative_velocity",
+    "state_derivative",
+    "closed_form_rhs",
+    "energy",
+    "horizontal_momentum",
+    "contact_forces",
+]
+
+
+def relative_velocity(p: PlantParams, z: Any) -> Any:
+    """``v_r = r phi_dot - x_dot`` (m/s), the argument of every friction law."""
+    return p.r * z[PHI_DOT] - z[X_DOT]
+
+
+def slip_accelerations(p: PlantParams, mu: Any, theta: Any, theta_dot: Any, T_M: Any, T_R: Any) -> tuple[Any, Any, Any, Any]:
+    """Slip-inclusive model (corrected Eqs. 8-10).
+
+    Returns
+    -------
+    x_dd, theta_dd, phi_dd, N
+        Accelerations and the normal force ``N`` (N) at the contact.
+    """
+    s, c = bk.sin(theta), bk.cos(theta)
+    a, I_O, m_T, g = p.a, p.I_O, p.m_T, p.g
+    T = T_M + T_R
+    w2 = theta_dot * theta_dot
+    d2 = m_T * I_O - a * a * c * (c + mu * s)
+    x_dd = (a * (c + mu * s) * (T - a * g * s) + a * I_O * w2 * (s - mu * c) + mu * g * m_T * I_O) / d2
+    theta_dd = ((mu * c - s) * (a * a * w2 * c - a * g * m_T) - m_T * T) / d2
+    N = ((m_T * g - a * c * w2) * (m_T * I_O - a * a) + a * m_T * s * T) / d2
+    phi_dd = (T_M - p.r * mu * N) / p.I_W
+    return x_dd, theta_dd, phi_dd, N
+
+
+def no_slip_accelerations(p: PlantParams, theta: Any, theta_dot: Any, T_M: Any, T_R: Any) -> tuple[Any, Any, Any]:
+    """No-slip model (Eqs. 5-6 with ``a = m_P c_P``); ``phi_dd = x_dd / r`` (Eq. 4)."""
+    s, c = bk.sin(theta), bk.cos(theta)
+    a, I_O, m_O, g, r = p.a, p.I_O, p.m_O, p.g, p.r
+    w2 = theta_dot * theta_dot
+    d1 = I_O * m_O - a * a * c * c
+    x_dd = (a * I_O * w2 * s - a * a * g * s * c + T_M * (I_O / r + a * c) + T_R * a * c) / d1
+    theta_dd = (-a * a * w2 * s * c + a * m_O * g * s - T_M * (m_O + a * c / r) - T_R * m_O) / d1
+    return x_dd, theta_dd, x_dd / r
+
+
+def closed_form_rhs(p: PlantParams, surface: Surface, z: Any, T_M: Any, T_R: Any) -> Any:
+    """``z_dot`` for given output torques ``T_M``, ``T_R`` (N m)."""
+    theta, theta_dot = z[THETA], z[THETA_DOT]
+    if surface.model == "no_slip":
+        x_dd, theta_dd, phi_dd = no_slip_accelerations(p, theta, theta_dot, T_M, T_R)
+    else:
+        mu = surface.friction(relative_velocity(p, z))  # type: ignore[misc]
+        x_dd, theta_dd, phi_dd, _ = slip_accelerations(p, mu, theta, theta_dot, T_M, T_R)
+    return bk.vertcat(z[X_DOT], theta_dot, z[PHI_DOT], x_dd, theta_dd, phi_dd, T_R / p.I_R)
+
+
+def state_derivative(p: PlantParams, surface: Surface, z: Any, u: Any) -> Any:
+    """The plant: ``z_dot = f(z, u)`` for demanded currents ``u = [u_drive, u_rw]`` (A).
+
+    Currents are saturated to the limits of Table 1, then converted to output
+    torques by the motor model (Eq. 3).
+    """
+    u_d, u_r = saturate(p, u[0], u[1])
+    T_M, T_R = motor_torques(p, z, u_d, u_r)
+    return closed_form_rhs(p, surface, z, T_M, T_R)
+
+
+def contact_forces(p: PlantParams, surface: Surface, z: Any, T_M: Any, T_R: Any) -> tuple[Any, Any, Any]:
+    """Friction force ``F`` (N), normal force ``N`` (N) and ``mu = F / N`` at the contact.
+
+    For no-slip, ``F`` is the force the constraint needs (from the whole-robot
+    horizontal balance), so ``mu`` is the traction the no-slip assumption uses.
+    """
+    theta, theta_dot = z[THETA], z[THETA_DOT]
+    s, c = bk.sin(theta), bk.cos(theta)
+    if surface.model == "no_slip":
+        x_dd, theta_dd, _ = no_slip_accelerations(p, theta, theta_dot, T_M, T_R)
+        N = p.m_T * p.g - p.a * (s * theta_dd + c * theta_dot * theta_dot)
+        F = p.m_T * x_dd + p.a * (c * theta_dd - s * theta_dot * theta_dot)
+        return F, N, F / N
+    mu = surface.friction(relative_velocity(p, z))  # type: ignore[misc]
+    _, _, _, N = slip_accelerations(p, mu, theta, theta_dot, T_M, T_R)
+    return mu * N, N, mu
+
+
+def energy(p: PlantParams, z: Any) -> Any:
+    """Mechanical energy (J): kinetic plus potential, with ``V = a g cos(theta)``."""
+    x_dot, theta, theta_dot, phi_dot, omega = z[X_DOT], z[THETA], z[THETA_DOT], z[PHI_DOT], z[OMEGA]
+    c = bk.cos(theta)
+    kinetic = (
+        0.5 * p.m_T * x_dot**2
+        + p.a * c * x_dot * theta_dot
+        + 0.5 * p.I_O * theta_dot**2
+        + 0.5 * p.I_W * phi_dot**2
+        + 0.5 * p.I_R * omega**2
+    )
+    return kinetic + p.a * p.g * c
+
+
+def horizontal_momentum(p: PlantParams, z: Any) -> Any:
+    """Horizontal linear momentum ``m_T x_dot + a cos(theta) theta_dot`` (kg m/s)."""
+    return p.m_T * z[X_DOT] + p.a * bk.cos(z[THETA]) * z[THETA_DOT]

@@ -1,0 +1,153 @@
+"""Named readings of the paper's actuator numbers.
+
+Taken literally, Table 1 gives 1.5 N m/A x 5 A = 7.5 N m of drive torque and
+0.75 N m/A x 5 A = 3.75 N m of reaction-wheel (RW) torque.  That cannot
+reproduce Sec. 4: holding 10 deg on a no-slip surface needs about 8.1 N m, on a
+frictionless one more than ``a g sin(10 deg)`` = 14.6 N m, and the RW is said to
+"source an additional 30 N m".  Sec. 5.1 mentions a drive gear ratio of 24, and
+30 N m = 8 x 3.75 N m.  An :class:`Interpretation` makes every such choice
+explicit; :func:`resolve` turns it and :class:`~twr.params.RobotParams` into the
+:class:`~twr.params.PlantParams` that the models use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from twr.params import FrictionSpeed, ParameterError, PlantParams, RobotParams, TABLE_1
+
+__all__ = ["Interpretation", "LITERAL", "GEARED", "INTERPRETATIONS", "get_interpretation", "resolve"]
+
+
+@dataclass(frozen=True)
+class Interpretation:
+    """One reading of the paper's actuator and wheel numbers.
+
+    Parameters
+    ----------
+    name
+        Identifier used in studies, tables and file names.
+    drive_gear_ratio
+        Factor between Table 1's ``K_t,M`` and the torque at a wheel.
+    rw_gear_ratio
+        Factor between Table 1's ``K_t,R`` and the torque on the RW.
+    n_drive_motors
+        Number of drive motors, each with Table 1's torque constant, current
+        limit and gear friction (torque and friction add up).
+    friction_speed
+        ``"relative"``: gear friction acts on the rotor speed relative to the
+        body (``phi_dot - theta_dot``, ``omega - theta_dot``); physically a
+        gearbox dissipates on its relative speed.  ``"absolute"``: Eq. 3 as
+        printed, on the absolute wheel speed ``phi_dot`` / RW speed ``omega``.
+    wheel_values_per_wheel
+        ``True`` if Table 1's ``m_W`` and ``I_W`` are for one wheel, so the
+        wheel section has twice those values; ``False`` if they already describe
+        the whole wheel section (both wheels), as the "Wheel Section" heading
+        and Eq. 5 suggest.
+    rationale
+        One sentence per choice, printed in the report.
+    """
+
+    name: str
+    drive_gear_ratio: float
+    rw_gear_ratio: float
+    n_drive_motors: int
+    friction_speed: FrictionSpeed
+    wheel_values_per_wheel: bool
+    rationale: dict[str, str] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("drive_gear_ratio", "rw_gear_ratio"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ParameterError(f"Interpretation.{name} must be > 0, got {value!r}")
+        if not (isinstance(self.n_drive_motors, int) and self.n_drive_motors >= 1):
+            raise ParameterError(f"Interpretation.n_drive_motors must be an integer >= 1, got {self.n_drive_motors!r}")
+        if self.friction_speed not in ("relative", "absolute"):
+            raise ParameterError(
+                f"Interpretation.friction_speed must be 'relative' or 'absolute', got {self.friction_speed!r}"
+            )
+
+    def choices(self) -> dict[str, object]:
+        """The choices as a flat mapping (for tables and metadata)."""
+        return {
+            "drive_gear_ratio": self.drive_gear_ratio,
+            "rw_gear_ratio": self.rw_gear_ratio,
+            "n_drive_motors": self.n_drive_motors,
+            "friction_speed": self.friction_speed,
+            "wheel_values_per_wheel": self.wheel_values_per_wheel,
+        }
+
+
+LITERAL = Interpretation(
+    name="literal",
+    drive_gear_ratio=1.0,
+    rw_gear_ratio=1.0,
+    n_drive_motors=1,
+    friction_speed="absolute",
+    wheel_values_per_wheel=False,
+    rationale={
+        "drive_gear_ratio": "Table 1 taken as printed: K_t,M is the torque constant at the wheels.",
+        "rw_gear_ratio": "Table 1 taken as printed: K_t,R is the torque constant at the RW (3.75 N m peak).",
+        "n_drive_motors": "One drive actuator with Table 1's constants (7.5 N m peak).",
+        "friction_speed": "Eq. 3 as printed: T = K_t u - K_f omega with omega the absolute wheel speed.",
+        "wheel_values_per_wheel": "m_W, I_W are for the 'wheel section' (both wheels), as in Eq. 5.",
+    },
+)
+
+GEARED = Interpretation(
+    name="geared",
+    drive_gear_ratio=1.0,
+    rw_gear_ratio=8.0,
+    n_drive_motors=2,
+    friction_speed="relative",
+    wheel_values_per_wheel=False,
+    rationale={
+        "drive_gear_ratio": (
+            "K_t,M = 1.5 N m/A is read as the constant at the wheel: it equals the ratio 24 of Sec. 5.1 "
+            "times 0.0625 N m/A, a typical torque constant of the Segway's hub motor, so the 24 is already in it."
+        ),
+        "rw_gear_ratio": "8, so that the RW sources the 'additional 30 N m' of Sec. 4.1 (8 x 0.75 N m/A x 5 A).",
+        "n_drive_motors": "Two drive motors, one per wheel (the robot is built on a Segway p133 HT): 15 N m peak.",
+        "friction_speed": "Gear friction acts on the rotor speed relative to the body, where the gears turn.",
+        "wheel_values_per_wheel": "m_W, I_W are for the 'wheel section' (both wheels), as in Eq. 5.",
+    },
+)
+
+INTERPRETATIONS: dict[str, Interpretation] = {i.name: i for i in (LITERAL, GEARED)}
+
+
+def get_interpretation(name: str) -> Interpretation:
+    """Look up a named interpretation; unknown names list the known ones."""
+    try:
+        return INTERPRETATIONS[name]
+    except KeyError:
+        raise KeyError(f"unknown interpretation {name!r}; known: {sorted(INTERPRETATIONS)}") from None
+
+
+def resolve(interpretation: Interpretation | str, robot: RobotParams = TABLE_1) -> PlantParams:
+    """Combine Table 1 values and an interpretation into plant parameters.
+
+    Gear friction ``K_f`` is taken at the output (Eq. 3 multiplies it by the
+    wheel speed), so a gear ratio scales the torque constant only.
+    """
+    interp = get_interpretation(interpretation) if isinstance(interpretation, str) else interpretation
+    wheels = 2.0 if interp.wheel_values_per_wheel else 1.0
+    n = interp.n_drive_motors
+    return PlantParams(
+        m_P=robot.m_P,
+        I_P=robot.I_P,
+        c_P=robot.c_P,
+        m_W=wheels * robot.m_W,
+        I_W=wheels * robot.I_W,
+        r=robot.r,
+        I_R=robot.I_R,
+        g=robot.g,
+        k_drive=n * interp.drive_gear_ratio * robot.K_tM,
+        b_drive=n * robot.K_fM,
+        i_max_drive=robot.i_max_M,
+        k_rw=interp.rw_gear_ratio * robot.K_tR,
+        b_rw=robot.K_fR,
+        i_max_rw=robot.i_max_R,
+        friction_speed=interp.friction_speed,
+    )

@@ -1,0 +1,91 @@
+"""Surfaces: which model of the wheel-ground contact a simulation uses.
+
+``no_slip`` is the kinematic rolling constraint of Eq. 4 (its own model,
+:func:`twr.dynamics.no_slip_accelerations`); every other surface is the
+slip-inclusive model with a traction law from :mod:`twr.friction`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from twr.friction import ICE, FrictionLaw, Frictionless, LinearTraction, MagicFormula, SmoothCoulomb
+
+__all__ = ["Surface", "SURFACES", "PAPER_SURFACES", "get_surface", "UnknownSurfaceError"]
+
+ContactModel = Literal["no_slip", "slip"]
+
+
+class UnknownSurfaceError(KeyError):
+    """Raised for a surface name that is not registered."""
+
+    def __str__(self) -> str:  # KeyError quotes its message; print it plainly
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A ground surface.
+
+    Parameters
+    ----------
+    name
+        Identifier used in studies and tables.
+    model
+        ``"no_slip"`` (rolling constraint) or ``"slip"`` (traction law).
+    friction
+        Traction law for ``model == "slip"``; ``None`` for no-slip.
+    label
+        Human-readable name for figures.
+    """
+
+    name: str
+    model: ContactModel
+    friction: FrictionLaw | None = field(default=None)
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if self.model not in ("no_slip", "slip"):
+            raise ValueError(f"Surface.model must be 'no_slip' or 'slip', got {self.model!r}")
+        if self.model == "slip" and self.friction is None:
+            raise ValueError(f"slip surface {self.name!r} needs a friction law")
+        if self.model == "no_slip" and self.friction is not None:
+            raise ValueError(f"no-slip surface {self.name!r} takes no friction law")
+
+    @property
+    def traction_slope(self) -> float:
+        """``d mu / d v_r`` at zero; ``inf`` for the no-slip constraint."""
+        return float("inf") if self.friction is None else self.friction.slope_at_zero
+
+
+NO_SLIP = Surface("no_slip", "no_slip", None, "no-slip")
+ICE_SURFACE = Surface("ice", "slip", ICE, "ice-like (Eq. 2)")
+FRICTIONLESS = Surface("frictionless", "slip", Frictionless(), "frictionless")
+
+SURFACES: dict[str, Surface] = {
+    s.name: s
+    for s in (
+        NO_SLIP,
+        ICE_SURFACE,
+        FRICTIONLESS,
+        Surface("ice_magic_formula", "slip", MagicFormula(), "ice, Magic Formula fit"),
+        Surface("ice_coulomb", "slip", SmoothCoulomb(), "ice, smoothed Coulomb"),
+    )
+}
+
+PAPER_SURFACES: tuple[str, ...] = ("no_slip", "ice", "frictionless")
+"""The three surfaces of the paper's simulation study (Sec. 2.3)."""
+
+
+def get_surface(name: str) -> Surface:
+    """Look up a registered surface; an unknown name lists the known ones."""
+    try:
+        return SURFACES[name]
+    except KeyError:
+        raise UnknownSurfaceError(f"unknown surface {name!r}; known surfaces: {sorted(SURFACES)}") from None
+
+
+def linear_traction_surface(k: float) -> Surface:
+    """A slip surface with ``mu = k v_r`` (for stiff-traction and robustness studies)."""
+    return Surface(f"linear_k{k:g}", "slip", LinearTraction(k), f"linear traction k={k:g} s/m")
