@@ -1,0 +1,71 @@
+"""``nox -s tune``: re-run the LQR weight search and store the tuned weights.
+
+Writes ``twr/data/tuned_weights.json``: for each interpretation and controller
+the weights, the tuning surfaces, the cost, and the settings of the search
+(seed, bounds, iterations), so the tuning can be repeated and audited.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+from study.provenance import provenance
+from twr.interpretation import INTERPRETATIONS, resolve
+from twr.lqr import PAPER_CONTROLLERS
+from twr.tuning import TUNING_SURFACES, TuningProblem, tune
+
+OUT = Path(__file__).resolve().parents[1] / "twr" / "data" / "tuned_weights.json"
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--maxiter", type=int, default=30, help="differential-evolution generations")
+    ap.add_argument("--popsize", type=int, default=12, help="population per dimension")
+    ap.add_argument("--seed", type=int, default=2010)
+    ap.add_argument("--configurations", nargs="*", default=sorted(INTERPRETATIONS))
+    ap.add_argument("--controllers", nargs="*", default=list(PAPER_CONTROLLERS))
+    ap.add_argument("--output", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+
+    data = json.loads(args.output.read_text()) if args.output.exists() else {"weights": {}, "tuning": {}}
+    start = time.perf_counter()
+    for conf in args.configurations:
+        p = resolve(conf)
+        for ctrl in args.controllers:
+            problem = TuningProblem(ctrl, TUNING_SURFACES[ctrl], seed=args.seed, maxiter=args.maxiter, popsize=args.popsize)
+            logging.info("tuning %s under %s on %s", ctrl, conf, "+".join(problem.surfaces))
+            res = tune(p, problem)
+            data["weights"].setdefault(conf, {})[ctrl] = res.weights.as_dict()
+            data["tuning"].setdefault(conf, {})[ctrl] = {
+                "surfaces": list(problem.surfaces),
+                "cost": res.cost,
+                "evaluations": res.evaluations,
+                "wall_s": round(res.wall_s, 2),
+                "seed": problem.seed,
+                "maxiter": problem.maxiter,
+                "popsize": problem.popsize,
+                "log10_bounds": list(problem.log10_bounds),
+                "tilt_deg": problem.tilt_deg,
+                "control_rate_hz": problem.sim.control_rate_hz,
+                "duration_s": problem.sim.duration_s,
+            }
+            logging.info("  -> q=%s r=%s cost=%.4f (%d evaluations, %.1f s)", res.weights.q, res.weights.r, res.cost, res.evaluations, res.wall_s)
+    data["objective"] = (
+        "sum over the tuning surfaces of: settling time (2% band) if settled; T + 10|theta(T)|/|theta0| if upright "
+        "but unsettled; 2T + (T - t_fall) if fallen; plus 0.01 * int |theta|/|theta0| dt. T = 10 s, theta0 = 10 deg."
+    )
+    data["provenance"] = provenance()
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.output.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    tmp.replace(args.output)
+    logging.info("wrote %s in %.1f s", args.output, time.perf_counter() - start)
+
+
+if __name__ == "__main__":
+    main()
