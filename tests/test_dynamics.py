@@ -23,7 +23,7 @@ from twr.dynamics import closed_form_rhs, energy, horizontal_momentum, no_slip_a
 from twr.interpretation import resolve
 from twr.params import PlantParams
 from twr.simulate import SimConfig, plant_step
-from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, THETA_DOT, X, X_DOT
+from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT, X
 from twr.surfaces import get_surface, linear_traction_surface
 
 # --------------------------------------------------------------------------- #

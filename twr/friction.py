@@ -164,7 +164,7 @@ class MagicFormula:
         return self.B * self.C * self.D
 
     @classmethod
-    def fit(cls, slope: float, v_peak: float, mu_peak: float, mu_inf: float, name: str = "magic_formula") -> "MagicFormula":
+    def fit(cls, slope: float, v_peak: float, mu_peak: float, mu_inf: float, name: str = "magic_formula") -> MagicFormula:
         """Closed-form fit to a slope at zero, a peak and a large-``v`` limit.
 
         ``D`` is the peak, ``sin(C pi/2) = mu_inf / D`` with ``1 < C < 2`` gives

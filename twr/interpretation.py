@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from twr.params import FrictionSpeed, ParameterError, PlantParams, RobotParams, TABLE_1
+from twr.params import TABLE_1, FrictionSpeed, ParameterError, PlantParams, RobotParams
 
 __all__ = ["Interpretation", "LITERAL", "GEARED", "INTERPRETATIONS", "get_interpretation", "resolve"]
 

@@ -28,9 +28,9 @@ The LQR itself is python-control's :func:`control.lqr`.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import resources
-from typing import Callable
 
 import control
 import numpy as np
@@ -38,7 +38,7 @@ import numpy as np
 from twr.controller import LinearStateFeedback
 from twr.linearize import linearize
 from twr.params import PlantParams
-from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, THETA_DOT, X, X_DOT
+from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, THETA_DOT, X_DOT, X
 from twr.surfaces import get_surface
 
 __all__ = [

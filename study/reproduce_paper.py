@@ -1,0 +1,165 @@
+"""``nox -s reproduce_paper``: reproduce Secs. 1-4 of Jones and Stol (2010).
+
+Writes, atomically (a failed run leaves the previous outputs untouched and no
+partial files):
+
+- ``reports/out/reproduce_paper.pdf``
+- ``reports/out/reproduce_paper/metrics.json``: one record per controller x surface x configuration
+- ``reports/out/reproduce_paper/claims.json``: each claim's ``id``, ``text``, ``configuration``, ``holds``
+- ``reports/out/reproduce_paper/runs/*.npz``: time series with a metadata block
+
+Options: ``--quick`` (CI: shortened integrator cross-check), ``--study FILE``
+(a study TOML file, see :mod:`study.config`), ``--out DIR``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reports.reproduce_report import ReproductionContext, build_report
+from study.budget import budget
+from study.claims import evaluate_claims
+from study.config import PAPER_STUDY, StudyError, StudySpec, load_study
+from study.errata import check_errata
+from study.provenance import provenance
+from study.runner import Run, metrics_record, run_study
+from twr.interpretation import get_interpretation, resolve
+from twr.lqr import design, tuned_weights
+from twr.simulate import SimConfig, simulate
+from twr.state import initial_state
+from twr.surfaces import get_surface
+
+log = logging.getLogger("reproduce_paper")
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_OUT = ROOT / "reports" / "out"
+
+
+def integrator_check(spec: StudySpec, runs: list[Run], duration_s: float) -> list[dict[str, Any]]:
+    """Re-run the main configuration with CVODES and compare with the RK4 runs."""
+    out = []
+    p = resolve(get_interpretation(spec.main_configuration), spec.robot)
+    for run in (r for r in runs if r.configuration == spec.main_configuration):
+        cfg = SimConfig(duration_s=min(duration_s, spec.duration_s), control_rate_hz=spec.control_rate_hz, integrator="cvodes")
+        ctrl = design(run.controller, p, tuned_weights(spec.main_configuration, run.controller)).feedback()
+        ref = simulate(p, get_surface(run.surface), ctrl, initial_state(spec.initial_tilt_deg), cfg)
+        n = min(len(ref.t), len(run.result.t))
+        same = ref.fell == run.result.fell or (cfg.duration_s < spec.duration_s and not ref.fell)
+        out.append({
+            "controller": run.controller, "surface": run.surface, "duration_s": float(ref.t[n - 1]),
+            "max_abs_tilt_diff_deg": float(np.max(np.abs(ref.theta_deg[:n] - run.result.theta_deg[:n]))),
+            "max_abs_state_diff": float(np.max(np.abs(ref.z[:n] - run.result.z[:n]))),
+            "same_outcome": bool(same), "rtol": cfg.rtol, "atol": cfg.atol,
+        })
+    return out
+
+
+def designs_summary(spec: StudySpec) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for conf in spec.configurations:
+        p = resolve(get_interpretation(conf), spec.robot)
+        out[conf] = {}
+        for name in spec.controllers:
+            d = design(name, p, tuned_weights(conf, name))
+            out[conf][name] = {"state_names": list(d.spec.state_names), "q": list(d.weights.q), "r": list(d.weights.r),
+                               "K": d.K.tolist(), "poles": d.poles}
+    return out
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, complex):
+        return [o.real, o.imag]
+    return str(o)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="reproduce_paper", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="shorter integrator cross-check (CI)")
+    ap.add_argument("--study", type=Path, help="study TOML file (default: study/studies/paper.toml)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    start = time.perf_counter()
+    try:
+        spec = load_study(args.study) if args.study else PAPER_STUDY
+        for conf in spec.configurations:  # fail early, before running anything
+            for ctrl in spec.controllers:
+                tuned_weights(conf, ctrl)
+    except (StudyError, KeyError) as exc:
+        log.error("%s", exc)
+        return 2
+
+    log.info("study %r: %d configurations x %d controllers x %d surfaces", spec.name, len(spec.configurations),
+             len(spec.controllers), len(spec.surfaces))
+    runs = run_study(spec)
+    claims = evaluate_claims(runs, list(spec.configurations))
+    log.info("cross-checking the integrator against CVODES")
+    check = integrator_check(spec, runs, 1.5 if args.quick else spec.duration_s)
+    prov = provenance()
+    name = "reproduce_paper" if spec.name == "paper" else f"study_{spec.name}"
+    out_dir = args.out
+    out_dir.mkdir(parents=True, exist_ok=True)
+    staging = out_dir / f".{name}.staging"
+    shutil.rmtree(staging, ignore_errors=True)
+    (staging / "runs").mkdir(parents=True)
+    try:
+        meta_common = {"provenance": prov, "study": spec.name, "quick": args.quick}
+        for r in runs:
+            r.result.meta.update(meta_common)
+            r.result.save_npz(str(staging / "runs" / f"{r.configuration}_{r.controller}_{r.surface}.npz"))
+        _write_json(staging / "metrics.json", [metrics_record(r) for r in runs])
+        _write_json(staging / "claims.json", claims)
+        _write_json(staging / "integrator_check.json", check)
+        tuning = json.loads((ROOT / "twr" / "data" / "tuned_weights.json").read_text()).get("tuning", {})
+        ctx = ReproductionContext(
+            spec=spec, runs=runs, claims=claims, errata=check_errata(resolve(spec.main_configuration, spec.robot)),
+            integrator_check=check, budgets={c: budget(resolve(c, spec.robot), spec.initial_tilt_deg) for c in spec.configurations},
+            tuning=tuning, designs=designs_summary(spec), provenance=prov, quick=args.quick,
+        )
+        ctx.wall_s = time.perf_counter() - start
+        _write_json(staging / "session.json", {"wall_s": ctx.wall_s, "quick": args.quick, "provenance": prov,
+                                               "budgets": ctx.budgets, "errata": ctx.errata})
+        report = build_report(ctx)
+        pdf_tmp = staging / f"{name}.pdf"
+        report.write(pdf_tmp)
+        # Publish: data directory first, then the PDF, each by rename.
+        final = out_dir / name
+        old = out_dir / f".{name}.old"
+        shutil.rmtree(old, ignore_errors=True)
+        pdf_final = out_dir / f"{name}.pdf"
+        pdf_tmp.replace(out_dir / f".{name}.pdf.tmp")
+        if final.exists():
+            final.rename(old)
+        staging.rename(final)
+        (out_dir / f".{name}.pdf.tmp").replace(pdf_final)
+        shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        (out_dir / f".{name}.pdf.tmp").unlink(missing_ok=True)
+        raise
+    held = sum(1 for c in claims if c["configuration"] == spec.main_configuration and c["holds"])
+    total = sum(1 for c in claims if c["configuration"] == spec.main_configuration)
+    log.info("wrote %s and %s/ (%d/%d claims hold under %s) in %.1f s", pdf_final, final, held, total,
+             spec.main_configuration, time.perf_counter() - start)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""Linearisation and the LQR designs of Sec. 3."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from twr.dynamics import state_derivative
+from twr.interpretation import resolve
+from twr.linearize import linearize
+from twr.lqr import CONTROLLERS, LQRWeights, design, design_lqr, design_model, tuned_weights
+from twr.state import N_STATES, OMEGA, PHI, THETA_DOT, X_DOT, X
+from twr.surfaces import get_surface
+
+
+@pytest.mark.parametrize("surface", ["no_slip", "ice", "frictionless", "ice_magic_formula", "ice_coulomb"])
+def test_linearisation_matches_finite_differences(plant, surface):
+    surf = get_surface(surface)
+    lin = linearize(plant, surf)
+    f0 = np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), np.zeros(2)), float).ravel()
+    assert np.allclose(f0, 0)  # upright rest is an equilibrium
+    h = 1e-6
+    A_fd = np.column_stack([
+        (np.asarray(state_derivative(plant, surf, h * e, np.zeros(2)), float).ravel()
+         - np.asarray(state_derivative(plant, surf, -h * e, np.zeros(2)), float).ravel()) / (2 * h)
+        for e in np.eye(N_STATES)
+    ])
+    B_fd = np.column_stack([
+        (np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), h * e), float).ravel()
+         - np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), -h * e), float).ravel()) / (2 * h)
+        for e in np.eye(2)
+    ])
+    # rtol 1e-5: Eq. 2 is sign(v) g(|v|) with g'' != 0, so central differences at v = 0 carry an O(h) error
+    np.testing.assert_allclose(lin.A, A_fd, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(lin.B, B_fd, rtol=1e-5, atol=1e-6)
+
+
+def test_frictionless_body_pole(plant):
+    """Without gear losses, at mu = 0 the body's unstable pole is sqrt(a g m_T / (m_T I_O - a^2))."""
+    plant = dataclasses.replace(plant, b_drive=0.0, b_rw=0.0)
+    A, _, _ = design_model(CONTROLLERS["low_friction"], plant)
+    lam = np.sqrt(plant.a * plant.g * plant.m_T / (plant.m_T * plant.I_O - plant.a**2))
+    assert np.max(np.linalg.eigvals(A).real) == pytest.approx(lam, rel=1e-3)
+
+
+def test_lqr_on_a_scalar_integrator():
+    """dx/dt = u, cost q x^2 + r u^2: K = sqrt(q/r), S = sqrt(q r), pole -sqrt(q/r)."""
+    K, S, E = design_lqr(np.zeros((1, 1)), np.ones((1, 1)), np.array([[4.0]]), np.array([[1.0]]))
+    assert K[0, 0] == pytest.approx(2.0) and S[0, 0] == pytest.approx(2.0) and E[0] == pytest.approx(-2.0)
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_reduced_design_model_is_exact(plant, name, rng):
+    """C A z = A_c C z on the subspace where the reduction holds (any x, phi shift; zero momentum for slip)."""
+    spec = CONTROLLERS[name]
+    lin = linearize(plant, get_surface(spec.design_surface))
+    A_c, B_c, C = design_model(spec, plant)
+    V = spec.embedding(plant)
+    np.testing.assert_allclose(C @ V, np.eye(C.shape[0]), atol=1e-14)
+    for _ in range(5):
+        z = V @ rng.normal(size=C.shape[0])
+        shift = rng.normal()
+        z[X] += shift * plant.r  # translation invariance: moving the robot changes nothing
+        z[PHI] += shift
+        if spec.uses_rw is False and plant.friction_speed == "relative":
+            assert z[OMEGA] == pytest.approx(z[THETA_DOT])
+        np.testing.assert_allclose(C @ lin.A @ z, A_c @ C @ z, rtol=1e-10, atol=1e-10)
+    if spec.design_surface == "frictionless":
+        assert V[X_DOT] @ np.ones(C.shape[0]) == pytest.approx(-plant.a / plant.m_T * V[THETA_DOT] @ np.ones(C.shape[0]))
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_designs_are_stabilising_on_their_design_model(name):
+    for conf in ("geared", "literal"):
+        d = design(name, resolve(conf), tuned_weights(conf, name))
+        assert np.all(np.linalg.eigvals(d.A - d.B @ d.K).real < 0)
+        np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(d.A - d.B @ d.K)), np.sort_complex(d.poles), rtol=1e-6)
+        G = d.plant_gain
+        assert G.shape == (2, N_STATES)
+        if not d.spec.uses_rw:
+            assert np.all(G[1] == 0)  # no RW current
+
+
+def test_wrong_number_of_weights():
+    with pytest.raises(ValueError, match="needs 4 state weights"):
+        design("baseline", resolve("geared"), LQRWeights((1.0, 1.0), (1.0,)))
+    with pytest.raises(ValueError, match="input weights"):
+        LQRWeights((1.0,), (0.0,))
+    with pytest.raises(KeyError, match="unknown controller"):
+        design("pid", resolve("geared"), LQRWeights((1.0,), (1.0,)))
