@@ -22,8 +22,17 @@ ground pushes the wheels forward with ``F = mu N`` at the contact.
     a c x_dd + I_O theta_dd = a g s - T_M - T_R
     I_W phi_dd = T_M - r mu N
 
-Both use Eq. 11, ``omega_dot = T_R / I_R``.  All functions take NumPy values
-or CasADi symbols.
+**Test rig** (Sec. 5: bearings on the drive axles carry the robot, the axle
+is fixed, ``x = 0``, and the wheels spin freely off the ground)::
+
+    I_O theta_dd = a g s - T_M - T_R,    I_W phi_dd = T_M
+
+All use Eq. 11, ``omega_dot = T_R / I_R``.
+
+**Mass imbalance.** ``p.com_offset`` (default 0) places the IB centre of mass
+at ``theta + com_offset`` from vertical; ``theta`` enters the equations only
+through the direction of the centre of mass, so every ``s, c`` above is taken
+at ``theta + com_offset``.  All functions take NumPy values or CasADi symbols.
 """
 
 from __future__ import annotations
@@ -39,6 +48,7 @@ from twr.surfaces import Surface
 __all__ = [
     "slip_accelerations",
     "no_slip_accelerations",
+    "rig_accelerations",
     "relative_velocity",
     "state_derivative",
     "closed_form_rhs",
@@ -61,7 +71,7 @@ def slip_accelerations(p: PlantParams, mu: Any, theta: Any, theta_dot: Any, T_M:
     x_dd, theta_dd, phi_dd, N
         Accelerations and the normal force ``N`` (N) at the contact.
     """
-    s, c = bk.sin(theta), bk.cos(theta)
+    s, c = bk.sin(theta + p.com_offset), bk.cos(theta + p.com_offset)
     a, I_O, m_T, g = p.a, p.I_O, p.m_T, p.g
     T = T_M + T_R
     w2 = theta_dot * theta_dot
@@ -75,7 +85,7 @@ def slip_accelerations(p: PlantParams, mu: Any, theta: Any, theta_dot: Any, T_M:
 
 def no_slip_accelerations(p: PlantParams, theta: Any, theta_dot: Any, T_M: Any, T_R: Any) -> tuple[Any, Any, Any]:
     """No-slip model (Eqs. 5-6 with ``a = m_P c_P``); ``phi_dd = x_dd / r`` (Eq. 4)."""
-    s, c = bk.sin(theta), bk.cos(theta)
+    s, c = bk.sin(theta + p.com_offset), bk.cos(theta + p.com_offset)
     a, I_O, m_O, g, r = p.a, p.I_O, p.m_O, p.g, p.r
     w2 = theta_dot * theta_dot
     d1 = I_O * m_O - a * a * c * c
@@ -84,11 +94,23 @@ def no_slip_accelerations(p: PlantParams, theta: Any, theta_dot: Any, T_M: Any, 
     return x_dd, theta_dd, x_dd / r
 
 
+def rig_accelerations(p: PlantParams, theta: Any, theta_dot: Any, T_M: Any, T_R: Any) -> tuple[Any, Any, Any]:
+    """Test rig of Sec. 5: the body pivots about the fixed axle, the wheels spin freely.
+
+    Returns ``(x_dd, theta_dd, phi_dd)`` with ``x_dd = 0`` (the axle is held;
+    ``theta_dot`` does not enter: no centripetal coupling without axle motion).
+    """
+    theta_dd = (p.a * p.g * bk.sin(theta + p.com_offset) - T_M - T_R) / p.I_O
+    return 0.0 * theta_dd, theta_dd, T_M / p.I_W
+
+
 def closed_form_rhs(p: PlantParams, surface: Surface, z: Any, T_M: Any, T_R: Any) -> Any:
     """``z_dot`` for given output torques ``T_M``, ``T_R`` (N m)."""
     theta, theta_dot = z[THETA], z[THETA_DOT]
     if surface.model == "no_slip":
         x_dd, theta_dd, phi_dd = no_slip_accelerations(p, theta, theta_dot, T_M, T_R)
+    elif surface.model == "rig":
+        x_dd, theta_dd, phi_dd = rig_accelerations(p, theta, theta_dot, T_M, T_R)
     else:
         mu = surface.friction(relative_velocity(p, z))  # type: ignore[misc]
         x_dd, theta_dd, phi_dd, _ = slip_accelerations(p, mu, theta, theta_dot, T_M, T_R)
@@ -111,11 +133,13 @@ def contact_forces(p: PlantParams, surface: Surface, z: Any, T_M: Any, T_R: Any)
 
     For no-slip, ``F`` is the force the constraint needs (from the whole-robot
     horizontal balance), so ``mu`` is the traction the no-slip assumption uses.
+    For the rig, ``F`` and ``N`` are the forces of the axle bearings.
     """
     theta, theta_dot = z[THETA], z[THETA_DOT]
-    s, c = bk.sin(theta), bk.cos(theta)
-    if surface.model == "no_slip":
-        x_dd, theta_dd, _ = no_slip_accelerations(p, theta, theta_dot, T_M, T_R)
+    s, c = bk.sin(theta + p.com_offset), bk.cos(theta + p.com_offset)
+    if surface.model in ("no_slip", "rig"):
+        accelerations = no_slip_accelerations if surface.model == "no_slip" else rig_accelerations
+        x_dd, theta_dd, _ = accelerations(p, theta, theta_dot, T_M, T_R)
         N = p.m_T * p.g - p.a * (s * theta_dd + c * theta_dot * theta_dot)
         F = p.m_T * x_dd + p.a * (c * theta_dd - s * theta_dot * theta_dot)
         return F, N, F / N
@@ -127,7 +151,7 @@ def contact_forces(p: PlantParams, surface: Surface, z: Any, T_M: Any, T_R: Any)
 def energy(p: PlantParams, z: Any) -> Any:
     """Mechanical energy (J): kinetic plus potential, with ``V = a g cos(theta)``."""
     x_dot, theta, theta_dot, phi_dot, omega = z[X_DOT], z[THETA], z[THETA_DOT], z[PHI_DOT], z[OMEGA]
-    c = bk.cos(theta)
+    c = bk.cos(theta + p.com_offset)
     kinetic = (
         0.5 * p.m_T * x_dot**2
         + p.a * c * x_dot * theta_dot
@@ -140,4 +164,4 @@ def energy(p: PlantParams, z: Any) -> Any:
 
 def horizontal_momentum(p: PlantParams, z: Any) -> Any:
     """Horizontal linear momentum ``m_T x_dot + a cos(theta) theta_dot`` (kg m/s)."""
-    return p.m_T * z[X_DOT] + p.a * bk.cos(z[THETA]) * z[THETA_DOT]
+    return p.m_T * z[X_DOT] + p.a * bk.cos(z[THETA] + p.com_offset) * z[THETA_DOT]

@@ -103,6 +103,10 @@ class PlantParams:
     b_rw: float  # N m s/rad
     i_max_rw: float  # A
     friction_speed: FrictionSpeed = "relative"
+    # rad, angle of the IB centre of mass from the body axis that the tilt sensor
+    # calls vertical (forward positive).  The body balances at theta = -com_offset.
+    # Sec. 5.1: "mass imbalances of around 3 deg".  0 (default) is the paper's model.
+    com_offset: float = 0.0
 
     def __post_init__(self) -> None:
         _check_positive(
@@ -110,6 +114,10 @@ class PlantParams:
             ("m_P", "I_P", "c_P", "m_W", "I_W", "r", "I_R", "g", "k_drive", "i_max_drive", "k_rw", "i_max_rw"),
             allow_zero=("b_drive", "b_rw"),
         )
+        if isinstance(self.com_offset, bool) or not isinstance(self.com_offset, (int, float)) or not (
+            math.isfinite(self.com_offset) and abs(self.com_offset) < math.pi / 2
+        ):
+            raise ParameterError(f"PlantParams.com_offset must be a finite angle below pi/2 in rad, got {self.com_offset!r}")
         if self.friction_speed not in ("relative", "absolute"):
             raise ParameterError(
                 f"PlantParams.friction_speed must be 'relative' or 'absolute', got {self.friction_speed!r}"

@@ -1,8 +1,10 @@
 """Surfaces: which model of the wheel-ground contact a simulation uses.
 
 ``no_slip`` is the kinematic rolling constraint of Eq. 4 (its own model,
-:func:`twr.dynamics.no_slip_accelerations`); every other surface is the
-slip-inclusive model with a traction law from :mod:`twr.friction`.
+:func:`twr.dynamics.no_slip_accelerations`); ``rig`` is the frictionless test
+rig of Sec. 5 (bearings on the drive axles carry the robot, the axle is fixed,
+the wheels spin freely: :func:`twr.dynamics.rig_accelerations`); every other
+surface is the slip-inclusive model with a traction law from :mod:`twr.friction`.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from twr.friction import ICE, FrictionLaw, Frictionless, LinearTraction, MagicFo
 
 __all__ = ["Surface", "SURFACES", "PAPER_SURFACES", "get_surface", "UnknownSurfaceError"]
 
-ContactModel = Literal["no_slip", "slip"]
+ContactModel = Literal["no_slip", "slip", "rig"]
 
 
 class UnknownSurfaceError(KeyError):
@@ -33,9 +35,10 @@ class Surface:
     name
         Identifier used in studies and tables.
     model
-        ``"no_slip"`` (rolling constraint) or ``"slip"`` (traction law).
+        ``"no_slip"`` (rolling constraint), ``"slip"`` (traction law) or
+        ``"rig"`` (fixed axle, wheels off the ground; Sec. 5).
     friction
-        Traction law for ``model == "slip"``; ``None`` for no-slip.
+        Traction law for ``model == "slip"``; ``None`` for no-slip and the rig.
     label
         Human-readable name for figures.
     """
@@ -46,12 +49,12 @@ class Surface:
     label: str = ""
 
     def __post_init__(self) -> None:
-        if self.model not in ("no_slip", "slip"):
-            raise ValueError(f"Surface.model must be 'no_slip' or 'slip', got {self.model!r}")
+        if self.model not in ("no_slip", "slip", "rig"):
+            raise ValueError(f"Surface.model must be 'no_slip', 'slip' or 'rig', got {self.model!r}")
         if self.model == "slip" and self.friction is None:
             raise ValueError(f"slip surface {self.name!r} needs a friction law")
-        if self.model == "no_slip" and self.friction is not None:
-            raise ValueError(f"no-slip surface {self.name!r} takes no friction law")
+        if self.model in ("no_slip", "rig") and self.friction is not None:
+            raise ValueError(f"{self.model} surface {self.name!r} takes no friction law")
 
     @property
     def traction_slope(self) -> float:
@@ -62,6 +65,7 @@ class Surface:
 NO_SLIP = Surface("no_slip", "no_slip", None, "no-slip")
 ICE_SURFACE = Surface("ice", "slip", ICE, "ice-like (Eq. 2)")
 FRICTIONLESS = Surface("frictionless", "slip", Frictionless(), "frictionless")
+RIG = Surface("rig", "rig", None, "test rig (axle on bearings, Sec. 5)")
 
 SURFACES: dict[str, Surface] = {
     s.name: s
@@ -71,6 +75,7 @@ SURFACES: dict[str, Surface] = {
         FRICTIONLESS,
         Surface("ice_magic_formula", "slip", MagicFormula(), "ice, Magic Formula fit"),
         Surface("ice_coulomb", "slip", SmoothCoulomb(), "ice, smoothed Coulomb"),
+        RIG,
     )
 }
 

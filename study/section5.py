@@ -1,0 +1,392 @@
+"""Section 5 of the paper in simulation: the test rig, 50 Hz control, sensor errors.
+
+Every experiment of Sec. 5 is run here on the models of :mod:`twr`, and the
+results are returned as plain data (dicts, lists, NumPy arrays) for
+:mod:`reports.section5_report`:
+
+- **Sec. 5.1, Fig. 11**: the reduced RW controller ``[theta, theta_dot, omega]``
+  and the augmented one (``+ int omega``) on the rig, 10-minute runs at 50 Hz
+  with the sensor model, the COM imbalance and several seeds;
+- **drive wheels as reaction wheels**: Eq. 3 only, with the back-EMF limit of
+  :mod:`twr.voltage_motor`, and with the back-EMF limit but lossless gears;
+- **the oscillation**: the period of the least-damped mode of the linearised
+  loop against the tilt-rate delay, and the period measured in the runs;
+- **sensitivity**: the RW gear friction (which sets the RW speed limit) and
+  the sign of the imbalance;
+- **Sec. 5.2, Fig. 12**: the augmented controller, not retuned, on the
+  no-slip surface, and on a finite-traction ("tire slip") contact.
+
+``python -m study.section5 [--quick]`` writes ``reports/out/section5/``
+(``section5.json`` with the seeds, parameters, designs and metrics;
+``series.npz`` with the time series of the figure runs).  ``--quick`` shortens
+every run to 60 s and uses fewer seeds; the report says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twr.interpretation import get_interpretation, resolve
+from twr.params import PlantParams
+from twr.reduced_rw import DRIVE_AS_RW, RW_AUGMENTED, RW_REDUCED, design_rig_controller
+from twr.sampled import LoopConfig, SampledRun, loop_modes, simulate_sampled
+from twr.sensors import SensorModel
+from twr.state import OMEGA, PHI_DOT, THETA_DOT, initial_state
+from twr.surfaces import get_surface, linear_traction_surface
+from twr.voltage_motor import SEGWAY_CLASS_DRIVE
+
+__all__ = [
+    "SENSOR", "BASE_SEED", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
+    "run_metrics", "run_section5", "benchmark", "main",
+]
+
+log = logging.getLogger(__name__)
+
+CONFIGURATION = "geared"
+BASE_SEED = 20100501
+"""Seed of the first run; run ``i`` of a seed sweep uses ``BASE_SEED + i`` (all recorded)."""
+BALANCE_TILT_DEG = 3.0
+"""Sec. 5.1: "mass imbalances of around 3 deg": the true balance tilt (``com_offset = -3 deg``)."""
+INITIAL_TILT_DEG = 5.0
+"""Fig. 11: "an initial tilt angle of approximately 5 deg" (true tilt, at rest)."""
+REDUCED_FRICTION_RW = 0.35
+"""N m s/rad: half of Table 1's K_f,R, the variant in which the robot can balance at all (see CHOICES)."""
+SETTLE_BAND_DEG = 0.5
+"""Settled: within +-0.5 deg (10 % of the initial 5 deg) of the final mean tilt for the rest of the run."""
+
+SENSOR = SensorModel(
+    tilt_bias_deg=1.0,
+    tilt_drift_deg_per_sqrt_s=0.01,
+    tilt_noise_deg=0.1,
+    rate_noise_deg_s=0.3,
+    rw_noise_rad_s=0.05,
+    wheel_noise_rad_s=0.05,
+    delay_steps=(1, 1, 0, 0),
+)
+
+CHOICES: dict[str, str] = {
+    "sample rate": "50 Hz with zero-order hold (Sec. 5: 'using a sample rate of 50Hz'); RK4, 8 steps per period.",
+    "tilt bias": "+1 deg constant: the upper end of the paper's 'errors of up to +-1 deg'.",
+    "tilt drift": "random walk, 0.01 deg/sqrt(s) (about 0.25 deg of 1-sigma drift in 10 min): a filtered MEMS IMU; "
+                  "the paper mentions 'IMU drift' without a value.",
+    "noise": "white, per 20 ms sample: tilt 0.1 deg, tilt rate 0.3 deg/s (MEMS gyro, ~0.06 deg/s/sqrt(Hz) at 25 Hz "
+             "bandwidth), RW and wheel encoders 0.05 rad/s.",
+    "delay": "one control period (20 ms) on the IMU channels (tilt and tilt rate), none on the encoders: the "
+             "minimum of a 50 Hz loop that samples, computes and writes the motor command at the next tick. "
+             "It was fixed a priori, not fitted to the 0.4 s period; the delay sweep shows what other delays give.",
+    "imbalance": "COM offset of -3 deg (PlantParams.com_offset), so the true balance tilt is +3 deg, on the same "
+                 "side as the 5 deg initial tilt; the other sign is run as a sensitivity case.",
+    "initial state": "at rest, true tilt 5 deg (Fig. 11 'approximately 5 deg').",
+    "controller weights": "Bryson-style (theta 5 deg, theta_dot 2 rad/s, omega 40 rad/s, int omega 20 rad, current "
+                          "1 A), continuous LQR (python-control) on the rig model linearised by CasADi; 1 A rather "
+                          "than 5 A because the 5 A design is unstable with the one-period delay.",
+    "design model": "nominal plant (no imbalance: the designer does not know it); drive idle in the RW designs.",
+    "RW friction variant": "Table 1's K_f,R = 0.7 N m s/rad caps the RW at 30 N m / 0.7 = 43 rad/s (2.1 N m s of "
+                           "momentum), less than the 3 deg imbalance (4.4 N m) drains in 0.5 s. The variant halves it "
+                           "(0.35, 86 rad/s): the largest value of the friction sweep at which the augmented "
+                           "controller balances; it is used for the Fig. 11/12 replicas, and both are reported.",
+    "fall": "|theta| > 45 deg ends a run; time to fall is that instant.",
+    "settling": "first time after which the true tilt stays within +-0.5 deg of its final mean (last 60 s, or last "
+                "20 % of a shorter run).",
+    "oscillation period": "dominant spectral peak (0.3-12 Hz, Hann window) of the detrended true tilt over the "
+                          "second half of the run; and the least-damped complex mode of the linearised 50 Hz loop.",
+    "voltage-limited drive": SEGWAY_CLASS_DRIVE.label + " (twr/voltage_motor.py documents each value).",
+}
+
+
+# --------------------------------------------------------------------------- #
+# metrics                                                                      #
+# --------------------------------------------------------------------------- #
+
+
+def _dominant_period(t: np.ndarray, y: np.ndarray) -> float | None:
+    """Period (s) of the largest spectral peak in 0.3-12 Hz of the detrended second half of ``y``."""
+    half = t >= t[-1] / 2
+    if half.sum() < 128:
+        return None
+    yy = y[half] - np.polyval(np.polyfit(t[half], y[half], 1), t[half])
+    yy = yy * np.hanning(yy.size)
+    f = np.fft.rfftfreq(yy.size, t[1] - t[0])
+    P = np.abs(np.fft.rfft(yy)) ** 2
+    band = (f > 0.3) & (f < 12.0)
+    return float(1.0 / f[band][np.argmax(P[band])])
+
+
+def run_metrics(run: SampledRun, p: PlantParams) -> dict[str, Any]:
+    """Time to fall, settling time, oscillation period, final tilt and RW use of one run."""
+    R = run.result
+    t, th = R.t, R.theta_deg
+    th_m = np.rad2deg(run.measured[:, 0])
+    tail = t >= max(t[-1] - 60.0, 0.8 * t[-1])
+    final = float(np.mean(th[tail]))
+    outside = np.flatnonzero(np.abs(th - final) > SETTLE_BAND_DEG)
+    settled = None if R.fell else (float(t[0]) if outside.size == 0 else (float(t[outside[-1] + 1]) if outside[-1] + 1 < t.size else None))
+    w_rel = R.z[:, OMEGA] - R.z[:, THETA_DOT]
+    wheel_rel = R.z[:, PHI_DOT] - R.z[:, THETA_DOT]
+    rw_limit = p.max_rw_torque / p.b_rw if p.b_rw > 0 else math.inf
+    return {
+        "fell": R.fell,
+        "t_fall_s": R.t_fall,
+        "duration_s": float(t[-1]),
+        "settling_time_s": settled,
+        "oscillation_period_s": None if R.fell else _dominant_period(t, th),
+        "final_tilt_deg": None if R.fell else final,
+        "final_measured_tilt_deg": None if R.fell else float(np.mean(th_m[tail])),
+        "tilt_std_deg": None if R.fell else float(np.std(th[tail])),
+        "final_rw_speed_rad_s": None if R.fell else float(np.mean(R.z[tail, OMEGA])),
+        "max_rw_speed_rad_s": float(np.max(np.abs(R.z[:, OMEGA]))),
+        "rw_friction_speed_limit_rad_s": rw_limit,
+        "max_rw_speed_fraction": float(np.max(np.abs(w_rel)) / rw_limit),
+        "max_wheel_rel_speed_rad_s": float(np.max(np.abs(wheel_rel))),
+        "peak_rw_current_A": float(np.max(np.abs(R.u[:, 1]))),
+        "peak_drive_current_A": float(np.max(np.abs(R.u[:, 0]))),
+        "seed": run.seed,
+        "wall_s": run.wall_s,
+    }
+
+
+# --------------------------------------------------------------------------- #
+# experiments                                                                  #
+# --------------------------------------------------------------------------- #
+
+
+def _plants(b_rw: float | None = None, balance_tilt_deg: float = BALANCE_TILT_DEG) -> tuple[PlantParams, PlantParams]:
+    """(nominal design plant, true plant with the imbalance)."""
+    p = resolve(CONFIGURATION)
+    if b_rw is not None:
+        p = dataclasses.replace(p, b_rw=b_rw)
+    return p, dataclasses.replace(p, com_offset=-math.radians(balance_tilt_deg))
+
+
+def _series(run: SampledRun, every: int = 1) -> dict[str, np.ndarray]:
+    R = run.result
+    return {
+        "t": R.t[::every], "theta_deg": R.theta_deg[::every], "theta_meas_deg": np.rad2deg(run.measured[::every, 0]),
+        "omega": R.z[::every, OMEGA], "phi_dot": R.z[::every, PHI_DOT], "theta_dot": R.z[::every, THETA_DOT],
+        "u_rw": R.u[::every, 1], "u_drive": R.u[::every, 0],
+    }
+
+
+def _one(name: str, design_p: PlantParams, true_p: PlantParams, surface: str, seed: int, cfg: LoopConfig,
+         sensor: SensorModel = SENSOR, drive=None, tilt_deg: float = INITIAL_TILT_DEG) -> tuple[SampledRun, dict[str, Any]]:
+    d = design_rig_controller(name, design_p)
+    surf = get_surface(surface) if isinstance(surface, str) else surface
+    run = simulate_sampled(true_p, surf, d.gain, initial_state(tilt_deg), sensor, seed, cfg, drive=drive, name=name)
+    m = run_metrics(run, true_p)
+    m.update(controller=name, surface=surf.name, b_rw=true_p.b_rw, b_drive=true_p.b_drive,
+             balance_tilt_deg=-math.degrees(true_p.com_offset), voltage_limited=drive is not None)
+    return run, m
+
+
+def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict[str, Any]:
+    """Run every Sec. 5 experiment; return plain data (and write it to ``out_dir`` if given).
+
+    Parameters
+    ----------
+    quick
+        60 s runs and 2 seeds instead of 600 s and 5 seeds (for CI).
+    out_dir
+        Directory for ``section5.json`` and ``series.npz``.
+    """
+    t_start = time.perf_counter()
+    duration = 60.0 if quick else 600.0
+    n_seeds = 2 if quick else 5
+    cfg = LoopConfig(duration_s=duration)
+    short = LoopConfig(duration_s=60.0 if quick else 120.0)
+    rig = "rig"
+    out: dict[str, Any] = {"quick": quick, "duration_s": duration, "n_seeds": n_seeds, "base_seed": BASE_SEED,
+                           "configuration": CONFIGURATION, "choices": CHOICES, "sensor": SENSOR.record(),
+                           "balance_tilt_deg": BALANCE_TILT_DEG, "initial_tilt_deg": INITIAL_TILT_DEG,
+                           "voltage_drive": SEGWAY_CLASS_DRIVE.record(),
+                           "interpretation": get_interpretation(CONFIGURATION).choices()}
+    series: dict[str, dict[str, np.ndarray]] = {}
+    runs: dict[str, dict[str, Any]] = {}
+
+    variants = {"table1": None, "reduced_friction_rw": REDUCED_FRICTION_RW}
+    designs: dict[str, Any] = {}
+    for vname, b in variants.items():
+        p_nom, p_true = _plants(b)
+        designs[vname] = {n: design_rig_controller(n, p_nom).record() for n in (RW_REDUCED, RW_AUGMENTED, DRIVE_AS_RW)}
+        out.setdefault("plants", {})[vname] = p_true.as_dict()
+        # Fig. 11 runs (first seed) and the seed sweep.
+        for ctrl in (RW_REDUCED, RW_AUGMENTED):
+            key = f"{vname}/{ctrl}"
+            seeds = []
+            for i in range(n_seeds):
+                run, m = _one(ctrl, p_nom, p_true, rig, BASE_SEED + i, cfg)
+                seeds.append(m)
+                if i == 0:
+                    runs[key] = m
+                    series[key] = _series(run)
+            out.setdefault("seed_sweep", {})[key] = seeds
+            # the other sign of the imbalance
+            _, p_neg = _plants(b, -BALANCE_TILT_DEG)
+            _, m = _one(ctrl, p_nom, p_neg, rig, BASE_SEED, cfg)
+            runs[f"{vname}/{ctrl}/balance_-3deg"] = m
+            # no imbalance, no sensor errors (the ideal lab)
+            _, m = _one(ctrl, p_nom, p_nom, rig, BASE_SEED, short, sensor=SensorModel())
+            runs[f"{vname}/{ctrl}/ideal"] = m
+    out["designs"] = designs
+
+    # Drive wheels as reaction wheels (Table 1 RW friction is irrelevant: the RW is idle).
+    p_nom, p_true = _plants()
+    lossless_nom = dataclasses.replace(p_nom, b_drive=0.0)
+    lossless_true = dataclasses.replace(p_true, b_drive=0.0)
+    for key, (pn, pt, drive) in {
+        "drive/eq3": (p_nom, p_true, None),
+        "drive/eq3+backemf": (p_nom, p_true, SEGWAY_CLASS_DRIVE),
+        "drive/lossless+backemf": (lossless_nom, lossless_true, SEGWAY_CLASS_DRIVE),
+        "drive/lossless+backemf/no_imbalance": (lossless_nom, lossless_nom, SEGWAY_CLASS_DRIVE),
+    }.items():
+        run, m = _one(DRIVE_AS_RW, pn, pt, rig, BASE_SEED, short, drive=drive)
+        m["no_load_wheel_speed_rad_s"] = SEGWAY_CLASS_DRIVE.no_load_speed() if drive is not None else None
+        m["friction_wheel_speed_limit_rad_s"] = pt.max_drive_torque / pt.b_drive if pt.b_drive > 0 else None
+        runs[key] = m
+        series[key] = _series(run)
+
+    # Oscillation: least-damped mode of the linearised loop against the tilt-rate delay.
+    delay_sweep = []
+    for vname, b in variants.items():
+        p_nom, _ = _plants(b)
+        for ctrl in (RW_REDUCED, RW_AUGMENTED):
+            gain = design_rig_controller(ctrl, p_nom).gain
+            for d in range(0, 5):
+                m = loop_modes(p_nom, get_surface(rig), gain, (d, d, 0, 0))
+                delay_sweep.append({"variant": vname, "controller": ctrl, "delay_steps": d, "delay_ms": 20.0 * d,
+                                    "spectral_radius": m.spectral_radius, "stable": m.stable,
+                                    "period_s": m.period_s, "damping": m.damping})
+    out["delay_sweep"] = delay_sweep
+
+    # Sensitivity to the RW gear friction (RW speed limit 30 N m / b).
+    friction_sweep = []
+    for b in (0.7, 0.6, 0.5, 0.45, 0.4, 0.35, 0.2, 0.1):
+        p_nom, p_true = _plants(b)
+        for ctrl in (RW_REDUCED, RW_AUGMENTED):
+            _, m = _one(ctrl, p_nom, p_true, rig, BASE_SEED, cfg)
+            friction_sweep.append(m)
+    out["friction_sweep"] = friction_sweep
+
+    # Sec. 5.2: the augmented controller, designed on the rig, not retuned, on the ground.
+    sec52 = {}
+    for vname, b in variants.items():
+        p_nom, p_true = _plants(b)
+        gain = design_rig_controller(RW_AUGMENTED, p_nom).gain
+        # Tire slip as the simple tire effect: mu = k v_r with k = 3 s/m (a stiff tire; much stiffer
+        # traction needs a smaller RK4 step than 2.5 ms) and the paper's ice law (slope 0.2 s/m).
+        for surf_key, surf in (("no_slip", get_surface("no_slip")), ("tire_k3", linear_traction_surface(3.0)),
+                               ("ice", get_surface("ice")), ("rig", get_surface(rig))):
+            run, m = _one(RW_AUGMENTED, p_nom, p_true, surf, BASE_SEED, short)
+            lm = loop_modes(p_nom, surf, gain, SENSOR.delay_steps)
+            m.update(linear_period_s=lm.period_s, linear_damping=lm.damping, linear_stable=lm.stable,
+                     linear_spectral_radius=lm.spectral_radius)
+            # the same without imbalance and sensor errors: is the contact alone the problem?
+            _, m_ideal = _one(RW_AUGMENTED, p_nom, p_nom, surf, BASE_SEED, short, sensor=SensorModel())
+            m["ideal_fell"], m["ideal_t_fall_s"] = m_ideal["fell"], m_ideal["t_fall_s"]
+            sec52[f"{vname}/{surf_key}"] = m
+            if surf_key == "no_slip":
+                series[f"sec52/{vname}"] = _series(run)
+    out["sec52"] = sec52
+    # Effective inertia: about the axle (rig) and about the contact point (no slip, rolling).
+    p = resolve(CONFIGURATION)
+    out["inertia"] = {"I_O_axle": p.I_O, "I_contact": p.I_P + p.m_P * (p.c_P + p.r) ** 2 + p.m_W * p.r**2 + p.I_W,
+                      "note": "I_contact = I_P + m_P (c_P + r)^2 + m_W r^2 + I_W: the upright robot rolling "
+                              "about the contact point with the wheels following the body (drive idle)."}
+
+    out["runs"] = runs
+    out["benchmark"] = benchmark(repeats=1 if quick else 3)
+    out["wall_total_s"] = time.perf_counter() - t_start
+    try:
+        from study.provenance import provenance
+
+        out["provenance"] = provenance()
+    except Exception:  # pragma: no cover - provenance is best effort
+        out["provenance"] = None
+    out["series"] = series
+    if out_dir is not None:
+        write(out, out_dir)
+    return out
+
+
+def write(results: dict[str, Any], out_dir: str | Path) -> Path:
+    """``section5.json`` (everything but the series) and ``series.npz`` (the figure runs)."""
+    path = Path(out_dir)
+    path.mkdir(parents=True, exist_ok=True)
+    data = {k: v for k, v in results.items() if k != "series"}
+    (path / "section5.json").write_text(json.dumps(data, indent=1, default=_json_default))
+    flat = {f"{run}|{name}": arr for run, s in results["series"].items() for name, arr in s.items()}
+    np.savez_compressed(path / "series.npz", **flat)
+    return path
+
+
+def load(out_dir: str | Path) -> dict[str, Any]:
+    """Read back what :func:`write` wrote (the input of :func:`reports.section5_report.add_section5`)."""
+    path = Path(out_dir)
+    results = json.loads((path / "section5.json").read_text())
+    series: dict[str, dict[str, np.ndarray]] = {}
+    with np.load(path / "series.npz") as z:
+        for key in z.files:
+            run, name = key.split("|")
+            series.setdefault(run, {})[name] = z[key]
+    results["series"] = series
+    return results
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return str(o)
+
+
+def benchmark(repeats: int = 3) -> dict[str, Any]:
+    """Wall time of one 10-minute (30,000-period) run of the augmented controller on the rig.
+
+    The first call includes building and compiling the loop (cached on disk by
+    :mod:`twr.codegen`); the best of ``repeats`` further calls is the run time.
+    """
+    p_nom, p_true = _plants(REDUCED_FRICTION_RW)
+    gain = design_rig_controller(RW_AUGMENTED, p_nom).gain
+    cfg = LoopConfig(duration_s=600.0)
+    t0 = time.perf_counter()
+    first = simulate_sampled(p_true, get_surface("rig"), gain, initial_state(INITIAL_TILT_DEG), SENSOR, BASE_SEED, cfg)
+    first_s = time.perf_counter() - t0
+    walls = []
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        simulate_sampled(p_true, get_surface("rig"), gain, initial_state(INITIAL_TILT_DEG), SENSOR, BASE_SEED, cfg)
+        walls.append(time.perf_counter() - t0)
+    return {"duration_s": 600.0, "control_periods": cfg.n_steps, "rk4_substeps": cfg.substeps,
+            "first_call_s": first_s, "best_wall_s": min(walls), "loop_only_s": first.wall_s, "repeats": len(walls),
+            "fell": first.result.fell}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """CLI: ``python -m study.section5 [--quick] [--out DIR]``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="60 s runs and 2 seeds (CI)")
+    ap.add_argument("--out", default="reports/out/section5", help="output directory")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    res = run_section5(quick=args.quick, out_dir=args.out)
+    for key, m in res["runs"].items():
+        outcome = f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else (
+            f"balanced {m['duration_s']:.0f} s, final tilt {m['final_tilt_deg']:.2f} deg, RW {m['final_rw_speed_rad_s']:.1f} rad/s")
+        log.info("%-45s %s", key, outcome)
+    b = res["benchmark"]
+    log.info("benchmark: 10-min run %.3f s (first call incl. compile %.2f s); total %.1f s", b["best_wall_s"], b["first_call_s"], res["wall_total_s"])
+
+
+if __name__ == "__main__":
+    main()
