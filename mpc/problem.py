@@ -1,0 +1,358 @@
+r"""The NMPC's optimal control problem, built once and re-solved every sample.
+
+Multiple shooting on the plant model of :mod:`twr.dynamics` (the slip-inclusive
+model with a friction law, or the no-slip model), over ``N`` intervals of the
+control period ``dt``::
+
+    min   sum_k dt (y_k' W y_k + u_k' R u_k) + x_N' P x_N
+    s.t.  x_0 = z_measured
+          x_{k+1} = F(x_k, u_k; model)            k = 0 .. N-1
+          |u_k| <= [i_max_drive, i_max_rw]         (hard current limits)
+
+with ``y = [theta, theta_dot, phi_dot, omega, v_r]`` (tilt, tilt rate, wheel
+speed, RW speed and slip ``v_r = r phi_dot - x_dot``) and ``F`` the model
+integrated over one interval with the currents held, by CasADi's fixed-step
+RK4 (``integrator(..., "rk", ...)``).  The prediction model is
+:func:`twr.dynamics.closed_form_rhs` with :func:`twr.motor.motor_torques`,
+i.e. :func:`~twr.dynamics.state_derivative` without its saturation (the bounds
+are hard constraints, so the saturation is inactive on the feasible set and its
+kink never enters a derivative).
+
+The measured state, the model's physical parameters (every numeric
+:class:`~twr.params.PlantParams` field except the current limits, which are
+bounds) and the terminal weight ``P`` are **parameters** of one symbolic
+problem: changing the plant or the terminal weight does not rebuild anything.
+The friction law and the ``friction_speed`` choice are structural.
+
+The default terminal weight is the cost-to-go of the discrete-time LQR of the
+same stage cost on the same model, linearised upright (:func:`terminal_lqr`),
+so that for small tilts the NMPC is the infinite-horizon LQR, whatever ``N``.
+
+Variables are ordered ``[x_0, u_0, x_1, u_1, ..., x_N]`` and the dynamics
+constraints ``[gap_0, ..., gap_{N-1}]``: the layout that HPIPM's OCP interface
+requires for the real-time iteration.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from twr.codegen import compiled
+from twr.dynamics import closed_form_rhs, relative_velocity
+from twr.motor import motor_torques
+from twr.params import PlantParams
+from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT
+from twr.surfaces import Surface, get_surface
+
+__all__ = [
+    "MPCWeights",
+    "MPCConfig",
+    "OCP",
+    "build_ocp",
+    "MODEL_FIELDS",
+    "model_vector",
+    "terminal_lqr",
+]
+
+log = logging.getLogger(__name__)
+
+N_INPUTS = 2
+MODEL_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in fields(PlantParams) if f.name not in ("i_max_drive", "i_max_rw", "friction_speed")
+)
+"""The :class:`PlantParams` fields that are parameters of the problem (not rebuilt when they change)."""
+
+_REDUCED = (THETA, X_DOT, THETA_DOT, PHI_DOT, OMEGA)  # the dynamics do not depend on x and phi
+
+
+@dataclass(frozen=True)
+class MPCWeights:
+    """Stage-cost weights (continuous-time density: the stage cost is multiplied by ``dt``).
+
+    Units: ``theta`` per rad^2, rates per (rad/s)^2, ``slip`` per (m/s)^2, inputs per A^2.
+    ``terminal`` is ``"lqr"`` (the LQR cost-to-go of this stage cost) or ``"none"``.
+    """
+
+    theta: float = 400.0
+    theta_dot: float = 4.0
+    phi_dot: float = 0.05
+    omega: float = 0.002
+    slip: float = 0.5
+    u_drive: float = 0.05
+    u_rw: float = 0.05
+    terminal: Literal["lqr", "none"] = "lqr"
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name == "terminal":
+                continue
+            v = getattr(self, f.name)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ValueError(f"MPCWeights.{f.name} must be finite and >= 0, got {v!r}")
+        if self.u_drive <= 0 or self.u_rw <= 0:
+            raise ValueError("MPCWeights.u_drive and u_rw must be > 0 (the QP Hessian must be positive definite in u)")
+        if self.terminal not in ("lqr", "none"):
+            raise ValueError(f"MPCWeights.terminal must be 'lqr' or 'none', got {self.terminal!r}")
+
+    @property
+    def W(self) -> np.ndarray:
+        """Weight on ``y = [theta, theta_dot, phi_dot, omega, v_r]``."""
+        return np.diag([self.theta, self.theta_dot, self.phi_dot, self.omega, self.slip])
+
+    @property
+    def R(self) -> np.ndarray:
+        """Weight on ``u = [u_drive, u_rw]``."""
+        return np.diag([self.u_drive, self.u_rw])
+
+    def as_dict(self) -> dict[str, float | str]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Structure of the problem: horizon, interval, integrator, weights and prediction model.
+
+    Parameters
+    ----------
+    horizon
+        Number of shooting intervals ``N``.
+    dt
+        Interval length = control period (s); 0.02 s is the robot's 50 Hz.
+    substeps
+        RK4 steps per interval.
+    weights
+        Stage and terminal cost.
+    model_surface
+        Surface of the prediction model (a name of :mod:`twr.surfaces`).
+    """
+
+    horizon: int = 50
+    dt: float = 0.02
+    substeps: int = 2
+    weights: MPCWeights = field(default_factory=MPCWeights)
+    model_surface: str = "ice"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.horizon, int) and self.horizon >= 1):
+            raise ValueError(f"MPCConfig.horizon must be an integer >= 1, got {self.horizon!r}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"MPCConfig.dt must be > 0, got {self.dt!r}")
+        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+            raise ValueError(f"MPCConfig.substeps must be an integer >= 1, got {self.substeps!r}")
+        get_surface(self.model_surface)
+
+    def as_dict(self) -> dict[str, object]:
+        return {"horizon": self.horizon, "dt": self.dt, "substeps": self.substeps,
+                "model_surface": self.model_surface, "weights": self.weights.as_dict(),
+                "integrator": f"casadi rk (classical RK4), {self.substeps} steps per interval"}
+
+
+def model_vector(p: PlantParams) -> np.ndarray:
+    """The numeric values of :data:`MODEL_FIELDS` (the model-parameter part of the problem's parameters)."""
+    return np.array([float(getattr(p, name)) for name in MODEL_FIELDS])
+
+
+def _symbolic_plant(structure: PlantParams) -> tuple[PlantParams, ca.SX]:
+    """A :class:`PlantParams` whose :data:`MODEL_FIELDS` are CasADi symbols.
+
+    The dataclass's validation needs numbers, so the instance is assembled
+    field by field; every derived quantity (``a``, ``I_O``, ``m_T``, ...) is
+    still the property of :class:`PlantParams`, computed once, symbolically.
+    """
+    sym = ca.SX.sym("model", len(MODEL_FIELDS))
+    obj = object.__new__(PlantParams)
+    for f in fields(PlantParams):
+        value = sym[MODEL_FIELDS.index(f.name)] if f.name in MODEL_FIELDS else getattr(structure, f.name)
+        object.__setattr__(obj, f.name, value)
+    return obj, sym
+
+
+def _outputs(p: PlantParams, z: ca.SX) -> ca.SX:
+    """Cost outputs ``y = [theta, theta_dot, phi_dot, omega, v_r]``."""
+    return ca.vertcat(z[THETA], z[THETA_DOT], z[PHI_DOT], z[OMEGA], relative_velocity(p, z))
+
+
+class OCP:
+    """The symbolic problem and the functions built from it (see the module docstring).
+
+    Attributes
+    ----------
+    nlp
+        ``{"x", "p", "f", "g"}`` for :func:`casadi.nlpsol`; ``g = [x_0 - z, gaps]``.
+    step
+        ``F(z, u, model) -> z_next``: the prediction model over one interval.
+    """
+
+    def __init__(self, cfg: MPCConfig, structure: PlantParams) -> None:
+        self.cfg = cfg
+        self.surface: Surface = get_surface(cfg.model_surface)
+        self.friction_speed = structure.friction_speed
+        N, nx, nu = cfg.horizon, N_STATES, N_INPUTS
+        self.N, self.nx, self.nu = N, nx, nu
+        self.nw = N * (nx + nu) + nx
+        self.n_model = len(MODEL_FIELDS)
+        self.np_ = nx + self.n_model + nx * nx
+
+        psym, model = _symbolic_plant(structure)
+        z = ca.SX.sym("z", nx)
+        u = ca.SX.sym("u", nu)
+        T_M, T_R = motor_torques(psym, z, u[0], u[1])
+        ode = closed_form_rhs(psym, self.surface, z, T_M, T_R)
+        dae = {"x": z, "u": u, "p": model, "ode": ode}
+        opts = {"number_of_finite_elements": cfg.substeps, "simplify": True, "expand": True}
+        integ = ca.integrator("mpc_rk4", "rk", dae, 0.0, cfg.dt, opts)
+        zm, um, mm = ca.MX.sym("z", nx), ca.MX.sym("u", nu), ca.MX.sym("m", self.n_model)
+        self.step = ca.Function("mpc_step", [zm, um, mm], [integ(x0=zm, u=um, p=mm)["xf"]],
+                                ["z", "u", "model"], ["z_next"]).expand()
+        self._y = ca.Function("mpc_outputs", [z, model], [_outputs(psym, z)])
+
+        # Index maps into w = [x_0, u_0, ..., x_{N-1}, u_{N-1}, x_N].
+        stride = nx + nu
+        self.x_idx = np.array([[k * stride + i for i in range(nx)] for k in range(N + 1)])
+        self.u_idx = np.array([[k * stride + nx + i for i in range(nu)] for k in range(N)])
+
+        w = ca.SX.sym("w", self.nw)
+        par = ca.SX.sym("par", self.np_)
+        z0, mvec = par[:nx], par[nx:nx + self.n_model]
+        P = ca.reshape(par[nx + self.n_model:], nx, nx)
+        Wc, Rc = ca.DM(cfg.weights.W), ca.DM(cfg.weights.R)
+        X = [w[self.x_idx[k].tolist()] for k in range(N + 1)]
+        U = [w[self.u_idx[k].tolist()] for k in range(N)]
+        J = 0
+        gaps = []
+        for k in range(N):
+            yk = self._y(X[k], mvec)
+            J += cfg.dt * (ca.bilin(Wc, yk, yk) + ca.bilin(Rc, U[k], U[k]))
+            gaps.append(self.step(X[k], U[k], mvec) - X[k + 1])
+        J += ca.bilin(P, X[N], X[N])
+        gaps = ca.vertcat(*gaps)
+        self.nlp = {"x": w, "p": par, "f": J, "g": ca.vertcat(X[0] - z0, gaps)}
+        self.n_gaps = N * nx
+
+        # Gauss-Newton QP data for the real-time iteration.  The cost is a sum of
+        # squares of linear functions of w, so its Hessian is exact and depends
+        # on the parameters only.  The constraint Jacobian is assembled from the
+        # per-interval Jacobians [A_k B_k], computed by one small function mapped
+        # over the horizon (short generated code, fast to compile).
+        H = ca.hessian(J, w)[0]
+        self._hessian = ca.Function("mpc_hessian", [par], [H])
+        xs, us, xn = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("xn", nx)
+        fk = self.step(xs, us, model)
+        stage = ca.Function("mpc_stage", [xs, us, xn, model],
+                            [fk - xn, ca.jacobian(fk, ca.vertcat(xs, us))])
+        blocks = ca.SX.sym("AB", nx, (nx + nu) * N)
+        lin = ca.vertcat(*[blocks[:, k * (nx + nu):(k + 1) * (nx + nu)] @ ca.vertcat(X[k], U[k]) - X[k + 1]
+                           for k in range(N)])
+        A_lin = ca.jacobian(lin, w)
+        assemble = ca.Function("mpc_assemble", [blocks], [A_lin])
+        wm, pm = ca.MX.sym("w", self.nw), ca.MX.sym("p", self.np_)
+        Xm = ca.reshape(wm[: N * (nx + nu)], nx + nu, N)
+        Xn = ca.horzcat(Xm[:nx, 1:], wm[N * (nx + nu):])
+        gaps_m, jac_m = stage.map(N)(Xm[:nx, :], Xm[nx:, :], Xn, pm[nx:nx + self.n_model])
+        Hm = self._hessian(pm)
+        self._qp_data = ca.Function(
+            "mpc_qp_data", [wm, pm],
+            [Hm, ca.mtimes(Hm, wm), assemble(jac_m), ca.vec(gaps_m)],
+            ["w", "p"], ["H", "g", "A", "b"],
+        )
+        self.H_sparsity = H.sparsity()
+        self.A_sparsity = A_lin.sparsity()
+
+    # -- numeric helpers -----------------------------------------------------
+    @cached_property
+    def qp_data(self) -> ca.Function:
+        """``(w, p) -> (H, g, A, b)``: QP of one Gauss-Newton step in ``dw``, natively compiled.
+
+        ``min 1/2 dw' H dw + g' dw  s.t.  A dw = -b`` and the bounds shifted by ``w``.
+        """
+        return compiled(self._qp_data)
+
+    def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray) -> np.ndarray:
+        """The parameter vector: measured state, model parameters, terminal weight (column-major)."""
+        return np.concatenate([np.asarray(z0, float).ravel(), model_vector(p), np.asarray(P, float).ravel(order="F")])
+
+    def input_bounds(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds on ``w``: the current limits on every ``u_k``, free states."""
+        lb = np.full(self.nw, -np.inf)
+        ub = np.full(self.nw, np.inf)
+        lim = np.array([p.i_max_drive, p.i_max_rw])
+        lb[self.u_idx] = -lim
+        ub[self.u_idx] = lim
+        return lb, ub
+
+    def split(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(X (N+1, 7), U (N, 2))`` from ``w``."""
+        w = np.asarray(w, float).ravel()
+        return w[self.x_idx], w[self.u_idx]
+
+    def join(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Inverse of :meth:`split`."""
+        w = np.empty(self.nw)
+        w[self.x_idx] = X
+        w[self.u_idx] = U
+        return w
+
+    def linear_model(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+        """``(A_d, B_d)``: the Jacobians of the interval map ``F`` upright and at rest (by AD)."""
+        z, u = ca.SX.sym("z", self.nx), ca.SX.sym("u", self.nu)
+        m = ca.SX.sym("m", self.n_model)
+        f = self.step(z, u, m)
+        jac = ca.Function("mpc_step_jac", [z, u, m], [ca.jacobian(f, z), ca.jacobian(f, u)])
+        A, B = jac(np.zeros(self.nx), np.zeros(self.nu), model_vector(p))
+        return np.asarray(A), np.asarray(B)
+
+    def output_matrix(self, p: PlantParams) -> np.ndarray:
+        """``C_y`` with ``y = C_y z`` (the cost outputs are linear in the state)."""
+        z = ca.SX.sym("z", self.nx)
+        m = ca.SX.sym("m", self.n_model)
+        Cy = ca.Function("Cy", [z, m], [ca.jacobian(self._y(z, m), z)])
+        return np.asarray(Cy(np.zeros(self.nx), model_vector(p)))
+
+
+def terminal_lqr(ocp: OCP, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+    """Terminal weight ``P`` (7 x 7) and gain ``K`` (2 x 7, ``u = -K z``) of the discrete LQR.
+
+    The LQR has the NMPC's stage cost (``dt W``, ``dt R``) and the NMPC's own
+    discrete model linearised upright.  It is solved on the part of the state
+    that is both relevant and controllable: positions ``x`` and ``phi`` do not
+    enter the dynamics or the cost and are dropped, and the uncontrollable
+    directions that remain are projected out (on the frictionless model the
+    horizontal momentum; on the no-slip model ``phi_dot - x_dot / r``).
+    """
+    A, B = ocp.linear_model(p)
+    Cy = ocp.output_matrix(p)
+    dt = ocp.cfg.dt
+    Q = dt * Cy.T @ ocp.cfg.weights.W @ Cy
+    R = dt * ocp.cfg.weights.R
+    idx = list(_REDUCED)
+    Ar, Br, Qr = A[np.ix_(idx, idx)], B[idx], Q[np.ix_(idx, idx)]
+    n = len(idx)
+    ctrb = np.hstack([np.linalg.matrix_power(Ar, k) @ Br for k in range(n)])
+    U, s, _ = np.linalg.svd(ctrb)
+    rank = int(np.sum(s > 1e-9 * s[0]))
+    T = U[:, :rank]
+    Ac, Bc, Qc = T.T @ Ar @ T, T.T @ Br, T.T @ Qr @ T
+    Pc = scipy.linalg.solve_discrete_are(Ac, Bc, Qc, R)
+    Kc = np.linalg.solve(R + Bc.T @ Pc @ Bc, Bc.T @ Pc @ Ac)
+    P = np.zeros((ocp.nx, ocp.nx))
+    K = np.zeros((ocp.nu, ocp.nx))
+    P[np.ix_(idx, idx)] = T @ Pc @ T.T
+    K[:, idx] = Kc @ T.T
+    P = 0.5 * (P + P.T)
+    log.debug("terminal LQR on %d of %d reduced states (model %s)", rank, n, ocp.cfg.model_surface)
+    return P, K
+
+
+def build_ocp(cfg: MPCConfig, structure: PlantParams) -> OCP:
+    """Build the problem once (``structure`` supplies ``friction_speed``; its numbers are parameters)."""
+    return OCP(cfg, structure)
+
+
+
