@@ -32,6 +32,7 @@ those of the run itself.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import asdict, dataclass
@@ -40,7 +41,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from mpc.problem import OCP, MPCConfig, build_ocp, terminal_lqr
+from mpc.problem import OCP, MPCConfig, MPCWeights, build_ocp, terminal_lqr
 from twr.params import PlantParams
 
 __all__ = ["StepStats", "MPCController", "make_nmpc", "summarize_stats"]
@@ -115,6 +116,8 @@ class MPCController:
         counted either way.
     ipopt_options
         Extra IPOPT options (e.g. ``{"max_iter": 0}`` to force failures in a test).
+    weights
+        Stage and terminal weights (default: ``ocp.cfg.weights``); parameters of the problem.
     """
 
     def __init__(
@@ -129,6 +132,7 @@ class MPCController:
         deadline_ms: float = 20.0,
         enforce_deadline: bool = False,
         ipopt_options: dict[str, Any] | None = None,
+        weights: MPCWeights | None = None,
     ) -> None:
         if method not in ("ipopt", "rti"):
             raise ValueError(f"method must be 'ipopt' or 'rti', got {method!r}")
@@ -142,12 +146,13 @@ class MPCController:
         self.sqp_iterations = int(sqp_iterations)
         self.deadline_ms = float(deadline_ms)
         self.enforce_deadline = enforce_deadline
-        self.P, self.K = terminal_lqr(ocp, model)
-        if ocp.cfg.weights.terminal == "none":
+        self.weights = weights or ocp.cfg.weights
+        self.P, self.K = terminal_lqr(ocp, model, self.weights)
+        if self.weights.terminal == "none":
             self.P = np.zeros_like(self.P)
         self.limits = np.array([model.i_max_drive, model.i_max_rw])
         self.lbw, self.ubw = ocp.input_bounds(model)
-        self._par_tail = ocp.parameters(np.zeros(ocp.nx), model, self.P)[ocp.nx:]
+        self._par_tail = ocp.parameters(np.zeros(ocp.nx), model, self.P, self.weights)[ocp.nx:]
         if method == "ipopt":
             opts = {"print_level": 0, "tol": 1e-8, "max_iter": 200, "sb": "yes",
                     "warm_start_init_point": "yes", "mu_init": 1e-3,
@@ -364,8 +369,14 @@ def make_nmpc(
     method: Method = "rti",
     **kwargs: Any,
 ) -> MPCController:
-    """An NMPC controller; problems are built once per (config, friction_speed) and shared."""
-    key = (cfg, model.friction_speed)
+    """An NMPC controller with ``cfg.weights``.
+
+    Problems are built once per structure (horizon, interval, integrator,
+    prediction model, ``friction_speed``) and shared: weights and model
+    parameters are parameters of the problem.
+    """
+    structure = dataclasses.replace(cfg, weights=MPCWeights())
+    key = (structure, model.friction_speed)
     if key not in _OCP_CACHE:
-        _OCP_CACHE[key] = build_ocp(cfg, model)
-    return MPCController(name, _OCP_CACHE[key], model, method, **kwargs)
+        _OCP_CACHE[key] = build_ocp(structure, model)
+    return MPCController(name, _OCP_CACHE[key], model, method, weights=cfg.weights, **kwargs)

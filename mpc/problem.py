@@ -20,8 +20,9 @@ kink never enters a derivative).
 
 The measured state, the model's physical parameters (every numeric
 :class:`~twr.params.PlantParams` field except the current limits, which are
-bounds) and the terminal weight ``P`` are **parameters** of one symbolic
-problem: changing the plant or the terminal weight does not rebuild anything.
+bounds), the terminal weight ``P`` and the stage weights are **parameters** of
+one symbolic problem: changing the plant or the weights rebuilds and recompiles
+nothing (``MPCConfig.weights`` only supplies the defaults).
 The friction law and the ``friction_speed`` choice are structural.
 
 The default terminal weight is the cost-to-go of the discrete-time LQR of the
@@ -198,7 +199,8 @@ class OCP:
         self.N, self.nx, self.nu = N, nx, nu
         self.nw = N * (nx + nu) + nx
         self.n_model = len(MODEL_FIELDS)
-        self.np_ = nx + self.n_model + nx * nx
+        self.n_weights = 7
+        self.np_ = nx + self.n_model + nx * nx + self.n_weights
 
         psym, model = _symbolic_plant(structure)
         z = ca.SX.sym("z", nx)
@@ -221,8 +223,9 @@ class OCP:
         w = ca.SX.sym("w", self.nw)
         par = ca.SX.sym("par", self.np_)
         z0, mvec = par[:nx], par[nx:nx + self.n_model]
-        P = ca.reshape(par[nx + self.n_model:], nx, nx)
-        Wc, Rc = ca.DM(cfg.weights.W), ca.DM(cfg.weights.R)
+        P = ca.reshape(par[nx + self.n_model:nx + self.n_model + nx * nx], nx, nx)
+        wts = par[nx + self.n_model + nx * nx:]
+        Wc, Rc = ca.diag(wts[:5]), ca.diag(wts[5:])
         X = [w[self.x_idx[k].tolist()] for k in range(N + 1)]
         U = [w[self.u_idx[k].tolist()] for k in range(N)]
         J = 0
@@ -274,9 +277,10 @@ class OCP:
         """
         return compiled(self._qp_data)
 
-    def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray) -> np.ndarray:
-        """The parameter vector: measured state, model parameters, terminal weight (column-major)."""
-        return np.concatenate([np.asarray(z0, float).ravel(), model_vector(p), np.asarray(P, float).ravel(order="F")])
+    def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray, weights: MPCWeights) -> np.ndarray:
+        """The parameter vector: measured state, model parameters, terminal weight (column-major), stage weights."""
+        return np.concatenate([np.asarray(z0, float).ravel(), model_vector(p), np.asarray(P, float).ravel(order="F"),
+                               np.diag(weights.W), np.diag(weights.R)])
 
     def input_bounds(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on ``w``: the current limits on every ``u_k``, free states."""
@@ -316,7 +320,7 @@ class OCP:
         return np.asarray(Cy(np.zeros(self.nx), model_vector(p)))
 
 
-def terminal_lqr(ocp: OCP, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
+def terminal_lqr(ocp: OCP, p: PlantParams, weights: MPCWeights | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Terminal weight ``P`` (7 x 7) and gain ``K`` (2 x 7, ``u = -K z``) of the discrete LQR.
 
     The LQR has the NMPC's stage cost (``dt W``, ``dt R``) and the NMPC's own
@@ -329,8 +333,9 @@ def terminal_lqr(ocp: OCP, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
     A, B = ocp.linear_model(p)
     Cy = ocp.output_matrix(p)
     dt = ocp.cfg.dt
-    Q = dt * Cy.T @ ocp.cfg.weights.W @ Cy
-    R = dt * ocp.cfg.weights.R
+    weights = weights or ocp.cfg.weights
+    Q = dt * Cy.T @ weights.W @ Cy
+    R = dt * weights.R
     idx = list(_REDUCED)
     Ar, Br, Qr = A[np.ix_(idx, idx)], B[idx], Q[np.ix_(idx, idx)]
     n = len(idx)

@@ -52,7 +52,8 @@ def test_long_horizon_nmpc_reproduces_lqr_first_move(surface: str) -> None:
     ctrl = make_nmpc("nmpc_long", cfg, GEARED, "ipopt")
     z0 = initial_state(0.2)
     u_mpc = ctrl(0.0, z0)
-    _, K = terminal_lqr(ctrl.ocp, GEARED)
+    _, K = terminal_lqr(ctrl.ocp, GEARED, weights)
+    np.testing.assert_allclose(K, ctrl.K)
     u_lqr = -K @ z0
     assert ctrl.stats[-1].success
     assert np.all(np.abs(u_lqr) < ctrl.limits)  # the bounds are inactive: the same problem
