@@ -60,6 +60,8 @@ INITIAL_TILT_DEG = 5.0
 """Fig. 11: "an initial tilt angle of approximately 5 deg" (true tilt, at rest)."""
 REDUCED_FRICTION_RW = 0.35
 """N m s/rad: half of Table 1's K_f,R, the variant in which the robot can balance at all (see CHOICES)."""
+LOCKED_DRIVE_FRICTION = 30.0
+"""N m s/rad: drive gear friction that ties the wheels to the body (time constant I_W / b = 6 ms)."""
 SETTLE_BAND_DEG = 0.5
 """Settled: within +-0.5 deg (10 % of the initial 5 deg) of the final mean tilt for the rest of the run."""
 
@@ -109,16 +111,25 @@ CHOICES: dict[str, str] = {
 
 
 def _dominant_period(t: np.ndarray, y: np.ndarray) -> float | None:
-    """Period (s) of the largest spectral peak in 0.3-12 Hz of the detrended second half of ``y``."""
+    """Period (s) of the resonant peak of the tilt spectrum, or ``None`` if there is none.
+
+    Welch estimate (20 s Hann segments, linear detrend) over the second half of
+    the run, band 0.3-12 Hz; a peak on the lowest bin of the band is no
+    resonance (the spectrum just rises towards low frequency: drift, not ringing).
+    """
+    from scipy.signal import welch
+
     half = t >= t[-1] / 2
-    if half.sum() < 128:
+    dt = float(t[1] - t[0])
+    nper = int(round(20.0 / dt))
+    if half.sum() < nper:
+        nper = int(half.sum()) // 2
+    if nper < 64:
         return None
-    yy = y[half] - np.polyval(np.polyfit(t[half], y[half], 1), t[half])
-    yy = yy * np.hanning(yy.size)
-    f = np.fft.rfftfreq(yy.size, t[1] - t[0])
-    P = np.abs(np.fft.rfft(yy)) ** 2
-    band = (f > 0.3) & (f < 12.0)
-    return float(1.0 / f[band][np.argmax(P[band])])
+    f, P = welch(y[half], fs=1.0 / dt, nperseg=nper, detrend="linear")
+    band = np.flatnonzero((f >= 0.3) & (f <= 12.0))
+    k = band[np.argmax(P[band])]
+    return None if k == band[0] else float(1.0 / f[k])
 
 
 def run_metrics(run: SampledRun, p: PlantParams) -> dict[str, Any]:
@@ -138,7 +149,7 @@ def run_metrics(run: SampledRun, p: PlantParams) -> dict[str, Any]:
         "t_fall_s": R.t_fall,
         "duration_s": float(t[-1]),
         "settling_time_s": settled,
-        "oscillation_period_s": None if R.fell else _dominant_period(t, th),
+        "oscillation_period_s": _dominant_period(t, th) if not R.fell else None,
         "final_tilt_deg": None if R.fell else final,
         "final_measured_tilt_deg": None if R.fell else float(np.mean(th_m[tail])),
         "tilt_std_deg": None if R.fell else float(np.std(th[tail])),
@@ -282,24 +293,37 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
         gain = design_rig_controller(RW_AUGMENTED, p_nom).gain
         # Tire slip as the simple tire effect: mu = k v_r with k = 3 s/m (a stiff tire; much stiffer
         # traction needs a smaller RK4 step than 2.5 ms) and the paper's ice law (slope 0.2 s/m).
-        for surf_key, surf in (("no_slip", get_surface("no_slip")), ("tire_k3", linear_traction_surface(3.0)),
-                               ("ice", get_surface("ice")), ("rig", get_surface(rig))):
-            run, m = _one(RW_AUGMENTED, p_nom, p_true, surf, BASE_SEED, short)
-            lm = loop_modes(p_nom, surf, gain, SENSOR.delay_steps)
+        # "no_slip_locked_drive": gear friction 30 N m s/rad ties the wheels to the body, so the robot
+        # pivots about the contact point (the paper's explanation of Sec. 5.2).
+        for surf_key, surf, b_drive in (("no_slip", get_surface("no_slip"), None),
+                                        ("tire_k3", linear_traction_surface(3.0), None),
+                                        ("ice", get_surface("ice"), None),
+                                        ("no_slip_locked_drive", get_surface("no_slip"), LOCKED_DRIVE_FRICTION),
+                                        ("rig", get_surface(rig), None)):
+            pt = p_true if b_drive is None else dataclasses.replace(p_true, b_drive=b_drive)
+            run, m = _one(RW_AUGMENTED, p_nom, pt, surf, BASE_SEED, cfg)
+            lm = loop_modes(pt if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive), surf, gain,
+                            SENSOR.delay_steps)
             m.update(linear_period_s=lm.period_s, linear_damping=lm.damping, linear_stable=lm.stable,
                      linear_spectral_radius=lm.spectral_radius)
             # the same without imbalance and sensor errors: is the contact alone the problem?
-            _, m_ideal = _one(RW_AUGMENTED, p_nom, p_nom, surf, BASE_SEED, short, sensor=SensorModel())
+            p_ideal = p_nom if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive)
+            _, m_ideal = _one(RW_AUGMENTED, p_nom, p_ideal, surf, BASE_SEED, cfg, sensor=SensorModel())
             m["ideal_fell"], m["ideal_t_fall_s"] = m_ideal["fell"], m_ideal["t_fall_s"]
             sec52[f"{vname}/{surf_key}"] = m
-            if surf_key == "no_slip":
-                series[f"sec52/{vname}"] = _series(run)
+            if surf_key in ("no_slip", "no_slip_locked_drive"):
+                series[f"sec52/{vname}/{surf_key}"] = _series(run)
     out["sec52"] = sec52
     # Effective inertia: about the axle (rig) and about the contact point (no slip, rolling).
     p = resolve(CONFIGURATION)
-    out["inertia"] = {"I_O_axle": p.I_O, "I_contact": p.I_P + p.m_P * (p.c_P + p.r) ** 2 + p.m_W * p.r**2 + p.I_W,
-                      "note": "I_contact = I_P + m_P (c_P + r)^2 + m_W r^2 + I_W: the upright robot rolling "
-                              "about the contact point with the wheels following the body (drive idle)."}
+    out["inertia"] = {
+        "I_O_axle": p.I_O,
+        "I_contact_locked": p.I_P + p.m_P * (p.c_P + p.r) ** 2 + p.m_W * p.r**2 + p.I_W,
+        "I_free_rolling": p.I_O - p.a**2 / p.m_O,
+        "note": "Inertia the RW torque turns the body against: about the fixed axle on the rig (I_O); about the "
+                "contact point if the wheels are locked to the body (I_P + m_P (c_P + r)^2 + m_W r^2 + I_W); "
+                "I_O - a^2 / m_O if the wheels roll freely (no-slip, Eqs. 5-6 with T_M = 0).",
+    }
 
     out["runs"] = runs
     out["benchmark"] = benchmark(repeats=1 if quick else 3)

@@ -1,0 +1,428 @@
+"""The "Section 5 replica" section of the reproduce_paper report.
+
+:func:`add_section5` takes the plain data of :func:`study.section5.run_section5`
+(or :func:`study.section5.load`), adds text, figures like Figs. 11 and 12 and
+the tables to a :class:`reports.pdf.Report`, and returns the Sec. 5 claims,
+each computed from the data (``holds`` is never written by hand).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["add_section5", "section5_claims", "PAPER"]
+
+PAPER = {
+    "reduced_fall_s": 38.0,  # Sec. 5.1: "falls after about 38 seconds"
+    "augmented_balance_s": 600.0,  # "over 10 minutes"
+    "period_s": 0.4,  # "a period of about 0.4 seconds"
+    "no_slip_fail_s": 10.0,  # Sec. 5.2: "unable to keep the robot balanced for longer than 10 seconds"
+    "reduced_settle_s": 5.0,  # "reaching steady state within 5 and 15 seconds respectively"
+    "augmented_settle_s": 15.0,
+}
+VARIANTS = {"table1": "Table 1 RW (K_f,R = 0.7 N m s/rad)", "reduced_friction_rw": "RW friction halved (0.35 N m s/rad)"}
+CTRL = {"rw_reduced": "reduced [θ, θ̇, ω]", "rw_augmented": "augmented [+∫ω]"}
+PERIOD_TOLERANCE = 0.25  # "about 0.4 s": within +-25 %
+
+
+def _f(x: float | None, fmt: str = ".2f", none: str = "-") -> str:
+    return none if x is None else format(x, fmt)
+
+
+def _outcome(m: dict[str, Any]) -> str:
+    return f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else f"balanced {m['duration_s']:.0f} s"
+
+
+def _mode(results: dict[str, Any], variant: str, ctrl: str, delay: int) -> dict[str, Any]:
+    return next(d for d in results["delay_sweep"] if d["variant"] == variant and d["controller"] == ctrl and d["delay_steps"] == delay)
+
+
+# --------------------------------------------------------------------------- #
+# claims                                                                       #
+# --------------------------------------------------------------------------- #
+
+
+def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
+    """The claims of Sec. 5, each with ``holds`` computed from ``results``."""
+    claims: list[dict[str, Any]] = []
+    dur = results["duration_s"]
+    quick = f" (--quick: runs shortened to {dur:.0f} s)" if results["quick"] else ""
+    delay = results["sensor"]["delay_steps"][1]
+
+    def add(cid: str, text: str, conf: str, holds: bool, evidence: str) -> None:
+        claims.append({"id": cid, "text": text, "configuration": conf, "holds": bool(holds), "evidence": evidence + quick})
+
+    for v in VARIANTS:
+        red, aug = results["seed_sweep"][f"{v}/rw_reduced"], results["seed_sweep"][f"{v}/rw_augmented"]
+        seeds = ", ".join(str(m["seed"]) for m in red)
+        fall_red = [m["t_fall_s"] for m in red]
+        add("s5-reduced-falls-60s", "The reduced RW controller [θ, θ̇, ω] falls within 60 s (paper: after about 38 s).",
+            v, all(m["fell"] and m["t_fall_s"] <= 60.0 for m in red),
+            f"time to fall over seeds {seeds}: " + ", ".join(_f(t, ".2f", "no fall") for t in fall_red) + " s")
+        add("s5-augmented-balances-10min", "The augmented RW controller (+ ∫ω) balances for 10 minutes.", v,
+            all(not m["fell"] and m["duration_s"] >= 600.0 - 1e-9 for m in aug),
+            "over seeds " + seeds + ": " + ", ".join(_outcome(m) for m in aug))
+        add("s5-augmented-outlasts-reduced", "The augmented controller stays up longer than the reduced one (every seed).",
+            v, all((not a["fell"]) and r["fell"] or (a["fell"] and r["fell"] and a["t_fall_s"] > r["t_fall_s"])
+                   for a, r in zip(aug, red, strict=False)),
+            "reduced: " + ", ".join(_outcome(m) for m in red) + "; augmented: " + ", ".join(_outcome(m) for m in aug))
+        r0, a0 = results["runs"][f"{v}/rw_reduced"], results["runs"][f"{v}/rw_augmented"]
+        add("s5-reduced-settles-5s", "The reduced controller reaches steady state within about 5 s.", v,
+            (not r0["fell"]) and r0["settling_time_s"] is not None and r0["settling_time_s"] <= PAPER["reduced_settle_s"],
+            f"settling (±0.5° of the final tilt): {_f(r0['settling_time_s'])} s; {_outcome(r0)}")
+        add("s5-augmented-settles-15s", "The augmented controller reaches steady state within about 15 s.", v,
+            (not a0["fell"]) and a0["settling_time_s"] is not None and a0["settling_time_s"] <= PAPER["augmented_settle_s"],
+            f"settling: {_f(a0['settling_time_s'])} s; {_outcome(a0)}")
+        bal = results["balance_tilt_deg"]
+        add("s5-augmented-true-balance", "The augmented controller settles at the true balance tilt (3°) with the RW at rest.",
+            v, (not a0["fell"]) and abs(a0["final_tilt_deg"] - bal) < 0.25 and abs(a0["final_rw_speed_rad_s"]) < 1.0,
+            f"final true tilt {_f(a0['final_tilt_deg'])}° (measured {_f(a0['final_measured_tilt_deg'])}°), "
+            f"RW {_f(a0['final_rw_speed_rad_s'], '.1f')} rad/s")
+        add("s5-reduced-spins-rw", "Without the integral the steady state keeps the RW spinning (|ω| > 5 rad/s), "
+            "using up RW speed range; the augmented controller returns it to rest.", v,
+            (not r0["fell"]) and (not a0["fell"]) and abs(r0["final_rw_speed_rad_s"]) > 5.0 and abs(a0["final_rw_speed_rad_s"]) < 1.0,
+            f"final RW speed: reduced {_f(r0['final_rw_speed_rad_s'], '.1f')} rad/s "
+            f"({_f(r0['rw_friction_speed_limit_rad_s'], '.0f')} rad/s limit), augmented {_f(a0['final_rw_speed_rad_s'], '.1f')} rad/s")
+        mode = _mode(results, v, "rw_augmented", delay)
+        add("s5-period-0.4s", f"The delay-induced oscillation has a period of about 0.4 s (±{PERIOD_TOLERANCE:.0%}), "
+            f"with the modelled {20 * delay} ms tilt-rate delay.", v,
+            mode["period_s"] is not None and abs(mode["period_s"] - PAPER["period_s"]) <= PERIOD_TOLERANCE * PAPER["period_s"],
+            f"least-damped mode of the linearised loop: period {_f(mode['period_s'], '.3f')} s, damping "
+            f"{_f(mode['damping'])}; tilt spectrum peak {_f(a0['oscillation_period_s'], '.2f', 'none')} s; "
+            + "; ".join(f"{d['delay_ms']:.0f} ms: {_f(d['period_s'], '.2f')} s ({'stable' if d['stable'] else 'unstable'})"
+                        for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == "rw_augmented"))
+        s52 = results["sec52"]
+        ns, lk, rg = s52[f"{v}/no_slip"], s52[f"{v}/no_slip_locked_drive"], s52[f"{v}/rig"]
+        add("s5-no-slip-fails-10s", "Sec. 5.2: the augmented controller, not retuned, fails within 10 s on the no-slip "
+            "surface (wheels rolling, drive idle).", v, ns["fell"] and ns["t_fall_s"] <= PAPER["no_slip_fail_s"],
+            f"{_outcome(ns)}; without sensor errors and imbalance: {'fell at {:.2f} s'.format(ns['ideal_t_fall_s']) if ns['ideal_fell'] else 'balanced'}; "
+            f"max RW speed {ns['max_rw_speed_fraction']:.0%} of its limit")
+        add("s5-no-slip-locked-fails-10s", "Sec. 5.2 with the wheels tied to the body (robot pivots about the contact "
+            "point): the augmented controller fails within 10 s.", v, lk["fell"] and lk["t_fall_s"] <= PAPER["no_slip_fail_s"],
+            f"{_outcome(lk)}; ideal sensors: {'fell at {:.2f} s'.format(lk['ideal_t_fall_s']) if lk['ideal_fell'] else 'balanced'}")
+        add("s5-no-slip-period-longer", "On the ground the oscillation period is longer than on the rig "
+            "(linearised loop, wheels rolling).", v,
+            ns["linear_period_s"] is not None and rg["linear_period_s"] is not None and ns["linear_period_s"] > rg["linear_period_s"],
+            f"period: rig {_f(rg['linear_period_s'], '.3f')} s, no-slip rolling {_f(ns['linear_period_s'], '.3f')} s, "
+            f"no-slip locked drive {_f(lk['linear_period_s'], '.3f')} s")
+        tk, ice = s52[f"{v}/tire_k3"], s52[f"{v}/ice"]
+        add("s5-tire-slip-no-change", "A simple tire-slip effect (μ = 3 v_r, or the ice law) does not change the "
+            "no-slip outcome.", v, tk["fell"] == ns["fell"] and ice["fell"] == ns["fell"],
+            f"no-slip: {_outcome(ns)}; tire k = 3 s/m: {_outcome(tk)}; ice: {_outcome(ice)}")
+
+    drive = {k: results["runs"][k] for k in ("drive/eq3", "drive/eq3+backemf", "drive/lossless+backemf")}
+
+    def saturated(m: dict[str, Any]) -> bool:
+        limits = [x for x in (m.get("friction_wheel_speed_limit_rad_s"), m.get("no_load_wheel_speed_rad_s")) if x]
+        return m["fell"] and m["max_wheel_rel_speed_rad_s"] >= 0.95 * min(limits)
+
+    add("s5-drive-wheels-saturate", "Used as reaction wheels (RW idle), the drive wheels reach their speed limit and "
+        "the robot falls (Eq. 3 alone, with the back-EMF limit, and with lossless gears and the back-EMF limit).",
+        "table1", all(saturated(m) for m in drive.values()),
+        "; ".join(f"{k.split('/', 1)[1]}: {_outcome(m)}, max wheel speed {m['max_wheel_rel_speed_rad_s']:.1f} rad/s "
+                  f"(friction limit {_f(m['friction_wheel_speed_limit_rad_s'], '.1f')}, back-EMF limit "
+                  f"{_f(m['no_load_wheel_speed_rad_s'], '.1f')})" for k, m in drive.items()))
+    m = drive["drive/lossless+backemf"]
+    add("s5-backemf-binds", "With lossless gears, the back-EMF (not friction) is what stops the drive wheels: they "
+        "reach the no-load speed V_s / (k_e N).", "table1",
+        m["fell"] and m["max_wheel_rel_speed_rad_s"] >= 0.95 * m["no_load_wheel_speed_rad_s"],
+        f"max relative wheel speed {m['max_wheel_rel_speed_rad_s']:.1f} rad/s, no-load speed {m['no_load_wheel_speed_rad_s']:.1f} rad/s")
+    b = results["benchmark"]
+    add("s5-10min-run-seconds", "A 10-minute run at 50 Hz (30,000 periods) takes seconds, not minutes.", "table1",
+        b["best_wall_s"] < 10.0, f"best of {b['repeats']}: {b['best_wall_s']:.3f} s; first call with compilation {b['first_call_s']:.2f} s")
+    return claims
+
+
+# --------------------------------------------------------------------------- #
+# figures                                                                      #
+# --------------------------------------------------------------------------- #
+
+
+def _fig11(results: dict[str, Any], window_s: float = 30.0):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 2, figsize=(9.0, 5.4), sharex=True)
+    for j, v in enumerate(VARIANTS):
+        for ctrl, colour in (("rw_reduced", "tab:red"), ("rw_augmented", "tab:blue")):
+            s = results["series"][f"{v}/{ctrl}"]
+            k = s["t"] <= window_s
+            ax[0, j].plot(s["t"][k], s["theta_meas_deg"][k], color=colour, lw=0.7, label=f"{CTRL[ctrl]} (measured)")
+            ax[0, j].plot(s["t"][k], s["theta_deg"][k], color=colour, lw=0.7, ls=":", label=f"{CTRL[ctrl]} (true)")
+            ax[1, j].plot(s["t"][k], s["omega"][k], color=colour, lw=0.8, label=CTRL[ctrl])
+        ax[0, j].axhline(results["balance_tilt_deg"], color="k", lw=0.5, ls="--")
+        ax[0, j].set_title(VARIANTS[v], fontsize=9)
+        ax[0, j].set_ylim(-10, 12)
+        ax[1, j].set_xlabel("t (s)")
+    ax[0, 0].set_ylabel("tilt (deg)")
+    ax[1, 0].set_ylabel("RW speed ω (rad/s)")
+    ax[0, 0].legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
+def _fig_sweeps(results: dict[str, Any]):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(9.0, 3.2))
+    dur = results["duration_s"]
+    for ctrl, colour in (("rw_reduced", "tab:red"), ("rw_augmented", "tab:blue")):
+        rows = [m for m in results["friction_sweep"] if m["controller"] == ctrl]
+        b = [m["b_rw"] for m in rows]
+        t = [m["t_fall_s"] if m["fell"] else dur for m in rows]
+        ax[0].semilogy(b, t, "o-", color=colour, label=CTRL[ctrl])
+    ax[0].axhline(PAPER["reduced_fall_s"], color="tab:red", ls=":", lw=0.8, label="paper: reduced falls at 38 s")
+    ax[0].set_xlabel("RW gear friction K_f,R (N m s/rad)")
+    ax[0].set_ylabel(f"time to fall (s; {dur:.0f} = balanced)")
+    ax[0].legend(fontsize=7)
+    for v, ls in (("table1", "-"), ("reduced_friction_rw", "--")):
+        for ctrl, colour in (("rw_reduced", "tab:red"), ("rw_augmented", "tab:blue")):
+            rows = [d for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == ctrl and d["delay_steps"] > 0]
+            ax[1].plot([d["delay_ms"] for d in rows], [d["period_s"] for d in rows], ls, color=colour, marker="o",
+                       label=f"{CTRL[ctrl]}, {v}")
+            for d in rows:
+                if not d["stable"]:
+                    ax[1].plot(d["delay_ms"], d["period_s"], "x", color="k")
+    ax[1].axhline(PAPER["period_s"], color="k", ls=":", lw=0.8, label="paper: 0.4 s")
+    ax[1].set_xlabel("tilt-rate delay (ms); x = loop unstable")
+    ax[1].set_ylabel("least-damped mode period (s)")
+    ax[1].legend(fontsize=6)
+    fig.tight_layout()
+    return fig
+
+
+def _fig_drive(results: dict[str, Any]):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(9.0, 3.0))
+    for key, colour in (("drive/eq3", "tab:green"), ("drive/eq3+backemf", "tab:olive"),
+                        ("drive/lossless+backemf", "tab:purple")):
+        s = results["series"][key]
+        k = s["t"] <= 5.0
+        ax[0].plot(s["t"][k], s["theta_deg"][k], color=colour, lw=0.8, label=key.split("/", 1)[1])
+        ax[1].plot(s["t"][k], s["phi_dot"][k] - s["theta_dot"][k], color=colour, lw=0.8)
+    m = results["runs"]["drive/eq3"]
+    for sign in (1, -1):
+        ax[1].axhline(sign * m["friction_wheel_speed_limit_rad_s"], color="tab:green", ls=":", lw=0.8,
+                      label="±friction limit (Table 1)" if sign > 0 else None)
+        ax[1].axhline(sign * results["voltage_drive"]["no_load_wheel_speed_rad_s"], color="tab:purple", ls=":", lw=0.8,
+                      label="±back-EMF limit (72 V)" if sign > 0 else None)
+    ax[0].set_ylabel("true tilt (deg)")
+    ax[0].set_ylim(-50, 50)
+    ax[1].set_ylabel("wheel speed rel. body (rad/s)")
+    for a in ax:
+        a.set_xlabel("t (s)")
+    ax[0].legend(fontsize=7)
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _fig12(results: dict[str, Any], window_s: float = 20.0):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 2, figsize=(9.0, 5.0), sharex=True)
+    for j, v in enumerate(VARIANTS):
+        for key, colour, label in (("no_slip", "tab:blue", "no-slip, wheels rolling"),
+                                   ("no_slip_locked_drive", "tab:orange", "no-slip, wheels tied to body")):
+            s = results["series"][f"sec52/{v}/{key}"]
+            k = s["t"] <= window_s
+            ax[0, j].plot(s["t"][k], s["theta_meas_deg"][k], color=colour, lw=0.7, label=label)
+            ax[1, j].plot(s["t"][k], s["omega"][k], color=colour, lw=0.7)
+        ax[0, j].set_title(VARIANTS[v], fontsize=9)
+        ax[0, j].set_ylim(-50, 50)
+        ax[1, j].set_xlabel("t (s)")
+    ax[0, 0].set_ylabel("measured tilt (deg)")
+    ax[1, 0].set_ylabel("RW speed ω (rad/s)")
+    ax[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------- #
+# the section                                                                  #
+# --------------------------------------------------------------------------- #
+
+
+def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
+    """Add the "Section 5 replica" to ``report`` (a :class:`reports.pdf.Report`); return the claims.
+
+    Parameters
+    ----------
+    report
+        The report being built.
+    results
+        From :func:`study.section5.run_section5` or :func:`study.section5.load`.
+
+    Returns
+    -------
+    list of dict
+        Claims with keys ``id`` (``s5-...``), ``text``, ``configuration``,
+        ``holds`` (computed) and ``evidence``.
+    """
+    claims = section5_claims(results)
+    dur = results["duration_s"]
+    runs, s52, inertia = results["runs"], results["sec52"], results["inertia"]
+    report.heading("Section 5 replica: the test rig, 50 Hz control and sensor errors")
+    if results["quick"]:
+        report.paragraph(f"<b>--quick:</b> the 10-minute runs of this section were shortened to {dur:.0f} s and "
+                         f"{results['n_seeds']} seeds; claims about 10 minutes cannot hold in this mode.")
+    report.paragraph(
+        "Sec. 5 reports experiments on the real robot. They are rerun here in simulation. The plant is the "
+        "<i>rig</i>: bearings on the drive axles carry the robot, the axle is fixed and the drive wheels and the RW "
+        "spin freely (I_O θ̈ = a g sin(θ+β) − T_M − T_R, I_W φ̈ = T_M, I_R ω̇ = T_R). It is checked against an "
+        "independent SymPy derivation, by energy conservation and the power balance (tests/test_rig.py). β is a "
+        "COM offset (PlantParams.com_offset, default 0, honoured by every model) that gives the 3° imbalance. "
+        "The controllers run at 50 Hz with a zero-order hold and see a seeded sensor model (bias, drift, noise, "
+        "delay line) in a compiled closed loop (twr/sampled.py). The controllers are the reduced [θ, θ̇, ω] and "
+        "the augmented [θ, θ̇, ω, ∫ω] LQR, designed with python-control on the CasADi linearisation of the rig. "
+        f"Configuration '{results['configuration']}'; seeds {results['base_seed']}…"
+        f"{results['base_seed'] + results['n_seeds'] - 1}, all recorded in section5.json.")
+    report.paragraph("<b>Modelling choices</b> (each is a guess where the paper gives no value):")
+    report.bullets([f"<b>{k}</b>: {v}" for k, v in results["choices"].items()])
+
+    # -- Sec. 5.1 -----------------------------------------------------------
+    report.heading("5.1 Frictionless rig: reduced and augmented RW controllers", level=2)
+    seed = results["base_seed"]
+    report.figure(_fig11(results), "Like Fig. 11: measured (solid) and true (dotted) tilt and RW speed after a 5° "
+                  f"initial tilt, first 30 s of the {dur:.0f} s runs (seed {seed}). Dashed: the true balance tilt, 3°. "
+                  "Left: Table 1's RW friction; right: the friction halved.")
+    rows = []
+    for v in VARIANTS:
+        for ctrl in CTRL:
+            for suffix, label in (("", "3° imbalance"), ("/balance_-3deg", "−3° imbalance"), ("/ideal", "ideal sensors, no imbalance")):
+                m = runs[f"{v}/{ctrl}{suffix}"]
+                mode = _mode(results, v, ctrl, results["sensor"]["delay_steps"][1] if suffix != "/ideal" else 0)
+                rows.append([VARIANTS[v].split(" (")[0], CTRL[ctrl], label, _outcome(m), _f(m["settling_time_s"]),
+                             _f(m["oscillation_period_s"], ".2f", "none"),
+                             f"{_f(mode['period_s'], '.2f')} / {_f(mode['damping'])}",
+                             _f(m["final_tilt_deg"]), _f(m["final_measured_tilt_deg"]), _f(m["final_rw_speed_rad_s"], ".1f"),
+                             f"{m['max_rw_speed_fraction']:.0%}"])
+    report.table(["RW", "controller", "case", "outcome", "settling (s)", "tilt spectrum peak (s)",
+                  "loop mode period (s) / damping", "final tilt (°)", "final measured (°)", "final ω (rad/s)",
+                  "max RW speed / limit"], rows,
+                 caption=f"Sec. 5.1 runs ({dur:.0f} s; ideal runs 120 s or shorter). Paper: the reduced controller "
+                 "settles in about 5 s and falls after about 38 s, the augmented one settles in about 15 s and balances "
+                 "for over 10 minutes; oscillation period about 0.4 s. 'Loop mode' is the least-damped complex mode of "
+                 "the linearised 50 Hz loop with the modelled delay (none for the ideal case).",
+                 col_widths=[1.2, 1.3, 1.4, 1.2, 0.8, 0.9, 1.1, 0.7, 0.8, 0.8, 0.8])
+    seed_rows = []
+    for key, ms in results["seed_sweep"].items():
+        v, ctrl = key.split("/")
+        seed_rows.append([VARIANTS[v].split(" (")[0], CTRL[ctrl]] + [_outcome(m) for m in ms])
+    report.table(["RW", "controller"] + [f"seed {results['base_seed'] + i}" for i in range(results["n_seeds"])], seed_rows,
+                 caption="Outcome over the seeds of the sensor errors.")
+    report.figure(_fig_sweeps(results), "Left: time to fall against the RW gear friction (which sets the RW speed limit "
+                  f"30 N m / K_f,R), seed {seed}, both controllers redesigned for each friction. Right: period of the "
+                  "least-damped mode of the linearised 50 Hz loop against the tilt-rate delay; x: the loop is "
+                  "unstable there (a fall or a saturation-bounded limit cycle).")
+    t1 = runs["table1/rw_augmented"]
+    v2r, v2a = runs["reduced_friction_rw/rw_reduced"], runs["reduced_friction_rw/rw_augmented"]
+    report.paragraph(
+        "<b>Why the figures differ from the paper's.</b> With Table 1's RW friction (0.7 N m s/rad) Eq. 3 caps the RW "
+        f"at 30 N m / 0.7 = 43 rad/s relative to the body, 2.1 N m s of angular momentum. The 3° imbalance needs "
+        f"a g sin 3° = 4.4 N m until the body leans over to its balance point, and drains that in about 0.5 s, so "
+        f"both controllers fall in about {t1['t_fall_s']:.1f} s. Without the imbalance and sensor errors both recover "
+        "from 5°, close to the RW limit. The paper's robot balanced, so its RW had more speed range than Table 1 "
+        "implies. With the friction halved (86 rad/s) both controllers balance for the whole run in the model. "
+        f"The reduced one gets there by holding the RW at {v2r['final_rw_speed_rad_s']:.0f} rad/s, "
+        f"{abs(v2r['final_rw_speed_rad_s']) / v2r['rw_friction_speed_limit_rad_s']:.0%} of its limit. With friction "
+        "in the RW, a reduced controller under a constant imbalance has an equilibrium: true tilt at the balance "
+        "point, RW torque zero, RW speed proportional to the measured tilt offset. So it only falls if that speed, "
+        "plus the transient, goes beyond the limit. The augmented one drives the RW back to rest "
+        f"({v2a['final_rw_speed_rad_s']:.1f} rad/s) and settles at the true balance tilt "
+        f"({v2a['final_tilt_deg']:.2f}°; measured {v2a['final_measured_tilt_deg']:.2f}°, i.e. imbalance plus the "
+        "+1° bias and the drift). The paper gives the same reason, the missing integral. The friction sweep "
+        "shows the paper's ordering (the reduced controller falls, the augmented one balances) for "
+        "K_f,R between about 0.4 and 0.5 N m s/rad. There the reduced controller falls within seconds, not after "
+        "38 s. A fall after tens of seconds needs a slow process, such as IMU drift, that carries the "
+        "equilibrium RW speed across the limit. That depends on values nobody has measured, so it was not fitted.")
+    d1 = _mode(results, "reduced_friction_rw", "rw_augmented", results["sensor"]["delay_steps"][1])
+    near = [d for d in results["delay_sweep"] if d["variant"] == "reduced_friction_rw" and d["controller"] == "rw_augmented"
+            and d["period_s"] is not None and abs(d["period_s"] - 0.4) <= 0.1]
+    report.paragraph(
+        "<b>The 0.4 s oscillation.</b> With the a-priori delay of one period (20 ms), the least-damped mode of the "
+        f"linearised loop has a period of {d1['period_s']:.2f} s and a damping of {d1['damping']:.2f}. It is well "
+        "damped, so the noise-driven tilt shows no clear 0.4 s line. Its spectral peak is the slow tilt-RW mode "
+        "(about 1.2 s). The period grows with the delay (right panel). It reaches about 0.4 s at "
+        + (", ".join(f"{d['delay_ms']:.0f} ms" for d in near) if near else "no delay of the sweep")
+        + ", where the linear loop is unstable. There the oscillation is a limit cycle bounded by the current and "
+        "RW-speed limits. That fits the paper's 'significant oscillations' put down to the delay, if the real "
+        "loop delay was 60-80 ms (IMU filtering, bus latency), not the 20 ms modelled here.")
+
+    # -- drive wheels --------------------------------------------------------
+    report.heading("5.1 The drive wheels as reaction wheels", level=2)
+    report.figure(_fig_drive(results), "Drive wheels as reaction wheels on the rig (controller [θ, θ̇, φ̇], RW idle, "
+                  "3° imbalance, sensor model): true tilt and wheel speed relative to the body, with Table 1's gear "
+                  "friction (Eq. 3), plus the back-EMF limit of a 72 V Segway-class drive, and with lossless gears "
+                  "and the back-EMF limit.")
+    drows = []
+    for key in ("drive/eq3", "drive/eq3+backemf", "drive/lossless+backemf", "drive/lossless+backemf/no_imbalance"):
+        m = runs[key]
+        drows.append([key.split("/", 1)[1], _outcome(m), f"{m['max_wheel_rel_speed_rad_s']:.1f}",
+                      _f(m["friction_wheel_speed_limit_rad_s"], ".1f"), _f(m["no_load_wheel_speed_rad_s"], ".1f")])
+    report.table(["drive model", "outcome", "max wheel speed (rad/s)", "friction limit 15 N m / K_f (rad/s)",
+                  "back-EMF limit V_s / (k_e N) (rad/s)"], drows, caption="Drive wheels as reaction wheels.")
+    report.paragraph(
+        "With Table 1's gear friction (2 x 1.4 N m s/rad), the full 15 N m is gone at a relative wheel speed of "
+        "5.4 rad/s. The wheels saturate within a fraction of a second and the back-EMF never comes into play. With "
+        "lossless gears the back-EMF of the 24:1 drive is what stops them: the voltage runs out at 48 rad/s "
+        "(k_e N = 1.5 V s/rad at 72 V). The robot then falls a little later. Even without any imbalance, IMU drift "
+        "alone walks the wheels to that speed within minutes. Either way the drive wheels fail as reaction wheels, as "
+        "the paper found. Its mechanism (back-EMF, because of the gear ratio of 24) is the one that binds "
+        "once the gear friction is small.")
+
+    # -- Sec. 5.2 -----------------------------------------------------------
+    report.heading("5.2 The augmented controller on the no-slip surface", level=2)
+    report.figure(_fig12(results), "Like Fig. 12: the augmented controller, designed on the rig and not retuned, on "
+                  "the no-slip surface with the same sensor model and imbalance. Blue: wheels free to roll (drive "
+                  "idle, Table 1 gear friction). Orange: wheels tied to the body (gear friction 30 N m s/rad), so "
+                  "the robot pivots about the contact point.")
+    srows = []
+    for v in VARIANTS:
+        for key, label in (("rig", "rig"), ("no_slip", "no-slip, rolling"), ("tire_k3", "tire slip μ = 3 v_r"),
+                           ("ice", "ice law (Eq. 2)"), ("no_slip_locked_drive", "no-slip, wheels tied to body")):
+            m = s52[f"{v}/{key}"]
+            srows.append([VARIANTS[v].split(" (")[0], label, _outcome(m),
+                          "fell at {:.2f} s".format(m["ideal_t_fall_s"]) if m["ideal_fell"] else "balanced",
+                          f"{_f(m['linear_period_s'], '.3f')} / {_f(m['linear_damping'])}",
+                          "yes" if m["linear_stable"] else "no", f"{m['max_rw_speed_fraction']:.0%}"])
+    report.table(["RW", "contact", "outcome", "ideal sensors, no imbalance", "loop mode period (s) / damping",
+                  "linear loop stable", "max RW speed / limit"], srows,
+                 caption=f"Sec. 5.2 ({dur:.0f} s runs). Paper: fails within about 10 s, with a longer oscillation "
+                 "period than on the rig.")
+    ns = s52["reduced_friction_rw/no_slip"]
+    lk = s52["reduced_friction_rw/no_slip_locked_drive"]
+    report.paragraph(
+        "<b>What the model predicts.</b> The inertia the RW torque has to turn depends on what the wheels do: "
+        f"{inertia['I_O_axle']:.2f} kg m² about the fixed axle (rig), {inertia['I_free_rolling']:.2f} kg m² if "
+        f"the wheels roll freely, {inertia['I_contact_locked']:.2f} kg m² if they are tied to the body and the robot "
+        "pivots about the contact point (the paper's explanation). If the wheels roll, the rig-tuned loop "
+        f"becomes faster, not slower: period {_f(ns['linear_period_s'], '.2f')} s against the rig's "
+        f"{_f(s52['reduced_friction_rw/rig']['linear_period_s'], '.2f')} s. It is linearly unstable, and in "
+        f"the nonlinear model it ends in a limit cycle ({_outcome(ns)}; RW up to {ns['max_rw_speed_fraction']:.0%} "
+        "of its limit). If the wheels are tied to the body, the period is longer "
+        f"({_f(lk['linear_period_s'], '.2f')} s) and the robot falls ({_outcome(lk)}), even with ideal sensors. "
+        "That matches the paper's account of Sec. 5.2. A geared (24:1), back-driven Segway drive with Table 1's "
+        "friction sits between the two cases. A simple tire effect, a finite slip stiffness (μ = 3 v_r) "
+        "or the ice law, changes little: the tire compliance is far faster than the balance loop. A contact "
+        "patch that moves the pivot would act like the tied-wheel case: more inertia, slower and less stable.")
+
+    report.heading("Section 5 claims", level=2)
+    report.table(["id", "claim", "configuration", "holds", "evidence"],
+                 [[c["id"], c["text"], c["configuration"], "PASS" if c["holds"] else "FAIL", c["evidence"]] for c in claims],
+                 col_widths=[1.3, 2.6, 1.0, 0.6, 3.5],
+                 highlight={(i, 3): "#c8e6c9" if c["holds"] else "#ffcdd2" for i, c in enumerate(claims)})
+    b = results["benchmark"]
+    a2 = runs["reduced_friction_rw/rw_augmented"]
+    r1 = results["seed_sweep"]["table1/rw_reduced"]
+    report.paragraph(
+        "<b>Closing note: the figures next to the paper's.</b> Reduced controller falls: paper about 38 s; model "
+        f"{min(m['t_fall_s'] for m in r1):.2f}-{max(m['t_fall_s'] for m in r1):.2f} s with Table 1's RW, no fall in "
+        f"{dur:.0f} s with the friction halved (about 4 s at K_f,R = 0.45). Augmented controller balances: "
+        f"paper over 10 min; model {_outcome(a2)} (friction halved), falls within "
+        f"{t1['t_fall_s']:.1f} s with Table 1's RW. Oscillation period: paper 0.4 s; model {d1['period_s']:.2f} s "
+        "(least-damped loop mode at the 20 ms delay), 0.4 s at about 60-80 ms of delay. No-slip failure: paper "
+        f"within 10 s; model {_outcome(ns)} with the wheels rolling (limit cycle), {_outcome(lk)} with the "
+        f"wheels tied to the body. A 10-minute run takes {b['best_wall_s']:.3f} s "
+        f"(first call with compilation {b['first_call_s']:.2f} s).")
+    return claims
