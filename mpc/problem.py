@@ -81,13 +81,17 @@ class MPCWeights:
     ``terminal`` is ``"lqr"`` (the LQR cost-to-go of this stage cost) or ``"none"``.
     """
 
-    theta: float = 400.0
-    theta_dot: float = 4.0
-    phi_dot: float = 0.05
-    omega: float = 0.002
-    slip: float = 0.5
-    u_drive: float = 0.05
-    u_rw: float = 0.05
+    # The study's choice (see reports/mpc_report.py): tilt dominates, so the
+    # currents stay at the limits until the robot is nearly upright; small
+    # weights on wheel speed, RW speed and slip bring them back slowly
+    # without fighting the tilt.
+    theta: float = 3.0e4
+    theta_dot: float = 10.0
+    phi_dot: float = 0.005
+    omega: float = 5.0e-5
+    slip: float = 0.05
+    u_drive: float = 0.01
+    u_rw: float = 0.01
     terminal: Literal["lqr", "none"] = "lqr"
 
     def __post_init__(self) -> None:

@@ -5,6 +5,8 @@ No timing is asserted anywhere: wall times on a shared machine are not a test.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -17,6 +19,8 @@ from twr.state import N_STATES, THETA, initial_state
 from twr.surfaces import get_surface
 
 GEARED = resolve("geared")
+# moderate stage weights and small input weights: the LQR moves stay inside the current limits
+NEAR_UPRIGHT = MPCWeights(theta=400.0, theta_dot=4.0, phi_dot=0.05, omega=0.002, slip=0.5, u_drive=0.01, u_rw=0.01)
 SIM50 = SimConfig(duration_s=1.5, control_rate_hz=50.0)
 
 
@@ -47,7 +51,7 @@ def test_long_horizon_nmpc_reproduces_lqr_first_move(surface: str) -> None:
     stage cost on the same discrete model; near the upright the nonlinearity is
     second order.  Tolerance: 2 % of the LQR move.
     """
-    weights = MPCWeights(u_drive=0.01, u_rw=0.01, terminal="none")
+    weights = dataclasses.replace(NEAR_UPRIGHT, terminal="none")
     cfg = MPCConfig(horizon=150, weights=weights, model_surface=surface)
     ctrl = make_nmpc("nmpc_long", cfg, GEARED, "ipopt")
     z0 = initial_state(0.2)
@@ -62,7 +66,7 @@ def test_long_horizon_nmpc_reproduces_lqr_first_move(surface: str) -> None:
 
 def test_terminal_lqr_makes_short_horizon_exact_near_upright() -> None:
     """With the LQR cost-to-go as terminal cost, N = 5 gives the LQR move too (1 %)."""
-    cfg = MPCConfig(horizon=5, weights=MPCWeights(u_drive=0.01, u_rw=0.01))
+    cfg = MPCConfig(horizon=5, weights=NEAR_UPRIGHT)
     ctrl = make_nmpc("nmpc_short", cfg, GEARED, "ipopt")
     z0 = initial_state(0.1)
     z0[5] = 0.05  # some wheel speed as well
@@ -185,12 +189,12 @@ def test_simulator_replay_costs_no_second_solve() -> None:
 
 def test_model_parameters_are_parameters_not_structure() -> None:
     """A heavier model on the same problem (no rebuild) predicts differently."""
-    import dataclasses
-
-    cfg = MPCConfig(horizon=10)
+    cfg = MPCConfig(horizon=10, weights=NEAR_UPRIGHT)  # unsaturated moves, so they can differ
     a = make_nmpc("a", cfg, GEARED, "rti")
     heavy = dataclasses.replace(GEARED, m_P=1.2 * GEARED.m_P)
     b = make_nmpc("b", cfg, heavy, "rti")
     assert a.ocp is b.ocp
-    z = initial_state(2.0)
-    assert not np.allclose(a(0.0, z), b(0.0, z))
+    z = initial_state(0.5)
+    ua, ub = a(0.0, z), b(0.0, z)
+    assert np.all(np.abs(ua) < a.limits) and np.all(np.abs(ub) < b.limits)
+    assert not np.allclose(ua, ub, rtol=1e-3)
