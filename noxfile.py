@@ -58,3 +58,13 @@ def bench(session: nox.Session) -> None:
     """Benchmarks: wall time of one closed-loop run and of the reproduce_paper session."""
     _install(session)
     session.run("python", "-m", "study.bench", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def robust_study(session: nox.Session) -> None:
+    """Robust stability over friction uncertainty by LMIs: reports/out/robust_study.pdf and certificates.json.
+
+    ``-- --quick`` uses coarser bisections and shorter simulations (for CI).
+    """
+    _install(session)
+    session.run("python", "-m", "study.robust_study", *session.posargs, env=ENV)

@@ -1,0 +1,274 @@
+"""``nox -s robust_study``: robust stability over friction uncertainty, by LMIs.
+
+For each controller (the three LQRs of the paper and the LMI design
+``robust``) on the main configuration (``geared``):
+
+- eigenvalue sweep over the traction slope ``k`` and its exact stability boundaries;
+- largest certified intervals by quadratic stability (with a circle-criterion
+  cross-check), the Popov criterion and an affine parameter-dependent
+  Lyapunov function; the certified decay rate next to the eigenvalue bound;
+- the largest certified saturation-free initial tilt (invariant ellipsoid)
+  next to the largest tilt recovered in nonlinear simulation (bisection).
+
+Writes, atomically: ``reports/out/robust_study.pdf`` and
+``reports/out/robust_study/certificates.json`` (one record per controller and
+analysis).  ``--quick`` uses coarser bisections and shorter simulations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from study.provenance import provenance
+from twr.controller import LinearStateFeedback
+from twr.interpretation import get_interpretation, resolve
+from twr.lqr import PAPER_CONTROLLERS, design, tuned_weights
+from twr.params import PlantParams
+from twr.robust.certificate import Certificate
+from twr.robust.eigen import EigenSweep, eigen_sweep, spectral_abscissa, stable_intervals
+from twr.robust.ellipsoid import no_saturation_ellipsoid
+from twr.robust.lmi import SOLVER_SETTINGS
+from twr.robust.pdlf import pdlf
+from twr.robust.popov import popov
+from twr.robust.quadratic import circle_criterion, decay_rate, largest_interval, quadratic_stability
+from twr.robust.synthesis import robust_design
+from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
+from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN
+from twr.simulate import SimConfig, simulate
+from twr.state import initial_state
+from twr.surfaces import PAPER_SURFACES, get_surface
+
+__all__ = ["ControllerAnalysis", "analyse_controller", "simulated_max_tilt", "run", "main"]
+
+log = logging.getLogger("robust_study")
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_OUT = ROOT / "reports" / "out"
+
+RECOVERED_TILT_DEG = 2.0
+"""A run 'recovers' if it does not fall and ends within this tilt (deg)."""
+
+
+@dataclass
+class ControllerAnalysis:
+    """Everything the study computes for one controller."""
+
+    name: str
+    family: TractionFamily
+    sweep: EigenSweep
+    stable: list[tuple[float, float]]
+    anchor: float
+    certificates: dict[str, Certificate] = field(default_factory=dict)
+    circle: dict[str, Any] = field(default_factory=dict)
+    sim_tilt: dict[str, float] = field(default_factory=dict)
+    solves: dict[str, tuple[int, float]] = field(default_factory=dict)
+
+
+def _anchor(fam: TractionFamily, stable: list[tuple[float, float]]) -> float:
+    """The ice slope if the loop is stable there, else the middle (in log k) of the first stable interval."""
+    if spectral_abscissa(fam, ICE_SLOPE) < 0 or not stable:
+        return ICE_SLOPE
+    lo, hi = stable[0]
+    lo = max(lo, 1e-4)
+    hi = min(hi, 1e4)
+    return math.sqrt(lo * hi)
+
+
+def simulated_max_tilt(p: PlantParams, ctrl: LinearStateFeedback, surface: str, cfg: SimConfig, tol_deg: float) -> float:
+    """Largest initial tilt (deg, up to 44) from which the loop recovers, by bisection (assumes monotonicity)."""
+
+    def recovers(tilt: float) -> bool:
+        r = simulate(p, get_surface(surface), ctrl, initial_state(tilt), cfg)
+        return (not r.fell) and abs(float(r.theta_deg[-1])) < RECOVERED_TILT_DEG
+
+    lo, hi = 0.0, 44.0
+    if recovers(hi):
+        return hi
+    if not recovers(tol_deg):
+        return 0.0
+    lo = tol_deg
+    while hi - lo > tol_deg:
+        mid = 0.5 * (lo + hi)
+        if recovers(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, sim_cfg: SimConfig) -> ControllerAnalysis:
+    """Run every analysis for the loop ``u = G z``."""
+    rel_tol = 1e-2 if quick else 1e-3
+    fam = closed_loop_family(p, G, name)
+    sweep = eigen_sweep(fam, None if not quick else np.concatenate([[0.0], np.logspace(-4, 6, 121)]))
+    stable = stable_intervals(fam, list(sweep.crossings))
+    anchor = _anchor(fam, stable)
+    out = ControllerAnalysis(name=name, family=fam, sweep=sweep, stable=stable, anchor=anchor)
+    for analysis, certify in (("quadratic", lambda a, b: quadratic_stability(fam, a, b)),
+                              ("popov", lambda a, b: popov(fam, a, b)),
+                              ("pdlf", lambda a, b: pdlf(fam, a, b))):
+        start = time.perf_counter()
+        cert, n, t_solve = largest_interval(certify, anchor, rel_tol=rel_tol)
+        out.solves[analysis] = (n, t_solve)
+        if cert is not None:
+            out.certificates[analysis] = cert
+        log.info("%-15s %-9s [%s, %s] (%d solves, %.2f s)", name, analysis, _fmt(cert.k_min) if cert else "-",
+                 _fmt(cert.k_max) if cert else "-", n, time.perf_counter() - start)
+    q = out.certificates.get("quadratic")
+    if q is not None:
+        inside = circle_criterion(fam, q.k_min, q.k_max)
+        beyond_lo = circle_criterion(fam, q.k_min * 0.98, q.k_max) if q.k_min > 0 else None
+        beyond_hi = circle_criterion(fam, q.k_min, q.k_max * 1.02) if math.isfinite(q.k_max) else None
+        out.circle = {"inside": inside, "below": beyond_lo, "above": beyond_hi}
+        d = decay_rate(fam, q.k_min, q.k_max, rel_tol=rel_tol)
+        out.certificates["decay"] = d
+        log.info("%-15s decay     %.4g 1/s (eigenvalue bound %.4g)", name, d.value or 0.0, d.checks.get("eigenvalue_bound", float("nan")))
+        e = no_saturation_ellipsoid(fam, q.k_min, q.k_max)
+        if not e.ok:
+            e = no_saturation_ellipsoid(fam, ICE_SLOPE, ICE_SLOPE)
+        out.certificates["ellipsoid_no_saturation"] = e
+        log.info("%-15s ellipsoid %.3g deg on [%s, %s]", name, e.value or 0.0, _fmt(e.k_min), _fmt(e.k_max))
+    ctrl = LinearStateFeedback(name, G)
+    for surface in PAPER_SURFACES:
+        out.sim_tilt[surface] = simulated_max_tilt(p, ctrl, surface, sim_cfg, 0.5 if quick else 0.1)
+        log.info("%-15s simulated recovery on %-12s up to %.1f deg", name, surface, out.sim_tilt[surface])
+    return out
+
+
+def _fmt(k: float) -> str:
+    return "inf" if math.isinf(k) else f"{k:.4g}"
+
+
+def _surface_k(surface: str) -> float:
+    return get_surface(surface).traction_slope
+
+
+def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
+    """The ``certificates.json`` records of one controller."""
+    recs: list[dict[str, Any]] = []
+    for lo, hi in res.stable:
+        recs.append({"controller": res.name, "analysis": "eigenvalues", "k_min": lo, "k_max": None if math.isinf(hi) else hi,
+                     "max_tilt_deg": None, "verified": True, "solve_time_s": None,
+                     "note": "Hurwitz on this interval (exact boundaries); not a certificate for time-varying k"})
+    for analysis in ("quadratic", "popov", "pdlf", "decay", "ellipsoid_no_saturation"):
+        cert = res.certificates.get(analysis)
+        if cert is None:
+            recs.append({"controller": res.name, "analysis": analysis, "k_min": None, "k_max": None, "max_tilt_deg": None,
+                         "verified": False, "solve_time_s": None, "note": "nothing certified around the anchor"})
+            continue
+        rec = {"controller": res.name, **cert.record()}
+        rec["max_tilt_deg"] = cert.value if analysis == "ellipsoid_no_saturation" else None
+        if analysis == "decay":
+            rec["decay_rate_per_s"] = cert.value
+            rec["eigenvalue_bound_per_s"] = cert.checks.get("eigenvalue_bound")
+        if analysis in res.solves:
+            rec["n_solves"], rec["bisection_solve_time_s"] = res.solves[analysis]
+        recs.append(rec)
+    if res.circle:
+        inside, below, above = res.circle["inside"], res.circle["below"], res.circle["above"]
+        q = res.certificates["quadratic"]
+        recs.append({"controller": res.name, "analysis": "circle", "k_min": q.k_min,
+                     "k_max": None if math.isinf(q.k_max) else q.k_max, "max_tilt_deg": None,
+                     "verified": bool(inside[0]), "solve_time_s": None,
+                     "margin": inside[1], "fails_2pct_below": None if below is None else not below[0],
+                     "fails_2pct_above": None if above is None else not above[0],
+                     "note": "frequency-grid cross-check of the quadratic interval"})
+    for surface, tilt in res.sim_tilt.items():
+        k = _surface_k(surface)
+        recs.append({"controller": res.name, "analysis": "simulated_max_tilt", "surface": surface,
+                     "k_min": None if math.isinf(k) else k, "k_max": None if math.isinf(k) else k,
+                     "max_tilt_deg": tilt, "verified": None, "solve_time_s": None,
+                     "note": "nonlinear simulation, bisection; null k = no-slip"})
+    return recs
+
+
+def _write_json_atomic(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=2, allow_nan=False, default=float))
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, (np.floating, np.integer)):
+        return _jsonable(x.item())
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFAULT_OUT) -> dict[str, Any]:
+    """Run the study, write the JSON and the PDF, return the JSON document."""
+    from reports.robust_report import build_report
+
+    start = time.perf_counter()
+    p = resolve(get_interpretation(configuration))
+    sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
+    gains = {name: design(name, p, tuned_weights(configuration, name)).plant_gain for name in PAPER_CONTROLLERS}
+    rd = robust_design(p, configuration)
+    log.info("robust synthesis: design tilt %.2f deg (%s, %.3f s)", rd.tilt_deg, rd.solve.status, rd.solve.solve_time_s)
+    gains["robust"] = rd.gain
+    results = [analyse_controller(name, p, G, quick, sim_cfg) for name, G in gains.items()]
+    records = [r for res in results for r in certificate_records(res)]
+    wall = time.perf_counter() - start
+    doc = {
+        "metadata": {
+            **provenance(),
+            "configuration": configuration,
+            "plant": p.as_dict(),
+            "quick": quick,
+            "solver": {"name": "CLARABEL", "settings": SOLVER_SETTINGS},
+            "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
+            "quotient_dimensions": {res.name: res.family.n for res in results},
+            "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
+            "robust_design": {"tilt_deg": rd.tilt_deg, "solve_time_s": rd.solve.solve_time_s, "status": rd.solve.status,
+                              "gain": rd.gain.tolist(), "weights": {k: v for k, v in vars(rd.weights).items()}},
+            "simulation": {"duration_s": sim_cfg.duration_s, "control_rate_hz": sim_cfg.control_rate_hz,
+                           "integrator": sim_cfg.integrator_record(), "recovered_tilt_deg": RECOVERED_TILT_DEG},
+            "wall_time_s": wall,
+        },
+        "records": records,
+    }
+    doc = _jsonable(doc)
+    build_report(results, doc, out_dir / "robust_study.pdf")
+    doc["metadata"]["wall_time_s"] = time.perf_counter() - start
+    _write_json_atomic(out_dir / "robust_study" / "certificates.json", doc)
+    log.info("wrote %s and %s (%.1f s)", out_dir / "robust_study.pdf", out_dir / "robust_study" / "certificates.json",
+             time.perf_counter() - start)
+    return doc
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="robust_study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="coarser bisections and shorter simulations (CI)")
+    ap.add_argument("--configuration", default="geared", help="interpretation of Table 1 (default: geared)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    run(args.configuration, args.quick, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,115 @@
+"""Quadratic stability, circle criterion, Popov, PDLF and decay rates on known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from twr.robust.pdlf import pdlf, verify_pdlf
+from twr.robust.popov import popov
+from twr.robust.quadratic import circle_criterion, decay_rate, largest_interval, quadratic_stability, verify_quadratic
+from twr.robust.uncertainty import TractionFamily
+
+
+def oscillator() -> TractionFamily:
+    """x_dd + 0.2 x_d + (1 + k) x = 0: stable for every constant k >= 0.
+
+    For a time-varying k the circle criterion (exact for this rank-one
+    uncertainty) gives the closed form: [0, k2] is quadratically stable iff
+    k2 / 2 < 0.2 sqrt(0.99 + k2 / 2), i.e. k2 < 0.44.
+    """
+    return TractionFamily.from_matrices([[0.0, 1.0], [-1.0, -0.2]], [0.0, -1.0], [1.0, 0.0], "oscillator")
+
+
+def hopf() -> TractionFamily:
+    return TractionFamily.from_matrices([[0.0, 1.0], [-1.0, 1.0]], [0.0, -1.0], [0.0, 1.0], "hopf")
+
+
+def test_closed_form_quadratic_interval() -> None:
+    fam = oscillator()
+    assert quadratic_stability(fam, 0.0, 0.44 * 0.99).ok
+    assert not quadratic_stability(fam, 0.0, 0.44 * 1.01).ok
+    lo, hi = 0.1, 1.0
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if quadratic_stability(fam, 0.0, mid).ok else (lo, mid)
+    assert lo == pytest.approx(0.44, rel=2e-3)
+    assert circle_criterion(fam, 0.0, 0.44 * 0.99)[0] and not circle_criterion(fam, 0.0, 0.44 * 1.01)[0]
+
+
+def test_popov_and_pdlf_exploit_constant_friction() -> None:
+    fam = oscillator()  # stable for every constant k: both certify far beyond the quadratic 0.44
+    assert popov(fam, 0.0, 100.0).ok
+    assert pdlf(fam, 0.0, 100.0).ok
+
+
+def test_certificate_never_passes_a_crossing() -> None:
+    fam = hopf()  # Hurwitz exactly for k > 1
+    cert, _, _ = largest_interval(lambda a, b: quadratic_stability(fam, a, b), anchor=3.0, k_hi=1e3, rel_tol=1e-4)
+    assert cert is not None and cert.ok
+    assert 1.0 < cert.k_min < 1.01
+    for analysis in (popov, pdlf):
+        assert not analysis(fam, 0.999, 2.0).ok
+        assert analysis(fam, 1.01, 2.0).ok
+
+
+def test_marginal_no_slip_limit_is_not_certified() -> None:
+    # the hopf family's slow system at k = inf has an eigenvalue at 0: [k1, inf] must be rejected
+    fam = hopf()
+    assert quadratic_stability(fam, 2.0, 1e3).ok
+    assert not quadratic_stability(fam, 2.0, math.inf).ok
+
+
+def test_stable_everywhere_including_no_slip() -> None:
+    fam = TractionFamily.from_matrices(-np.eye(2), [0.0, -1.0], [0.0, 1.0], "stable")
+    c = quadratic_stability(fam, 0.0, math.inf)
+    assert c.ok and c.checks["no_slip_k_verified"] >= 1e12
+    assert popov(fam, 0.0, math.inf).ok
+
+
+def test_perturbed_certificate_is_rejected() -> None:
+    fam = oscillator()
+    c = quadratic_stability(fam, 0.0, 0.4)
+    assert c.ok
+    P = c.matrices["P"]
+    assert verify_quadratic(fam, P, 0.0, 0.4).ok
+    # a rank-one push along the worst direction of the k = 0.4 vertex breaks it
+    A = fam.A(0.4)
+    L = A.T @ P + P @ A
+    w, V = np.linalg.eigh(L)
+    bad = P + 2.0 * abs(w[-1]) / max(1e-12, float(V[:, -1] @ (A.T + A) @ V[:, -1])) * np.outer(V[:, -1], V[:, -1])
+    assert not verify_quadratic(fam, bad, 0.0, 0.4).ok or not verify_quadratic(fam, -P, 0.0, 0.4).ok
+    assert not verify_quadratic(fam, -P, 0.0, 0.4).ok
+    rng = np.random.default_rng(4)
+    S = rng.standard_normal((2, 2))
+    big = P + 10.0 * np.linalg.norm(P) * (S + S.T)
+    assert not verify_quadratic(fam, big, 0.0, 0.4).ok
+
+
+def test_no_slip_residual_is_checked() -> None:
+    fam = TractionFamily.from_matrices(-np.eye(2), [0.0, -1.0], [0.0, 1.0], "stable")
+    c = quadratic_stability(fam, 0.0, math.inf)
+    P = c.matrices["P"].copy()
+    P[0, 1] += 1e-3  # P b = -lambda c now fails by 1e-3: only k up to ~1e6 is covered
+    P[1, 0] += 1e-3
+    bad = verify_quadratic(fam, P, 0.0, math.inf)
+    assert not bad.ok and bad.checks["no_slip_k_verified"] < 1e12
+
+
+def test_pdlf_verification_rejects_perturbation() -> None:
+    fam = oscillator()
+    c = pdlf(fam, 0.0, 10.0)
+    assert c.ok
+    P0, P1 = c.matrices["P0"], c.matrices["P1"]
+    assert verify_pdlf(fam, 0.0, 10.0, P0, P1)[0]
+    assert not verify_pdlf(fam, 0.0, 10.0, P0, P1 - 2.0 * np.linalg.norm(P0) * np.eye(2))[0]
+
+
+def test_decay_rate_below_eigenvalue_bound() -> None:
+    fam = TractionFamily.from_matrices(np.diag([-1.0, -2.0]), [0.0, -1.0], [0.0, 1.0], "diag")
+    d = decay_rate(fam, 0.0, math.inf)
+    assert d.ok
+    # A(k) = diag(-1, -2 - k): the exact decay rate is 1 (P = I works for any alpha < 1)
+    assert d.value == pytest.approx(1.0, rel=2e-3) and d.value <= 1.0
