@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 __all__ = ["add_section5", "section5_claims", "PAPER"]
 
 PAPER = {
@@ -21,7 +23,7 @@ PAPER = {
     "augmented_settle_s": 15.0,
 }
 VARIANTS = {"table1": "Table 1 RW (K_f,R = 0.7 N m s/rad)", "reduced_friction_rw": "RW friction halved (0.35 N m s/rad)"}
-CTRL = {"rw_reduced": "reduced [θ, θ̇, ω]", "rw_augmented": "augmented [+∫ω]"}
+CTRL = {"rw_reduced": "reduced [θ, dθ/dt, ω]", "rw_augmented": "augmented [+∫ω]"}
 PERIOD_TOLERANCE = 0.25  # "about 0.4 s": within +-25 %
 
 
@@ -56,9 +58,9 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
         red, aug = results["seed_sweep"][f"{v}/rw_reduced"], results["seed_sweep"][f"{v}/rw_augmented"]
         seeds = ", ".join(str(m["seed"]) for m in red)
         fall_red = [m["t_fall_s"] for m in red]
-        add("s5-reduced-falls-60s", "The reduced RW controller [θ, θ̇, ω] falls within 60 s (paper: after about 38 s).",
+        add("s5-reduced-falls-60s", "The reduced RW controller [θ, dθ/dt, ω] falls within 60 s (paper: after about 38 s).",
             v, all(m["fell"] and m["t_fall_s"] <= 60.0 for m in red),
-            f"time to fall over seeds {seeds}: " + ", ".join(_f(t, ".2f", "no fall") for t in fall_red) + " s")
+            f"time to fall over seeds {seeds}: " + ", ".join("no fall" if t is None else f"{t:.2f} s" for t in fall_red))
         add("s5-augmented-balances-10min", "The augmented RW controller (+ ∫ω) balances for 10 minutes.", v,
             all(not m["fell"] and m["duration_s"] >= 600.0 - 1e-9 for m in aug),
             "over seeds " + seeds + ": " + ", ".join(_outcome(m) for m in aug))
@@ -110,6 +112,13 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
             "no-slip outcome.", v, tk["fell"] == ns["fell"] and ice["fell"] == ns["fell"],
             f"no-slip: {_outcome(ns)}; tire k = 3 s/m: {_outcome(tk)}; ice: {_outcome(ice)}")
 
+    sweep = results["friction_sweep"]
+    pairs = [(r, a) for r in sweep if r["controller"] == "rw_reduced"
+             for a in sweep if a["controller"] == "rw_augmented" and a["b_rw"] == r["b_rw"]]
+    add("s5-ordering-in-friction-sweep", "For some RW friction, the reduced controller falls while the augmented one "
+        "balances for the whole run (the paper's ordering), both designed for that friction.", "sweep",
+        any(r["fell"] and not a["fell"] for r, a in pairs),
+        "; ".join(f"K_f,R = {r['b_rw']:g}: reduced {_outcome(r)}, augmented {_outcome(a)}" for r, a in pairs))
     drive = {k: results["runs"][k] for k in ("drive/eq3", "drive/eq3+backemf", "drive/lossless+backemf")}
 
     def saturated(m: dict[str, Any]) -> bool:
@@ -269,12 +278,12 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
     report.paragraph(
         "Sec. 5 reports experiments on the real robot. They are rerun here in simulation. The plant is the "
         "<i>rig</i>: bearings on the drive axles carry the robot, the axle is fixed and the drive wheels and the RW "
-        "spin freely (I_O θ̈ = a g sin(θ+β) − T_M − T_R, I_W φ̈ = T_M, I_R ω̇ = T_R). It is checked against an "
+        "spin freely (I_O d²θ/dt² = a g sin(θ+β) − T_M − T_R, I_W d²φ/dt² = T_M, I_R dω/dt = T_R). It is checked against an "
         "independent SymPy derivation, by energy conservation and the power balance (tests/test_rig.py). β is a "
         "COM offset (PlantParams.com_offset, default 0, honoured by every model) that gives the 3° imbalance. "
         "The controllers run at 50 Hz with a zero-order hold and see a seeded sensor model (bias, drift, noise, "
-        "delay line) in a compiled closed loop (twr/sampled.py). The controllers are the reduced [θ, θ̇, ω] and "
-        "the augmented [θ, θ̇, ω, ∫ω] LQR, designed with python-control on the CasADi linearisation of the rig. "
+        "delay line) in a compiled closed loop (twr/sampled.py). The controllers are the reduced [θ, dθ/dt, ω] and "
+        "the augmented [θ, dθ/dt, ω, ∫ω] LQR, designed with python-control on the CasADi linearisation of the rig. "
         f"Configuration '{results['configuration']}'; seeds {results['base_seed']}…"
         f"{results['base_seed'] + results['n_seeds'] - 1}, all recorded in section5.json.")
     report.paragraph("<b>Modelling choices</b> (each is a guess where the paper gives no value):")
@@ -316,42 +325,61 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                   "least-damped mode of the linearised 50 Hz loop against the tilt-rate delay; x: the loop is "
                   "unstable there (a fall or a saturation-bounded limit cycle).")
     t1 = runs["table1/rw_augmented"]
+    t1r = runs["table1/rw_reduced"]
     v2r, v2a = runs["reduced_friction_rw/rw_reduced"], runs["reduced_friction_rw/rw_augmented"]
+    pl1, pl2 = results["plants"]["table1"], results["plants"]["reduced_friction_rw"]
+    w1 = pl1["k_rw"] * pl1["i_max_rw"] / pl1["b_rw"]
+    w2 = pl2["k_rw"] * pl2["i_max_rw"] / pl2["b_rw"]
+    h1 = pl1["I_R"] * w1
+    tau_imb = pl1["a"] * pl1["g"] * np.sin(np.radians(results["balance_tilt_deg"]))
+    ordered = [(r["b_rw"], r["t_fall_s"]) for r in results["friction_sweep"] if r["controller"] == "rw_reduced"
+               for a in results["friction_sweep"] if a["controller"] == "rw_augmented" and a["b_rw"] == r["b_rw"]
+               and r["fell"] and not a["fell"]]
+    ordered_text = ("for K_f,R = " + ", ".join(f"{b:g} (reduced falls at {t:.1f} s)" for b, t in ordered)
+                    + " N m s/rad, where the reduced controller falls within seconds, not after 38 s") if ordered else \
+        "for none of the tested frictions"
     report.paragraph(
-        "<b>Why the figures differ from the paper's.</b> With Table 1's RW friction (0.7 N m s/rad) Eq. 3 caps the RW "
-        f"at 30 N m / 0.7 = 43 rad/s relative to the body, 2.1 N m s of angular momentum. The 3° imbalance needs "
-        f"a g sin 3° = 4.4 N m until the body leans over to its balance point, and drains that in about 0.5 s, so "
-        f"both controllers fall in about {t1['t_fall_s']:.1f} s. Without the imbalance and sensor errors both recover "
-        "from 5°, close to the RW limit. The paper's robot balanced, so its RW had more speed range than Table 1 "
-        "implies. With the friction halved (86 rad/s) both controllers balance for the whole run in the model. "
-        f"The reduced one gets there by holding the RW at {v2r['final_rw_speed_rad_s']:.0f} rad/s, "
-        f"{abs(v2r['final_rw_speed_rad_s']) / v2r['rw_friction_speed_limit_rad_s']:.0%} of its limit. With friction "
-        "in the RW, a reduced controller under a constant imbalance has an equilibrium: true tilt at the balance "
-        "point, RW torque zero, RW speed proportional to the measured tilt offset. So it only falls if that speed, "
-        "plus the transient, goes beyond the limit. The augmented one drives the RW back to rest "
-        f"({v2a['final_rw_speed_rad_s']:.1f} rad/s) and settles at the true balance tilt "
-        f"({v2a['final_tilt_deg']:.2f}°; measured {v2a['final_measured_tilt_deg']:.2f}°, i.e. imbalance plus the "
-        "+1° bias and the drift). The paper gives the same reason, the missing integral. The friction sweep "
-        "shows the paper's ordering (the reduced controller falls, the augmented one balances) for "
-        "K_f,R between about 0.4 and 0.5 N m s/rad. There the reduced controller falls within seconds, not after "
-        "38 s. A fall after tens of seconds needs a slow process, such as IMU drift, that carries the "
-        "equilibrium RW speed across the limit. That depends on values nobody has measured, so it was not fitted.")
-    d1 = _mode(results, "reduced_friction_rw", "rw_augmented", results["sensor"]["delay_steps"][1])
+        "<b>Why the figures differ from the paper's.</b> With Table 1's RW friction "
+        f"({pl1['b_rw']:g} N m s/rad), Eq. 3 caps the RW at {pl1['k_rw'] * pl1['i_max_rw']:.0f} N m / {pl1['b_rw']:g} = "
+        f"{w1:.0f} rad/s relative to the body: {h1:.1f} N m s of angular momentum. The "
+        f"{results['balance_tilt_deg']:g}° imbalance needs a g sin {results['balance_tilt_deg']:g}° = {tau_imb:.1f} N m "
+        f"until the body leans over to its balance point, and drains that in about {h1 / tau_imb:.1f} s. Result "
+        f"with Table 1's RW: reduced {_outcome(t1r)}, augmented {_outcome(t1)}. Without the imbalance and "
+        f"sensor errors: reduced {_outcome(runs['table1/rw_reduced/ideal'])}, augmented "
+        f"{_outcome(runs['table1/rw_augmented/ideal'])}, with up to "
+        f"{runs['table1/rw_augmented/ideal']['max_rw_speed_fraction']:.0%} of the RW speed range. The paper's "
+        "robot balanced with its imbalance, so its RW probably had more speed range than Table 1 implies. With "
+        f"the friction halved ({w2:.0f} rad/s): reduced {_outcome(v2r)}, augmented {_outcome(v2a)}. "
+        f"The reduced controller ends with the RW at {_f(v2r['final_rw_speed_rad_s'], '.0f')} rad/s "
+        f"({abs(v2r['final_rw_speed_rad_s'] or 0.0) / v2r['rw_friction_speed_limit_rad_s']:.0%} of its limit). "
+        "With friction in the RW, a reduced controller under a constant imbalance has an equilibrium: true tilt at "
+        "the balance point, RW torque zero, RW speed proportional to the measured tilt offset. So it only falls if "
+        "that speed, plus the transient, goes beyond the limit. The augmented one drives the RW back to "
+        f"{_f(v2a['final_rw_speed_rad_s'], '.1f')} rad/s and settles at {_f(v2a['final_tilt_deg'])}° true "
+        f"(measured {_f(v2a['final_measured_tilt_deg'])}°: imbalance plus the +1° bias and the drift). "
+        "The paper gives the same reason, the missing integral. The friction sweep shows the paper's ordering (the "
+        f"reduced controller falls, the augmented one balances) {ordered_text}. A fall after tens of seconds "
+        "needs a slow process, such as IMU drift, that carries the equilibrium RW speed across the limit. That "
+        "depends on values nobody has measured, so it was not fitted.")
+    delay = results["sensor"]["delay_steps"][1]
+    d1 = _mode(results, "reduced_friction_rw", "rw_augmented", delay)
     near = [d for d in results["delay_sweep"] if d["variant"] == "reduced_friction_rw" and d["controller"] == "rw_augmented"
-            and d["period_s"] is not None and abs(d["period_s"] - 0.4) <= 0.1]
+            and d["period_s"] is not None and abs(d["period_s"] - PAPER["period_s"]) <= PERIOD_TOLERANCE * PAPER["period_s"]]
+    near_text = ", ".join(f"{d['delay_ms']:.0f} ms ({d['period_s']:.2f} s, {'stable' if d['stable'] else 'unstable'})"
+                          for d in near) if near else "no delay of the sweep"
     report.paragraph(
-        "<b>The 0.4 s oscillation.</b> With the a-priori delay of one period (20 ms), the least-damped mode of the "
-        f"linearised loop has a period of {d1['period_s']:.2f} s and a damping of {d1['damping']:.2f}. It is well "
-        "damped, so the noise-driven tilt shows no clear 0.4 s line. Its spectral peak is the slow tilt-RW mode "
-        "(about 1.2 s). The period grows with the delay (right panel). It reaches about 0.4 s at "
-        + (", ".join(f"{d['delay_ms']:.0f} ms" for d in near) if near else "no delay of the sweep")
-        + ", where the linear loop is unstable. There the oscillation is a limit cycle bounded by the current and "
-        "RW-speed limits. That fits the paper's 'significant oscillations' put down to the delay, if the real "
-        "loop delay was 60-80 ms (IMU filtering, bus latency), not the 20 ms modelled here.")
+        f"<b>The 0.4 s oscillation.</b> With the a-priori delay of {delay} period(s) ({20 * delay} ms), the "
+        f"least-damped mode of the linearised loop has a period of {d1['period_s']:.2f} s and a damping of "
+        f"{d1['damping']:.2f}. The noise-driven tilt of the 10-minute run has its spectral peak at "
+        f"{_f(v2a['oscillation_period_s'], '.2f', 'no resonance')} s, the slow tilt-RW mode, not the ringing "
+        "mode. The period of the ringing mode grows with the delay (right panel). It is within 25 % of 0.4 s at "
+        f"{near_text}. Where the linear loop is unstable, the oscillation is a limit cycle bounded by the current "
+        "and RW-speed limits, or a fall. That would fit the paper's 'significant oscillations' put down to the "
+        "delay if the real loop delay was a few periods (IMU filtering, bus latency), not the one period modelled.")
 
     # -- drive wheels --------------------------------------------------------
     report.heading("5.1 The drive wheels as reaction wheels", level=2)
-    report.figure(_fig_drive(results), "Drive wheels as reaction wheels on the rig (controller [θ, θ̇, φ̇], RW idle, "
+    report.figure(_fig_drive(results), "Drive wheels as reaction wheels on the rig (controller [θ, dθ/dt, dφ/dt], RW idle, "
                   "3° imbalance, sensor model): true tilt and wheel speed relative to the body, with Table 1's gear "
                   "friction (Eq. 3), plus the back-EMF limit of a 72 V Segway-class drive, and with lossless gears "
                   "and the back-EMF limit.")
@@ -362,14 +390,19 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                       _f(m["friction_wheel_speed_limit_rad_s"], ".1f"), _f(m["no_load_wheel_speed_rad_s"], ".1f")])
     report.table(["drive model", "outcome", "max wheel speed (rad/s)", "friction limit 15 N m / K_f (rad/s)",
                   "back-EMF limit V_s / (k_e N) (rad/s)"], drows, caption="Drive wheels as reaction wheels.")
+    e3, lb, nb = runs["drive/eq3"], runs["drive/lossless+backemf"], runs["drive/lossless+backemf/no_imbalance"]
+    vd = results["voltage_drive"]
     report.paragraph(
-        "With Table 1's gear friction (2 x 1.4 N m s/rad), the full 15 N m is gone at a relative wheel speed of "
-        "5.4 rad/s. The wheels saturate within a fraction of a second and the back-EMF never comes into play. With "
-        "lossless gears the back-EMF of the 24:1 drive is what stops them: the voltage runs out at 48 rad/s "
-        "(k_e N = 1.5 V s/rad at 72 V). The robot then falls a little later. Even without any imbalance, IMU drift "
-        "alone walks the wheels to that speed within minutes. Either way the drive wheels fail as reaction wheels, as "
-        "the paper found. Its mechanism (back-EMF, because of the gear ratio of 24) is the one that binds "
-        "once the gear friction is small.")
+        f"With Table 1's gear friction ({pl1['b_drive']:g} N m s/rad for the two motors), the full "
+        f"{pl1['k_drive'] * pl1['i_max_drive']:.0f} N m is gone at a relative wheel speed of "
+        f"{e3['friction_wheel_speed_limit_rad_s']:.1f} rad/s. The wheels reach {e3['max_wheel_rel_speed_rad_s']:.1f} rad/s "
+        f"and the robot {_outcome(e3)}; the back-EMF limit ({vd['no_load_wheel_speed_rad_s']:.0f} rad/s) never comes "
+        f"into play. With lossless gears the back-EMF of the {vd['gear_ratio']:g}:1 drive is what stops them: the "
+        f"voltage runs out at {vd['no_load_wheel_speed_rad_s']:.0f} rad/s (k_e N = {vd['k_e'] * vd['gear_ratio']:.2f} "
+        f"V s/rad at {vd['supply_V']:g} V). The wheels reach {lb['max_wheel_rel_speed_rad_s']:.1f} rad/s and the robot "
+        f"{_outcome(lb)}. Without any imbalance, with drift and bias only: {_outcome(nb)}. The paper found the "
+        "drive wheels ineffective as reaction wheels. Its mechanism (back-EMF, because of the gear ratio of 24) is "
+        "the one that binds once the gear friction is small.")
 
     # -- Sec. 5.2 -----------------------------------------------------------
     report.heading("5.2 The augmented controller on the no-slip surface", level=2)
@@ -392,20 +425,26 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                  "period than on the rig.")
     ns = s52["reduced_friction_rw/no_slip"]
     lk = s52["reduced_friction_rw/no_slip_locked_drive"]
+    rg = s52["reduced_friction_rw/rig"]
+    lk_ideal = f"it fell at {lk['ideal_t_fall_s']:.2f} s" if lk["ideal_fell"] else "it balanced"
+    ns_state = ("ends in a limit cycle" if not ns["fell"] and not ns["linear_stable"] else
+                ("falls" if ns["fell"] else "settles"))
     report.paragraph(
         "<b>What the model predicts.</b> The inertia the RW torque has to turn depends on what the wheels do: "
         f"{inertia['I_O_axle']:.2f} kg m² about the fixed axle (rig), {inertia['I_free_rolling']:.2f} kg m² if "
         f"the wheels roll freely, {inertia['I_contact_locked']:.2f} kg m² if they are tied to the body and the robot "
-        "pivots about the contact point (the paper's explanation). If the wheels roll, the rig-tuned loop "
-        f"becomes faster, not slower: period {_f(ns['linear_period_s'], '.2f')} s against the rig's "
-        f"{_f(s52['reduced_friction_rw/rig']['linear_period_s'], '.2f')} s. It is linearly unstable, and in "
-        f"the nonlinear model it ends in a limit cycle ({_outcome(ns)}; RW up to {ns['max_rw_speed_fraction']:.0%} "
-        "of its limit). If the wheels are tied to the body, the period is longer "
-        f"({_f(lk['linear_period_s'], '.2f')} s) and the robot falls ({_outcome(lk)}), even with ideal sensors. "
-        "That matches the paper's account of Sec. 5.2. A geared (24:1), back-driven Segway drive with Table 1's "
-        "friction sits between the two cases. A simple tire effect, a finite slip stiffness (μ = 3 v_r) "
-        "or the ice law, changes little: the tire compliance is far faster than the balance loop. A contact "
-        "patch that moves the pivot would act like the tied-wheel case: more inertia, slower and less stable.")
+        "pivots about the contact point (the paper's explanation). Wheels rolling (RW friction halved): "
+        f"the rig-tuned loop's ringing mode has a period of {_f(ns['linear_period_s'], '.2f')} s (rig: "
+        f"{_f(rg['linear_period_s'], '.2f')} s). The linear loop is {'stable' if ns['linear_stable'] else 'unstable'}, "
+        f"and the nonlinear model {ns_state} ({_outcome(ns)}; RW up to {ns['max_rw_speed_fraction']:.0%} of its "
+        f"limit). Wheels tied to the body: period {_f(lk['linear_period_s'], '.2f')} s, {_outcome(lk)}; "
+        f"with ideal sensors {lk_ideal}. "
+        "The tied-wheel case matches the paper's account of Sec. 5.2: longer period, early failure. A geared "
+        "(24:1), back-driven Segway drive with Table 1's friction sits between the two cases. A simple tire "
+        "effect, a finite slip stiffness (μ = 3 v_r) or the ice law, changes the outcome "
+        f"{'little' if s52['reduced_friction_rw/tire_k3']['fell'] == ns['fell'] else 'qualitatively'} (table above): "
+        "the tire compliance is far faster than the balance loop. A contact patch that moves the pivot would act "
+        "like the tied-wheel case: more inertia, slower and less stable.")
 
     report.heading("Section 5 claims", level=2)
     report.table(["id", "claim", "configuration", "holds", "evidence"],
@@ -413,16 +452,26 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                  col_widths=[1.3, 2.6, 1.0, 0.6, 3.5],
                  highlight={(i, 3): "#c8e6c9" if c["holds"] else "#ffcdd2" for i, c in enumerate(claims)})
     b = results["benchmark"]
-    a2 = runs["reduced_friction_rw/rw_augmented"]
     r1 = results["seed_sweep"]["table1/rw_reduced"]
+    r2 = results["seed_sweep"]["reduced_friction_rw/rw_reduced"]
+
+    def span(ms: list[dict[str, Any]]) -> str:
+        falls = [m["t_fall_s"] for m in ms if m["fell"]]
+        if not falls:
+            return f"no fall in {dur:.0f} s"
+        rng = f"{min(falls):.2f}" if min(falls) == max(falls) else f"{min(falls):.2f}-{max(falls):.2f}"
+        return f"falls at {rng} s" + ("" if len(falls) == len(ms) else f" in {len(falls)} of {len(ms)} seeds")
+
     report.paragraph(
-        "<b>Closing note: the figures next to the paper's.</b> Reduced controller falls: paper about 38 s; model "
-        f"{min(m['t_fall_s'] for m in r1):.2f}-{max(m['t_fall_s'] for m in r1):.2f} s with Table 1's RW, no fall in "
-        f"{dur:.0f} s with the friction halved (about 4 s at K_f,R = 0.45). Augmented controller balances: "
-        f"paper over 10 min; model {_outcome(a2)} (friction halved), falls within "
-        f"{t1['t_fall_s']:.1f} s with Table 1's RW. Oscillation period: paper 0.4 s; model {d1['period_s']:.2f} s "
-        "(least-damped loop mode at the 20 ms delay), 0.4 s at about 60-80 ms of delay. No-slip failure: paper "
-        f"within 10 s; model {_outcome(ns)} with the wheels rolling (limit cycle), {_outcome(lk)} with the "
-        f"wheels tied to the body. A 10-minute run takes {b['best_wall_s']:.3f} s "
-        f"(first call with compilation {b['first_call_s']:.2f} s).")
+        "<b>Closing note: the figures next to the paper's.</b> Reduced controller: paper falls after about 38 s; "
+        f"model {span(r1)} with Table 1's RW, {span(r2)} with the friction halved"
+        + (f" (falls at {ordered[0][1]:.1f} s at K_f,R = {ordered[0][0]:g})" if ordered else "")
+        + ". Augmented controller: paper balances over 10 min; model "
+        f"{span(results['seed_sweep']['reduced_friction_rw/rw_augmented'])} with the friction halved, "
+        f"{span(results['seed_sweep']['table1/rw_augmented'])} with Table 1's RW. Oscillation period: paper 0.4 s; "
+        f"model {d1['period_s']:.2f} s (least-damped loop mode at the {20 * delay} ms delay); near 0.4 s at {near_text}. "
+        f"No-slip: paper fails within 10 s; model {_outcome(ns)} with the wheels rolling, {_outcome(lk)} with the "
+        f"wheels tied to the body (friction halved). A 10-minute run takes {b['best_wall_s']:.3f} s "
+        f"(first call with compilation {b['first_call_s']:.2f} s)"
+        + (f"; this report used --quick runs of {dur:.0f} s." if results["quick"] else "."))
     return claims

@@ -93,14 +93,16 @@ CHOICES: dict[str, str] = {
                           "than 5 A because the 5 A design is unstable with the one-period delay.",
     "design model": "nominal plant (no imbalance: the designer does not know it); drive idle in the RW designs.",
     "RW friction variant": "Table 1's K_f,R = 0.7 N m s/rad caps the RW at 30 N m / 0.7 = 43 rad/s (2.1 N m s of "
-                           "momentum), less than the 3 deg imbalance (4.4 N m) drains in 0.5 s. The variant halves it "
-                           "(0.35, 86 rad/s): the largest value of the friction sweep at which the augmented "
-                           "controller balances; it is used for the Fig. 11/12 replicas, and both are reported.",
+                           "momentum), which the 3 deg imbalance (4.4 N m) drains in 0.5 s. The variant halves it "
+                           "(0.35 N m s/rad, 86 rad/s), a round value picked after a first exploration showed that "
+                           "Table 1's value balances with neither controller. It was not fitted to any figure of the "
+                           "paper. Both are reported, and the friction sweep covers 0.1-0.7.",
     "fall": "|theta| > 45 deg ends a run; time to fall is that instant.",
     "settling": "first time after which the true tilt stays within +-0.5 deg of its final mean (last 60 s, or last "
                 "20 % of a shorter run).",
-    "oscillation period": "dominant spectral peak (0.3-12 Hz, Hann window) of the detrended true tilt over the "
-                          "second half of the run; and the least-damped complex mode of the linearised 50 Hz loop.",
+    "oscillation period": "resonant peak (0.3-12 Hz) of the Welch spectrum (20 s segments) of the true tilt over "
+                          "the second half of the run, 'none' if the spectrum has no interior peak; and the "
+                          "least-damped complex mode of the loop linearised at rest (twr.sampled.loop_modes).",
     "voltage-limited drive": SEGWAY_CLASS_DRIVE.label + " (twr/voltage_motor.py documents each value).",
 }
 
@@ -302,7 +304,7 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
                                         ("rig", get_surface(rig), None)):
             pt = p_true if b_drive is None else dataclasses.replace(p_true, b_drive=b_drive)
             run, m = _one(RW_AUGMENTED, p_nom, pt, surf, BASE_SEED, cfg)
-            lm = loop_modes(pt if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive), surf, gain,
+            lm = loop_modes(p_nom if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive), surf, gain,
                             SENSOR.delay_steps)
             m.update(linear_period_s=lm.period_s, linear_damping=lm.damping, linear_stable=lm.stable,
                      linear_spectral_radius=lm.spectral_radius)

@@ -237,11 +237,12 @@ def loop_modes(p: PlantParams, surface: Surface, gain: np.ndarray, delays: tuple
     """Linearise the very step function the simulator runs (:func:`closed_loop_step`) at rest, upright.
 
     Neutral modes (axle position, wheel angle, an unused integrator: eigenvalue
-    exactly 1) are excluded from the spectral radius.  The least-damped
-    oscillatory mode is the complex pair of largest modulus; its continuous
-    equivalent ``s = log(lambda) / dt`` gives the period ``2 pi / |Im s|`` and
-    the damping ratio ``-Re s / |s|``; the reported pair is the one with the
-    smallest damping ratio (the mode that rings).
+    exactly 1) are excluded from the spectral radius.  For each complex pair
+    the continuous equivalent ``s = log(lambda) / dt`` gives the period
+    ``2 pi / |Im s|`` and the damping ratio ``-Re s / |s|``; the reported pair
+    is the one with the smallest damping ratio (the mode that rings).  Pass
+    the nominal plant (``com_offset = 0``): upright at rest is then an
+    equilibrium.
     """
     step = closed_loop_step(p, surface, tuple(delays), drive, cfg)
     n = step.size1_in(0)
