@@ -130,3 +130,21 @@ def test_delay_lengthens_the_loop_oscillation_and_destabilises_it(rig_setup):
 
 def test_ideal_sensor_has_no_error():
     np.testing.assert_array_equal(IDEAL.errors(10, 0.02, 0), 0.0)
+
+
+def test_compiled_loop_equals_the_library_simulator_with_ideal_sensors(rig_setup):
+    """No errors, no delay, no integrator: the 50 Hz loop is u = G z, which :func:`twr.simulate.simulate`
+    runs with its own compiled closed loop; the two trajectories agree to round-off."""
+    from twr.controller import LinearStateFeedback
+    from twr.sensors import MEASURED
+    from twr.simulate import SimConfig, simulate
+
+    p, rig, _ = rig_setup
+    d = design_rig_controller(RW_REDUCED, p)
+    G7 = np.zeros((2, 7))
+    G7[:, list(MEASURED)] = d.gain[:, :4]
+    ref = simulate(p, rig, LinearStateFeedback("reduced", G7), initial_state(4.0),
+                   SimConfig(duration_s=6.0, control_rate_hz=50.0, substeps=8))
+    run = simulate_sampled(p, rig, d.gain, initial_state(4.0), IDEAL, 0, LoopConfig(duration_s=6.0))
+    np.testing.assert_allclose(run.result.z, ref.z, rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(run.result.T_R, ref.T_R, rtol=1e-9, atol=1e-9)
