@@ -158,7 +158,7 @@ class MPCController:
                     "warm_start_init_point": "yes", "mu_init": 1e-3,
                     "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6}
             opts.update(ipopt_options or {})
-            self._solver = ca.nlpsol(f"{name}_ipopt", "ipopt", ocp.nlp,
+            self._solver = ca.nlpsol(_casadi_name(name) + "_ipopt", "ipopt", ocp.nlp,
                                      {"ipopt": opts, "print_time": False, "error_on_fail": False})
             self._lbg = np.zeros(ocp.nx + ocp.n_gaps)
         else:
@@ -299,6 +299,14 @@ class MPCController:
 
     def summary(self) -> dict[str, Any]:
         return summarize_stats(self.stats, self.deadline_ms)
+
+
+def _casadi_name(name: str) -> str:
+    """``name`` made a valid CasADi function name (letters, digits, single underscores)."""
+    out = "".join(c if c.isalnum() else "_" for c in name)
+    while "__" in out:
+        out = out.replace("__", "_")
+    return "c_" + out.strip("_") if not out[:1].isalpha() else out.strip("_")
 
 
 def _shift_w(ocp: OCP, v: np.ndarray) -> np.ndarray:

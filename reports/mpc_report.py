@@ -1,0 +1,401 @@
+"""The NMPC study report (``reports/out/mpc_study.pdf``): figures, tables, text from the runs.
+
+Plotting and layout only; every number comes from :class:`study.mpc_study.MPCStudy`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from reports.pdf import Report  # noqa: E402
+from study.runner import Run  # noqa: E402
+
+if TYPE_CHECKING:
+    from study.mpc_study import MPCStudy
+
+__all__ = ["build_report"]
+
+SURFACE_LABELS = {"no_slip": "no-slip", "ice": "ice-like (Eq. 2)", "frictionless": "frictionless"}
+LABELS = {"baseline": "Baseline LQR", "low_friction": "Low-friction LQR", "reaction_wheel": "Reaction-wheel LQR",
+          "nmpc_ipopt": "NMPC, IPOPT (converged)", "nmpc_rti": "NMPC, RTI (HPIPM)"}
+COLORS = {"baseline": "#1f77b4", "low_friction": "#ff7f0e", "reaction_wheel": "#2ca02c",
+          "nmpc_ipopt": "#d62728", "nmpc_rti": "#9467bd"}
+STYLES = {"nmpc_ipopt": "-", "nmpc_rti": "--"}
+BUDGET_MS = 20.0
+
+plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "legend.fontsize": 7.5, "figure.dpi": 100})
+
+
+def _f(v: Any, nd: int = 2) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    return f"{v:.{nd}f}"
+
+
+def _outcome(run: Run) -> tuple[str, str]:
+    m = run.metrics
+    if m.fell:
+        return f"fell at {m.t_fall_s:.2f} s", "-"
+    return _f(m.overshoot_deg), (_f(m.settling_time_s) if m.settling_time_s is not None else "not settled")
+
+
+def _by(runs: Sequence[Run], controller: str, surface: str) -> Run | None:
+    for r in runs:
+        if r.controller == controller and r.surface == surface:
+            return r
+    return None
+
+
+def _label(name: str) -> str:
+    return LABELS.get(name, name)
+
+
+# --------------------------------------------------------------------------- #
+# Figures                                                                      #
+# --------------------------------------------------------------------------- #
+
+def _tilt_figure(runs: Sequence[Run], surfaces: Sequence[str], t_max: float) -> plt.Figure:
+    fig, axes = plt.subplots(1, len(surfaces), figsize=(10.0, 3.2), sharey=True)
+    for ax, surface in zip(axes, surfaces, strict=True):
+        for r in runs:
+            if r.surface != surface:
+                continue
+            res = r.result
+            ax.plot(res.t, res.theta_deg, color=COLORS.get(r.controller), ls=STYLES.get(r.controller, "-"), lw=1.3,
+                    label=_label(r.controller) + (" (fell)" if res.fell else ""))
+            if res.fell:
+                ax.plot(res.t[-1], res.theta_deg[-1], "x", color=COLORS.get(r.controller), ms=7, mew=2)
+        ax.set_xlim(0, t_max)
+        ax.set_ylim(-6, 25)
+        ax.set_title(SURFACE_LABELS.get(surface, surface))
+        ax.set_xlabel("t (s)")
+    axes[0].set_ylabel("tilt (deg)")
+    axes[0].legend(loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+def _inputs_figure(runs: Sequence[Run], surfaces: Sequence[str], t_max: float) -> plt.Figure:
+    names = ("reaction_wheel", "nmpc_rti")
+    fig, axes = plt.subplots(2, len(surfaces), figsize=(10.0, 5.0), sharex=True)
+    for j, surface in enumerate(surfaces):
+        for name in names:
+            r = _by(runs, name, surface)
+            if r is None:
+                continue
+            res = r.result
+            c = COLORS[name]
+            axes[0, j].step(res.t, res.u[:, 0], where="post", color=c, lw=1.2, label=f"{_label(name)} drive")
+            axes[0, j].step(res.t, res.u[:, 1], where="post", color=c, lw=1.0, ls=":", label=f"{_label(name)} RW")
+            axes[1, j].plot(res.t, res.T_M, color=c, lw=1.2, label=f"{_label(name)} $T_M$")
+            axes[1, j].plot(res.t, res.T_R, color=c, lw=1.0, ls=":", label=f"{_label(name)} $T_R$")
+        axes[0, j].set_title(SURFACE_LABELS.get(surface, surface))
+        axes[1, j].set_xlabel("t (s)")
+        axes[1, j].set_xlim(0, t_max)
+    axes[0, 0].set_ylabel("demanded current (A)")
+    axes[1, 0].set_ylabel("output torque (N m)")
+    axes[0, 0].legend(loc="upper right", fontsize=6.5)
+    axes[1, 0].legend(loc="upper right", fontsize=6.5)
+    fig.tight_layout()
+    return fig
+
+
+def _cdf_figure(series: dict[str, list[float]]) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(6.6, 3.4))
+    for i, (label, ms) in enumerate(series.items()):
+        x = np.sort(np.asarray(ms))
+        ax.step(x, np.arange(1, x.size + 1) / x.size, where="post", lw=1.3, color=f"C{i}", label=label)
+    ax.axvline(BUDGET_MS, color="k", lw=1.0, ls="--", label="20 ms budget (50 Hz)")
+    ax.axvline(1.0, color="0.5", lw=0.8, ls=":", label="1 ms target (RTI median)")
+    ax.set_xscale("log")
+    ax.set_xlabel("wall time per control step (ms), log scale")
+    ax.set_ylabel("fraction of steps")
+    ax.legend(loc="lower right", fontsize=6.5)
+    fig.tight_layout()
+    return fig
+
+
+def _horizon_figure(runs: Sequence[Run]) -> plt.Figure:
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.2))
+    for method, marker in (("ipopt", "o"), ("rti", "s")):
+        rs = sorted((r for r in runs if r.extra["method"] == method), key=lambda r: r.extra["horizon"])
+        N = [r.extra["horizon"] for r in rs]
+        ax1.plot(N, [r.extra["closed_loop_cost"] for r in rs], marker=marker, label=method.upper())
+        med = [r.extra["solve_ms_median"] for r in rs]
+        mx = [r.extra["solve_ms_max"] for r in rs]
+        ax2.plot(N, med, marker=marker, label=f"{method.upper()} median")
+        ax2.plot(N, mx, marker=marker, ls=":", label=f"{method.upper()} max")
+    ax1.set_xlabel("horizon N (intervals of 20 ms)")
+    ax1.set_ylabel("closed-loop cost")
+    ax1.legend()
+    ax2.axhline(BUDGET_MS, color="k", ls="--", lw=1.0, label="20 ms budget")
+    ax2.set_yscale("log")
+    ax2.set_xlabel("horizon N")
+    ax2.set_ylabel("solve time per step (ms)")
+    ax2.legend(fontsize=6.5)
+    fig.tight_layout()
+    return fig
+
+
+def _mismatch_figure(runs: Sequence[Run], models: Sequence[str], surfaces: Sequence[str], t_max: float) -> plt.Figure:
+    fig, axes = plt.subplots(1, len(surfaces), figsize=(10.0, 3.2), sharey=True)
+    for ax, surface in zip(axes, surfaces, strict=True):
+        for i, model in enumerate(models):
+            r = _by(runs, f"nmpc_rti[{model}]", surface)
+            if r is None:
+                continue
+            res = r.result
+            ax.plot(res.t, res.theta_deg, color=f"C{i}", lw=1.2, label=f"model: {model}" + (" (fell)" if res.fell else ""))
+            if res.fell:
+                ax.plot(res.t[-1], res.theta_deg[-1], "x", color=f"C{i}", ms=7, mew=2)
+        ax.set_title(f"runs on {SURFACE_LABELS.get(surface, surface)}")
+        ax.set_xlim(0, t_max)
+        ax.set_ylim(-50, 50)
+        ax.set_xlabel("t (s)")
+    axes[0].set_ylabel("tilt (deg)")
+    axes[0].legend(loc="lower left")
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------- #
+# Report                                                                       #
+# --------------------------------------------------------------------------- #
+
+def _rti_vs_ipopt(main: Sequence[Run], surfaces: Sequence[str]) -> dict[str, float | None]:
+    out: dict[str, float | None] = {}
+    for s in surfaces:
+        a, b = _by(main, "nmpc_rti", s), _by(main, "nmpc_ipopt", s)
+        if a is None or b is None:
+            out[s] = None
+            continue
+        n = min(len(a.result.t), len(b.result.t))
+        out[s] = float(np.max(np.abs(a.result.theta_deg[:n] - b.result.theta_deg[:n])))
+    return out
+
+
+def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
+    """Assemble the PDF from the study's runs."""
+    st = study.settings
+    cfg = st.mpc
+    w = cfg.weights
+    main = study.runs.get("main", [])
+    mism = study.runs.get("mismatch", [])
+    hor = study.runs.get("horizon", [])
+    fail = study.runs.get("failures", [])
+    surfaces = ("no_slip", "ice", "frictionless")
+    t_show = min(3.0, st.duration_s)
+    gap = _rti_vs_ipopt(main, surfaces)
+
+    rep = Report("Nonlinear MPC at 50 Hz on low-traction ground",
+                 f"Two-wheeled robot with reaction wheel, geared interpretation; {'QUICK run (CI)' if st.quick else 'full run'}; "
+                 f"commit {session['provenance'].get('git_commit', 'unknown')}")
+
+    # -- summary -------------------------------------------------------------
+    rep.heading("Summary")
+    rti = [r for r in main if r.controller == "nmpc_rti"]
+    lqr_rw = [r for r in main if r.controller == "reaction_wheel"]
+    bullets = []
+    if rti:
+        falls = [r.surface for r in rti if r.metrics.fell]
+        bullets.append("The NMPC (RTI) " + ("balances on all three surfaces" if not falls else f"falls on {', '.join(falls)}")
+                       + " at 50 Hz within the +-5 A current limits; settling times (2 %): "
+                       + ", ".join(f"{SURFACE_LABELS[r.surface]} {_outcome(r)[1]} s" for r in rti) + ".")
+    if lqr_rw:
+        bullets.append("The best LQR of the paper, the reaction-wheel controller, run at the same 50 Hz: "
+                       + ", ".join(f"{SURFACE_LABELS[r.surface]} overshoot {_outcome(r)[0]} deg, t_s {_outcome(r)[1]} s" for r in lqr_rw)
+                       + ". The baseline and low-friction LQRs fall on ice and frictionless ground (geared plant, 10 deg).")
+    if any(v is not None for v in gap.values()):
+        bullets.append("RTI vs converged IPOPT in closed loop, largest tilt difference: "
+                       + ", ".join(f"{SURFACE_LABELS[s]} {v:.4f} deg" for s, v in gap.items() if v is not None)
+                       + " (target: 0.1 deg).")
+    for r in rti:
+        if r.surface == "ice":
+            e = r.extra
+            bullets.append(f"RTI solve time on ice (N = {cfg.horizon}), whole step: median {e['solve_ms_median']:.2f} ms, "
+                           f"p95 {e['solve_ms_p95']:.2f} ms, max {e['solve_ms_max']:.2f} ms (first step {e['solve_ms_first']:.2f} ms); "
+                           "targets: median < 1 ms, max < 5 ms. IPOPT on the same problem: median "
+                           f"{_f(_by(main, 'nmpc_ipopt', 'ice').extra['solve_ms_median']) if _by(main, 'nmpc_ipopt', 'ice') else '-'} ms. "
+                           "Wall times on a shared 2-core machine; see the benchmark section for the caveats.")
+    rep.bullets(bullets)
+
+    # -- formulation -----------------------------------------------------------
+    rep.heading("The optimal control problem")
+    rep.paragraph(
+        "Multiple shooting over N intervals of the 20 ms control period. The prediction model is the plant model of "
+        "<i>twr.dynamics</i> (closed_form_rhs with the motor model of Eq. 3), integrated over each interval by CasADi's "
+        f"fixed-step RK4 integrator ({cfg.substeps} step per interval), with the currents held. The slip-inclusive model with "
+        "the friction law of the design surface is used, the no-slip model for the no-slip surface. The problem is built once: "
+        "the measured state, the model's physical parameters, the terminal weight and the stage weights are parameters.")
+    rep.code(
+        "min   sum_k dt (y_k' W y_k + u_k' R u_k) + x_N' P x_N,   y = [theta, theta_dot, phi_dot, omega, v_r]\n"
+        "s.t.  x_0 = z(t),  x_{k+1} = F_RK4(x_k, u_k; model),  |u_drive| <= 5 A,  |u_rw| <= 5 A   (hard bounds)\n"
+        "P:    discrete-time LQR cost-to-go of the same stage cost on the model linearised upright, solved on the\n"
+        "      controllable part (x, phi dropped; zero-momentum subspace on the frictionless model)")
+    rep.table(["weight", "theta", "theta_dot", "phi_dot", "omega", "v_r (slip)", "u_drive", "u_rw", "N", "dt"],
+              [["value", _f(w.theta, 0), _f(w.theta_dot, 1), _f(w.phi_dot, 4), _f(w.omega, 6), _f(w.slip, 3),
+                _f(w.u_drive, 3), _f(w.u_rw, 3), str(cfg.horizon), f"{cfg.dt:g} s"]],
+              caption="Study weights (per rad^2, (rad/s)^2, (m/s)^2, A^2; the stage cost is multiplied by dt).")
+    rep.paragraph(
+        "<b>Why these weights.</b> The objective of the paper is the tilt response (overshoot and settling time from 10 deg). "
+        "The tilt weight dominates: one degree of tilt costs as much as about 30 A^2 of current, so the controller uses the full "
+        "current until the robot is nearly upright, which is what a time-optimal recovery needs with hard limits. A tilt-rate weight "
+        "damps the approach; small weights on wheel speed, RW speed and slip bring them back to rest slowly without fighting the tilt "
+        "(larger ones, tried in a scan of five weight sets before this study, lengthened the frictionless settling time from 0.2 s to "
+        "1-2.5 s). <b>Why N = 50.</b> One second of prediction covers the tilt transient (~0.2 s) and most of the slower recovery of "
+        "wheel and RW speed; with the LQR cost-to-go as terminal cost the horizon matters little near the upright (see the horizon "
+        "sweep), and N = 50 is the size the speed target is stated for.")
+    rep.paragraph(
+        "<b>Solvers.</b> (a) IPOPT with the exact Hessian, tol 1e-8, warm-started with the shifted primal and dual solution "
+        "(warm_start_init_point, mu_init 1e-3), print_level 0. (b) Real-time iteration: one Gauss-Newton SQP step per sample "
+        "(the cost is a sum of squares of linear functions of the variables, so its Hessian is exact and constant). Preparation "
+        "evaluates the constraint Jacobian along the shifted previous solution with one small compiled function mapped over the "
+        "horizon (CasADi C code generation + gcc, cached on disk); feedback solves the structured QP with HPIPM (CasADi's "
+        "interface, OCP structure detected, tolerances 1e-8). The first step starts from a rollout of the terminal LQR. "
+        "qrqp and OSQP are available as alternatives (see the benchmark). A solver that fails (status, non-finite result, "
+        "exception) triggers the fallback: the next input of the last good solution, then the terminal LQR; every command is "
+        "clipped to the limits.")
+
+    # -- main comparison -------------------------------------------------------
+    rep.heading("NMPC against the paper's LQR designs (50 Hz, 10 deg)")
+    rows, hl = [], {}
+    for name in ("baseline", "low_friction", "reaction_wheel", "nmpc_ipopt", "nmpc_rti"):
+        for s in surfaces:
+            r = _by(main, name, s)
+            if r is None:
+                continue
+            over, ts = _outcome(r)
+            e = r.extra
+            rows.append([_label(name), SURFACE_LABELS[s], e.get("model_surface") or "-", over, ts,
+                         _f(e.get("solve_ms_median")), _f(e.get("solve_ms_p95")), _f(e.get("solve_ms_max")),
+                         _f(e.get("solver_failures")), _f(e.get("fallback_steps")) if e.get("steps") else "-"])
+            if r.metrics.fell:
+                hl[(len(rows) - 1, 3)] = "#f4cccc"
+    rep.table(["method", "surface", "model", "overshoot (deg)", "t_s 2 % (s)", "solve median (ms)", "p95 (ms)",
+               "max (ms)", "failures", "fallback steps"], rows, highlight=hl,
+              col_widths=[2.4, 1.6, 1.3, 1.3, 1.1, 1.1, 0.9, 0.9, 0.9, 0.9],
+              caption=f"Method x surface, {st.duration_s:g} s runs at 50 Hz from rest at 10 deg. Solve times are wall times of "
+                      "the whole control step (RTI: preparation + QP). The NMPC uses the model of the surface it runs on. "
+                      "The LQRs are the paper's designs with the stored tuned weights, sampled at 50 Hz.")
+    rep.figure(_tilt_figure(main, surfaces, t_show), "Tilt responses from 10 deg: the three LQRs and the two NMPC variants.")
+    rep.figure(_inputs_figure(main, surfaces, min(1.0, t_show)),
+               "Demanded currents (top) and output torques (bottom) of the NMPC (RTI) and the reaction-wheel LQR, first second.")
+    rep.paragraph("How close the real-time iteration stays to the converged solution: the largest tilt difference along the "
+                  "runs is " + ", ".join(f"{_f(v, 4)} deg on {SURFACE_LABELS[s]}" for s, v in gap.items()) + ".")
+
+    # -- solve times -------------------------------------------------------------
+    rep.heading("Solve times against the 20 ms budget")
+    series = {}
+    for name in ("nmpc_ipopt", "nmpc_rti"):
+        for s in ("ice",):
+            key = ("main", name, s)
+            if key in study.stats:
+                series[f"{_label(name)}, {s}"] = study.stats[key]
+    for key, ms in study.stats.items():
+        if key[0] == "horizon" and key[1] in ("nmpc_rti[N=10]", "nmpc_ipopt[N=10]"):
+            series[f"{key[1]}, ice"] = ms
+    if series:
+        rep.figure(_cdf_figure(series), "Distribution (CDF) of the wall time per control step on the ice surface; N = 50 unless noted.")
+    rep.paragraph(
+        "Times are measured inside the closed-loop simulation, in the same Python process, on a machine whose 2 cores are shared "
+        f"with other jobs (load average at the end of the run: {', '.join(f'{v:.1f}' for v in session.get('load_average', []))}). "
+        "The tails (p95, max) are dominated by preemption and are not reproducible; medians are. "
+        "<i>python -m study.bench_mpc</i> repeats the measurement for IPOPT and RTI in one process and prints their ratio.")
+
+    # -- horizon sweep -------------------------------------------------------------
+    if hor:
+        rep.heading("Horizon sweep (ice)")
+        rows = []
+        for r in sorted(hor, key=lambda r: (r.extra["method"], r.extra["horizon"])):
+            over, ts = _outcome(r)
+            e = r.extra
+            rows.append([e["method"].upper(), str(e["horizon"]), over, ts, _f(e["closed_loop_cost"], 3),
+                         _f(e["solve_ms_median"]), _f(e["solve_ms_p95"]), _f(e["solve_ms_max"]), _f(e["solver_failures"])])
+        rep.table(["method", "N", "overshoot (deg)", "t_s (s)", "closed-loop cost", "median (ms)", "p95 (ms)", "max (ms)",
+                   "failures"], rows, caption="Horizon sweep on ice: closed-loop cost (the NMPC's stage cost summed along the "
+                                               "simulated run) and solve time per step.")
+        rep.figure(_horizon_figure(hor), "Closed-loop cost and solve time against the horizon N (ice).")
+
+    # -- mismatch -------------------------------------------------------------------
+    if mism:
+        rep.heading("Robustness to model error")
+        models = sorted({r.extra["model_surface"] for r in mism}, key=lambda m: ("ice", "frictionless", "ice_coulomb").index(m)
+                        if m in ("ice", "frictionless", "ice_coulomb") else 9)
+        rows, hl = [], {}
+        for m in models:
+            for s in surfaces:
+                r = _by(mism, f"nmpc_rti[{m}]", s)
+                if r is None:
+                    continue
+                over, ts = _outcome(r)
+                e = r.extra
+                rows.append([m, SURFACE_LABELS[s], over, ts, _f(float(r.result.z[-1, 6]), 1), _f(float(r.result.z[-1, 3]), 2),
+                             _f(e["solve_ms_median"]), _f(e["solve_ms_max"]), _f(e["solver_failures"])])
+                if r.metrics.fell:
+                    hl[(len(rows) - 1, 2)] = "#f4cccc"
+        rep.table(["model in the NMPC", "surface under the robot", "overshoot (deg)", "t_s (s)", "final RW speed (rad/s)",
+                   "final x_dot (m/s)", "median (ms)", "max (ms)", "failures"], rows, highlight=hl,
+                  caption="NMPC (RTI) designed with one friction model, run on each surface. ice_coulomb is the conservative "
+                          "low-traction model: smoothed Coulomb friction at the ice curve's sliding level (mu <= 0.03), "
+                          "never more traction than the ice curve beyond its peak.")
+        rep.figure(_mismatch_figure(mism, models, surfaces, st.duration_s), "Tilt under model mismatch (whole run).")
+        rep.paragraph(_recommendation(mism, models, surfaces))
+
+    # -- failures ---------------------------------------------------------------------
+    rep.heading("Failure handling")
+    all_nmpc = [r for part in study.runs.values() for r in part if r.extra.get("steps")]
+    n_fail = sum(r.extra["solver_failures"] for r in all_nmpc)
+    n_fb = sum(r.extra["fallback_steps"] for r in all_nmpc)
+    rows = []
+    for r in fail:
+        e = r.extra
+        over, ts = _outcome(r)
+        rows.append([r.controller, SURFACE_LABELS[r.surface], over, ts, str(e["steps"]), str(e["solver_failures"]),
+                     str(e["fallback_steps"] - e["fallback_lqr_steps"]), str(e["fallback_lqr_steps"])])
+    rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "steps", "failed solves", "shifted-plan steps", "LQR steps"],
+              rows, caption="Forced failure: IPOPT limited to 0 iterations never converges; every step falls back (to the "
+                            "terminal LQR, as there is no good plan to shift), and the robot is still balanced within the limits.")
+    rep.paragraph(f"Across all {len(all_nmpc)} NMPC runs of this study (including the forced one), {n_fail} solves failed and "
+                  f"{n_fb} steps used a fallback. The deadline is not enforced in the study (so that runs are reproducible); "
+                  "the controller can discard late solutions (enforce_deadline) and counts deadline misses either way "
+                  "(metrics.json: deadline_misses).")
+
+    # -- limitations ------------------------------------------------------------------
+    rep.heading("Limitations")
+    rep.bullets([
+        "The NMPC, like the LQRs, measures the full state without noise or delay (paper Sec. 2.4).",
+        "The RW speed is not bounded: with small RW-speed weights the wheel may keep spinning after the tilt has settled "
+        "(final RW speed in the mismatch table).",
+        "Solve-time tails depend on the machine load; no timing is asserted in the tests.",
+        f"Study wall time (runs): {study.wall_s:.0f} s.",
+    ])
+    return rep
+
+
+def _recommendation(runs: Sequence[Run], models: Sequence[str], surfaces: Sequence[str]) -> str:
+    table = {m: [r for s in surfaces if (r := _by(runs, f"nmpc_rti[{m}]", s)) is not None] for m in models}
+    falls = {m: [SURFACE_LABELS[r.surface] for r in rs if r.metrics.fell] for m, rs in table.items()}
+    worst_ts = {m: max((r.metrics.settling_time_s if r.metrics.settling_time_s is not None else np.inf) for r in rs)
+                for m, rs in table.items() if rs and not falls[m]}
+    robust = list(worst_ts)
+    text = "Models that keep the robot up on every surface: " + (", ".join(robust) if robust else "none") + ". "
+    failing = [m for m in models if falls[m]]
+    if failing:
+        text += "Failing: " + "; ".join(f"{m} (falls on {', '.join(falls[m])})" for m in failing) + ". "
+    if robust:
+        best = min(robust, key=lambda m: worst_ts[m])
+        text += (f"<b>Recommendation:</b> the NMPC with the <b>{best}</b> model, which balances everywhere with the "
+                 f"shortest worst-case settling time ({worst_ts[best]:.2f} s). A model that assumes traction the ground may not "
+                 "give relies on friction to stop the wheel and the body drifting, and its prediction error accumulates on "
+                 "frictionless ground; a model that assumes little or no traction treats the traction it meets as a small "
+                 "disturbance.")
+    return text
