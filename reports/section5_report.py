@@ -25,6 +25,9 @@ PAPER = {
 VARIANTS = {"table1": "Table 1 RW (K_f,R = 0.7 N m s/rad)", "reduced_friction_rw": "RW friction halved (0.35 N m s/rad)"}
 CTRL = {"rw_reduced": "reduced [θ, dθ/dt, ω]", "rw_augmented": "augmented [+∫ω]"}
 PERIOD_TOLERANCE = 0.25  # "about 0.4 s": within +-25 %
+SEC52_IDS = {"s5-no-slip-fails-10s", "s5-no-slip-locked-fails-10s", "s5-no-slip-period-longer", "s5-tire-slip-no-change"}
+CONF_NAMES = {"table1": "table1_rw", "reduced_friction_rw": "rw_friction_0.35", "sweep": "rw_friction_sweep"}
+"""Configuration names of the claims: the plant configuration (e.g. ``geared``) / the RW variant."""
 
 
 def _f(x: float | None, fmt: str = ".2f", none: str = "-") -> str:
@@ -51,8 +54,12 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
     quick = f" (--quick: runs shortened to {dur:.0f} s)" if results["quick"] else ""
     delay = results["sensor"]["delay_steps"][1]
 
+    base = results["configuration"]
+
     def add(cid: str, text: str, conf: str, holds: bool, evidence: str) -> None:
-        claims.append({"id": cid, "text": text, "configuration": conf, "holds": bool(holds), "evidence": evidence + quick})
+        source = "Sec. 5.2" if cid in SEC52_IDS else ("issue 5 (speed)" if cid == "s5-10min-run-seconds" else "Sec. 5.1")
+        claims.append({"id": cid, "text": text, "configuration": f"{base}/{CONF_NAMES.get(conf, conf)}", "source": source,
+                       "holds": bool(holds), "evaluated": True, "evidence": evidence + quick})
 
     for v in VARIANTS:
         red, aug = results["seed_sweep"][f"{v}/rw_reduced"], results["seed_sweep"][f"{v}/rw_augmented"]
@@ -119,6 +126,17 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
         "balances for the whole run (the paper's ordering), both designed for that friction.", "sweep",
         any(r["fell"] and not a["fell"] for r, a in pairs),
         "; ".join(f"K_f,R = {r['b_rw']:g}: reduced {_outcome(r)}, augmented {_outcome(a)}" for r, a in pairs))
+    for row in results.get("threshold_sweep", []):
+        if row["controller"] != "rw_reduced":
+            continue
+        aug = next(r for r in results["threshold_sweep"] if r["controller"] == "rw_augmented" and r["b_rw"] == row["b_rw"])
+        late = [t for t in row["t_fall_s"] if t is not None and t > 10.0]
+        add("s5-reduced-falls-late-near-limit", f"Near the RW speed limit (K_f,R = {row['b_rw']:g}), the reduced "
+            "controller falls after tens of seconds or more in some seeds (paper: about 38 s) while the augmented one "
+            "balances in every seed.", f"rw_friction_{row['b_rw']:g}",
+            bool(late) and all(t is None for t in aug["t_fall_s"]),
+            "reduced: " + ", ".join("no fall" if t is None else f"{t:.0f} s" for t in row["t_fall_s"])
+            + "; augmented: " + ", ".join("no fall" if t is None else f"{t:.0f} s" for t in aug["t_fall_s"]))
     drive = {k: results["runs"][k] for k in ("drive/eq3", "drive/eq3+backemf", "drive/lossless+backemf")}
 
     def saturated(m: dict[str, Any]) -> bool:
@@ -359,8 +377,21 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         f"(measured {_f(v2a['final_measured_tilt_deg'])}°: imbalance plus the +1° bias and the drift). "
         "The paper gives the same reason, the missing integral. The friction sweep shows the paper's ordering (the "
         f"reduced controller falls, the augmented one balances) {ordered_text}. A fall after tens of seconds "
-        "needs a slow process, such as IMU drift, that carries the equilibrium RW speed across the limit. That "
-        "depends on values nobody has measured, so it was not fitted.")
+        "needs a slow process, such as IMU drift or noise, that carries the RW speed across the limit. The seed "
+        "sweep at the threshold (table below; frictions placed at the threshold of the sweep, not fitted to 38 s) "
+        "shows this: the reduced controller runs close to its RW speed limit, and when it falls is a matter of the "
+        "noise realisation, while the augmented one keeps the RW near rest.")
+    if results.get("threshold_sweep"):
+        trows = []
+        for row in results["threshold_sweep"]:
+            falls = [t for t in row["t_fall_s"] if t is not None]
+            trows.append([f"{row['b_rw']:g}", CTRL[row["controller"]], f"{len(falls)} of {len(row['t_fall_s'])}",
+                          ", ".join(f"{t:.0f}" for t in sorted(falls)) or "-",
+                          _f(float(np.median(falls)) if falls else None, ".0f")])
+        report.table(["K_f,R (N m s/rad)", "controller", "fell", "fall times (s)", "median (s)"], trows,
+                     caption=f"Seed sweep at the fall threshold ({results['threshold_sweep'][0]['duration_s']:.0f} s runs, "
+                     f"seeds {results['base_seed']}…{results['base_seed'] + len(results['threshold_sweep'][0]['seeds']) - 1}). "
+                     "Paper: the reduced controller fell after about 38 s.")
     delay = results["sensor"]["delay_steps"][1]
     d1 = _mode(results, "reduced_friction_rw", "rw_augmented", delay)
     near = [d for d in results["delay_sweep"] if d["variant"] == "reduced_friction_rw" and d["controller"] == "rw_augmented"
@@ -466,6 +497,10 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         "<b>Closing note: the figures next to the paper's.</b> Reduced controller: paper falls after about 38 s; "
         f"model {span(r1)} with Table 1's RW, {span(r2)} with the friction halved"
         + (f" (falls at {ordered[0][1]:.1f} s at K_f,R = {ordered[0][0]:g})" if ordered else "")
+        + "".join(f"; at K_f,R = {r['b_rw']:g}, {sum(t is not None for t in r['t_fall_s'])} of {len(r['t_fall_s'])} "
+                  "seeds fall" + (f", median {np.median([t for t in r['t_fall_s'] if t is not None]):.0f} s"
+                                  if any(t is not None for t in r['t_fall_s']) else "")
+                  for r in results.get("threshold_sweep", []) if r["controller"] == "rw_reduced")
         + ". Augmented controller: paper balances over 10 min; model "
         f"{span(results['seed_sweep']['reduced_friction_rw/rw_augmented'])} with the friction halved, "
         f"{span(results['seed_sweep']['table1/rw_augmented'])} with Table 1's RW. Oscillation period: paper 0.4 s; "

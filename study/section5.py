@@ -62,6 +62,8 @@ REDUCED_FRICTION_RW = 0.35
 """N m s/rad: half of Table 1's K_f,R, the variant in which the robot can balance at all (see CHOICES)."""
 LOCKED_DRIVE_FRICTION = 30.0
 """N m s/rad: drive gear friction that ties the wheels to the body (time constant I_W / b = 6 ms)."""
+THRESHOLD_FRICTIONS = (0.42, 0.44)
+"""N m s/rad: RW frictions at the fall threshold of the friction sweep, for the seed sweep there."""
 SETTLE_BAND_DEG = 0.5
 """Settled: within +-0.5 deg (10 % of the initial 5 deg) of the final mean tilt for the rest of the run."""
 
@@ -287,6 +289,18 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
             _, m = _one(ctrl, p_nom, p_true, rig, BASE_SEED, cfg)
             friction_sweep.append(m)
     out["friction_sweep"] = friction_sweep
+
+    # Near the threshold of the sweep (the reduced controller falls for K_f,R >= 0.45 and not at 0.4), the
+    # fall time is set by the noise and drift: a seed sweep there.  The two values were placed at the
+    # threshold found by the sweep above, not at any figure of the paper.
+    threshold = []
+    for b in THRESHOLD_FRICTIONS:
+        p_nom, p_true = _plants(b)
+        for ctrl in (RW_REDUCED, RW_AUGMENTED):
+            ms = [_one(ctrl, p_nom, p_true, rig, BASE_SEED + i, cfg)[1] for i in range(2 * n_seeds)]
+            threshold.append({"b_rw": b, "controller": ctrl, "seeds": [m["seed"] for m in ms],
+                              "t_fall_s": [m["t_fall_s"] for m in ms], "duration_s": duration})
+    out["threshold_sweep"] = threshold
 
     # Sec. 5.2: the augmented controller, designed on the rig, not retuned, on the ground.
     sec52 = {}

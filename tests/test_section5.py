@@ -109,11 +109,12 @@ def test_claims_are_computed_from_data():
     res = run_section5(quick=True)
     claims = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
     assert all(c["id"].startswith("s5-") and isinstance(c["holds"], bool) for c in claims.values())
-    assert not claims[("s5-augmented-balances-10min", "reduced_friction_rw")]["holds"]  # quick runs are 60 s
+    assert len(claims) == len(section5_claims(res))  # (id, configuration) pairs are unique
+    assert not claims[("s5-augmented-balances-10min", "geared/rw_friction_0.35")]["holds"]  # quick runs are 60 s
     res["runs"]["reduced_friction_rw/rw_augmented"]["final_tilt_deg"] += 1.0
     flipped = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
-    assert claims[("s5-augmented-true-balance", "reduced_friction_rw")]["holds"] != \
-        flipped[("s5-augmented-true-balance", "reduced_friction_rw")]["holds"]
+    assert claims[("s5-augmented-true-balance", "geared/rw_friction_0.35")]["holds"] != \
+        flipped[("s5-augmented-true-balance", "geared/rw_friction_0.35")]["holds"]
 
 
 def test_report_section_builds(tmp_path, monkeypatch):
