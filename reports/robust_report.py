@@ -110,8 +110,16 @@ def ellipsoid_figure(results: list[ControllerAnalysis]) -> Any:
             L = np.linalg.cholesky(np.linalg.inv(Ps / rho))
             pts = L @ circ
             ax.plot(np.degrees(pts[0]), np.degrees(pts[1]), color=COLOURS.get(res.name, "k"), label="no-saturation ellipsoid")
-        for s, mk in zip(res.sim_tilt, ("o", "s", "^"), strict=False):
+        for s, mk in zip(res.sim_tilt, ("o", "s", "^", "v"), strict=False):
             ax.plot(res.sim_tilt[s], 0.0, mk, ms=5, mfc="none", color="k", label=f"sim: {s}")
+        for s, ls in zip(res.saturation, (":", "--", "-."), strict=False):
+            c = res.saturation[s]
+            if c.ok:
+                Ps = _slice(c.matrices["P"], fam, s)
+                if Ps is not None:
+                    pts = np.linalg.cholesky(np.linalg.inv(Ps)) @ np.vstack([np.cos(np.linspace(0, 2 * np.pi, 200)),
+                                                                           np.sin(np.linspace(0, 2 * np.pi, 200))])
+                    ax.plot(np.degrees(pts[0]), np.degrees(pts[1]), ls=ls, color="0.4", lw=0.8, label=f"Hu-Lin {s}")
         ax.set_title(res.name, fontsize=8)
         ax.set_xlabel("theta0 (deg)", fontsize=7)
         ax.tick_params(labelsize=6)
@@ -119,6 +127,29 @@ def ellipsoid_figure(results: list[ControllerAnalysis]) -> Any:
     np.atleast_1d(axes)[-1].legend(fontsize=5, loc="upper right")
     fig.tight_layout()
     return fig
+
+
+def _slice(P: np.ndarray, fam: Any, surface: str) -> np.ndarray | None:
+    """``P`` restricted to the (theta, theta_dot) plane of rest states (no-slip: on its slow subspace)."""
+    Z = np.zeros((7, 2))
+    Z[THETA, 0] = 1.0
+    Z[THETA_DOT, 1] = 1.0
+    E = fam.T @ Z
+    if P.shape[0] != E.shape[0]:
+        E = fam.slow_basis().T @ E
+    Ps = E.T @ P @ E
+    return Ps if np.all(np.linalg.eigvalsh(Ps) > 0) else None
+
+
+def _recovery_sentence(results: list[ControllerAnalysis]) -> str:
+    rob = next((r for r in results if r.name == "robust"), None)
+    if rob is None:
+        return ""
+    paper = [s for s in rob.sim_tilt if s != "linear_ice"]
+    ok = [s for s in paper if rob.sim_tilt[s] >= 10.0]
+    if len(ok) == len(paper):
+        return "In simulation it recovers from the paper's 10 deg start on all three surfaces."
+    return f"In simulation it recovers from 10 deg only on {', '.join(ok) or 'none'} of {', '.join(paper)}."
 
 
 def _rec(doc: dict[str, Any], controller: str, analysis: str) -> dict[str, Any] | None:
@@ -189,8 +220,12 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
             c = res.certificates.get(an)
             row.append("none" if c is None else f"[{_fmt_k(c.k_min)}, {_fmt_k(c.k_max)}]")
         circ = _rec(doc, res.name, "circle")
-        row.append("-" if circ is None else f"{'passes' if circ['verified'] else 'FAILS'} inside; "
-                   f"beyond: {'fails' if (circ['fails_2pct_below'] in (True, None) and circ['fails_2pct_above'] in (True, None)) else 'passes'}")
+        if circ is None:
+            row.append("-")
+        else:
+            ends = [circ[key] for key in ("fails_2pct_below", "fails_2pct_above") if circ[key] is not None]
+            beyond = "whole range" if not ends else ("fails 2 % beyond" if all(ends) else "PASSES beyond (QS conservative?)")
+            row.append(f"{'passes' if circ['verified'] else 'FAILS'} inside; {beyond}")
         rows.append(row)
     rep.table(["controller", "eigenvalues", "quadratic", "Popov", "PDLF", "circle check"], rows,
               "Certified traction-slope intervals (s/m); all certificates re-verified in NumPy.", col_widths=[1.2, 1.5, 1.5, 1.5, 1.5, 1.6])
@@ -204,7 +239,12 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         rows.append([res.name, "-" if d is None else f"[{_fmt_k(d.k_min)}, {_fmt_k(d.k_max)}]",
                      "-" if d is None or d.value is None else f"{d.value:.4g}",
                      "-" if d is None else f"{d.checks.get('eigenvalue_bound', float('nan')):.4g}"])
-    rep.table(["controller", "interval", "certified decay (1/s)", "eigenvalue bound (1/s)"], rows, "Certified decay rates.")
+        for s, dp in res.decay_points.items():
+            rows.append([res.name, f"{s} (k = {_fmt_k(dp.k_min)})", "-" if dp.value is None else f"{dp.value:.4g}",
+                         f"{dp.checks.get('eigenvalue_bound', float('nan')):.4g}"])
+    rep.table(["controller", "interval", "certified decay (1/s)", "eigenvalue bound (1/s)"], rows,
+              "Certified decay rates: on the largest quadratic interval (it tends to zero as the interval approaches the "
+              "largest certifiable one) and on single surfaces, where it approaches the eigenvalue bound.")
     rep.heading("Saturation")
     rep.paragraph(
         "With Q = P<sup>-1</sup>, E = {z<sup>T</sup>Pz <= 1} is invariant when A(k)Q + QA(k)<sup>T</sup> < 0 at the vertices "
@@ -213,8 +253,29 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "the loop provably never saturates (for the linearised plant); the NumPy check recomputes the tilt from P alone. "
         "The simulated value is the largest tilt (bisection, 0.1 deg) from which the nonlinear loop with saturation "
         f"recovers within {meta['simulation']['recovered_tilt_deg']} deg in {meta['simulation']['duration_s']} s.")
-    rep.figure(ellipsoid_figure(results), "Slices theta-theta_dot of the saturation-free invariant ellipsoids (rest "
-               "otherwise) against the simulated recoveries (markers on the theta axis).")
+    rep.paragraph(
+        "<b>Saturation-aware estimate</b> (Hu and Lin, 2001). For a constant surface k the saturated loop on the quotient is "
+        "z' = A<sub>p</sub> z + B sat(G z) (the conserved quantity is kept by any input). E is contractively invariant if an "
+        "auxiliary gain H has |h<sub>j</sub> z| <= i<sub>max</sub> on E and A<sub>p</sub> + B(D G + (I - D) H) satisfies the "
+        "Lyapunov inequality for every 0/1 diagonal D (the saturated input lies in the convex hull). In Q = P<sup>-1</sup>, "
+        "Z = H Q these are LMIs; the tilt is maximised, then backed off by 2 % to maximise the margin so that the NumPy check "
+        "passes with room (a first solve at the optimum often verifies with margins of 1e-6 or fails). It uses the linear "
+        "traction mu = k v<sub>r</sub> and the linearised body dynamics, so it is compared with simulations on "
+        "linear_ice (mu = 0.195 v<sub>r</sub>) as well as on the ice curve of Eq. 2, whose traction peaks and then falls.")
+    rows = []
+    for res in results:
+        row = [res.name]
+        for s in res.saturation:
+            c = res.saturation[s]
+            row.append("not certified" if not c.ok else f"{c.value:.2f}{' (10 deg certified)' if c.value >= 10 else ''}")
+        row += [f"{res.sim_tilt[s]:.1f}" for s in res.sim_tilt]
+        rows.append(row)
+    rep.table(["controller"] + [f"Hu-Lin {s} (deg)" for s in results[0].saturation] + [f"sim {s} (deg)" for s in results[0].sim_tilt],
+              rows, "Saturation-aware certified tilt (linear traction at the surface's slope; ice = 0.195 s/m) next to the "
+              "largest simulated recoveries.")
+    rep.figure(ellipsoid_figure(results), "Slices theta-theta_dot (rest otherwise) of the saturation-free invariant "
+               "ellipsoids (solid) and the Hu-Lin saturation-aware ellipsoids per surface (grey), against the simulated "
+               "recoveries (markers on the theta axis).")
     rows = []
     for res in results:
         e = res.certificates.get("ellipsoid_no_saturation")
@@ -233,8 +294,7 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "every k. A guaranteed cost int |C z|<sup>2</sup> + |R<sup>1/2</sup>u|<sup>2</sup> <= 1/cost_scale (tilt per 10 deg, "
         "tilt rate per rad/s, currents per 5 A), the current limits on the ellipsoid, and the rest tilt inside it; the tilt is "
         f"maximised. Design tilt {rd['tilt_deg']:.2f} deg ({rd['status']}, {rd['solve_time_s'] * 1e3:.0f} ms); the gain is then "
-        "re-analysed by the same independent path as the LQRs (tables above). It recovers from 10 deg on the three surfaces "
-        "in simulation if the simulated tilts above exceed 10.")
+        "re-analysed by the same independent path as the LQRs (tables above). " + _recovery_sentence(results))
     rep.code("G_robust (u = G z, plant state [x, theta, phi, x_dot, theta_dot, phi_dot, omega]):\n" +
              "\n".join("  " + "  ".join(f"{v:9.4f}" for v in row) for row in rd["gain"]))
     rep.heading("Numerics")

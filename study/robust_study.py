@@ -37,7 +37,7 @@ from twr.lqr import PAPER_CONTROLLERS, design, tuned_weights
 from twr.params import PlantParams
 from twr.robust.certificate import Certificate
 from twr.robust.eigen import EigenSweep, eigen_sweep, spectral_abscissa, stable_intervals
-from twr.robust.ellipsoid import no_saturation_ellipsoid
+from twr.robust.ellipsoid import no_saturation_ellipsoid, saturation_aware
 from twr.robust.lmi import SOLVER_SETTINGS
 from twr.robust.pdlf import pdlf
 from twr.robust.popov import popov
@@ -47,7 +47,7 @@ from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
 from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN
 from twr.simulate import SimConfig, simulate
 from twr.state import initial_state
-from twr.surfaces import PAPER_SURFACES, get_surface
+from twr.surfaces import PAPER_SURFACES, Surface, get_surface, linear_traction_surface
 
 __all__ = ["ControllerAnalysis", "analyse_controller", "simulated_max_tilt", "run", "main"]
 
@@ -72,6 +72,8 @@ class ControllerAnalysis:
     certificates: dict[str, Certificate] = field(default_factory=dict)
     circle: dict[str, Any] = field(default_factory=dict)
     sim_tilt: dict[str, float] = field(default_factory=dict)
+    saturation: dict[str, Certificate] = field(default_factory=dict)
+    decay_points: dict[str, Certificate] = field(default_factory=dict)
     solves: dict[str, tuple[int, float]] = field(default_factory=dict)
 
 
@@ -85,11 +87,21 @@ def _anchor(fam: TractionFamily, stable: list[tuple[float, float]]) -> float:
     return math.sqrt(lo * hi)
 
 
+SIM_SURFACES: tuple[str, ...] = (*PAPER_SURFACES, "linear_ice")
+"""The paper's three surfaces and ``linear_ice`` (``mu = 0.195 v_r``: the ice slope without the peak of Eq. 2)."""
+
+
+def sim_surface(name: str) -> Surface:
+    """A registered surface, or ``linear_ice``."""
+    return linear_traction_surface(ICE_SLOPE) if name == "linear_ice" else get_surface(name)
+
+
 def simulated_max_tilt(p: PlantParams, ctrl: LinearStateFeedback, surface: str, cfg: SimConfig, tol_deg: float) -> float:
     """Largest initial tilt (deg, up to 44) from which the loop recovers, by bisection (assumes monotonicity)."""
+    surf = sim_surface(surface)
 
     def recovers(tilt: float) -> bool:
-        r = simulate(p, get_surface(surface), ctrl, initial_state(tilt), cfg)
+        r = simulate(p, surf, ctrl, initial_state(tilt), cfg)
         return (not r.fell) and abs(float(r.theta_deg[-1])) < RECOVERED_TILT_DEG
 
     lo, hi = 0.0, 44.0
@@ -134,13 +146,22 @@ def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, si
         d = decay_rate(fam, q.k_min, q.k_max, rel_tol=rel_tol)
         out.certificates["decay"] = d
         log.info("%-15s decay     %.4g 1/s (eigenvalue bound %.4g)", name, d.value or 0.0, d.checks.get("eigenvalue_bound", float("nan")))
+        for surface in ("frictionless", "ice"):
+            k = _surface_k(surface)
+            if spectral_abscissa(fam, k) < 0:
+                out.decay_points[surface] = decay_rate(fam, k, k, rel_tol=rel_tol)
         e = no_saturation_ellipsoid(fam, q.k_min, q.k_max)
         if not e.ok:
             e = no_saturation_ellipsoid(fam, ICE_SLOPE, ICE_SLOPE)
         out.certificates["ellipsoid_no_saturation"] = e
         log.info("%-15s ellipsoid %.3g deg on [%s, %s]", name, e.value or 0.0, _fmt(e.k_min), _fmt(e.k_max))
-    ctrl = LinearStateFeedback(name, G)
     for surface in PAPER_SURFACES:
+        k = _surface_k(surface)
+        c = saturation_aware(fam, k)
+        out.saturation[surface] = c
+        log.info("%-15s saturation-aware on %-12s %s", name, surface, f"{c.value:.2f} deg" if c.ok else "not certified")
+    ctrl = LinearStateFeedback(name, G)
+    for surface in SIM_SURFACES:
         out.sim_tilt[surface] = simulated_max_tilt(p, ctrl, surface, sim_cfg, 0.5 if quick else 0.1)
         log.info("%-15s simulated recovery on %-12s up to %.1f deg", name, surface, out.sim_tilt[surface])
     return out
@@ -151,7 +172,7 @@ def _fmt(k: float) -> str:
 
 
 def _surface_k(surface: str) -> float:
-    return get_surface(surface).traction_slope
+    return sim_surface(surface).traction_slope
 
 
 def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
@@ -175,6 +196,11 @@ def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
         if analysis in res.solves:
             rec["n_solves"], rec["bisection_solve_time_s"] = res.solves[analysis]
         recs.append(rec)
+    for surface, d in res.decay_points.items():
+        rec = {"controller": res.name, "surface": surface, **d.record(), "max_tilt_deg": None,
+               "decay_rate_per_s": d.value, "eigenvalue_bound_per_s": d.checks.get("eigenvalue_bound"),
+               "note": "constant surface: the certified rate approaches -max Re eig"}
+        recs.append(rec)
     if res.circle:
         inside, below, above = res.circle["inside"], res.circle["below"], res.circle["above"]
         q = res.certificates["quadratic"]
@@ -184,6 +210,13 @@ def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
                      "margin": inside[1], "fails_2pct_below": None if below is None else not below[0],
                      "fails_2pct_above": None if above is None else not above[0],
                      "note": "frequency-grid cross-check of the quadratic interval"})
+    for surface, cert in res.saturation.items():
+        rec = {"controller": res.name, "surface": surface, **cert.record()}
+        rec["max_tilt_deg"] = cert.value if cert.ok else None
+        rec["certifies_10_deg"] = bool(cert.ok and (cert.value or 0.0) >= 10.0)
+        rec["note"] = ("Hu-Lin: saturated linearised loop, linear traction mu = k v_r at constant k "
+                       "(null k = no-slip slow system)")
+        recs.append(rec)
     for surface, tilt in res.sim_tilt.items():
         k = _surface_k(surface)
         recs.append({"controller": res.name, "analysis": "simulated_max_tilt", "surface": surface,

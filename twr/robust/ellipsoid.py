@@ -26,11 +26,14 @@ import cvxpy as cp
 import numpy as np
 
 from twr.robust.certificate import Certificate
-from twr.robust.lmi import solve, sym
+from twr.robust.lmi import SolveRecord, solve, sym
 from twr.robust.quadratic import polish_no_slip, verify_quadratic
 from twr.robust.uncertainty import TractionFamily
 
-__all__ = ["no_saturation_ellipsoid", "certified_tilt"]
+__all__ = ["no_saturation_ellipsoid", "certified_tilt", "saturation_aware", "BACKOFF"]
+
+BACKOFF = 0.98
+"""Two-stage solves keep this fraction of the largest tilt and maximise the margin instead."""
 
 
 def _input_rows(fam: TractionFamily, k1: float, k2: float) -> list[tuple[np.ndarray, float]]:
@@ -79,3 +82,98 @@ def no_saturation_ellipsoid(fam: TractionFamily, k1: float, k2: float) -> Certif
     checks = dict(lyap.checks, tilt_solver_deg=math.degrees(float(th.value)))
     return Certificate("ellipsoid_no_saturation", k1, k2, True, lyap.verified and tilt > 0, {"P": P},
                        value=math.degrees(tilt), solve=rec, checks=checks)
+
+
+def _saturated_loop(fam: TractionFamily, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A_p, B, G, e)``: open loop, inputs, input map and unit-tilt rest state on the quotient, for a constant ``k``.
+
+    The conserved quantity is kept by any input (motor torques are internal),
+    so for a constant ``k`` the saturated loop lives on the quotient as
+    ``z_bar' = A_p z_bar + B sat(G_bar(k) z_bar)`` with ``A_p = A(k) - B G_bar(k)``.
+    For ``k = inf`` the no-slip slow system is used: everything is projected by
+    ``Pi`` onto ``ker c^T`` (the constraint force acts along ``b`` whatever the input).
+    """
+    B = fam.T @ fam.plant.B
+    Gk = fam.input_map(k)
+    e = fam.initial_state(1.0)
+    if not math.isinf(k):
+        A = fam.A(k)
+        return A - B @ Gk, B, Gk, e
+    W = fam.slow_basis()
+    Pi = np.eye(fam.n) - np.outer(fam.b, fam.c) / fam.cb
+    Ap = W.T @ Pi @ (fam.A0 - B @ Gk) @ W
+    return Ap, W.T @ Pi @ B, Gk @ W, W.T @ e
+
+
+def saturation_aware(fam: TractionFamily, k: float) -> Certificate:
+    r"""Largest certified tilt of the *saturated* loop at a constant surface ``k`` (Hu and Lin, 2001).
+
+    ``E = {z^T P z <= 1}`` is contractively invariant for
+    ``z' = A_p z + B sat(G z)`` if an auxiliary gain ``H`` has ``|h_j z| <= i_max_j``
+    on ``E`` and ``(A_p + B (D G + (I - D) H))`` satisfies the Lyapunov inequality
+    for every diagonal 0/1 matrix ``D`` (the saturated input is in the convex
+    hull of ``D G z + (I - D) H z``).  With ``Q = P^{-1}`` and ``Z = H Q`` all
+    conditions are LMIs; the rest tilt inside ``E`` is maximised.  ``value`` is
+    the tilt in degrees, recomputed in NumPy from ``P`` and ``H``.
+    """
+    from itertools import product
+
+    from twr.robust.verify import check_lyapunov, check_positive_definite
+
+    Ap, B, G, e = _saturated_loop(fam, k)
+    n = Ap.shape[0]
+    used = [j for j in range(2) if np.linalg.norm(G[j]) > 0]
+    def build(th_fixed: float | None) -> tuple[cp.Problem, cp.Variable, cp.Variable, cp.Variable]:
+        Q = cp.Variable((n, n), symmetric=True)
+        Z = cp.Variable((2, n))
+        th = cp.Variable(nonneg=True)
+        eps = cp.Variable()
+        margin = 1e-6 if th_fixed is None else eps
+        cons = [Q >> 1e-9 * np.eye(n), cp.bmat([[np.ones((1, 1)), th * e.reshape(1, n)], [th * e.reshape(n, 1), Q]]) >> 0]
+        for D, Iu in verts:
+            M = Ap @ Q + B @ (D @ G @ Q + Iu @ Z)
+            cons.append(sym(M + M.T) / scale << -margin * np.eye(n))
+        for j in used:
+            cons.append(cp.bmat([[np.array([[fam.u_max[j] ** 2]]), cp.reshape(Z[j], (1, n), order="F")],
+                                 [cp.reshape(Z[j], (n, 1), order="F"), Q]]) >> 0)
+        if th_fixed is None:
+            return cp.Problem(cp.Maximize(th), cons), Q, Z, th
+        cons += [th >= th_fixed, eps <= 1.0]
+        return cp.Problem(cp.Maximize(eps), cons), Q, Z, th
+
+    scale = max(np.linalg.norm(Ap + B @ G, 2), 1.0)
+    verts = []
+    for bits in product((0, 1), repeat=len(used)):
+        D = np.zeros((2, 2))
+        for j, bit in zip(used, bits, strict=True):
+            D[j, j] = bit
+        verts.append((D, np.diag([1.0 if j in used else 0.0 for j in range(2)]) - D))
+    # stage 1: the largest tilt; stage 2: back off by BACKOFF and maximise the Lyapunov margin,
+    # so that the certificate is interior and survives the NumPy check
+    prob, Q, Z, th = build(None)
+    rec1 = solve(prob)
+    kk = k
+    if not rec1.solved or th.value is None:
+        return Certificate("saturation_aware", kk, kk, False, False, solve=rec1)
+    prob, Q, Z, th = build(BACKOFF * float(th.value))
+    rec2 = solve(prob)
+    rec = SolveRecord(rec2.status, rec1.solve_time_s + rec2.solve_time_s, None)
+    if not rec2.solved or Q.value is None:
+        return Certificate("saturation_aware", kk, kk, False, False, solve=rec)
+    Qv = 0.5 * (Q.value + Q.value.T)
+    P = np.linalg.inv(Qv)
+    P = 0.5 * (P + P.T)
+    H = Z.value @ P
+    checks: dict[str, float] = {}
+    pd = check_positive_definite(P)
+    ok = pd.ok
+    checks["P_pd"] = pd.margin
+    for i, (D, Iu) in enumerate(verts):
+        chk = check_lyapunov(Ap + B @ (D @ G + Iu @ H), P)
+        checks[f"vertex_{i}"] = chk.margin
+        ok &= chk.ok
+    rho = min([1.0] + [fam.u_max[j] ** 2 / float(H[j] @ Qv @ H[j]) for j in used])
+    tilt = math.sqrt(rho / float(e @ P @ e))
+    checks["tilt_solver_deg"] = math.degrees(float(th.value))
+    return Certificate("saturation_aware", kk, kk, True, bool(ok), {"P": P, "H": H}, value=math.degrees(tilt),
+                       solve=rec, checks=checks)

@@ -221,7 +221,7 @@ def decay_rate(fam: TractionFamily, k1: float, k2: float, alpha_max: float | Non
     The eigenvalue bound ``-max_k max Re(eig A(k))`` is an upper limit.
     """
     if alpha_max is None:
-        ks = [k1] + ([] if math.isinf(k2) else list(np.geomspace(max(k1, 1e-6), k2, 30)) + [k2])
+        ks = [k1] + ([] if math.isinf(k2) or k2 <= max(k1, 1e-6) else list(np.geomspace(max(k1, 1e-6), k2, 30)) + [k2])
         ks.append(math.inf if math.isinf(k2) else k2)
         alpha_max = -max(float(np.max(fam.eigenvalues(k).real)) for k in ks)
     if alpha_max <= 0:
