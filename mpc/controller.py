@@ -11,7 +11,7 @@ warm start and implement :class:`twr.controller.Controller`.
     sample.  *Preparation* linearises the dynamics along the shifted previous
     solution (natively compiled :attr:`~mpc.problem.OCP.qp_data`); *feedback*
     solves the QP for the measured state with a QP solver that CasADi ships
-    (``hpipm``, structure-exploiting interior point, by default; ``qrqp``,
+    (``hpipm``, structure-exploiting interior point, mode ``speed_abs``, by default; ``qrqp``,
     an active-set solver warm-started with the shifted active set, and
     ``osqp`` are options).  The first sample starts from a rollout of the
     terminal LQR; the solvers allocate their memory at construction.
@@ -166,6 +166,8 @@ class MPCController:
             self._qp = _make_qp(ocp, qpsol)
         self.stats: list[StepStats] = []
         self._rollout = _lqr_rollout(ocp)
+        self._step_fn = ocp.step
+        self._model_vec = self._par_tail[: ocp.n_model]
         self.reset()
         try:  # allocate solver memory now, not in the first control step
             self._solve(np.zeros(ocp.nx))
@@ -290,12 +292,13 @@ class MPCController:
         if self._ws is None:
             X, U = self._rollout(z, self.K, self.limits, self._par_tail[: self.ocp.n_model])
             return self.ocp.join(np.asarray(X).T, np.asarray(U).T)
-        w = self._ws["w"]
-        X, U = self.ocp.split(w)
-        x_last = X[-1]
+        ocp = self.ocp
+        w = _shift_w(ocp, self._ws["w"])
+        x_last = w[ocp.x_idx[-1]]
         u_last = np.clip(-self.K @ x_last, -self.limits, self.limits)
-        x_next = np.asarray(self.ocp.step(x_last, u_last, self._par_tail[: self.ocp.n_model])).ravel()
-        return self.ocp.join(np.vstack([X[1:], x_next]), np.vstack([U[1:], u_last]))
+        w[ocp.u_idx[-1]] = u_last
+        w[ocp.x_idx[-1]] = np.asarray(self._step_fn(x_last, u_last, self._model_vec)).ravel()
+        return w
 
     def summary(self) -> dict[str, Any]:
         return summarize_stats(self.stats, self.deadline_ms)
@@ -309,22 +312,38 @@ def _casadi_name(name: str) -> str:
     return "c_" + out.strip("_") if not out[:1].isalpha() else out.strip("_")
 
 
+def _shift_indices(ocp: OCP) -> dict[str, np.ndarray]:
+    """Index arrays that shift ``w``-like, gap-like and IPOPT ``g``-like vectors by one stage (last stage repeated)."""
+    cached = getattr(ocp, "_shift_cache", None)
+    if cached is not None:
+        return cached
+    N, nx = ocp.N, ocp.nx
+    w = np.arange(ocp.nw)
+    xs = np.vstack([ocp.x_idx[1:], ocp.x_idx[-1:]])
+    us = np.vstack([ocp.u_idx[1:], ocp.u_idx[-1:]])
+    w[ocp.x_idx] = xs
+    w[ocp.u_idx] = us
+    gaps = np.arange(N * nx).reshape(N, nx)
+    a = np.vstack([gaps[1:], gaps[-1:]]).ravel()
+    g = np.concatenate([nx + gaps[0], nx + a])
+    cached = {"w": w, "a": a, "g": g}
+    ocp._shift_cache = cached  # type: ignore[attr-defined]
+    return cached
+
+
 def _shift_w(ocp: OCP, v: np.ndarray) -> np.ndarray:
     """Shift a vector laid out like ``w`` by one stage (repeat the last stage)."""
-    X, U = ocp.split(v)
-    return ocp.join(np.vstack([X[1:], X[-1:]]), np.vstack([U[1:], U[-1:]]))
+    return v[_shift_indices(ocp)["w"]]
 
 
 def _shift_lam_g(ocp: OCP, lam_g: np.ndarray) -> np.ndarray:
     """IPOPT's ``g = [x_0 - z, gaps]`` multipliers shifted by one stage."""
-    nx = ocp.nx
-    gaps = lam_g[nx:].reshape(ocp.N, nx)
-    return np.concatenate([gaps[0], gaps[1:].ravel(), gaps[-1]])
+    return lam_g[_shift_indices(ocp)["g"]]
 
 
 def _shift_lam_a(ocp: OCP, lam_a: np.ndarray) -> np.ndarray:
-    gaps = lam_a.reshape(ocp.N, ocp.nx)
-    return np.concatenate([gaps[1:].ravel(), gaps[-1]])
+    """The QP's gap multipliers shifted by one stage."""
+    return lam_a[_shift_indices(ocp)["a"]]
 
 
 def _active_set_guess(ocp: OCP, w: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -343,7 +362,7 @@ def _make_qp(ocp: OCP, qpsol: str) -> ca.Function:
     elif qpsol == "hpipm":
         tol = 1e-8
         opts = {"error_on_fail": False, "inf": 1e3,
-                "hpipm": {"mode": "speed", "iter_max": 50, "res_g_max": tol, "res_b_max": tol,
+                "hpipm": {"mode": "speed_abs", "iter_max": 50, "res_g_max": tol, "res_b_max": tol,
                           "res_d_max": tol, "res_m_max": tol}}
     elif qpsol == "osqp":
         opts = {"error_on_fail": False, "warm_start_primal": True, "warm_start_dual": True,
