@@ -95,7 +95,8 @@ class Report:
         block: list[Any] = [t]
         if caption:
             block.insert(0, Paragraph(f"<b>Table {self._tables}.</b> {caption}", _CAPTION))
-        self._story.append(KeepTogether(block))
+        # Small tables stay on one page; long ones may split (the header row repeats).
+        self._story.extend([KeepTogether(block)] if len(rows) <= 12 else block)
         self._story.append(Spacer(1, 6))
 
     def figure(self, fig: Any, caption: str, width_fraction: float = 1.0) -> None:

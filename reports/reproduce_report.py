@@ -39,6 +39,8 @@ class ReproductionContext:
 def _fmt(v: float | None, nd: int = 2, unit: str = "") -> str:
     if v is None:
         return "-"
+    if v == float("inf"):
+        return "unlimited"
     return f"{v:.{nd}f}{unit}"
 
 
@@ -136,6 +138,13 @@ def build_report(ctx: ReproductionContext) -> Report:
         "search for the shortest simulated settling time (objective in the Deviations section, weights in the appendix; "
         "<i>nox -s tune</i> repeats it)."
     )
+    if spec.extras:
+        rep.paragraph(
+            "<b>Beyond the paper.</b> Extra controllers (" + ", ".join(fg.LABELS.get(e, e) for e in spec.extras) + ") are run "
+            "in the same harness and shown in the figures and tables; the claims concern the paper's three only. The "
+            "robust controller is an LMI state-feedback design whose quadratic-stability certificate covers every "
+            "traction slope from frictionless to no-slip (see the robust_study report)."
+        )
     cfg = main_runs[0].result.config
     rep.paragraph(
         f"<b>Simulation.</b> The controller is sampled at {cfg.control_rate_hz:g} Hz with a zero-order hold (the paper's "
@@ -200,13 +209,14 @@ def build_report(ctx: ReproductionContext) -> Report:
                f"mu = {ICE.peak[1]:.4f} at v_r = {ICE.peak[0]:.3f} m/s, limit {ICE.mu_infinity:.3f}. The dashed laws can be "
                "selected as surfaces 'ice_magic_formula' and 'ice_coulomb'.", 0.85)
     surfaces = [s for s in ("no_slip", "ice", "frictionless") if s in spec.surfaces]
+    controllers = list(spec.controllers) + list(spec.extras)
     if all(("baseline", s) in table for s in surfaces):
         rep.figure(fg.tilt_comparison([table["baseline", s] for s in surfaces], "Baseline controller on three surfaces",
                                       key="surface"),
                    "(paper Fig. 5) Baseline tilt response from 10 deg on each surface.", 0.85)
     fig_no = {"no_slip": 6, "ice": 8, "frictionless": 9}
     for s in surfaces:
-        runs_s = [table[c, s] for c in spec.controllers if (c, s) in table]
+        runs_s = [table[c, s] for c in controllers if (c, s) in table]
         rep.figure(fg.tilt_comparison(runs_s, f"Controllers on the {fg.SURFACE_LABELS.get(s, s)} surface"),
                    f"(paper Fig. {fig_no.get(s, '-')}) Tilt responses of the controllers on the {fg.SURFACE_LABELS.get(s, s)} "
                    "surface; lower panel: zoom with the 2 % and 5 % settling bands.", 0.85)
@@ -215,7 +225,7 @@ def build_report(ctx: ReproductionContext) -> Report:
                        "(paper Fig. 7) Drive and RW output torques (Eq. 3, gear friction included) on no-slip; right: the "
                        "first 0.1 s, dotted line at 0.02 s.", 0.9)
     if "ice" in surfaces:
-        rep.figure(fg.slip_on_ice([table[c, "ice"] for c in spec.controllers if (c, "ice") in table]),
+        rep.figure(fg.slip_on_ice([table[c, "ice"] for c in controllers if (c, "ice") in table]),
                    "Relative wheel velocity and traction coefficient on the ice-like surface (first 3 s).", 0.8)
 
     rep.heading("Overshoot and settling time")
@@ -224,7 +234,7 @@ def build_report(ctx: ReproductionContext) -> Report:
     for conf in spec.configurations:
         if conf == main:
             continue
-        rep.figure(fg.tilt_grid([r for r in runs if r.configuration == conf], spec.controllers, surfaces,
+        rep.figure(fg.tilt_grid([r for r in runs if r.configuration == conf], controllers, surfaces,
                                 f"{conf} configuration"), f"Tilt responses under the {conf} configuration.", 0.95)
         _metrics_table(rep, runs, conf, f"Tilt response from {spec.initial_tilt_deg:g} deg, {conf} configuration.")
 
@@ -277,7 +287,7 @@ def build_report(ctx: ReproductionContext) -> Report:
         f"created (UTC)   {prov['created_utc']}",
         f"python          {prov['python']} on {prov['platform']}",
         "versions        " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items() if v),
-        f"study           {spec.name}: configurations {list(spec.configurations)}, controllers {list(spec.controllers)}, "
+        f"study           {spec.name}: configurations {list(spec.configurations)}, controllers {list(spec.controllers)} + extras {list(spec.extras)}, "
         f"surfaces {list(spec.surfaces)}",
         f"session wall    {ctx.wall_s:.1f} s" + (" (quick)" if ctx.quick else ""),
         "data            reports/out/reproduce_paper/: metrics.json, claims.json, runs/*.npz (time series + metadata)",
@@ -319,6 +329,9 @@ def _deviations(ctx: ReproductionContext) -> list[str]:
         "<b>Actuator numbers.</b> Table 1 taken literally cannot hold 10 deg on any surface (7.5 N m drive against 8.1 N m "
         "needed on no-slip). The study therefore runs under named interpretations (table above), each a frozen "
         "dataclass in twr.interpretation; a user can add more.",
+        "<b>Lossless sensitivity case.</b> 'geared_lossless' is 'geared' with the gear friction removed. It is not a "
+        "reading of the paper but a test of which results hinge on Table 1's large K_f: gear friction caps the speed, "
+        "and so the reaction impulse, of a wheel that spins freely on slippery ground.",
         "<b>Gear friction at the output.</b> K_f is applied to the output speed (Eq. 3 multiplies it by the wheel speed), so a "
         "gear ratio scales only the torque constant. Rotor inertias reflected through the gears are not modelled (not given).",
         "<b>Idle RW in the design model.</b> The baseline and low-friction controllers do not use the RW; in their design "

@@ -297,6 +297,26 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "re-analysed by the same independent path as the LQRs (tables above). " + _recovery_sentence(results))
     rep.code("G_robust (u = G z, plant state [x, theta, phi, x_dot, theta_dot, phi_dot, omega]):\n" +
              "\n".join("  " + "  ".join(f"{v:9.4f}" for v in row) for row in rd["gain"]))
+    rep.heading("What is not certified, and caveats")
+    rep.bullets([
+        "The baseline is unstable below the Hopf crossing (k = 0 included): nothing can certify it on the frictionless "
+        "surface, and no certificate claims it.",
+        "Quadratic stability (time-varying friction) is much more conservative than the eigenvalues for the low-friction "
+        "and reaction-wheel LQRs; Popov (fixed friction curve) recovers the whole range [0, inf] for both.",
+        "PDLF is treated on finite intervals only; at large k its vertex LMIs become ill-conditioned (condition number "
+        "capped at 1e9), so its upper ends are numerical limits, not stability limits.",
+        "Decay rates over the largest quadratic interval are small by construction (the interval is pushed to where the "
+        "common Lyapunov function barely exists); on a single surface they approach the eigenvalue bound.",
+        "The input map on the quotient uses the conserved momentum-slip quantity, exact for a constant surface; the "
+        "ellipsoid is invariant for time-varying k, but its current bound assumes a constant surface for loops whose "
+        "removed steady-roll mode carries current (low-friction, reaction-wheel, robust).",
+        "Saturation analyses are for the linearised body with linear traction mu = k v<sub>r</sub>. The ice curve of Eq. 2 "
+        "peaks at v<sub>r</sub> = 0.685 m/s and falls beyond, so its simulated recoveries can be smaller than the "
+        "linear-traction certificates; the linear_ice column is the like-for-like comparison.",
+        "Simulated maximum tilts come from a bisection that assumes recovery is monotone in the initial tilt.",
+        "The synthesis cost is on the quotient state and the quotient part of the input (an LQR-like bound), and the "
+        "steady-roll direction is chosen from a small grid.",
+    ])
     rep.heading("Numerics")
     rep.paragraph(
         f"Clarabel through cvxpy with settings {meta['solver']['settings']}. The status is recorded but never the verdict: "

@@ -4,9 +4,10 @@ A study file looks like ``study/studies/paper.toml``::
 
     [study]
     name = "paper"
-    configurations = ["geared", "literal"]
+    configurations = ["geared", "literal", "geared_lossless"]
     main_configuration = "geared"
     controllers = ["baseline", "low_friction", "reaction_wheel"]
+    extras = ["robust"]  # beyond the paper: the LMI robust design (empty list: none)
     surfaces = ["no_slip", "ice", "frictionless"]
     initial_tilt_deg = 10.0
     duration_s = 10.0
@@ -29,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from study.extras import EXTRA_CONTROLLERS
 from twr.interpretation import INTERPRETATIONS
 from twr.lqr import CONTROLLERS
 from twr.params import ParameterError, RobotParams
@@ -46,9 +48,10 @@ class StudySpec:
     """A study: configurations x controllers x surfaces from one initial tilt."""
 
     name: str = "paper"
-    configurations: tuple[str, ...] = ("geared", "literal")
+    configurations: tuple[str, ...] = ("geared", "literal", "geared_lossless")
     main_configuration: str = "geared"
     controllers: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel")
+    extras: tuple[str, ...] = ("robust",)
     surfaces: tuple[str, ...] = ("no_slip", "ice", "frictionless")
     initial_tilt_deg: float = 10.0
     duration_s: float = 10.0
@@ -58,6 +61,8 @@ class StudySpec:
     def __post_init__(self) -> None:
         _check_names("configurations", self.configurations, INTERPRETATIONS)
         _check_names("controllers", self.controllers, CONTROLLERS)
+        if self.extras:
+            _check_names("extras", self.extras, EXTRA_CONTROLLERS)
         _check_names("surfaces", self.surfaces, SURFACES)
         if self.main_configuration not in self.configurations:
             raise StudyError(
@@ -88,6 +93,7 @@ _STUDY_TYPES: dict[str, type | tuple[type, ...]] = {
     "configurations": list,
     "main_configuration": str,
     "controllers": list,
+    "extras": list,
     "surfaces": list,
     "initial_tilt_deg": (int, float),
     "duration_s": (int, float),

@@ -31,7 +31,7 @@ from study.claims import evaluate_claims
 from study.config import PAPER_STUDY, StudyError, StudySpec, load_study
 from study.errata import check_errata
 from study.provenance import provenance
-from study.runner import Run, metrics_record, run_study
+from study.runner import Run, controller_factories, metrics_record, run_study
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import design, tuned_weights
 from twr.simulate import SimConfig, simulate
@@ -48,9 +48,10 @@ def integrator_check(spec: StudySpec, runs: list[Run], duration_s: float) -> lis
     """Re-run the main configuration with CVODES and compare with the RK4 runs."""
     out = []
     p = resolve(get_interpretation(spec.main_configuration), spec.robot)
+    factories = controller_factories(spec)
     for run in (r for r in runs if r.configuration == spec.main_configuration):
         cfg = SimConfig(duration_s=min(duration_s, spec.duration_s), control_rate_hz=spec.control_rate_hz, integrator="cvodes")
-        ctrl = design(run.controller, p, tuned_weights(spec.main_configuration, run.controller)).feedback()
+        ctrl = factories[run.controller](spec.main_configuration, p)
         ref = simulate(p, get_surface(run.surface), ctrl, initial_state(spec.initial_tilt_deg), cfg)
         n = min(len(ref.t), len(run.result.t))
         same = ref.fell == run.result.fell or (cfg.duration_s < spec.duration_s and not ref.fell)
@@ -75,8 +76,19 @@ def designs_summary(spec: StudySpec) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _clean(o: Any) -> Any:
+    """Non-finite floats become ``null`` (strict JSON); containers recursively."""
+    if isinstance(o, float) and not np.isfinite(o):
+        return None
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    return o
+
+
 def _write_json(path: Path, data: Any) -> None:
-    path.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
+    path.write_text(json.dumps(_clean(data), indent=2, default=_json_default, allow_nan=False) + "\n")
 
 
 def _json_default(o: Any) -> Any:

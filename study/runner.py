@@ -8,26 +8,23 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
 from study.config import StudySpec
-from twr.controller import Controller
+from study.extras import EXTRA_CONTROLLERS, ControllerFactory
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import design, tuned_weights
 from twr.metrics import TiltMetrics, tilt_metrics
-from twr.params import PlantParams
 from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import initial_state
 from twr.surfaces import get_surface
 
-__all__ = ["Run", "run_study", "metrics_record", "lqr_controllers", "ControllerFactory"]
+__all__ = ["Run", "run_study", "metrics_record", "lqr_controllers", "controller_factories", "ControllerFactory", "EXTRA_CONTROLLERS"]
 
 log = logging.getLogger(__name__)
 
-ControllerFactory = Callable[[str, PlantParams], Controller]
-"""``(configuration, plant) -> controller``: how an extra controller enters a study."""
 
 
 @dataclass(frozen=True)
@@ -79,6 +76,13 @@ def lqr_controllers(names: Iterable[str]) -> dict[str, ControllerFactory]:
     return {n: factory(n) for n in names}
 
 
+def controller_factories(spec: StudySpec) -> dict[str, ControllerFactory]:
+    """The study's paper controllers (tuned LQRs) followed by its extras."""
+    factories = lqr_controllers(spec.controllers)
+    factories.update({name: EXTRA_CONTROLLERS[name] for name in spec.extras})
+    return factories
+
+
 def run_study(
     spec: StudySpec,
     *,
@@ -101,13 +105,19 @@ def run_study(
         Log one line per run.
     """
     sim = sim or SimConfig(duration_s=spec.duration_s, control_rate_hz=spec.control_rate_hz)
-    factories = controllers if controllers is not None else lqr_controllers(spec.controllers)
+    factories = controllers if controllers is not None else controller_factories(spec)
     runs: list[Run] = []
     total = len(spec.configurations) * len(factories) * len(spec.surfaces)
     for conf in spec.configurations:
         p = resolve(get_interpretation(conf), spec.robot)
         for ctrl_name, factory in factories.items():
-            ctrl = factory(conf, p)
+            try:
+                ctrl = factory(conf, p)
+            except Exception as exc:  # an extra design may be infeasible under some configuration
+                if ctrl_name not in spec.extras:
+                    raise
+                log.warning("extra controller %r is not available under %s: %s", ctrl_name, conf, exc)
+                continue
             for surf_name in spec.surfaces:
                 start = time.perf_counter()
                 res = simulate(p, get_surface(surf_name), ctrl, initial_state(spec.initial_tilt_deg), sim,

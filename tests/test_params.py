@@ -75,3 +75,9 @@ def test_bad_interpretations():
         Interpretation("x", 1.0, 1.0, 1, "sideways", False)  # type: ignore[arg-type]
     with pytest.raises(KeyError, match="unknown interpretation"):
         get_interpretation("optimistic")
+
+
+def test_lossless_sensitivity_case_only_removes_gear_friction():
+    g, lossless = resolve("geared"), resolve("geared_lossless")
+    assert lossless.b_drive == 0.0 and lossless.b_rw == 0.0
+    assert dataclasses.replace(lossless, b_drive=g.b_drive, b_rw=g.b_rw) == g

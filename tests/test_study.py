@@ -73,7 +73,7 @@ def test_tuning_objective_orders_outcomes():
 
 @pytest.fixture(scope="module")
 def small_runs():
-    spec = StudySpec(duration_s=3.0)
+    spec = StudySpec(duration_s=3.0, extras=())
     return spec, run_study(spec, progress=False)
 
 
@@ -119,7 +119,7 @@ def test_claims_follow_the_data(small_runs):
 
 
 def test_same_study_gives_same_tables():
-    spec = StudySpec(configurations=("geared",), main_configuration="geared", duration_s=2.0)
+    spec = StudySpec(configurations=("geared",), main_configuration="geared", duration_s=2.0, extras=())
     a = [metrics_record(r) for r in run_study(spec, progress=False)]
     b = [metrics_record(r) for r in run_study(spec, progress=False)]
     strip = lambda recs: [{k: v for k, v in r.items() if k != "wall_s"} for r in recs]  # noqa: E731
@@ -134,9 +134,11 @@ def test_reproduce_paper_quick_end_to_end(tmp_path):
     assert pdf.read_bytes()[:5] == b"%PDF-" and pdf.stat().st_size > 50_000
     metrics = json.loads((tmp_path / "reproduce_paper" / "metrics.json").read_text())
     claims = json.loads((tmp_path / "reproduce_paper" / "claims.json").read_text())
-    assert len(metrics) == 18
-    assert {c["configuration"] for c in claims} == {"geared", "literal"}
-    assert len(list((tmp_path / "reproduce_paper" / "runs").glob("*.npz"))) == 18
+    paper = {(m["configuration"], m["controller"], m["surface"]) for m in metrics if m["controller"] != "robust"}
+    assert len(paper) == 27  # 3 configurations x 3 controllers x 3 surfaces
+    # TODO-INTEGRATION: robust extra asserted once twr.robust lands
+    assert {c["configuration"] for c in claims} == {"geared", "literal", "geared_lossless"}
+    assert len(list((tmp_path / "reproduce_paper" / "runs").glob("*.npz"))) == len(metrics)
     assert not list(tmp_path.glob(".*"))  # no staging leftovers
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from twr.params import TABLE_1, FrictionSpeed, ParameterError, PlantParams, RobotParams
 
-__all__ = ["Interpretation", "LITERAL", "GEARED", "INTERPRETATIONS", "get_interpretation", "resolve"]
+__all__ = ["Interpretation", "LITERAL", "GEARED", "GEARED_LOSSLESS", "INTERPRETATIONS", "get_interpretation", "resolve"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,9 @@ class Interpretation:
         wheel section has twice those values; ``False`` if they already describe
         the whole wheel section (both wheels), as the "Wheel Section" heading
         and Eq. 5 suggest.
+    gear_friction_scale
+        Factor on Table 1's gear friction constants ``K_f`` (1: as printed;
+        0: a lossless-gear sensitivity case).
     rationale
         One sentence per choice, printed in the report.
     """
@@ -54,6 +57,7 @@ class Interpretation:
     n_drive_motors: int
     friction_speed: FrictionSpeed
     wheel_values_per_wheel: bool
+    gear_friction_scale: float = 1.0
     rationale: dict[str, str] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
@@ -67,6 +71,8 @@ class Interpretation:
             raise ParameterError(
                 f"Interpretation.friction_speed must be 'relative' or 'absolute', got {self.friction_speed!r}"
             )
+        if not (isinstance(self.gear_friction_scale, (int, float)) and self.gear_friction_scale >= 0):
+            raise ParameterError(f"Interpretation.gear_friction_scale must be >= 0, got {self.gear_friction_scale!r}")
 
     def choices(self) -> dict[str, object]:
         """The choices as a flat mapping (for tables and metadata)."""
@@ -76,6 +82,7 @@ class Interpretation:
             "n_drive_motors": self.n_drive_motors,
             "friction_speed": self.friction_speed,
             "wheel_values_per_wheel": self.wheel_values_per_wheel,
+            "gear_friction_scale": self.gear_friction_scale,
         }
 
 
@@ -92,6 +99,7 @@ LITERAL = Interpretation(
         "n_drive_motors": "One drive actuator with Table 1's constants (7.5 N m peak).",
         "friction_speed": "Eq. 3 as printed: T = K_t u - K_f omega with omega the absolute wheel speed.",
         "wheel_values_per_wheel": "m_W, I_W are for the 'wheel section' (both wheels), as in Eq. 5.",
+        "gear_friction_scale": "1: Table 1's K_f as printed.",
     },
 )
 
@@ -111,10 +119,28 @@ GEARED = Interpretation(
         "n_drive_motors": "Two drive motors, one per wheel (the robot is built on a Segway p133 HT): 15 N m peak.",
         "friction_speed": "Gear friction acts on the rotor speed relative to the body, where the gears turn.",
         "wheel_values_per_wheel": "m_W, I_W are for the 'wheel section' (both wheels), as in Eq. 5.",
+        "gear_friction_scale": "1: Table 1's K_f as printed (per gear train; two drive trains).",
     },
 )
 
-INTERPRETATIONS: dict[str, Interpretation] = {i.name: i for i in (LITERAL, GEARED)}
+GEARED_LOSSLESS = Interpretation(
+    name="geared_lossless",
+    drive_gear_ratio=GEARED.drive_gear_ratio,
+    rw_gear_ratio=GEARED.rw_gear_ratio,
+    n_drive_motors=GEARED.n_drive_motors,
+    friction_speed=GEARED.friction_speed,
+    wheel_values_per_wheel=GEARED.wheel_values_per_wheel,
+    gear_friction_scale=0.0,
+    rationale=dict(
+        GEARED.rationale,
+        gear_friction_scale=(
+            "Sensitivity case: 'geared' without gear friction. Gear friction caps the speed, and so the reaction "
+            "impulse, of a free-spinning wheel; this case shows which results hinge on it."
+        ),
+    ),
+)
+
+INTERPRETATIONS: dict[str, Interpretation] = {i.name: i for i in (LITERAL, GEARED, GEARED_LOSSLESS)}
 
 
 def get_interpretation(name: str) -> Interpretation:
@@ -144,10 +170,10 @@ def resolve(interpretation: Interpretation | str, robot: RobotParams = TABLE_1) 
         I_R=robot.I_R,
         g=robot.g,
         k_drive=n * interp.drive_gear_ratio * robot.K_tM,
-        b_drive=n * robot.K_fM,
+        b_drive=n * robot.K_fM * interp.gear_friction_scale,
         i_max_drive=robot.i_max_M,
         k_rw=interp.rw_gear_ratio * robot.K_tR,
-        b_rw=robot.K_fR,
+        b_rw=robot.K_fR * interp.gear_friction_scale,
         i_max_rw=robot.i_max_R,
         friction_speed=interp.friction_speed,
     )
