@@ -68,3 +68,23 @@ def robust_study(session: nox.Session) -> None:
     """
     _install(session)
     session.run("python", "-m", "study.robust_study", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def mpc_study(session: nox.Session) -> None:
+    """NMPC study (issue 3): reports/out/mpc_study.pdf and reports/out/mpc_study/metrics.json.
+
+    ``-- --quick`` runs 3 s scenarios and a shorter horizon sweep (for CI).
+    """
+    _install(session)
+    session.run("python", "-m", "study.mpc_study", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def bench_mpc(session: nox.Session) -> None:
+    """NMPC benchmark: IPOPT vs real-time iteration per-step solve times (median, p95, max, ratio) at N = 50.
+
+    ``-- --all-qp`` also times the RTI with qrqp and OSQP.
+    """
+    _install(session)
+    session.run("python", "-m", "study.bench_mpc", *session.posargs, env=ENV)
