@@ -150,9 +150,16 @@ def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, si
             k = _surface_k(surface)
             if spectral_abscissa(fam, k) < 0:
                 out.decay_points[surface] = decay_rate(fam, k, k, rel_tol=rel_tol)
-        e = no_saturation_ellipsoid(fam, q.k_min, q.k_max)
-        if not e.ok:
-            e = no_saturation_ellipsoid(fam, ICE_SLOPE, ICE_SLOPE)
+        # the largest quadratic interval first; at its edge the LMI may have no interior left,
+        # then the paper's low-traction range [0, ice] within it, then the ice surface alone
+        tries = [(q.k_min, q.k_max)]
+        if q.k_min <= ICE_SLOPE:
+            tries.append((q.k_min, min(q.k_max, ICE_SLOPE)))
+        tries.append((ICE_SLOPE, ICE_SLOPE))
+        for lo, hi in tries:
+            e = no_saturation_ellipsoid(fam, lo, hi)
+            if e.ok:
+                break
         out.certificates["ellipsoid_no_saturation"] = e
         log.info("%-15s ellipsoid %.3g deg on [%s, %s]", name, e.value or 0.0, _fmt(e.k_min), _fmt(e.k_max))
     for surface in PAPER_SURFACES:

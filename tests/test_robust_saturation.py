@@ -78,3 +78,26 @@ def test_perturbed_auxiliary_gain_is_rejected(rw) -> None:
     P, H = sat.matrices["P"], sat.matrices["H"]
     assert check_lyapunov(Ap + B @ H, P).ok
     assert not check_lyapunov(Ap + B @ (-H), P).ok  # the wrong sign destabilises the D = 0 vertex
+
+
+def unstable_scalar() -> TractionFamily:
+    """theta' = theta + u, u = sat(-2 theta) with |u| <= 1, next to a stable y' = -y.
+
+    Known answers: no saturation on the ellipsoid needs |2 theta| <= 1, so the
+    no-saturation tilt is 0.5 rad.  Hu-Lin needs an auxiliary h with 1 + h < 0
+    and |h| theta0 <= 1, so its supremum is 1 rad (the true region of
+    attraction, |theta| < 2, is larger: the criterion is conservative).
+    """
+    B = np.array([[0.0, 0.0], [1.0, 0.0]])
+    G = np.array([[0.0, -2.0], [0.0, 0.0]])
+    A_open = np.diag([-1.0, 1.0])
+    return TractionFamily.from_matrices(A_open + B @ G, [-1.0, 0.0], [1.0, 0.0], "unstable_scalar", G=G, u_max=(1.0, 1.0), B=B)
+
+
+def test_known_answers_with_and_without_saturation() -> None:
+    fam = unstable_scalar()
+    plain = no_saturation_ellipsoid(fam, 0.0, 0.0)
+    assert plain.ok and plain.value == pytest.approx(math.degrees(0.5), rel=1e-4)
+    sat = saturation_aware(fam, 0.0)
+    assert sat.ok
+    assert 0.95 * math.degrees(1.0) < sat.value <= math.degrees(1.0) * (1 + 1e-6)

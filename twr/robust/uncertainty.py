@@ -175,14 +175,20 @@ class TractionFamily:
 
     @classmethod
     def from_matrices(cls, A0: np.ndarray, b: np.ndarray, c: np.ndarray, name: str = "",
-                      G: np.ndarray | None = None, u_max: tuple[float, float] = (1.0, 1.0)) -> TractionFamily:
-        """A family given directly on its quotient (known-answer cases); ``G`` maps the state to two currents."""
+                      G: np.ndarray | None = None, u_max: tuple[float, float] = (1.0, 1.0),
+                      B: np.ndarray | None = None) -> TractionFamily:
+        """A family given directly on its quotient (known-answer cases).
+
+        ``A0`` is the closed loop, ``G`` maps the state to two currents and ``B``
+        (``n x 2``) is the open-loop input matrix used by the saturation analysis.
+        """
         A0 = np.asarray(A0, float)
         n = A0.shape[0]
         G = np.zeros((2, n)) if G is None else np.asarray(G, float)
+        B = np.zeros((n, 2)) if B is None else np.asarray(B, float)
         return cls(name=name, A0=A0, b=np.asarray(b, float), c=np.asarray(c, float), T=np.eye(n), V0=np.zeros((n, 0)),
                    G=G, G0=G, G1=G, rho=0.0, u_max=np.asarray(u_max, float),
-                   plant=PlantFamily(A0=A0, b=np.asarray(b, float), c=np.asarray(c, float), B=np.zeros((n, 2))))
+                   plant=PlantFamily(A0=A0 - B @ G, b=np.asarray(b, float), c=np.asarray(c, float), B=B))
 
     def A(self, k: float) -> np.ndarray:
         """``A(k)`` on the quotient; ``k = inf`` gives the no-slip slow system (see :meth:`A_inf`)."""
