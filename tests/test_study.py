@@ -136,7 +136,7 @@ def test_reproduce_paper_quick_end_to_end(tmp_path):
     claims = json.loads((tmp_path / "reproduce_paper" / "claims.json").read_text())
     paper = {(m["configuration"], m["controller"], m["surface"]) for m in metrics if m["controller"] != "robust"}
     assert len(paper) == 27  # 3 configurations x 3 controllers x 3 surfaces
-    # TODO-INTEGRATION: robust extra asserted once twr.robust lands
+    assert any(m["controller"] == "robust" and m["configuration"] == "geared" for m in metrics)  # the extra
     assert {c["configuration"] for c in claims} == {"geared", "literal", "geared_lossless"}
     assert len(list((tmp_path / "reproduce_paper" / "runs").glob("*.npz"))) == len(metrics)
     assert not list(tmp_path.glob(".*"))  # no staging leftovers
