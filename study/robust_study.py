@@ -221,6 +221,7 @@ def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
         rec = {"controller": res.name, "surface": surface, **cert.record()}
         rec["max_tilt_deg"] = cert.value if cert.ok else None
         rec["certifies_10_deg"] = bool(cert.ok and (cert.value or 0.0) >= 10.0)
+        rec["traction_model"] = "no-slip constraint" if surface == "no_slip" else "linear, mu = k v_r"
         rec["note"] = ("Hu-Lin: saturated linearised loop, linear traction mu = k v_r at constant k "
                        "(null k = no-slip slow system)")
         recs.append(rec)

@@ -63,7 +63,7 @@ class SynthesisWeights:
     theta_ref: float = math.radians(10.0)
     theta_dot_ref: float = 1.0
     r_scale: float = 1.0
-    cost_scale: float = 0.5  # the cost bound is 1 / cost_scale over the whole ellipsoid
+    cost_scale: float = 0.25  # the cost bound is 1 / cost_scale = 4 over the whole ellipsoid
     alpha: float = 0.0  # 1/s, decay rate imposed for every k in [0, inf] (certified separately)
     roll_angles: tuple[float, ...] = (0.15, 0.5, 0.9, 1.3)  # rad, steady-roll directions tried
 
