@@ -31,7 +31,10 @@ from study.claims import evaluate_claims
 from study.config import PAPER_STUDY, StudyError, StudySpec, load_study
 from study.errata import check_errata
 from study.provenance import provenance
+from reports.section5_report import add_section5, section5_claims
 from study.runner import Run, controller_factories, metrics_record, run_study
+from study.section5 import run_section5
+from study.section5 import write as save_section5
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import design, tuned_weights
 from twr.simulate import SimConfig, simulate
@@ -41,6 +44,9 @@ from twr.surfaces import get_surface
 log = logging.getLogger("reproduce_paper")
 
 ROOT = Path(__file__).resolve().parents[1]
+
+DURATION_CLAIMS = frozenset({"s5-augmented-balances-10min", "s5-augmented-outlasts-reduced", "s5-reduced-falls-late-near-limit"})
+"""Section 5 claims about 10-minute runs, not testable by a ``--quick`` build."""
 DEFAULT_OUT = ROOT / "reports" / "out"
 
 
@@ -122,6 +128,16 @@ def main(argv: list[str] | None = None) -> int:
              len(spec.controllers), len(spec.surfaces))
     runs = run_study(spec)
     claims = evaluate_claims(runs, list(spec.configurations))
+    section5: dict[str, Any] | None = None
+    if spec.name == "paper":
+        log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s", " - quick" if args.quick else "")
+        section5 = run_section5(quick=args.quick)
+        s5_claims = section5_claims(section5)
+        if args.quick:  # a shortened run cannot test a 10-minute claim: say so instead of failing it
+            for c in s5_claims:
+                if c["id"] in DURATION_CLAIMS:
+                    c.update(holds=False, evaluated=False, evidence="not evaluated in --quick (runs shortened); " + c["evidence"])
+        claims += s5_claims
     log.info("cross-checking the integrator against CVODES")
     check = integrator_check(spec, runs, 1.5 if args.quick else spec.duration_s)
     prov = provenance()
@@ -145,6 +161,9 @@ def main(argv: list[str] | None = None) -> int:
             integrator_check=check, budgets={c: budget(resolve(c, spec.robot), spec.initial_tilt_deg) for c in spec.configurations},
             tuning=tuning, designs=designs_summary(spec), provenance=prov, quick=args.quick,
         )
+        if section5 is not None:
+            save_section5(section5, staging / "section5")
+            ctx.extra_sections.append(lambda rep: add_section5(rep, section5))
         ctx.wall_s = time.perf_counter() - start
         _write_json(staging / "session.json", {"wall_s": ctx.wall_s, "quick": args.quick, "provenance": prov,
                                                "budgets": ctx.budgets, "errata": ctx.errata})
