@@ -26,12 +26,12 @@ from typing import Any
 import numpy as np
 
 from reports.reproduce_report import ReproductionContext, build_report
+from reports.section5_report import add_section5, section5_claims
 from study.budget import budget
 from study.claims import evaluate_claims
 from study.config import PAPER_STUDY, StudyError, StudySpec, load_study
 from study.errata import check_errata
 from study.provenance import provenance
-from reports.section5_report import add_section5, section5_claims
 from study.runner import Run, controller_factories, metrics_record, run_study
 from study.section5 import run_section5
 from study.section5 import write as save_section5
