@@ -164,6 +164,28 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
     meta = doc["metadata"]
     rep = Report("Robust stability over friction uncertainty",
                  f"configuration {meta['configuration']}; commit {meta['git_commit']}; {'quick' if meta['quick'] else 'full'} run")
+    rep.heading("Summary")
+    rep.paragraph("Certified traction-slope intervals k (s/m; inf = the no-slip limit, treated exactly), decay rates and "
+                  "initial tilts per controller, next to the exact eigenvalue range and the simulated recoveries. Every "
+                  "certificate is re-verified in NumPy; the sections below explain each method.")
+    rows = []
+    for res in results:
+        def iv(an: str, res: ControllerAnalysis = res) -> str:
+            c = res.certificates.get(an)
+            return "none" if c is None else f"[{_fmt_k(c.k_min)}, {_fmt_k(c.k_max)}]"
+
+        d = res.certificates.get("decay")
+        e = res.certificates.get("ellipsoid_no_saturation")
+        sat = "/".join("-" if not c.ok else f"{c.value:.1f}" for c in res.saturation.values())
+        sim = "/".join(f"{res.sim_tilt[s]:.1f}" for s in res.sim_tilt)
+        rows.append([res.name, "; ".join(f"[{_fmt_k(lo)}, {_fmt_k(hi)}]" for lo, hi in res.stable), iv("quadratic"),
+                     iv("popov"), iv("pdlf"),
+                     "-" if d is None or d.value is None else f"{d.value:.3g} (bound {d.checks.get('eigenvalue_bound', float('nan')):.3g})",
+                     "-" if e is None or not e.ok else f"{e.value:.2f}", sat, sim])
+    rep.table(["controller", "Hurwitz", "quadratic", "Popov", "PDLF", "decay 1/s on quadratic interval",
+               "no-saturation tilt (deg)", "Hu-Lin tilt (deg) " + "/".join(results[0].saturation),
+               "simulated tilt (deg) " + "/".join(results[0].sim_tilt)], rows,
+              "Summary of the certified results.", col_widths=[1.2, 1.1, 1.1, 1.1, 1.1, 1.2, 0.9, 1.3, 1.5])
     rep.heading("Uncertainty model")
     rep.paragraph(
         "Near zero slip the traction is a slope, mu = k v<sub>r</sub>; the ice curve of Eq. 2 has k = 0.195 s/m, a "

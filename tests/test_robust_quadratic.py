@@ -75,12 +75,16 @@ def test_perturbed_certificate_is_rejected() -> None:
     assert c.ok
     P = c.matrices["P"]
     assert verify_quadratic(fam, P, 0.0, 0.4).ok
-    # a rank-one push along the worst direction of the k = 0.4 vertex breaks it
+    # a rank-one push along the worst direction v of the k = 0.4 vertex: v^T L(P + t X) v = -m + t |v^T L(X) v|
     A = fam.A(0.4)
     L = A.T @ P + P @ A
-    w, V = np.linalg.eigh(L)
-    bad = P + 2.0 * abs(w[-1]) / max(1e-12, float(V[:, -1] @ (A.T + A) @ V[:, -1])) * np.outer(V[:, -1], V[:, -1])
-    assert not verify_quadratic(fam, bad, 0.0, 0.4).ok or not verify_quadratic(fam, -P, 0.0, 0.4).ok
+    w, V = np.linalg.eigh(0.5 * (L + L.T))
+    v, m = V[:, -1], -w[-1]
+    X = np.sign(v @ A @ v) * np.outer(v, v)
+    gain = abs(v @ (A.T @ X + X @ A) @ v)
+    assert verify_quadratic(fam, P + 1e-3 * m / gain * X, 0.0, 0.4).ok  # a small push keeps the certificate
+    assert not verify_quadratic(fam, P + 2.0 * m / gain * X, 0.0, 0.4).ok  # past the margin it is rejected
+    assert not verify_quadratic(fam, np.eye(2), 0.0, 0.4).ok  # V = |z|^2 is not a Lyapunov function here
     assert not verify_quadratic(fam, -P, 0.0, 0.4).ok
     rng = np.random.default_rng(4)
     S = rng.standard_normal((2, 2))
@@ -113,3 +117,16 @@ def test_decay_rate_below_eigenvalue_bound() -> None:
     assert d.ok
     # A(k) = diag(-1, -2 - k): the exact decay rate is 1 (P = I works for any alpha < 1)
     assert d.value == pytest.approx(1.0, rel=2e-3) and d.value <= 1.0
+
+
+def test_popov_verification_rejects_wrong_multipliers() -> None:
+    from twr.robust.popov import verify_popov
+
+    fam = oscillator()  # |b| = |c| = 1: the solver's normalised multipliers are the plain ones
+    c = popov(fam, 0.0, 100.0)
+    assert c.ok
+    P, q, tau = c.matrices["P"], float(c.matrices["q"]), float(c.matrices["tau"])
+    assert verify_popov(fam, 0.0, 100.0, P, q, tau)[0]
+    assert q > 0  # the Popov multiplier is what goes beyond the circle criterion here
+    assert not verify_popov(fam, 0.0, 100.0, P, 0.0, tau)[0]  # q = 0 is the circle criterion: fails on [0, 100]
+    assert not verify_popov(fam, 0.0, 100.0, P, -q, tau)[0]
