@@ -128,5 +128,5 @@ def test_popov_verification_rejects_wrong_multipliers() -> None:
     P, q, tau = c.matrices["P"], float(c.matrices["q"]), float(c.matrices["tau"])
     assert verify_popov(fam, 0.0, 100.0, P, q, tau)[0]
     assert q > 0  # the Popov multiplier is what goes beyond the circle criterion here
-    assert not verify_popov(fam, 0.0, 100.0, P, 0.0, tau)[0]  # q = 0 is the circle criterion: fails on [0, 100]
+    assert not verify_popov(fam, 0.0, 100.0, P, 0.0, tau)[0]  # this P without its multiplier fails
     assert not verify_popov(fam, 0.0, 100.0, P, -q, tau)[0]
