@@ -137,7 +137,11 @@ def test_reproduce_paper_quick_end_to_end(tmp_path):
     paper = {(m["configuration"], m["controller"], m["surface"]) for m in metrics if m["controller"] != "robust"}
     assert len(paper) == 27  # 3 configurations x 3 controllers x 3 surfaces
     assert any(m["controller"] == "robust" and m["configuration"] == "geared" for m in metrics)  # the extra
-    assert {c["configuration"] for c in claims} == {"geared", "literal", "geared_lossless"}
+    assert {c["configuration"] for c in claims if c["id"].startswith("s4-")} == {"geared", "literal", "geared_lossless"}
+    s5 = [c for c in claims if c["id"].startswith("s5-")]
+    assert s5 and all(isinstance(c["holds"], bool) for c in s5)
+    assert all(not c["evaluated"] for c in s5 if c["id"] == "s5-augmented-balances-10min")  # --quick cannot test it
+    assert (tmp_path / "reproduce_paper" / "section5" / "section5.json").exists()
     assert len(list((tmp_path / "reproduce_paper" / "runs").glob("*.npz"))) == len(metrics)
     assert not list(tmp_path.glob(".*"))  # no staging leftovers
 
