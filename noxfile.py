@@ -55,9 +55,10 @@ def tune(session: nox.Session) -> None:
 
 @nox.session(python=PYTHON, default=False)
 def bench(session: nox.Session) -> None:
-    """Benchmarks: wall time of one closed-loop run and of the reproduce_paper session."""
+    """Benchmarks: one closed-loop run, a 10-minute Section 5 run, the reproduce_paper session, NMPC solve times."""
     _install(session)
     session.run("python", "-m", "study.bench", *session.posargs, env=ENV)
+    session.run("python", "-m", "study.bench_mpc", env=ENV)
 
 
 @nox.session(python=PYTHON, default=False)

@@ -5,9 +5,13 @@ Prints, from one process (compare ratios, the machines are noisy):
 - the wall time of one closed-loop run (10 s simulated, LQR, slip model, ice,
   1 kHz) in compiled code, its real-time factor, and the same run in the CasADi
   virtual machine and through the generic Python loop, for comparison;
+- the wall time of a 10-minute Section 5 run (30,000 periods at 50 Hz, rig,
+  sensor model, augmented RW controller);
 - the wall time of the whole ``reproduce_paper`` session (in a subprocess).
 
-Targets (issue 2): at most 50 ms per run; under 2 minutes for the session.
+Targets: at most 50 ms per 10 s run and under 2 minutes for the session
+(issue 2); seconds, not minutes, for a 10-minute Section 5 run (issue 5).
+The NMPC solve times are measured by ``study.bench_mpc`` (run by ``nox -s bench`` too).
 """
 
 from __future__ import annotations
@@ -67,6 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  compiled      median {1e3 * med:7.1f} ms  min {1e3 * min(fast):7.1f} ms  ({10.0 / med:6.0f} x real time; target <= 50 ms)")
     print(f"  CasADi VM     median {1e3 * statistics.median(vm):7.1f} ms  (x{statistics.median(vm) / med:.1f} of compiled)")
     print(f"  Python loop   median {1e3 * statistics.median(loop):7.1f} ms  (x{statistics.median(loop) / med:.1f} of compiled)")
+    from study.section5 import benchmark as section5_benchmark
+
+    s5 = section5_benchmark(repeats=3)
+    print(f"Section 5: 10-minute run ({s5['control_periods']} periods at 50 Hz, rig, sensors, augmented RW): "
+          f"best {s5['best_wall_s']:.3f} s, first call incl. compilation {s5['first_call_s']:.2f} s")
     if not args.skip_session:
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
