@@ -126,17 +126,23 @@ def _cdf_figure(series: dict[str, list[float]]) -> plt.Figure:
 
 def _horizon_figure(runs: Sequence[Run]) -> plt.Figure:
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.2))
-    for method, marker in (("ipopt", "o"), ("rti", "s")):
-        rs = sorted((r for r in runs if r.extra["method"] == method), key=lambda r: r.extra["horizon"])
+    variants = (("ipopt", "lqr", "o", "IPOPT, LQR terminal cost"), ("rti", "lqr", "s", "RTI, LQR terminal cost"),
+                ("rti", "none", "^", "RTI, no terminal cost"))
+    for method, terminal, marker, label in variants:
+        rs = sorted((r for r in runs if r.extra["method"] == method and r.extra.get("terminal", "lqr") == terminal),
+                    key=lambda r: r.extra["horizon"])
+        if not rs:
+            continue
         N = [r.extra["horizon"] for r in rs]
-        ax1.plot(N, [r.extra["closed_loop_cost"] for r in rs], marker=marker, label=method.upper())
-        med = [r.extra["solve_ms_median"] for r in rs]
-        mx = [r.extra["solve_ms_max"] for r in rs]
-        ax2.plot(N, med, marker=marker, label=f"{method.upper()} median")
-        ax2.plot(N, mx, marker=marker, ls=":", label=f"{method.upper()} max")
+        cost = [np.nan if r.metrics.fell else r.extra["closed_loop_cost"] for r in rs]
+        ax1.plot(N, cost, marker=marker, label=label)
+        if terminal == "lqr":
+            ax2.plot(N, [r.extra["solve_ms_median"] for r in rs], marker=marker, label=f"{method.upper()} median")
+            ax2.plot(N, [r.extra["solve_ms_max"] for r in rs], marker=marker, ls=":", label=f"{method.upper()} max")
     ax1.set_xlabel("horizon N (intervals of 20 ms)")
     ax1.set_ylabel("closed-loop cost")
-    ax1.legend()
+    ax1.ticklabel_format(axis="y", useOffset=False)
+    ax1.legend(fontsize=6.5)
     ax2.axhline(BUDGET_MS, color="k", ls="--", lw=1.0, label="20 ms budget")
     ax2.set_yscale("log")
     ax2.set_xlabel("horizon N")
@@ -147,22 +153,26 @@ def _horizon_figure(runs: Sequence[Run]) -> plt.Figure:
 
 
 def _mismatch_figure(runs: Sequence[Run], models: Sequence[str], surfaces: Sequence[str], t_max: float) -> plt.Figure:
-    fig, axes = plt.subplots(1, len(surfaces), figsize=(10.0, 3.2), sharey=True)
-    for ax, surface in zip(axes, surfaces, strict=True):
+    fig, axes = plt.subplots(2, len(surfaces), figsize=(10.0, 5.0), sharex=True)
+    for j, surface in enumerate(surfaces):
         for i, model in enumerate(models):
             r = _by(runs, f"nmpc_rti[{model}]", surface)
             if r is None:
                 continue
             res = r.result
-            ax.plot(res.t, res.theta_deg, color=f"C{i}", lw=1.2, label=f"model: {model}" + (" (fell)" if res.fell else ""))
+            label = f"model: {model}" + (f" (fell at {res.t[-1]:.2f} s)" if res.fell else "")
+            axes[0, j].plot(res.t, res.theta_deg, color=f"C{i}", lw=1.2, label=label)
+            axes[1, j].plot(res.t, res.z[:, 6], color=f"C{i}", lw=1.2, label=label)
             if res.fell:
-                ax.plot(res.t[-1], res.theta_deg[-1], "x", color=f"C{i}", ms=7, mew=2)
-        ax.set_title(f"runs on {SURFACE_LABELS.get(surface, surface)}")
-        ax.set_xlim(0, t_max)
-        ax.set_ylim(-50, 50)
-        ax.set_xlabel("t (s)")
-    axes[0].set_ylabel("tilt (deg)")
-    axes[0].legend(loc="lower left")
+                axes[0, j].plot(res.t[-1], np.clip(res.theta_deg[-1], -3, 12), "x", color=f"C{i}", ms=8, mew=2)
+        axes[0, j].set_title(f"runs on {SURFACE_LABELS.get(surface, surface)}")
+        axes[0, j].set_ylim(-3, 12)
+        axes[1, j].set_xlim(0, t_max)
+        axes[1, j].set_xlabel("t (s)")
+    axes[0, 0].set_ylabel("tilt (deg)")
+    axes[1, 0].set_ylabel("RW speed (rad/s)")
+    for j in range(len(surfaces)):
+        axes[0, j].legend(loc="upper right", fontsize=6.5)
     fig.tight_layout()
     return fig
 
@@ -216,7 +226,7 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
                        + ". The baseline and low-friction LQRs fall on ice and frictionless ground (geared plant, 10 deg).")
     if any(v is not None for v in gap.values()):
         bullets.append("RTI vs converged IPOPT in closed loop, largest tilt difference: "
-                       + ", ".join(f"{SURFACE_LABELS[s]} {v:.4f} deg" for s, v in gap.items() if v is not None)
+                       + ", ".join(f"{SURFACE_LABELS[s]} {v:.1e} deg" for s, v in gap.items() if v is not None)
                        + " (target: 0.1 deg).")
     for r in rti:
         if r.surface == "ice":
@@ -250,10 +260,10 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
         "The tilt weight dominates: one degree of tilt costs as much as about 30 A^2 of current, so the controller uses the full "
         "current until the robot is nearly upright, which is what a time-optimal recovery needs with hard limits. A tilt-rate weight "
         "damps the approach; small weights on wheel speed, RW speed and slip bring them back to rest slowly without fighting the tilt "
-        "(larger ones, tried in a scan of five weight sets before this study, lengthened the frictionless settling time from 0.2 s to "
-        "1-2.5 s). <b>Why N = 50.</b> One second of prediction covers the tilt transient (~0.2 s) and most of the slower recovery of "
-        "wheel and RW speed; with the LQR cost-to-go as terminal cost the horizon matters little near the upright (see the horizon "
-        "sweep), and N = 50 is the size the speed target is stated for.")
+        "(larger ones, tried in a scan of about ten weight sets before this study, lengthened the frictionless settling time from "
+        "0.2 s to 0.7-2.5 s). <b>Why N = 50.</b> One second of prediction covers the tilt transient (~0.2 s) and much of the "
+        "slower recovery of wheel and RW speed; the horizon sweep shows that the tilt response hardly depends on N here, and "
+        "N = 50 is the size the speed target is stated for.")
     rep.paragraph(
         "<b>Solvers.</b> (a) IPOPT with the exact Hessian, tol 1e-8, warm-started with the shifted primal and dual solution "
         "(warm_start_init_point, mu_init 1e-3), print_level 0. (b) Real-time iteration: one Gauss-Newton SQP step per sample "
@@ -290,7 +300,7 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     rep.figure(_inputs_figure(main, surfaces, min(1.0, t_show)),
                "Demanded currents (top) and output torques (bottom) of the NMPC (RTI) and the reaction-wheel LQR, first second.")
     rep.paragraph("How close the real-time iteration stays to the converged solution: the largest tilt difference along the "
-                  "runs is " + ", ".join(f"{_f(v, 4)} deg on {SURFACE_LABELS[s]}" for s, v in gap.items()) + ".")
+                  "runs is " + ", ".join(f"{v:.1e} deg on {SURFACE_LABELS[s]}" for s, v in gap.items() if v is not None) + ".")
 
     # -- solve times -------------------------------------------------------------
     rep.heading("Solve times against the 20 ms budget")
@@ -315,14 +325,27 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     if hor:
         rep.heading("Horizon sweep (ice)")
         rows = []
-        for r in sorted(hor, key=lambda r: (r.extra["method"], r.extra["horizon"])):
+        for r in sorted(hor, key=lambda r: (r.extra["method"], r.extra.get("terminal", "lqr"), r.extra["horizon"])):
             over, ts = _outcome(r)
             e = r.extra
-            rows.append([e["method"].upper(), str(e["horizon"]), over, ts, _f(e["closed_loop_cost"], 3),
+            rows.append([e["method"].upper(), e.get("terminal", "lqr"), str(e["horizon"]), over, ts,
+                         "-" if r.metrics.fell else _f(e["closed_loop_cost"], 4),
                          _f(e["solve_ms_median"]), _f(e["solve_ms_p95"]), _f(e["solve_ms_max"]), _f(e["solver_failures"])])
-        rep.table(["method", "N", "overshoot (deg)", "t_s (s)", "closed-loop cost", "median (ms)", "p95 (ms)", "max (ms)",
-                   "failures"], rows, caption="Horizon sweep on ice: closed-loop cost (the NMPC's stage cost summed along the "
-                                               "simulated run) and solve time per step.")
+        rep.table(["method", "terminal cost", "N", "overshoot (deg)", "t_s (s)", "closed-loop cost", "median (ms)", "p95 (ms)",
+                   "max (ms)", "failures"], rows,
+                  caption="Horizon sweep on ice: closed-loop cost (the NMPC's stage cost summed along the simulated run) and "
+                          "solve time per step.")
+        costs = [r.extra["closed_loop_cost"] for r in hor if not r.metrics.fell]
+        n_fell = sum(r.metrics.fell for r in hor)
+        if costs:
+            spread = 100.0 * (max(costs) - min(costs)) / min(costs)
+            rep.paragraph(
+                f"Across the sweep the closed-loop cost varies by {spread:.3g} % ({n_fell} runs fell). From 10 deg the currents "
+                "are at their limits for most of the transient and the tilt settles in about 0.16 s, less than the shortest "
+                "horizon (N = 10, 0.2 s), so the horizon, and even the terminal cost, hardly change the closed loop here; "
+                "they matter for the slower wheel and RW speeds, which carry little weight. The solve time grows with N, "
+                "roughly linearly for the RTI (structured QP) and faster for IPOPT. N = 50 is kept as the study's horizon: "
+                "the cost of the extra length is small for the RTI, and it is the size the speed target is stated for.")
         rep.figure(_horizon_figure(hor), "Closed-loop cost and solve time against the horizon N (ice).")
 
     # -- mismatch -------------------------------------------------------------------

@@ -16,8 +16,9 @@ Four parts, all on the geared plant at the robot's 50 Hz, from rest at 10 deg:
    the no-slip surface), on the three surfaces;
 2. **mismatch**: RTI NMPCs designed with the ice, frictionless and
    conservative low-traction (``ice_coulomb``) models, each on all three surfaces;
-3. **horizon**: N = 10, 25, 50 (and 100 in the full study) on ice, both methods,
-   with the closed-loop cost and the solve times;
+3. **horizon**: N = 10, 25, 50 (and 100 in the full study) on ice, both methods
+   with the LQR terminal cost and the RTI without it, with the closed-loop cost
+   and the solve times;
 4. **failures**: a run with IPOPT starved of iterations, to show the fallback.
 
 ``--quick`` shortens the runs (3 s instead of 10 s) and the sweep, for CI.
@@ -77,7 +78,7 @@ class StudySettings:
 
     @property
     def horizons(self) -> tuple[int, ...]:
-        return (10, 50) if self.quick else (10, 25, 50, 100)
+        return (10, 25, 50) if self.quick else (10, 25, 50, 100)
 
     @property
     def sim(self) -> SimConfig:
@@ -144,7 +145,7 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     p = resolve(get_interpretation(CONFIGURATION))
     study = MPCStudy(st, p)
     n_main = len(PAPER_SURFACES) * (len(PAPER_CONTROLLERS) + 2)
-    total = n_main + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 2 * len(st.horizons) + 1
+    total = n_main + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 1
     log.info("building the NMPC problems (first use compiles the QP data with gcc; cached on disk)")
     # 1. main comparison
     for name in PAPER_CONTROLLERS:
@@ -164,13 +165,17 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
         for surface in PAPER_SURFACES:
             _run("mismatch", f"nmpc_rti[{model}]", ctrl, p, surface, st,
                  {"method": "rti", "model_surface": model, "horizon": cfg.horizon}, study, total)
-    # 3. horizon sweep on ice
+    # 3. horizon sweep on ice, with the LQR terminal cost (both methods) and without (RTI)
     for N in st.horizons:
         cfg = replace(st.mpc, horizon=N, model_surface="ice")
         for method in ("ipopt", "rti"):
             ctrl = make_nmpc(f"nmpc_{method}[N={N}]", cfg, p, method)
             _run("horizon", f"nmpc_{method}[N={N}]", ctrl, p, "ice", st,
-                 {"method": method, "model_surface": "ice", "horizon": N}, study, total)
+                 {"method": method, "model_surface": "ice", "horizon": N, "terminal": "lqr"}, study, total)
+        bare = replace(cfg, weights=replace(cfg.weights, terminal="none"))
+        ctrl = make_nmpc(f"nmpc_rti_noterminal[N={N}]", bare, p, "rti")
+        _run("horizon", f"nmpc_rti_noterminal[N={N}]", ctrl, p, "ice", st,
+             {"method": "rti", "model_surface": "ice", "horizon": N, "terminal": "none"}, study, total)
     # 4. forced failures: IPOPT limited to 0 iterations must fall back, never crash
     cfg = replace(st.mpc, model_surface="ice")
     ctrl = make_nmpc("nmpc_ipopt[max_iter=0]", cfg, p, "ipopt", ipopt_options={"max_iter": 0})
