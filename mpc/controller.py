@@ -254,6 +254,8 @@ class MPCController:
                 lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
                 self._ws = {"w": w, "lam_g": _shift_lam_g(ocp, lam_g), "lam_x": _shift_w(ocp, lam_x)}
                 self._keep(w)
+            else:
+                self._ws = None  # restart from an LQR rollout rather than from a stale plan
             return w[ocp.u_idx[0]], int(st["iter_count"]), ok, str(st["return_status"]), 0.0
         # RTI: sqp_iterations Gauss-Newton steps from the shifted guess
         w = w0
