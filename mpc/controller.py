@@ -209,6 +209,7 @@ class MPCController:
     # -- one step --------------------------------------------------------------
     def _step(self, t: float, z: np.ndarray) -> np.ndarray:
         start = time.perf_counter()
+        before = (self._ws, self._last_U)
         try:
             u, iters, ok, status, fb_ms = self._solve(z)
             if not np.all(np.isfinite(u)):
@@ -218,7 +219,9 @@ class MPCController:
             self._ws = None
         elapsed = 1e3 * (time.perf_counter() - start)
         if ok and self.enforce_deadline and elapsed > self.deadline_ms:
+            # too late to be applied: discard it entirely, keep flying the previous plan
             ok, status = False, f"deadline missed ({elapsed:.1f} ms)"
+            self._ws, self._last_U = before
         fallback = "none"
         if ok:
             self._age = 0

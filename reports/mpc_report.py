@@ -385,12 +385,23 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
         rows.append([r.controller, SURFACE_LABELS[r.surface], over, ts, str(e["steps"]), str(e["solver_failures"]),
                      str(e["fallback_steps"] - e["fallback_lqr_steps"]), str(e["fallback_lqr_steps"])])
     rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "steps", "failed solves", "shifted-plan steps", "LQR steps"],
-              rows, caption="Forced failure: IPOPT limited to 0 iterations never converges; every step falls back (to the "
-                            "terminal LQR, as there is no good plan to shift), and the robot is still balanced within the limits.")
+              rows, caption="Forced failures. max_iter=0: IPOPT never converges; every step falls back to the terminal LQR "
+                            "(there is never a good plan to shift), and the robot is still balanced within the limits. "
+                            "deadline=20ms: IPOPT held to the 50 Hz budget; a solution that arrives late is discarded and the "
+                            "previous plan is flown, then the LQR (this row depends on the machine's speed and load).")
     rep.paragraph(f"Across all {len(all_nmpc)} NMPC runs of this study (including the forced one), {n_fail} solves failed and "
                   f"{n_fb} steps used a fallback. The deadline is not enforced in the study (so that runs are reproducible); "
                   "the controller can discard late solutions (enforce_deadline) and counts deadline misses either way "
                   "(metrics.json: deadline_misses).")
+
+    fast = study.runs.get("lqr_1khz", [])
+    if fast:
+        rep.paragraph("<b>Sample rate of the LQRs.</b> The paper's simulations ran far faster than 50 Hz. At 1 kHz the LQRs give "
+                      + "; ".join(f"{_label(n)}: " + ", ".join(
+                          f"{SURFACE_LABELS[s]} {'/'.join(_outcome(r))}" for s in surfaces if (r := _by(fast, n, s)) is not None)
+                          for n in ("baseline", "low_friction", "reaction_wheel"))
+                      + " (overshoot deg / settling s), close to the 50 Hz rows of Table 2: the comparison with the NMPC at "
+                        "50 Hz is not an artefact of sampling the LQRs slowly.")
 
     # -- limitations ------------------------------------------------------------------
     rep.heading("Limitations")

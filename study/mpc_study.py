@@ -9,7 +9,7 @@ atomically (a failed run leaves the previous outputs untouched):
   ``solve_ms_max``, ``solver_failures`` (and fallback and deadline counts);
 - ``reports/out/mpc_study/session.json``: configuration, provenance, wall time.
 
-Four parts, all on the geared plant at the robot's 50 Hz, from rest at 10 deg:
+Five parts, all on the geared plant from rest at 10 deg, at the robot's 50 Hz unless noted:
 
 1. **main**: the three LQRs of the paper and the NMPC (IPOPT reference and
    RTI), the NMPC with the model of the surface it runs on (no-slip model on
@@ -19,7 +19,9 @@ Four parts, all on the geared plant at the robot's 50 Hz, from rest at 10 deg:
 3. **horizon**: N = 10, 25, 50 (and 100 in the full study) on ice, both methods
    with the LQR terminal cost and the RTI without it, with the closed-loop cost
    and the solve times;
-4. **failures**: a run with IPOPT starved of iterations, to show the fallback.
+4. **failures**: a run with IPOPT starved of iterations and one with IPOPT held
+   to the 20 ms budget (late solutions discarded), to show the fallback;
+5. **lqr_1khz**: the LQRs at the paper's 1 kHz, for reference.
 
 ``--quick`` shortens the runs (3 s instead of 10 s) and the sweep, for CI.
 """
@@ -145,7 +147,7 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     p = resolve(get_interpretation(CONFIGURATION))
     study = MPCStudy(st, p)
     n_main = len(PAPER_SURFACES) * (len(PAPER_CONTROLLERS) + 2)
-    total = n_main + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 1
+    total = 2 * n_main - 2 * len(PAPER_SURFACES) + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 2
     log.info("building the NMPC problems (first use compiles the QP data with gcc; cached on disk)")
     # 1. main comparison
     for name in PAPER_CONTROLLERS:
@@ -181,6 +183,16 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     ctrl = make_nmpc("nmpc_ipopt[max_iter=0]", cfg, p, "ipopt", ipopt_options={"max_iter": 0})
     _run("failures", "nmpc_ipopt[max_iter=0]", ctrl, p, "ice", st,
          {"method": "ipopt", "model_surface": "ice", "horizon": cfg.horizon}, study, total)
+    # ... and IPOPT held to the 20 ms budget: late solutions are discarded (depends on the machine's speed and load)
+    ctrl = make_nmpc("nmpc_ipopt[deadline=20ms]", cfg, p, "ipopt", deadline_ms=1e3 / st.control_rate_hz, enforce_deadline=True)
+    _run("failures", "nmpc_ipopt[deadline=20ms]", ctrl, p, "ice", st,
+         {"method": "ipopt", "model_surface": "ice", "horizon": cfg.horizon}, study, total)
+    # the paper's LQRs at the paper's 1 kHz, for reference
+    fast = replace(st, control_rate_hz=1000.0)
+    for name in PAPER_CONTROLLERS:
+        lqr = design(name, p, tuned_weights(CONFIGURATION, name)).feedback()
+        for surface in PAPER_SURFACES:
+            _run("lqr_1khz", name, lqr, p, surface, fast, {"method": "lqr", "model_surface": None}, study, total)
     study.wall_s = time.perf_counter() - start
     return study
 

@@ -156,6 +156,18 @@ def test_failure_after_good_solves_uses_shifted_solution_then_lqr() -> None:
     assert not any(s.success for s in ctrl.stats[3:])
 
 
+def test_solution_past_the_deadline_is_discarded() -> None:
+    """A 0 ms budget: every solution is late, so none is applied or kept; the LQR flies the robot."""
+    ctrl = make_nmpc("nmpc_late", MPCConfig(horizon=10), GEARED, "rti", deadline_ms=0.0, enforce_deadline=True)
+    z = initial_state(3.0)
+    u = [ctrl(0.02 * k, z) for k in range(3)]
+    assert [s.fallback for s in ctrl.stats] == ["lqr"] * 3
+    assert all(s.status.startswith("deadline missed") for s in ctrl.stats)
+    assert ctrl._last_U is None
+    lim = np.array([GEARED.i_max_drive, GEARED.i_max_rw])
+    np.testing.assert_allclose(u[0], np.clip(-ctrl.K @ z, -lim, lim))
+
+
 # --------------------------------------------------------------------------- #
 # The real-time iteration tracks the converged solution                        #
 # --------------------------------------------------------------------------- #
