@@ -24,8 +24,9 @@ __all__ = ["build_report"]
 
 SURFACE_LABELS = {"no_slip": "no-slip", "ice": "ice-like (Eq. 2)", "frictionless": "frictionless"}
 LABELS = {"baseline": "Baseline LQR", "low_friction": "Low-friction LQR", "reaction_wheel": "Reaction-wheel LQR",
+          "lqr_nmpc_cost": "LQR of the NMPC cost (clipped)",
           "nmpc_ipopt": "NMPC, IPOPT (converged)", "nmpc_rti": "NMPC, RTI (HPIPM)"}
-COLORS = {"baseline": "#1f77b4", "low_friction": "#ff7f0e", "reaction_wheel": "#2ca02c",
+COLORS = {"baseline": "#1f77b4", "low_friction": "#ff7f0e", "reaction_wheel": "#2ca02c", "lqr_nmpc_cost": "#8c564b",
           "nmpc_ipopt": "#d62728", "nmpc_rti": "#9467bd"}
 STYLES = {"nmpc_ipopt": "-", "nmpc_rti": "--"}
 BUDGET_MS = 20.0
@@ -278,7 +279,7 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     # -- main comparison -------------------------------------------------------
     rep.heading("NMPC against the paper's LQR designs (50 Hz, 10 deg)")
     rows, hl = [], {}
-    for name in ("baseline", "low_friction", "reaction_wheel", "nmpc_ipopt", "nmpc_rti"):
+    for name in ("baseline", "low_friction", "reaction_wheel", "lqr_nmpc_cost", "nmpc_ipopt", "nmpc_rti"):
         for s in surfaces:
             r = _by(main, name, s)
             if r is None:
@@ -296,7 +297,21 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
               caption=f"Method x surface, {st.duration_s:g} s runs at 50 Hz from rest at 10 deg. Solve times are wall times of "
                       "the whole control step (RTI: preparation + QP). The NMPC uses the model of the surface it runs on. "
                       "The LQRs are the paper's designs with the stored tuned weights, sampled at 50 Hz.")
-    rep.figure(_tilt_figure(main, surfaces, t_show), "Tilt responses from 10 deg: the three LQRs and the two NMPC variants.")
+    rep.figure(_tilt_figure(main, surfaces, t_show), "Tilt responses from 10 deg: the three LQRs of the paper, the LQR of the "
+               "NMPC's cost, and the two NMPC variants.")
+    own = [r for r in main if r.controller == "lqr_nmpc_cost"]
+    if own and rti:
+        rep.paragraph(
+            "<b>What the optimisation adds.</b> The discrete LQR of the NMPC's own stage cost (its terminal controller), simply "
+            "clipped to the limits, gives " + ", ".join(f"{SURFACE_LABELS[r.surface]} {'/'.join(_outcome(r))}" for r in own)
+            + " (overshoot deg / settling s), against " + ", ".join(f"{SURFACE_LABELS[r.surface]} {'/'.join(_outcome(r))}" for r in rti)
+            + " for the NMPC (RTI). In this scenario nearly all of the improvement over the paper's LQRs comes from the cost "
+              "(a tilt-dominated objective using both actuators at their limits), which the clipped LQR already exploits; the "
+              "optimisation itself changes the settling time by at most "
+            + f"{max(abs((a.metrics.settling_time_s or np.nan) - (b.metrics.settling_time_s or np.nan)) for a, b in zip(own, rti, strict=False)):.2f} s. "
+              "What the NMPC adds is planning with the limits and the nonlinear model rather than clipping a linear law "
+              "(and it could take state constraints, e.g. on RW speed, which this study does not use); from 10 deg that "
+              "benefit is small.")
     rep.figure(_inputs_figure(main, surfaces, min(1.0, t_show)),
                "Demanded currents (top) and output torques (bottom) of the NMPC (RTI) and the reaction-wheel LQR, first second.")
     rep.paragraph("How close the real-time iteration stays to the converged solution: the largest tilt difference along the "
@@ -393,6 +408,14 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
                   f"{n_fb} steps used a fallback. The deadline is not enforced in the study (so that runs are reproducible); "
                   "the controller can discard late solutions (enforce_deadline) and counts deadline misses either way "
                   "(metrics.json: deadline_misses).")
+
+    if study.recovery:
+        rows = [[_label(n)] + [_f(study.recovery[n].get(s), 1) for s in surfaces] for n in study.recovery]
+        rep.table(["controller"] + [SURFACE_LABELS[s] for s in surfaces], rows,
+                  caption="Largest initial tilt (deg) recovered from rest (not fallen and within 1 deg of upright at the end; "
+                          f"bisection, {'3' if st.quick else '5'} s runs at 50 Hz, resolution "
+                          f"{29.0 / 2 ** (4 if st.quick else 6):.1f} deg). Near the edge of what 5 A can recover, planning "
+                          "with the limits is where the NMPC can beat the clipped LQR of the same cost.")
 
     fast = study.runs.get("lqr_1khz", [])
     if fast:

@@ -9,11 +9,11 @@ atomically (a failed run leaves the previous outputs untouched):
   ``solve_ms_max``, ``solver_failures`` (and fallback and deadline counts);
 - ``reports/out/mpc_study/session.json``: configuration, provenance, wall time.
 
-Five parts, all on the geared plant from rest at 10 deg, at the robot's 50 Hz unless noted:
+Six parts, all on the geared plant from rest at 10 deg, at the robot's 50 Hz unless noted:
 
-1. **main**: the three LQRs of the paper and the NMPC (IPOPT reference and
-   RTI), the NMPC with the model of the surface it runs on (no-slip model on
-   the no-slip surface), on the three surfaces;
+1. **main**: the three LQRs of the paper, the NMPC (IPOPT reference and RTI)
+   with the model of the surface it runs on (no-slip model on the no-slip
+   surface), and that NMPC's own terminal LQR (clipped), on the three surfaces;
 2. **mismatch**: RTI NMPCs designed with the ice, frictionless and
    conservative low-traction (``ice_coulomb``) models, each on all three surfaces;
 3. **horizon**: N = 10, 25, 50 (and 100 in the full study) on ice, both methods
@@ -21,7 +21,9 @@ Five parts, all on the geared plant from rest at 10 deg, at the robot's 50 Hz un
    and the solve times;
 4. **failures**: a run with IPOPT starved of iterations and one with IPOPT held
    to the 20 ms budget (late solutions discarded), to show the fallback;
-5. **lqr_1khz**: the LQRs at the paper's 1 kHz, for reference.
+5. **lqr_1khz**: the LQRs at the paper's 1 kHz, for reference;
+6. **recovery**: the largest initial tilt each controller recovers from
+   (bisection; in ``session.json``).
 
 ``--quick`` shortens the runs (3 s instead of 10 s) and the sweep, for CI.
 """
@@ -43,9 +45,10 @@ import numpy as np
 
 from mpc import MPCConfig, MPCController, make_nmpc
 from mpc.controller import summarize_stats
+from mpc.problem import build_ocp, terminal_lqr
 from study.provenance import provenance
 from study.runner import Run, metrics_record
-from twr.controller import Controller
+from twr.controller import Controller, LinearStateFeedback
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import PAPER_CONTROLLERS, design, tuned_weights
 from twr.metrics import tilt_metrics
@@ -101,6 +104,7 @@ class MPCStudy:
     plant: PlantParams
     runs: dict[str, list[Run]] = field(default_factory=dict)
     stats: dict[tuple[str, str, str], list[float]] = field(default_factory=dict)  # solve times per run
+    recovery: dict[str, dict[str, float]] = field(default_factory=dict)  # largest recovered tilt (deg)
     wall_s: float = 0.0
 
     def records(self) -> list[dict[str, Any]]:
@@ -146,14 +150,19 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     start = time.perf_counter()
     p = resolve(get_interpretation(CONFIGURATION))
     study = MPCStudy(st, p)
-    n_main = len(PAPER_SURFACES) * (len(PAPER_CONTROLLERS) + 2)
-    total = 2 * n_main - 2 * len(PAPER_SURFACES) + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 2
+    n_main = len(PAPER_SURFACES) * (len(PAPER_CONTROLLERS) + 3)
+    total = 2 * n_main - 3 * len(PAPER_SURFACES) + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 2
     log.info("building the NMPC problems (first use compiles the QP data with gcc; cached on disk)")
     # 1. main comparison
     for name in PAPER_CONTROLLERS:
         lqr = design(name, p, tuned_weights(CONFIGURATION, name)).feedback()
         for surface in PAPER_SURFACES:
             _run("main", name, lqr, p, surface, st, {"method": "lqr", "model_surface": None}, study, total)
+    for surface in PAPER_SURFACES:  # the NMPC's own terminal LQR, clipped: what the optimisation adds over it
+        cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
+        _, K = terminal_lqr(build_ocp(cfg, p), p, cfg.weights)
+        _run("main", "lqr_nmpc_cost", LinearStateFeedback("lqr_nmpc_cost", -K), p, surface, st,
+             {"method": "lqr", "model_surface": cfg.model_surface}, study, total)
     for method in ("ipopt", "rti"):
         for surface in PAPER_SURFACES:
             cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
@@ -193,8 +202,44 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
         lqr = design(name, p, tuned_weights(CONFIGURATION, name)).feedback()
         for surface in PAPER_SURFACES:
             _run("lqr_1khz", name, lqr, p, surface, fast, {"method": "lqr", "model_surface": None}, study, total)
+    # 6. largest recoverable tilt (bisection), where planning with the limits should matter most
+    study.recovery = recovery_study(st, p)
     study.wall_s = time.perf_counter() - start
     return study
+
+
+def _recovers(p: PlantParams, ctrl: Controller, surface: str, tilt_deg: float, sim: SimConfig) -> bool:
+    res = simulate(p, get_surface(surface), ctrl, initial_state(tilt_deg), sim)
+    return not res.fell and abs(float(res.theta_deg[-1])) < 1.0
+
+
+def recovery_study(st: StudySettings, p: PlantParams) -> dict[str, dict[str, float]]:
+    """Largest initial tilt (deg) from which each controller brings the robot back upright, by bisection.
+
+    Recovered means: not fallen, and within 1 deg of upright at the end of the run.
+    """
+    sim = SimConfig(duration_s=3.0 if st.quick else 5.0, control_rate_hz=st.control_rate_hz)
+    steps = 4 if st.quick else 6
+    out: dict[str, dict[str, float]] = {}
+    for surface in PAPER_SURFACES:
+        cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
+        _, K = terminal_lqr(build_ocp(cfg, p), p, cfg.weights)
+        candidates: dict[str, Controller] = {
+            "reaction_wheel": design("reaction_wheel", p, tuned_weights(CONFIGURATION, "reaction_wheel")).feedback(),
+            "lqr_nmpc_cost": LinearStateFeedback("lqr_nmpc_cost", -K),
+            "nmpc_rti": make_nmpc("nmpc_rti", cfg, p, "rti"),
+        }
+        for name, ctrl in candidates.items():
+            lo, hi = 1.0, 30.0
+            if not _recovers(p, ctrl, surface, lo, sim):
+                out.setdefault(name, {})[surface] = 0.0
+                continue
+            for _ in range(steps):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if _recovers(p, ctrl, surface, mid, sim) else (lo, mid)
+            out.setdefault(name, {})[surface] = lo
+            log.info("recovery  %-15s %-13s largest recovered tilt %.2f deg (bracket %.2f-%.2f)", name, surface, lo, lo, hi)
+    return out
 
 
 def _clean(o: Any) -> Any:
@@ -248,6 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     st = StudySettings(quick=args.quick)
     study = run_mpc_study(st)
     session = {"settings": st.as_dict(), "provenance": provenance(), "runs_wall_s": study.wall_s,
+               "largest_recovered_tilt_deg": study.recovery,
                "cpu_count": os.cpu_count(), "load_average": list(os.getloadavg())}
     session["wall_s"] = time.perf_counter() - start
     pdf, metrics = publish(study, args.out, session)
