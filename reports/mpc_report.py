@@ -410,18 +410,26 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
                   "(metrics.json: deadline_misses).")
 
     if study.recovery:
+        rep.heading("Recovery from larger tilts")
+        res_deg = 29.0 / 2 ** (4 if st.quick else 6)
         rows = [[_label(n)] + [_f(study.recovery[n].get(s), 1) for s in surfaces] for n in study.recovery]
         rep.table(["controller"] + [SURFACE_LABELS[s] for s in surfaces], rows,
                   caption="Largest initial tilt (deg) recovered from rest (not fallen and within 1 deg of upright at the end; "
-                          f"bisection, {'3' if st.quick else '5'} s runs at 50 Hz, resolution "
-                          f"{29.0 / 2 ** (4 if st.quick else 6):.1f} deg). Near the edge of what 5 A can recover, planning "
-                          "with the limits is where the NMPC can beat the clipped LQR of the same cost.")
+                          f"bisection, {'3' if st.quick else '5'} s runs at 50 Hz, resolution {res_deg:.1f} deg).")
+        rec = study.recovery
+        if "nmpc_rti" in rec:
+            diffs = {n: max(rec["nmpc_rti"][s] - rec[n][s] for s in surfaces) for n in rec if n != "nmpc_rti"}
+            rep.paragraph(
+                "Near the edge of what 5 A can recover, planning with the limits is where an NMPC could beat a clipped "
+                "linear law. Here the NMPC recovers at most " + ", ".join(f"{d:.1f} deg more than the {_label(n)}" for n, d in diffs.items())
+                + f" (resolution {res_deg:.1f} deg): the recoverable tilt is set by the current limits, not by the controller.")
 
     fast = study.runs.get("lqr_1khz", [])
     if fast:
         rep.paragraph("<b>Sample rate of the LQRs.</b> The paper's simulations ran far faster than 50 Hz. At 1 kHz the LQRs give "
                       + "; ".join(f"{_label(n)}: " + ", ".join(
-                          f"{SURFACE_LABELS[s]} {'/'.join(_outcome(r))}" for s in surfaces if (r := _by(fast, n, s)) is not None)
+                          f"{SURFACE_LABELS[s]} {' / '.join(_outcome(r)) if not r.metrics.fell else _outcome(r)[0]}"
+                          for s in surfaces if (r := _by(fast, n, s)) is not None)
                           for n in ("baseline", "low_friction", "reaction_wheel"))
                       + " (overshoot deg / settling s), close to the 50 Hz rows of Table 2: the comparison with the NMPC at "
                         "50 Hz is not an artefact of sampling the LQRs slowly.")
@@ -438,6 +446,13 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     return rep
 
 
+def _rw_growing(run: Run) -> bool:
+    """``|omega|`` larger at the end than at 60 % of the run and above 10 rad/s."""
+    om = np.abs(run.result.z[:, 6])
+    k = int(0.6 * (om.size - 1))
+    return bool(om[-1] > 10.0 and om[-1] > 1.05 * om[k])
+
+
 def _recommendation(runs: Sequence[Run], models: Sequence[str], surfaces: Sequence[str]) -> str:
     table = {m: [r for s in surfaces if (r := _by(runs, f"nmpc_rti[{m}]", s)) is not None] for m in models}
     falls = {m: [SURFACE_LABELS[r.surface] for r in rs if r.metrics.fell] for m, rs in table.items()}
@@ -445,13 +460,21 @@ def _recommendation(runs: Sequence[Run], models: Sequence[str], surfaces: Sequen
                 for m, rs in table.items() if rs and not falls[m]}
     robust = list(worst_ts)
     text = "Models that keep the robot up on every surface: " + (", ".join(robust) if robust else "none") + ". "
+    # a RW still spinning up at the end of the run is a drift that a longer run would expose
+    drifting = {m: [SURFACE_LABELS[r.surface] for r in rs if not r.metrics.fell and _rw_growing(r)] for m, rs in table.items()}
+    for m in list(robust):
+        if drifting[m]:
+            text += (f"With the {m} model the RW speed is still growing at the end of the run on {', '.join(drifting[m])}: "
+                     "balanced so far, but drifting. ")
+            worst_ts[m] = np.inf  # not a recommendation
+    robust = [m for m in robust if np.isfinite(worst_ts[m])] or robust
     failing = [m for m in models if falls[m]]
     if failing:
         text += "Failing: " + "; ".join(f"{m} (falls on {', '.join(falls[m])})" for m in failing) + ". "
-    if robust:
+    if robust and np.isfinite(min(worst_ts[m] for m in robust)):
         best = min(robust, key=lambda m: worst_ts[m])
-        text += (f"<b>Recommendation:</b> the NMPC with the <b>{best}</b> model, which balances everywhere with the "
-                 f"shortest worst-case settling time ({worst_ts[best]:.2f} s). A model that assumes traction the ground may not "
+        text += (f"<b>Recommendation:</b> the NMPC with the <b>{best}</b> model, which balances everywhere without drift, "
+                 f"with the shortest worst-case settling time ({worst_ts[best]:.2f} s). A model that assumes traction the ground may not "
                  "give relies on friction to stop the wheel and the body drifting, and its prediction error accumulates on "
                  "frictionless ground; a model that assumes little or no traction treats the traction it meets as a small "
                  "disturbance.")
