@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -31,6 +30,7 @@ from study.budget import budget
 from study.claims import evaluate_claims
 from study.config import PAPER_STUDY, StudyError, StudySpec, load_study
 from study.errata import check_errata
+from study.io import staged_outputs, write_json
 from study.provenance import provenance
 from study.runner import Run, controller_factories, metrics_record, run_study
 from study.section5 import run_section5
@@ -82,31 +82,6 @@ def designs_summary(spec: StudySpec) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _clean(o: Any) -> Any:
-    """Non-finite floats become ``null`` (strict JSON); containers recursively."""
-    if isinstance(o, float) and not np.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    return o
-
-
-def _write_json(path: Path, data: Any) -> None:
-    path.write_text(json.dumps(_clean(data), indent=2, default=_json_default, allow_nan=False) + "\n")
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, complex):
-        return [o.real, o.imag]
-    return str(o)
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="reproduce_paper", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="shorter integrator cross-check (CI)")
@@ -142,19 +117,15 @@ def main(argv: list[str] | None = None) -> int:
     check = integrator_check(spec, runs, 1.5 if args.quick else spec.duration_s)
     prov = provenance()
     name = "reproduce_paper" if spec.name == "paper" else f"study_{spec.name}"
-    out_dir = args.out
-    out_dir.mkdir(parents=True, exist_ok=True)
-    staging = out_dir / f".{name}.staging"
-    shutil.rmtree(staging, ignore_errors=True)
-    (staging / "runs").mkdir(parents=True)
-    try:
+    with staged_outputs(args.out, name) as staging:
+        (staging / "runs").mkdir()
         meta_common = {"provenance": prov, "study": spec.name, "quick": args.quick}
         for r in runs:
             r.result.meta.update(meta_common)
             r.result.save_npz(str(staging / "runs" / f"{r.configuration}_{r.controller}_{r.surface}.npz"))
-        _write_json(staging / "metrics.json", [metrics_record(r) for r in runs])
-        _write_json(staging / "claims.json", claims)
-        _write_json(staging / "integrator_check.json", check)
+        write_json(staging / "metrics.json", [metrics_record(r) for r in runs])
+        write_json(staging / "claims.json", claims)
+        write_json(staging / "integrator_check.json", check)
         tuning = json.loads((ROOT / "twr" / "data" / "tuned_weights.json").read_text()).get("tuning", {})
         ctx = ReproductionContext(
             spec=spec, runs=runs, claims=claims, errata=check_errata(resolve(spec.main_configuration, spec.robot)),
@@ -165,29 +136,12 @@ def main(argv: list[str] | None = None) -> int:
             save_section5(section5, staging / "section5")
             ctx.extra_sections.append(lambda rep: add_section5(rep, section5))
         ctx.wall_s = time.perf_counter() - start
-        _write_json(staging / "session.json", {"wall_s": ctx.wall_s, "quick": args.quick, "provenance": prov,
-                                               "budgets": ctx.budgets, "errata": ctx.errata})
-        report = build_report(ctx)
-        pdf_tmp = staging / f"{name}.pdf"
-        report.write(pdf_tmp)
-        # Publish: data directory first, then the PDF, each by rename.
-        final = out_dir / name
-        old = out_dir / f".{name}.old"
-        shutil.rmtree(old, ignore_errors=True)
-        pdf_final = out_dir / f"{name}.pdf"
-        pdf_tmp.replace(out_dir / f".{name}.pdf.tmp")
-        if final.exists():
-            final.rename(old)
-        staging.rename(final)
-        (out_dir / f".{name}.pdf.tmp").replace(pdf_final)
-        shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        (out_dir / f".{name}.pdf.tmp").unlink(missing_ok=True)
-        raise
+        write_json(staging / "session.json", {"wall_s": ctx.wall_s, "quick": args.quick, "provenance": prov,
+                                              "budgets": ctx.budgets, "errata": ctx.errata})
+        build_report(ctx).write(staging / f"{name}.pdf")
     held = sum(1 for c in claims if c["configuration"] == spec.main_configuration and c["holds"])
     total = sum(1 for c in claims if c["configuration"] == spec.main_configuration)
-    log.info("wrote %s and %s/ (%d/%d claims hold under %s) in %.1f s", pdf_final, final, held, total,
+    log.info("wrote %s.pdf and %s/ (%d/%d claims hold under %s) in %.1f s", args.out / name, args.out / name, held, total,
              spec.main_configuration, time.perf_counter() - start)
     return 0
 
