@@ -23,11 +23,8 @@ reaches the motors: the controller applies the next input of the last good
 solution (shifted), and once that is used up, the terminal LQR.  Every command
 is clipped to the current limits.
 
-The simulator evaluates a controller a second time along the recorded states
-after a run (to report the demanded currents).  The controller recognises that
-replay (same times, identical states) and returns the inputs it computed the
-first time, so that a run costs one solve per sample and the statistics are
-those of the run itself.
+The simulator calls the controller exactly once per control period, so the
+statistics are those of the run itself.
 """
 
 from __future__ import annotations
@@ -173,16 +170,11 @@ class MPCController:
             self._solve(np.zeros(ocp.nx))
         except Exception as exc:
             log.warning("%s: warm-up solve raised %s", name, exc)
-        self._log = []
         self.reset()
 
     # -- Controller protocol -------------------------------------------------
     def reset(self) -> None:
-        """Start a new run: forget the warm start; remember the last run for a replay."""
-        self._replay = list(getattr(self, "_log", []))
-        self._replay_pos = 0
-        self._saved = getattr(self, "_ws", None)
-        self._log: list[tuple[float, np.ndarray, np.ndarray]] = []
+        """Start a new run: forget the warm start and the statistics of the last run."""
         self._ws: dict[str, Any] | None = None
         self._age = 0
         self._last_U: np.ndarray | None = None
@@ -190,21 +182,10 @@ class MPCController:
 
     def __call__(self, t: float, z: np.ndarray) -> np.ndarray:
         z = np.asarray(z, dtype=float).ravel()
-        if self._replay:
-            if self._replay_pos < len(self._replay):
-                t_r, z_r, u_r = self._replay[self._replay_pos]
-                if t_r == t and np.array_equal(z_r, z):
-                    self._replay_pos += 1
-                    return u_r.copy()
-            elif self._replay_pos == len(self._replay):
-                self._ws, self._new_run = self._saved, False  # replay continues past the run
-            self._replay = []
         if self._new_run:
             self.stats = []
             self._new_run = False
-        u = self._step(t, z)
-        self._log.append((t, z.copy(), u.copy()))
-        return u
+        return self._step(t, z)
 
     # -- one step --------------------------------------------------------------
     def _step(self, t: float, z: np.ndarray) -> np.ndarray:

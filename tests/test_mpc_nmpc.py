@@ -124,7 +124,7 @@ def test_forced_ipopt_failure_falls_back_to_lqr() -> None:
     rec = Recording(ctrl)
     res = simulate(GEARED, get_surface("ice"), rec, initial_state(5.0), SIM50)
     s = summarize_stats(ctrl.stats)
-    assert s["solver_failures"] == s["steps"] == SIM50.n_steps + 1  # + the final state the simulator evaluates
+    assert s["solver_failures"] == s["steps"] == SIM50.n_steps  # one solve per control period
     assert s["fallback_lqr_steps"] == s["steps"]  # never a good solution to shift
     lim = np.array([GEARED.i_max_drive, GEARED.i_max_rw])
     np.testing.assert_allclose(rec.outputs[0], np.clip(-ctrl.K @ res.z[0], -lim, lim))
@@ -187,12 +187,11 @@ def test_rti_tracks_ipopt_in_closed_loop(surface: str) -> None:
     assert abs(a.theta_deg[-1]) < 2.0  # and it does balance
 
 
-def test_simulator_replay_costs_no_second_solve() -> None:
-    """The simulator's second pass is answered from the log: one solve per sample."""
+def test_one_solve_per_control_period() -> None:
+    """The simulator calls the controller once per period: the statistics are the run's."""
     ctrl = make_nmpc("nmpc_rti", MPCConfig(), GEARED, "rti")
     res = simulate(GEARED, get_surface("ice"), ctrl, initial_state(10.0), SIM50)
-    # one extra solve for the final state that the simulator evaluates
-    assert len(ctrl.stats) == SIM50.n_steps + 1
+    assert len(ctrl.stats) == SIM50.n_steps
     assert res.z.shape == (SIM50.n_steps + 1, N_STATES)
     # determinism: the same run again gives the same trajectory
     res2 = simulate(GEARED, get_surface("ice"), ctrl, initial_state(10.0), SIM50)

@@ -34,7 +34,7 @@ def test_records_have_the_shared_format_plus_solver_fields() -> None:
         assert set(metrics_record(run)) == set(rec)
     assert recs[0]["solve_ms_median"] is None and recs[0]["solver_failures"] == 0
     assert recs[1]["solve_ms_median"] > 0 and recs[1]["solver_failures"] == 0
-    assert recs[1]["steps"] == st.sim.n_steps + 1
+    assert recs[1]["steps"] == st.sim.n_steps
     json.dumps(recs, allow_nan=False)  # strict JSON
 
 

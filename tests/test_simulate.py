@@ -63,7 +63,7 @@ def test_compiled_linear_path_equals_python_loop(geared):
     wrapped = Wrapped(ctrl)
     a = simulate(geared, get_surface("ice"), ctrl, initial_state(10), cfg)
     b = simulate(geared, get_surface("ice"), wrapped, initial_state(10), cfg)
-    assert wrapped.calls > 0
+    assert wrapped.calls == cfg.n_steps  # once per control period, no replay
     np.testing.assert_allclose(a.z, b.z, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(a.u, b.u, rtol=1e-10, atol=1e-12)
 

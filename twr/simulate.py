@@ -111,7 +111,9 @@ class SimResult:
 
     Arrays have one row per sample ``t_k = k dt`` up to the end of the run or
     the fall.  ``u`` are the saturated demanded currents applied on
-    ``[t_k, t_k+1)``; torques, slip velocity and traction are evaluated at ``t_k``.
+    ``[t_k, t_k+1)`` (the last sample starts no interval and repeats the last
+    applied input); torques, slip velocity and traction are evaluated at ``t_k``.
+    The controller is called exactly once per control period.
     """
 
     t: np.ndarray
@@ -208,10 +210,11 @@ def _run_linear(p: PlantParams, surface: Surface, cfg: SimConfig, gain: np.ndarr
     return np.concatenate(out, axis=0)
 
 
-def _run_loop(p: PlantParams, surface: Surface, cfg: SimConfig, controller: Controller, z0: np.ndarray) -> np.ndarray:
+def _run_loop(p: PlantParams, surface: Surface, cfg: SimConfig, controller: Controller, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """States and the demanded currents the controller returned, one call per sample."""
     step = plant_step(p, surface, cfg)
     fall = math.radians(cfg.fall_angle_deg)
-    zs = [z0]
+    zs, us = [z0], []
     z = z0
     for k in range(cfg.n_steps):
         if abs(z[THETA]) > fall:
@@ -221,7 +224,8 @@ def _run_loop(p: PlantParams, surface: Surface, cfg: SimConfig, controller: Cont
             raise FloatingPointError(f"controller {controller.name!r} returned non-finite currents {u} at t={k * cfg.dt:.3f} s")
         z = np.asarray(step(z, u)).ravel()
         zs.append(z)
-    return np.array(zs)
+        us.append(u)
+    return np.array(zs), np.array(us).reshape(-1, 2)
 
 
 def simulate(
@@ -252,17 +256,18 @@ def simulate(
     controller.reset()
     if isinstance(controller, LinearStateFeedback) and cfg.integrator == "rk4":
         zs = _run_linear(p, surface, cfg, controller.gain, z0)
-        u_dem = zs @ controller.gain.T
+        u_dem = zs[:-1] @ controller.gain.T
     else:
-        zs = _run_loop(p, surface, cfg, controller, z0)
-        controller.reset()
-        u_dem = np.array([np.asarray(controller(k * cfg.dt, z), dtype=float).reshape(2) for k, z in enumerate(zs)])
+        zs, u_dem = _run_loop(p, surface, cfg, controller, z0)
+    u_dem = np.vstack([u_dem, np.zeros((1, 2))])
     fall = math.radians(cfg.fall_angle_deg)
     fallen = np.flatnonzero(np.abs(zs[:, THETA]) > fall)
     fell = fallen.size > 0
     if fell:
         zs = zs[: fallen[0] + 1]
         u_dem = u_dem[: fallen[0] + 1]
+    if len(u_dem) > 1:  # the last sample starts no interval: it shows the last applied input again
+        u_dem[-1] = u_dem[-2]
     if not np.all(np.isfinite(zs)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(zs), axis=1))[0])
         raise FloatingPointError(f"integration produced non-finite states at t={bad * cfg.dt:.4f} s ({controller.name} on {surface.name})")
