@@ -31,10 +31,8 @@ Six parts, all on the geared plant from rest at 10 deg, at the robot's 50 Hz unl
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
-import shutil
 import sys
 import time
 from dataclasses import dataclass, field, replace
@@ -46,6 +44,7 @@ import numpy as np
 from mpc import MPCConfig, MPCController, make_nmpc
 from mpc.controller import summarize_stats
 from mpc.problem import build_ocp, terminal_lqr
+from study.io import staged_outputs, write_json
 from study.provenance import provenance
 from study.runner import Run, metrics_record
 from twr.controller import Controller, LinearStateFeedback
@@ -242,44 +241,15 @@ def recovery_study(st: StudySettings, p: PlantParams) -> dict[str, dict[str, flo
     return out
 
 
-def _clean(o: Any) -> Any:
-    if isinstance(o, float) and not np.isfinite(o):
-        return None
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    return o
-
-
-def _write_json(path: Path, data: Any) -> None:
-    path.write_text(json.dumps(_clean(data), indent=2, allow_nan=False, default=str) + "\n")
-
-
 def publish(study: MPCStudy, out_dir: Path, session: dict[str, Any]) -> tuple[Path, Path]:
     """Write the PDF and the JSON to a staging directory, then rename them into place."""
     from reports.mpc_report import build_report
 
     name = "mpc_study"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    staging = out_dir / f".{name}.staging.{os.getpid()}"
-    shutil.rmtree(staging, ignore_errors=True)
-    (staging / name).mkdir(parents=True)
-    try:
-        _write_json(staging / name / "metrics.json", study.records())
-        _write_json(staging / name / "session.json", session)
+    with staged_outputs(out_dir, name) as staging:
+        write_json(staging / "metrics.json", study.records())
+        write_json(staging / "session.json", session)
         build_report(study, session).write(staging / f"{name}.pdf")
-        final, old = out_dir / name, out_dir / f".{name}.old"
-        shutil.rmtree(old, ignore_errors=True)
-        if final.exists():
-            final.rename(old)
-        (staging / name).rename(final)
-        (staging / f"{name}.pdf").replace(out_dir / f"{name}.pdf")
-        shutil.rmtree(old, ignore_errors=True)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return out_dir / f"{name}.pdf", out_dir / name / "metrics.json"
 
 

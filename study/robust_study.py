@@ -18,10 +18,8 @@ analysis).  ``--quick`` uses coarser bisections and shorter simulations.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -30,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from study.io import clean_json, staged_outputs, write_json
 from study.provenance import provenance
 from twr.controller import LinearStateFeedback
 from twr.interpretation import get_interpretation, resolve
@@ -234,31 +233,6 @@ def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
     return recs
 
 
-def _write_json_atomic(path: Path, data: Any) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(json.dumps(data, indent=2, allow_nan=False, default=float))
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, (np.floating, np.integer)):
-        return _jsonable(x.item())
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
 def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFAULT_OUT) -> dict[str, Any]:
     """Run the study, write the JSON and the PDF, return the JSON document."""
     from reports.robust_report import build_report
@@ -291,10 +265,11 @@ def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFA
         },
         "records": records,
     }
-    doc = _jsonable(doc)
-    build_report(results, doc, out_dir / "robust_study.pdf")
-    doc["metadata"]["wall_time_s"] = time.perf_counter() - start
-    _write_json_atomic(out_dir / "robust_study" / "certificates.json", doc)
+    doc = clean_json(doc)
+    with staged_outputs(out_dir, "robust_study") as staging:  # PDF and JSON appear together or not at all
+        build_report(results, doc, staging / "robust_study.pdf")
+        doc["metadata"]["wall_time_s"] = time.perf_counter() - start
+        write_json(staging / "certificates.json", doc)
     log.info("wrote %s and %s (%.1f s)", out_dir / "robust_study.pdf", out_dir / "robust_study" / "certificates.json",
              time.perf_counter() - start)
     return doc

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 import math
 
-from study.robust_study import _jsonable, _write_json_atomic, analyse_controller, certificate_records
+from study.io import clean_json, write_json
+from study.robust_study import analyse_controller, certificate_records
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
 from twr.simulate import SimConfig
@@ -15,7 +16,7 @@ def test_records_schema(tmp_path) -> None:
     p = resolve("geared")
     G = design("reaction_wheel", p, tuned_weights("geared", "reaction_wheel")).plant_gain
     res = analyse_controller("reaction_wheel", p, G, quick=True, sim_cfg=SimConfig(duration_s=2.0))
-    recs = _jsonable(certificate_records(res))
+    recs = clean_json(certificate_records(res))
     analyses = {r["analysis"] for r in recs}
     assert {"quadratic", "popov", "pdlf", "decay", "ellipsoid_no_saturation", "saturation_aware", "simulated_max_tilt"} <= analyses
     for r in recs:
@@ -23,7 +24,6 @@ def test_records_schema(tmp_path) -> None:
         assert r["k_max"] is None or math.isfinite(r["k_max"])
     q = next(r for r in recs if r["analysis"] == "quadratic")
     assert q["verified"] is True and q["k_max"] is None  # certified up to the no-slip limit
-    path = tmp_path / "out" / "c.json"
-    _write_json_atomic(path, {"records": recs})
+    path = tmp_path / "c.json"
+    write_json(path, {"records": recs})
     assert json.loads(path.read_text())["records"] == recs
-    assert [f.name for f in path.parent.iterdir()] == ["c.json"]
