@@ -24,9 +24,11 @@ __all__ = ["build_report"]
 
 SURFACE_LABELS = {"no_slip": "no-slip", "ice": "ice-like (Eq. 2)", "frictionless": "frictionless"}
 LABELS = {"baseline": "Baseline LQR", "low_friction": "Low-friction LQR", "reaction_wheel": "Reaction-wheel LQR",
+          "robust": "Robust (LMI) state feedback",
           "lqr_nmpc_cost": "LQR of the NMPC cost (clipped)",
           "nmpc_ipopt": "NMPC, IPOPT (converged)", "nmpc_rti": "NMPC, RTI (HPIPM)"}
-COLORS = {"baseline": "#1f77b4", "low_friction": "#ff7f0e", "reaction_wheel": "#2ca02c", "lqr_nmpc_cost": "#8c564b",
+COLORS = {"baseline": "#1f77b4", "low_friction": "#ff7f0e", "reaction_wheel": "#2ca02c", "robust": "#17becf",
+          "lqr_nmpc_cost": "#8c564b",
           "nmpc_ipopt": "#d62728", "nmpc_rti": "#9467bd"}
 STYLES = {"nmpc_ipopt": "-", "nmpc_rti": "--"}
 BUDGET_MS = 20.0
@@ -279,7 +281,7 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     # -- main comparison -------------------------------------------------------
     rep.heading("NMPC against the paper's LQR designs (50 Hz, 10 deg)")
     rows, hl = [], {}
-    for name in ("baseline", "low_friction", "reaction_wheel", "lqr_nmpc_cost", "nmpc_ipopt", "nmpc_rti"):
+    for name in ("baseline", "low_friction", "reaction_wheel", "robust", "lqr_nmpc_cost", "nmpc_ipopt", "nmpc_rti"):
         for s in surfaces:
             r = _by(main, name, s)
             if r is None:

@@ -44,6 +44,7 @@ import numpy as np
 from mpc import MPCConfig, MPCController, make_nmpc
 from mpc.controller import summarize_stats
 from mpc.problem import build_ocp, terminal_lqr
+from study.extras import EXTRA_CONTROLLERS
 from study.io import staged_outputs, write_json
 from study.provenance import provenance
 from study.runner import Run, metrics_record
@@ -149,14 +150,17 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     start = time.perf_counter()
     p = resolve(get_interpretation(CONFIGURATION))
     study = MPCStudy(st, p)
-    n_main = len(PAPER_SURFACES) * (len(PAPER_CONTROLLERS) + 3)
-    total = 2 * n_main - 3 * len(PAPER_SURFACES) + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 2
+    n_main = len(PAPER_SURFACES) * (len(PAPER_CONTROLLERS) + 4)
+    total = n_main + len(PAPER_CONTROLLERS) * len(PAPER_SURFACES) + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 2
     log.info("building the NMPC problems (first use compiles the QP data with gcc; cached on disk)")
     # 1. main comparison
     for name in PAPER_CONTROLLERS:
         lqr = design(name, p, tuned_weights(CONFIGURATION, name)).feedback()
         for surface in PAPER_SURFACES:
             _run("main", name, lqr, p, surface, st, {"method": "lqr", "model_surface": None}, study, total)
+    robust = EXTRA_CONTROLLERS["robust"](CONFIGURATION, p)  # the LMI design of robust_study (issue 4)
+    for surface in PAPER_SURFACES:
+        _run("main", "robust", robust, p, surface, st, {"method": "lmi", "model_surface": None}, study, total)
     for surface in PAPER_SURFACES:  # the NMPC's own terminal LQR, clipped: what the optimisation adds over it
         cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
         _, K = terminal_lqr(build_ocp(cfg, p), p, cfg.weights)
