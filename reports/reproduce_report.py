@@ -33,6 +33,7 @@ class ReproductionContext:
     provenance: dict[str, Any]
     quick: bool
     wall_s: float = 0.0
+    skipped: list[dict[str, str]] = field(default_factory=list)
     extra_sections: list[Callable[[Report], None]] = field(default_factory=list)
 
 
@@ -317,6 +318,9 @@ def _summary_bullets(ctx: ReproductionContext) -> list[str]:
         fell = [f"{fg.LABELS.get(r.controller, r.controller)} on {fg.SURFACE_LABELS.get(r.surface, r.surface)}" for r in runs if r.metrics.fell]
         out.append(f"<b>{conf}</b>{' (main)' if conf == main else ''}: recovers - {', '.join(rec) or 'none'}; "
                    f"falls - {', '.join(fell) or 'none'}.")
+    for s in ctx.skipped:
+        out.append(f"<b>{fg.LABELS.get(s['controller'], s['controller'])}</b> is not available under {s['configuration']}: "
+                   f"its design failed ({s['reason']}).")
     failed = [c for c in ctx.claims if c["configuration"] == main and not c["holds"] and c["id"].startswith("s4-")]
     if failed:
         out.append(f"Claims that do <b>not</b> hold under {main}: " + "; ".join(f"{c['id']} ({c['evidence']})" for c in failed) + ".")

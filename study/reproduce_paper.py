@@ -101,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
 
     log.info("study %r: %d configurations x %d controllers x %d surfaces", spec.name, len(spec.configurations),
              len(spec.controllers), len(spec.surfaces))
-    runs = run_study(spec)
+    skipped: list[dict[str, str]] = []
+    runs = run_study(spec, skipped=skipped)
     claims = evaluate_claims(runs, list(spec.configurations))
     section5: dict[str, Any] | None = None
     if spec.name == "paper":
@@ -130,13 +131,13 @@ def main(argv: list[str] | None = None) -> int:
         ctx = ReproductionContext(
             spec=spec, runs=runs, claims=claims, errata=check_errata(resolve(spec.main_configuration, spec.robot)),
             integrator_check=check, budgets={c: budget(resolve(c, spec.robot), spec.initial_tilt_deg) for c in spec.configurations},
-            tuning=tuning, designs=designs_summary(spec), provenance=prov, quick=args.quick,
+            tuning=tuning, designs=designs_summary(spec), provenance=prov, quick=args.quick, skipped=skipped,
         )
         if section5 is not None:
             save_section5(section5, staging / "section5")
             ctx.extra_sections.append(lambda rep: add_section5(rep, section5))
         ctx.wall_s = time.perf_counter() - start
-        write_json(staging / "session.json", {"wall_s": ctx.wall_s, "quick": args.quick, "provenance": prov,
+        write_json(staging / "session.json", {"wall_s": ctx.wall_s, "quick": args.quick, "provenance": prov, "skipped": skipped,
                                               "budgets": ctx.budgets, "errata": ctx.errata})
         build_report(ctx).write(staging / f"{name}.pdf")
     held = sum(1 for c in claims if c["configuration"] == spec.main_configuration and c["holds"])

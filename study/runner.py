@@ -89,6 +89,7 @@ def run_study(
     sim: SimConfig | None = None,
     controllers: dict[str, ControllerFactory] | None = None,
     progress: bool = True,
+    skipped: list[dict[str, str]] | None = None,
 ) -> list[Run]:
     """Simulate every configuration x controller x surface of ``spec``.
 
@@ -103,6 +104,9 @@ def run_study(
         Controller factories by name; default: ``spec.controllers`` as tuned LQRs.
     progress
         Log one line per run.
+    skipped
+        If given, receives ``{configuration, controller, reason}`` for each extra
+        controller whose design failed under a configuration (it is then skipped).
     """
     sim = sim or SimConfig(duration_s=spec.duration_s, control_rate_hz=spec.control_rate_hz)
     factories = controllers if controllers is not None else controller_factories(spec)
@@ -117,6 +121,8 @@ def run_study(
                 if ctrl_name not in spec.extras:
                     raise
                 log.warning("extra controller %r is not available under %s: %s", ctrl_name, conf, exc)
+                if skipped is not None:
+                    skipped.append({"configuration": conf, "controller": ctrl_name, "reason": f"{type(exc).__name__}: {exc}"})
                 continue
             for surf_name in spec.surfaces:
                 start = time.perf_counter()
