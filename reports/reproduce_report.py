@@ -318,6 +318,21 @@ def _summary_bullets(ctx: ReproductionContext) -> list[str]:
         fell = [f"{fg.LABELS.get(r.controller, r.controller)} on {fg.SURFACE_LABELS.get(r.surface, r.surface)}" for r in runs if r.metrics.fell]
         out.append(f"<b>{conf}</b>{' (main)' if conf == main else ''}: recovers - {', '.join(rec) or 'none'}; "
                    f"falls - {', '.join(fell) or 'none'}.")
+    b = ctx.budgets.get(main)
+    if b:
+        out.append(
+            f"<b>Why the drive alone fails on slippery ground ({main}):</b> from 10 deg on frictionless ground the body needs a "
+            f"torque impulse of at least {b['frictionless_needed_impulse_Nms']:.2f} N m s; a wheel spinning freely against its "
+            f"gear friction can deliver about {_fmt(b['drive_impulse_capacity_Nms'])} N m s, the RW {_fmt(b['rw_impulse_capacity_Nms'])} "
+            f"N m s. The ice-like surface (peak mu {ICE.peak[1]:.3f}) adds little traction. So only the controllers using the RW "
+            "recover there; without gear friction (geared_lossless) every controller does."
+        )
+    s5 = [c for c in ctx.claims if c["id"].startswith("s5-")]
+    if s5:
+        held = sum(1 for c in s5 if c["holds"])
+        skipped = sum(1 for c in s5 if not c.get("evaluated", True))
+        out.append(f"<b>Section 5 replica:</b> {held} of {len(s5)} claim checks hold"
+                   + (f" ({skipped} not evaluated in this quick build)" if skipped else "") + "; see that section.")
     for s in ctx.skipped:
         out.append(f"<b>{fg.LABELS.get(s['controller'], s['controller'])}</b> is not available under {s['configuration']}: "
                    f"its design failed ({s['reason']}).")
