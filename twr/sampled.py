@@ -43,37 +43,16 @@ __all__ = ["LoopConfig", "SampledRun", "LoopModes", "simulate_sampled", "closed_
 _CHUNK = 500
 
 
-@dataclass(frozen=True)
-class LoopConfig:
-    """Settings of one real-time run.
+def LoopConfig(duration_s: float = 600.0, control_rate_hz: float = 50.0, substeps: int = 8,  # noqa: N802
+               fall_angle_deg: float = 45.0, compile: bool = True) -> SimConfig:
+    """Settings of one real-time run: a :class:`~twr.simulate.SimConfig` with the robot's defaults.
 
     ``control_rate_hz = 50``: Sec. 5, "using a sample rate of 50Hz".  RK4 with
     ``substeps`` steps per period (2.5 ms at 8; the fastest plant modes, the
     gear-friction time constants ``I_W / b`` and ``I_R / b``, are 64 and 71 ms).
     """
-
-    duration_s: float = 600.0
-    control_rate_hz: float = 50.0
-    substeps: int = 8
-    fall_angle_deg: float = 45.0
-    compile: bool = True
-
-    def __post_init__(self) -> None:
-        if not (self.duration_s > 0 and self.control_rate_hz > 0 and self.substeps >= 1 and 0 < self.fall_angle_deg < 90):
-            raise ValueError(f"invalid LoopConfig {self!r}")
-
-    @property
-    def dt(self) -> float:
-        return 1.0 / self.control_rate_hz
-
-    @property
-    def n_steps(self) -> int:
-        return int(round(self.duration_s * self.control_rate_hz))
-
-    def sim_config(self) -> SimConfig:
-        """The equivalent :class:`~twr.simulate.SimConfig` (for :class:`~twr.simulate.SimResult`)."""
-        return SimConfig(duration_s=self.duration_s, control_rate_hz=self.control_rate_hz, integrator="rk4",
-                         substeps=self.substeps, fall_angle_deg=self.fall_angle_deg, compile=self.compile)
+    return SimConfig(duration_s=duration_s, control_rate_hz=control_rate_hz, integrator="rk4", substeps=substeps,
+                     fall_angle_deg=fall_angle_deg, compile=compile)
 
 
 @dataclass(frozen=True)
@@ -91,7 +70,7 @@ class SampledRun:
     meta: dict[str, Any] = field(default_factory=dict)
 
 
-def _plant_integrator(p: PlantParams, surface: Surface, drive: VoltageLimitedDrive | None, cfg: LoopConfig) -> ca.Function:
+def _plant_integrator(p: PlantParams, surface: Surface, drive: VoltageLimitedDrive | None, cfg: SimConfig) -> ca.Function:
     z = ca.SX.sym("z", N_STATES)
     u = ca.SX.sym("u", 2)
     dae = {"x": z, "u": u, "ode": limited_state_derivative(p, surface, z, u, drive)}
@@ -102,7 +81,7 @@ def _plant_integrator(p: PlantParams, surface: Surface, drive: VoltageLimitedDri
 
 
 def closed_loop_step(p: PlantParams, surface: Surface, delays: tuple[int, ...], drive: VoltageLimitedDrive | None,
-                     cfg: LoopConfig) -> ca.Function:
+                     cfg: SimConfig) -> ca.Function:
     """One period ``(X, e, G) -> (X_next, [y_m; u])`` with ``X = [z; delay line; xi]``."""
     step = _plant_integrator(p, surface, drive, cfg)
     D = max(delays)
@@ -128,7 +107,7 @@ def closed_loop_step(p: PlantParams, surface: Surface, delays: tuple[int, ...], 
 
 
 @lru_cache(maxsize=32)
-def _chunk(p: PlantParams, surface: Surface, delays: tuple[int, ...], drive: VoltageLimitedDrive | None, cfg: LoopConfig) -> ca.Function:
+def _chunk(p: PlantParams, surface: Surface, delays: tuple[int, ...], drive: VoltageLimitedDrive | None, cfg: SimConfig) -> ca.Function:
     one = closed_loop_step(p, surface, delays, drive, cfg)
     return compiled(one.mapaccum("rt_chunk", _CHUNK, 1), enabled=cfg.compile)
 
@@ -140,7 +119,7 @@ def simulate_sampled(
     z0: np.ndarray,
     sensor: SensorModel,
     seed: int,
-    cfg: LoopConfig = LoopConfig(),
+    cfg: SimConfig | None = None,
     *,
     drive: VoltageLimitedDrive | None = None,
     name: str = "controller",
@@ -159,10 +138,11 @@ def simulate_sampled(
     sensor, seed
         Sensor model and the seed of its error sequence (recorded in the result).
     cfg
-        Duration, rate, integrator substeps, fall angle.
+        Duration, rate, integrator substeps, fall angle (default :func:`LoopConfig`).
     drive
         Optional voltage-limited drive (:mod:`twr.voltage_motor`).
     """
+    cfg = cfg or LoopConfig()
     G = np.asarray(gain, dtype=float).reshape(2, N_MEASURED + 1)
     z0 = np.asarray(z0, dtype=float).reshape(N_STATES)
     n = cfg.n_steps
@@ -212,7 +192,7 @@ def simulate_sampled(
         t=t, z=zs, u=np.column_stack([u_d, u_r]), T_M=np.asarray(T_M, float), T_R=np.asarray(T_R, float),
         v_r=np.asarray(relative_velocity(p, zT), float), mu=np.asarray(mu, float), normal_force=np.asarray(N, float),
         fell=bool(fell), t_fall=float(t[-1]) if fell else None, controller=name, surface=surface.name,
-        config=cfg.sim_config(), meta=record,
+        config=cfg, meta=record,
     )
     return SampledRun(result=result, measured=y_m, errors=e_all[:m], xi=Xs[:, -1], u_demanded=u_dem,
                       seed=seed, sensor=sensor, wall_s=wall, meta=record)
@@ -232,7 +212,7 @@ class LoopModes:
         return self.spectral_radius < 1.0
 
 
-def loop_modes(p: PlantParams, surface: Surface, gain: np.ndarray, delays: tuple[int, ...], cfg: LoopConfig = LoopConfig(),
+def loop_modes(p: PlantParams, surface: Surface, gain: np.ndarray, delays: tuple[int, ...], cfg: SimConfig | None = None,
                drive: VoltageLimitedDrive | None = None) -> LoopModes:
     """Linearise the very step function the simulator runs (:func:`closed_loop_step`) at rest, upright.
 
@@ -244,6 +224,7 @@ def loop_modes(p: PlantParams, surface: Surface, gain: np.ndarray, delays: tuple
     the nominal plant (``com_offset = 0``): upright at rest is then an
     equilibrium.
     """
+    cfg = cfg or LoopConfig()
     step = closed_loop_step(p, surface, tuple(delays), drive, cfg)
     n = step.size1_in(0)
     X = ca.SX.sym("X", n)
