@@ -171,3 +171,14 @@ def test_failed_report_leaves_previous_outputs(tmp_path, monkeypatch):
     assert not (tmp_path / "study_paper.pdf").exists() and not (tmp_path / "reproduce_paper.pdf").exists()
     assert (tmp_path / "reproduce_paper" / "metrics.json").read_text() == "previous"
     assert not list(tmp_path.glob(".*"))
+
+
+def test_tuning_is_seeded_and_repeatable():
+    from twr.tuning import tune
+
+    p = resolve("geared")
+    prob = TuningProblem("baseline", ("no_slip",), sim=SimConfig(duration_s=2.0), maxiter=1, popsize=2, seed=3)
+    a, b = tune(p, prob), tune(p, prob)
+    assert a.weights == b.weights and a.cost == b.cost
+    c = tune(p, TuningProblem("baseline", ("no_slip",), sim=SimConfig(duration_s=2.0), maxiter=1, popsize=2, seed=4))
+    assert c.weights != a.weights  # the seed matters
