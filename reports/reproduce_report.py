@@ -180,9 +180,10 @@ def build_report(ctx: ReproductionContext) -> Report:
     rep.table(["choice"] + list(spec.configurations), interp_rows,
               f"Named interpretations of the actuator numbers and the resulting torque and impulse budgets. The main "
               f"figures use '{main}': it is the reading under which the torque statements of Sec. 4.1 (drive limited in "
-              "the first 0.02 s, 'an additional 30 N m' from the RW) are consistent with Table 1, and the only one in "
-              "which any controller can recover on every surface. The budgets are necessary conditions from the "
-              "linearised physics (module study.budget).",
+              "the first 0.02 s, 'an additional 30 N m' from the RW) are consistent with Table 1 as printed, and the only "
+              "such reading in which a controller can recover on every surface ('geared_lossless' drops Table 1's gear "
+              "friction: a sensitivity case, not a reading). The budgets are necessary conditions from the linearised "
+              "physics (module study.budget).",
               col_widths=[1.6] + [2.4] * len(spec.configurations))
 
     # -- corrections of the printed equations -------------------------------------
