@@ -363,10 +363,11 @@ def _deviations(ctx: ReproductionContext) -> list[str]:
         "T + 10 |theta(T)|/|theta_0| if upright but unsettled at T = 10 s; 2T + (T - t_fall) for a fall (any recovery beats "
         "any fall, a later fall beats an earlier one), plus 0.01 int |theta|/|theta_0| dt as a tie-breaker, minimised over "
         "log10 weights in [-3, 4] (drive R fixed at 1) by seeded differential evolution. The baseline is tuned on no-slip "
-        "(Sec. 3.1). The paper tunes the new controllers for frictionless ground; because no drive-only controller can "
-        f"recover there (drive impulse capacity {b.get('drive_impulse_capacity_Nms', float('nan')):.2f} N m s against "
-        f"{b.get('frictionless_needed_impulse_Nms', float('nan')):.2f} N m s needed), which makes that score flat, the "
-        "low-friction and RW controllers are tuned on the sum over all three surfaces.",
+        "(Sec. 3.1). The paper tunes the new controllers for frictionless ground; under the paper's readings of Table 1 "
+        "no drive-only controller can recover there (drive impulse capacity "
+        f"{_fmt(b.get('drive_impulse_capacity_Nms'))} N m s against {_fmt(b.get('frictionless_needed_impulse_Nms'))} N m s "
+        f"needed under {ctx.spec.main_configuration}), which makes that score flat, so the low-friction and RW controllers "
+        "are tuned on the sum over all three surfaces, under every configuration.",
         "<b>Sampling.</b> 1 kHz zero-order hold; the paper's simulation rate is not stated (Sec. 5 uses 50 Hz on the robot).",
         "<b>Falls.</b> A run stops when |theta| exceeds 45 deg; metrics of a fallen run are undefined and shown as '-'.",
         "<b>Ideal sensing, ideal current loop.</b> As in Sec. 2.4 and 2.1: full state measured without noise or delay; the "

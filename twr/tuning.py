@@ -44,11 +44,12 @@ TUNING_SURFACES: dict[str, tuple[str, ...]] = {
     # Sec. 3.1: "shortest tilt angle settling time on a no-slip surface".
     "baseline": ("no_slip",),
     # Sec. 3.2: "designed specifically for low-friction surfaces"; Sec. 4.3: tuned for
-    # the frictionless surface.  No drive-only controller recovers from 10 deg on
-    # frictionless ground under any configuration here (the drive's reaction impulse
-    # is too small, see the report), which makes a frictionless-only score flat in
-    # the weights.  So the score is summed over all three surfaces: a fall on any of
-    # them dominates, and the surfaces where recovery is possible decide.
+    # the frictionless surface.  Under the paper's readings of Table 1 (literal,
+    # geared) no drive-only controller recovers from 10 deg on frictionless ground
+    # (gear friction caps the drive's reaction impulse, see the report), which makes
+    # a frictionless-only score flat in the weights.  So the score is summed over all
+    # three surfaces: a fall on any of them dominates, and the surfaces where
+    # recovery is possible decide.  The same rule serves every configuration.
     "low_friction": ("frictionless", "ice", "no_slip"),
     # Sec. 3.3: "tuned in the same way as the low-friction controller".
     "reaction_wheel": ("frictionless", "ice", "no_slip"),
