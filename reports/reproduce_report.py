@@ -6,6 +6,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from reports import figures as fg
 from reports.pdf import Report
 from study.claims import THRESHOLDS
@@ -345,6 +347,7 @@ def _summary_bullets(ctx: ReproductionContext) -> list[str]:
 
 def _deviations(ctx: ReproductionContext) -> list[str]:
     b = ctx.budgets.get(ctx.spec.main_configuration, {})
+    n_min = min(float(np.min(r.result.normal_force)) for r in ctx.runs)
     return [
         "<b>Actuator numbers.</b> Table 1 taken literally cannot hold 10 deg on any surface (7.5 N m drive against 8.1 N m "
         "needed on no-slip). The study therefore runs under named interpretations (table above), each a frozen "
@@ -372,8 +375,9 @@ def _deviations(ctx: ReproductionContext) -> list[str]:
         "<b>Falls.</b> A run stops when |theta| exceeds 45 deg; metrics of a fallen run are undefined and shown as '-'.",
         "<b>Ideal sensing, ideal current loop.</b> As in Sec. 2.4 and 2.1: full state measured without noise or delay; the "
         "current loop has no delay.",
-        "<b>Contact.</b> Single contact point, no rolling resistance, wheels stay on the ground (the normal force is recorded "
-        "and stays positive in these runs); the RW's mass is part of the body, its inertia about its own axis is I_R.",
+        "<b>Contact.</b> Single contact point, no rolling resistance, wheels stay on the ground: the normal force is "
+        f"recorded, and its smallest value over all runs of this study is {n_min:.0f} N (lift-off would need N < 0). The "
+        "RW's mass is part of the body; its inertia about its own axis is I_R.",
         "<b>Friction laws.</b> Eq. 2 is coded as sign(v) g(|v|) with an if-else that differentiates correctly at v_r = 0; the "
         "Magic Formula and smoothed-Coulomb alternatives are fitted to the same slope, peak and limit.",
     ]
