@@ -29,6 +29,7 @@ class ReproductionContext:
     claims: list[dict[str, Any]]
     errata: list[dict[str, Any]]
     integrator_check: list[dict[str, Any]]
+    sampling_check: list[dict[str, Any]]
     budgets: dict[str, dict[str, float]]
     tuning: dict[str, Any]
     designs: dict[str, dict[str, Any]]
@@ -151,8 +152,11 @@ def build_report(ctx: ReproductionContext) -> Report:
     cfg = main_runs[0].result.config
     rep.paragraph(
         f"<b>Simulation.</b> The controller is sampled at {cfg.control_rate_hz:g} Hz with a zero-order hold (the paper's "
-        "Fig. 7 resolves the torque within 0.02 s, so its Simulink model ran far faster than the robot's 50 Hz; 1 kHz is "
-        "within plotting accuracy of continuous control for closed-loop poles below 50 rad/s). Demanded currents are "
+        "Fig. 7 resolves the torque within 0.02 s, so its Simulink model ran far faster than the robot's 50 Hz). Sampled "
+        f"{ctx.sampling_check[0]['rate_hz'] / cfg.control_rate_hz:g} times faster, the main configuration's tilt responses "
+        f"change by at most {max(c['max_abs_tilt_diff_deg'] for c in ctx.sampling_check):.2g} deg"
+        f"{'' if all(c['same_outcome'] for c in ctx.sampling_check) else ' (and some outcomes change)'}, so 1 kHz is close "
+        "to continuous-time control. Demanded currents are "
         f"saturated at the limits of Table 1. The plant is integrated by CasADi's RK4 with {cfg.substeps} steps per "
         f"sample (step {1e3 * cfg.dt / cfg.substeps:.3g} ms), checked against CVODES (rtol {cfg.rtol:g}) below. A run "
         f"stops as a fall when |theta| exceeds {cfg.fall_angle_deg:g} deg. Runs last {cfg.duration_s:g} s. "

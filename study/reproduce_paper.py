@@ -70,6 +70,25 @@ def integrator_check(spec: StudySpec, runs: list[Run], duration_s: float) -> lis
     return out
 
 
+def sampling_check(spec: StudySpec, runs: list[Run], factor: int = 4) -> list[dict[str, Any]]:
+    """Re-run the main configuration with the controller sampled ``factor`` times faster and compare.
+
+    A small difference shows that the study's sample rate is close to continuous-time control.
+    """
+    out = []
+    p = resolve(get_interpretation(spec.main_configuration), spec.robot)
+    factories = controller_factories(spec)
+    for run in (r for r in runs if r.configuration == spec.main_configuration):
+        cfg = SimConfig(duration_s=spec.duration_s, control_rate_hz=factor * spec.control_rate_hz)
+        fast = simulate(p, get_surface(run.surface), factories[run.controller](spec.main_configuration, p),
+                        initial_state(spec.initial_tilt_deg), cfg)
+        n = min(len(run.result.t), (len(fast.t) - 1) // factor + 1)
+        diff = np.abs(fast.theta_deg[: factor * (n - 1) + 1 : factor] - run.result.theta_deg[:n])
+        out.append({"controller": run.controller, "surface": run.surface, "rate_hz": cfg.control_rate_hz,
+                    "max_abs_tilt_diff_deg": float(np.max(diff)), "same_outcome": fast.fell == run.result.fell})
+    return out
+
+
 def designs_summary(spec: StudySpec) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for conf in spec.configurations:
@@ -116,6 +135,7 @@ def main(argv: list[str] | None = None) -> int:
         claims += s5_claims
     log.info("cross-checking the integrator against CVODES")
     check = integrator_check(spec, runs, 1.5 if args.quick else spec.duration_s)
+    sampling = sampling_check(spec, runs)
     prov = provenance()
     name = "reproduce_paper" if spec.name == "paper" else f"study_{spec.name}"
     with staged_outputs(args.out, name) as staging:
@@ -127,10 +147,11 @@ def main(argv: list[str] | None = None) -> int:
         write_json(staging / "metrics.json", [metrics_record(r) for r in runs])
         write_json(staging / "claims.json", claims)
         write_json(staging / "integrator_check.json", check)
+        write_json(staging / "sampling_check.json", sampling)
         tuning = json.loads((ROOT / "twr" / "data" / "tuned_weights.json").read_text()).get("tuning", {})
         ctx = ReproductionContext(
             spec=spec, runs=runs, claims=claims, errata=check_errata(resolve(spec.main_configuration, spec.robot)),
-            integrator_check=check, budgets={c: budget(resolve(c, spec.robot), spec.initial_tilt_deg) for c in spec.configurations},
+            integrator_check=check, sampling_check=sampling, budgets={c: budget(resolve(c, spec.robot), spec.initial_tilt_deg) for c in spec.configurations},
             tuning=tuning, designs=designs_summary(spec), provenance=prov, quick=args.quick, skipped=skipped,
         )
         if section5 is not None:
