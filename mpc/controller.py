@@ -67,11 +67,20 @@ class StepStats:
         return asdict(self)
 
 
+LATE = "deadline missed"
+"""Status prefix of a solve that succeeded too late and was discarded (not a solver failure)."""
+
+
 def summarize_stats(stats: list[StepStats], budget_ms: float = 20.0) -> dict[str, Any]:
-    """``solve_ms_median``, ``solve_ms_p95``, ``solve_ms_max``, ``solver_failures`` and friends."""
+    """Per-run solver statistics.
+
+    ``solver_failures`` counts solves that failed (solver status, exception,
+    non-finite result); ``late_discards`` counts solves that succeeded after the
+    deadline and were discarded under ``enforce_deadline``.
+    """
     if not stats:
         return {"solve_ms_median": None, "solve_ms_p95": None, "solve_ms_max": None, "solver_failures": 0,
-                "fallback_steps": 0, "deadline_misses": 0, "steps": 0}
+                "late_discards": 0, "fallback_steps": 0, "deadline_misses": 0, "steps": 0}
     ms = np.array([s.solve_ms for s in stats])
     fb = np.array([s.feedback_ms for s in stats])
     return {
@@ -80,7 +89,8 @@ def summarize_stats(stats: list[StepStats], budget_ms: float = 20.0) -> dict[str
         "solve_ms_max": float(np.max(ms)),
         "feedback_ms_median": float(np.median(fb)),
         "solve_ms_first": float(ms[0]),
-        "solver_failures": int(sum(not s.success for s in stats)),
+        "solver_failures": int(sum(not s.success and not s.status.startswith(LATE) for s in stats)),
+        "late_discards": int(sum(s.status.startswith(LATE) for s in stats)),
         "fallback_steps": int(sum(s.fallback != "none" for s in stats)),
         "fallback_lqr_steps": int(sum(s.fallback == "lqr" for s in stats)),
         "deadline_misses": int(np.sum(ms > budget_ms)),
@@ -200,9 +210,10 @@ class MPCController:
             self._ws = None
         elapsed = 1e3 * (time.perf_counter() - start)
         if ok and self.enforce_deadline and elapsed > self.deadline_ms:
-            # too late to be applied: discard it entirely, keep flying the previous plan
-            ok, status = False, f"deadline missed ({elapsed:.1f} ms)"
-            self._ws, self._last_U = before
+            # too late to be applied: discard it entirely, keep flying the previous plan;
+            # that plan is now one period older, so its warm start advances one stage
+            ok, status = False, f"{LATE} ({elapsed:.1f} ms)"
+            self._ws, self._last_U = (None if before[0] is None else self._advance(before[0])), before[1]
         fallback = "none"
         if ok:
             self._age = 0
@@ -213,6 +224,16 @@ class MPCController:
         total = 1e3 * (time.perf_counter() - start)
         self.stats.append(StepStats(float(t), total, fb_ms if self.method == "rti" else total, int(iters), bool(ok), fallback, status))
         return u
+
+    def _advance(self, ws: dict[str, Any]) -> dict[str, Any]:
+        """A stored warm start moved one stage forward in time (for a discarded late solve)."""
+        ocp = self.ocp
+        out = {"w": _shift_w(ocp, ws["w"])}
+        if "lam_g" in ws:
+            out.update(lam_g=_shift_lam_g(ocp, ws["lam_g"]), lam_x=_shift_w(ocp, ws["lam_x"]))
+        if "lam" in ws:
+            out["lam"] = (_shift_w(ocp, ws["lam"][0]), _shift_lam_a(ocp, ws["lam"][1]))
+        return out
 
     def _fallback(self, z: np.ndarray) -> tuple[np.ndarray, str]:
         """Next input of the last good solution while there is one, else the terminal LQR."""
@@ -323,8 +344,15 @@ def _shift_w(ocp: OCP, v: np.ndarray) -> np.ndarray:
 
 
 def _shift_lam_g(ocp: OCP, lam_g: np.ndarray) -> np.ndarray:
-    """IPOPT's ``g = [x_0 - z, gaps]`` multipliers shifted by one stage."""
-    return lam_g[_shift_indices(ocp)["g"]]
+    """IPOPT's ``g = [x_0 - z, gaps]`` multipliers shifted by one stage.
+
+    The new ``x_0 - z`` takes the multiplier of the old first gap
+    ``F(x_0, u_0) - x_1`` with the opposite sign: that gap has ``-I`` on ``x_1``
+    where ``x_0 - z`` has ``+I``.
+    """
+    out = lam_g[_shift_indices(ocp)["g"]]
+    out[: ocp.nx] *= -1.0
+    return out
 
 
 def _shift_lam_a(ocp: OCP, lam_a: np.ndarray) -> np.ndarray:

@@ -107,6 +107,9 @@ def test_commands_always_within_current_limits(method: str, rng: np.random.Gener
     res = simulate(GEARED, get_surface("ice"), rec, initial_state(15.0), SimConfig(duration_s=1.0, control_rate_hz=50.0))
     out = np.array(rec.outputs)
     assert not res.fell
+    assert all(s.success for s in ctrl.stats)
+    plan = ctrl._ws["w"][ctrl.ocp.u_idx]  # the optimiser's own plan, before any clipping
+    assert np.all(np.abs(plan) <= lim + 1e-6)
     assert np.all(np.abs(out) <= lim + 1e-12)
     assert np.any(np.isclose(np.abs(out), lim, atol=1e-6))  # the limits were reached, so the test bites
     # and from random states (seeded), each a fresh run
@@ -166,6 +169,68 @@ def test_solution_past_the_deadline_is_discarded() -> None:
     assert ctrl._last_U is None
     lim = np.array([GEARED.i_max_drive, GEARED.i_max_rw])
     np.testing.assert_allclose(u[0], np.clip(-ctrl.K @ z, -lim, lim))
+    s = summarize_stats(ctrl.stats)
+    assert s["late_discards"] == 3 and s["solver_failures"] == 0  # late is not failed
+
+
+def test_after_a_late_solve_the_warm_start_is_advanced_one_stage() -> None:
+    """Good step, then a discarded late one: the next guess is the good plan shifted twice, not once."""
+    from mpc.controller import _shift_w
+
+    ctrl = make_nmpc("nmpc_late2", MPCConfig(horizon=10), GEARED, "rti", deadline_ms=1e9, enforce_deadline=True)
+    z = initial_state(3.0)
+    ctrl(0.0, z)
+    good = ctrl._ws["w"].copy()
+    ctrl.deadline_ms = -1.0  # the next solve is late whatever it takes
+    ctrl(0.02, z)
+    assert ctrl.stats[-1].status.startswith("deadline missed")
+    guess = ctrl._guess(z)
+    twice = _shift_w(ctrl.ocp, _shift_w(ctrl.ocp, good))
+    x1 = ctrl.ocp.x_idx[1]
+    np.testing.assert_allclose(guess[x1], twice[x1])
+    assert not np.allclose(guess[x1], _shift_w(ctrl.ocp, good)[x1])
+
+
+def test_shifted_ipopt_multipliers_have_the_sign_of_the_next_solution() -> None:
+    """The warm start's initial-state multipliers match the next converged ones, sign included."""
+    ctrl = make_nmpc("nmpc_ipopt_ws", MPCConfig(horizon=10), GEARED, "ipopt")
+    solver, seen = ctrl._solver, []
+
+    class Spy:
+        def __call__(self, **kw):
+            out = solver(**kw)
+            seen.append((None if kw.get("lam_g0") is None else np.asarray(kw["lam_g0"]).ravel(),
+                         np.asarray(out["lam_g"]).ravel()))
+            return out
+
+        def stats(self):
+            return solver.stats()
+
+    ctrl._solver = Spy()
+    simulate(GEARED, get_surface("ice"), ctrl, initial_state(3.0), SimConfig(duration_s=0.06, control_rate_hz=50.0))
+    nx = ctrl.ocp.nx
+    guess, converged = seen[-1][0][:nx], seen[-1][1][:nx]
+    big = np.abs(converged) > 1e-3 * np.max(np.abs(converged))
+    assert big.any()
+    assert np.all(np.sign(guess[big]) == np.sign(converged[big]))
+    np.testing.assert_allclose(guess[big], converged[big], rtol=0.5)  # and close in size
+
+
+def test_rti_qp_reporting_failure_triggers_the_fallback() -> None:
+    """A QP that returns but reports failure (not an exception) must not reach the motors."""
+    ctrl = make_nmpc("nmpc_rti_qpfail", MPCConfig(horizon=10), GEARED, "rti")
+    good_qp = ctrl._qp
+
+    def failing_qp(**kw):
+        return good_qp(**kw)
+
+    failing_qp.stats = lambda: {"success": False, "return_status": "injected", "iter_count": 1}
+    z = initial_state(3.0)
+    ctrl(0.0, z)  # one good step
+    ctrl._qp = failing_qp
+    ctrl(0.02, z)
+    assert ctrl.stats[-1].success is False and ctrl.stats[-1].fallback == "shift"
+    assert summarize_stats(ctrl.stats)["solver_failures"] == 1
 
 
 # --------------------------------------------------------------------------- #
