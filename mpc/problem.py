@@ -39,12 +39,13 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field, fields
 from functools import cached_property
-from typing import Literal
+from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from twr import backend as bk
 from twr.codegen import compiled
 from twr.dynamics import closed_form_rhs, relative_velocity
 from twr.motor import motor_torques
@@ -179,9 +180,10 @@ def _symbolic_plant(structure: PlantParams) -> tuple[PlantParams, ca.SX]:
     return obj, sym
 
 
-def _outputs(p: PlantParams, z: ca.SX) -> ca.SX:
-    """Cost outputs ``y = [theta, theta_dot, phi_dot, omega, v_r]``."""
-    return ca.vertcat(z[THETA], z[THETA_DOT], z[PHI_DOT], z[OMEGA], relative_velocity(p, z))
+def cost_outputs(p: PlantParams, z: Any) -> Any:
+    """Cost outputs ``y = [theta, theta_dot, phi_dot, omega, v_r]`` (CasADi symbols or NumPy rows of ``z``)."""
+    return bk.vertcat(z[THETA], z[THETA_DOT], z[PHI_DOT], z[OMEGA], relative_velocity(p, z))
+
 
 
 class OCP:
@@ -217,7 +219,7 @@ class OCP:
         zm, um, mm = ca.MX.sym("z", nx), ca.MX.sym("u", nu), ca.MX.sym("m", self.n_model)
         self.step = ca.Function("mpc_step", [zm, um, mm], [integ(x0=zm, u=um, p=mm)["xf"]],
                                 ["z", "u", "model"], ["z_next"]).expand()
-        self._y = ca.Function("mpc_outputs", [z, model], [_outputs(psym, z)])
+        self._y = ca.Function("mpc_outputs", [z, model], [cost_outputs(psym, z)])
 
         # Index maps into w = [x_0, u_0, ..., x_{N-1}, u_{N-1}, x_N].
         stride = nx + nu

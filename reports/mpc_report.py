@@ -58,6 +58,46 @@ def _by(runs: Sequence[Run], controller: str, surface: str) -> Run | None:
     return None
 
 
+def _falls_sentence(main: Sequence[Run]) -> str:
+    """Which of the paper's LQRs fall where, from the runs."""
+    fell = [f"{_label(r.controller)} on {SURFACE_LABELS.get(r.surface, r.surface)}" for r in main
+            if r.metrics.fell and r.controller in ("baseline", "low_friction", "reaction_wheel")]
+    return ("Falls among the paper's LQRs: " + ", ".join(fell) + ".") if fell else "None of the paper's LQRs falls."
+
+
+def _largest_rti_max(study: Any, horizon: int) -> float | None:
+    """The largest per-step solve time over every RTI run of the study at this horizon."""
+    vals = [r.extra.get("solve_ms_max") for part in study.runs.values() for r in part
+            if r.extra.get("method") == "rti" and r.extra.get("horizon", horizon) == horizon and r.extra.get("solve_ms_max") is not None]
+    return max(vals) if vals else None
+
+
+def _deg_in_amps(w: Any) -> float:
+    """Drive current (A) whose stage cost equals that of one degree of tilt."""
+    return float(np.sqrt(w.theta * np.radians(1.0) ** 2 / w.u_drive))
+
+
+def _rate_comparison(fast: Sequence[Run], main: Sequence[Run], surfaces: Sequence[str]) -> str:
+    """How the LQRs at 1 kHz compare with the same LQRs at 50 Hz, from the runs."""
+    diffs, flips = [], []
+    for n in ("baseline", "low_friction", "reaction_wheel"):
+        for s in surfaces:
+            a, b = _by(fast, n, s), _by(main, n, s)
+            if a is None or b is None:
+                continue
+            if a.metrics.fell != b.metrics.fell:
+                flips.append(f"{_label(n)} on {SURFACE_LABELS[s]}")
+            elif a.metrics.settling_time_s is not None and b.metrics.settling_time_s is not None:
+                diffs.append((abs(a.metrics.settling_time_s - b.metrics.settling_time_s), n, s))
+    out = []
+    if diffs:
+        d, n, s = max(diffs)
+        out.append(f"The largest change in settling time between 1 kHz and 50 Hz is {d:.2f} s ({_label(n)} on {SURFACE_LABELS[s]}).")
+    out.append("No controller changes between falling and recovering." if not flips
+               else "Outcome changes (fall vs recovery): " + ", ".join(flips) + ".")
+    return " ".join(out)
+
+
 def _label(name: str) -> str:
     return LABELS.get(name, name)
 
@@ -226,7 +266,7 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     if lqr_rw:
         bullets.append("The best LQR of the paper, the reaction-wheel controller, run at the same 50 Hz: "
                        + ", ".join(f"{SURFACE_LABELS[r.surface]} overshoot {_outcome(r)[0]} deg, t_s {_outcome(r)[1]} s" for r in lqr_rw)
-                       + ". The baseline and low-friction LQRs fall on ice and frictionless ground (geared plant, 10 deg).")
+                       + ". " + _falls_sentence(main))
     if any(v is not None for v in gap.values()):
         bullets.append("RTI vs converged IPOPT in closed loop, largest tilt difference: "
                        + ", ".join(f"{SURFACE_LABELS[s]} {v:.1e} deg" for s, v in gap.items() if v is not None)
@@ -236,7 +276,9 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
             e = r.extra
             bullets.append(f"RTI solve time on ice (N = {cfg.horizon}), whole step: median {e['solve_ms_median']:.2f} ms, "
                            f"p95 {e['solve_ms_p95']:.2f} ms, max {e['solve_ms_max']:.2f} ms (first step {e['solve_ms_first']:.2f} ms); "
-                           "targets: median < 1 ms, max < 5 ms. IPOPT on the same problem: median "
+                           f"targets: median < 1 ms, max < 5 ms; the largest step of any N = {cfg.horizon} RTI run of this "
+                           f"study (mismatch and sweep runs included) took {_f(_largest_rti_max(study, cfg.horizon))} ms. "
+                           "IPOPT on the same problem: median "
                            f"{_f(_by(main, 'nmpc_ipopt', 'ice').extra['solve_ms_median']) if _by(main, 'nmpc_ipopt', 'ice') else '-'} ms. "
                            "Wall times on a shared 2-core machine; see the benchmark section for the caveats.")
     rep.bullets(bullets)
@@ -246,7 +288,8 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     rep.paragraph(
         "Multiple shooting over N intervals of the 20 ms control period. The prediction model is the plant model of "
         "<i>twr.dynamics</i> (closed_form_rhs with the motor model of Eq. 3), integrated over each interval by CasADi's "
-        f"fixed-step RK4 integrator ({cfg.substeps} step per interval), with the currents held. The slip-inclusive model with "
+        f"fixed-step RK4 integrator ({cfg.substeps} steps per interval; the simulated plant uses 4, so prediction and plant "
+        "differ only by discretisation), with the currents held. The slip-inclusive model with "
         "the friction law of the design surface is used, the no-slip model for the no-slip surface. The problem is built once: "
         "the measured state, the model's physical parameters, the terminal weight and the stage weights are parameters.")
     rep.code(
@@ -260,7 +303,8 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
               caption="Study weights (per rad^2, (rad/s)^2, (m/s)^2, A^2; the stage cost is multiplied by dt).")
     rep.paragraph(
         "<b>Why these weights.</b> The objective of the paper is the tilt response (overshoot and settling time from 10 deg). "
-        "The tilt weight dominates: one degree of tilt costs as much as about 30 A^2 of current, so the controller uses the full "
+        f"The tilt weight dominates: one degree of tilt costs as much as {_deg_in_amps(w):.0f} A of drive current, so the "
+        "controller uses the full "
         "current until the robot is nearly upright, which is what a time-optimal recovery needs with hard limits. A tilt-rate weight "
         "damps the approach; small weights on wheel speed, RW speed and slip bring them back to rest slowly without fighting the tilt "
         "(larger ones, tried in a scan of about ten weight sets before this study, lengthened the frictionless settling time from "
@@ -268,7 +312,9 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
         "slower recovery of wheel and RW speed; the horizon sweep shows that the tilt response hardly depends on N here, and "
         "N = 50 is the size the speed target is stated for.")
     rep.paragraph(
-        "<b>Solvers.</b> (a) IPOPT with the exact Hessian, tol 1e-8, warm-started with the shifted primal and dual solution "
+        "<b>Solvers.</b> (a) IPOPT with the exact Hessian, tol 1e-8, warm-started with the shifted primal and dual solution; "
+        "its functions run in CasADi's virtual machine (not compiled), so the IPOPT/RTI time ratio is partly compiled against "
+        "interpreted code "
         "(warm_start_init_point, mu_init 1e-3), print_level 0. (b) Real-time iteration: one Gauss-Newton SQP step per sample "
         "(the cost is a sum of squares of linear functions of the variables, so its Hessian is exact and constant). Preparation "
         "evaluates the constraint Jacobian along the shifted previous solution with one small compiled function mapped over the "
@@ -393,23 +439,28 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
     # -- failures ---------------------------------------------------------------------
     rep.heading("Failure handling")
     all_nmpc = [r for part in study.runs.values() for r in part if r.extra.get("steps")]
-    n_fail = sum(r.extra["solver_failures"] for r in all_nmpc)
-    n_fb = sum(r.extra["fallback_steps"] for r in all_nmpc)
+    forced = {r.controller for r in fail}
+    genuine = [r for r in all_nmpc if r.controller not in forced]
+    n_fail = sum(r.extra["solver_failures"] for r in genuine)
+    n_fb = sum(r.extra["fallback_steps"] for r in genuine)
+    n_late = sum(r.extra.get("late_discards", 0) for r in genuine)
     rows = []
     for r in fail:
         e = r.extra
         over, ts = _outcome(r)
         rows.append([r.controller, SURFACE_LABELS[r.surface], over, ts, str(e["steps"]), str(e["solver_failures"]),
-                     str(e["fallback_steps"] - e["fallback_lqr_steps"]), str(e["fallback_lqr_steps"])])
-    rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "steps", "failed solves", "shifted-plan steps", "LQR steps"],
-              rows, caption="Forced failures. max_iter=0: IPOPT never converges; every step falls back to the terminal LQR "
-                            "(there is never a good plan to shift), and the robot is still balanced within the limits. "
-                            "deadline=20ms: IPOPT held to the 50 Hz budget; a solution that arrives late is discarded and the "
-                            "previous plan is flown, then the LQR (this row depends on the machine's speed and load).")
-    rep.paragraph(f"Across all {len(all_nmpc)} NMPC runs of this study (including the forced one), {n_fail} solves failed and "
-                  f"{n_fb} steps used a fallback. The deadline is not enforced in the study (so that runs are reproducible); "
-                  "the controller can discard late solutions (enforce_deadline) and counts deadline misses either way "
-                  "(metrics.json: deadline_misses).")
+                     str(e.get("late_discards", 0)), str(e["fallback_steps"] - e["fallback_lqr_steps"]),
+                     str(e["fallback_lqr_steps"])])
+    rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "steps", "failed solves", "late (discarded)",
+               "shifted-plan steps", "LQR steps"],
+              rows, caption="Forced failures. max_iter=0: IPOPT never converges. deadline=20ms: IPOPT held to the 50 Hz "
+                            "budget with enforce_deadline; a solution that arrives late is discarded (counted as late, not "
+                            "failed). On a failure or discard the controller flies the rest of its last good plan, then the "
+                            "terminal LQR; the columns show which was used. The deadline row depends on the machine's speed "
+                            "and load.")
+    rep.paragraph(f"The other {len(genuine)} NMPC runs of this study do not enforce the deadline (so that their results are "
+                  f"reproducible): in them {n_fail} solves failed, {n_late} late solutions were discarded and {n_fb} steps "
+                  "used a fallback. Deadline misses are counted either way (metrics.json: deadline_misses).")
 
     if study.recovery:
         rep.heading("Recovery from larger tilts")
@@ -433,8 +484,7 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
                           f"{SURFACE_LABELS[s]} {' / '.join(_outcome(r)) if not r.metrics.fell else _outcome(r)[0]}"
                           for s in surfaces if (r := _by(fast, n, s)) is not None)
                           for n in ("baseline", "low_friction", "reaction_wheel"))
-                      + " (overshoot deg / settling s), close to the 50 Hz rows of Table 2: the comparison with the NMPC at "
-                        "50 Hz is not an artefact of sampling the LQRs slowly.")
+                      + " (overshoot deg / settling s). " + _rate_comparison(fast, main, surfaces))
 
     # -- limitations ------------------------------------------------------------------
     rep.heading("Limitations")

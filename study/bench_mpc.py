@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from mpc import MPCConfig, make_nmpc
+from mpc.controller import summarize_stats
 from twr.interpretation import resolve
 from twr.simulate import SimConfig, simulate
 from twr.state import initial_state
@@ -31,11 +32,6 @@ from twr.surfaces import get_surface
 __all__ = ["main"]
 
 log = logging.getLogger("study.bench_mpc")
-
-
-def _stats(ms: np.ndarray) -> dict[str, float]:
-    return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)), "max": float(np.max(ms)),
-            "first": float(ms[0])}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,29 +51,30 @@ def main(argv: list[str] | None = None) -> int:
     variants = [("ipopt", "ipopt", {}), (f"rti/{args.qpsol}", "rti", {"qpsol": args.qpsol})]
     if args.all_qp:
         variants += [(f"rti/{q}", "rti", {"qpsol": q}) for q in ("hpipm", "qrqp", "osqp") if q != args.qpsol]
-    times: dict[str, np.ndarray] = {}
+    summaries: dict[str, dict] = {}
     theta: dict[str, np.ndarray] = {}
     for label, method, kw in variants:
         build = time.perf_counter()
         ctrl = make_nmpc(f"bench_{method}", cfg, p, method, **kw)
         log.info("%s: built in %.1f s", label, time.perf_counter() - build)
-        ms = []
+        steps = []
         for _ in range(args.repeats):
             res = simulate(p, surface, ctrl, initial_state(10.0), sim)
-            ms += [s.solve_ms for s in ctrl.stats]
+            steps += ctrl.stats
             fails = sum(not s.success for s in ctrl.stats)
             if fails:
                 log.warning("%s: %d failed solves", label, fails)
-        times[label] = np.array(ms)
+        summaries[label] = summarize_stats(steps)
         theta[label] = res.theta_deg
-        log.info("%s: %d steps timed", label, len(ms))
+        log.info("%s: %d steps timed", label, len(steps))
 
     print(f"\nNMPC solve time per 20 ms step, geared, ice, N = {args.horizon}, {args.repeats} x {args.duration:g} s closed loop "
           f"(cpu_count {os.cpu_count()}, load average {', '.join(f'{v:.2f}' for v in os.getloadavg())})")
     print(f"{'method':<12} {'median ms':>10} {'p95 ms':>10} {'max ms':>10} {'first ms':>10} {'steps':>6}")
-    stats = {k: _stats(v) for k, v in times.items()}
+    stats = {k: {"median": v["solve_ms_median"], "p95": v["solve_ms_p95"], "max": v["solve_ms_max"],
+                 "first": v["solve_ms_first"], "steps": v["steps"]} for k, v in summaries.items()}
     for k, s in stats.items():
-        print(f"{k:<12} {s['median']:>10.3f} {s['p95']:>10.3f} {s['max']:>10.3f} {s['first']:>10.3f} {times[k].size:>6d}")
+        print(f"{k:<12} {s['median']:>10.3f} {s['p95']:>10.3f} {s['max']:>10.3f} {s['first']:>10.3f} {s['steps']:>6d}")
     ref = stats["ipopt"]
     for k, s in stats.items():
         if k == "ipopt":
@@ -89,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     rti = stats[variants[1][0]]
     print(f"targets for the real-time variant: median < 1 ms ({'met' if rti['median'] < 1 else 'missed'}), "
           f"max < 5 ms ({'met' if rti['max'] < 5 else 'missed'}) on this run")
+    print("note: IPOPT evaluates its functions in CasADi's virtual machine; the RTI's QP data is compiled C, "
+          "so the ratio is partly compiled against interpreted code")
     return 0
 
 

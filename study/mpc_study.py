@@ -43,7 +43,7 @@ import numpy as np
 
 from mpc import MPCConfig, MPCController, make_nmpc
 from mpc.controller import summarize_stats
-from mpc.problem import build_ocp, terminal_lqr
+from mpc.problem import build_ocp, cost_outputs, terminal_lqr
 from study.extras import EXTRA_CONTROLLERS
 from study.io import staged_outputs, write_json
 from study.provenance import provenance
@@ -112,11 +112,14 @@ class MPCStudy:
 
 
 def closed_loop_cost(res: SimResult, cfg: MPCConfig, p: PlantParams) -> float:
-    """The NMPC's stage cost summed along a simulated run: ``sum dt (y' W y + u' R u)``."""
+    """The NMPC's stage cost summed over the control periods of a run: ``sum dt (y' W y + u' R u)``.
+
+    ``y`` are the NMPC's own cost outputs (:func:`mpc.problem.cost_outputs`); the
+    last sample starts no period, so it is not counted.
+    """
     w = cfg.weights
-    z, u = res.z, res.u
-    v_r = p.r * z[:, 5] - z[:, 3]
-    y = np.column_stack([z[:, 1], z[:, 4], z[:, 5], z[:, 6], v_r])
+    y = np.asarray(cost_outputs(p, res.z[:-1].T), dtype=float).T
+    u = res.u[:-1]
     stage = np.einsum("ij,j,ij->i", y, np.diag(w.W), y) + np.einsum("ij,j,ij->i", u, np.diag(w.R), u)
     return float(res.config.dt * np.sum(stage))
 

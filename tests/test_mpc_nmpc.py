@@ -264,13 +264,24 @@ def test_one_solve_per_control_period() -> None:
 
 
 def test_model_parameters_are_parameters_not_structure() -> None:
-    """A heavier model on the same problem (no rebuild) predicts differently."""
-    cfg = MPCConfig(horizon=10, weights=NEAR_UPRIGHT)  # unsaturated moves, so they can differ
+    """A heavier model on the same problem (no rebuild) changes the predicted dynamics themselves.
+
+    The terminal weight P and the stage weights are held fixed, so only the model
+    part of the parameter vector differs: the shooting gaps must change with it.
+    """
+    cfg = MPCConfig(horizon=10, weights=NEAR_UPRIGHT)
     a = make_nmpc("a", cfg, GEARED, "rti")
     heavy = dataclasses.replace(GEARED, m_P=1.2 * GEARED.m_P)
     b = make_nmpc("b", cfg, heavy, "rti")
     assert a.ocp is b.ocp
+    ocp = a.ocp
     z = initial_state(0.5)
-    ua, ub = a(0.0, z), b(0.0, z)
-    assert np.all(np.abs(ua) < a.limits) and np.all(np.abs(ub) < b.limits)
-    assert not np.allclose(ua, ub, rtol=1e-3)
+    w = a._guess(z)
+    par_a = ocp.parameters(z, GEARED, a.P, a.weights)
+    par_b = ocp.parameters(z, heavy, a.P, a.weights)  # same P: only the model differs
+    assert not np.allclose(par_a, par_b)
+    gaps_a = np.asarray(ocp.qp_data(w, par_a)[3]).ravel()
+    gaps_b = np.asarray(ocp.qp_data(w, par_b)[3]).ravel()
+    assert np.max(np.abs(gaps_a - gaps_b)) > 1e-6
+    # and the same model gives the same gaps (the difference is not noise)
+    np.testing.assert_array_equal(gaps_a, np.asarray(ocp.qp_data(w, par_a)[3]).ravel())

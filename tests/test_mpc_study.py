@@ -9,7 +9,6 @@ import pytest
 
 from mpc import MPCConfig, make_nmpc
 from study.mpc_study import MPCStudy, StudySettings, _run, closed_loop_cost
-from study.runner import metrics_record
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
 from twr.simulate import SimConfig, simulate
@@ -17,7 +16,9 @@ from twr.state import initial_state
 from twr.surfaces import get_surface
 
 P = resolve("geared")
-KEYS = {"controller", "surface", "configuration", "fell", "overshoot_deg", "settling_time_s", "peak_drive_current_A",
+# reproduce_paper's metrics.json keys (issue 2) plus the solver fields (issue 3)
+KEYS = {"controller", "surface", "configuration", "fell", "overshoot_deg", "overshoot_pct", "settling_time_s",
+        "settling_time_5pct_s", "final_tilt_deg", "peak_drive_torque_Nm", "peak_rw_torque_Nm",
         "solve_ms_median", "solve_ms_p95", "solve_ms_max", "solver_failures"}
 
 
@@ -31,7 +32,7 @@ def test_records_have_the_shared_format_plus_solver_fields() -> None:
     assert len(recs) == 2
     for rec, run in zip(recs, (a, b), strict=True):
         assert KEYS <= set(rec)
-        assert set(metrics_record(run)) == set(rec)
+        assert rec["controller"] == run.controller and rec["fell"] == run.metrics.fell
     assert recs[0]["solve_ms_median"] is None and recs[0]["solver_failures"] == 0
     assert recs[1]["solve_ms_median"] > 0 and recs[1]["solver_failures"] == 0
     assert recs[1]["steps"] == st.sim.n_steps
@@ -45,7 +46,7 @@ def test_closed_loop_cost_is_the_stage_cost_along_the_run() -> None:
     res = simulate(P, get_surface("ice"), lqr, initial_state(2.0), sim)
     w = cfg.weights
     manual = 0.0
-    for z, u in zip(res.z, res.u, strict=True):
+    for z, u in zip(res.z[:-1], res.u[:-1], strict=True):  # one term per control period
         v_r = P.r * z[5] - z[3]
         manual += sim.dt * (w.theta * z[1] ** 2 + w.theta_dot * z[4] ** 2 + w.phi_dot * z[5] ** 2 + w.omega * z[6] ** 2
                             + w.slip * v_r**2 + w.u_drive * u[0] ** 2 + w.u_rw * u[1] ** 2)
