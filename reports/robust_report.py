@@ -325,8 +325,12 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "surface, and no certificate claims it.",
         "Quadratic stability (time-varying friction) is much more conservative than the eigenvalues for the low-friction "
         "and reaction-wheel LQRs; Popov (fixed friction curve) recovers the whole range [0, inf] for both.",
-        "PDLF is treated on finite intervals only; at large k its vertex LMIs become ill-conditioned (condition number "
-        "capped at 1e9), so its upper ends are numerical limits, not stability limits.",
+        "PDLF is treated on finite intervals only, and its upper ends are numerical limits, not stability limits: the "
+        "NumPy margin at the k<sub>2</sub> vertex, 1e-9 ||A(k<sub>2</sub>)|| ||P(k<sub>2</sub>)||, grows linearly in "
+        "k<sub>2</sub> until it exceeds the certificate's margin, and at large k<sub>2</sub> Clarabel may fail on the "
+        "vertex LMIs (solver errors, not the 1e9 condition-number cap: cond P(k<sub>2</sub>) stays far below it). A common "
+        "P is a PDLF with P<sub>1</sub> = 0, so the quadratic certificate seeds the search and is the fallback when the "
+        "PDLF solve fails; the PDLF interval then contains the finite part of the quadratic one up to that margin limit.",
         "Decay rates over the largest quadratic interval are small by construction (the interval is pushed to where the "
         "common Lyapunov function barely exists); on a single surface they approach the eigenvalue bound.",
         "The input map on the quotient uses the conserved momentum-slip quantity, exact for a constant surface; the "

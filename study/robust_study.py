@@ -128,7 +128,7 @@ def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, si
     out = ControllerAnalysis(name=name, family=fam, sweep=sweep, stable=stable, anchor=anchor)
     for analysis, certify in (("quadratic", lambda a, b: quadratic_stability(fam, a, b)),
                               ("popov", lambda a, b: popov(fam, a, b)),
-                              ("pdlf", lambda a, b: pdlf(fam, a, b))):
+                              ("pdlf", lambda a, b: pdlf(fam, a, b, seed=_quadratic_seed(out)))):
         start = time.perf_counter()
         cert, n, t_solve = largest_interval(certify, anchor, rel_tol=rel_tol)
         out.solves[analysis] = (n, t_solve)
@@ -171,6 +171,12 @@ def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, si
         out.sim_tilt[surface] = simulated_max_tilt(p, ctrl, surface, sim_cfg, 0.5 if quick else 0.1)
         log.info("%-15s simulated recovery on %-12s up to %.1f deg", name, surface, out.sim_tilt[surface])
     return out
+
+
+def _quadratic_seed(out: ControllerAnalysis) -> np.ndarray | None:
+    """The quadratic certificate's ``P``: a PDLF with ``P1 = 0`` (checked by :func:`twr.robust.pdlf.verify_pdlf`)."""
+    q = out.certificates.get("quadratic")
+    return None if q is None else q.matrices["P"]
 
 
 def _fmt(k: float) -> str:

@@ -41,6 +41,9 @@ __all__ = ["polish_no_slip", "verify_quadratic", "quadratic_stability", "largest
 COND_MAX = 1e9
 """Largest condition number ``t`` of ``P`` accepted (``I <= P <= t I``)."""
 
+EIG_K_MAX = 1e6
+"""Largest finite ``k`` of the eigenvalue grid of :func:`decay_rate` for ``k2 = inf``."""
+
 
 def polish_no_slip(P: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Remove the solver's residual from ``P b = -lambda c`` by a rank-two symmetric correction.
@@ -131,15 +134,26 @@ def largest_interval(certify: Certify, anchor: float, k_lo: float = 1e-6, k_hi: 
     decades wins (``0`` and ``inf`` count one decade beyond ``k_lo``, ``k_hi``).
     Returns the certificate of that interval (``None`` if ``[anchor, anchor]``
     itself is not certified), the number of solves and their total solve time.
+
+    The bisection is kept monotone: a sub-interval of an interval already
+    certified in this search is certified by that certificate (a certificate
+    on ``[a, b]`` holds on every sub-interval), so a later solver failure on a
+    smaller interval cannot shrink the result.
     """
     n_solves = 0
     total = 0.0
+    certified: list[Certificate] = []
 
     def test(a: float, b: float) -> Certificate:
         nonlocal n_solves, total
+        for done in certified:
+            if done.k_min <= a and b <= done.k_max:
+                return done
         c = certify(a, b)
         n_solves += 1
         total += c.solve.solve_time_s if c.solve else 0.0
+        if c.ok:
+            certified.append(c)
         return c
 
     def extend_up(lower: float, fallback: Certificate) -> Certificate:
@@ -218,10 +232,14 @@ def decay_rate(fam: TractionFamily, k1: float, k2: float, alpha_max: float | Non
                rel_tol: float = 1e-3) -> Certificate:
     """Largest certified decay rate ``alpha`` (``V_dot <= -2 alpha V``) on ``[k1, k2]``, by bisection.
 
-    The eigenvalue bound ``-max_k max Re(eig A(k))`` is an upper limit.
+    The eigenvalue bound ``-max_k max Re(eig A(k))`` is an upper limit; it is
+    sampled on a log grid of ``k`` (for ``k2 = inf``: up to ``EIG_K_MAX`` and the
+    no-slip limit; beyond ``EIG_K_MAX`` the fast eigenvalue ``~ k c^T b`` spoils the
+    accuracy of the slow ones, which converge to those of ``A_inf``).
     """
     if alpha_max is None:
-        ks = [k1] + ([] if math.isinf(k2) or k2 <= max(k1, 1e-6) else list(np.geomspace(max(k1, 1e-6), k2, 30)) + [k2])
+        top = EIG_K_MAX if math.isinf(k2) else k2
+        ks = [k1] + ([] if top <= max(k1, 1e-6) else list(np.geomspace(max(k1, 1e-6), top, 30 if math.isfinite(k2) else 60)))
         ks.append(math.inf if math.isinf(k2) else k2)
         alpha_max = -max(float(np.max(fam.eigenvalues(k).real)) for k in ks)
     if alpha_max <= 0:

@@ -44,7 +44,6 @@ import numpy as np
 import scipy.linalg as sl
 
 from twr.dynamics import state_derivative
-from twr.friction import LinearTraction
 from twr.params import PlantParams
 from twr.state import N_STATES, PHI_DOT, THETA
 from twr.surfaces import Surface
@@ -324,8 +323,3 @@ def closed_loop_family(p: PlantParams, G: np.ndarray, name: str = "", balance: b
         G0=G0 * S[None, :], G1=G1 * S[None, :], rho=float(rho),
         u_max=np.array([p.i_max_drive, p.i_max_rw]), plant=pf,
     )
-
-
-def linear_traction(k: float) -> Surface:
-    """The slip surface ``mu = k v_r`` (re-exported for the tests)."""
-    return Surface(f"linear_k{k:g}", "slip", LinearTraction(k))
