@@ -130,3 +130,23 @@ def test_popov_verification_rejects_wrong_multipliers() -> None:
     assert q > 0  # the Popov multiplier is what goes beyond the circle criterion here
     assert not verify_popov(fam, 0.0, 100.0, P, 0.0, tau)[0]  # this P without its multiplier fails
     assert not verify_popov(fam, 0.0, 100.0, P, -q, tau)[0]
+
+
+def test_popov_multipliers_are_stored_in_plant_units() -> None:
+    """With |b| |c| != 1 the stored (q, tau) re-verify through the public verify_popov."""
+    from twr.robust.popov import verify_popov
+
+    # the oscillator with b scaled by 3 and c by 1/2: the same loops, k in units of 1 / (|b| |c|) = 1 / 1.5
+    fam = TractionFamily.from_matrices([[0.0, 1.0], [-1.0, -0.2]], [0.0, -3.0], [0.5, 0.0], "scaled_oscillator")
+    k2 = 100.0 / 1.5
+    c = popov(fam, 0.0, k2)
+    assert c.ok
+    P, q, tau = c.matrices["P"], float(c.matrices["q"]), float(c.matrices["tau"])
+    assert verify_popov(fam, 0.0, k2, P, q, tau)[0]
+    # the solver's normalised multipliers (q |c| / |b|, tau / |b|^2) are not a plant-unit certificate
+    assert not verify_popov(fam, 0.0, k2, P, q * 0.5 / 3.0, tau / 9.0)[0]
+    # the no-slip end (tau without Delta) on a family with c^T b < 0
+    fam = TractionFamily.from_matrices([[-1.0, 1.0], [0.0, -2.0]], [0.5, -3.0], [0.0, 0.5], "scaled_stable")
+    c = popov(fam, 0.0, math.inf)
+    assert c.ok
+    assert verify_popov(fam, 0.0, math.inf, c.matrices["P"], float(c.matrices["q"]), float(c.matrices["tau"]))[0]

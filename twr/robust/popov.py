@@ -30,7 +30,7 @@ from twr.robust.quadratic import COND_MAX
 from twr.robust.uncertainty import TractionFamily
 from twr.robust.verify import check_negative, check_positive_definite
 
-__all__ = ["popov", "popov_matrix", "verify_popov"]
+__all__ = ["popov", "popov_matrix", "to_plant_units", "verify_popov"]
 
 
 def popov_matrix(A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarray, q: float, tau: float, delta: float) -> np.ndarray:
@@ -46,12 +46,30 @@ def popov_matrix(A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarray, q:
 
 
 def verify_popov(fam: TractionFamily, k1: float, k2: float, P: np.ndarray, q: float, tau: float) -> tuple[bool, dict[str, float]]:
-    """NumPy check of a Popov certificate on ``[k1, k2]`` (un-normalised ``b``, ``c``)."""
+    """NumPy check of a Popov certificate on ``[k1, k2]`` in plant units (un-normalised ``b``, ``c``).
+
+    The block matrix is checked after the congruence ``diag(I, 1/|b|)`` (which
+    keeps its sign), so the relative margin is the one of the normalised
+    design LMI: the multipliers stored by :func:`popov` re-verify here.
+    """
     delta = math.inf if math.isinf(k2) else k2 - k1
     pd = check_positive_definite(P)
-    neg = check_negative(popov_matrix(fam.A(k1), fam.b, fam.c, P, q, tau, delta))
+    M = popov_matrix(fam.A(k1), fam.b, fam.c, P, q, tau, delta)
+    d = np.ones(fam.n + 1)
+    d[-1] = 1.0 / np.linalg.norm(fam.b)
+    neg = check_negative(d[:, None] * M * d[None, :])
     ok = pd.ok and neg.ok and q >= 0 and tau >= 0
     return bool(ok), {"P_pd": pd.margin, "popov_lmi": neg.margin, "q": float(q), "tau": float(tau)}
+
+
+def to_plant_units(q_hat: float, tau_hat: float, nb: float, nc: float, infinite: bool) -> tuple[float, float]:
+    """Multipliers of the normalised LMI (``b / |b|``, ``c / |c|``, ``Delta |b| |c|``) in plant units.
+
+    The normalised matrix is ``diag(I, 1/|b|) M diag(I, 1/|b|)`` of the plant-unit
+    one when ``q = q_hat |b| / |c|`` and ``tau = tau_hat |b|^2`` (``tau_hat |b| / |c|``
+    for the no-slip end, whose sector term is ``tau c`` without ``Delta``).
+    """
+    return q_hat * nb / nc, tau_hat * (nb / nc if infinite else nb * nb)
 
 
 def popov(fam: TractionFamily, k1: float, k2: float) -> Certificate:
@@ -85,15 +103,8 @@ def popov(fam: TractionFamily, k1: float, k2: float) -> Certificate:
     if not rec.solved or P.value is None:
         return Certificate("popov", k1, k2, False, False, solve=rec)
     Pv = 0.5 * (P.value + P.value.T)
-    # undo the normalisation: psi_hat = nb nc psi  =>  q = q_hat / (nb nc)... kept in normalised units
-    ok, checks = _verify_normalised(A1, bh, ch, Pv, float(q.value), float(tau.value), math.inf if inf else dh)
-    return Certificate("popov", k1, k2, True, ok, {"P": Pv, "q": np.array(float(q.value)), "tau": np.array(float(tau.value))},
+    # stored in plant units, checked by the public verify_popov
+    qv, tv = to_plant_units(max(float(q.value), 0.0), max(float(tau.value), 0.0), nb, nc, inf)
+    ok, checks = verify_popov(fam, k1, k2, Pv, qv, tv)
+    return Certificate("popov", k1, k2, True, ok, {"P": Pv, "q": np.array(qv), "tau": np.array(tv)},
                        solve=rec, checks=checks)
-
-
-def _verify_normalised(A1: np.ndarray, bh: np.ndarray, ch: np.ndarray, P: np.ndarray, q: float, tau: float,
-                       delta_hat: float) -> tuple[bool, dict[str, float]]:
-    pd = check_positive_definite(P)
-    neg = check_negative(popov_matrix(A1, bh, ch, P, q, tau, delta_hat))
-    ok = pd.ok and neg.ok and q >= 0 and tau >= 0
-    return bool(ok), {"P_pd": pd.margin, "popov_lmi": neg.margin, "q": q, "tau": tau}
