@@ -24,7 +24,11 @@ PAPER = {
 }
 VARIANTS = {"table1": "Table 1 RW (K_f,R = 0.7 N m s/rad)", "reduced_friction_rw": "RW friction halved (0.35 N m s/rad)"}
 CTRL = {"rw_reduced": "reduced [θ, dθ/dt, ω]", "rw_augmented": "augmented [+∫ω]"}
-PERIOD_TOLERANCE = 0.25  # "about 0.4 s": within +-25 %
+PERIOD_TOLERANCE = 0.25
+PEAK_PROMINENCE_TEXT = "10"  # study.section5.PEAK_PROMINENCE (not imported: the report reads plain data)  # "about 0.4 s": within +-25 %
+QUICK_UNEVALUATED = frozenset({"s5-augmented-balances-10min", "s5-augmented-outlasts-reduced",
+                               "s5-reduced-falls-late-near-limit"})
+"""Claims about 10-minute runs: not evaluated in --quick (the runs are shortened); PDF and claims.json agree."""
 SEC52_IDS = {"s5-no-slip-fails-10s", "s5-no-slip-locked-fails-10s", "s5-no-slip-period-longer", "s5-tire-slip-no-change"}
 CONF_NAMES = {"table1": "table1_rw", "reduced_friction_rw": "rw_friction_0.35", "sweep": "rw_friction_sweep"}
 """Configuration names of the claims: the plant configuration (e.g. ``geared``) / the RW variant."""
@@ -38,8 +42,30 @@ def _outcome(m: dict[str, Any]) -> str:
     return f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else f"balanced {m['duration_s']:.0f} s"
 
 
-def _mode(results: dict[str, Any], variant: str, ctrl: str, delay: int) -> dict[str, Any]:
-    return next(d for d in results["delay_sweep"] if d["variant"] == variant and d["controller"] == ctrl and d["delay_steps"] == delay)
+def _mode(results: dict[str, Any], variant: str, ctrl: str, delay: int, model: str = "imu") -> dict[str, Any]:
+    return next(d for d in results["delay_sweep"] if d["variant"] == variant and d["controller"] == ctrl
+                and d["delay_steps"] == delay and d.get("delay_model", "imu") == model)
+
+
+def _modes_text(modes: list[list[float]] | None) -> str:
+    """All complex pairs of a linearised loop, sorted by period: 'period s / damping, ...'."""
+    if not modes:
+        return "-"
+    return ", ".join(f"{p:.2f} s / {z:.2f}" for p, z in modes)
+
+
+def _paired(rig: list[list[float]], other: list[list[float]]) -> list[tuple[float, float, float, float]]:
+    """Pair the rig's modes with another loop's, like with like: the i-th shortest period with the i-th shortest.
+
+    Returns ``(rig period, rig damping, other period, other damping)`` for as many pairs as the rig has.
+    """
+    return [(r[0], r[1], o[0], o[1]) for r, o in zip(sorted(rig), sorted(other), strict=False)]
+
+
+def _nl_outcome(d: dict[str, Any]) -> str:
+    if "nonlinear_fell" not in d:
+        return "not run"
+    return f"falls at {d['nonlinear_t_fall_s']:.2f} s" if d["nonlinear_fell"] else f"balances {d['nonlinear_duration_s']:.0f} s"
 
 
 # --------------------------------------------------------------------------- #
@@ -56,18 +82,26 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
 
     base = results["configuration"]
 
-    def add(cid: str, text: str, conf: str, holds: bool, evidence: str) -> None:
+    def add(cid: str, text: str, conf: str, holds: bool, evidence: str, not_evaluated: str | None = None) -> None:
         source = "Sec. 5.2" if cid in SEC52_IDS else ("issue 5 (speed)" if cid == "s5-10min-run-seconds" else "Sec. 5.1")
+        if not_evaluated is None and results["quick"] and cid in QUICK_UNEVALUATED:
+            not_evaluated = "not evaluated in --quick (runs shortened)"
+        if not_evaluated is not None:
+            holds, evidence = False, f"{not_evaluated}; {evidence}"
         claims.append({"id": cid, "text": text, "configuration": f"{base}/{CONF_NAMES.get(conf, conf)}", "source": source,
-                       "holds": bool(holds), "evaluated": True, "evidence": evidence + quick})
+                       "holds": bool(holds), "evaluated": not_evaluated is None, "evidence": evidence + quick})
 
     for v in VARIANTS:
         red, aug = results["seed_sweep"][f"{v}/rw_reduced"], results["seed_sweep"][f"{v}/rw_augmented"]
         seeds = ", ".join(str(m["seed"]) for m in red)
         fall_red = [m["t_fall_s"] for m in red]
-        add("s5-reduced-falls-60s", "The reduced RW controller [θ, dθ/dt, ω] falls within 60 s (paper: after about 38 s).",
-            v, all(m["fell"] and m["t_fall_s"] <= 60.0 for m in red),
-            f"time to fall over seeds {seeds}: " + ", ".join("no fall" if t is None else f"{t:.2f} s" for t in fall_red))
+        # A fall is the paper's finding only where the augmented controller (same seed) balances: if both fall
+        # equally fast, the robot cannot balance at all and the reduced controller's fall says nothing.
+        add("s5-reduced-falls-60s", "The reduced RW controller [θ, dθ/dt, ω] falls within 60 s (paper: after about 38 s), "
+            "where the augmented one, same seed, balances.",
+            v, all(r["fell"] and r["t_fall_s"] <= 60.0 and not a["fell"] for r, a in zip(red, aug, strict=False)),
+            f"time to fall over seeds {seeds}: " + ", ".join("no fall" if t is None else f"{t:.2f} s" for t in fall_red)
+            + "; augmented: " + ", ".join(_outcome(m) for m in aug))
         add("s5-augmented-balances-10min", "The augmented RW controller (+ ∫ω) balances for 10 minutes.", v,
             all(not m["fell"] and m["duration_s"] >= 600.0 - 1e-9 for m in aug),
             "over seeds " + seeds + ": " + ", ".join(_outcome(m) for m in aug))
@@ -93,31 +127,44 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
             f"final RW speed: reduced {_f(r0['final_rw_speed_rad_s'], '.1f')} rad/s "
             f"({_f(r0['rw_friction_speed_limit_rad_s'], '.0f')} rad/s limit), augmented {_f(a0['final_rw_speed_rad_s'], '.1f')} rad/s")
         mode = _mode(results, v, "rw_augmented", delay)
+        sweep_text = "; ".join(
+            f"{d['delay_ms']:.0f} ms: {_f(d['period_s'], '.2f')} s ({'stable' if d['stable'] else 'unstable'})"
+            for d in results["delay_sweep"]
+            if d["variant"] == v and d["controller"] == "rw_augmented" and d.get("delay_model", "imu") == "imu")
         add("s5-period-0.4s", f"The delay-induced oscillation has a period of about 0.4 s (±{PERIOD_TOLERANCE:.0%}), "
             f"with the modelled {20 * delay} ms tilt-rate delay.", v,
             mode["period_s"] is not None and abs(mode["period_s"] - PAPER["period_s"]) <= PERIOD_TOLERANCE * PAPER["period_s"],
             f"least-damped mode of the linearised loop: period {_f(mode['period_s'], '.3f')} s, damping "
-            f"{_f(mode['damping'])}; tilt spectrum peak {_f(a0['oscillation_period_s'], '.2f', 'none')} s; "
-            + "; ".join(f"{d['delay_ms']:.0f} ms: {_f(d['period_s'], '.2f')} s ({'stable' if d['stable'] else 'unstable'})"
-                        for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == "rw_augmented"))
+            f"{_f(mode['damping'])} (all pairs: {_modes_text(mode.get('modes'))}); tilt spectrum resonance "
+            f"{_f(a0['oscillation_period_s'], '.2f', 'none')} s; IMU-only delays: " + sweep_text)
         s52 = results["sec52"]
         ns, lk, rg = s52[f"{v}/no_slip"], s52[f"{v}/no_slip_locked_drive"], s52[f"{v}/rig"]
+        # Sec. 5.2 compares the ground with the rig, where the controller balanced: without that baseline a fall
+        # on the ground says nothing about the contact.
+        rig_fail = None if not rg["fell"] else (
+            f"not evaluated: the augmented controller does not balance on the rig in this configuration ({_outcome(rg)})")
         add("s5-no-slip-fails-10s", "Sec. 5.2: the augmented controller, not retuned, fails within 10 s on the no-slip "
             "surface (wheels rolling, drive idle).", v, ns["fell"] and ns["t_fall_s"] <= PAPER["no_slip_fail_s"],
             f"{_outcome(ns)}; without sensor errors and imbalance: {'fell at {:.2f} s'.format(ns['ideal_t_fall_s']) if ns['ideal_fell'] else 'balanced'}; "
-            f"max RW speed {ns['max_rw_speed_fraction']:.0%} of its limit")
+            f"max RW speed {ns['max_rw_speed_fraction']:.0%} of its limit", rig_fail)
         add("s5-no-slip-locked-fails-10s", "Sec. 5.2 with the wheels tied to the body (robot pivots about the contact "
             "point): the augmented controller fails within 10 s.", v, lk["fell"] and lk["t_fall_s"] <= PAPER["no_slip_fail_s"],
-            f"{_outcome(lk)}; ideal sensors: {'fell at {:.2f} s'.format(lk['ideal_t_fall_s']) if lk['ideal_fell'] else 'balanced'}")
+            f"{_outcome(lk)}; ideal sensors: {'fell at {:.2f} s'.format(lk['ideal_t_fall_s']) if lk['ideal_fell'] else 'balanced'}",
+            rig_fail)
+        # Like with like: each of the rig's complex modes against the no-slip mode of the same family (the
+        # i-th shortest period), not the least-damped pair, which switches between the fast and the slow mode.
+        pairs = _paired(rg.get("linear_modes") or [], ns.get("linear_modes") or [])
         add("s5-no-slip-period-longer", "On the ground the oscillation period is longer than on the rig "
-            "(linearised loop, wheels rolling).", v,
-            ns["linear_period_s"] is not None and rg["linear_period_s"] is not None and ns["linear_period_s"] > rg["linear_period_s"],
-            f"period: rig {_f(rg['linear_period_s'], '.3f')} s, no-slip rolling {_f(ns['linear_period_s'], '.3f')} s, "
-            f"no-slip locked drive {_f(lk['linear_period_s'], '.3f')} s")
+            "(linearised loop, wheels rolling; every mode family longer than its rig counterpart).", v,
+            bool(pairs) and all(o > r for r, _, o, _ in pairs),
+            "modes paired by family (period / damping), rig -> no-slip rolling: "
+            + ("; ".join(f"{r:.3f} s / {zr:.2f} -> {o:.3f} s / {zo:.2f}" for r, zr, o, zo in pairs) or "none")
+            + f"; no-slip locked drive: {_modes_text(lk.get('linear_modes'))}",
+            rig_fail if pairs or rig_fail else "not evaluated: the linear modes were not recorded")
         tk, ice = s52[f"{v}/tire_k3"], s52[f"{v}/ice"]
         add("s5-tire-slip-no-change", "A simple tire-slip effect (μ = 3 v_r, or the ice law) does not change the "
             "no-slip outcome.", v, tk["fell"] == ns["fell"] and ice["fell"] == ns["fell"],
-            f"no-slip: {_outcome(ns)}; tire k = 3 s/m: {_outcome(tk)}; ice: {_outcome(ice)}")
+            f"no-slip: {_outcome(ns)}; tire k = 3 s/m: {_outcome(tk)}; ice: {_outcome(ice)}", rig_fail)
 
     sweep = results["friction_sweep"]
     pairs = [(r, a) for r in sweep if r["controller"] == "rw_reduced"
@@ -156,7 +203,8 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
         f"max relative wheel speed {m['max_wheel_rel_speed_rad_s']:.1f} rad/s, no-load speed {m['no_load_wheel_speed_rad_s']:.1f} rad/s")
     b = results["benchmark"]
     add("s5-10min-run-seconds", "A 10-minute run at 50 Hz (30,000 periods) takes seconds, not minutes.", "table1",
-        b["best_wall_s"] < 10.0, f"best of {b['repeats']}: {b['best_wall_s']:.3f} s; first call with compilation {b['first_call_s']:.2f} s")
+        b["best_wall_s"] < 10.0, f"best of {b['repeats']}: {b['best_wall_s']:.3f} s; first call in this process "
+        f"(may hit the compile cache) {b['first_call_s']:.2f} s")
     return claims
 
 
@@ -203,14 +251,20 @@ def _fig_sweeps(results: dict[str, Any]):
     ax[0].legend(fontsize=7)
     for v, ls in (("table1", "-"), ("reduced_friction_rw", "--")):
         for ctrl, colour in (("rw_reduced", "tab:red"), ("rw_augmented", "tab:blue")):
-            rows = [d for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == ctrl and d["delay_steps"] > 0]
+            rows = [d for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == ctrl and d["delay_steps"] > 0
+                    and d.get("delay_model", "imu") == "imu"]
+            uni = [d for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == ctrl
+                   and d.get("delay_model") == "uniform"]
+            if uni and v == "reduced_friction_rw":
+                ax[1].plot([d["delay_ms"] for d in uni], [d["period_s"] for d in uni], ":", color=colour, marker="s",
+                           label=f"{CTRL[ctrl]}, {v}, all channels")
             ax[1].plot([d["delay_ms"] for d in rows], [d["period_s"] for d in rows], ls, color=colour, marker="o",
                        label=f"{CTRL[ctrl]}, {v}")
             for d in rows:
                 if not d["stable"]:
                     ax[1].plot(d["delay_ms"], d["period_s"], "x", color="k")
     ax[1].axhline(PAPER["period_s"], color="k", ls=":", lw=0.8, label="paper: 0.4 s")
-    ax[1].set_xlabel("tilt-rate delay (ms); x = loop unstable")
+    ax[1].set_xlabel("delay (ms); x = linear loop unstable")
     ax[1].set_ylabel("least-damped mode period (s)")
     ax[1].legend(fontsize=6)
     fig.tight_layout()
@@ -292,7 +346,8 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
     report.heading("Section 5 replica: the test rig, 50 Hz control and sensor errors")
     if results["quick"]:
         report.paragraph(f"<b>--quick:</b> the 10-minute runs of this section were shortened to {dur:.0f} s and "
-                         f"{results['n_seeds']} seeds; claims about 10 minutes cannot hold in this mode.")
+                         f"{results['n_seeds']} seeds; the claims about 10-minute runs are marked not evaluated (here and in "
+                         "claims.json alike).")
     report.paragraph(
         "Sec. 5 reports experiments on the real robot. They are rerun here in simulation. The plant is the "
         "<i>rig</i>: bearings on the drive axles carry the robot, the axle is fixed and the drive wheels and the RW "
@@ -321,16 +376,19 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                 mode = _mode(results, v, ctrl, results["sensor"]["delay_steps"][1] if suffix != "/ideal" else 0)
                 rows.append([VARIANTS[v].split(" (")[0], CTRL[ctrl], label, _outcome(m), _f(m["settling_time_s"]),
                              _f(m["oscillation_period_s"], ".2f", "none"),
+                             _modes_text(mode.get("modes")) if "modes" in mode else
                              f"{_f(mode['period_s'], '.2f')} / {_f(mode['damping'])}",
                              _f(m["final_tilt_deg"]), _f(m["final_measured_tilt_deg"]), _f(m["final_rw_speed_rad_s"], ".1f"),
                              f"{m['max_rw_speed_fraction']:.0%}"])
-    report.table(["RW", "controller", "case", "outcome", "settling (s)", "tilt spectrum peak (s)",
-                  "loop mode period (s) / damping", "final tilt (°)", "final measured (°)", "final ω (rad/s)",
+    report.table(["RW", "controller", "case", "outcome", "settling (s)", "tilt spectrum resonance (s)",
+                  "loop modes: period / damping", "final tilt (°)", "final measured (°)", "final ω (rad/s)",
                   "max RW speed / limit"], rows,
                  caption=f"Sec. 5.1 runs ({dur:.0f} s; ideal runs 120 s or shorter). Paper: the reduced controller "
                  "settles in about 5 s and falls after about 38 s, the augmented one settles in about 15 s and balances "
-                 "for over 10 minutes; oscillation period about 0.4 s. 'Loop mode' is the least-damped complex mode of "
-                 "the linearised 50 Hz loop with the modelled delay (none for the ideal case).",
+                 "for over 10 minutes; oscillation period about 0.4 s. 'Loop modes' are all complex pairs of "
+                 "the linearised 50 Hz loop with the modelled delay (none for the ideal case), sorted by period. "
+                 f"'Tilt spectrum resonance': a Welch peak whose prominence is at least {results.get('peak_prominence', '?')} times "
+                 "the running median of the spectrum, else 'none'.",
                  col_widths=[1.2, 1.3, 1.4, 1.2, 0.8, 0.9, 1.1, 0.7, 0.8, 0.8, 0.8])
     seed_rows = []
     for key, ms in results["seed_sweep"].items():
@@ -340,8 +398,9 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                  caption="Outcome over the seeds of the sensor errors.")
     report.figure(_fig_sweeps(results), "Left: time to fall against the RW gear friction (which sets the RW speed limit "
                   f"30 N m / K_f,R), seed {seed}, both controllers redesigned for each friction. Right: period of the "
-                  "least-damped mode of the linearised 50 Hz loop against the tilt-rate delay; x: the loop is "
-                  "unstable there (a fall or a saturation-bounded limit cycle).")
+                  "least-damped mode of the linearised 50 Hz loop against the delay, on the IMU channels only "
+                  "(solid, dashed) and, with the friction halved, on every channel (dotted, squares); x: the linear "
+                  "loop is unstable there. The least-damped pair is not always the same mode family.")
     t1 = runs["table1/rw_augmented"]
     t1r = runs["table1/rw_reduced"]
     v2r, v2a = runs["reduced_friction_rw/rw_reduced"], runs["reduced_friction_rw/rw_augmented"]
@@ -394,19 +453,42 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                      "Paper: the reduced controller fell after about 38 s.")
     delay = results["sensor"]["delay_steps"][1]
     d1 = _mode(results, "reduced_friction_rw", "rw_augmented", delay)
-    near = [d for d in results["delay_sweep"] if d["variant"] == "reduced_friction_rw" and d["controller"] == "rw_augmented"
-            and d["period_s"] is not None and abs(d["period_s"] - PAPER["period_s"]) <= PERIOD_TOLERANCE * PAPER["period_s"]]
-    near_text = ", ".join(f"{d['delay_ms']:.0f} ms ({d['period_s']:.2f} s, {'stable' if d['stable'] else 'unstable'})"
-                          for d in near) if near else "no delay of the sweep"
+    sweep_aug = [d for d in results["delay_sweep"] if d["variant"] == "reduced_friction_rw"
+                 and d["controller"] == "rw_augmented" and d["delay_steps"] > 0]
+
+    def near_0p4(model: str) -> str:
+        """Delays of one model at which some complex mode of the loop is within 25 % of 0.4 s, with the nonlinear run."""
+        out = []
+        for d in (x for x in sweep_aug if x.get("delay_model", "imu") == model):
+            modes = d.get("modes") or ([[d["period_s"], d["damping"]]] if d["period_s"] is not None else [])
+            hit = [m for m in modes if abs(m[0] - PAPER["period_s"]) <= PERIOD_TOLERANCE * PAPER["period_s"]]
+            if hit:
+                out.append(f"{d['delay_ms']:.0f} ms ({', '.join(f'{p:.2f} s / damping {z:.2f}' for p, z in hit)}; "
+                           f"linear loop {'stable' if d['stable'] else 'unstable'}; nonlinear run {_nl_outcome(d)})")
+        return "; ".join(out) if out else "no delay of the sweep"
+
+    near_text = near_0p4("imu")
+    near_uniform = near_0p4("uniform")
+
+    def sweep_rows(model: str) -> str:
+        return "; ".join(f"{d['delay_ms']:.0f} ms: linear loop {'stable' if d['stable'] else 'unstable'}, nonlinear "
+                         f"run {_nl_outcome(d)}" for d in sweep_aug if d.get("delay_model", "imu") == model)
+
+    peak = v2a["oscillation_period_s"]
     report.paragraph(
-        f"<b>The 0.4 s oscillation.</b> With the a-priori delay of {delay} period(s) ({20 * delay} ms), the "
-        f"least-damped mode of the linearised loop has a period of {d1['period_s']:.2f} s and a damping of "
-        f"{d1['damping']:.2f}. The noise-driven tilt of the 10-minute run has its spectral peak at "
-        f"{_f(v2a['oscillation_period_s'], '.2f', 'no resonance')} s, the slow tilt-RW mode, not the ringing "
-        "mode. The period of the ringing mode grows with the delay (right panel). It is within 25 % of 0.4 s at "
-        f"{near_text}. Where the linear loop is unstable, the oscillation is a limit cycle bounded by the current "
-        "and RW-speed limits, or a fall. That would fit the paper's 'significant oscillations' put down to the "
-        "delay if the real loop delay was a few periods (IMU filtering, bus latency), not the one period modelled.")
+        f"<b>The 0.4 s oscillation.</b> With the a-priori delay of {delay} period(s) ({20 * delay} ms) on the IMU "
+        f"channels, the complex modes of the linearised loop (friction halved, augmented) are "
+        f"{_modes_text(d1.get('modes'))} (period / damping). The noise-driven tilt of the {dur:.0f} s run "
+        + (f"has a resonant spectral peak at {peak:.2f} s." if peak is not None else
+           "has no resonant spectral peak (no Welch peak stands out of its surroundings by the prominence criterion; "
+           "the spectrum is a broad hump).")
+        + f" A complex mode within 25 % of 0.4 s appears with the IMU-only delay at {near_text}. The nonlinear "
+        f"runs ({results['initial_tilt_deg']:g}° initial tilt, imbalance, sensor model, seed {results['base_seed']}) "
+        f"with that delay model: {sweep_rows('imu') or 'not run'}. The paper's explanation is a delay between the "
+        "tilt-rate measurement and the motor; such a delay (computation, motor command) delays every channel alike, "
+        "so the sweep also applies it to all four channels (the uniform model). There a mode within 25 % of 0.4 s "
+        f"appears at {near_uniform}; nonlinear runs: {sweep_rows('uniform') or 'not run'}. The main runs keep the "
+        "IMU-only one-period delay.")
 
     # -- drive wheels --------------------------------------------------------
     report.heading("5.1 The drive wheels as reaction wheels", level=2)
@@ -431,7 +513,7 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         f"into play. With lossless gears the back-EMF of the {vd['gear_ratio']:g}:1 drive is what stops them: the "
         f"voltage runs out at {vd['no_load_wheel_speed_rad_s']:.0f} rad/s (k_e N = {vd['k_e'] * vd['gear_ratio']:.2f} "
         f"V s/rad at {vd['supply_V']:g} V). The wheels reach {lb['max_wheel_rel_speed_rad_s']:.1f} rad/s and the robot "
-        f"{_outcome(lb)}. Without any imbalance, with drift and bias only: {_outcome(nb)}. The paper found the "
+        f"{_outcome(lb)}. Without any imbalance, with the full sensor model (bias, drift, noise, delay): {_outcome(nb)}. The paper found the "
         "drive wheels ineffective as reaction wheels. Its mechanism (back-EMF, because of the gear ratio of 24) is "
         "the one that binds once the gear friction is small.")
 
@@ -448,9 +530,10 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
             m = s52[f"{v}/{key}"]
             srows.append([VARIANTS[v].split(" (")[0], label, _outcome(m),
                           "fell at {:.2f} s".format(m["ideal_t_fall_s"]) if m["ideal_fell"] else "balanced",
+                          _modes_text(m["linear_modes"]) if "linear_modes" in m else
                           f"{_f(m['linear_period_s'], '.3f')} / {_f(m['linear_damping'])}",
                           "yes" if m["linear_stable"] else "no", f"{m['max_rw_speed_fraction']:.0%}"])
-    report.table(["RW", "contact", "outcome", "ideal sensors, no imbalance", "loop mode period (s) / damping",
+    report.table(["RW", "contact", "outcome", "ideal sensors, no imbalance", "loop modes: period / damping",
                   "linear loop stable", "max RW speed / limit"], srows,
                  caption=f"Sec. 5.2 ({dur:.0f} s runs). Paper: fails within about 10 s, with a longer oscillation "
                  "period than on the rig.")
@@ -458,30 +541,41 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
     lk = s52["reduced_friction_rw/no_slip_locked_drive"]
     rg = s52["reduced_friction_rw/rig"]
     lk_ideal = f"it fell at {lk['ideal_t_fall_s']:.2f} s" if lk["ideal_fell"] else "it balanced"
-    ns_state = ("ends in a limit cycle" if not ns["fell"] and not ns["linear_stable"] else
+    ns_state = (f"stays up (a bounded oscillation: tilt std "
+                f"{_f(ns['tilt_std_deg'])}° over the last part of the run)" if not ns["fell"] and not ns["linear_stable"] else
                 ("falls" if ns["fell"] else "settles"))
+
+    def family_text(other: dict[str, Any]) -> str:
+        pairs = _paired(rg.get("linear_modes") or [], other.get("linear_modes") or [])
+        if not pairs:
+            return "modes not recorded"
+        return "; ".join(f"{r:.2f} s on the rig -> {o:.2f} s ({'longer' if o > r else 'shorter'}, damping {zo:.2f})"
+                         for r, _, o, zo in pairs)
     report.paragraph(
         "<b>What the model predicts.</b> The inertia the RW torque has to turn depends on what the wheels do: "
         f"{inertia['I_O_axle']:.2f} kg m² about the fixed axle (rig), {inertia['I_free_rolling']:.2f} kg m² if "
         f"the wheels roll freely, {inertia['I_contact_locked']:.2f} kg m² if they are tied to the body and the robot "
         "pivots about the contact point (the paper's explanation). Wheels rolling (RW friction halved): "
-        f"the rig-tuned loop's ringing mode has a period of {_f(ns['linear_period_s'], '.2f')} s (rig: "
-        f"{_f(rg['linear_period_s'], '.2f')} s). The linear loop is {'stable' if ns['linear_stable'] else 'unstable'}, "
+        "the rig-tuned loop's complex modes, each paired with the rig's mode of the same family (sorted by "
+        f"period): {family_text(ns)}. The linear loop is {'stable' if ns['linear_stable'] else 'unstable'}, "
         f"and the nonlinear model {ns_state} ({_outcome(ns)}; RW up to {ns['max_rw_speed_fraction']:.0%} of its "
-        f"limit). Wheels tied to the body: period {_f(lk['linear_period_s'], '.2f')} s, {_outcome(lk)}; "
-        f"with ideal sensors {lk_ideal}. "
-        "The tied-wheel case matches the paper's account of Sec. 5.2: longer period, early failure. A geared "
+        f"limit). Wheels tied to the body: {family_text(lk)}; linear loop "
+        f"{'stable' if lk['linear_stable'] else 'unstable'}; {_outcome(lk)}; with ideal sensors {lk_ideal}. "
+        f"So the tied-wheel case {'fails early, as' if lk['fell'] and lk['t_fall_s'] <= PAPER['no_slip_fail_s'] else 'does not fail early, unlike'} "
+        "the paper's Sec. 5.2 robot. A geared "
         "(24:1), back-driven Segway drive with Table 1's friction sits between the two cases. A simple tire "
         "effect, a finite slip stiffness (μ = 3 v_r) or the ice law, changes the outcome "
-        f"{'little' if s52['reduced_friction_rw/tire_k3']['fell'] == ns['fell'] else 'qualitatively'} (table above): "
-        "the tire compliance is far faster than the balance loop. A contact patch that moves the pivot would act "
-        "like the tied-wheel case: more inertia, slower and less stable.")
+        f"{'little' if s52['reduced_friction_rw/tire_k3']['fell'] == ns['fell'] else 'qualitatively'} (table above). "
+        "A contact patch that moves the pivot was not modelled.")
 
     report.heading("Section 5 claims", level=2)
     report.table(["id", "claim", "configuration", "holds", "evidence"],
-                 [[c["id"], c["text"], c["configuration"], "PASS" if c["holds"] else "FAIL", c["evidence"]] for c in claims],
+                 [[c["id"], c["text"], c["configuration"],
+                   ("PASS" if c["holds"] else "FAIL") if c.get("evaluated", True) else "not evaluated", c["evidence"]]
+                  for c in claims],
                  col_widths=[1.3, 2.6, 1.0, 0.6, 3.5],
-                 highlight={(i, 3): "#c8e6c9" if c["holds"] else "#ffcdd2" for i, c in enumerate(claims)})
+                 highlight={(i, 3): ("#c8e6c9" if c["holds"] else "#ffcdd2") if c.get("evaluated", True) else "#e0e0e0"
+                            for i, c in enumerate(claims)})
     b = results["benchmark"]
     r1 = results["seed_sweep"]["table1/rw_reduced"]
     r2 = results["seed_sweep"]["reduced_friction_rw/rw_reduced"]
@@ -504,9 +598,10 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         + ". Augmented controller: paper balances over 10 min; model "
         f"{span(results['seed_sweep']['reduced_friction_rw/rw_augmented'])} with the friction halved, "
         f"{span(results['seed_sweep']['table1/rw_augmented'])} with Table 1's RW. Oscillation period: paper 0.4 s; "
-        f"model {d1['period_s']:.2f} s (least-damped loop mode at the {20 * delay} ms delay); near 0.4 s at {near_text}. "
+        f"model: loop modes {_modes_text(d1.get('modes'))} at the {20 * delay} ms IMU delay; a mode near 0.4 s with "
+        f"the IMU-only delay at {near_text}; with the delay on every channel at {near_uniform}. "
         f"No-slip: paper fails within 10 s; model {_outcome(ns)} with the wheels rolling, {_outcome(lk)} with the "
         f"wheels tied to the body (friction halved). A 10-minute run takes {b['best_wall_s']:.3f} s "
-        f"(first call with compilation {b['first_call_s']:.2f} s)"
+        f"(first call in this process, which may hit the compile cache: {b['first_call_s']:.2f} s)"
         + (f"; this report used --quick runs of {dur:.0f} s." if results["quick"] else "."))
     return claims

@@ -45,8 +45,6 @@ log = logging.getLogger("reproduce_paper")
 
 ROOT = Path(__file__).resolve().parents[1]
 
-DURATION_CLAIMS = frozenset({"s5-augmented-balances-10min", "s5-augmented-outlasts-reduced", "s5-reduced-falls-late-near-limit"})
-"""Section 5 claims about 10-minute runs, not testable by a ``--quick`` build."""
 DEFAULT_OUT = ROOT / "reports" / "out"
 
 
@@ -127,12 +125,9 @@ def main(argv: list[str] | None = None) -> int:
     if spec.name == "paper":
         log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s", " - quick" if args.quick else "")
         section5 = run_section5(quick=args.quick)
-        s5_claims = section5_claims(section5)
-        if args.quick:  # a shortened run cannot test a 10-minute claim: say so instead of failing it
-            for c in s5_claims:
-                if c["id"] in DURATION_CLAIMS:
-                    c.update(holds=False, evaluated=False, evidence="not evaluated in --quick (runs shortened); " + c["evidence"])
-        claims += s5_claims
+        # section5_claims marks the 10-minute claims not evaluated in --quick itself, so claims.json and the
+        # PDF's Section 5 table (add_section5 recomputes them) are the same list.
+        claims += section5_claims(section5)
     log.info("cross-checking the integrator against CVODES")
     check = integrator_check(spec, runs, 1.5 if args.quick else spec.duration_s)
     sampling = sampling_check(spec, runs)

@@ -45,7 +45,7 @@ from twr.surfaces import get_surface, linear_traction_surface
 from twr.voltage_motor import SEGWAY_CLASS_DRIVE
 
 __all__ = [
-    "SENSOR", "BASE_SEED", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
+    "SENSOR", "BASE_SEED", "PEAK_PROMINENCE", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
     "run_metrics", "run_section5", "benchmark", "main",
 ]
 
@@ -64,6 +64,11 @@ LOCKED_DRIVE_FRICTION = 30.0
 """N m s/rad: drive gear friction that ties the wheels to the body (time constant I_W / b = 6 ms)."""
 THRESHOLD_FRICTIONS = (0.42, 0.44)
 """N m s/rad: RW frictions at the fall threshold of the friction sweep, for the seed sweep there."""
+PEAK_PROMINENCE = 10.0
+"""A spectral peak counts as a resonance if its prominence (within +-0.5 Hz) is at least this multiple of the
+running median of the spectrum (+-0.5 Hz): the top of a broad hump, or Welch ripple, is not one."""
+UNIFORM_DELAYS = (1, 2, 3, 4)
+"""Delay sweep, uniform model: the same delay on every channel (a loop/actuator delay), nonlinear runs too."""
 SETTLE_BAND_DEG = 0.5
 """Settled: within +-0.5 deg (10 % of the initial 5 deg) of the final mean tilt for the rest of the run."""
 
@@ -86,7 +91,10 @@ CHOICES: dict[str, str] = {
              "bandwidth), RW and wheel encoders 0.05 rad/s.",
     "delay": "one control period (20 ms) on the IMU channels (tilt and tilt rate), none on the encoders: the "
              "minimum of a 50 Hz loop that samples, computes and writes the motor command at the next tick. "
-             "It was fixed a priori, not fitted to the 0.4 s period; the delay sweep shows what other delays give.",
+             "It was fixed a priori, not fitted to the 0.4 s period; the delay sweep shows what other delays give. "
+             "A delay between measurement and motor (computation, actuator) delays every channel alike, so the sweep "
+             "also runs the uniform model (d, d, d, d), which is the consistent actuator-delay model; the main runs "
+             "keep the IMU-only delay.",
     "imbalance": "COM offset of -3 deg (PlantParams.com_offset), so the true balance tilt is +3 deg, on the same "
                  "side as the 5 deg initial tilt; the other sign is run as a sensitivity case.",
     "initial state": "at rest, true tilt 5 deg (Fig. 11 'approximately 5 deg').",
@@ -103,8 +111,9 @@ CHOICES: dict[str, str] = {
     "settling": "first time after which the true tilt stays within +-0.5 deg of its final mean (last 60 s, or last "
                 "20 % of a shorter run).",
     "oscillation period": "resonant peak (0.3-12 Hz) of the Welch spectrum (20 s segments) of the true tilt over "
-                          "the second half of the run, 'none' if the spectrum has no interior peak; and the "
-                          "least-damped complex mode of the loop linearised at rest (twr.sampled.loop_modes).",
+                          "the second half of the run, 'none' unless a peak's prominence within +-0.5 Hz is at least "
+                          f"{PEAK_PROMINENCE:g} times the running median of the spectrum; and the complex modes of the "
+                          "loop linearised at rest (twr.sampled.loop_modes), all pairs sorted by period.",
     "voltage-limited drive": SEGWAY_CLASS_DRIVE.label + " (twr/voltage_motor.py documents each value).",
 }
 
@@ -118,10 +127,15 @@ def _dominant_period(t: np.ndarray, y: np.ndarray) -> float | None:
     """Period (s) of the resonant peak of the tilt spectrum, or ``None`` if there is none.
 
     Welch estimate (20 s Hann segments, linear detrend) over the second half of
-    the run, band 0.3-12 Hz; a peak on the lowest bin of the band is no
-    resonance (the spectrum just rises towards low frequency: drift, not ringing).
+    the run, band 0.3-12 Hz.  The candidate is the interior peak
+    (:func:`scipy.signal.find_peaks`, bases searched within +-0.5 Hz) with the
+    largest prominence relative to the running median of the spectrum
+    (+-0.5 Hz); it is a resonance only if that ratio is at least
+    :data:`PEAK_PROMINENCE`.  The top of a broad hump, or the ripple of a
+    Welch estimate with few segments, is no resonance.
     """
-    from scipy.signal import welch
+    from scipy.ndimage import median_filter
+    from scipy.signal import find_peaks, welch
 
     half = t >= t[-1] / 2
     dt = float(t[1] - t[0])
@@ -132,8 +146,15 @@ def _dominant_period(t: np.ndarray, y: np.ndarray) -> float | None:
         return None
     f, P = welch(y[half], fs=1.0 / dt, nperseg=nper, detrend="linear")
     band = np.flatnonzero((f >= 0.3) & (f <= 12.0))
-    k = band[np.argmax(P[band])]
-    return None if k == band[0] else float(1.0 / f[k])
+    Pb = P[band]
+    half_w = max(3, int(round(0.5 / (f[1] - f[0]))))
+    local = median_filter(Pb, size=2 * half_w + 1, mode="nearest")
+    peaks, props = find_peaks(Pb, prominence=0.0, wlen=2 * half_w + 1)
+    if peaks.size == 0:
+        return None
+    ratio = props["prominences"] / np.maximum(local[peaks], np.finfo(float).tiny)
+    i = int(np.argmax(ratio))
+    return float(1.0 / f[band[peaks[i]]]) if ratio[i] >= PEAK_PROMINENCE else None
 
 
 def run_metrics(run: SampledRun, p: PlantParams) -> dict[str, Any]:
@@ -221,6 +242,7 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
     out: dict[str, Any] = {"quick": quick, "duration_s": duration, "n_seeds": n_seeds, "base_seed": BASE_SEED,
                            "configuration": CONFIGURATION, "choices": CHOICES, "sensor": SENSOR.record(),
                            "balance_tilt_deg": BALANCE_TILT_DEG, "initial_tilt_deg": INITIAL_TILT_DEG,
+                           "peak_prominence": PEAK_PROMINENCE,
                            "voltage_drive": SEGWAY_CLASS_DRIVE.record(),
                            "interpretation": get_interpretation(CONFIGURATION).choices()}
     series: dict[str, dict[str, np.ndarray]] = {}
@@ -274,11 +296,23 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
         p_nom, _ = _plants(b)
         for ctrl in (RW_REDUCED, RW_AUGMENTED):
             gain = design_rig_controller(ctrl, p_nom).gain
-            for d in range(0, 5):
-                m = loop_modes(p_nom, get_surface(rig), gain, (d, d, 0, 0))
-                delay_sweep.append({"variant": vname, "controller": ctrl, "delay_steps": d, "delay_ms": 20.0 * d,
-                                    "spectral_radius": m.spectral_radius, "stable": m.stable,
-                                    "period_s": m.period_s, "damping": m.damping})
+            for model, ds in (("imu", range(0, 5)), ("uniform", UNIFORM_DELAYS)):
+                for d in ds:
+                    delays = (d, d, 0, 0) if model == "imu" else (d, d, d, d)
+                    m = loop_modes(p_nom, get_surface(rig), gain, delays)
+                    row = {"variant": vname, "controller": ctrl, "delay_model": model, "delay_steps": d,
+                           "delays": list(delays), "delay_ms": 20.0 * d, "spectral_radius": m.spectral_radius,
+                           "stable": m.stable, "period_s": m.period_s, "damping": m.damping,
+                           "modes": [list(x) for x in m.oscillatory_modes()]}
+                    if vname == "reduced_friction_rw" and d > 0:
+                        # the nonlinear loop with the same delays (imbalance, sensor errors, first seed)
+                        _, p_true = _plants(b)
+                        _, nl = _one(ctrl, p_nom, p_true, rig, BASE_SEED, short,
+                                     sensor=dataclasses.replace(SENSOR, delay_steps=delays))
+                        row.update(nonlinear_fell=nl["fell"], nonlinear_t_fall_s=nl["t_fall_s"],
+                                   nonlinear_duration_s=nl["duration_s"],
+                                   nonlinear_oscillation_period_s=nl["oscillation_period_s"])
+                    delay_sweep.append(row)
     out["delay_sweep"] = delay_sweep
 
     # Sensitivity to the RW gear friction (RW speed limit 30 N m / b).
@@ -321,7 +355,7 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
             lm = loop_modes(p_nom if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive), surf, gain,
                             SENSOR.delay_steps)
             m.update(linear_period_s=lm.period_s, linear_damping=lm.damping, linear_stable=lm.stable,
-                     linear_spectral_radius=lm.spectral_radius)
+                     linear_spectral_radius=lm.spectral_radius, linear_modes=[list(x) for x in lm.oscillatory_modes()])
             # the same without imbalance and sensor errors: is the contact alone the problem?
             p_ideal = p_nom if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive)
             _, m_ideal = _one(RW_AUGMENTED, p_nom, p_ideal, surf, BASE_SEED, cfg, sensor=SensorModel())
@@ -393,8 +427,10 @@ def _json_default(o: Any) -> Any:
 def benchmark(repeats: int = 3) -> dict[str, Any]:
     """Wall time of one 10-minute (30,000-period) run of the augmented controller on the rig.
 
-    The first call includes building and compiling the loop (cached on disk by
-    :mod:`twr.codegen`); the best of ``repeats`` further calls is the run time.
+    ``first_call_s`` is the first call in this process: it builds the loop or
+    takes it from the compile cache (in memory or on disk, :mod:`twr.codegen`),
+    so after :func:`run_section5` it includes no compilation.  The best of
+    ``repeats`` further calls is the run time.
     """
     p_nom, p_true = _plants(REDUCED_FRICTION_RW)
     gain = design_rig_controller(RW_AUGMENTED, p_nom).gain
@@ -408,7 +444,8 @@ def benchmark(repeats: int = 3) -> dict[str, Any]:
         simulate_sampled(p_true, get_surface("rig"), gain, initial_state(INITIAL_TILT_DEG), SENSOR, BASE_SEED, cfg)
         walls.append(time.perf_counter() - t0)
     return {"duration_s": 600.0, "control_periods": cfg.n_steps, "rk4_substeps": cfg.substeps,
-            "first_call_s": first_s, "best_wall_s": min(walls), "loop_only_s": first.wall_s, "repeats": len(walls),
+            "first_call_s": first_s,
+            "first_call_note": "first call in this process (may hit the compile cache)", "best_wall_s": min(walls), "loop_only_s": first.wall_s, "repeats": len(walls),
             "fell": first.result.fell}
 
 
@@ -425,7 +462,7 @@ def main(argv: list[str] | None = None) -> None:
             f"balanced {m['duration_s']:.0f} s, final tilt {m['final_tilt_deg']:.2f} deg, RW {m['final_rw_speed_rad_s']:.1f} rad/s")
         log.info("%-45s %s", key, outcome)
     b = res["benchmark"]
-    log.info("benchmark: 10-min run %.3f s (first call incl. compile %.2f s); total %.1f s", b["best_wall_s"], b["first_call_s"], res["wall_total_s"])
+    log.info("benchmark: 10-min run %.3f s (first call in this process, may hit the compile cache: %.2f s); total %.1f s", b["best_wall_s"], b["first_call_s"], res["wall_total_s"])
 
 
 if __name__ == "__main__":

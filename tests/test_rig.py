@@ -6,7 +6,7 @@
    :func:`twr.dynamics.closed_form_rhs`, with and without COM offset.
 2. Energy conservation without input or losses; power balance with torques.
 3. The rig is the no-slip / slip model with the axle held: bearing forces.
-4. The COM offset: zero offset changes nothing, the equilibrium moves to
+4. The COM offset: the offset plant at theta - beta is the offset-free plant at theta, the equilibrium moves to
    ``theta = -com_offset``, and every model honours it.
 """
 
@@ -24,6 +24,7 @@ from twr.dynamics import (
     closed_form_rhs,
     contact_forces,
     energy,
+    horizontal_momentum,
     no_slip_accelerations,
     rig_accelerations,
     slip_accelerations,
@@ -147,12 +148,29 @@ def test_rig_bearing_forces_carry_the_weight_at_rest(plant):
 
 
 @pytest.mark.parametrize("surface", ["rig", "no_slip", "frictionless", "ice"])
-def test_zero_offset_changes_nothing(plant, surface, rng):
+@pytest.mark.parametrize("offset_deg", [3.0, -7.0])
+def test_offset_is_a_shift_of_theta(plant, surface, offset_deg, rng):
+    """The plant with COM offset beta at theta - beta is the offset-free plant at theta (random full states):
+    dynamics, energy, contact (or bearing) forces and horizontal momentum."""
     p0 = dataclasses.replace(plant, com_offset=0.0)
-    assert p0 == plant
-    z = rng.normal(size=N_STATES)
-    np.testing.assert_array_equal(closed_form_rhs(plant, get_surface(surface), z, 1.0, 2.0),
-                                  closed_form_rhs(p0, get_surface(surface), z, 1.0, 2.0))
+    pb = dataclasses.replace(plant, com_offset=math.radians(offset_deg))
+    surf = get_surface(surface)
+    for _ in range(20):
+        z = rng.normal(size=N_STATES)
+        if surface == "rig":
+            z[X_DOT] = 0.0
+        zb = z.copy()
+        zb[THETA] = z[THETA] - pb.com_offset
+        TM, TR = rng.uniform(-15, 15), rng.uniform(-30, 30)
+        np.testing.assert_allclose(np.asarray(closed_form_rhs(pb, surf, zb, TM, TR), float).ravel(),
+                                   np.asarray(closed_form_rhs(p0, surf, z, TM, TR), float).ravel(), rtol=1e-12, atol=1e-12)
+        assert float(energy(pb, zb)) == pytest.approx(float(energy(p0, z)), rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(np.asarray(contact_forces(pb, surf, zb, TM, TR), float).ravel(),
+                                   np.asarray(contact_forces(p0, surf, z, TM, TR), float).ravel(), rtol=1e-11, atol=1e-11)
+        assert float(horizontal_momentum(pb, zb)) == pytest.approx(float(horizontal_momentum(p0, z)), rel=1e-12, abs=1e-12)
+    # and the offset does change the model at the same theta (the test above is not vacuous)
+    z = np.zeros(N_STATES)
+    assert abs(float(np.asarray(closed_form_rhs(pb, surf, z, 0.0, 0.0))[THETA_DOT])) > 1e-3
 
 
 @pytest.mark.parametrize("surface", ["rig", "no_slip", "frictionless", "ice"])

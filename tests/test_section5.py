@@ -101,6 +101,30 @@ def test_dominant_period_finds_a_known_oscillation():
     assert _dominant_period(t, np.cumsum(rng.standard_normal(t.size))) is None  # a random walk has no resonance
 
 
+def test_dominant_period_rejects_a_broad_hump():
+    """Noise through a heavily damped (zeta = 0.9) 0.8 Hz second-order filter: a broad hump, no resonance."""
+    from scipy.signal import bilinear, lfilter
+
+    dt, wn, zeta = 0.02, 2 * np.pi * 0.8, 0.9
+    b, a = bilinear([wn**2], [1.0, 2 * zeta * wn, wn**2], fs=1 / dt)
+    t = np.arange(0, 600, dt)
+    y = lfilter(b, a, np.random.default_rng(1).standard_normal(t.size))
+    assert _dominant_period(t, y) is None
+    # the same filter lightly damped rings: a resonance near its period
+    b, a = bilinear([wn**2], [1.0, 2 * 0.05 * wn, wn**2], fs=1 / dt)
+    y = lfilter(b, a, np.random.default_rng(1).standard_normal(t.size))
+    assert _dominant_period(t, y) == pytest.approx(1.25, rel=0.05)
+
+
+def test_loop_modes_lists_every_mode_family(plants):
+    """The least-damped pair is one of all the complex pairs, which are sorted by period."""
+    p, _ = plants
+    lm = loop_modes(p, RIG, design_rig_controller(RW_AUGMENTED, p).gain, SENSOR.delay_steps)
+    modes = lm.oscillatory_modes()
+    assert len(modes) >= 2 and modes == sorted(modes)
+    assert (lm.period_s, lm.damping) in [pytest.approx(m) for m in modes]
+
+
 def test_claims_are_computed_from_data():
     """Flip one number in a tiny results dict and the claim flips."""
     from reports.section5_report import section5_claims
@@ -110,7 +134,18 @@ def test_claims_are_computed_from_data():
     claims = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
     assert all(c["id"].startswith("s5-") and isinstance(c["holds"], bool) for c in claims.values())
     assert len(claims) == len(section5_claims(res))  # (id, configuration) pairs are unique
-    assert not claims[("s5-augmented-balances-10min", "geared/rw_friction_0.35")]["holds"]  # quick runs are 60 s
+    # quick runs are 60 s: the 10-minute claims are not evaluated (section5_claims decides, for PDF and claims.json)
+    for cid in ("s5-augmented-balances-10min", "s5-augmented-outlasts-reduced"):
+        c = claims[(cid, "geared/rw_friction_0.35")]
+        assert not c["holds"] and not c["evaluated"] and c["evidence"].startswith("not evaluated in --quick")
+    # Table 1's RW: the augmented controller falls on the rig, so Sec. 5.2 is not evaluated, and the reduced
+    # controller's fall is no evidence (both fall equally fast)
+    assert res["sec52"]["table1/rig"]["fell"]
+    for cid in ("s5-no-slip-fails-10s", "s5-no-slip-locked-fails-10s", "s5-tire-slip-no-change", "s5-no-slip-period-longer"):
+        c = claims[(cid, "geared/table1_rw")]
+        assert not c["evaluated"] and not c["holds"] and "does not balance on the rig" in c["evidence"]
+    assert claims[("s5-no-slip-locked-fails-10s", "geared/rw_friction_0.35")]["evaluated"]
+    assert not claims[("s5-reduced-falls-60s", "geared/table1_rw")]["holds"]
     res["runs"]["reduced_friction_rw/rw_augmented"]["final_tilt_deg"] += 1.0
     flipped = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
     assert claims[("s5-augmented-true-balance", "geared/rw_friction_0.35")]["holds"] != \

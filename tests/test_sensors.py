@@ -31,6 +31,13 @@ def test_errors_are_seeded_and_deterministic():
     assert not np.allclose(a, c)
 
 
+def test_a_shorter_run_is_a_prefix_of_a_longer_one():
+    """White noise and drift come from separate seeded streams: the drift path does not depend on the run length."""
+    short = NOISY.errors(3000, 0.02, seed=7)
+    long = NOISY.errors(30000, 0.02, seed=7)
+    np.testing.assert_array_equal(short, long[:3000])
+
+
 def test_bias_is_the_mean_tilt_error():
     s = SensorModel(tilt_bias_deg=1.0)
     e = s.errors(500, 0.02, seed=1)

@@ -206,10 +206,21 @@ class LoopModes:
     spectral_radius: float  # over the modes that are not neutral (|lambda - 1| > 1e-9)
     period_s: float | None  # of the least-damped oscillatory mode
     damping: float | None  # its damping ratio (negative: growing)
+    dt: float = 0.02  # control period of the eigenvalues (s)
 
     @property
     def stable(self) -> bool:
         return self.spectral_radius < 1.0
+
+    def oscillatory_modes(self) -> list[tuple[float, float]]:
+        """Every complex pair of the moving modes as ``(period_s, damping)``, sorted by period (shortest first).
+
+        The least-damped pair (``period_s``) can switch between mode families (the fast delay mode and the
+        slow tilt/RW mode) from one loop to the next; comparing the same family needs all of them.
+        """
+        ev = self.eigenvalues[(np.abs(self.eigenvalues - 1.0) > 1e-9) & (self.eigenvalues.imag > 1e-9)]
+        s = np.log(ev) / self.dt
+        return sorted((float(2 * np.pi / abs(x.imag)), float(-x.real / abs(x))) for x in s)
 
 
 def loop_modes(p: PlantParams, surface: Surface, gain: np.ndarray, delays: tuple[int, ...], cfg: SimConfig | None = None,
@@ -234,7 +245,7 @@ def loop_modes(p: PlantParams, surface: Surface, gain: np.ndarray, delays: tuple
     rho = float(np.max(np.abs(moving))) if moving.size else 0.0
     osc = moving[np.abs(moving.imag) > 1e-9]
     if osc.size == 0:
-        return LoopModes(ev, rho, None, None)
+        return LoopModes(ev, rho, None, None, cfg.dt)
     s_all = np.log(osc) / cfg.dt
     s = s_all[np.argmin(-s_all.real / np.abs(s_all))]
-    return LoopModes(ev, rho, float(2 * np.pi / abs(s.imag)), float(-s.real / abs(s)))
+    return LoopModes(ev, rho, float(2 * np.pi / abs(s.imag)), float(-s.real / abs(s)), cfg.dt)

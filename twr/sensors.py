@@ -82,11 +82,14 @@ class SensorModel:
 
         The draws are always made in the same order and number, so a seed gives
         the same sequence whatever the magnitudes (a zero magnitude zeroes its
-        channel without shifting the others).
+        channel without shifting the others).  The white noise and the drift
+        walk come from two independent streams,
+        ``np.random.SeedSequence(seed).spawn(2)``, each drawn row by row, so a
+        shorter run is a prefix of a longer one with the same seed.
         """
-        rng = np.random.default_rng(seed)
-        white = rng.standard_normal((n_steps, N_MEASURED))
-        walk = rng.standard_normal(n_steps)
+        white_seq, walk_seq = np.random.SeedSequence(seed).spawn(2)
+        white = np.random.default_rng(white_seq).standard_normal((n_steps, N_MEASURED))
+        walk = np.random.default_rng(walk_seq).standard_normal(n_steps)
         e = np.empty((n_steps, N_MEASURED))
         drift = math.radians(self.tilt_drift_deg_per_sqrt_s) * math.sqrt(dt) * np.concatenate([[0.0], np.cumsum(walk[:-1])])
         e[:, 0] = math.radians(self.tilt_bias_deg) + drift + math.radians(self.tilt_noise_deg) * white[:, 0]
