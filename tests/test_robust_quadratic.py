@@ -108,7 +108,27 @@ def test_pdlf_verification_rejects_perturbation() -> None:
     assert c.ok
     P0, P1 = c.matrices["P0"], c.matrices["P1"]
     assert verify_pdlf(fam, 0.0, 10.0, P0, P1)[0]
-    assert not verify_pdlf(fam, 0.0, 10.0, P0, P1 - 2.0 * np.linalg.norm(P0) * np.eye(2))[0]
+
+
+def test_pdlf_interior_bound_catches_valid_vertices() -> None:
+    """Vertex LMIs that hold while multi-convexity fails, on a family unstable between its vertices.
+
+    Companion form of s^3 + (1 + k) s^2 + (1 + k) s + 0.5 + 4 k: Routh needs
+    (1 + k)^2 > 0.5 + 4 k, which fails for k in (1 - 1/sqrt 2, 1 + 1/sqrt 2).
+    P(k) interpolates the Lyapunov matrices of the stable vertices k = 0 and 3:
+    every vertex check passes, yet no Lyapunov function exists at k = 1.
+    """
+    import scipy.linalg as sl
+
+    fam = TractionFamily.from_matrices([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-0.5, -1.0, -1.0]], [0.0, 0.0, -1.0],
+                                       [4.0, 1.0, 1.0], "routh")
+    assert np.max(np.linalg.eigvals(fam.A(1.0)).real) > 0
+    Pa, Pb = (sl.solve_continuous_lyapunov(fam.A(k).T, -np.eye(3)) for k in (0.0, 3.0))
+    ok, checks = verify_pdlf(fam, 0.0, 3.0, Pa, (Pb - Pa) / 3.0)
+    assert min(checks["P_pd_k=0"], checks["P_pd_k=3"], checks["lyapunov_k=0"], checks["lyapunov_k=3"]) > 0
+    assert checks["convexity_defect"] > 0 and checks["lyapunov_bound"] < 0
+    assert not ok
+    assert not pdlf(fam, 0.0, 3.0).ok and pdlf(fam, 0.0, 0.25).ok and pdlf(fam, 2.0, 3.0).ok
 
 
 def test_decay_rate_below_eigenvalue_bound() -> None:

@@ -43,11 +43,31 @@ def rw():
     return p, G, closed_loop_family(p, G, "reaction_wheel")
 
 
-def test_saturated_loop_is_the_linear_loop_when_unsaturated(rw) -> None:
-    _, _, fam = rw
-    for k in (0.0, ICE_SLOPE):
-        Ap, B, G, _ = _saturated_loop(fam, k)
-        assert np.allclose(Ap + B @ G, fam.A(k), atol=1e-9 * np.abs(fam.A(k)).max())
+def test_saturated_loop_matches_the_plant_in_full_coordinates(rw) -> None:
+    """The quotient model z_bar' = A_p z_bar + B sat(G_bar(k) z_bar) against the saturated linear plant
+    z' = A_plant(k) z + B_plant sat(G z) in all seven states, from rest at a tilt where both currents saturate."""
+    from scipy.integrate import solve_ivp
+
+    _, G, fam = rw
+    pf, umax = fam.plant, fam.u_max
+    z0 = initial_state(8.0)
+    ts = np.linspace(0.0, 3.0, 61)
+    for k in (0.0, ICE_SLOPE, 5.0):
+        Ap, B, Gk, e = _saturated_loop(fam, k)
+        assert np.allclose(e, fam.T @ z0 / math.radians(8.0))
+        full = solve_ivp(lambda _t, z, k=k: pf.A(k) @ z + pf.B @ np.clip(G @ z, -umax, umax), (0.0, 3.0), z0,
+                         rtol=1e-10, atol=1e-12, t_eval=ts)
+        quot = solve_ivp(lambda _t, zb, Ap=Ap, B=B, Gk=Gk: Ap @ zb + B @ np.clip(Gk @ zb, -umax, umax), (0.0, 3.0),
+                         fam.T @ z0, rtol=1e-10, atol=1e-12, t_eval=ts)
+        assert np.all(np.abs(G @ full.y).max(axis=1) > umax)  # both currents saturate
+        Zf = fam.T @ full.y
+        assert np.abs(Zf - quot.y).max() < 1e-6 * np.abs(Zf).max(), k
+        # without the conserved-mode correction of the input map (currents G T^+ z_bar) the saturated loops differ
+        Gq = G @ np.linalg.pinv(fam.T)
+        Aq = fam.A(k) - B @ Gq
+        wrong = solve_ivp(lambda _t, zb, Aq=Aq, Gq=Gq, B=B: Aq @ zb + B @ np.clip(Gq @ zb, -umax, umax), (0.0, 3.0),
+                          fam.T @ z0, rtol=1e-10, atol=1e-12, t_eval=ts)
+        assert np.abs(Zf - wrong.y).max() > 1e-3 * np.abs(Zf).max(), k
     Ap, B, G, _ = _saturated_loop(fam, math.inf)
     assert np.allclose(Ap + B @ G, fam.A_inf(), atol=1e-9 * np.abs(fam.A_inf()).max())
 
@@ -76,8 +96,16 @@ def test_perturbed_auxiliary_gain_is_rejected(rw) -> None:
     sat = saturation_aware(fam, ICE_SLOPE)
     Ap, B, G, _ = _saturated_loop(fam, ICE_SLOPE)
     P, H = sat.matrices["P"], sat.matrices["H"]
-    assert check_lyapunov(Ap + B @ H, P).ok
-    assert not check_lyapunov(Ap + B @ (-H), P).ok  # the wrong sign destabilises the D = 0 vertex
+    A = Ap + B @ H  # the D = 0 vertex
+    assert check_lyapunov(A, P).ok
+    # a rank-one change of H along the worst direction v: v^T L(H + t X) v = -m + t * 2 |B^T P v|^2 (|v| = 1)
+    L = A.T @ P + P @ A
+    w, V = np.linalg.eigh(0.5 * (L + L.T))
+    v, m = V[:, -1], -w[-1]
+    X = np.outer(B.T @ P @ v, v)
+    gain = 2.0 * float((B.T @ P @ v) @ (B.T @ P @ v))
+    assert check_lyapunov(Ap + B @ (H + 1e-3 * m / gain * X), P).ok  # a small change keeps the certificate
+    assert not check_lyapunov(Ap + B @ (H + 1.01 * m / gain * X), P).ok  # just past the margin it is rejected
 
 
 def unstable_scalar() -> TractionFamily:
