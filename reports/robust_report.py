@@ -315,7 +315,9 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "eigenvector a fixed steady roll q (Q q = sigma q, Y q = sigma u*, both linear), so the quotient by q is the same for "
         "every k. A guaranteed cost int |C z|<sup>2</sup> + |R<sup>1/2</sup>u|<sup>2</sup> <= 1/cost_scale (tilt per 10 deg, "
         "tilt rate per rad/s, currents per 5 A), the current limits on the ellipsoid, and the rest tilt inside it; the tilt is "
-        f"maximised. Design tilt {rd['tilt_deg']:.2f} deg ({rd['status']}, {rd['solve_time_s'] * 1e3:.0f} ms); the gain is then "
+        f"maximised. Design tilt {rd['tilt_deg']:.2f} deg ({rd['status']}, {rd['solve_time_s'] * 1e3:.0f} ms), recomputed in "
+        "NumPy from the design solution for the returned gain (Q_bar > 0, the k = 0 vertex block, the no-slip end, the "
+        f"currents on the ellipsoid: {'all verified' if rd.get('verified') else 'NOT verified'}); the gain is then "
         "re-analysed by the same independent path as the LQRs (tables above). " + _recovery_sentence(results))
     rep.code("G_robust (u = G z, plant state [x, theta, phi, x_dot, theta_dot, phi_dot, omega]):\n" +
              "\n".join("  " + "  ".join(f"{v:9.4f}" for v in row) for row in rd["gain"]))

@@ -248,7 +248,8 @@ def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFA
     sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
     gains = {name: design(name, p, tuned_weights(configuration, name)).plant_gain for name in PAPER_CONTROLLERS}
     rd = robust_design(p, configuration)
-    log.info("robust synthesis: design tilt %.2f deg (%s, %.3f s)", rd.tilt_deg, rd.solve.status, rd.solve.solve_time_s)
+    log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg, rd.solve.status,
+             rd.verified, rd.solve.solve_time_s)
     gains["robust"] = rd.gain
     results = [analyse_controller(name, p, G, quick, sim_cfg) for name, G in gains.items()]
     records = [r for res in results for r in certificate_records(res)]
@@ -263,7 +264,8 @@ def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFA
             "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
             "quotient_dimensions": {res.name: res.family.n for res in results},
             "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
-            "robust_design": {"tilt_deg": rd.tilt_deg, "solve_time_s": rd.solve.solve_time_s, "status": rd.solve.status,
+            "robust_design": {"tilt_deg": rd.tilt_deg, "verified": rd.verified, "checks": dict(rd.checks),
+                              "solve_time_s": rd.solve.solve_time_s, "status": rd.solve.status,
                               "gain": rd.gain.tolist(), "weights": {k: v for k, v in vars(rd.weights).items()}},
             "simulation": {"duration_s": sim_cfg.duration_s, "control_rate_hz": sim_cfg.control_rate_hz,
                            "integrator": sim_cfg.integrator_record(), "recovered_tilt_deg": RECOVERED_TILT_DEG},

@@ -57,3 +57,34 @@ def test_recovers_from_ten_degrees(geared, surface: str) -> None:
     r = simulate(geared, get_surface(surface), ctrl, initial_state(10.0), SimConfig(duration_s=10.0))
     assert not r.fell
     assert abs(r.theta_deg[-1]) < 0.5
+
+
+def test_design_tilt_is_verified_in_numpy(geared) -> None:
+    """The design's tilt is recomputed from its solution and the design LMIs re-checked; a wrong Q is rejected."""
+    import scipy.linalg as sl
+
+    from twr.robust import synthesis as syn
+    from twr.robust.uncertainty import plant_family
+
+    d = robust_design(geared, "geared")
+    assert d.verified
+    assert d.checks["tilt_verified_deg"] == pytest.approx(d.tilt_deg)
+    assert d.tilt_deg == pytest.approx(d.checks["tilt_solver_deg"], rel=1e-4)
+    pf, M = plant_family(geared), syn.design_coordinates(geared)
+    Mp = np.linalg.pinv(M)
+    A0, b, c, B = M @ pf.A0 @ Mp, M @ pf.b, pf.c @ Mp, M @ pf.B
+    q, u_star = d.matrices["q"], d.matrices["u_star"]
+    T = sl.null_space(q[None, :]).T
+    w0, w1 = syn._conserved(geared)
+    hs = (-(T @ w0) / (w0 @ q), -(T @ w1) / (w1 @ q))
+    u_max = np.array([geared.i_max_drive, geared.i_max_rw])
+    Cz = np.zeros((2, 6))
+    Cz[0, 1], Cz[1, 3] = 1.0 / d.weights.theta_ref, 1.0 / d.weights.theta_dot_ref
+    Czb = math.sqrt(d.weights.cost_scale) * Cz @ T.T
+    Rh = math.sqrt(d.weights.cost_scale * d.weights.r_scale) * np.diag(1.0 / u_max)
+    args = (A0, b, c, B, T, q, u_star, d.K_xi)
+    ok, checks, tilt = syn.verify_design(*args, d.matrices["Q"], hs, u_max, Czb, Rh, d.weights.alpha)
+    assert ok and math.degrees(tilt) == pytest.approx(d.tilt_deg)
+    assert not syn.verify_design(*args, np.eye(6), hs, u_max, Czb, Rh, d.weights.alpha)[0]
+    assert not syn.verify_design(A0, b, c, B, T, q, u_star, 0.5 * d.K_xi, d.matrices["Q"], hs, u_max, Czb, Rh,
+                                 d.weights.alpha)[0]

@@ -74,10 +74,12 @@ class RobustDesign:
 
     gain: np.ndarray  # (2, 7) plant-state gain, u = G z
     K_xi: np.ndarray  # (2, 6) gain on xi = M z
-    tilt_deg: float  # certified by the design LMI (re-verified by the analysis path)
+    tilt_deg: float  # recomputed in NumPy from the design solution (see verify_design)
     solve: SolveRecord
     weights: SynthesisWeights
     matrices: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    verified: bool = False  # every design LMI re-checked in NumPy (verify_design)
+    checks: dict[str, float] = field(default_factory=dict)
 
     def feedback(self) -> LinearStateFeedback:
         """The controller as the simulator runs it (name ``robust``)."""
@@ -145,7 +147,8 @@ def robust_design(p: PlantParams, configuration: str = "geared", weights: Synthe
     for beta in weights.roll_angles:
         q, u_star = _steady_roll(A0, B, p, beta)
         d = _solve_lmi(p, M, A0, b, c, B, q, u_star, weights)
-        if d is not None and (best is None or d.tilt_deg > best.tilt_deg):
+        # the verified tilt decides; an unverified design is kept only if no direction verifies
+        if d is not None and (best is None or (d.verified, d.tilt_deg) > (best.verified, best.tilt_deg)):
             best = d
     if best is None:
         raise RuntimeError("robust synthesis LMI not solved for any steady-roll direction")
@@ -203,8 +206,71 @@ def _solve_lmi(p: PlantParams, M: np.ndarray, A0: np.ndarray, b: np.ndarray, c: 
     Qv = 0.5 * (Q.value + Q.value.T)
     K = Y.value @ np.linalg.inv(Qv)
     G = K @ M
-    return RobustDesign(gain=G, K_xi=K, tilt_deg=math.degrees(float(th.value)), solve=rec, weights=weights,
-                        matrices={"Q": Qv, "Y": np.asarray(Y.value), "q": q, "u_star": u_star})
+    ok, checks, tilt = verify_design(A0, b, c, B, T, q, u_star, K, Qv, (h0, h1), u_max, Czb, Rh, weights.alpha)
+    checks["tilt_solver_deg"] = math.degrees(float(th.value))
+    return RobustDesign(gain=G, K_xi=K, tilt_deg=math.degrees(tilt), solve=rec, weights=weights,
+                        matrices={"Q": Qv, "Y": np.asarray(Y.value), "q": q, "u_star": u_star},
+                        verified=ok, checks=checks)
+
+
+def verify_design(A0: np.ndarray, b: np.ndarray, c: np.ndarray, B: np.ndarray, T: np.ndarray, q: np.ndarray,
+                  u_star: np.ndarray, K: np.ndarray, Q: np.ndarray, hs: tuple[np.ndarray, ...], u_max: np.ndarray,
+                  Czb: np.ndarray, Rh: np.ndarray, alpha: float) -> tuple[bool, dict[str, float], float]:
+    """NumPy check of the design LMIs for the gain ``K`` actually returned; returns ``(ok, checks, tilt_rad)``.
+
+    With ``Q_bar = T Q T^T`` and the quotient closed loop ``A_bar = T (A0 + B K) T^T``:
+    the steady roll ``q`` is an eigenvector of ``A0 + B K`` (residual ``|T (A0 + B K) q|``
+    relative to ``|A0|``, at most ``1e-6``); ``Q_bar > 0``; the ``k = 0`` vertex block
+    (Lyapunov, cost and input terms, with ``Y T^T = K T^T Q_bar``) is negative definite;
+    the no-slip end ``Q_bar c_bar = -lambda b_bar`` holds to ``k >= K_VERIFIED_MIN``
+    (:func:`twr.robust.verify.check_no_slip_end` on the dual, transposed family).
+    The tilt is recomputed from ``Q_bar`` alone: the level set ``z^T Q_bar^{-1} z <= rho``
+    with ``rho = min(1, min_j i_max_j^2 / (g_j Q_bar g_j^T))`` for the input rows ``g_j`` of
+    ``K T^T + u* h^T`` at both ends is within the current limits (and the cost bound), and
+    the tilt is ``sqrt(rho / e^T Q_bar^{-1} e)``.
+    """
+    from twr.robust.verify import check_negative, check_no_slip_end, check_positive_definite
+
+    checks: dict[str, float] = {}
+    Qb = T @ Q @ T.T
+    Qb = 0.5 * (Qb + Qb.T)
+    Acl = A0 + B @ K
+    roll = float(np.linalg.norm(T @ Acl @ q) / np.linalg.norm(A0, 2))
+    checks["steady_roll_residual"] = roll
+    ok = roll <= 1e-6
+    pd = check_positive_definite(Qb)
+    checks["Q_bar_pd"] = pd.margin
+    ok &= pd.ok
+    Ab = T @ Acl @ T.T
+    bb, cb = T @ b, c @ T.T
+    m = K.shape[0]
+    YT = K @ T.T @ Qb
+    lyap = Ab @ Qb
+    scale = np.linalg.norm(A0, 2)
+    blk = np.block([
+        [(lyap + lyap.T + 2 * alpha * Qb) / scale, (Qb @ Czb.T) / math.sqrt(scale), (YT.T @ Rh) / math.sqrt(scale)],
+        [(Czb @ Qb) / math.sqrt(scale), -np.eye(Czb.shape[0]), np.zeros((Czb.shape[0], m))],
+        [(Rh @ YT) / math.sqrt(scale), np.zeros((m, Czb.shape[0])), -np.eye(m)],
+    ])
+    neg = check_negative(blk)
+    checks["vertex_k=0"] = neg.margin
+    ok &= neg.ok
+    ns = check_no_slip_end(Ab.T, cb, bb, Qb, 0.0, alpha)
+    checks["no_slip_k_verified"] = ns.detail["k_verified"]
+    checks["no_slip_slow_margin"] = -ns.detail["slow_lambda_max"]
+    ok &= ns.ok
+    Pb = np.linalg.inv(Qb)
+    rho = 1.0
+    for i, h in enumerate(hs):
+        Gb = K @ T.T + np.outer(u_star, h)
+        for j in range(m):
+            need = float(Gb[j] @ Qb @ Gb[j])
+            checks[f"current_{j}_end_{i}"] = float(u_max[j] ** 2 - need)
+            rho = min(rho, float(u_max[j] ** 2) / need) if need > 0 else rho
+    e = T @ np.eye(A0.shape[0])[1]
+    tilt = math.sqrt(rho / float(e @ Pb @ e))
+    checks["tilt_verified_deg"] = math.degrees(tilt)
+    return bool(ok), checks, tilt
 
 
 def robust_controller_factory(configuration: str, plant: PlantParams) -> LinearStateFeedback:
