@@ -353,8 +353,10 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "lambda<sub>max</sub> <= -margin x ||M||. For the no-slip end, the residual e of P b = -lambda c (after a rank-two "
         "polish) bounds the verified range, k <= k<sub>1</sub> + 2 lambda m/|e|<sup>2</sup>, which must exceed "
         f"{meta['verification']['k_verified_min']:g}; the slow system is checked on ker c<sup>T</sup> as well. Vertex matrices are "
-        "scaled to unit norm and the quotient is balanced. PDLF verification bounds L(k) between the vertices exactly "
-        "(quadratic in k).")
+        "scaled to unit norm and the quotient is balanced. PDLF verification holds each vertex to its own margin and bounds "
+        "L(k) between the vertices exactly (quadratic in k) against the interpolated margin. Popov multipliers are stored in "
+        "plant units and re-checked after the congruence diag(I, 1/|b|). The interval bisections are kept monotone: a "
+        "sub-interval of an interval already certified in the same search counts as certified (no re-solve).")
     rows = []
     for res in results:
         for an, (n, t) in res.solves.items():
