@@ -65,7 +65,11 @@ def _paired(rig: list[list[float]], other: list[list[float]]) -> list[tuple[floa
 def _nl_outcome(d: dict[str, Any]) -> str:
     if "nonlinear_fell" not in d:
         return "not run"
-    return f"falls at {d['nonlinear_t_fall_s']:.2f} s" if d["nonlinear_fell"] else f"balances {d['nonlinear_duration_s']:.0f} s"
+    if d["nonlinear_fell"]:
+        return f"falls at {d['nonlinear_t_fall_s']:.2f} s"
+    peak = d.get("nonlinear_oscillation_period_s")
+    return f"balances {d['nonlinear_duration_s']:.0f} s, " + (
+        f"tilt spectrum resonance at {peak:.2f} s" if peak is not None else "no tilt spectrum resonance")
 
 
 # --------------------------------------------------------------------------- #
@@ -483,7 +487,7 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
            "has no resonant spectral peak (no Welch peak stands out of its surroundings by the prominence criterion; "
            "the spectrum is a broad hump).")
         + f" A complex mode within 25 % of 0.4 s appears with the IMU-only delay at {near_text}. The nonlinear "
-        f"runs ({results['initial_tilt_deg']:g}° initial tilt, imbalance, sensor model, seed {results['base_seed']}) "
+        f"runs ({results['initial_tilt_deg']:g}° initial tilt, imbalance, sensor model, one seed, {results['base_seed']}) "
         f"with that delay model: {sweep_rows('imu') or 'not run'}. The paper's explanation is a delay between the "
         "tilt-rate measurement and the motor; such a delay (computation, motor command) delays every channel alike, "
         "so the sweep also applies it to all four channels (the uniform model). There a mode within 25 % of 0.4 s "
