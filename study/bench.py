@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
     s5 = section5_benchmark(repeats=3)
     print(f"Section 5: 10-minute run ({s5['control_periods']} periods at 50 Hz, rig, sensors, augmented RW): "
-          f"best {s5['best_wall_s']:.3f} s, first call incl. compilation {s5['first_call_s']:.2f} s")
+          f"best {s5['best_wall_s']:.3f} s, first call in this process {s5['first_call_s']:.2f} s (may hit the compile cache)")
     if not args.skip_session:
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
