@@ -416,8 +416,13 @@ def make_nmpc(
     prediction model, ``friction_speed``) and shared: weights and model
     parameters are parameters of the problem.
     """
+    return MPCController(name, shared_ocp(cfg, model), model, method, weights=cfg.weights, **kwargs)
+
+
+def shared_ocp(cfg: MPCConfig, model: PlantParams) -> OCP:
+    """The problem of this structure, built once per process (weights and model values are parameters)."""
     structure = dataclasses.replace(cfg, weights=MPCWeights())
     key = (structure, model.friction_speed)
     if key not in _OCP_CACHE:
         _OCP_CACHE[key] = build_ocp(structure, model)
-    return MPCController(name, _OCP_CACHE[key], model, method, weights=cfg.weights, **kwargs)
+    return _OCP_CACHE[key]

@@ -464,10 +464,14 @@ def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
 
     if study.recovery:
         rep.heading("Recovery from larger tilts")
-        res_deg = 29.0 / 2 ** (4 if st.quick else 6)
+        from study.mpc_study import RECOVERY_TOL_DEG
+        from study.recovery import RECOVERED_WITHIN_DEG
+
+        res_deg = RECOVERY_TOL_DEG[st.quick]
         rows = [[_label(n)] + [_f(study.recovery[n].get(s), 1) for s in surfaces] for n in study.recovery]
         rep.table(["controller"] + [SURFACE_LABELS[s] for s in surfaces], rows,
-                  caption="Largest initial tilt (deg) recovered from rest (not fallen and within 1 deg of upright at the end; "
+                  caption="Largest initial tilt (deg) recovered from rest (not fallen and within "
+                          f"{RECOVERED_WITHIN_DEG:g} deg of upright at the end, the criterion of every study; "
                           f"bisection, {'3' if st.quick else '5'} s runs at 50 Hz, resolution {res_deg:.1f} deg).")
         rec = study.recovery
         if "nmpc_rti" in rec:

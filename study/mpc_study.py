@@ -42,11 +42,12 @@ from typing import Any
 import numpy as np
 
 from mpc import MPCConfig, MPCController, make_nmpc
-from mpc.controller import summarize_stats
-from mpc.problem import build_ocp, cost_outputs, terminal_lqr
+from mpc.controller import shared_ocp, summarize_stats
+from mpc.problem import cost_outputs, terminal_lqr
 from study.extras import EXTRA_CONTROLLERS
 from study.io import staged_outputs, write_json
 from study.provenance import provenance
+from study.recovery import largest_recovered_tilt
 from study.runner import Run, metrics_record
 from twr.controller import Controller, LinearStateFeedback
 from twr.interpretation import get_interpretation, resolve
@@ -166,7 +167,7 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
         _run("main", "robust", robust, p, surface, st, {"method": "lmi", "model_surface": None}, study, total)
     for surface in PAPER_SURFACES:  # the NMPC's own terminal LQR, clipped: what the optimisation adds over it
         cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
-        _, K = terminal_lqr(build_ocp(cfg, p), p, cfg.weights)
+        _, K = terminal_lqr(shared_ocp(cfg, p), p, cfg.weights)
         _run("main", "lqr_nmpc_cost", LinearStateFeedback("lqr_nmpc_cost", -K), p, surface, st,
              {"method": "lqr", "model_surface": cfg.model_surface}, study, total)
     for method in ("ipopt", "rti"):
@@ -214,37 +215,29 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     return study
 
 
-def _recovers(p: PlantParams, ctrl: Controller, surface: str, tilt_deg: float, sim: SimConfig) -> bool:
-    res = simulate(p, get_surface(surface), ctrl, initial_state(tilt_deg), sim)
-    return not res.fell and abs(float(res.theta_deg[-1])) < 1.0
+RECOVERY_TOL_DEG = {True: 1.0, False: 0.5}
+"""Bisection tolerance of the largest recovered tilt (deg), quick and full."""
 
 
 def recovery_study(st: StudySettings, p: PlantParams) -> dict[str, dict[str, float]]:
-    """Largest initial tilt (deg) from which each controller brings the robot back upright, by bisection.
+    """Largest initial tilt (deg) from which each controller brings the robot back upright.
 
-    Recovered means: not fallen, and within 1 deg of upright at the end of the run.
+    Uses :func:`study.recovery.largest_recovered_tilt` (the criterion shared by every study).
     """
     sim = SimConfig(duration_s=3.0 if st.quick else 5.0, control_rate_hz=st.control_rate_hz)
-    steps = 4 if st.quick else 6
     out: dict[str, dict[str, float]] = {}
     for surface in PAPER_SURFACES:
         cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
-        _, K = terminal_lqr(build_ocp(cfg, p), p, cfg.weights)
+        nmpc = make_nmpc("nmpc_rti", cfg, p, "rti")
         candidates: dict[str, Controller] = {
             "reaction_wheel": design("reaction_wheel", p, tuned_weights(CONFIGURATION, "reaction_wheel")).feedback(),
-            "lqr_nmpc_cost": LinearStateFeedback("lqr_nmpc_cost", -K),
-            "nmpc_rti": make_nmpc("nmpc_rti", cfg, p, "rti"),
+            "lqr_nmpc_cost": LinearStateFeedback("lqr_nmpc_cost", -nmpc.K),
+            "nmpc_rti": nmpc,
         }
         for name, ctrl in candidates.items():
-            lo, hi = 1.0, 30.0
-            if not _recovers(p, ctrl, surface, lo, sim):
-                out.setdefault(name, {})[surface] = 0.0
-                continue
-            for _ in range(steps):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if _recovers(p, ctrl, surface, mid, sim) else (lo, mid)
-            out.setdefault(name, {})[surface] = lo
-            log.info("recovery  %-15s %-13s largest recovered tilt %.2f deg (bracket %.2f-%.2f)", name, surface, lo, lo, hi)
+            tilt = largest_recovered_tilt(p, get_surface(surface), ctrl, sim, tol_deg=RECOVERY_TOL_DEG[st.quick])
+            out.setdefault(name, {})[surface] = tilt
+            log.info("recovery  %-15s %-13s largest recovered tilt %.2f deg", name, surface, tilt)
     return out
 
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from study.io import clean_json, staged_outputs, write_json
 from study.provenance import provenance
+from study.recovery import RECOVERED_WITHIN_DEG, largest_recovered_tilt
 from twr.controller import LinearStateFeedback
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import PAPER_CONTROLLERS, design, tuned_weights
@@ -44,8 +45,7 @@ from twr.robust.quadratic import circle_criterion, decay_rate, largest_interval,
 from twr.robust.synthesis import robust_design
 from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
 from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN
-from twr.simulate import SimConfig, simulate
-from twr.state import initial_state
+from twr.simulate import SimConfig
 from twr.surfaces import PAPER_SURFACES, Surface, get_surface, linear_traction_surface
 
 __all__ = ["ControllerAnalysis", "analyse_controller", "simulated_max_tilt", "run", "main"]
@@ -54,10 +54,6 @@ log = logging.getLogger("robust_study")
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "reports" / "out"
-
-RECOVERED_TILT_DEG = 2.0
-"""A run 'recovers' if it does not fall and ends within this tilt (deg)."""
-
 
 @dataclass
 class ControllerAnalysis:
@@ -96,26 +92,8 @@ def sim_surface(name: str) -> Surface:
 
 
 def simulated_max_tilt(p: PlantParams, ctrl: LinearStateFeedback, surface: str, cfg: SimConfig, tol_deg: float) -> float:
-    """Largest initial tilt (deg, up to 44) from which the loop recovers, by bisection (assumes monotonicity)."""
-    surf = sim_surface(surface)
-
-    def recovers(tilt: float) -> bool:
-        r = simulate(p, surf, ctrl, initial_state(tilt), cfg)
-        return (not r.fell) and abs(float(r.theta_deg[-1])) < RECOVERED_TILT_DEG
-
-    lo, hi = 0.0, 44.0
-    if recovers(hi):
-        return hi
-    if not recovers(tol_deg):
-        return 0.0
-    lo = tol_deg
-    while hi - lo > tol_deg:
-        mid = 0.5 * (lo + hi)
-        if recovers(mid):
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    """Largest initial tilt (deg, up to 44) recovered from in nonlinear simulation (:mod:`study.recovery`)."""
+    return largest_recovered_tilt(p, sim_surface(surface), ctrl, cfg, tol_deg=tol_deg)
 
 
 def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, sim_cfg: SimConfig) -> ControllerAnalysis:
@@ -268,7 +246,7 @@ def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFA
                               "solve_time_s": rd.solve.solve_time_s, "status": rd.solve.status,
                               "gain": rd.gain.tolist(), "weights": {k: v for k, v in vars(rd.weights).items()}},
             "simulation": {"duration_s": sim_cfg.duration_s, "control_rate_hz": sim_cfg.control_rate_hz,
-                           "integrator": sim_cfg.integrator_record(), "recovered_tilt_deg": RECOVERED_TILT_DEG},
+                           "integrator": sim_cfg.integrator_record(), "recovered_tilt_deg": RECOVERED_WITHIN_DEG},
             "wall_time_s": wall,
         },
         "records": records,
