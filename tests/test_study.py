@@ -182,3 +182,20 @@ def test_tuning_is_seeded_and_repeatable():
     assert a.weights == b.weights and a.cost == b.cost
     c = tune(p, TuningProblem("baseline", ("no_slip",), sim=SimConfig(duration_s=2.0), maxiter=1, popsize=2, seed=4))
     assert c.weights != a.weights  # the seed matters
+
+
+def test_largest_recovered_tilt_brackets_the_paper_start():
+    """The RW LQR recovers from 10 deg on no-slip (geared), the literal baseline does not (8.1 N m > 7.5 N m)."""
+    from study.recovery import largest_recovered_tilt, recovers
+    from twr.lqr import design
+    from twr.surfaces import get_surface
+
+    sim = SimConfig(duration_s=3.0)
+    g = resolve("geared")
+    rw = design("reaction_wheel", g, tuned_weights("geared", "reaction_wheel")).feedback()
+    tilt = largest_recovered_tilt(g, get_surface("no_slip"), rw, sim, tol_deg=0.5)
+    assert 10.0 < tilt < 44.0
+    assert recovers(g, get_surface("no_slip"), rw, tilt, sim) and not recovers(g, get_surface("no_slip"), rw, tilt + 0.5, sim)
+    lit = resolve("literal")
+    base = design("baseline", lit, tuned_weights("literal", "baseline")).feedback()
+    assert largest_recovered_tilt(lit, get_surface("no_slip"), base, sim, tol_deg=0.5) < 10.0
