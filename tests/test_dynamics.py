@@ -22,7 +22,7 @@ import sympy as sp
 from twr.dynamics import closed_form_rhs, energy, horizontal_momentum, no_slip_accelerations, slip_accelerations
 from twr.interpretation import resolve
 from twr.params import PlantParams
-from twr.simulate import SimConfig, plant_step
+from twr.simulate import SimConfig, open_loop
 from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT, X
 from twr.surfaces import get_surface, linear_traction_surface
 
@@ -149,11 +149,7 @@ def _lossless(p: PlantParams) -> PlantParams:
 
 def _integrate(p, surface, z0, duration, u=(0.0, 0.0)):
     cfg = SimConfig(duration_s=duration, control_rate_hz=50.0, integrator="cvodes", rtol=1e-11, atol=1e-12)
-    step = plant_step(p, surface, cfg)
-    zs = [np.asarray(z0, float)]
-    for _ in range(cfg.n_steps):
-        zs.append(np.asarray(step(zs[-1], u)).ravel())
-    return np.array(zs)
+    return open_loop(p, surface, z0, np.asarray(u, float), cfg)
 
 
 @pytest.mark.parametrize("surface", ["no_slip", "frictionless"])

@@ -30,7 +30,7 @@ from twr.dynamics import (
     slip_accelerations,
 )
 from twr.params import ParameterError
-from twr.simulate import SimConfig, plant_step
+from twr.simulate import SimConfig, open_loop
 from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, THETA_DOT, X_DOT, X
 from twr.surfaces import get_surface
 
@@ -88,11 +88,7 @@ def test_rig_differs_from_the_ground_models(plant):
 
 def _integrate(p, surface, z0, duration, u=(0.0, 0.0)):
     cfg = SimConfig(duration_s=duration, control_rate_hz=50.0, integrator="cvodes", rtol=1e-11, atol=1e-12)
-    step = plant_step(p, surface, cfg)
-    zs = [np.asarray(z0, float)]
-    for _ in range(cfg.n_steps):
-        zs.append(np.asarray(step(zs[-1], u)).ravel())
-    return np.array(zs)
+    return open_loop(p, surface, z0, np.asarray(u, float), cfg)
 
 
 @pytest.mark.parametrize("offset_deg", [0.0, 3.0])

@@ -33,7 +33,7 @@ from twr.params import PlantParams
 from twr.state import N_STATES, THETA
 from twr.surfaces import Surface
 
-__all__ = ["SimConfig", "SimResult", "simulate", "plant_step"]
+__all__ = ["SimConfig", "SimResult", "simulate", "plant_step", "open_loop"]
 
 log = logging.getLogger(__name__)
 
@@ -176,6 +176,15 @@ def plant_step(p: PlantParams, surface: Surface, cfg: SimConfig) -> ca.Function:
     u = ca.MX.sym("u", 2)
     step = ca.Function("plant_step", [z, u], [F(x0=z, u=u)["xf"]], ["z", "u"], ["z_next"])
     return step.expand() if cfg.integrator == "rk4" else step
+
+
+def open_loop(p: PlantParams, surface: Surface, z0: np.ndarray, u: np.ndarray, cfg: SimConfig) -> np.ndarray:
+    """States at every sample of ``cfg`` with the demanded currents ``u`` held throughout (no controller, no fall stop)."""
+    step = plant_step(p, surface, cfg)
+    zs = [np.asarray(z0, dtype=float).reshape(N_STATES)]
+    for _ in range(cfg.n_steps):
+        zs.append(np.asarray(step(zs[-1], u)).ravel())
+    return np.array(zs)
 
 
 @lru_cache(maxsize=64)
