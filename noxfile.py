@@ -47,6 +47,17 @@ def reproduce_paper(session: nox.Session) -> None:
 
 
 @nox.session(python=PYTHON, default=False)
+def report(session: nox.Session) -> None:
+    """Rebuild one PDF from its saved bundle, without simulating: ``nox -s report -- NAME``.
+
+    NAME is one of the reports of ``reports.RENDERERS`` (reproduce_paper, mpc_study, robust_study, ...);
+    ``-- NAME --out DIR`` reads ``DIR/NAME/``.
+    """
+    _install(session)
+    session.run("python", "-m", "study.render", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
 def tune(session: nox.Session) -> None:
     """Re-run the LQR weight search and rewrite twr/data/tuned_weights.json."""
     _install(session)

@@ -38,6 +38,9 @@ _CAPTION = ParagraphStyle("caption", parent=_BODY, fontSize=8.5, leading=10.5, t
 _CELL = ParagraphStyle("cell", parent=_BODY, fontSize=7.5, leading=9, spaceAfter=0)
 _CELL_HEAD = ParagraphStyle("cellhead", parent=_CELL, fontName="Helvetica-Bold")
 _CODE = ParagraphStyle("code", parent=_STYLES["Code"], fontSize=7.5, leading=9)
+# headings stay with what follows them: none is left alone at the foot of a page
+_H1 = ParagraphStyle("h1", parent=_STYLES["Heading2"], keepWithNext=1)
+_H2 = ParagraphStyle("h2", parent=_STYLES["Heading3"], keepWithNext=1)
 
 PAGE_WIDTH = A4[0] - 3.6 * cm
 
@@ -56,7 +59,7 @@ class Report:
     # -- content ------------------------------------------------------------
     def heading(self, text: str, level: int = 1) -> None:
         """Section heading (level 1 or 2)."""
-        self._story.append(Paragraph(text, _STYLES["Heading2" if level == 1 else "Heading3"]))
+        self._story.append(Paragraph(text, _H1 if level == 1 else _H2))
 
     def paragraph(self, text: str, small: bool = False) -> None:
         """A paragraph; ReportLab's mini-markup (<b>, <i>, <sub>, <super>) is allowed."""
@@ -119,9 +122,14 @@ class Report:
 
     # -- output -------------------------------------------------------------
     def write(self, path: str | os.PathLike[str]) -> Path:
-        """Render to ``path`` atomically (temporary file, then rename)."""
+        """Render to ``path`` atomically (temporary file, then rename).
+
+        The directory must exist: a report is written into its bundle's staging
+        directory, and a vanished directory is an error, not something to recreate.
+        """
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.parent.is_dir():
+            raise FileNotFoundError(f"cannot write {path.name}: directory {path.parent} does not exist")
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         title = self.title
 
