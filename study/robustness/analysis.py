@@ -1,0 +1,105 @@
+"""Summaries of a robustness campaign: success rates with Wilson intervals, and what drives the falls.
+
+Sensitivity: a logistic regression of ``fell`` on the drawn quantities, per
+controller x surface, each quantity scaled to ``[-1, 1]`` over its spread, so
+a coefficient is the change of the log-odds of a fall from the low to the
+middle of the range (and its sign says which end falls).  Why a logistic fit
+and not Sobol indices: the outcome is binary, the draws are plain Monte Carlo
+(every run also counts for the success rates, which need independent draws;
+Saltelli's design would not give them), and with 10^3 runs per cell a
+15-parameter logistic model is well determined, gives a direction as well as
+a size, and a Wald standard error per coefficient.  A small ridge penalty
+(``RIDGE``) keeps the fit finite when the falls are (nearly) separable; cells
+with fewer than ``MIN_EVENTS`` falls or successes are not fitted (reported as such).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize
+from scipy.stats import binomtest
+
+__all__ = ["summary_records", "sensitivity", "RIDGE", "MIN_EVENTS", "parameter_columns"]
+
+RIDGE = 1e-2
+"""L2 penalty on the standardised coefficients (not on the intercept)."""
+MIN_EVENTS = 5
+"""A cell is fitted only with at least this many falls and this many non-falls."""
+
+
+def summary_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str, Any]]:
+    """Per controller x surface: runs, falls, success rate (not fallen) and its Wilson interval."""
+    out = []
+    for (ctrl, surf), g in df.groupby(["controller", "surface"], sort=False):
+        n = len(g)
+        falls = int(g["fell"].sum())
+        ci = binomtest(n - falls, n).proportion_ci(confidence_level=confidence, method="wilson")
+        rec = {"controller": ctrl, "surface": surf, "runs": n, "falls": falls, "success_rate": (n - falls) / n,
+               "ci_low": float(ci.low), "ci_high": float(ci.high), "confidence": confidence,
+               "recovered": int(g["recovered"].sum())}
+        ok = g[~g["fell"]]
+        for col in ("max_tilt_deg", "settling_time_s", "overshoot_deg", "peak_drive_current_A", "peak_rw_current_A"):
+            vals = ok[col].dropna().to_numpy()
+            rec[f"{col}_median"] = float(np.median(vals)) if vals.size else None
+            rec[f"{col}_p95"] = float(np.percentile(vals, 95)) if vals.size else None
+        rec["not_settled"] = int(ok["settling_time_s"].isna().sum())
+        out.append(rec)
+    return out
+
+
+def parameter_columns(df: pd.DataFrame) -> list[str]:
+    """The drawn quantities (columns ``p_*``) that vary in ``df``."""
+    return [c for c in df.columns if c.startswith("p_") and df[c].nunique() > 1]
+
+
+def _fit(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    n, k = X.shape
+    A = np.column_stack([np.ones(n), X])
+    pen = np.r_[0.0, np.full(k, RIDGE)]
+
+    def f(b: np.ndarray) -> tuple[float, np.ndarray]:
+        eta = A @ b
+        nll = float(np.sum(np.logaddexp(0.0, eta) - y * eta) + 0.5 * np.sum(pen * b * b))
+        mu = 0.5 * (1.0 + np.tanh(0.5 * eta))
+        return nll, A.T @ (mu - y) + pen * b
+
+    res = minimize(f, np.zeros(k + 1), jac=True, method="BFGS", options={"gtol": 1e-8, "maxiter": 2000})
+    mu = 0.5 * (1.0 + np.tanh(0.5 * (A @ res.x)))
+    H = A.T @ (A * (mu * (1 - mu))[:, None]) + np.diag(pen)
+    se = np.sqrt(np.clip(np.diag(np.linalg.inv(H)), 0.0, None))
+    return res.x, se, bool(res.success)
+
+
+def sensitivity(df: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> list[dict[str, Any]]:
+    """Logistic fit of ``fell`` per controller x surface (see the module docstring).
+
+    Parameters
+    ----------
+    df
+        The runs.
+    ranges
+        ``column -> (low, high)`` of each drawn quantity (the spread's range), for the scaling.
+    """
+    out = []
+    for (ctrl, surf), g in df.groupby(["controller", "surface"], sort=False):
+        cols = [c for c in parameter_columns(g) if c in ranges]
+        y = g["fell"].to_numpy(float)
+        falls = int(y.sum())
+        rec: dict[str, Any] = {"controller": ctrl, "surface": surf, "runs": len(g), "falls": falls}
+        if falls < MIN_EVENTS or len(g) - falls < MIN_EVENTS or not cols:
+            rec.update(fitted=False, reason=f"fewer than {MIN_EVENTS} falls or non-falls", coefficients=[])
+            out.append(rec)
+            continue
+        X = np.column_stack([(g[c].to_numpy(float) - 0.5 * (ranges[c][0] + ranges[c][1]))
+                             / (0.5 * (ranges[c][1] - ranges[c][0])) for c in cols])
+        beta, se, ok = _fit(X, y)
+        coefs = [{"parameter": c[2:], "coef": float(b), "se": float(s), "z": float(b / s) if s > 0 else math.nan}
+                 for c, b, s in zip(cols, beta[1:], se[1:], strict=True)]
+        coefs.sort(key=lambda r: -abs(r["coef"]))
+        rec.update(fitted=True, converged=ok, intercept=float(beta[0]), coefficients=coefs, ridge=RIDGE)
+        out.append(rec)
+    return out

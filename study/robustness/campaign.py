@@ -1,0 +1,154 @@
+"""The robustness campaign: every controller x surface over the parameter, sensor and start spreads.
+
+:func:`build_specs` lays out the runs (a deterministic function of the
+settings), :func:`run_campaign` maps :func:`study.robustness.runs.run_batch`
+over them with the Dask :class:`~study.campaign.Engine` and returns one row
+per run.  The draws come from one ``numpy.random.SeedSequence(entropy)``
+(recorded), draw ``i`` from its child ``spawn_key=(i,)``, and the same draw is
+used for every controller and surface.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import pandas as pd
+
+from study.campaign import Engine, make_batches
+from study.robustness.runs import CONTROLLERS, LQR_CONTROLLERS, SURFACES, RunSpec, run_batch
+from study.robustness.spreads import DEFAULT_SPREADS, Spread, check_spreads, draw
+
+__all__ = ["CampaignSettings", "build_specs", "run_campaign", "spread_ranges", "DEFAULT_ENTROPY"]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_ENTROPY = 20101201
+"""Root entropy of the campaign's SeedSequence (recorded in the bundle)."""
+LQR_RATE_HZ = 1000.0
+"""The paper's simulation rate for the LQR designs (as study.reproduce_paper)."""
+NMPC_RATE_HZ = 50.0
+"""The real-time NMPC runs at the robot's 50 Hz (as study.mpc_study)."""
+
+
+@dataclass(frozen=True)
+class CampaignSettings:
+    """What the campaign runs.
+
+    Parameters
+    ----------
+    runs
+        Draws per controller x surface for the linear controllers.
+    nmpc_runs
+        Draws per surface for the NMPC (the first ``nmpc_runs`` draws: paired with the others).
+    duration_s
+        Simulated time of every run.
+    entropy
+        Root of the SeedSequence.
+    spreads
+        The spreads (checked by :func:`~study.robustness.spreads.check_spreads`).
+    controllers, surfaces
+        Which to run.
+    lqr_batch_runs, nmpc_batch_runs
+        Runs per Dask task (scheduling overhead against load balance).
+    """
+
+    runs: int = 1000
+    nmpc_runs: int = 30
+    duration_s: float = 10.0
+    entropy: int = DEFAULT_ENTROPY
+    spreads: tuple[Spread, ...] = DEFAULT_SPREADS
+    controllers: tuple[str, ...] = CONTROLLERS
+    surfaces: tuple[str, ...] = SURFACES
+    lqr_batch_runs: int = 100
+    nmpc_batch_runs: int = 2
+    quick: bool = False
+    notes: dict[str, str] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in ("runs", "nmpc_runs", "lqr_batch_runs", "nmpc_batch_runs"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and v >= (0 if name == "nmpc_runs" else 1)):
+                raise ValueError(f"CampaignSettings.{name} must be a positive integer, got {v!r}")
+        if not (isinstance(self.duration_s, (int, float)) and 0 < self.duration_s <= 600):
+            raise ValueError(f"CampaignSettings.duration_s must be in (0, 600] s, got {self.duration_s!r}")
+        if not isinstance(self.entropy, int) or self.entropy < 0:
+            raise ValueError(f"CampaignSettings.entropy must be an integer >= 0, got {self.entropy!r}")
+        for c in self.controllers:
+            if c not in CONTROLLERS:
+                raise ValueError(f"unknown campaign controller {c!r}; known: {', '.join(CONTROLLERS)}")
+        for s in self.surfaces:
+            if s not in SURFACES:
+                raise ValueError(f"unknown campaign surface {s!r}; known: {', '.join(SURFACES)}")
+        object.__setattr__(self, "spreads", check_spreads(tuple(self.spreads)))
+
+    @property
+    def max_delay_ms(self) -> float:
+        s = {sp.name: sp for sp in self.spreads}.get("imu_delay_ms")
+        return s.high if s else 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["spreads"] = [{**asdict(s), "range": s.describe()} for s in self.spreads]
+        d["lqr_rate_hz"] = LQR_RATE_HZ
+        d["nmpc_rate_hz"] = NMPC_RATE_HZ
+        return d
+
+
+def spread_ranges(settings: CampaignSettings) -> dict[str, tuple[float, float]]:
+    """Column ``p_NAME`` -> the range of the drawn value (factors for relative spreads)."""
+    return {f"p_{s.name}": ((1 + s.low, 1 + s.high) if s.relative else (s.low, s.high)) for s in settings.spreads}
+
+
+def build_specs(settings: CampaignSettings) -> list[RunSpec]:
+    """Every run of the campaign, in a fixed order (controller, surface, draw)."""
+    n_draws = max(settings.runs, settings.nmpc_runs if "nmpc_rti" in settings.controllers else 0)
+    draws = [draw(settings.spreads, settings.entropy, i) for i in range(n_draws)]
+    specs: list[RunSpec] = []
+    for ctrl in settings.controllers:
+        linear = ctrl in LQR_CONTROLLERS
+        n = settings.runs if linear else settings.nmpc_runs
+        rate = LQR_RATE_HZ if linear else NMPC_RATE_HZ
+        for surf in settings.surfaces:
+            for i in range(n):
+                specs.append(RunSpec(run_id=len(specs), controller=ctrl, surface=surf, draw=draws[i],
+                                     duration_s=settings.duration_s, control_rate_hz=rate,
+                                     max_delay_ms=settings.max_delay_ms))
+    return specs
+
+
+def _batch_size(settings: CampaignSettings, spec: RunSpec) -> int:
+    return settings.lqr_batch_runs if spec.controller in LQR_CONTROLLERS else settings.nmpc_batch_runs
+
+
+def run_campaign(settings: CampaignSettings, engine: Engine) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any]]:
+    """Run the campaign on ``engine``; return ``(runs, timings, stats)``.
+
+    ``runs`` has one row per run (deterministic), ``timings`` the wall-clock
+    columns (NMPC solve times) by ``run_id``, ``stats`` the task layout and
+    wall time (for the session record).
+    """
+    specs = build_specs(settings)
+    batches: list[list[int]] = []
+    for size in sorted({_batch_size(settings, s) for s in specs}):
+        members = [i for i, s in enumerate(specs) if _batch_size(settings, s) == size]
+        sub = make_batches([specs[i] for i in members], key=lambda s: s.group, batch_size=size)
+        batches.extend([members[j] for j in b] for b in sub)
+    batches.sort(key=lambda b: b[0])
+    # the slow groups first, so the long tasks do not trail at the end
+    batches.sort(key=lambda b: specs[b[0]].controller in LQR_CONTROLLERS)
+    log.info("campaign: %d runs in %d tasks on %d workers", len(specs), len(batches),
+             engine.info.workers if engine.info else -1)
+    start = time.perf_counter()
+    records = engine.map_batches(run_batch, specs, batches, name="robustness", desc="robustness runs")
+    wall = time.perf_counter() - start
+    df = pd.DataFrame.from_records(records)
+    timing_cols = [c for c in df.columns if c.startswith("timing_")]
+    timings = df[["run_id", "controller", "surface", *timing_cols]].copy() if timing_cols else \
+        pd.DataFrame({"run_id": df["run_id"]})
+    runs = df.drop(columns=timing_cols).sort_values("run_id").reset_index(drop=True)
+    stats = {"runs": len(specs), "tasks": len(batches), "campaign_wall_s": wall,
+             "runs_per_s": len(specs) / wall if wall > 0 else None}
+    return runs, timings.sort_values("run_id").reset_index(drop=True), stats

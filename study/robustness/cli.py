@@ -1,0 +1,145 @@
+"""``python -m study.robustness`` (``nox -s robustness``): the robustness campaign, its bundle and report.
+
+Writes ``OUT/robustness/`` (published atomically, with ``OUT/robustness.pdf``):
+
+- ``runs.parquet``: one row per run: controller, surface, draw, seed, every
+  drawn quantity (``p_*``: factors on Table 1 for relative spreads, values for
+  absolute ones) and the outcome (fell, fall time, max tilt, overshoot,
+  settling time, peak currents, NMPC solver counts);
+- ``timings.parquet``: wall-clock NMPC solve times by ``run_id`` (apart, so
+  that ``runs.parquet`` is the same on every machine);
+- ``summary.json``: per controller x surface: runs, falls, success rate and
+  its 95 % Wilson interval, medians and 95th percentiles of the outcomes;
+- ``sensitivity.json``: logistic fits of the falls on the drawn quantities;
+- ``campaign.json``: settings, spreads with their sources, the root entropy
+  of the SeedSequence, notes; ``session.json``: cluster, wall times, load.
+
+Options: ``--quick`` (CI: short runs, few draws), ``--runs N`` (draws per
+controller x surface), ``--nmpc-runs N``, ``--scheduler ADDRESS`` (an existing
+Dask cluster instead of the local one), ``--workers N`` (local cluster size),
+``--spread NAME=PCT%`` / ``NAME=LOW:HIGH`` (change one spread), ``--out DIR``.
+Exit status 2 for bad input (a bad spread, an unusable output directory),
+1 if another run holds the output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from study.campaign import Engine
+from study.io import OutputError, check_output_dir, publishing, render_pdf, write_json
+from study.provenance import provenance
+from study.robustness.analysis import sensitivity, summary_records
+from study.robustness.campaign import DEFAULT_ENTROPY, CampaignSettings, run_campaign, spread_ranges
+from study.robustness.spreads import DEFAULT_SPREADS, SpreadError, check_spreads, parse_spread
+
+__all__ = ["main", "settings_from_args", "write_bundle", "NAME", "NOTES"]
+
+log = logging.getLogger("study.robustness")
+
+NAME = "robustness"
+ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_OUT = ROOT / "reports" / "out"
+
+NOTES: dict[str, str] = {
+    "designs": "Every controller is designed once from Table 1's nominal plant under the 'geared' reading (the tuned "
+               "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.extras, the NMPC with "
+               "the nominal model of the surface it runs on) and reused unchanged on every perturbed plant: the "
+               "designer does not know the perturbation.",
+    "outcome": "Success = not fallen (|theta| stays below 45 deg for the whole run). Overshoot and settling time "
+               "are measured about the perturbed body's balance tilt -com_offset (2 % band of the initial "
+               "deviation); 'recovered' = not fallen and within 1 deg of the balance tilt at the end.",
+    "sampling": "Plain Monte Carlo, uniform in every spread; draw i from SeedSequence(entropy, spawn_key=(i,)); the "
+                "same draw for every controller and surface (paired comparison). The NMPC uses the first "
+                "nmpc_runs draws.",
+    "sensor": "Section 5 sensor model (twr.sensors.SensorModel): tilt bias as drawn, tilt drift 0.01 deg/sqrt(s), "
+              "white noise 0.1 deg, 0.3 deg/s, 0.05 rad/s, 0.05 rad/s per 50 Hz sample (scaled by sqrt(rate/50 Hz) at "
+              "1 kHz: the same noise density), the drawn delay on the IMU channels (tilt, tilt rate), none on the "
+              "encoders; x, phi and x_dot are fed back exactly.",
+    "rates": "LQR and robust designs at the paper's 1 kHz; the NMPC at the robot's 50 Hz (real-time iteration).",
+    "integration": "The plant of twr.dynamics with CasADi's RK4 at 4 steps per control period (the default of "
+                   "twr.simulate), compiled with the plant parameters as inputs (study.robustness.kernel; checked "
+                   "against twr.simulate in the tests).",
+    "pushes": "Push disturbances are not in this campaign yet: the simulator's external-force option had not landed.",
+}
+
+
+def settings_from_args(args: argparse.Namespace) -> CampaignSettings:
+    """The settings the options describe (bad spreads raise :class:`SpreadError`, other bad values ValueError)."""
+    spreads = {s.name: s for s in DEFAULT_SPREADS}
+    for text in args.spread or []:
+        s = parse_spread(text, spreads)
+        spreads[s.name] = s
+    chosen = check_spreads(tuple(spreads.values()))
+    base = CampaignSettings(runs=40, nmpc_runs=3, duration_s=5.0, quick=True) if args.quick else CampaignSettings()
+    over: dict[str, Any] = {"spreads": chosen, "entropy": args.seed, "notes": NOTES}
+    if args.runs is not None:
+        over["runs"] = args.runs
+    if args.nmpc_runs is not None:
+        over["nmpc_runs"] = args.nmpc_runs
+    if args.duration is not None:
+        over["duration_s"] = args.duration
+    return replace(base, **over)
+
+
+def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: Any, session: dict[str, Any]) -> None:
+    """Write the bundle files (everything but the PDF) into ``bundle``."""
+    runs.to_parquet(bundle / "runs.parquet", index=False)
+    timings.to_parquet(bundle / "timings.parquet", index=False)
+    write_json(bundle / "summary.json", summary_records(runs))
+    write_json(bundle / "sensitivity.json", sensitivity(runs, spread_ranges(settings)))
+    campaign = settings.as_dict()
+    campaign["seed_sequence"] = {"entropy": settings.entropy, "child": "SeedSequence(entropy, spawn_key=(draw,))"}
+    campaign["counts"] = runs.groupby(["controller", "surface"], sort=False).size().reset_index(name="runs") \
+        .to_dict(orient="records")
+    write_json(bundle / "campaign.json", campaign)
+    write_json(bundle / "session.json", session)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m study.robustness", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="CI: 5 s runs, 40 draws per cell, 3 NMPC draws per surface")
+    ap.add_argument("--runs", type=int, help="draws per controller x surface (linear controllers; default 1000)")
+    ap.add_argument("--nmpc-runs", type=int, help="draws per surface for the NMPC (default 30)")
+    ap.add_argument("--duration", type=float, help="simulated seconds per run (default 10; quick 5)")
+    ap.add_argument("--seed", type=int, default=DEFAULT_ENTROPY, help="root entropy of the SeedSequence")
+    ap.add_argument("--spread", action="append", metavar="NAME=PCT%|NAME=LOW:HIGH", help="change one spread")
+    ap.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
+    ap.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
+    ap.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="progress bar (default: on a terminal, off when CI is set)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        settings = settings_from_args(args)
+        out = check_output_dir(args.out)
+        if args.workers is not None and args.workers < 1:
+            raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    except (SpreadError, ValueError, OutputError) as exc:
+        print(f"robustness: {exc}", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    try:
+        with publishing(out, NAME) as bundle:
+            with Engine(workers=args.workers, scheduler=args.scheduler, progress=args.progress) as engine:
+                runs, timings, stats = run_campaign(settings, engine)
+                info = engine.info.as_dict() if engine.info else {}
+            session = {"engine": info, **stats, "provenance": provenance(), "cpu_count": os.cpu_count(),
+                       "load_average": list(os.getloadavg())}
+            session["wall_s"] = time.perf_counter() - start
+            write_bundle(bundle, settings, runs, timings, session)
+            render_pdf(NAME, bundle)
+    except OutputError as exc:
+        print(f"robustness: {exc}", file=sys.stderr)
+        return 1
+    log.info("wrote %s and %s in %.1f s", out / NAME, out / f"{NAME}.pdf", time.perf_counter() - start)
+    return 0
