@@ -1,0 +1,140 @@
+"""The Dask campaign engine: results independent of workers, scheduler and worker deaths (issue 10).
+
+Small campaigns of real robot runs (1 s, 1 kHz) so that each test stays within
+seconds; clusters are local (127.0.0.1), started and stopped by the tests.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import cloudpickle
+import pandas as pd
+import pytest
+
+from study.campaign import Engine, make_batches
+from study.robustness.campaign import CampaignSettings, build_specs, run_campaign
+from study.robustness.runs import run_batch
+
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = CampaignSettings(runs=4, nmpc_runs=0, duration_s=1.0, controllers=("baseline", "reaction_wheel"),
+                            lqr_batch_runs=2)
+
+cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers need not import this test module
+
+
+@pytest.fixture(scope="module")
+def reference() -> pd.DataFrame:
+    """The campaign computed serially in this process, without Dask."""
+    specs = build_specs(SETTINGS)
+    return pd.DataFrame.from_records(run_batch(specs)).sort_values("run_id").reset_index(drop=True)
+
+
+def test_make_batches_keeps_groups_together_and_covers_every_item():
+    items = ["a", "b", "a", "c", "a", "b", "a"]
+    batches = make_batches(items, key=lambda x: x, batch_size=2)
+    assert sorted(i for b in batches for i in b) == list(range(len(items)))
+    assert all(len({items[i] for i in b}) == 1 and len(b) <= 2 for b in batches)
+    assert make_batches(items, key=lambda x: x, batch_size=2) == batches  # deterministic
+    with pytest.raises(ValueError, match="batch_size"):
+        make_batches(items, key=lambda x: x, batch_size=0)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_same_results_for_one_and_two_workers(workers, reference):
+    with Engine(workers=workers, progress=False) as engine:
+        assert engine.info.workers == workers
+        runs, _, stats = run_campaign(SETTINGS, engine)
+    assert stats["tasks"] == 12
+    pd.testing.assert_frame_equal(runs, reference)
+
+
+def _wait_for(path: Path, timeout: float) -> None:
+    end = time.monotonic() + timeout
+    while not path.exists():
+        if time.monotonic() > end:
+            raise TimeoutError(f"{path} did not appear within {timeout} s")
+        time.sleep(0.1)
+
+
+def test_same_results_on_a_separately_started_scheduler(tmp_path, reference):
+    """`dask scheduler` and `dask worker` as subprocesses on 127.0.0.1; the campaign connects by address."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    sched_file = tmp_path / "scheduler.json"
+    procs: list[subprocess.Popen] = []
+    try:
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+             "--no-dashboard", "--scheduler-file", str(sched_file)],
+            env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        _wait_for(sched_file, 60)
+        procs.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(sched_file),
+             "--nworkers", "2", "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
+            env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        import json
+
+        address = json.loads(sched_file.read_text())["address"]
+        with Engine(scheduler=address, progress=False) as engine:
+            engine.client.wait_for_workers(2, timeout=60)
+            assert not engine.info.local
+            runs, _, _ = run_campaign(SETTINGS, engine)
+        pd.testing.assert_frame_equal(runs, reference)
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in reversed(procs):
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=10)
+
+
+class _Slow:
+    """The campaign's batch function, slowed down so that a worker can be killed while it holds tasks."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+
+    def __call__(self, batch):
+        time.sleep(self.seconds)
+        return run_batch(batch)
+
+
+def test_a_killed_worker_changes_nothing(reference):
+    specs = build_specs(SETTINGS)
+    batches = make_batches(specs, key=lambda s: s.group, batch_size=2)
+    with Engine(workers=2, progress=False) as engine:
+        pids = engine.client.run(os.getpid)
+        victim = sorted(pids.values())[0]
+        killed = threading.Event()
+
+        def kill() -> None:
+            os.kill(victim, signal.SIGKILL)
+            killed.set()
+
+        timer = threading.Timer(1.0, kill)  # 12 tasks of >= 0.4 s on 2 workers: the campaign is mid-way
+        start = time.perf_counter()
+        timer.start()
+        try:
+            records = engine.map_batches(_Slow(0.4), specs, batches, name="killed")
+        finally:
+            timer.cancel()
+        wall = time.perf_counter() - start
+        assert killed.is_set() and wall > 1.0, "the worker was not killed during the campaign"
+        assert victim not in engine.client.run(os.getpid).values()
+    runs = pd.DataFrame.from_records(records).sort_values("run_id").reset_index(drop=True)
+    pd.testing.assert_frame_equal(runs, reference)
+
+
+def test_map_hook_is_an_ordered_map():
+    with Engine(workers=2, progress=False) as engine:
+        assert engine(abs, range(-7, 5)) == [abs(x) for x in range(-7, 5)]
+        assert engine.map(str, []) == []
