@@ -100,3 +100,14 @@ def bench_mpc(session: nox.Session) -> None:
     """
     _install(session)
     session.run("python", "-m", "study.bench_mpc", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def robustness(session: nox.Session) -> None:
+    """Robustness campaign on Dask: reports/out/robustness.pdf, runs.parquet and summary.json.
+
+    ``-- --quick`` runs a small campaign (for CI); ``-- --runs N`` sets the draws per controller x surface;
+    ``-- --scheduler tcp://HOST:8786`` runs on an existing Dask cluster instead of the local one.
+    """
+    _install(session)
+    session.run("python", "-m", "study.robustness", *session.posargs, env=ENV)

@@ -239,7 +239,51 @@ def test_logistic_sensitivity_finds_the_parameter_that_drives_the_falls():
     df = pd.DataFrame({"controller": "c", "surface": "s", "fell": fell, "p_m_P": x, "p_com_offset_deg": w})
     rec = sensitivity(df, {"p_m_P": (0.9, 1.1), "p_com_offset_deg": (-3.0, 3.0)})[0]
     assert rec["fitted"]
-    top, other = rec["coefficients"]
+    top, *others = rec["coefficients"]
     assert top["parameter"] == "m_P" and top["coef"] == pytest.approx(4.0, abs=4 * top["se"])
-    assert abs(other["coef"]) < 3 * other["se"] + 0.1
+    assert {c["parameter"] for c in others} == {"com_offset_deg", "|com_offset_deg|"}
+    assert all(abs(c["z"]) < 3.5 for c in others)
     assert rec["intercept"] == pytest.approx(-1.0, abs=0.3)
+
+
+def test_logistic_sensitivity_sees_an_offset_of_either_sign():
+    """Falls driven by |COM offset| (both signs fall) show up on the magnitude term, not the signed one."""
+    rng = np.random.default_rng(4)
+    n = 2000
+    w = rng.uniform(-3, 3, n)
+    eta = -1.0 + 3.0 * (2 * np.abs(w) / 3 - 1)
+    fell = rng.random(n) < 1 / (1 + np.exp(-eta))
+    df = pd.DataFrame({"controller": "c", "surface": "s", "fell": fell, "p_com_offset_deg": w})
+    rec = sensitivity(df, {"p_com_offset_deg": (-3.0, 3.0)})[0]
+    by = {c["parameter"]: c for c in rec["coefficients"]}
+    assert rec["coefficients"][0]["parameter"] == "|com_offset_deg|"
+    assert by["|com_offset_deg|"]["coef"] == pytest.approx(3.0, abs=4 * by["|com_offset_deg|"]["se"])
+    assert abs(by["com_offset_deg"]["z"]) < 3
+
+
+def test_session_writes_the_bundle_and_the_report(tmp_path):
+    """A tiny campaign through `python -m study.robustness`: bundle files, one row per run, summary keys, PDF."""
+    assert cli.main(["--runs", "3", "--nmpc-runs", "1", "--duration", "1", "--workers", "1", "--no-progress",
+                     "--out", str(tmp_path)]) == 0
+    bundle = tmp_path / "robustness"
+    for name in ("runs.parquet", "timings.parquet", "summary.json", "sensitivity.json", "campaign.json",
+                 "session.json", "robustness.pdf"):
+        assert (bundle / name).is_file(), name
+    assert (tmp_path / "robustness.pdf").is_file()
+    runs = pd.read_parquet(bundle / "runs.parquet")
+    assert len(runs) == 4 * 3 * 3 + 1 * 3 and runs["run_id"].is_unique
+    assert not any(c.startswith("timing_") for c in runs.columns)
+    import json
+
+    summary = json.loads((bundle / "summary.json").read_text())
+    assert len(summary) == 15
+    for rec in summary:
+        assert {"controller", "surface", "runs", "falls", "success_rate", "ci_low", "ci_high"} <= set(rec)
+        assert rec["ci_low"] <= rec["success_rate"] <= rec["ci_high"]
+    campaign = json.loads((bundle / "campaign.json").read_text())
+    assert campaign["seed_sequence"]["entropy"] == cli.DEFAULT_ENTROPY
+    assert {s["name"] for s in campaign["spreads"]} == {s.name for s in DEFAULT_SPREADS}
+    # the report is a function of the files alone
+    from reports import render
+
+    assert render("robustness", bundle).title == "Robustness campaign"

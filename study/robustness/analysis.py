@@ -2,8 +2,11 @@
 
 Sensitivity: a logistic regression of ``fell`` on the drawn quantities, per
 controller x surface, each quantity scaled to ``[-1, 1]`` over its spread, so
-a coefficient is the change of the log-odds of a fall from the low to the
-middle of the range (and its sign says which end falls).  Why a logistic fit
+a coefficient is the change of the log-odds of a fall from the middle to the
+top of the range (and its sign says which end falls).  A quantity spread
+symmetrically about zero (COM offset, initial tilt rate, tilt bias) also
+enters by its magnitude ``|x|`` (scaled the same way), since an offset of
+either sign can make a robot fall.  Why a logistic fit
 and not Sobol indices: the outcome is binary, the draws are plain Monte Carlo
 (every run also counts for the success rates, which need independent draws;
 Saltelli's design would not give them), and with 10^3 runs per cell a
@@ -74,6 +77,20 @@ def _fit(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     return res.x, se, bool(res.success)
 
 
+def _design(g: pd.DataFrame, cols: list[str], ranges: dict[str, tuple[float, float]]) -> tuple[np.ndarray, list[str]]:
+    """Regressors scaled to [-1, 1]; a range symmetric about 0 also gets its magnitude ``|x|`` (effects of either sign)."""
+    X, names = [], []
+    for c in cols:
+        lo, hi = ranges[c]
+        x = g[c].to_numpy(float)
+        X.append((x - 0.5 * (lo + hi)) / (0.5 * (hi - lo)))
+        names.append(c[2:])
+        if lo < 0 < hi and math.isclose(-lo, hi):
+            X.append(2.0 * np.abs(x) / hi - 1.0)
+            names.append(f"|{c[2:]}|")
+    return (np.column_stack(X) if X else np.zeros((len(g), 0))), names
+
+
 def sensitivity(df: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> list[dict[str, Any]]:
     """Logistic fit of ``fell`` per controller x surface (see the module docstring).
 
@@ -87,6 +104,7 @@ def sensitivity(df: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> lis
     out = []
     for (ctrl, surf), g in df.groupby(["controller", "surface"], sort=False):
         cols = [c for c in parameter_columns(g) if c in ranges]
+        X, names = _design(g, cols, ranges)
         y = g["fell"].to_numpy(float)
         falls = int(y.sum())
         rec: dict[str, Any] = {"controller": ctrl, "surface": surf, "runs": len(g), "falls": falls}
@@ -94,11 +112,9 @@ def sensitivity(df: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> lis
             rec.update(fitted=False, reason=f"fewer than {MIN_EVENTS} falls or non-falls", coefficients=[])
             out.append(rec)
             continue
-        X = np.column_stack([(g[c].to_numpy(float) - 0.5 * (ranges[c][0] + ranges[c][1]))
-                             / (0.5 * (ranges[c][1] - ranges[c][0])) for c in cols])
         beta, se, ok = _fit(X, y)
-        coefs = [{"parameter": c[2:], "coef": float(b), "se": float(s), "z": float(b / s) if s > 0 else math.nan}
-                 for c, b, s in zip(cols, beta[1:], se[1:], strict=True)]
+        coefs = [{"parameter": c, "coef": float(b), "se": float(s), "z": float(b / s) if s > 0 else math.nan}
+                 for c, b, s in zip(names, beta[1:], se[1:], strict=True)]
         coefs.sort(key=lambda r: -abs(r["coef"]))
         rec.update(fitted=True, converged=ok, intercept=float(beta[0]), coefficients=coefs, ridge=RIDGE)
         out.append(rec)
