@@ -138,3 +138,21 @@ def test_map_hook_is_an_ordered_map():
     with Engine(workers=2, progress=False) as engine:
         assert engine(abs, range(-7, 5)) == [abs(x) for x in range(-7, 5)]
         assert engine.map(str, []) == []
+
+
+def test_weight_search_through_the_engine_gives_the_serial_result():
+    """differential_evolution evaluating its generations on 2 Dask workers = the same search with the built-in map."""
+    from twr.interpretation import resolve
+    from twr.simulate import SimConfig
+    from twr.tuning import TuningProblem, tune
+
+    p = resolve("geared")
+    prob = TuningProblem("low_friction", ("ice",), sim=SimConfig(duration_s=1.0), maxiter=2,
+                         popsize=3, seed=11, updating="deferred")
+    serial = tune(p, prob, map=map)
+    with Engine(workers=2, progress=False) as engine:
+        parallel = tune(p, prob, map=engine)
+    assert parallel.weights == serial.weights and parallel.cost == serial.cost
+    assert parallel.evaluations == serial.evaluations
+    with pytest.raises(ValueError, match="deferred"):
+        tune(p, TuningProblem("baseline", ("no_slip",), maxiter=1, popsize=2), map=map)

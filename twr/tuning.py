@@ -24,7 +24,9 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Any, Literal
 
 import numpy as np
 from scipy.optimize import differential_evolution
@@ -36,7 +38,7 @@ from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import initial_state
 from twr.surfaces import get_surface
 
-__all__ = ["TuningProblem", "TuningResult", "TUNING_SURFACES", "tune", "objective"]
+__all__ = ["TuningProblem", "TuningResult", "TUNING_SURFACES", "tune", "objective", "Objective", "MapLike"]
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +70,13 @@ class TuningProblem:
     seed: int = 2010
     maxiter: int = 30
     popsize: int = 12
+    # SciPy's population update: "immediate" (the stored tuned weights) evaluates one trial at a time;
+    # "deferred" evaluates a whole generation at once, which is what a parallel map needs.
+    updating: Literal["immediate", "deferred"] = "immediate"
+
+    def __post_init__(self) -> None:
+        if self.updating not in ("immediate", "deferred"):
+            raise ValueError(f"TuningProblem.updating must be 'immediate' or 'deferred', got {self.updating!r}")
 
     @property
     def n_q(self) -> int:
@@ -123,15 +132,52 @@ def run_cost(res: SimResult, problem: TuningProblem) -> float:
     return ts + tie
 
 
-def tune(p: PlantParams, problem: TuningProblem) -> TuningResult:
-    """Minimise :func:`objective` over log-weights by seeded differential evolution."""
+@dataclass(frozen=True)
+class Objective:
+    """The tuning cost of a decision vector (picklable, so a map can send it to other processes)."""
+
+    p: PlantParams
+    problem: TuningProblem
+
+    def __call__(self, v: np.ndarray) -> float:
+        return objective(self.p, self.problem, self.problem.weights(np.asarray(v)))
+
+
+MapLike = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
+"""``map(func, iterable)``: how SciPy's ``workers`` argument evaluates a population (e.g. a Dask engine)."""
+
+
+def tune(p: PlantParams, problem: TuningProblem, map: MapLike | None = None) -> TuningResult:  # noqa: A002
+    """Minimise :func:`objective` over log-weights by seeded differential evolution.
+
+    Parameters
+    ----------
+    p, problem
+        The plant and what is tuned.
+    map
+        A map-like callable that evaluates each generation's population
+        (:class:`study.campaign.Engine` runs it on a Dask cluster).  It needs
+        ``problem.updating == "deferred"`` (SciPy evaluates the population at
+        once only then); the result is the same as with the serial built-in
+        ``map`` for the same seed, since the evaluations are pure.
+    """
+    if map is not None and problem.updating != "deferred":
+        raise ValueError("a parallel map evaluates whole generations: use TuningProblem(updating='deferred') "
+                         "(the stored tuned weights come from updating='immediate', which evaluates one at a time)")
     count = 0
     start = time.perf_counter()
+    fn = Objective(p, problem)
 
     def cost(v: np.ndarray) -> float:
         nonlocal count
         count += 1
-        return objective(p, problem, problem.weights(v))
+        return fn(v)
+
+    def counted_map(func: Callable[[Any], Any], items: Iterable[Any]) -> list[Any]:
+        nonlocal count
+        items = list(items)
+        count += len(items)
+        return list(map(func, items))  # type: ignore[misc]
 
     lo, hi = problem.log10_bounds
     best = {"J": math.inf}
@@ -143,7 +189,7 @@ def tune(p: PlantParams, problem: TuningProblem) -> TuningResult:
         log.info("%s on %s: best J = %.4f after %d evaluations", problem.controller, "+".join(problem.surfaces), best["J"], count)
 
     out = differential_evolution(
-        cost,
+        fn if map is not None else cost,
         bounds=[(lo, hi)] * problem.dimension,
         seed=problem.seed,
         maxiter=problem.maxiter,
@@ -151,9 +197,10 @@ def tune(p: PlantParams, problem: TuningProblem) -> TuningResult:
         tol=0.0,
         atol=0.0,
         polish=False,
-        updating="immediate",
+        updating=problem.updating,
         init="sobol",
         callback=progress,
+        workers=counted_map if map is not None else 1,
     )
     w = problem.weights(out.x)
     return TuningResult(problem, w, float(out.fun), count, time.perf_counter() - start)
