@@ -1,14 +1,19 @@
-"""Figures and PDF of the robust-stability study (``reports/out/robust_study.pdf``).
+"""The robust-stability report (``reports/out/robust_study.pdf``), rendered from its bundle alone.
 
-Computation lives in :mod:`study.robust_study` and :mod:`twr.robust`; this
-module only draws and writes.
+The bundle (written by ``nox -s robust_study``): ``certificates.json`` (records
+and metadata), ``certificates.npz`` (each certificate's matrices by id and each
+closed-loop family), ``analysis.json`` (eigenvalue structure, simulated
+recoveries), ``sweep.npz`` (eigenvalues over k) and ``session.json`` (wall
+clock, provenance).  This module reads those files and draws; it computes
+nothing that a figure or sentence states beyond plotting geometry.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import matplotlib
 
@@ -16,17 +21,123 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from reports import style  # noqa: E402
+from reports.bundle import read_json, read_series  # noqa: E402
 from reports.pdf import Report  # noqa: E402
-from twr.robust.uncertainty import ICE_SLOPE  # noqa: E402
 from twr.state import THETA, THETA_DOT  # noqa: E402
 
-if TYPE_CHECKING:
-    from study.robust_study import ControllerAnalysis
-
-__all__ = ["build_report", "eigen_figure", "interval_figure", "ellipsoid_figure"]
+__all__ = ["render", "eigen_figure", "interval_figure", "ellipsoid_figure"]
 
 K_LEFT, K_RIGHT = 1e-4, 1e6  # where k = 0 and k = inf are drawn on log axes
-COLOURS = {"baseline": "tab:blue", "low_friction": "tab:orange", "reaction_wheel": "tab:green", "robust": "tab:red"}
+
+
+def _k(v: float | None) -> float:
+    return math.inf if v is None else float(v)
+
+
+@dataclass(frozen=True)
+class _Cert:
+    """A saved certificate as the report sees it."""
+
+    k_min: float
+    k_max: float
+    ok: bool
+    value: float | None
+    checks: dict[str, float]
+    matrices: dict[str, np.ndarray]
+
+    @classmethod
+    def of(cls, rec: dict[str, Any], matrices: dict[str, dict[str, np.ndarray]]) -> _Cert:
+        return cls(_k(rec["k_min"]) if rec["k_min"] is not None else 0.0, _k(rec["k_max"]), bool(rec["verified"]),
+                   rec.get("value"), rec.get("checks") or {}, matrices.get(rec["id"], {}))
+
+
+@dataclass(frozen=True)
+class _Family:
+    """The saved quotient family: what the slices need (input maps, slow subspace, coordinates)."""
+
+    T: np.ndarray
+    c: np.ndarray
+    G0: np.ndarray
+    G1: np.ndarray
+    rho: float
+    u_max: np.ndarray
+
+    def input_map(self, k: float) -> np.ndarray:
+        if math.isinf(k):
+            return self.G1
+        w = k * self.rho
+        return (self.G0 + w * self.G1) / (1.0 + w)
+
+    def slow_basis(self) -> np.ndarray:
+        return np.linalg.svd(self.c[None, :])[2][1:].T
+
+
+@dataclass(frozen=True)
+class _Crossing:
+    k: float
+    omega: float
+    kind: str
+    direction: str
+
+
+@dataclass(frozen=True)
+class _Sweep:
+    k: np.ndarray
+    eigenvalues: np.ndarray
+    abscissa: np.ndarray
+    crossings: tuple[_Crossing, ...]
+    abscissa_inf: float
+    slow_eigenvalues: np.ndarray
+
+
+@dataclass
+class _Analysis:
+    """One controller's results, read from the bundle."""
+
+    name: str
+    family: _Family
+    sweep: _Sweep
+    stable: list[tuple[float, float]]
+    certificates: dict[str, _Cert] = field(default_factory=dict)
+    saturation: dict[str, _Cert] = field(default_factory=dict)
+    decay_points: dict[str, _Cert] = field(default_factory=dict)
+    sim_tilt: dict[str, float] = field(default_factory=dict)
+    solves: dict[str, tuple[int, float]] = field(default_factory=dict)
+
+
+def load(bundle_dir: Path) -> tuple[list[_Analysis], dict[str, Any], dict[str, Any]]:
+    """``(analyses, certificates.json, session.json)`` of a robust_study bundle."""
+    doc = read_json(bundle_dir, "certificates.json")
+    session = read_json(bundle_dir, "session.json")
+    mats, _ = read_series(bundle_dir / "certificates.npz")
+    sweeps, _ = read_series(bundle_dir / "sweep.npz")
+    out = []
+    for a in read_json(bundle_dir, "analysis.json"):
+        name = a["controller"]
+        f = mats[f"family.{name}"]
+        fam = _Family(T=f["T"], c=f["c"], G0=f["G0"], G1=f["G1"], rho=float(f["rho"]), u_max=f["u_max"])
+        sw = sweeps[name]
+        slow = np.array([complex(re, im) for re, im in a["slow_eigenvalues"]])
+        sweep = _Sweep(sw["k"], sw["eig_re"] + 1j * sw["eig_im"], sw["abscissa"],
+                       tuple(_Crossing(**c) for c in a["crossings"]), a["abscissa_inf"], slow)
+        solves = {an: (n, session.get("solves", {}).get(name, {}).get(an, {}).get("total_s", float("nan")))
+                  for an, n in a["n_solves"].items()}
+        res = _Analysis(name, fam, sweep, [(lo, _k(hi)) for lo, hi in a["stable"]], sim_tilt=a["sim_tilt_deg"],
+                        solves=solves)
+        for rec in doc["records"]:
+            if rec["controller"] != name:
+                continue
+            an = rec["analysis"]
+            if an in ("quadratic", "popov", "pdlf", "ellipsoid_no_saturation") and rec["verified"]:
+                res.certificates[an] = _Cert.of(rec, mats)
+            elif an == "decay" and rec["verified"]:
+                (res.decay_points if rec.get("surface") else res.certificates).__setitem__(
+                    rec.get("surface") or "decay", _Cert.of(rec, mats))
+            elif an == "saturation_aware":
+                res.saturation[rec["surface"]] = _Cert.of(rec, mats)
+        out.append(res)
+    return out, doc, session
 
 
 def _fmt_k(k: float | None) -> str:
@@ -35,7 +146,7 @@ def _fmt_k(k: float | None) -> str:
     return "0" if k == 0 else f"{k:.4g}"
 
 
-def eigen_figure(results: list[ControllerAnalysis]) -> Any:
+def eigen_figure(results: list[_Analysis], ice_slope: float) -> Any:
     """Real parts of all eigenvalues against ``k`` (one panel per controller)."""
     fig, axes = plt.subplots(len(results), 1, figsize=(7.0, 2.0 * len(results)), sharex=True)
     for ax, res in zip(np.atleast_1d(axes), results, strict=True):
@@ -43,17 +154,17 @@ def eigen_figure(results: list[ControllerAnalysis]) -> Any:
         k = np.where(sw.k == 0, K_LEFT, sw.k)
         re = np.clip(sw.eigenvalues.real, -60, 10)
         ax.plot(k, re, color="0.7", lw=0.6)
-        ax.plot(k, np.clip(sw.abscissa, -60, 10), color=COLOURS.get(res.name, "k"), lw=1.6, label="spectral abscissa")
-        slow = np.clip(np.linalg.eigvals(res.family.A_inf()).real, -60, 10)
+        ax.plot(k, np.clip(sw.abscissa, -60, 10), color=style.color(res.name), lw=1.6, label="spectral abscissa")
+        slow = np.clip(sw.slow_eigenvalues.real, -60, 10)
         ax.plot(np.full_like(slow, K_RIGHT), slow, "k<", ms=4, label="no-slip limit (exact)")
         for c in sw.crossings:
             ax.axvline(c.k, color="r", ls="--", lw=0.8)
             ax.annotate(f"{c.kind} k={c.k:.4g}", (c.k, 5), fontsize=7, color="r")
         ax.axhline(0, color="k", lw=0.5)
-        ax.axvline(ICE_SLOPE, color="tab:cyan", lw=0.6, ls=":")
+        ax.axvline(ice_slope, color="tab:cyan", lw=0.6, ls=":")
         ax.set_xscale("log")
         ax.set_ylabel("Re(eig) 1/s")
-        ax.set_title(res.name, fontsize=9)
+        ax.set_title(style.label(res.name), fontsize=9)
         ax.set_ylim(-60, 10)
     np.atleast_1d(axes)[0].legend(fontsize=7, loc="lower left")
     np.atleast_1d(axes)[-1].set_xlabel("traction slope k (s/m); k=0 drawn at 1e-4, ice dotted")
@@ -61,7 +172,7 @@ def eigen_figure(results: list[ControllerAnalysis]) -> Any:
     return fig
 
 
-def interval_figure(results: list[ControllerAnalysis]) -> Any:
+def interval_figure(results: list[_Analysis], ice_slope: float) -> Any:
     """Certified intervals as bars on a log-k axis."""
     fig, ax = plt.subplots(figsize=(7.0, 0.6 + 0.9 * len(results)))
     analyses = [("eigenvalues", "0.6"), ("quadratic", "tab:blue"), ("popov", "tab:purple"), ("pdlf", "tab:olive")]
@@ -77,19 +188,19 @@ def interval_figure(results: list[ControllerAnalysis]) -> Any:
                 ax.barh(y - 0.18 * j, math.log10(b) - math.log10(a), left=math.log10(a), height=0.16, color=col,
                         label=an if res is results[0] else None)
         ticks.append(y - 0.27)
-        labels.append(res.name)
+        labels.append(style.label(res.name))
         y -= 1.0
     ax.set_yticks(ticks, labels)
     ax.set_xlim(math.log10(K_LEFT), math.log10(K_RIGHT))
     ax.set_xticks(range(-4, 7), ["0"] + [f"1e{e}" for e in range(-3, 6)] + ["inf"])
-    ax.axvline(math.log10(ICE_SLOPE), color="tab:cyan", ls=":", lw=0.8)
+    ax.axvline(math.log10(ice_slope), color="tab:cyan", ls=":", lw=0.8)
     ax.set_xlabel("traction slope k (s/m)")
     ax.legend(fontsize=7, loc="lower right", ncol=4)
     fig.tight_layout()
     return fig
 
 
-def ellipsoid_figure(results: list[ControllerAnalysis]) -> Any:
+def ellipsoid_figure(results: list[_Analysis]) -> Any:
     """Slices of the saturation-free invariant ellipsoids in (theta, theta_dot) against simulated recoveries."""
     fig, axes = plt.subplots(1, len(results), figsize=(7.0, 2.4))
     for ax, res in zip(np.atleast_1d(axes), results, strict=True):
@@ -109,7 +220,7 @@ def ellipsoid_figure(results: list[ControllerAnalysis]) -> Any:
             circ = np.vstack([np.cos(ang), np.sin(ang)])
             L = np.linalg.cholesky(np.linalg.inv(Ps / rho))
             pts = L @ circ
-            ax.plot(np.degrees(pts[0]), np.degrees(pts[1]), color=COLOURS.get(res.name, "k"), label="no-saturation ellipsoid")
+            ax.plot(np.degrees(pts[0]), np.degrees(pts[1]), color=style.color(res.name), label="no-saturation ellipsoid")
         for s, mk in zip(res.sim_tilt, ("o", "s", "^", "v"), strict=False):
             ax.plot(res.sim_tilt[s], 0.0, mk, ms=5, mfc="none", color="k", label=f"sim: {s}")
         for s, ls in zip(res.saturation, (":", "--", "-."), strict=False):
@@ -120,7 +231,7 @@ def ellipsoid_figure(results: list[ControllerAnalysis]) -> Any:
                     pts = np.linalg.cholesky(np.linalg.inv(Ps)) @ np.vstack([np.cos(np.linspace(0, 2 * np.pi, 200)),
                                                                            np.sin(np.linspace(0, 2 * np.pi, 200))])
                     ax.plot(np.degrees(pts[0]), np.degrees(pts[1]), ls=ls, color="0.4", lw=0.8, label=f"Hu-Lin {s}")
-        ax.set_title(res.name, fontsize=8)
+        ax.set_title(style.label(res.name), fontsize=8)
         ax.set_xlabel("theta0 (deg)", fontsize=7)
         ax.tick_params(labelsize=6)
     np.atleast_1d(axes)[0].set_ylabel("theta_dot0 (deg/s)", fontsize=7)
@@ -141,7 +252,7 @@ def _slice(P: np.ndarray, fam: Any, surface: str) -> np.ndarray | None:
     return Ps if np.all(np.linalg.eigvalsh(Ps) > 0) else None
 
 
-def _recovery_sentence(results: list[ControllerAnalysis]) -> str:
+def _recovery_sentence(results: list[_Analysis]) -> str:
     rob = next((r for r in results if r.name == "robust"), None)
     if rob is None:
         return ""
@@ -159,9 +270,11 @@ def _rec(doc: dict[str, Any], controller: str, analysis: str) -> dict[str, Any] 
     return None
 
 
-def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: Path) -> Path:
-    """Write the PDF atomically."""
+def render(bundle_dir: Path) -> Report:
+    """The robust_study report from its bundle directory alone."""
+    results, doc, session = load(Path(bundle_dir))
     meta = doc["metadata"]
+    ice_slope = meta["ice_slope"]
     rep = Report("Robust stability over friction uncertainty",
                  f"configuration {meta['configuration']}; commit {meta['git_commit']}; {'quick' if meta['quick'] else 'full'} run")
     rep.heading("Summary")
@@ -170,7 +283,7 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
                   "certificate is re-verified in NumPy; the sections below explain each method.")
     rows = []
     for res in results:
-        def iv(an: str, res: ControllerAnalysis = res) -> str:
+        def iv(an: str, res: _Analysis = res) -> str:
             c = res.certificates.get(an)
             return "none" if c is None else f"[{_fmt_k(c.k_min)}, {_fmt_k(c.k_max)}]"
 
@@ -178,7 +291,7 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         e = res.certificates.get("ellipsoid_no_saturation")
         sat = "/".join("-" if not c.ok else f"{c.value:.1f}" for c in res.saturation.values())
         sim = "/".join(f"{res.sim_tilt[s]:.1f}" for s in res.sim_tilt)
-        rows.append([res.name, "; ".join(f"[{_fmt_k(lo)}, {_fmt_k(hi)}]" for lo, hi in res.stable), iv("quadratic"),
+        rows.append([style.label(res.name), "; ".join(f"[{_fmt_k(lo)}, {_fmt_k(hi)}]" for lo, hi in res.stable), iv("quadratic"),
                      iv("popov"), iv("pdlf"),
                      "-" if d is None or d.value is None else f"{d.value:.3g} (bound {d.checks.get('eigenvalue_bound', float('nan')):.3g})",
                      "-" if e is None or not e.ok else f"{e.value:.2f}", sat, sim])
@@ -210,13 +323,13 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "The characteristic polynomial is D(s) - k N(s). A crossing of the imaginary axis at s = jw needs D(jw)/N(jw) real: "
         "the real roots of Im(D(jw) conj N(jw)) give the candidate k, refined by Brent's method on the spectral abscissa "
         "and kept where it changes sign.")
-    rep.figure(eigen_figure(results), "Real parts of the closed-loop eigenvalues on the quotient against the traction slope. "
+    rep.figure(eigen_figure(results, ice_slope), "Real parts of the closed-loop eigenvalues on the quotient against the traction slope. "
                "Dashed red: exact crossings; triangles at the right edge: the exact no-slip limit.")
     rows = []
     for res in results:
         cr = "; ".join(f"{c.kind} at k = {c.k:.6g} ({c.direction}, w = {c.omega:.3g} rad/s)" for c in res.sweep.crossings) or "none"
         st = "; ".join(f"[{_fmt_k(lo)}, {_fmt_k(hi)}]" for lo, hi in res.stable) or "none"
-        rows.append([res.name, cr, st, f"{res.sweep.abscissa_inf:.4g}"])
+        rows.append([style.label(res.name), cr, st, f"{res.sweep.abscissa_inf:.4g}"])
     rep.table(["controller", "crossings", "Hurwitz for k in", "abscissa at no-slip"], rows,
               "Exact stability boundaries in k (s/m).", col_widths=[1.2, 3, 2, 1])
     rep.heading("Certified intervals")
@@ -233,11 +346,11 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "V = z<sup>T</sup>P z + 2q int psi adds the multiplier q >= 0; one block LMI per sector, and the no-slip end is strict "
         "because q c<sup>T</sup>b < 0. <b>Parameter-dependent Lyapunov function.</b> P(k) = P<sub>0</sub> + k P<sub>1</sub> for a "
         "constant unknown k, with multi-convexity (P<sub>1</sub> b = mu c, mu >= 0) so the vertices suffice; finite k only.")
-    rep.figure(interval_figure(results), "Certified intervals on a log-k axis (k = 0 at the left edge, no-slip at the right "
+    rep.figure(interval_figure(results, ice_slope), "Certified intervals on a log-k axis (k = 0 at the left edge, no-slip at the right "
                "edge). Grey: exact Hurwitz range; ice dotted.")
     rows = []
     for res in results:
-        row = [res.name, "; ".join(f"[{_fmt_k(lo)}, {_fmt_k(hi)}]" for lo, hi in res.stable)]
+        row = [style.label(res.name), "; ".join(f"[{_fmt_k(lo)}, {_fmt_k(hi)}]" for lo, hi in res.stable)]
         for an in ("quadratic", "popov", "pdlf"):
             c = res.certificates.get(an)
             row.append("none" if c is None else f"[{_fmt_k(c.k_min)}, {_fmt_k(c.k_max)}]")
@@ -258,11 +371,11 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
     rows = []
     for res in results:
         d = res.certificates.get("decay")
-        rows.append([res.name, "-" if d is None else f"[{_fmt_k(d.k_min)}, {_fmt_k(d.k_max)}]",
+        rows.append([style.label(res.name), "-" if d is None else f"[{_fmt_k(d.k_min)}, {_fmt_k(d.k_max)}]",
                      "-" if d is None or d.value is None else f"{d.value:.4g}",
                      "-" if d is None else f"{d.checks.get('eigenvalue_bound', float('nan')):.4g}"])
         for s, dp in res.decay_points.items():
-            rows.append([res.name, f"{s} (k = {_fmt_k(dp.k_min)})", "-" if dp.value is None else f"{dp.value:.4g}",
+            rows.append([style.label(res.name), f"{s} (k = {_fmt_k(dp.k_min)})", "-" if dp.value is None else f"{dp.value:.4g}",
                          f"{dp.checks.get('eigenvalue_bound', float('nan')):.4g}"])
     rep.table(["controller", "interval", "certified decay (1/s)", "eigenvalue bound (1/s)"], rows,
               "Certified decay rates: on the largest quadratic interval (it tends to zero as the interval approaches the "
@@ -286,7 +399,7 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "linear_ice (mu = 0.195 v<sub>r</sub>) as well as on the ice curve of Eq. 2, whose traction peaks and then falls.")
     rows = []
     for res in results:
-        row = [res.name]
+        row = [style.label(res.name)]
         for s in res.saturation:
             c = res.saturation[s]
             row.append("not certified" if not c.ok else f"{c.value:.2f}{' (10 deg certified)' if c.value >= 10 else ''}")
@@ -301,7 +414,7 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
     rows = []
     for res in results:
         e = res.certificates.get("ellipsoid_no_saturation")
-        rows.append([res.name, "-" if e is None or not e.ok else f"{e.value:.2f}",
+        rows.append([style.label(res.name), "-" if e is None or not e.ok else f"{e.value:.2f}",
                      "-" if e is None else f"[{_fmt_k(e.k_min)}, {_fmt_k(e.k_max)}]"] +
                     [f"{res.sim_tilt[s]:.1f}" for s in res.sim_tilt])
     rep.table(["controller", "certified no-saturation tilt (deg)", "for k in"] + [f"sim {s} (deg)" for s in results[0].sim_tilt],
@@ -315,7 +428,7 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
         "eigenvector a fixed steady roll q (Q q = sigma q, Y q = sigma u*, both linear), so the quotient by q is the same for "
         "every k. A guaranteed cost int |C z|<sup>2</sup> + |R<sup>1/2</sup>u|<sup>2</sup> <= 1/cost_scale (tilt per 10 deg, "
         "tilt rate per rad/s, currents per 5 A), the current limits on the ellipsoid, and the rest tilt inside it; the tilt is "
-        f"maximised. Design tilt {rd['tilt_deg']:.2f} deg ({rd['status']}, {rd['solve_time_s'] * 1e3:.0f} ms), recomputed in "
+        f"maximised. Design tilt {rd['tilt_deg']:.2f} deg ({rd['status']}, {session['robust_design_solve_time_s'] * 1e3:.0f} ms), recomputed in "
         "NumPy from the design solution for the returned gain (Q_bar > 0, the k = 0 vertex block, the no-slip end, the "
         f"currents on the ellipsoid: {'all verified' if rd.get('verified') else 'NOT verified'}); the gain is then "
         "re-analysed by the same independent path as the LQRs (tables above). " + _recovery_sentence(results))
@@ -360,7 +473,14 @@ def build_report(results: list[ControllerAnalysis], doc: dict[str, Any], path: P
     rows = []
     for res in results:
         for an, (n, t) in res.solves.items():
-            rows.append([res.name, an, n, f"{t:.3f}", f"{1e3 * t / max(n, 1):.1f}"])
+            rows.append([style.label(res.name), an, n, f"{t:.3f}", f"{1e3 * t / max(n, 1):.1f}"])
     rep.table(["controller", "analysis", "solves", "total solve time (s)", "per solve (ms)"], rows, "Solver effort of the bisections.")
-    rep.paragraph(f"Whole study wall time (before the PDF): {meta['wall_time_s']:.1f} s. Versions: {meta['versions']}.", small=True)
-    return rep.write(path)
+    prov = session["provenance"]
+    rep.heading("Provenance")
+    rep.paragraph(
+        f"Commit {prov['git_commit']}, created {prov['created_utc']} (UTC), Python {prov['python']} on {prov['platform']}; "
+        f"{session['cpu_count']} cores, load average {', '.join(f'{v:.2f}' for v in session['load_average'])} at the end. "
+        f"Whole study wall time (before the PDF): {session['wall_s_before_report']:.1f} s. Versions: "
+        + ", ".join(f"{k} {v}" for k, v in prov["versions"].items() if v) + ". Re-check every certificate from the files "
+        "alone with <i>python -m twr.robust.verify reports/out/robust_study</i>.", small=True)
+    return rep

@@ -10,9 +10,14 @@ For each controller (the three LQRs of the paper and the LMI design
 - the largest certified saturation-free initial tilt (invariant ellipsoid)
   next to the largest tilt recovered in nonlinear simulation (bisection).
 
-Writes, atomically: ``reports/out/robust_study.pdf`` and
-``reports/out/robust_study/certificates.json`` (one record per controller and
-analysis).  ``--quick`` uses coarser bisections and shorter simulations.
+Publishes, atomically, the bundle ``reports/out/robust_study/``:
+``certificates.json`` (one record per controller and analysis, each
+certificate with an ``id``), ``certificates.npz`` (every certificate's
+matrices and each closed-loop family, so that ``python -m twr.robust.verify
+reports/out/robust_study`` re-checks them from the files alone),
+``analysis.json`` and ``sweep.npz`` (what the figures draw), ``session.json``
+(wall clock, provenance) and ``robust_study.pdf`` rendered from those files.
+``--quick`` uses coarser bisections and shorter simulations.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -28,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from study.io import clean_json, staged_outputs, write_json
+from study.io import OutputError, check_output_dir, clean_json, publishing, render_pdf, write_json, write_series
 from study.provenance import provenance
 from study.recovery import RECOVERED_WITHIN_DEG, largest_recovered_tilt
 from twr.controller import LinearStateFeedback
@@ -165,18 +171,48 @@ def _surface_k(surface: str) -> float:
     return sim_surface(surface).traction_slope
 
 
-def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
-    """The ``certificates.json`` records of one controller."""
+_TIMING_KEYS = ("solve_time_s", "bisection_solve_time_s")
+
+
+def _with_id(rec: dict[str, Any], cid: str, timings: dict[str, dict[str, float]]) -> dict[str, Any]:
+    """``rec`` with its certificate id; wall-clock entries move to ``timings`` (session.json), out of the results."""
+    rec["id"] = cid
+    t = {k: rec.pop(k) for k in _TIMING_KEYS if k in rec}
+    t = {k: v for k, v in t.items() if v is not None}
+    if t:
+        timings[cid] = t
+    return rec
+
+
+def certificate_records(res: ControllerAnalysis, timings: dict[str, dict[str, float]] | None = None
+                        ) -> tuple[list[dict[str, Any]], dict[str, dict[str, np.ndarray]]]:
+    """The ``certificates.json`` records of one controller and the matrices behind them, by certificate id.
+
+    Every record of a certificate has an ``id``; ``certificates.npz`` holds its
+    matrices under that id and the closed-loop family under ``family.<controller>``,
+    so ``python -m twr.robust.verify`` can re-check it from the files alone.
+    Solve times go to ``timings`` (wall clock is not a result).
+    """
+    timings = {} if timings is None else timings
     recs: list[dict[str, Any]] = []
-    for lo, hi in res.stable:
-        recs.append({"controller": res.name, "analysis": "eigenvalues", "k_min": lo, "k_max": None if math.isinf(hi) else hi,
-                     "max_tilt_deg": None, "verified": True, "solve_time_s": None,
-                     "note": "Hurwitz on this interval (exact boundaries); not a certificate for time-varying k"})
+    mats: dict[str, dict[str, np.ndarray]] = {f"family.{res.name}": res.family.arrays()}
+
+    def add(cid: str, rec: dict[str, Any], cert: Certificate | None = None) -> None:
+        recs.append(_with_id(rec, cid, timings))
+        if cert is not None and cert.matrices:
+            mats[cid] = {k: np.asarray(v, float) for k, v in cert.matrices.items()}
+
+    for i, (lo, hi) in enumerate(res.stable):
+        add(f"{res.name}.eigenvalues.{i}", {
+            "controller": res.name, "analysis": "eigenvalues", "k_min": lo, "k_max": None if math.isinf(hi) else hi,
+            "max_tilt_deg": None, "verified": True, "note": "Hurwitz on this interval (exact boundaries); not a certificate "
+            "for time-varying k"})
     for analysis in ("quadratic", "popov", "pdlf", "decay", "ellipsoid_no_saturation"):
+        cid = f"{res.name}.{analysis}"
         cert = res.certificates.get(analysis)
         if cert is None:
-            recs.append({"controller": res.name, "analysis": analysis, "k_min": None, "k_max": None, "max_tilt_deg": None,
-                         "verified": False, "solve_time_s": None, "note": "nothing certified around the anchor"})
+            add(cid, {"controller": res.name, "analysis": analysis, "k_min": None, "k_max": None, "max_tilt_deg": None,
+                      "verified": False, "note": "nothing certified around the anchor"})
             continue
         rec = {"controller": res.name, **cert.record()}
         rec["max_tilt_deg"] = cert.value if analysis == "ellipsoid_no_saturation" else None
@@ -185,21 +221,21 @@ def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
             rec["eigenvalue_bound_per_s"] = cert.checks.get("eigenvalue_bound")
         if analysis in res.solves:
             rec["n_solves"], rec["bisection_solve_time_s"] = res.solves[analysis]
-        recs.append(rec)
+        add(cid, rec, cert)
     for surface, d in res.decay_points.items():
-        rec = {"controller": res.name, "surface": surface, **d.record(), "max_tilt_deg": None,
-               "decay_rate_per_s": d.value, "eigenvalue_bound_per_s": d.checks.get("eigenvalue_bound"),
-               "note": "constant surface: the certified rate approaches -max Re eig"}
-        recs.append(rec)
+        add(f"{res.name}.decay.{surface}", {
+            "controller": res.name, "surface": surface, **d.record(), "max_tilt_deg": None, "decay_rate_per_s": d.value,
+            "eigenvalue_bound_per_s": d.checks.get("eigenvalue_bound"),
+            "note": "constant surface: the certified rate approaches -max Re eig"}, d)
     if res.circle:
         inside, below, above = res.circle["inside"], res.circle["below"], res.circle["above"]
         q = res.certificates["quadratic"]
-        recs.append({"controller": res.name, "analysis": "circle", "k_min": q.k_min,
-                     "k_max": None if math.isinf(q.k_max) else q.k_max, "max_tilt_deg": None,
-                     "verified": bool(inside[0]), "solve_time_s": None,
-                     "margin": inside[1], "fails_2pct_below": None if below is None else not below[0],
-                     "fails_2pct_above": None if above is None else not above[0],
-                     "note": "frequency-grid cross-check of the quadratic interval"})
+        add(f"{res.name}.circle", {
+            "controller": res.name, "analysis": "circle", "k_min": q.k_min, "k_max": None if math.isinf(q.k_max) else q.k_max,
+            "max_tilt_deg": None, "verified": bool(inside[0]),
+            "margin": inside[1], "fails_2pct_below": None if below is None else not below[0],
+            "fails_2pct_above": None if above is None else not above[0],
+            "note": "frequency-grid cross-check of the quadratic interval"})
     for surface, cert in res.saturation.items():
         rec = {"controller": res.name, "surface": surface, **cert.record()}
         rec["max_tilt_deg"] = cert.value if cert.ok else None
@@ -207,55 +243,86 @@ def certificate_records(res: ControllerAnalysis) -> list[dict[str, Any]]:
         rec["traction_model"] = "no-slip constraint" if surface == "no_slip" else "linear, mu = k v_r"
         rec["note"] = ("Hu-Lin: saturated linearised loop, linear traction mu = k v_r at constant k "
                        "(null k = no-slip slow system)")
-        recs.append(rec)
+        add(f"{res.name}.saturation_aware.{surface}", rec, cert)
     for surface, tilt in res.sim_tilt.items():
         k = _surface_k(surface)
-        recs.append({"controller": res.name, "analysis": "simulated_max_tilt", "surface": surface,
-                     "k_min": None if math.isinf(k) else k, "k_max": None if math.isinf(k) else k,
-                     "max_tilt_deg": tilt, "verified": None, "solve_time_s": None,
-                     "note": "nonlinear simulation, bisection; null k = no-slip"})
-    return recs
+        add(f"{res.name}.simulated_max_tilt.{surface}", {
+            "controller": res.name, "analysis": "simulated_max_tilt", "surface": surface,
+            "k_min": None if math.isinf(k) else k, "k_max": None if math.isinf(k) else k,
+            "max_tilt_deg": tilt, "verified": None, "note": "nonlinear simulation, bisection; null k = no-slip"})
+    return recs, mats
+
+
+def analysis_record(res: ControllerAnalysis) -> dict[str, Any]:
+    """What the report draws besides the certificates: eigenvalue structure and simulated recoveries."""
+    return {
+        "controller": res.name,
+        "anchor": res.anchor,
+        "stable": [[lo, None if math.isinf(hi) else hi] for lo, hi in res.stable],
+        "crossings": [{"k": c.k, "omega": c.omega, "kind": c.kind, "direction": c.direction} for c in res.sweep.crossings],
+        "abscissa_inf": res.sweep.abscissa_inf,
+        "slow_eigenvalues": [[complex(e).real, complex(e).imag] for e in np.linalg.eigvals(res.family.A_inf())],
+        "sim_tilt_deg": res.sim_tilt,
+        "n_solves": {an: n for an, (n, _t) in res.solves.items()},
+    }
 
 
 def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFAULT_OUT) -> dict[str, Any]:
-    """Run the study, write the JSON and the PDF, return the JSON document."""
-    from reports.robust_report import build_report
+    """Run the study and publish its bundle and PDF (reports/out/robust_study/); return certificates.json's content.
 
+    The output place is checked and locked before anything is computed.
+    """
     start = time.perf_counter()
-    p = resolve(get_interpretation(configuration))
-    sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
-    gains = {name: design(name, p, tuned_weights(configuration, name)).plant_gain for name in PAPER_CONTROLLERS}
-    rd = robust_design(p, configuration)
-    log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg, rd.solve.status,
-             rd.verified, rd.solve.solve_time_s)
-    gains["robust"] = rd.gain
-    results = [analyse_controller(name, p, G, quick, sim_cfg) for name, G in gains.items()]
-    records = [r for res in results for r in certificate_records(res)]
-    wall = time.perf_counter() - start
-    doc = {
-        "metadata": {
-            **provenance(),
-            "configuration": configuration,
-            "plant": p.as_dict(),
-            "quick": quick,
-            "solver": {"name": "CLARABEL", "settings": SOLVER_SETTINGS},
-            "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
-            "quotient_dimensions": {res.name: res.family.n for res in results},
-            "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
-            "robust_design": {"tilt_deg": rd.tilt_deg, "verified": rd.verified, "checks": dict(rd.checks),
-                              "solve_time_s": rd.solve.solve_time_s, "status": rd.solve.status,
-                              "gain": rd.gain.tolist(), "weights": {k: v for k, v in vars(rd.weights).items()}},
-            "simulation": {"duration_s": sim_cfg.duration_s, "control_rate_hz": sim_cfg.control_rate_hz,
-                           "integrator": sim_cfg.integrator_record(), "recovered_tilt_deg": RECOVERED_WITHIN_DEG},
-            "wall_time_s": wall,
-        },
-        "records": records,
-    }
-    doc = clean_json(doc)
-    with staged_outputs(out_dir, "robust_study") as staging:  # PDF and JSON appear together or not at all
-        build_report(results, doc, staging / "robust_study.pdf")
-        doc["metadata"]["wall_time_s"] = time.perf_counter() - start
-        write_json(staging / "certificates.json", doc)
+    with publishing(out_dir, "robust_study") as bundle:
+        p = resolve(get_interpretation(configuration))
+        sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
+        gains = {name: design(name, p, tuned_weights(configuration, name)).plant_gain for name in PAPER_CONTROLLERS}
+        rd = robust_design(p, configuration)
+        log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg, rd.solve.status,
+                 rd.verified, rd.solve.solve_time_s)
+        gains["robust"] = rd.gain
+        results = [analyse_controller(name, p, G, quick, sim_cfg) for name, G in gains.items()]
+        timings: dict[str, dict[str, float]] = {}
+        records: list[dict[str, Any]] = []
+        matrices: dict[str, dict[str, np.ndarray]] = {}
+        for res in results:
+            r, m = certificate_records(res, timings)
+            records += r
+            matrices.update(m)
+        prov = provenance()
+        doc = clean_json({
+            "metadata": {
+                "git_commit": prov["git_commit"], "versions": prov["versions"],
+                "configuration": configuration, "interpretation": configuration, "ice_slope": ICE_SLOPE,
+                "plant": p.as_dict(),
+                "quick": quick,
+                "solver": {"name": "CLARABEL", "settings": SOLVER_SETTINGS},
+                "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
+                "quotient_dimensions": {res.name: res.family.n for res in results},
+                "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
+                "robust_design": {"tilt_deg": rd.tilt_deg, "verified": rd.verified, "checks": dict(rd.checks),
+                                  "status": rd.solve.status, "gain": rd.gain.tolist(),
+                                  "weights": {k: v for k, v in vars(rd.weights).items()}},
+                "simulation": {"duration_s": sim_cfg.duration_s, "control_rate_hz": sim_cfg.control_rate_hz,
+                               "integrator": sim_cfg.integrator_record(), "recovered_tilt_deg": RECOVERED_WITHIN_DEG},
+            },
+            "records": records,
+        })
+        write_json(bundle / "certificates.json", doc)
+        write_series(bundle / "certificates.npz", matrices, {"note": "certificate matrices by id; family.<controller>: "
+                                                             "the closed-loop family on its quotient"})
+        write_json(bundle / "analysis.json", [analysis_record(res) for res in results])
+        write_series(bundle / "sweep.npz", {res.name: {"k": res.sweep.k, "eig_re": res.sweep.eigenvalues.real,
+                                                       "eig_im": res.sweep.eigenvalues.imag, "abscissa": res.sweep.abscissa}
+                                            for res in results})
+        session = {"provenance": prov, "quick": quick, "configuration": configuration, "timings_s": timings,
+                   "robust_design_solve_time_s": rd.solve.solve_time_s,
+                   "solves": {res.name: {an: {"n": n, "total_s": t} for an, (n, t) in res.solves.items()}
+                              for res in results},
+                   "wall_s_before_report": time.perf_counter() - start,
+                   "cpu_count": os.cpu_count(), "load_average": list(os.getloadavg())}
+        write_json(bundle / "session.json", session)
+        render_pdf("robust_study", bundle)
     log.info("wrote %s and %s (%.1f s)", out_dir / "robust_study.pdf", out_dir / "robust_study" / "certificates.json",
              time.perf_counter() - start)
     return doc
@@ -268,7 +335,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    run(args.configuration, args.quick, args.out)
+    try:
+        get_interpretation(args.configuration)
+        check_output_dir(args.out)
+        run(args.configuration, args.quick, args.out)
+    except KeyError as exc:
+        log.error("%s", exc.args[0])
+        return 2
+    except OutputError as exc:
+        log.error("%s", exc)
+        return 1
     return 0
 
 

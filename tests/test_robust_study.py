@@ -1,30 +1,39 @@
-"""The study's records: JSON schema on one controller, atomic writing."""
+"""The robust study's bundle: records, matrices that re-verify from the files alone, a renderer that reads only them."""
 
 from __future__ import annotations
 
 import json
 import math
+import shutil
 
 import numpy as np
+import pytest
 
-from study.io import clean_json, write_json
-from study.robust_study import analyse_controller, certificate_records
+from reports.bundle import read_series
+from study.io import clean_json, write_series
+from study.robust_study import analyse_controller, certificate_records, run
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
+from twr.robust import verify
 from twr.robust.popov import verify_popov
 from twr.simulate import SimConfig
 
 
-def test_records_schema(tmp_path) -> None:
+def test_records_schema() -> None:
     p = resolve("geared")
     G = design("reaction_wheel", p, tuned_weights("geared", "reaction_wheel")).plant_gain
     res = analyse_controller("reaction_wheel", p, G, quick=True, sim_cfg=SimConfig(duration_s=2.0))
-    recs = clean_json(certificate_records(res))
+    timings: dict = {}
+    recs, mats = certificate_records(res, timings)
+    recs = clean_json(recs)
     analyses = {r["analysis"] for r in recs}
     assert {"quadratic", "popov", "pdlf", "decay", "ellipsoid_no_saturation", "saturation_aware", "simulated_max_tilt"} <= analyses
     for r in recs:
-        assert {"controller", "analysis", "k_min", "k_max", "max_tilt_deg", "verified", "solve_time_s"} <= set(r)
+        assert {"id", "controller", "analysis", "k_min", "k_max", "max_tilt_deg", "verified"} <= set(r)
+        assert "solve_time_s" not in r  # wall clock lives in session.json, not in the results
         assert r["k_max"] is None or math.isfinite(r["k_max"])
+    assert len({r["id"] for r in recs}) == len(recs)
+    assert "reaction_wheel.quadratic" in timings and "family.reaction_wheel" in mats
     # the study's own Popov certificate (plant units, |b| |c| != 1 here) re-verifies through the public check
     pop = res.certificates["popov"]
     assert abs(np.linalg.norm(res.family.b) * np.linalg.norm(res.family.c) - 1.0) > 0.1
@@ -33,6 +42,60 @@ def test_records_schema(tmp_path) -> None:
                         float(pop.matrices["tau"]))[0]
     q = next(r for r in recs if r["analysis"] == "quadratic")
     assert q["verified"] is True and q["k_max"] is None  # certified up to the no-slip limit
-    path = tmp_path / "c.json"
-    write_json(path, {"records": recs})
-    assert json.loads(path.read_text())["records"] == recs
+
+
+@pytest.fixture(scope="module")
+def bundle(tmp_path_factory):
+    out = tmp_path_factory.mktemp("robust_out")
+    run("geared", quick=True, out_dir=out)
+    return out / "robust_study"
+
+
+def test_bundle_has_pdf_and_every_certificate_reverifies(bundle, capsys):
+    assert (bundle / "robust_study.pdf").read_bytes().startswith(b"%PDF")
+    assert (bundle.parent / "robust_study.pdf").resolve() == (bundle / "robust_study.pdf").resolve()
+    results = verify.verify_bundle(bundle)
+    kinds = {r.analysis for r in results}
+    assert {"quadratic", "popov", "pdlf", "decay", "ellipsoid_no_saturation", "saturation_aware"} <= kinds
+    assert all(r.ok for r in results), [r for r in results if not r.ok]
+    assert verify.main([str(bundle)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\nOK") + out.startswith("OK") == len(results)
+
+
+def _copy(bundle, tmp_path):
+    dst = tmp_path / "robust_study"
+    shutil.copytree(bundle, dst)
+    return dst
+
+
+def test_a_perturbed_matrix_is_rejected(bundle, tmp_path):
+    dst = _copy(bundle, tmp_path)
+    mats, meta = read_series(dst / "certificates.npz")
+    P = mats["robust.quadratic"]["P"]
+    w, V = np.linalg.eigh(P)
+    w[0] = -abs(w[0])  # no longer positive definite
+    mats["robust.quadratic"]["P"] = V @ np.diag(w) @ V.T
+    write_series(dst / "certificates.npz", mats, meta)
+    results = {r.id: r for r in verify.verify_bundle(dst)}
+    assert not results["robust.quadratic"].ok
+    assert sum(not r.ok for r in results.values()) == 1
+    assert verify.main([str(dst)]) == 1
+
+
+@pytest.mark.parametrize("field, change", [("k_min", 0.0), ("value", 1.5)])
+def test_a_tampered_record_is_rejected(bundle, tmp_path, field, change):
+    """Widening a certified interval to where the baseline is unstable, or inflating a certified tilt, must fail."""
+    dst = _copy(bundle, tmp_path)
+    doc = json.loads((dst / "certificates.json").read_text())
+    target = "baseline.quadratic" if field == "k_min" else "robust.ellipsoid_no_saturation"
+    rec = next(r for r in doc["records"] if r["id"] == target)
+    rec[field] = change if field == "k_min" else rec[field] * change
+    (dst / "certificates.json").write_text(json.dumps(doc))
+    results = {r.id: r for r in verify.verify_bundle(dst)}
+    assert not results[target].ok
+    assert verify.main([str(dst)]) == 1
+
+
+def test_unreadable_bundle_exits_2(tmp_path):
+    assert verify.main([str(tmp_path)]) == 2

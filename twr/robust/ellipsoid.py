@@ -30,7 +30,8 @@ from twr.robust.lmi import SolveRecord, solve, sym
 from twr.robust.quadratic import polish_no_slip, verify_quadratic
 from twr.robust.uncertainty import TractionFamily
 
-__all__ = ["no_saturation_ellipsoid", "certified_tilt", "saturation_aware", "BACKOFF"]
+__all__ = ["no_saturation_ellipsoid", "certified_tilt", "verify_no_saturation", "saturation_aware",
+           "verify_saturation_aware", "BACKOFF"]
 
 BACKOFF = 0.98
 """Two-stage solves keep this fraction of the largest tilt and maximise the margin instead."""
@@ -77,11 +78,18 @@ def no_saturation_ellipsoid(fam: TractionFamily, k1: float, k2: float) -> Certif
     P = 0.5 * (P + P.T)
     if math.isinf(k2):
         P = polish_no_slip(P, fam.b, fam.c)
+    ok, checks, tilt = verify_no_saturation(fam, k1, k2, P)
+    checks["tilt_solver_deg"] = math.degrees(float(th.value))
+    return Certificate("ellipsoid_no_saturation", k1, k2, True, ok, {"P": P}, value=tilt, solve=rec, checks=checks)
+
+
+def verify_no_saturation(fam: TractionFamily, k1: float, k2: float, P: np.ndarray) -> tuple[bool, dict[str, float], float]:
+    """NumPy check of a saturation-free invariant ellipsoid: ``(ok, margins, certified tilt in deg)``."""
     lyap = verify_quadratic(fam, P, k1, k2)
+    if not lyap.verified:
+        return False, dict(lyap.checks), 0.0
     tilt = certified_tilt(fam, P, k1, k2)
-    checks = dict(lyap.checks, tilt_solver_deg=math.degrees(float(th.value)))
-    return Certificate("ellipsoid_no_saturation", k1, k2, True, lyap.verified and tilt > 0, {"P": P},
-                       value=math.degrees(tilt), solve=rec, checks=checks)
+    return tilt > 0, dict(lyap.checks), math.degrees(tilt)
 
 
 def _saturated_loop(fam: TractionFamily, k: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -116,13 +124,10 @@ def saturation_aware(fam: TractionFamily, k: float) -> Certificate:
     conditions are LMIs; the rest tilt inside ``E`` is maximised.  ``value`` is
     the tilt in degrees, recomputed in NumPy from ``P`` and ``H``.
     """
-    from itertools import product
-
-    from twr.robust.verify import check_lyapunov, check_positive_definite
-
     Ap, B, G, e = _saturated_loop(fam, k)
     n = Ap.shape[0]
-    used = [j for j in range(2) if np.linalg.norm(G[j]) > 0]
+    used, verts = _vertex_inputs(G)
+
     def build(th_fixed: float | None) -> tuple[cp.Problem, cp.Variable, cp.Variable, cp.Variable]:
         Q = cp.Variable((n, n), symmetric=True)
         Z = cp.Variable((2, n))
@@ -142,12 +147,6 @@ def saturation_aware(fam: TractionFamily, k: float) -> Certificate:
         return cp.Problem(cp.Maximize(eps), cons), Q, Z, th
 
     scale = max(np.linalg.norm(Ap + B @ G, 2), 1.0)
-    verts = []
-    for bits in product((0, 1), repeat=len(used)):
-        D = np.zeros((2, 2))
-        for j, bit in zip(used, bits, strict=True):
-            D[j, j] = bit
-        verts.append((D, np.diag([1.0 if j in used else 0.0 for j in range(2)]) - D))
     # stage 1: the largest tilt; stage 2: back off by BACKOFF and maximise the Lyapunov margin,
     # so that the certificate is interior and survives the NumPy check
     prob, Q, Z, th = build(None)
@@ -164,6 +163,39 @@ def saturation_aware(fam: TractionFamily, k: float) -> Certificate:
     P = np.linalg.inv(Qv)
     P = 0.5 * (P + P.T)
     H = Z.value @ P
+    ok, checks, tilt = verify_saturation_aware(fam, k, P, H)
+    checks["tilt_solver_deg"] = math.degrees(float(th.value))
+    return Certificate("saturation_aware", kk, kk, True, bool(ok), {"P": P, "H": H}, value=tilt,
+                       solve=rec, checks=checks)
+
+
+def _vertex_inputs(G: np.ndarray) -> tuple[list[int], list[tuple[np.ndarray, np.ndarray]]]:
+    """The used inputs and every 0/1 diagonal ``(D, I_used - D)`` of the saturation polytope."""
+    from itertools import product
+
+    used = [j for j in range(2) if np.linalg.norm(G[j]) > 0]
+    verts = []
+    for bits in product((0, 1), repeat=len(used)):
+        D = np.zeros((2, 2))
+        for j, bit in zip(used, bits, strict=True):
+            D[j, j] = bit
+        verts.append((D, np.diag([1.0 if j in used else 0.0 for j in range(2)]) - D))
+    return used, verts
+
+
+def verify_saturation_aware(fam: TractionFamily, k: float, P: np.ndarray, H: np.ndarray) -> tuple[bool, dict[str, float], float]:
+    """NumPy check of a Hu-Lin certificate ``(P, H)`` at a constant surface ``k``: ``(ok, margins, tilt in deg)``.
+
+    ``P > 0``, the Lyapunov inequality at every vertex ``A_p + B (D G + (I - D) H)``
+    with the margins of :mod:`twr.robust.verify`; the tilt is recomputed from
+    ``P`` and ``H`` (``|h_j z| <= i_max_j`` on the level set).
+    """
+    from twr.robust.verify import check_lyapunov, check_positive_definite
+
+    Ap, B, G, e = _saturated_loop(fam, k)
+    P = 0.5 * (np.asarray(P, float) + np.asarray(P, float).T)
+    H = np.asarray(H, float)
+    used, verts = _vertex_inputs(G)
     checks: dict[str, float] = {}
     pd = check_positive_definite(P)
     ok = pd.ok
@@ -172,8 +204,8 @@ def saturation_aware(fam: TractionFamily, k: float) -> Certificate:
         chk = check_lyapunov(Ap + B @ (D @ G + Iu @ H), P)
         checks[f"vertex_{i}"] = chk.margin
         ok &= chk.ok
-    rho = min([1.0] + [fam.u_max[j] ** 2 / float(H[j] @ Qv @ H[j]) for j in used])
-    tilt = math.sqrt(rho / float(e @ P @ e))
-    checks["tilt_solver_deg"] = math.degrees(float(th.value))
-    return Certificate("saturation_aware", kk, kk, True, bool(ok), {"P": P, "H": H}, value=math.degrees(tilt),
-                       solve=rec, checks=checks)
+    if not pd.ok:
+        return False, checks, 0.0
+    Q = np.linalg.inv(P)
+    rho = min([1.0] + [fam.u_max[j] ** 2 / float(H[j] @ Q @ H[j]) for j in used])
+    return bool(ok), checks, math.degrees(math.sqrt(rho / float(e @ P @ e)))

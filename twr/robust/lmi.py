@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import cvxpy as cp
-import numpy as np
 
 __all__ = ["SOLVER_SETTINGS", "SolveRecord", "solve", "sym"]
 
@@ -60,9 +59,3 @@ def solve(problem: cp.Problem) -> SolveRecord:
 def sym(M: cp.Expression) -> cp.Expression:
     """``(M + M^T) / 2``: tells cvxpy a matrix expression is symmetric."""
     return 0.5 * (M + M.T)
-
-
-def value(x: cp.Variable | cp.Expression) -> np.ndarray:
-    """The solved value as a float array (symmetrised if square)."""
-    v = np.asarray(x.value, dtype=float)
-    return v

@@ -43,7 +43,6 @@ import numpy as np
 import scipy.linalg as sl
 
 from twr.controller import LinearStateFeedback
-from twr.interpretation import get_interpretation, resolve
 from twr.params import PlantParams
 from twr.robust.lmi import SolveRecord, solve, sym
 from twr.robust.uncertainty import plant_family
@@ -276,8 +275,3 @@ def verify_design(A0: np.ndarray, b: np.ndarray, c: np.ndarray, B: np.ndarray, T
 def robust_controller_factory(configuration: str, plant: PlantParams) -> LinearStateFeedback:
     """A :data:`study.runner.ControllerFactory`: the ``robust`` controller for a configuration."""
     return robust_design(plant, configuration).feedback()
-
-
-def robust_for(configuration: str = "geared") -> RobustDesign:
-    """The robust design for a named configuration of Table 1."""
-    return robust_design(resolve(get_interpretation(configuration)), configuration)

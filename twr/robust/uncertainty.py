@@ -44,14 +44,15 @@ import numpy as np
 import scipy.linalg as sl
 
 from twr.dynamics import state_derivative
+from twr.friction import ICE
 from twr.params import PlantParams
 from twr.state import N_STATES, PHI_DOT, THETA
 from twr.surfaces import Surface
 
 __all__ = ["PlantFamily", "TractionFamily", "plant_family", "closed_loop_family", "traction_family", "ICE_SLOPE"]
 
-ICE_SLOPE = 0.3 * 2.45 - 0.27 * 2.0
-"""``C1 A1 - C2 A2`` = 0.195 s/m: the ice curve's slope at ``v_r = 0`` (Eq. 2, Sec. 2.3)."""
+ICE_SLOPE = ICE.slope_at_zero
+"""``C1 A1 - C2 A2`` = 0.195 s/m: the ice curve's slope at ``v_r = 0`` (Eq. 2, Sec. 2.3), from :data:`twr.friction.ICE`."""
 
 _NULL_RTOL = 1e-9
 
@@ -220,6 +221,25 @@ class TractionFamily:
             return self.G1
         w = k * self.rho
         return (self.G0 + w * self.G1) / (1.0 + w)
+
+    _ARRAYS = ("A0", "b", "c", "T", "V0", "G", "G0", "G1", "u_max")
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every matrix of the family as plain arrays (for a bundle; :meth:`from_arrays` reads them back)."""
+        out = {k: np.asarray(getattr(self, k), float) for k in self._ARRAYS}
+        out["rho"] = np.array(self.rho)
+        out.update({f"plant_{k}": np.asarray(getattr(self.plant, k), float) for k in ("A0", "b", "c", "B")})
+        return out
+
+    @classmethod
+    def from_arrays(cls, name: str, arrays: dict[str, np.ndarray]) -> TractionFamily:
+        """The family saved by :meth:`arrays` (a missing matrix names itself)."""
+        missing = [k for k in (*cls._ARRAYS, "rho", "plant_A0", "plant_b", "plant_c", "plant_B") if k not in arrays]
+        if missing:
+            raise KeyError(f"family {name!r} lacks {missing}")
+        plant = PlantFamily(**{k: np.asarray(arrays[f"plant_{k}"], float) for k in ("A0", "b", "c", "B")})
+        return cls(name=name, **{k: np.asarray(arrays[k], float) for k in cls._ARRAYS}, rho=float(arrays["rho"]),
+                   plant=plant)
 
     def initial_state(self, tilt_rad: float = 1.0) -> np.ndarray:
         """Quotient coordinates of the rest state with tilt ``tilt_rad`` (``theta`` is state 1 of a plant)."""

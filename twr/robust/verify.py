@@ -21,10 +21,12 @@ holds exactly for every ``k <= k1 + 2 lambda m / |e|^2`` (reported as
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-__all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "check_lyapunov", "check_negative", "check_no_slip_end"]
+__all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "check_lyapunov", "check_negative",
+           "check_no_slip_end", "Recheck", "recheck_record", "verify_bundle", "main"]
 
 REL_MARGIN = 1e-9
 K_VERIFIED_MIN = 1e12
@@ -89,3 +91,129 @@ def check_no_slip_end(A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarra
     ok = bool(lam > 0 and m > 0 and k_ver >= K_VERIFIED_MIN and slow < 0)
     return Check(ok=ok, margin=min(m, -slow), detail={"lambda": lam, "residual": float(np.sqrt(enorm2)),
                                                         "k_verified": float(k_ver), "slow_lambda_max": slow})
+
+
+# --------------------------------------------------------------------------- #
+# re-checking a saved bundle: ``python -m twr.robust.verify reports/out/robust_study``
+# --------------------------------------------------------------------------- #
+
+CERTIFICATES_JSON = "certificates.json"
+CERTIFICATES_NPZ = "certificates.npz"
+CERTIFICATE_ANALYSES = ("quadratic", "decay", "popov", "pdlf", "ellipsoid_no_saturation", "saturation_aware")
+"""Records of these analyses carry matrices that certify them; the others (eigenvalues, circle, simulation) do not."""
+TILT_RTOL = 1e-6
+"""Relative tolerance between a recorded certified tilt and the one recomputed from the saved matrices."""
+
+
+@dataclass(frozen=True)
+class Recheck:
+    """The outcome of re-checking one saved certificate from its files."""
+
+    id: str
+    analysis: str
+    ok: bool
+    detail: str
+
+
+def _load_npz(path: Any) -> dict[str, dict[str, np.ndarray]]:
+    out: dict[str, dict[str, np.ndarray]] = {}
+    with np.load(path, allow_pickle=False) as z:
+        for key in z.files:
+            if key == "metadata":
+                continue
+            group, _, name = key.partition("|")
+            out.setdefault(group, {})[name] = np.asarray(z[key])
+    return out
+
+
+def recheck_record(rec: dict[str, Any], matrices: dict[str, np.ndarray], fam: Any) -> Recheck:
+    """Re-verify one certificate record with its saved matrices on its saved family, in NumPy only."""
+    import math
+
+    from twr.robust.ellipsoid import verify_no_saturation, verify_saturation_aware
+    from twr.robust.pdlf import verify_pdlf
+    from twr.robust.popov import verify_popov
+    from twr.robust.quadratic import verify_quadratic
+
+    an = rec["analysis"]
+    k1 = math.inf if rec.get("k_min") is None else float(rec["k_min"])
+    k2 = math.inf if rec.get("k_max") is None else float(rec["k_max"])
+    span = f"k in [{k1:g}, {k2:g}]"
+    try:
+        if an in ("quadratic", "decay") or (an == "popov" and "q" not in matrices):
+            alpha = float(rec.get("value") or 0.0) if an == "decay" else 0.0
+            ok = verify_quadratic(fam, matrices["P"], k1, k2, alpha).verified
+            detail = span + (f", decay {alpha:.4g} 1/s" if an == "decay" else "")
+        elif an == "popov":
+            ok, _ = verify_popov(fam, k1, k2, matrices["P"], float(matrices["q"]), float(matrices["tau"]))
+            detail = span
+        elif an == "pdlf":
+            ok, _ = verify_pdlf(fam, k1, k2, matrices["P0"], matrices["P1"])
+            detail = span
+        elif an in ("ellipsoid_no_saturation", "saturation_aware"):
+            if an == "saturation_aware":
+                ok, _, tilt = verify_saturation_aware(fam, k1, matrices["P"], matrices["H"])
+            else:
+                ok, _, tilt = verify_no_saturation(fam, k1, k2, matrices["P"])
+            claimed = float(rec.get("value") or 0.0)
+            same = abs(tilt - claimed) <= TILT_RTOL * max(abs(claimed), 1.0)
+            ok = ok and same
+            detail = f"{span}, tilt {tilt:.4f} deg recomputed, {claimed:.4f} deg recorded"
+        else:
+            return Recheck(rec["id"], an, False, f"unknown analysis {an!r}")
+    except (KeyError, ValueError, np.linalg.LinAlgError) as exc:
+        return Recheck(rec["id"], an, False, f"cannot re-check: {type(exc).__name__}: {exc}")
+    return Recheck(rec["id"], an, bool(ok), detail)
+
+
+def verify_bundle(bundle_dir: Any) -> list[Recheck]:
+    """Re-check every certificate that ``certificates.json`` claims as verified, from the files alone."""
+    import json
+    from pathlib import Path
+
+    from twr.robust.uncertainty import TractionFamily
+
+    root = Path(bundle_dir)
+    doc = json.loads((root / CERTIFICATES_JSON).read_text())
+    arrays = _load_npz(root / CERTIFICATES_NPZ)
+    families: dict[str, TractionFamily] = {}
+    out: list[Recheck] = []
+    for rec in doc["records"]:
+        if rec.get("analysis") not in CERTIFICATE_ANALYSES or not rec.get("verified"):
+            continue
+        if "id" not in rec:
+            out.append(Recheck("?", rec["analysis"], False, f"a {rec['analysis']} record of {rec.get('controller')} has no id"))
+            continue
+        name = rec["controller"]
+        if name not in families:
+            families[name] = TractionFamily.from_arrays(name, arrays[f"family.{name}"])
+        if rec["id"] not in arrays:
+            out.append(Recheck(rec["id"], rec["analysis"], False, "its matrices are missing from the bundle"))
+            continue
+        out.append(recheck_record(rec, arrays[rec["id"]], families[name]))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """CLI: one line per certificate; exit 1 if any fails, 2 if the bundle cannot be read."""
+    import argparse
+    import sys
+
+    ap = argparse.ArgumentParser(prog="python -m twr.robust.verify",
+                                 description="Re-check every saved LMI certificate of a robust_study bundle in NumPy.")
+    ap.add_argument("bundle", help="bundle directory, e.g. reports/out/robust_study")
+    args = ap.parse_args(argv)
+    try:
+        results = verify_bundle(args.bundle)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f"cannot read the bundle {args.bundle}: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    for r in results:
+        print(f"{'OK  ' if r.ok else 'FAIL'}  {r.id:<45s} {r.analysis:<24s} {r.detail}")
+    failed = sum(not r.ok for r in results)
+    print(f"{len(results) - failed} of {len(results)} certificates re-verified" + (f"; {failed} FAILED" if failed else ""))
+    return 1 if failed or not results else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
