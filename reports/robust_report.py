@@ -276,7 +276,7 @@ def render(bundle_dir: Path) -> Report:
     meta = doc["metadata"]
     ice_slope = meta["ice_slope"]
     rep = Report("Robust stability over friction uncertainty",
-                 f"configuration {meta['configuration']}; commit {meta['git_commit']}; {'quick' if meta['quick'] else 'full'} run")
+                 f"interpretation {meta['interpretation']}; commit {meta['git_commit']}; {'quick' if meta['quick'] else 'full'} run")
     rep.heading("Summary")
     rep.paragraph("Certified traction-slope intervals k (s/m; inf = the no-slip limit, treated exactly), decay rates and "
                   "initial tilts per controller, next to the exact eigenvalue range and the simulated recoveries. Every "

@@ -1,7 +1,7 @@
 """``nox -s robust_study``: robust stability over friction uncertainty, by LMIs.
 
 For each controller (the three LQRs of the paper and the LMI design
-``robust``) on the main configuration (``geared``):
+``robust``) under the main interpretation (``geared``):
 
 - eigenvalue sweep over the traction slope ``k`` and its exact stability boundaries;
 - largest certified intervals by quadratic stability (with a circle-criterion
@@ -267,17 +267,17 @@ def analysis_record(res: ControllerAnalysis) -> dict[str, Any]:
     }
 
 
-def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFAULT_OUT) -> dict[str, Any]:
+def run(interpretation: str = "geared", quick: bool = False, out_dir: Path = DEFAULT_OUT) -> dict[str, Any]:
     """Run the study and publish its bundle and PDF (reports/out/robust_study/); return certificates.json's content.
 
     The output place is checked and locked before anything is computed.
     """
     start = time.perf_counter()
     with publishing(out_dir, "robust_study") as bundle:
-        p = resolve(get_interpretation(configuration))
+        p = resolve(get_interpretation(interpretation))
         sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
-        gains = {name: design(name, p, tuned_weights(configuration, name)).plant_gain for name in PAPER_CONTROLLERS}
-        rd = robust_design(p, configuration)
+        gains = {name: design(name, p, tuned_weights(interpretation, name)).plant_gain for name in PAPER_CONTROLLERS}
+        rd = robust_design(p, interpretation)
         log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg, rd.solve.status,
                  rd.verified, rd.solve.solve_time_s)
         gains["robust"] = rd.gain
@@ -293,7 +293,7 @@ def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFA
         doc = clean_json({
             "metadata": {
                 "git_commit": prov["git_commit"], "versions": prov["versions"],
-                "configuration": configuration, "interpretation": configuration, "ice_slope": ICE_SLOPE,
+                "interpretation": interpretation, "ice_slope": ICE_SLOPE,
                 "plant": p.as_dict(),
                 "quick": quick,
                 "solver": {"name": "CLARABEL", "settings": SOLVER_SETTINGS},
@@ -315,7 +315,7 @@ def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFA
         write_series(bundle / "sweep.npz", {res.name: {"k": res.sweep.k, "eig_re": res.sweep.eigenvalues.real,
                                                        "eig_im": res.sweep.eigenvalues.imag, "abscissa": res.sweep.abscissa}
                                             for res in results})
-        session = {"provenance": prov, "quick": quick, "configuration": configuration, "timings_s": timings,
+        session = {"provenance": prov, "quick": quick, "interpretation": interpretation, "timings_s": timings,
                    "robust_design_solve_time_s": rd.solve.solve_time_s,
                    "solves": {res.name: {an: {"n": n, "total_s": t} for an, (n, t) in res.solves.items()}
                               for res in results},
@@ -331,14 +331,15 @@ def run(configuration: str = "geared", quick: bool = False, out_dir: Path = DEFA
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="robust_study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="coarser bisections and shorter simulations (CI)")
-    ap.add_argument("--configuration", default="geared", help="interpretation of Table 1 (default: geared)")
+    ap.add_argument("--interpretation", "--configuration", dest="interpretation", default="geared",
+                    help="interpretation of Table 1 (default: geared; --configuration is the older name)")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
-        get_interpretation(args.configuration)
+        get_interpretation(args.interpretation)
         check_output_dir(args.out)
-        run(args.configuration, args.quick, args.out)
+        run(args.interpretation, args.quick, args.out)
     except KeyError as exc:
         log.error("%s", exc.args[0])
         return 2
