@@ -277,7 +277,7 @@ def run(interpretation: str = "geared", quick: bool = False, out_dir: Path = DEF
         p = resolve(get_interpretation(interpretation))
         sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
         gains = {name: design(name, p, tuned_weights(interpretation, name)).plant_gain for name in PAPER_CONTROLLERS}
-        rd = robust_design(p, interpretation)
+        rd = robust_design(p)
         log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg, rd.solve.status,
                  rd.verified, rd.solve.solve_time_s)
         gains["robust"] = rd.gain

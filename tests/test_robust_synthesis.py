@@ -25,7 +25,7 @@ def geared():
 
 @pytest.fixture(scope="module")
 def robust_family(geared):
-    return closed_loop_family(geared, robust_design(geared, "geared").gain, "robust")
+    return closed_loop_family(geared, robust_design(geared).gain, "robust")
 
 
 def test_factory_is_a_controller(geared) -> None:
@@ -43,7 +43,7 @@ def test_saturation_free_tilt_is_certified_and_holds_in_simulation(geared, robus
     e = no_saturation_ellipsoid(robust_family, 0.0, math.inf)
     assert e.ok and e.value > 5.0
     assert certified_tilt(robust_family, e.matrices["P"], 0.0, math.inf) == pytest.approx(math.radians(e.value))
-    ctrl = robust_design(geared, "geared").feedback()
+    ctrl = robust_design(geared).feedback()
     for surface in PAPER_SURFACES:
         r = simulate(geared, get_surface(surface), ctrl, initial_state(0.9 * e.value), SimConfig(duration_s=4.0))
         demanded = np.abs(r.z @ ctrl.gain.T).max(axis=0)
@@ -53,7 +53,7 @@ def test_saturation_free_tilt_is_certified_and_holds_in_simulation(geared, robus
 
 @pytest.mark.parametrize("surface", PAPER_SURFACES)
 def test_recovers_from_ten_degrees(geared, surface: str) -> None:
-    ctrl = robust_design(geared, "geared").feedback()
+    ctrl = robust_design(geared).feedback()
     r = simulate(geared, get_surface(surface), ctrl, initial_state(10.0), SimConfig(duration_s=10.0))
     assert not r.fell
     assert abs(r.theta_deg[-1]) < 0.5
@@ -66,7 +66,7 @@ def test_design_tilt_is_verified_in_numpy(geared) -> None:
     from twr.robust import synthesis as syn
     from twr.robust.uncertainty import plant_family
 
-    d = robust_design(geared, "geared")
+    d = robust_design(geared)
     assert d.verified
     assert d.checks["tilt_verified_deg"] == pytest.approx(d.tilt_deg)
     assert d.tilt_deg == pytest.approx(d.checks["tilt_solver_deg"], rel=1e-4)

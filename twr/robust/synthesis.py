@@ -130,7 +130,7 @@ def _conserved(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=8)
-def robust_design(p: PlantParams, interpretation: str = "geared", weights: SynthesisWeights = SynthesisWeights()) -> RobustDesign:
+def robust_design(p: PlantParams, weights: SynthesisWeights = SynthesisWeights()) -> RobustDesign:
     """Solve the robust synthesis LMI for plant ``p`` (cached)."""
     pf = plant_family(p)
     M = design_coordinates(p)
@@ -272,6 +272,6 @@ def verify_design(A0: np.ndarray, b: np.ndarray, c: np.ndarray, B: np.ndarray, T
     return bool(ok), checks, tilt
 
 
-def robust_controller_factory(interpretation: str, plant: PlantParams) -> LinearStateFeedback:
-    """A :data:`study.runner.ControllerFactory`: the ``robust`` controller for an interpretation."""
-    return robust_design(plant, interpretation).feedback()
+def robust_controller_factory(interpretation: str, plant: PlantParams) -> LinearStateFeedback:  # noqa: ARG001
+    """A :data:`study.extras.ControllerFactory`: the ``robust`` controller (designed on ``plant`` alone)."""
+    return robust_design(plant).feedback()
