@@ -61,6 +61,7 @@ log = logging.getLogger("robust_study")
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "reports" / "out"
 
+
 @dataclass
 class ControllerAnalysis:
     """Everything the study computes for one controller."""
@@ -97,7 +98,9 @@ def sim_surface(name: str) -> Surface:
     return linear_traction_surface(ICE_SLOPE) if name == "linear_ice" else get_surface(name)
 
 
-def simulated_max_tilt(p: PlantParams, ctrl: LinearStateFeedback, surface: str, cfg: SimConfig, tol_deg: float) -> float:
+def simulated_max_tilt(
+    p: PlantParams, ctrl: LinearStateFeedback, surface: str, cfg: SimConfig, tol_deg: float
+) -> float:
     """Largest initial tilt (deg, up to 44) recovered from in nonlinear simulation (:mod:`study.recovery`)."""
     return largest_recovered_tilt(p, sim_surface(surface), ctrl, cfg, tol_deg=tol_deg)
 
@@ -110,16 +113,25 @@ def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, si
     stable = stable_intervals(fam, list(sweep.crossings))
     anchor = _anchor(fam, stable)
     out = ControllerAnalysis(name=name, family=fam, sweep=sweep, stable=stable, anchor=anchor)
-    for analysis, certify in (("quadratic", lambda a, b: quadratic_stability(fam, a, b)),
-                              ("popov", lambda a, b: popov(fam, a, b)),
-                              ("pdlf", lambda a, b: pdlf(fam, a, b, seed=_quadratic_seed(out)))):
+    for analysis, certify in (
+        ("quadratic", lambda a, b: quadratic_stability(fam, a, b)),
+        ("popov", lambda a, b: popov(fam, a, b)),
+        ("pdlf", lambda a, b: pdlf(fam, a, b, seed=_quadratic_seed(out))),
+    ):
         start = time.perf_counter()
         cert, n, t_solve = largest_interval(certify, anchor, rel_tol=rel_tol)
         out.solves[analysis] = (n, t_solve)
         if cert is not None:
             out.certificates[analysis] = cert
-        log.info("%-15s %-9s [%s, %s] (%d solves, %.2f s)", name, analysis, _fmt(cert.k_min) if cert else "-",
-                 _fmt(cert.k_max) if cert else "-", n, time.perf_counter() - start)
+        log.info(
+            "%-15s %-9s [%s, %s] (%d solves, %.2f s)",
+            name,
+            analysis,
+            _fmt(cert.k_min) if cert else "-",
+            _fmt(cert.k_max) if cert else "-",
+            n,
+            time.perf_counter() - start,
+        )
     q = out.certificates.get("quadratic")
     if q is not None:
         inside = circle_criterion(fam, q.k_min, q.k_max)
@@ -128,7 +140,12 @@ def analyse_controller(name: str, p: PlantParams, G: np.ndarray, quick: bool, si
         out.circle = {"inside": inside, "below": beyond_lo, "above": beyond_hi}
         d = decay_rate(fam, q.k_min, q.k_max, rel_tol=rel_tol)
         out.certificates["decay"] = d
-        log.info("%-15s decay     %.4g 1/s (eigenvalue bound %.4g)", name, d.value or 0.0, d.checks.get("eigenvalue_bound", float("nan")))
+        log.info(
+            "%-15s decay     %.4g 1/s (eigenvalue bound %.4g)",
+            name,
+            d.value or 0.0,
+            d.checks.get("eigenvalue_bound", float("nan")),
+        )
         for surface in ("frictionless", "ice"):
             k = _surface_k(surface)
             if spectral_abscissa(fam, k) < 0:
@@ -184,8 +201,9 @@ def _with_id(rec: dict[str, Any], cid: str, timings: dict[str, dict[str, float]]
     return rec
 
 
-def certificate_records(res: ControllerAnalysis, timings: dict[str, dict[str, float]] | None = None
-                        ) -> tuple[list[dict[str, Any]], dict[str, dict[str, np.ndarray]]]:
+def certificate_records(
+    res: ControllerAnalysis, timings: dict[str, dict[str, float]] | None = None
+) -> tuple[list[dict[str, Any]], dict[str, dict[str, np.ndarray]]]:
     """The ``certificates.json`` records of one controller and the matrices behind them, by certificate id.
 
     Every record of a certificate has an ``id``; ``certificates.npz`` holds its
@@ -203,16 +221,34 @@ def certificate_records(res: ControllerAnalysis, timings: dict[str, dict[str, fl
             mats[cid] = {k: np.asarray(v, float) for k, v in cert.matrices.items()}
 
     for i, (lo, hi) in enumerate(res.stable):
-        add(f"{res.name}.eigenvalues.{i}", {
-            "controller": res.name, "analysis": "eigenvalues", "k_min": lo, "k_max": None if math.isinf(hi) else hi,
-            "max_tilt_deg": None, "verified": True, "note": "Hurwitz on this interval (exact boundaries); not a certificate "
-            "for time-varying k"})
+        add(
+            f"{res.name}.eigenvalues.{i}",
+            {
+                "controller": res.name,
+                "analysis": "eigenvalues",
+                "k_min": lo,
+                "k_max": None if math.isinf(hi) else hi,
+                "max_tilt_deg": None,
+                "verified": True,
+                "note": "Hurwitz on this interval (exact boundaries); not a certificate for time-varying k",
+            },
+        )
     for analysis in ("quadratic", "popov", "pdlf", "decay", "ellipsoid_no_saturation"):
         cid = f"{res.name}.{analysis}"
         cert = res.certificates.get(analysis)
         if cert is None:
-            add(cid, {"controller": res.name, "analysis": analysis, "k_min": None, "k_max": None, "max_tilt_deg": None,
-                      "verified": False, "note": "nothing certified around the anchor"})
+            add(
+                cid,
+                {
+                    "controller": res.name,
+                    "analysis": analysis,
+                    "k_min": None,
+                    "k_max": None,
+                    "max_tilt_deg": None,
+                    "verified": False,
+                    "note": "nothing certified around the anchor",
+                },
+            )
             continue
         rec = {"controller": res.name, **cert.record()}
         rec["max_tilt_deg"] = cert.value if analysis == "ellipsoid_no_saturation" else None
@@ -223,33 +259,61 @@ def certificate_records(res: ControllerAnalysis, timings: dict[str, dict[str, fl
             rec["n_solves"], rec["bisection_solve_time_s"] = res.solves[analysis]
         add(cid, rec, cert)
     for surface, d in res.decay_points.items():
-        add(f"{res.name}.decay.{surface}", {
-            "controller": res.name, "surface": surface, **d.record(), "max_tilt_deg": None, "decay_rate_per_s": d.value,
-            "eigenvalue_bound_per_s": d.checks.get("eigenvalue_bound"),
-            "note": "constant surface: the certified rate approaches -max Re eig"}, d)
+        add(
+            f"{res.name}.decay.{surface}",
+            {
+                "controller": res.name,
+                "surface": surface,
+                **d.record(),
+                "max_tilt_deg": None,
+                "decay_rate_per_s": d.value,
+                "eigenvalue_bound_per_s": d.checks.get("eigenvalue_bound"),
+                "note": "constant surface: the certified rate approaches -max Re eig",
+            },
+            d,
+        )
     if res.circle:
         inside, below, above = res.circle["inside"], res.circle["below"], res.circle["above"]
         q = res.certificates["quadratic"]
-        add(f"{res.name}.circle", {
-            "controller": res.name, "analysis": "circle", "k_min": q.k_min, "k_max": None if math.isinf(q.k_max) else q.k_max,
-            "max_tilt_deg": None, "verified": bool(inside[0]),
-            "margin": inside[1], "fails_2pct_below": None if below is None else not below[0],
-            "fails_2pct_above": None if above is None else not above[0],
-            "note": "frequency-grid cross-check of the quadratic interval"})
+        add(
+            f"{res.name}.circle",
+            {
+                "controller": res.name,
+                "analysis": "circle",
+                "k_min": q.k_min,
+                "k_max": None if math.isinf(q.k_max) else q.k_max,
+                "max_tilt_deg": None,
+                "verified": bool(inside[0]),
+                "margin": inside[1],
+                "fails_2pct_below": None if below is None else not below[0],
+                "fails_2pct_above": None if above is None else not above[0],
+                "note": "frequency-grid cross-check of the quadratic interval",
+            },
+        )
     for surface, cert in res.saturation.items():
         rec = {"controller": res.name, "surface": surface, **cert.record()}
         rec["max_tilt_deg"] = cert.value if cert.ok else None
         rec["certifies_10_deg"] = bool(cert.ok and (cert.value or 0.0) >= 10.0)
         rec["traction_model"] = "no-slip constraint" if surface == "no_slip" else "linear, mu = k v_r"
-        rec["note"] = ("Hu-Lin: saturated linearised loop, linear traction mu = k v_r at constant k "
-                       "(null k = no-slip slow system)")
+        rec["note"] = (
+            "Hu-Lin: saturated linearised loop, linear traction mu = k v_r at constant k (null k = no-slip slow system)"
+        )
         add(f"{res.name}.saturation_aware.{surface}", rec, cert)
     for surface, tilt in res.sim_tilt.items():
         k = _surface_k(surface)
-        add(f"{res.name}.simulated_max_tilt.{surface}", {
-            "controller": res.name, "analysis": "simulated_max_tilt", "surface": surface,
-            "k_min": None if math.isinf(k) else k, "k_max": None if math.isinf(k) else k,
-            "max_tilt_deg": tilt, "verified": None, "note": "nonlinear simulation, bisection; null k = no-slip"})
+        add(
+            f"{res.name}.simulated_max_tilt.{surface}",
+            {
+                "controller": res.name,
+                "analysis": "simulated_max_tilt",
+                "surface": surface,
+                "k_min": None if math.isinf(k) else k,
+                "k_max": None if math.isinf(k) else k,
+                "max_tilt_deg": tilt,
+                "verified": None,
+                "note": "nonlinear simulation, bisection; null k = no-slip",
+            },
+        )
     return recs, mats
 
 
@@ -259,7 +323,9 @@ def analysis_record(res: ControllerAnalysis) -> dict[str, Any]:
         "controller": res.name,
         "anchor": res.anchor,
         "stable": [[lo, None if math.isinf(hi) else hi] for lo, hi in res.stable],
-        "crossings": [{"k": c.k, "omega": c.omega, "kind": c.kind, "direction": c.direction} for c in res.sweep.crossings],
+        "crossings": [
+            {"k": c.k, "omega": c.omega, "kind": c.kind, "direction": c.direction} for c in res.sweep.crossings
+        ],
         "abscissa_inf": res.sweep.abscissa_inf,
         "slow_eigenvalues": [[complex(e).real, complex(e).imag] for e in np.linalg.eigvals(res.family.A_inf())],
         "sim_tilt_deg": res.sim_tilt,
@@ -278,8 +344,13 @@ def run(interpretation: str = "geared", quick: bool = False, out_dir: Path = DEF
         sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
         gains = {name: design(name, p, tuned_weights(interpretation, name)).plant_gain for name in PAPER_CONTROLLERS}
         rd = robust_design(p)
-        log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg, rd.solve.status,
-                 rd.verified, rd.solve.solve_time_s)
+        log.info(
+            "robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)",
+            rd.tilt_deg,
+            rd.solve.status,
+            rd.verified,
+            rd.solve.solve_time_s,
+        )
         gains["robust"] = rd.gain
         results = [analyse_controller(name, p, G, quick, sim_cfg) for name, G in gains.items()]
         timings: dict[str, dict[str, float]] = {}
@@ -290,49 +361,90 @@ def run(interpretation: str = "geared", quick: bool = False, out_dir: Path = DEF
             records += r
             matrices.update(m)
         prov = provenance()
-        doc = clean_json({
-            "metadata": {
-                "git_commit": prov["git_commit"], "versions": prov["versions"],
-                "interpretation": interpretation, "ice_slope": ICE_SLOPE,
-                "plant": p.as_dict(),
-                "quick": quick,
-                "solver": {"name": "CLARABEL", "settings": SOLVER_SETTINGS},
-                "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
-                "quotient_dimensions": {res.name: res.family.n for res in results},
-                "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
-                "robust_design": {"tilt_deg": rd.tilt_deg, "verified": rd.verified, "checks": dict(rd.checks),
-                                  "status": rd.solve.status, "gain": rd.gain.tolist(),
-                                  "weights": {k: v for k, v in vars(rd.weights).items()}},
-                "simulation": {"duration_s": sim_cfg.duration_s, "control_rate_hz": sim_cfg.control_rate_hz,
-                               "integrator": sim_cfg.integrator_record(), "recovered_tilt_deg": RECOVERED_WITHIN_DEG},
-            },
-            "records": records,
-        })
+        doc = clean_json(
+            {
+                "metadata": {
+                    "git_commit": prov["git_commit"],
+                    "versions": prov["versions"],
+                    "interpretation": interpretation,
+                    "ice_slope": ICE_SLOPE,
+                    "plant": p.as_dict(),
+                    "quick": quick,
+                    "solver": {"name": "CLARABEL", "settings": SOLVER_SETTINGS},
+                    "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
+                    "quotient_dimensions": {res.name: res.family.n for res in results},
+                    "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
+                    "robust_design": {
+                        "tilt_deg": rd.tilt_deg,
+                        "verified": rd.verified,
+                        "checks": dict(rd.checks),
+                        "status": rd.solve.status,
+                        "gain": rd.gain.tolist(),
+                        "weights": {k: v for k, v in vars(rd.weights).items()},
+                    },
+                    "simulation": {
+                        "duration_s": sim_cfg.duration_s,
+                        "control_rate_hz": sim_cfg.control_rate_hz,
+                        "integrator": sim_cfg.integrator_record(),
+                        "recovered_tilt_deg": RECOVERED_WITHIN_DEG,
+                    },
+                },
+                "records": records,
+            }
+        )
         write_json(bundle / "certificates.json", doc)
-        write_series(bundle / "certificates.npz", matrices, {"note": "certificate matrices by id; family.<controller>: "
-                                                             "the closed-loop family on its quotient"})
+        write_series(
+            bundle / "certificates.npz",
+            matrices,
+            {"note": "certificate matrices by id; family.<controller>: the closed-loop family on its quotient"},
+        )
         write_json(bundle / "analysis.json", [analysis_record(res) for res in results])
-        write_series(bundle / "sweep.npz", {res.name: {"k": res.sweep.k, "eig_re": res.sweep.eigenvalues.real,
-                                                       "eig_im": res.sweep.eigenvalues.imag, "abscissa": res.sweep.abscissa}
-                                            for res in results})
-        session = {"provenance": prov, "quick": quick, "interpretation": interpretation, "timings_s": timings,
-                   "robust_design_solve_time_s": rd.solve.solve_time_s,
-                   "solves": {res.name: {an: {"n": n, "total_s": t} for an, (n, t) in res.solves.items()}
-                              for res in results},
-                   "wall_s_before_report": time.perf_counter() - start,
-                   "cpu_count": os.cpu_count(), "load_average": list(os.getloadavg())}
+        write_series(
+            bundle / "sweep.npz",
+            {
+                res.name: {
+                    "k": res.sweep.k,
+                    "eig_re": res.sweep.eigenvalues.real,
+                    "eig_im": res.sweep.eigenvalues.imag,
+                    "abscissa": res.sweep.abscissa,
+                }
+                for res in results
+            },
+        )
+        session = {
+            "provenance": prov,
+            "quick": quick,
+            "interpretation": interpretation,
+            "timings_s": timings,
+            "robust_design_solve_time_s": rd.solve.solve_time_s,
+            "solves": {res.name: {an: {"n": n, "total_s": t} for an, (n, t) in res.solves.items()} for res in results},
+            "wall_s_before_report": time.perf_counter() - start,
+            "cpu_count": os.cpu_count(),
+            "load_average": list(os.getloadavg()),
+        }
         write_json(bundle / "session.json", session)
         render_pdf("robust_study", bundle)
-    log.info("wrote %s and %s (%.1f s)", out_dir / "robust_study.pdf", out_dir / "robust_study" / "certificates.json",
-             time.perf_counter() - start)
+    log.info(
+        "wrote %s and %s (%.1f s)",
+        out_dir / "robust_study.pdf",
+        out_dir / "robust_study" / "certificates.json",
+        time.perf_counter() - start,
+    )
     return doc
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="robust_study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="robust_study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="coarser bisections and shorter simulations (CI)")
-    ap.add_argument("--interpretation", "--configuration", dest="interpretation", default="geared",
-                    help="interpretation of Table 1 (default: geared; --configuration is the older name)")
+    ap.add_argument(
+        "--interpretation",
+        "--configuration",
+        dest="interpretation",
+        default="geared",
+        help="interpretation of Table 1 (default: geared; --configuration is the older name)",
+    )
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")

@@ -81,8 +81,14 @@ def stability_boundaries(fam: TractionFamily, k_max: float = 1e9) -> list[Crossi
         if a_lo * a_hi >= 0:
             continue  # touches the axis without crossing, or another eigenvalue dominates
         k_ref = brentq(lambda k: spectral_abscissa(fam, k), lo, hi, xtol=1e-14 * k0, rtol=1e-13)
-        out.append(Crossing(k=float(k_ref), omega=w, kind="real" if w < 1e-9 else "hopf",
-                            direction="stabilising" if a_lo > 0 else "destabilising"))
+        out.append(
+            Crossing(
+                k=float(k_ref),
+                omega=w,
+                kind="real" if w < 1e-9 else "hopf",
+                direction="stabilising" if a_lo > 0 else "destabilising",
+            )
+        )
     out.sort(key=lambda c: c.k)
     unique: list[Crossing] = []
     for c in out:  # +-w roots of the same crossing
@@ -125,6 +131,9 @@ def eigen_sweep(fam: TractionFamily, k_grid: np.ndarray | None = None) -> EigenS
         k_grid = np.concatenate([[0.0], np.logspace(-4, 6, 401)])
     eig = np.array([np.sort_complex(fam.eigenvalues(k)) for k in k_grid])
     return EigenSweep(
-        k=np.asarray(k_grid, float), eigenvalues=eig, abscissa=eig.real.max(axis=1),
-        crossings=tuple(stability_boundaries(fam)), abscissa_inf=spectral_abscissa(fam, np.inf),
+        k=np.asarray(k_grid, float),
+        eigenvalues=eig,
+        abscissa=eig.real.max(axis=1),
+        crossings=tuple(stability_boundaries(fam)),
+        abscissa_inf=spectral_abscissa(fam, np.inf),
     )

@@ -30,8 +30,14 @@ from twr.robust.lmi import SolveRecord, solve, sym
 from twr.robust.quadratic import polish_no_slip, verify_quadratic
 from twr.robust.uncertainty import TractionFamily
 
-__all__ = ["no_saturation_ellipsoid", "certified_tilt", "verify_no_saturation", "saturation_aware",
-           "verify_saturation_aware", "BACKOFF"]
+__all__ = [
+    "no_saturation_ellipsoid",
+    "certified_tilt",
+    "verify_no_saturation",
+    "saturation_aware",
+    "verify_saturation_aware",
+    "BACKOFF",
+]
 
 BACKOFF = 0.98
 """Two-stage solves keep this fraction of the largest tilt and maximise the margin instead."""
@@ -83,7 +89,9 @@ def no_saturation_ellipsoid(fam: TractionFamily, k1: float, k2: float) -> Certif
     return Certificate("ellipsoid_no_saturation", k1, k2, True, ok, {"P": P}, value=tilt, solve=rec, checks=checks)
 
 
-def verify_no_saturation(fam: TractionFamily, k1: float, k2: float, P: np.ndarray) -> tuple[bool, dict[str, float], float]:
+def verify_no_saturation(
+    fam: TractionFamily, k1: float, k2: float, P: np.ndarray
+) -> tuple[bool, dict[str, float], float]:
     """NumPy check of a saturation-free invariant ellipsoid: ``(ok, margins, certified tilt in deg)``."""
     lyap = verify_quadratic(fam, P, k1, k2)
     if not lyap.verified:
@@ -134,13 +142,23 @@ def saturation_aware(fam: TractionFamily, k: float) -> Certificate:
         th = cp.Variable(nonneg=True)
         eps = cp.Variable()
         margin = 1e-6 if th_fixed is None else eps
-        cons = [Q >> 1e-9 * np.eye(n), cp.bmat([[np.ones((1, 1)), th * e.reshape(1, n)], [th * e.reshape(n, 1), Q]]) >> 0]
+        cons = [
+            Q >> 1e-9 * np.eye(n),
+            cp.bmat([[np.ones((1, 1)), th * e.reshape(1, n)], [th * e.reshape(n, 1), Q]]) >> 0,
+        ]
         for D, Iu in verts:
             M = Ap @ Q + B @ (D @ G @ Q + Iu @ Z)
             cons.append(sym(M + M.T) / scale << -margin * np.eye(n))
         for j in used:
-            cons.append(cp.bmat([[np.array([[fam.u_max[j] ** 2]]), cp.reshape(Z[j], (1, n), order="F")],
-                                 [cp.reshape(Z[j], (n, 1), order="F"), Q]]) >> 0)
+            cons.append(
+                cp.bmat(
+                    [
+                        [np.array([[fam.u_max[j] ** 2]]), cp.reshape(Z[j], (1, n), order="F")],
+                        [cp.reshape(Z[j], (n, 1), order="F"), Q],
+                    ]
+                )
+                >> 0
+            )
         if th_fixed is None:
             return cp.Problem(cp.Maximize(th), cons), Q, Z, th
         cons += [th >= th_fixed, eps <= 1.0]
@@ -165,8 +183,9 @@ def saturation_aware(fam: TractionFamily, k: float) -> Certificate:
     H = Z.value @ P
     ok, checks, tilt = verify_saturation_aware(fam, k, P, H)
     checks["tilt_solver_deg"] = math.degrees(float(th.value))
-    return Certificate("saturation_aware", kk, kk, True, bool(ok), {"P": P, "H": H}, value=tilt,
-                       solve=rec, checks=checks)
+    return Certificate(
+        "saturation_aware", kk, kk, True, bool(ok), {"P": P, "H": H}, value=tilt, solve=rec, checks=checks
+    )
 
 
 def _vertex_inputs(G: np.ndarray) -> tuple[list[int], list[tuple[np.ndarray, np.ndarray]]]:
@@ -183,7 +202,9 @@ def _vertex_inputs(G: np.ndarray) -> tuple[list[int], list[tuple[np.ndarray, np.
     return used, verts
 
 
-def verify_saturation_aware(fam: TractionFamily, k: float, P: np.ndarray, H: np.ndarray) -> tuple[bool, dict[str, float], float]:
+def verify_saturation_aware(
+    fam: TractionFamily, k: float, P: np.ndarray, H: np.ndarray
+) -> tuple[bool, dict[str, float], float]:
     """NumPy check of a Hu-Lin certificate ``(P, H)`` at a constant surface ``k``: ``(ok, margins, tilt in deg)``.
 
     ``P > 0``, the Lyapunov inequality at every vertex ``A_p + B (D G + (I - D) H)``

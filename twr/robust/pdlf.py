@@ -34,7 +34,9 @@ from twr.robust.verify import REL_MARGIN, check_positive_definite
 __all__ = ["pdlf", "verify_pdlf"]
 
 
-def verify_pdlf(fam: TractionFamily, k1: float, k2: float, P0: np.ndarray, P1: np.ndarray) -> tuple[bool, dict[str, float]]:
+def verify_pdlf(
+    fam: TractionFamily, k1: float, k2: float, P0: np.ndarray, P1: np.ndarray
+) -> tuple[bool, dict[str, float]]:
     """NumPy check of ``P(k) = P0 + k P1`` on ``[k1, k2]`` (see the module docstring).
 
     Each vertex is held to its own margin, ``lambda_max L(k_i) <= -REL_MARGIN
@@ -83,8 +85,9 @@ def verify_pdlf(fam: TractionFamily, k1: float, k2: float, P0: np.ndarray, P1: n
     return bool(ok and margin > 0), checks
 
 
-def pdlf(fam: TractionFamily, k1: float, k2: float, seed: np.ndarray | None = None,
-         fallback: bool = True) -> Certificate:
+def pdlf(
+    fam: TractionFamily, k1: float, k2: float, seed: np.ndarray | None = None, fallback: bool = True
+) -> Certificate:
     """Certify ``[k1, k2]`` (finite) with an affine parameter-dependent Lyapunov function.
 
     Solved in the normalised parameter ``s = (k - k1) / (k2 - k1)`` (``P = R0 + s R1``),
@@ -105,8 +108,15 @@ def pdlf(fam: TractionFamily, k1: float, k2: float, seed: np.ndarray | None = No
     if seed is not None:
         ok, checks = verify_pdlf(fam, k1, k2, seed, zero)
         if ok:
-            return Certificate("pdlf", k1, k2, True, True, {"P0": np.array(seed, float), "P1": zero},
-                               checks=dict(checks, from_quadratic=1.0))
+            return Certificate(
+                "pdlf",
+                k1,
+                k2,
+                True,
+                True,
+                {"P0": np.array(seed, float), "P1": zero},
+                checks=dict(checks, from_quadratic=1.0),
+            )
     cert = _pdlf_solve(fam, k1, k2)
     if cert.ok or not fallback:
         return cert
@@ -116,8 +126,16 @@ def pdlf(fam: TractionFamily, k1: float, k2: float, seed: np.ndarray | None = No
     if not q.ok:
         return Certificate("pdlf", k1, k2, cert.feasible, False, cert.matrices, solve=rec, checks=cert.checks)
     ok, checks = verify_pdlf(fam, k1, k2, q.matrices["P"], zero)
-    return Certificate("pdlf", k1, k2, True, ok, {"P0": q.matrices["P"], "P1": zero}, solve=rec,
-                       checks=dict(checks, from_quadratic=1.0))
+    return Certificate(
+        "pdlf",
+        k1,
+        k2,
+        True,
+        ok,
+        {"P0": q.matrices["P"], "P1": zero},
+        solve=rec,
+        checks=dict(checks, from_quadratic=1.0),
+    )
 
 
 def _pdlf_solve(fam: TractionFamily, k1: float, k2: float) -> Certificate:
@@ -133,7 +151,7 @@ def _pdlf_solve(fam: TractionFamily, k1: float, k2: float) -> Certificate:
     # the convexity cone has no interior, so it is imposed as this equality
     if R1 is not None:
         cons.append(R1 @ (fam.b / nb) == mu * (fam.c / nc))
-    for s_ in ((0.0, 1.0) if R1 is not None else (0.0,)):
+    for s_ in (0.0, 1.0) if R1 is not None else (0.0,):
         k = k1 + s_ * width
         A = fam.A(k)
         sc = np.linalg.norm(A, 2)

@@ -33,7 +33,9 @@ from twr.robust.verify import check_negative, check_positive_definite
 __all__ = ["popov", "popov_matrix", "to_plant_units", "verify_popov"]
 
 
-def popov_matrix(A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarray, q: float, tau: float, delta: float) -> np.ndarray:
+def popov_matrix(
+    A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarray, q: float, tau: float, delta: float
+) -> np.ndarray:
     """The Popov block matrix (NumPy), ``delta = inf`` for the no-slip end."""
     n = A1.shape[0]
     M = np.zeros((n + 1, n + 1))
@@ -45,7 +47,9 @@ def popov_matrix(A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarray, q:
     return M
 
 
-def verify_popov(fam: TractionFamily, k1: float, k2: float, P: np.ndarray, q: float, tau: float) -> tuple[bool, dict[str, float]]:
+def verify_popov(
+    fam: TractionFamily, k1: float, k2: float, P: np.ndarray, q: float, tau: float
+) -> tuple[bool, dict[str, float]]:
     """NumPy check of a Popov certificate on ``[k1, k2]`` in plant units (un-normalised ``b``, ``c``).
 
     The block matrix is checked after the congruence ``diag(I, 1/|b|)`` (which
@@ -96,8 +100,12 @@ def popov(fam: TractionFamily, k1: float, k2: float) -> Certificate:
     dh = None if inf else (k2 - k1) * nb * nc
     off = P @ bh + q * (A1.T @ ch) + (tau * ch if inf else tau * dh * ch)
     corner = 2 * q * float(ch @ bh) - (0 if inf else 2 * tau)
-    M = cp.bmat([[A1.T @ P + P @ A1, cp.reshape(off, (n, 1), order="F")],
-                 [cp.reshape(off, (1, n), order="F"), cp.reshape(corner, (1, 1), order="F")]])
+    M = cp.bmat(
+        [
+            [A1.T @ P + P @ A1, cp.reshape(off, (n, 1), order="F")],
+            [cp.reshape(off, (1, n), order="F"), cp.reshape(corner, (1, 1), order="F")],
+        ]
+    )
     cons = [P >> np.eye(n), P << t * np.eye(n), t <= COND_MAX, sym(M) / sA << -np.eye(n + 1) * 1e-3, q <= 1e6 * sA]
     rec = solve(cp.Problem(cp.Minimize(t), cons))
     if not rec.solved or P.value is None:
@@ -106,5 +114,6 @@ def popov(fam: TractionFamily, k1: float, k2: float) -> Certificate:
     # stored in plant units, checked by the public verify_popov
     qv, tv = to_plant_units(max(float(q.value), 0.0), max(float(tau.value), 0.0), nb, nc, inf)
     ok, checks = verify_popov(fam, k1, k2, Pv, qv, tv)
-    return Certificate("popov", k1, k2, True, ok, {"P": Pv, "q": np.array(qv), "tau": np.array(tv)},
-                       solve=rec, checks=checks)
+    return Certificate(
+        "popov", k1, k2, True, ok, {"P": Pv, "q": np.array(qv), "tau": np.array(tv)}, solve=rec, checks=checks
+    )

@@ -36,7 +36,15 @@ from twr.robust.lmi import SolveRecord, solve, sym
 from twr.robust.uncertainty import TractionFamily
 from twr.robust.verify import check_lyapunov, check_no_slip_end, check_positive_definite
 
-__all__ = ["polish_no_slip", "verify_quadratic", "quadratic_stability", "largest_interval", "circle_criterion", "decay_rate", "COND_MAX"]
+__all__ = [
+    "polish_no_slip",
+    "verify_quadratic",
+    "quadratic_stability",
+    "largest_interval",
+    "circle_criterion",
+    "decay_rate",
+    "COND_MAX",
+]
 
 COND_MAX = 1e9
 """Largest condition number ``t`` of ``P`` accepted (``I <= P <= t I``)."""
@@ -91,7 +99,9 @@ def quadratic_stability(fam: TractionFamily, k1: float, k2: float, alpha: float 
     return _verify(fam, Pv, k1, k2, alpha, rec)
 
 
-def _verify(fam: TractionFamily, P: np.ndarray, k1: float, k2: float, alpha: float, rec: SolveRecord | None) -> Certificate:
+def _verify(
+    fam: TractionFamily, P: np.ndarray, k1: float, k2: float, alpha: float, rec: SolveRecord | None
+) -> Certificate:
     checks: dict[str, float] = {}
     pd = check_positive_definite(P)
     checks["P_pd"] = pd.margin
@@ -105,8 +115,17 @@ def _verify(fam: TractionFamily, P: np.ndarray, k1: float, k2: float, alpha: flo
         checks["no_slip_k_verified"] = ns.detail["k_verified"]
         checks["no_slip_slow_margin"] = -ns.detail["slow_lambda_max"]
         ok &= ns.ok
-    return Certificate("quadratic" if alpha == 0 else "decay", k1, k2, True, bool(ok), {"P": P},
-                       value=alpha if alpha else None, solve=rec, checks=checks)
+    return Certificate(
+        "quadratic" if alpha == 0 else "decay",
+        k1,
+        k2,
+        True,
+        bool(ok),
+        {"P": P},
+        value=alpha if alpha else None,
+        solve=rec,
+        checks=checks,
+    )
 
 
 def verify_quadratic(fam: TractionFamily, P: np.ndarray, k1: float, k2: float, alpha: float = 0.0) -> Certificate:
@@ -124,8 +143,9 @@ def _span(c: Certificate, k_lo: float, k_hi: float) -> float:
     return math.log10(b / a) + (1.0 if c.k_min == 0 else 0.0) + (1.0 if math.isinf(c.k_max) else 0.0)
 
 
-def largest_interval(certify: Certify, anchor: float, k_lo: float = 1e-6, k_hi: float = 1e6,
-                     rel_tol: float = 1e-3) -> tuple[Certificate | None, int, float]:
+def largest_interval(
+    certify: Certify, anchor: float, k_lo: float = 1e-6, k_hi: float = 1e6, rel_tol: float = 1e-3
+) -> tuple[Certificate | None, int, float]:
     """Largest certified ``[k_min, k_max]`` containing ``anchor``, by bisection on ``log k``.
 
     Certified intervals are not totally ordered, so both orders are tried:
@@ -228,8 +248,9 @@ def circle_criterion(fam: TractionFamily, k1: float, k2: float, n_omega: int = 2
     return bool(r * gain < 1.0), float(1.0 - r * gain)
 
 
-def decay_rate(fam: TractionFamily, k1: float, k2: float, alpha_max: float | None = None,
-               rel_tol: float = 1e-3) -> Certificate:
+def decay_rate(
+    fam: TractionFamily, k1: float, k2: float, alpha_max: float | None = None, rel_tol: float = 1e-3
+) -> Certificate:
     """Largest certified decay rate ``alpha`` (``V_dot <= -2 alpha V``) on ``[k1, k2]``, by bisection.
 
     The eigenvalue bound ``-max_k max Re(eig A(k))`` is an upper limit; it is
@@ -239,7 +260,9 @@ def decay_rate(fam: TractionFamily, k1: float, k2: float, alpha_max: float | Non
     """
     if alpha_max is None:
         top = EIG_K_MAX if math.isinf(k2) else k2
-        ks = [k1] + ([] if top <= max(k1, 1e-6) else list(np.geomspace(max(k1, 1e-6), top, 30 if math.isfinite(k2) else 60)))
+        ks = [k1] + (
+            [] if top <= max(k1, 1e-6) else list(np.geomspace(max(k1, 1e-6), top, 30 if math.isfinite(k2) else 60))
+        )
         ks.append(math.inf if math.isinf(k2) else k2)
         alpha_max = -max(float(np.max(fam.eigenvalues(k).real)) for k in ks)
     if alpha_max <= 0:
@@ -258,5 +281,14 @@ def decay_rate(fam: TractionFamily, k1: float, k2: float, alpha_max: float | Non
     if best is None:
         return Certificate("decay", k1, k2, False, False)
     checks = dict(best.checks, eigenvalue_bound=alpha_max)
-    return Certificate("decay", k1, k2, True, best.verified, best.matrices, value=lo,
-                       solve=SolveRecord(best.solve.status if best.solve else "", total, None), checks=checks)
+    return Certificate(
+        "decay",
+        k1,
+        k2,
+        True,
+        best.verified,
+        best.matrices,
+        value=lo,
+        solve=SolveRecord(best.solve.status if best.solve else "", total, None),
+        checks=checks,
+    )

@@ -154,8 +154,17 @@ def robust_design(p: PlantParams, weights: SynthesisWeights = SynthesisWeights()
     return best
 
 
-def _solve_lmi(p: PlantParams, M: np.ndarray, A0: np.ndarray, b: np.ndarray, c: np.ndarray, B: np.ndarray,
-               q: np.ndarray, u_star: np.ndarray, weights: SynthesisWeights) -> RobustDesign | None:
+def _solve_lmi(
+    p: PlantParams,
+    M: np.ndarray,
+    A0: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    B: np.ndarray,
+    q: np.ndarray,
+    u_star: np.ndarray,
+    weights: SynthesisWeights,
+) -> RobustDesign | None:
     w0, w1 = _conserved(p)
     s0, s1 = w0 @ q, w1 @ q
     if s0 * s1 <= 0:
@@ -182,13 +191,21 @@ def _solve_lmi(p: PlantParams, M: np.ndarray, A0: np.ndarray, b: np.ndarray, c: 
     nq = n - 1
     lyap = T @ (A0 @ Q + B @ Y) @ T.T
     scale = np.linalg.norm(A0, 2)
-    blk = cp.bmat([
-        [sym(lyap + lyap.T + 2 * weights.alpha * Qb) / scale, (Qb @ Czb.T) / math.sqrt(scale), (YT.T @ Rh) / math.sqrt(scale)],
-        [(Czb @ Qb) / math.sqrt(scale), -np.eye(2), np.zeros((2, m))],
-        [(Rh @ YT) / math.sqrt(scale), np.zeros((m, 2)), -np.eye(m)],
-    ])
+    blk = cp.bmat(
+        [
+            [
+                sym(lyap + lyap.T + 2 * weights.alpha * Qb) / scale,
+                (Qb @ Czb.T) / math.sqrt(scale),
+                (YT.T @ Rh) / math.sqrt(scale),
+            ],
+            [(Czb @ Qb) / math.sqrt(scale), -np.eye(2), np.zeros((2, m))],
+            [(Rh @ YT) / math.sqrt(scale), np.zeros((m, 2)), -np.eye(m)],
+        ]
+    )
     cons = [
-        Q @ q == sigma * q, Y @ q == sigma * u_star, sigma >= 1e-6,
+        Q @ q == sigma * q,
+        Y @ q == sigma * u_star,
+        sigma >= 1e-6,
         Qb >> 1e-6 * np.eye(nq),
         sym(blk) << -1e-6 * np.eye(nq + 2 + m),
         Qb @ (cb / np.linalg.norm(cb)) == -lam * bb / np.linalg.norm(bb),
@@ -197,8 +214,15 @@ def _solve_lmi(p: PlantParams, M: np.ndarray, A0: np.ndarray, b: np.ndarray, c: 
     for h in (h0, h1):
         Gq = YT + np.outer(u_star, h) @ Qb  # G_bar(k) Q_bar
         for j in range(m):
-            cons.append(cp.bmat([[np.array([[u_max[j] ** 2]]), cp.reshape(Gq[j], (1, nq), order="F")],
-                                 [cp.reshape(Gq[j], (nq, 1), order="F"), Qb]]) >> 0)
+            cons.append(
+                cp.bmat(
+                    [
+                        [np.array([[u_max[j] ** 2]]), cp.reshape(Gq[j], (1, nq), order="F")],
+                        [cp.reshape(Gq[j], (nq, 1), order="F"), Qb],
+                    ]
+                )
+                >> 0
+            )
     rec = solve(cp.Problem(cp.Maximize(th), cons))
     if not rec.solved or Q.value is None:
         return None
@@ -207,14 +231,34 @@ def _solve_lmi(p: PlantParams, M: np.ndarray, A0: np.ndarray, b: np.ndarray, c: 
     G = K @ M
     ok, checks, tilt = verify_design(A0, b, c, B, T, q, u_star, K, Qv, (h0, h1), u_max, Czb, Rh, weights.alpha)
     checks["tilt_solver_deg"] = math.degrees(float(th.value))
-    return RobustDesign(gain=G, K_xi=K, tilt_deg=math.degrees(tilt), solve=rec, weights=weights,
-                        matrices={"Q": Qv, "Y": np.asarray(Y.value), "q": q, "u_star": u_star},
-                        verified=ok, checks=checks)
+    return RobustDesign(
+        gain=G,
+        K_xi=K,
+        tilt_deg=math.degrees(tilt),
+        solve=rec,
+        weights=weights,
+        matrices={"Q": Qv, "Y": np.asarray(Y.value), "q": q, "u_star": u_star},
+        verified=ok,
+        checks=checks,
+    )
 
 
-def verify_design(A0: np.ndarray, b: np.ndarray, c: np.ndarray, B: np.ndarray, T: np.ndarray, q: np.ndarray,
-                  u_star: np.ndarray, K: np.ndarray, Q: np.ndarray, hs: tuple[np.ndarray, ...], u_max: np.ndarray,
-                  Czb: np.ndarray, Rh: np.ndarray, alpha: float) -> tuple[bool, dict[str, float], float]:
+def verify_design(
+    A0: np.ndarray,
+    b: np.ndarray,
+    c: np.ndarray,
+    B: np.ndarray,
+    T: np.ndarray,
+    q: np.ndarray,
+    u_star: np.ndarray,
+    K: np.ndarray,
+    Q: np.ndarray,
+    hs: tuple[np.ndarray, ...],
+    u_max: np.ndarray,
+    Czb: np.ndarray,
+    Rh: np.ndarray,
+    alpha: float,
+) -> tuple[bool, dict[str, float], float]:
     """NumPy check of the design LMIs for the gain ``K`` actually returned; returns ``(ok, checks, tilt_rad)``.
 
     With ``Q_bar = T Q T^T`` and the quotient closed loop ``A_bar = T (A0 + B K) T^T``:
@@ -246,11 +290,13 @@ def verify_design(A0: np.ndarray, b: np.ndarray, c: np.ndarray, B: np.ndarray, T
     YT = K @ T.T @ Qb
     lyap = Ab @ Qb
     scale = np.linalg.norm(A0, 2)
-    blk = np.block([
-        [(lyap + lyap.T + 2 * alpha * Qb) / scale, (Qb @ Czb.T) / math.sqrt(scale), (YT.T @ Rh) / math.sqrt(scale)],
-        [(Czb @ Qb) / math.sqrt(scale), -np.eye(Czb.shape[0]), np.zeros((Czb.shape[0], m))],
-        [(Rh @ YT) / math.sqrt(scale), np.zeros((m, Czb.shape[0])), -np.eye(m)],
-    ])
+    blk = np.block(
+        [
+            [(lyap + lyap.T + 2 * alpha * Qb) / scale, (Qb @ Czb.T) / math.sqrt(scale), (YT.T @ Rh) / math.sqrt(scale)],
+            [(Czb @ Qb) / math.sqrt(scale), -np.eye(Czb.shape[0]), np.zeros((Czb.shape[0], m))],
+            [(Rh @ YT) / math.sqrt(scale), np.zeros((m, Czb.shape[0])), -np.eye(m)],
+        ]
+    )
     neg = check_negative(blk)
     checks["vertex_k=0"] = neg.margin
     ok &= neg.ok

@@ -52,7 +52,7 @@ from twr.surfaces import Surface
 __all__ = ["PlantFamily", "TractionFamily", "plant_family", "closed_loop_family", "traction_family", "ICE_SLOPE"]
 
 ICE_SLOPE = ICE.slope_at_zero
-"""``C1 A1 - C2 A2`` = 0.195 s/m: the ice curve's slope at ``v_r = 0`` (Eq. 2, Sec. 2.3), from :data:`twr.friction.ICE`."""
+"""``C1 A1 - C2 A2`` = 0.195 s/m: the ice curve's slope at ``v_r = 0`` (Eq. 2, Sec. 2.3; :data:`twr.friction.ICE`)."""
 
 _NULL_RTOL = 1e-9
 
@@ -174,9 +174,16 @@ class TractionFamily:
         return self.A0.shape[0]
 
     @classmethod
-    def from_matrices(cls, A0: np.ndarray, b: np.ndarray, c: np.ndarray, name: str = "",
-                      G: np.ndarray | None = None, u_max: tuple[float, float] = (1.0, 1.0),
-                      B: np.ndarray | None = None) -> TractionFamily:
+    def from_matrices(
+        cls,
+        A0: np.ndarray,
+        b: np.ndarray,
+        c: np.ndarray,
+        name: str = "",
+        G: np.ndarray | None = None,
+        u_max: tuple[float, float] = (1.0, 1.0),
+        B: np.ndarray | None = None,
+    ) -> TractionFamily:
         """A family given directly on its quotient (known-answer cases).
 
         ``A0`` is the closed loop, ``G`` maps the state to two currents and ``B``
@@ -186,9 +193,20 @@ class TractionFamily:
         n = A0.shape[0]
         G = np.zeros((2, n)) if G is None else np.asarray(G, float)
         B = np.zeros((n, 2)) if B is None else np.asarray(B, float)
-        return cls(name=name, A0=A0, b=np.asarray(b, float), c=np.asarray(c, float), T=np.eye(n), V0=np.zeros((n, 0)),
-                   G=G, G0=G, G1=G, rho=0.0, u_max=np.asarray(u_max, float),
-                   plant=PlantFamily(A0=A0 - B @ G, b=np.asarray(b, float), c=np.asarray(c, float), B=B))
+        return cls(
+            name=name,
+            A0=A0,
+            b=np.asarray(b, float),
+            c=np.asarray(c, float),
+            T=np.eye(n),
+            V0=np.zeros((n, 0)),
+            G=G,
+            G0=G,
+            G1=G,
+            rho=0.0,
+            u_max=np.asarray(u_max, float),
+            plant=PlantFamily(A0=A0 - B @ G, b=np.asarray(b, float), c=np.asarray(c, float), B=B),
+        )
 
     def A(self, k: float) -> np.ndarray:
         """``A(k)`` on the quotient; ``k = inf`` gives the no-slip slow system (see :meth:`A_inf`)."""
@@ -238,8 +256,9 @@ class TractionFamily:
         if missing:
             raise KeyError(f"family {name!r} lacks {missing}")
         plant = PlantFamily(**{k: np.asarray(arrays[f"plant_{k}"], float) for k in ("A0", "b", "c", "B")})
-        return cls(name=name, **{k: np.asarray(arrays[k], float) for k in cls._ARRAYS}, rho=float(arrays["rho"]),
-                   plant=plant)
+        return cls(
+            name=name, **{k: np.asarray(arrays[k], float) for k in cls._ARRAYS}, rho=float(arrays["rho"]), plant=plant
+        )
 
     def initial_state(self, tilt_rad: float = 1.0) -> np.ndarray:
         """Quotient coordinates of the rest state with tilt ``tilt_rad`` (``theta`` is state 1 of a plant)."""
@@ -272,11 +291,13 @@ def _conserved_quantities(Acl: np.ndarray, b: np.ndarray, c: np.ndarray) -> tupl
     n = Acl.shape[0]
     Z = np.zeros((n, n))
     # unknown x = [w0; w1]; rows: A0^T w0 = 0; A0^T w1 + c (b^T w0) = 0; b^T w1 = 0
-    M = np.block([
-        [Acl.T, Z],
-        [np.outer(c, b), Acl.T],
-        [np.zeros((1, n)), b[None, :]],
-    ])
+    M = np.block(
+        [
+            [Acl.T, Z],
+            [np.outer(c, b), Acl.T],
+            [np.zeros((1, n)), b[None, :]],
+        ]
+    )
     N = _null(M)
     return N[:n], N[n:]
 
@@ -339,7 +360,16 @@ def closed_loop_family(p: PlantParams, G: np.ndarray, name: str = "", balance: b
         S = sc
     Si = 1.0 / S
     return TractionFamily(
-        name=name, A0=Si[:, None] * A0q * S[None, :], b=Si * bq, c=cq * S, T=Si[:, None] * T, V0=V0, G=G,
-        G0=G0 * S[None, :], G1=G1 * S[None, :], rho=float(rho),
-        u_max=np.array([p.i_max_drive, p.i_max_rw]), plant=pf,
+        name=name,
+        A0=Si[:, None] * A0q * S[None, :],
+        b=Si * bq,
+        c=cq * S,
+        T=Si[:, None] * T,
+        V0=V0,
+        G=G,
+        G0=G0 * S[None, :],
+        G1=G1 * S[None, :],
+        rho=float(rho),
+        u_max=np.array([p.i_max_drive, p.i_max_rw]),
+        plant=pf,
     )

@@ -25,8 +25,19 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "check_lyapunov", "check_negative",
-           "check_no_slip_end", "Recheck", "recheck_record", "verify_bundle", "main"]
+__all__ = [
+    "REL_MARGIN",
+    "K_VERIFIED_MIN",
+    "Check",
+    "check_positive_definite",
+    "check_lyapunov",
+    "check_negative",
+    "check_no_slip_end",
+    "Recheck",
+    "recheck_record",
+    "verify_bundle",
+    "main",
+]
 
 REL_MARGIN = 1e-9
 K_VERIFIED_MIN = 1e12
@@ -51,8 +62,11 @@ def check_positive_definite(P: np.ndarray) -> Check:
     asym = float(np.abs(P - P.T).max())
     ev = np.linalg.eigvalsh(_sym(P))
     margin = float(ev[0] - REL_MARGIN * ev[-1])
-    return Check(ok=bool(ev[-1] > 0 and margin > 0 and asym <= 1e-9 * abs(ev[-1])), margin=margin,
-                 detail={"lambda_min": float(ev[0]), "lambda_max": float(ev[-1]), "asymmetry": asym})
+    return Check(
+        ok=bool(ev[-1] > 0 and margin > 0 and asym <= 1e-9 * abs(ev[-1])),
+        margin=margin,
+        detail={"lambda_min": float(ev[0]), "lambda_max": float(ev[-1]), "asymmetry": asym},
+    )
 
 
 def check_lyapunov(A: np.ndarray, P: np.ndarray, alpha: float = 0.0) -> Check:
@@ -72,7 +86,9 @@ def check_negative(M: np.ndarray) -> Check:
     return Check(ok=bool(lmax <= -need), margin=float(-lmax - need), detail={"lambda_max": lmax})
 
 
-def check_no_slip_end(A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarray, k1: float, alpha: float = 0.0) -> Check:
+def check_no_slip_end(
+    A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarray, k1: float, alpha: float = 0.0
+) -> Check:
     """``L(k) < 0`` for every ``k >= k1`` including the no-slip limit (see the module docstring)."""
     P = _sym(np.asarray(P, float))
     v = P @ b
@@ -89,8 +105,11 @@ def check_no_slip_end(A1: np.ndarray, b: np.ndarray, c: np.ndarray, P: np.ndarra
     W = np.linalg.svd(c[None, :])[2][1:].T
     slow = float(np.linalg.eigvalsh(_sym(W.T @ L1 @ W))[-1])
     ok = bool(lam > 0 and m > 0 and k_ver >= K_VERIFIED_MIN and slow < 0)
-    return Check(ok=ok, margin=min(m, -slow), detail={"lambda": lam, "residual": float(np.sqrt(enorm2)),
-                                                        "k_verified": float(k_ver), "slow_lambda_max": slow})
+    return Check(
+        ok=ok,
+        margin=min(m, -slow),
+        detail={"lambda": lam, "residual": float(np.sqrt(enorm2)), "k_verified": float(k_ver), "slow_lambda_max": slow},
+    )
 
 
 # --------------------------------------------------------------------------- #
@@ -182,7 +201,9 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
         if rec.get("analysis") not in CERTIFICATE_ANALYSES or not rec.get("verified"):
             continue
         if "id" not in rec:
-            out.append(Recheck("?", rec["analysis"], False, f"a {rec['analysis']} record of {rec.get('controller')} has no id"))
+            out.append(
+                Recheck("?", rec["analysis"], False, f"a {rec['analysis']} record of {rec.get('controller')} has no id")
+            )
             continue
         name = rec["controller"]
         if name not in families:
@@ -199,8 +220,10 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
     import sys
 
-    ap = argparse.ArgumentParser(prog="python -m twr.robust.verify",
-                                 description="Re-check every saved LMI certificate of a robust_study bundle in NumPy.")
+    ap = argparse.ArgumentParser(
+        prog="python -m twr.robust.verify",
+        description="Re-check every saved LMI certificate of a robust_study bundle in NumPy.",
+    )
     ap.add_argument("bundle", help="bundle directory, e.g. reports/out/robust_study")
     args = ap.parse_args(argv)
     try:
@@ -211,7 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     for r in results:
         print(f"{'OK  ' if r.ok else 'FAIL'}  {r.id:<45s} {r.analysis:<24s} {r.detail}")
     failed = sum(not r.ok for r in results)
-    print(f"{len(results) - failed} of {len(results)} certificates re-verified" + (f"; {failed} FAILED" if failed else ""))
+    print(
+        f"{len(results) - failed} of {len(results)} certificates re-verified" + (f"; {failed} FAILED" if failed else "")
+    )
     return 1 if failed or not results else 0
 
 
