@@ -57,7 +57,7 @@ PLANT_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(PlantParams) if f.n
 FRICTION_FIELDS: tuple[str, ...] = ("C1", "C2", "A1", "A2")
 """Coefficients of the ice law (:class:`twr.friction.PaperFriction`), after the plant fields."""
 N_PAR = len(PLANT_FIELDS) + len(FRICTION_FIELDS)
-CHUNK = 500
+CHUNK = 2000
 """Control periods per compiled call."""
 IMU = (THETA, THETA_DOT)
 ENCODERS = (OMEGA, PHI_DOT)
@@ -173,7 +173,8 @@ def linear_chunk(st: Structure, batch: int = 1) -> ca.Function:
     par = ca.MX.sym("par", N_PAR)
     w = ca.MX.sym("w", st.max_delay_steps + 1)
     Xs, Us = acc(X, E, ca.repmat(G, 1, CHUNK), ca.repmat(par, 1, CHUNK), ca.repmat(w, 1, CHUNK))
-    chunk = ca.Function("campaign_chunk", [X, E, G, par, w], [Xs, Us])
+    # only the plant states leave the compiled code (and the full state at the end, to continue from)
+    chunk = ca.Function("campaign_chunk", [X, E, G, par, w], [Xs[:N_STATES, :], Us, Xs[:, CHUNK - 1]])
     if batch > 1:
         chunk = chunk.map(batch, "serial")
     return compiled(chunk, enabled=st.compile)
@@ -243,36 +244,61 @@ def run_linear_batch(st: Structure, gains: list[np.ndarray], inputs: list[RunInp
     if len(gains) != len(inputs):
         raise ValueError("one gain per run")
     out: list[Trajectory] = []
-    chunk = linear_chunk(st, batch)
+    call = _Buffered(linear_chunk(st, batch))
     fall = math.radians(st.fall_angle_deg)
+    nx = st.n_state
     for start in range(0, len(inputs), batch):
         group = list(range(start, min(start + batch, len(inputs))))
         idx = group + [group[-1]] * (batch - len(group))
-        X = np.column_stack([inputs[i].initial(st) for i in idx])
-        G = np.hstack([np.asarray(gains[i], float).reshape(2, N_STATES) for i in idx])
-        P = np.column_stack([inputs[i].par for i in idx])
-        W = np.column_stack([inputs[i].one_hot(st) for i in idx])
-        zs = [[X[:N_STATES, j][None, :].copy()] for j in range(batch)]
-        us: list[list[np.ndarray]] = [[] for _ in range(batch)]
+        X, E, G, P, W = call.args
+        X[:] = np.column_stack([inputs[i].initial(st) for i in idx])
+        G[:] = np.hstack([np.asarray(gains[i], float).reshape(2, N_STATES) for i in idx])
+        P[:] = np.column_stack([inputs[i].par for i in idx])
+        W[:] = np.column_stack([inputs[i].one_hot(st) for i in idx])
+        Zs, Us, Xe = call.res
+        zs = [np.empty((n_steps + 1, N_STATES)) for _ in range(batch)]
+        us = [np.empty((n_steps, 2)) for _ in range(batch)]
+        for j in range(batch):
+            zs[j][0] = X[:N_STATES, j]
         done = 0
         while done < n_steps:
             take = min(CHUNK, n_steps - done)
-            E = np.zeros((4, CHUNK * batch))
+            E[:] = 0.0
             for j, i in enumerate(idx):
                 E[:, j * CHUNK:j * CHUNK + take] = inputs[i].errors[done:done + take].T
-            Xs, Us = chunk(X, E, G, P, W)
-            Xs, Us = np.asarray(Xs), np.asarray(Us)
+            call()
             for j in range(batch):
-                block = Xs[:, j * CHUNK:(j + 1) * CHUNK]
-                zs[j].append(block[:N_STATES, :take].T)
-                us[j].append(Us[:, j * CHUNK:j * CHUNK + take].T)
-                X[:, j] = block[:, take - 1]
+                zs[j][done + 1:done + 1 + take] = Zs[:, j * CHUNK:j * CHUNK + take].T
+                us[j][done:done + take] = Us[:, j * CHUNK:j * CHUNK + take].T
+            X[:] = Xe.reshape(nx, batch)  # the last chunk may stop early (take < CHUNK); nothing continues from it
             done += take
             if np.all(np.abs(X[THETA]) > fall):
                 break
         for j in range(len(group)):
-            out.append(_cut(st, np.concatenate(zs[j]), np.concatenate(us[j]), n_steps))
+            out.append(_cut(st, zs[j][:done + 1], us[j][:done], n_steps))
     return out
+
+
+class _Buffered:
+    """Call a CasADi function on preallocated NumPy arrays (column-major), without DM conversions.
+
+    CasADi's buffer interface reads the inputs from, and writes the outputs to,
+    the arrays' memory; converting the outputs to NumPy through ``DM`` costs a
+    fifth of a run otherwise.
+    """
+
+    def __init__(self, fn: ca.Function) -> None:
+        self.fn = fn
+        self.args = [np.zeros(fn.size_in(i), order="F") for i in range(fn.n_in())]
+        self.res = [np.zeros(fn.size_out(i), order="F") for i in range(fn.n_out())]
+        self._buf, self._trigger = fn.buffer()
+        for i, a in enumerate(self.args):
+            self._buf.set_arg(i, memoryview(a.reshape(-1, order="F")))  # a view: F-contiguous
+        for i, r in enumerate(self.res):
+            self._buf.set_res(i, memoryview(r.reshape(-1, order="F")))
+
+    def __call__(self) -> None:
+        self._trigger()
 
 
 def run_loop(st: Structure, controller: Controller, inp: RunInputs, n_steps: int) -> Trajectory:

@@ -1,0 +1,133 @@
+"""Benchmark of the campaign engine (issue 10): prints figures, asserts nothing.
+
+``python -m study.bench_campaign [--runs N] [--big N]`` measures, on 10 s runs
+at 1 kHz of the linear controllers through the compiled campaign kernel:
+
+1. cluster start time (a LocalCluster of 2 single-threaded workers);
+2. a bare loop in one process (:func:`study.robustness.runs.run_batch` on
+   every run, no Dask) against the same runs on a 1-worker cluster: the
+   engine's overhead;
+3. the same runs on 2 workers: sustained throughput and the 1 -> 2 speed-up;
+4. one compiled call per run against ``batch`` runs per call (CasADi ``map``
+   over runs);
+5. a campaign of ``--big`` (default 10,000) runs of the four linear
+   controllers on the three surfaces, end to end.
+
+Throughput runs (2-4) are the reaction-wheel LQR on no-slip ground, where no
+run falls, so every run is a full 10 s (the campaign mix is cheaper: falls end
+early).  Every figure is printed with the load average at the time; the
+machine may be shared, so repeat (``--repeat``) and read the spread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from dataclasses import replace
+
+from study.campaign import Engine, make_batches
+from study.robustness.campaign import CampaignSettings, build_specs, run_campaign
+from study.robustness.runs import LQR_CONTROLLERS, RunSpec, run_batch
+
+__all__ = ["main"]
+
+
+def _load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count() or 0} cores"
+
+
+def _specs(n: int) -> list[RunSpec]:
+    s = CampaignSettings(runs=n, nmpc_runs=0, duration_s=10.0, controllers=("reaction_wheel",), surfaces=("no_slip",))
+    return build_specs(s)
+
+
+def _on_engine(engine: Engine, specs: list[RunSpec], batch_size: int) -> float:
+    batches = make_batches(specs, key=lambda s: s.group, batch_size=batch_size)
+    start = time.perf_counter()
+    engine.map_batches(run_batch, specs, batches, name="bench")
+    return time.perf_counter() - start
+
+
+def _spread(xs: list[float]) -> str:
+    if len(xs) == 1:
+        return f"{xs[0]:.1f}"
+    return f"{statistics.median(xs):.1f} (min {min(xs):.1f}, max {max(xs):.1f}, n={len(xs)})"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m study.bench_campaign", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", type=int, default=400, help="runs per throughput measurement")
+    ap.add_argument("--big", type=int, default=10_000, help="runs of the end-to-end campaign (0: skip)")
+    ap.add_argument("--repeat", type=int, default=3, help="repetitions of each throughput figure")
+    ap.add_argument("--batch", type=int, default=100, help="runs per Dask task")
+    args = ap.parse_args(argv)
+    specs = _specs(args.runs)
+    print(f"campaign benchmark: {args.runs} runs of 10 s at 1 kHz (reaction-wheel LQR, no-slip), "
+          f"{args.batch} runs per task; {_load()}")
+
+    # 1. bare loop in this process (after compiling / loading the kernel once)
+    run_batch(specs[:2])
+    bare = []
+    for _ in range(args.repeat):
+        t = time.perf_counter()
+        run_batch(specs)
+        bare.append(args.runs / (time.perf_counter() - t))
+    print(f"bare loop, one process: {_spread(bare)} runs/s; {_load()}")
+
+    # 4. one compiled call per run against a CasADi map over runs
+    from study.robustness.kernel import run_linear_batch
+    from study.robustness.runs import _inputs, controller
+
+    st = specs[0].structure()
+    gain = controller("reaction_wheel", "no_slip", 1000.0).gain
+    inputs = [_inputs(s) for s in specs[:64]]
+    for b in (1, 8, 32):
+        run_linear_batch(st, [gain] * b, inputs[:b], 10_000, batch=b)  # compile / load
+    per_call = {}
+    for b in (1, 8, 32):
+        t = time.perf_counter()
+        run_linear_batch(st, [gain] * len(inputs), inputs, 10_000, batch=b)
+        per_call[b] = (time.perf_counter() - t) / len(inputs) * 1e3
+    print("compiled call per run vs batched: " + ", ".join(f"batch {b}: {ms:.2f} ms/run" for b, ms in per_call.items())
+          + f" (ratio batch 1 / best = {per_call[1] / min(per_call.values()):.2f}); {_load()}")
+
+    # 2-3. engine with 1 and 2 workers
+    rates: dict[int, list[float]] = {}
+    for workers in (1, 2):
+        t = time.perf_counter()
+        with Engine(workers=workers, progress=False) as engine:
+            start_s = time.perf_counter() - t
+            print(f"cluster start ({workers} worker{'s' if workers > 1 else ''}): {start_s:.2f} s; {_load()}")
+            _on_engine(engine, specs[: 4 * workers], batch_size=2)  # warm-up: every worker loads the kernel
+            rates[workers] = []
+            for _ in range(args.repeat):
+                rates[workers].append(args.runs / _on_engine(engine, specs, args.batch))
+            print(f"engine, {workers} worker{'s' if workers > 1 else ''}: {_spread(rates[workers])} runs/s; {_load()}")
+    overhead = 1.0 - statistics.median(rates[1]) / statistics.median(bare)
+    speedup = statistics.median(rates[2]) / statistics.median(rates[1])
+    print(f"overhead of the engine against the bare loop (1 worker): {100 * overhead:.1f} % (target < 10 %)")
+    print(f"speed-up 1 -> 2 workers: {speedup:.2f}x (target >= 1.7x); "
+          f"2 workers: {statistics.median(rates[2]):.1f} runs/s (target >= 100 runs/s); {_load()}")
+
+    # 5. the 10,000-run campaign of the linear controllers, end to end (cluster start included)
+    if args.big:
+        per_cell = -(-args.big // (len(LQR_CONTROLLERS) * 3))
+        settings = replace(CampaignSettings(), runs=per_cell, nmpc_runs=0, controllers=LQR_CONTROLLERS,
+                           lqr_batch_runs=args.batch)
+        t = time.perf_counter()
+        with Engine(workers=2, progress=None) as engine:
+            runs, _, stats = run_campaign(settings, engine)
+        wall = time.perf_counter() - t
+        print(f"campaign of {len(runs)} LQR runs (4 controllers x 3 surfaces x {per_cell} draws, 10 s each) on 2 "
+              f"workers: {wall:.1f} s end to end, {stats['campaign_wall_s']:.1f} s mapping "
+              f"({stats['runs_per_s']:.0f} runs/s, {stats['tasks']} tasks; target < 120 s); "
+              f"{int(runs['fell'].sum())} falls; {_load()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
