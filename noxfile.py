@@ -114,3 +114,10 @@ def robustness(session: nox.Session) -> None:
     """
     _install(session)
     session.run("python", "-m", "study.robustness", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def bench_campaign(session: nox.Session) -> None:
+    """Campaign engine benchmark: LQR runs/s on 1 and 2 Dask workers, overhead, batching, a 10,000-run campaign."""
+    _install(session)
+    session.run("python", "-m", "study.bench_campaign", *session.posargs, env=ENV)

@@ -35,20 +35,46 @@ def _success_table(rep: Report, summary: list[dict[str, Any]]) -> None:
     rows = []
     highlight = {}
     for k, r in enumerate(summary):
-        rows.append([label(r["controller"]), surface_label(r["surface"]), r["runs"], r["falls"], _pct(r["success_rate"]),
-                     f"{_pct(r['ci_low'])} - {_pct(r['ci_high'])}", r.get("recovered", "-"),
-                     _fmt(r.get("max_tilt_deg_median")), _fmt(r.get("settling_time_s_median")),
-                     _fmt(r.get("peak_drive_current_A_p95")), _fmt(r.get("peak_rw_current_A_p95"))])
+        rows.append(
+            [
+                label(r["controller"]),
+                surface_label(r["surface"]),
+                r["runs"],
+                r["falls"],
+                _pct(r["success_rate"]),
+                f"{_pct(r['ci_low'])} - {_pct(r['ci_high'])}",
+                r.get("recovered", "-"),
+                _fmt(r.get("max_tilt_deg_median")),
+                _fmt(r.get("settling_time_s_median")),
+                _fmt(r.get("peak_drive_current_A_p95")),
+                _fmt(r.get("peak_rw_current_A_p95")),
+            ]
+        )
         if r["ci_high"] < 0.5:
             highlight[(k, 4)] = "#f4c7c3"
         elif r["ci_low"] > 0.95:
             highlight[(k, 4)] = "#d9ead3"
-    rep.table(["controller", "surface", "runs", "falls", "success", "95 % Wilson", "recovered", "max tilt median (deg)",
-               "t_s median (s)", "drive A p95", "RW A p95"], rows,
-              caption="Success (not fallen) per controller and surface with 95 % Wilson intervals; the outcome "
-                      "columns are over the runs that did not fall (t_s: 2 % settling time about the balance tilt, "
-                      "over the runs that settled).", col_widths=[1.5, 1.3, 0.7, 0.7, 0.9, 1.6, 0.9, 1.1, 1.0, 0.9, 0.9],
-              highlight=highlight)
+    rep.table(
+        [
+            "controller",
+            "surface",
+            "runs",
+            "falls",
+            "success",
+            "95 % Wilson",
+            "recovered",
+            "max tilt median (deg)",
+            "t_s median (s)",
+            "drive A p95",
+            "RW A p95",
+        ],
+        rows,
+        caption="Success (not fallen) per controller and surface with 95 % Wilson intervals; the outcome "
+        "columns are over the runs that did not fall (t_s: 2 % settling time about the balance tilt, "
+        "over the runs that settled).",
+        col_widths=[1.5, 1.3, 0.7, 0.7, 0.9, 1.6, 0.9, 1.1, 1.0, 0.9, 0.9],
+        highlight=highlight,
+    )
 
 
 def _distribution_figure(runs: pd.DataFrame, column: str, xlabel: str, log: bool = False) -> Any:
@@ -65,8 +91,13 @@ def _distribution_figure(runs: pd.DataFrame, column: str, xlabel: str, log: bool
             v = sub.loc[sub["controller"] == c, column].dropna().to_numpy()
             data.append(v if v.size else np.array([np.nan]))
             names.append(label(c))
-        parts = ax.boxplot([d[np.isfinite(d)] if np.isfinite(d).any() else [np.nan] for d in data], orientation="horizontal",
-                           patch_artist=True, showfliers=True, flierprops={"markersize": 2})
+        parts = ax.boxplot(
+            [d[np.isfinite(d)] if np.isfinite(d).any() else [np.nan] for d in data],
+            orientation="horizontal",
+            patch_artist=True,
+            showfliers=True,
+            flierprops={"markersize": 2},
+        )
         for patch, c in zip(parts["boxes"], controllers, strict=True):
             patch.set_facecolor(color(c))
             patch.set_alpha(0.6)
@@ -89,20 +120,33 @@ def _sensitivity_section(rep: Report, sens: list[dict[str, Any]]) -> list[str]:
         desc = ", ".join(f"{c['parameter']} ({c['coef']:+.1f} +- {c['se']:.1f})" for c in top) or "none with |z| >= 3"
         rows.append([label(s["controller"]), surface_label(s["surface"]), s["falls"], s["runs"], desc])
         if top:
-            findings.append(f"{label(s['controller'])} on {surface_label(s['surface'])}: " + ", ".join(
-                f"{c['parameter']} ({'more' if c['coef'] > 0 else 'fewer'} falls at the high end)" for c in top[:2]))
+            findings.append(
+                f"{label(s['controller'])} on {surface_label(s['surface'])}: "
+                + ", ".join(
+                    f"{c['parameter']} ({'more' if c['coef'] > 0 else 'fewer'} falls at the high end)" for c in top[:2]
+                )
+            )
     skipped = [s for s in sens if not s.get("fitted")]
     if rows:
-        rep.table(["controller", "surface", "falls", "runs", "drivers of the falls: coefficient +- s.e. (|z| >= 3)"], rows,
-                  caption="Logistic fit of the falls on the drawn quantities, each scaled to [-1, 1] over its spread: a "
-                          "coefficient is the change of the log-odds of a fall from the middle to the top of the range "
-                          "(positive: the high end falls more); |x| is the magnitude of a quantity spread about zero. "
-                          "At most four per cell, largest first.",
-                  col_widths=[1.4, 1.2, 0.6, 0.6, 5.2])
+        rep.table(
+            ["controller", "surface", "falls", "runs", "drivers of the falls: coefficient +- s.e. (|z| >= 3)"],
+            rows,
+            caption="Logistic fit of the falls on the drawn quantities, each scaled to [-1, 1] over its spread: a "
+            "coefficient is the change of the log-odds of a fall from the middle to the top of the range "
+            "(positive: the high end falls more); |x| is the magnitude of a quantity spread about zero. "
+            "At most four per cell, largest first.",
+            col_widths=[1.4, 1.2, 0.6, 0.6, 5.2],
+        )
     if skipped:
-        rep.paragraph("Not fitted (fewer than 5 falls or fewer than 5 non-falls, so nothing to separate): " + "; ".join(
-            f"{label(s['controller'])} on {surface_label(s['surface'])} ({s['falls']}/{s['runs']} falls)"
-            for s in skipped) + ".", small=True)
+        rep.paragraph(
+            "Not fitted (fewer than 5 falls or fewer than 5 non-falls, so nothing to separate): "
+            + "; ".join(
+                f"{label(s['controller'])} on {surface_label(s['surface'])} ({s['falls']}/{s['runs']} falls)"
+                for s in skipped
+            )
+            + ".",
+            small=True,
+        )
     return findings
 
 
@@ -125,19 +169,26 @@ def render(bundle_dir: Path) -> Report:
         + ", ".join(f"{label(c)} {n} runs" for c, n in counts.items())
         + f". Every run lasts {_fmt(campaign['duration_s'], 1)} s; the linear designs run at "
         f"{campaign['lqr_rate_hz']:g} Hz, the NMPC at {campaign['nmpc_rate_hz']:g} Hz (fewer NMPC runs: "
-        f"{campaign['nmpc_runs']} draws per surface, because each NMPC run solves a QP every period in Python).")
+        f"{campaign['nmpc_runs']} draws per surface, because each NMPC run solves a QP every period in Python)."
+    )
     notes = campaign.get("notes", {})
     rep.bullets([f"<b>{k}.</b> {v}" for k, v in notes.items()])
     ss = campaign["seed_sequence"]
-    rep.paragraph(f"Draws: numpy.random.SeedSequence(entropy={ss['entropy']}), draw i from {ss['child']}; the runs "
-                  "are pure functions of (controller, surface, draw, seed), so the table is the same for any number "
-                  "of workers, any scheduler and any task order.", small=True)
+    rep.paragraph(
+        f"Draws: numpy.random.SeedSequence(entropy={ss['entropy']}), draw i from {ss['child']}; the runs "
+        "are pure functions of (controller, surface, draw, seed), so the table is the same for any number "
+        "of workers, any scheduler and any task order.",
+        small=True,
+    )
 
     rep.heading("Spreads")
-    rep.table(["quantity", "range", "source or reason"],
-              [[s["name"], s["range"], s["source"]] for s in campaign["spreads"]],
-              caption="Uniform spreads. Relative ranges are factors on Table 1's values (geared reading); K_t and "
-                      "K_f scale the drive and the RW constants together.", col_widths=[1.3, 1.4, 6.0])
+    rep.table(
+        ["quantity", "range", "source or reason"],
+        [[s["name"], s["range"], s["source"]] for s in campaign["spreads"]],
+        caption="Uniform spreads. Relative ranges are factors on Table 1's values (geared reading); K_t and "
+        "K_f scale the drive and the RW constants together.",
+        col_widths=[1.3, 1.4, 6.0],
+    )
 
     rep.heading("Success rates")
     _success_table(rep, summary)
@@ -146,22 +197,34 @@ def render(bundle_dir: Path) -> Report:
         cur = best.get(r["surface"])
         if cur is None or r["success_rate"] > cur["success_rate"]:
             best[r["surface"]] = r
-    rep.paragraph("Highest success per surface: " + "; ".join(
-        f"{surface_label(s)}: {label(r['controller'])} {_pct(r['success_rate'])} "
-        f"({_pct(r['ci_low'])} - {_pct(r['ci_high'])})" for s, r in best.items()) + ".")
+    rep.paragraph(
+        "Highest success per surface: "
+        + "; ".join(
+            f"{surface_label(s)}: {label(r['controller'])} {_pct(r['success_rate'])} "
+            f"({_pct(r['ci_low'])} - {_pct(r['ci_high'])})"
+            for s, r in best.items()
+        )
+        + "."
+    )
 
     rep.heading("Distributions")
-    rep.figure(_distribution_figure(runs, "max_tilt_deg", "max |tilt| (deg), runs that did not fall"),
-               "Largest tilt of the runs that did not fall, per surface and controller.")
-    rep.figure(_distribution_figure(runs, "settling_time_s", "2 % settling time (s), runs that settled"),
-               "Settling time (2 % band of the initial deviation, about the balance tilt) of the runs that settled.")
+    rep.figure(
+        _distribution_figure(runs, "max_tilt_deg", "max |tilt| (deg), runs that did not fall"),
+        "Largest tilt of the runs that did not fall, per surface and controller.",
+    )
+    rep.figure(
+        _distribution_figure(runs, "settling_time_s", "2 % settling time (s), runs that settled"),
+        "Settling time (2 % band of the initial deviation, about the balance tilt) of the runs that settled.",
+    )
 
     rep.heading("What drives the falls")
-    rep.paragraph("A logistic regression of the fall indicator on the drawn quantities, per controller and surface. "
-                  "Chosen over Sobol indices because the outcome is binary, the draws are plain Monte Carlo (they "
-                  "also give the success rates, which need independent draws), a logistic model is well determined "
-                  "by 10^3 runs per cell and gives the direction of each effect as well as its size and a Wald "
-                  "standard error. It is a first-order (additive log-odds) model: interactions are not resolved.")
+    rep.paragraph(
+        "A logistic regression of the fall indicator on the drawn quantities, per controller and surface. "
+        "Chosen over Sobol indices because the outcome is binary, the draws are plain Monte Carlo (they "
+        "also give the success rates, which need independent draws), a logistic model is well determined "
+        "by 10^3 runs per cell and gives the direction of each effect as well as its size and a Wald "
+        "standard error. It is a first-order (additive log-odds) model: interactions are not resolved."
+    )
     findings = _sensitivity_section(rep, sens)
     if findings:
         rep.bullets(findings)
@@ -175,5 +238,7 @@ def render(bundle_dir: Path) -> Report:
         f"{session.get('tasks')} tasks took {_fmt(session.get('campaign_wall_s'), 1)} s "
         f"({_fmt(session.get('runs_per_s'), 1)} runs/s, compile or cache load included)"
         + (f"; load average {', '.join(f'{x:.2f}' for x in load)} on {session.get('cpu_count')} cores" if load else "")
-        + ". Wall-clock figures are from this session only (session.json, timings.parquet).", small=True)
+        + ". Wall-clock figures are from this session only (session.json, timings.parquet).",
+        small=True,
+    )
     return rep

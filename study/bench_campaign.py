@@ -58,16 +58,19 @@ def _spread(xs: list[float]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m study.bench_campaign", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m study.bench_campaign", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--runs", type=int, default=400, help="runs per throughput measurement")
     ap.add_argument("--big", type=int, default=10_000, help="runs of the end-to-end campaign (0: skip)")
     ap.add_argument("--repeat", type=int, default=3, help="repetitions of each throughput figure")
     ap.add_argument("--batch", type=int, default=100, help="runs per Dask task")
     args = ap.parse_args(argv)
     specs = _specs(args.runs)
-    print(f"campaign benchmark: {args.runs} runs of 10 s at 1 kHz (reaction-wheel LQR, no-slip), "
-          f"{args.batch} runs per task; {_load()}")
+    print(
+        f"campaign benchmark: {args.runs} runs of 10 s at 1 kHz (reaction-wheel LQR, no-slip), "
+        f"{args.batch} runs per task; {_load()}"
+    )
 
     # 1. bare loop in this process (after compiling / loading the kernel once)
     run_batch(specs[:2])
@@ -92,8 +95,11 @@ def main(argv: list[str] | None = None) -> int:
         t = time.perf_counter()
         run_linear_batch(st, [gain] * len(inputs), inputs, 10_000, batch=b)
         per_call[b] = (time.perf_counter() - t) / len(inputs) * 1e3
-    print("compiled call per run vs batched: " + ", ".join(f"batch {b}: {ms:.2f} ms/run" for b, ms in per_call.items())
-          + f" (ratio batch 1 / best = {per_call[1] / min(per_call.values()):.2f}); {_load()}")
+    print(
+        "compiled call per run vs batched: "
+        + ", ".join(f"batch {b}: {ms:.2f} ms/run" for b, ms in per_call.items())
+        + f" (ratio batch 1 / best = {per_call[1] / min(per_call.values()):.2f}); {_load()}"
+    )
 
     # 2-3. engine with 1 and 2 workers
     rates: dict[int, list[float]] = {}
@@ -110,22 +116,27 @@ def main(argv: list[str] | None = None) -> int:
     overhead = 1.0 - statistics.median(rates[1]) / statistics.median(bare)
     speedup = statistics.median(rates[2]) / statistics.median(rates[1])
     print(f"overhead of the engine against the bare loop (1 worker): {100 * overhead:.1f} % (target < 10 %)")
-    print(f"speed-up 1 -> 2 workers: {speedup:.2f}x (target >= 1.7x); "
-          f"2 workers: {statistics.median(rates[2]):.1f} runs/s (target >= 100 runs/s); {_load()}")
+    print(
+        f"speed-up 1 -> 2 workers: {speedup:.2f}x (target >= 1.7x); "
+        f"2 workers: {statistics.median(rates[2]):.1f} runs/s (target >= 100 runs/s); {_load()}"
+    )
 
     # 5. the 10,000-run campaign of the linear controllers, end to end (cluster start included)
     if args.big:
         per_cell = -(-args.big // (len(LQR_CONTROLLERS) * 3))
-        settings = replace(CampaignSettings(), runs=per_cell, nmpc_runs=0, controllers=LQR_CONTROLLERS,
-                           lqr_batch_runs=args.batch)
+        settings = replace(
+            CampaignSettings(), runs=per_cell, nmpc_runs=0, controllers=LQR_CONTROLLERS, lqr_batch_runs=args.batch
+        )
         t = time.perf_counter()
         with Engine(workers=2, progress=None) as engine:
             runs, _, stats = run_campaign(settings, engine)
         wall = time.perf_counter() - t
-        print(f"campaign of {len(runs)} LQR runs (4 controllers x 3 surfaces x {per_cell} draws, 10 s each) on 2 "
-              f"workers: {wall:.1f} s end to end, {stats['campaign_wall_s']:.1f} s mapping "
-              f"({stats['runs_per_s']:.0f} runs/s, {stats['tasks']} tasks; target < 120 s); "
-              f"{int(runs['fell'].sum())} falls; {_load()}")
+        print(
+            f"campaign of {len(runs)} LQR runs (4 controllers x 3 surfaces x {per_cell} draws, 10 s each) on 2 "
+            f"workers: {wall:.1f} s end to end, {stats['campaign_wall_s']:.1f} s mapping "
+            f"({stats['runs_per_s']:.0f} runs/s, {stats['tasks']} tasks; target < 120 s); "
+            f"{int(runs['fell'].sum())} falls; {_load()}"
+        )
     return 0
 
 

@@ -23,8 +23,9 @@ from study.robustness.campaign import CampaignSettings, build_specs, run_campaig
 from study.robustness.runs import run_batch
 
 ROOT = Path(__file__).resolve().parents[1]
-SETTINGS = CampaignSettings(runs=4, nmpc_runs=0, duration_s=1.0, controllers=("baseline", "reaction_wheel"),
-                            lqr_batch_runs=2)
+SETTINGS = CampaignSettings(
+    runs=4, nmpc_runs=0, duration_s=1.0, controllers=("baseline", "reaction_wheel"), lqr_batch_runs=2
+)
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers need not import this test module
 
@@ -69,15 +70,49 @@ def test_same_results_on_a_separately_started_scheduler(tmp_path, reference):
     sched_file = tmp_path / "scheduler.json"
     procs: list[subprocess.Popen] = []
     try:
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-             "--no-dashboard", "--scheduler-file", str(sched_file)],
-            env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "distributed.cli.dask_scheduler",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--no-dashboard",
+                    "--scheduler-file",
+                    str(sched_file),
+                ],
+                env=env,
+                cwd=tmp_path,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         _wait_for(sched_file, 60)
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "distributed.cli.dask_worker", "--scheduler-file", str(sched_file),
-             "--nworkers", "2", "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"],
-            env=env, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "distributed.cli.dask_worker",
+                    "--scheduler-file",
+                    str(sched_file),
+                    "--nworkers",
+                    "2",
+                    "--nthreads",
+                    "1",
+                    "--host",
+                    "127.0.0.1",
+                    "--no-dashboard",
+                ],
+                env=env,
+                cwd=tmp_path,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         import json
 
         address = json.loads(sched_file.read_text())["address"]
@@ -147,8 +182,9 @@ def test_weight_search_through_the_engine_gives_the_serial_result():
     from twr.tuning import TuningProblem, tune
 
     p = resolve("geared")
-    prob = TuningProblem("low_friction", ("ice",), sim=SimConfig(duration_s=1.0), maxiter=2,
-                         popsize=3, seed=11, updating="deferred")
+    prob = TuningProblem(
+        "low_friction", ("ice",), sim=SimConfig(duration_s=1.0), maxiter=2, popsize=3, seed=11, updating="deferred"
+    )
     serial = tune(p, prob, map=map)
     with Engine(workers=2, progress=False) as engine:
         parallel = tune(p, prob, map=engine)

@@ -29,11 +29,22 @@ from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, initial_state
 from twr.surfaces import Surface, get_surface
 
 P0 = resolve("geared")
-PERTURBED = dataclasses.replace(P0, m_P=P0.m_P * 1.08, I_P=P0.I_P * 0.85, c_P=P0.c_P * 1.05, I_W=P0.I_W * 1.1,
-                                k_drive=P0.k_drive * 0.93, b_rw=P0.b_rw * 1.2, com_offset=math.radians(2.5))
+PERTURBED = dataclasses.replace(
+    P0,
+    m_P=P0.m_P * 1.08,
+    I_P=P0.I_P * 0.85,
+    c_P=P0.c_P * 1.05,
+    I_W=P0.I_W * 1.1,
+    k_drive=P0.k_drive * 0.93,
+    b_rw=P0.b_rw * 1.2,
+    com_offset=math.radians(2.5),
+)
 LAW = PaperFriction(C1=0.36, C2=0.30, A1=2.1, A2=1.7, name="ice")
-SURFACES = {"no_slip": get_surface("no_slip"), "ice": Surface("ice", "slip", LAW),
-            "frictionless": get_surface("frictionless")}
+SURFACES = {
+    "no_slip": get_surface("no_slip"),
+    "ice": Surface("ice", "slip", LAW),
+    "frictionless": get_surface("frictionless"),
+}
 N = 1500  # 1.5 s at 1 kHz
 
 
@@ -87,8 +98,15 @@ class _Recorder:
 def test_sensor_errors_and_imu_delay_follow_the_section5_model():
     """y = z, with tilt and tilt rate delayed d periods, plus twr.sensors' error sequence on the measured channels."""
     ctrl = design("reaction_wheel", P0, tuned_weights("geared", "reaction_wheel")).feedback()
-    sensor = SensorModel(tilt_bias_deg=0.7, tilt_noise_deg=0.2, rate_noise_deg_s=0.5, rw_noise_rad_s=0.05,
-                         wheel_noise_rad_s=0.05, tilt_drift_deg_per_sqrt_s=0.01, delay_steps=(4, 4, 0, 0))
+    sensor = SensorModel(
+        tilt_bias_deg=0.7,
+        tilt_noise_deg=0.2,
+        rate_noise_deg_s=0.5,
+        rw_noise_rad_s=0.05,
+        wheel_noise_rad_s=0.05,
+        tilt_drift_deg_per_sqrt_s=0.01,
+        delay_steps=(4, 4, 0, 0),
+    )
     n = 600
     e = sensor.errors(n, 1e-3, seed=123)
     inp = RunInputs(param_vector(PERTURBED, LAW), initial_state(6.0), e, 4)
@@ -112,8 +130,10 @@ def test_batched_compiled_call_equals_one_run_per_call():
     ctrl = design("low_friction", P0, tuned_weights("geared", "low_friction")).feedback()
     st = _structure("ice", delay=2)
     rng = np.random.default_rng(5)
-    inputs = [RunInputs(param_vector(PERTURBED, LAW), initial_state(float(t)), 1e-3 * rng.standard_normal((N, 4)), d)
-              for t, d in [(5, 0), (9, 1), (14, 2)]]
+    inputs = [
+        RunInputs(param_vector(PERTURBED, LAW), initial_state(float(t)), 1e-3 * rng.standard_normal((N, 4)), d)
+        for t, d in [(5, 0), (9, 1), (14, 2)]
+    ]
     one = run_linear_batch(st, [ctrl.gain] * 3, inputs, N, batch=1)
     many = run_linear_batch(st, [ctrl.gain] * 3, inputs, N, batch=2)  # 2 + 1 padded
     for a, b in zip(one, many, strict=True):
@@ -125,8 +145,9 @@ def test_nominal_draw_is_the_nominal_plant():
     p, law = plant_for({})
     assert p == P0
     assert (law.C1, law.C2, law.A1, law.A2) == (0.3, 0.27, 2.45, 2.0)
-    p, law = plant_for({"m_P": 1.1, "K_t": 0.9, "K_f": 1.2, "com_offset_deg": 3.0, "ice_peak_scale": 1.2,
-                        "ice_shape_scale": 0.8})
+    p, law = plant_for(
+        {"m_P": 1.1, "K_t": 0.9, "K_f": 1.2, "com_offset_deg": 3.0, "ice_peak_scale": 1.2, "ice_shape_scale": 0.8}
+    )
     assert p.m_P == pytest.approx(P0.m_P * 1.1) and p.k_drive == pytest.approx(P0.k_drive * 0.9)
     assert p.k_rw == pytest.approx(P0.k_rw * 0.9) and p.b_drive == pytest.approx(P0.b_drive * 1.2)
     assert p.com_offset == pytest.approx(math.radians(3.0))
@@ -137,14 +158,17 @@ def test_nominal_draw_is_the_nominal_plant():
 # -- spreads ---------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("text, message", [
-    ("m_P=150%", "not physical"),
-    ("mass=10%", "unknown spread parameter 'mass'"),
-    ("com_offset_deg=3:-3", "low 3 > high -3"),
-    ("m_P=-5:5", "relative"),
-    ("imu_delay_ms=0:50", "leaves its domain"),
-    ("tilt0_deg=abc", "expected NAME=PCT% or NAME=LOW:HIGH"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("m_P=150%", "not physical"),
+        ("mass=10%", "unknown spread parameter 'mass'"),
+        ("com_offset_deg=3:-3", "low 3 > high -3"),
+        ("m_P=-5:5", "relative"),
+        ("imu_delay_ms=0:50", "leaves its domain"),
+        ("tilt0_deg=abc", "expected NAME=PCT% or NAME=LOW:HIGH"),
+    ],
+)
 def test_bad_spreads_are_rejected_with_a_clear_message(text, message):
     with pytest.raises(SpreadError, match=message):
         _with(text)
@@ -213,10 +237,19 @@ def test_nmpc_run_is_deterministic_and_reports_solver_counts():
 
 
 def test_wilson_interval_and_counts():
-    df = pd.DataFrame({"controller": ["a"] * 100 + ["b"] * 10, "surface": "ice",
-                       "fell": [True] * 10 + [False] * 90 + [False] * 10, "recovered": False,
-                       "max_tilt_deg": 1.0, "settling_time_s": 1.0, "overshoot_deg": 0.0,
-                       "peak_drive_current_A": 1.0, "peak_rw_current_A": 0.0})
+    df = pd.DataFrame(
+        {
+            "controller": ["a"] * 100 + ["b"] * 10,
+            "surface": "ice",
+            "fell": [True] * 10 + [False] * 90 + [False] * 10,
+            "recovered": False,
+            "max_tilt_deg": 1.0,
+            "settling_time_s": 1.0,
+            "overshoot_deg": 0.0,
+            "peak_drive_current_A": 1.0,
+            "peak_rw_current_A": 0.0,
+        }
+    )
     recs = {r["controller"]: r for r in summary_records(df)}
     assert recs["a"]["runs"] == 100 and recs["a"]["falls"] == 10 and recs["a"]["success_rate"] == 0.9
     # Wilson 95 % for 90/100 (closed form)
@@ -263,11 +296,34 @@ def test_logistic_sensitivity_sees_an_offset_of_either_sign():
 
 def test_session_writes_the_bundle_and_the_report(tmp_path):
     """A tiny campaign through `python -m study.robustness`: bundle files, one row per run, summary keys, PDF."""
-    assert cli.main(["--runs", "3", "--nmpc-runs", "1", "--duration", "1", "--workers", "1", "--no-progress",
-                     "--out", str(tmp_path)]) == 0
+    assert (
+        cli.main(
+            [
+                "--runs",
+                "3",
+                "--nmpc-runs",
+                "1",
+                "--duration",
+                "1",
+                "--workers",
+                "1",
+                "--no-progress",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     bundle = tmp_path / "robustness"
-    for name in ("runs.parquet", "timings.parquet", "summary.json", "sensitivity.json", "campaign.json",
-                 "session.json", "robustness.pdf"):
+    for name in (
+        "runs.parquet",
+        "timings.parquet",
+        "summary.json",
+        "sensitivity.json",
+        "campaign.json",
+        "session.json",
+        "robustness.pdf",
+    ):
         assert (bundle / name).is_file(), name
     assert (tmp_path / "robustness.pdf").is_file()
     runs = pd.read_parquet(bundle / "runs.parquet")

@@ -60,7 +60,7 @@ def make_batches(items: Sequence[T], key: Callable[[T], Hashable], batch_size: i
     for idx in groups.values():
         n = -(-len(idx) // batch_size)  # as few batches as the size allows, of near-equal length
         size = -(-len(idx) // n)
-        batches.extend(idx[k:k + size] for k in range(0, len(idx), size))
+        batches.extend(idx[k : k + size] for k in range(0, len(idx), size))
     return batches
 
 
@@ -75,14 +75,21 @@ class EngineInfo:
     start_s: float
 
     def as_dict(self) -> dict[str, Any]:
-        return {"scheduler": self.scheduler, "workers": self.workers, "threads_per_worker": list(self.threads_per_worker),
-                "local_cluster": self.local, "cluster_start_s": self.start_s}
+        return {
+            "scheduler": self.scheduler,
+            "workers": self.workers,
+            "threads_per_worker": list(self.threads_per_worker),
+            "local_cluster": self.local,
+            "cluster_start_s": self.start_s,
+        }
 
 
 def _apply(fn: Callable[[list[T]], list[R]], batch: list[T]) -> list[R]:
     out = list(fn(batch))
     if len(out) != len(batch):
-        raise RuntimeError(f"batch function {getattr(fn, '__name__', fn)!r} returned {len(out)} results for {len(batch)} items")
+        raise RuntimeError(
+            f"batch function {getattr(fn, '__name__', fn)!r} returned {len(out)} results for {len(batch)} items"
+        )
     return out
 
 
@@ -103,8 +110,14 @@ class Engine:
         Serve the local cluster's dashboard (off by default: no port is taken).
     """
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None, *, progress: bool | None = None,
-                 dashboard: bool = False) -> None:
+    def __init__(
+        self,
+        workers: int | None = None,
+        scheduler: str | None = None,
+        *,
+        progress: bool | None = None,
+        dashboard: bool = False,
+    ) -> None:
         if workers is not None and not (isinstance(workers, int) and workers >= 1):
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
         if scheduler is not None and not (isinstance(scheduler, str) and scheduler.strip()):
@@ -123,21 +136,39 @@ class Engine:
 
         start = time.perf_counter()
         if self.scheduler is None:
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                         dashboard_address=":0" if self.dashboard else None,
-                                         worker_dashboard_address=None, silence_logs=logging.ERROR)
+            self._cluster = LocalCluster(
+                n_workers=self.workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0" if self.dashboard else None,
+                worker_dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
             self._client = Client(self._cluster)
             self._client.wait_for_workers(self.workers)
         else:
             self._client = Client(self.scheduler, timeout="30s")
             self._client.wait_for_workers(1, timeout=60)
-        workers = self._client.scheduler_info(n_workers=-1)["workers"] if _takes_n_workers(self._client) else \
-            self._client.scheduler_info()["workers"]
+        workers = (
+            self._client.scheduler_info(n_workers=-1)["workers"]
+            if _takes_n_workers(self._client)
+            else self._client.scheduler_info()["workers"]
+        )
         threads = tuple(int(w.get("nthreads", 1)) for w in workers.values())
-        self.info = EngineInfo(scheduler=self._client.scheduler.address, workers=len(workers), threads_per_worker=threads,
-                               local=self.scheduler is None, start_s=time.perf_counter() - start)
-        log.info("Dask cluster at %s: %d workers (%s threads), started in %.2f s", self.info.scheduler,
-                 self.info.workers, "+".join(map(str, threads)), self.info.start_s)
+        self.info = EngineInfo(
+            scheduler=self._client.scheduler.address,
+            workers=len(workers),
+            threads_per_worker=threads,
+            local=self.scheduler is None,
+            start_s=time.perf_counter() - start,
+        )
+        log.info(
+            "Dask cluster at %s: %d workers (%s threads), started in %.2f s",
+            self.info.scheduler,
+            self.info.workers,
+            "+".join(map(str, threads)),
+            self.info.start_s,
+        )
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -160,8 +191,15 @@ class Engine:
         return self._client
 
     # -- mapping -------------------------------------------------------------------
-    def map_batches(self, fn: Callable[[list[T]], list[R]], items: Sequence[T], batches: Sequence[Sequence[int]], *,
-                    name: str = "campaign", desc: str | None = None) -> list[R]:
+    def map_batches(
+        self,
+        fn: Callable[[list[T]], list[R]],
+        items: Sequence[T],
+        batches: Sequence[Sequence[int]],
+        *,
+        name: str = "campaign",
+        desc: str | None = None,
+    ) -> list[R]:
         """``fn`` over every batch (lists of indices into ``items``); results in item order.
 
         Each batch is one Dask task with a deterministic key; results are
@@ -188,7 +226,9 @@ class Engine:
                 fut.release()
         return out
 
-    def map(self, fn: Callable[[T], R], items: Iterable[T], *, batches_per_worker: int = 4, name: str = "map") -> list[R]:
+    def map(
+        self, fn: Callable[[T], R], items: Iterable[T], *, batches_per_worker: int = 4, name: str = "map"
+    ) -> list[R]:
         """A ``map``-style call: ``[fn(x) for x in items]`` on the cluster, in order.
 
         The items are split into about ``batches_per_worker`` batches per worker
@@ -257,4 +297,4 @@ def _bar(total: int, desc: str, requested: bool | None) -> Any:
 def iter_chunks(seq: Sequence[T], size: int) -> Iterator[Sequence[T]]:
     """Consecutive slices of ``seq`` of at most ``size`` items."""
     for k in range(0, len(seq), size):
-        yield seq[k:k + size]
+        yield seq[k : k + size]

@@ -41,9 +41,17 @@ def summary_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str
         n = len(g)
         falls = int(g["fell"].sum())
         ci = binomtest(n - falls, n).proportion_ci(confidence_level=confidence, method="wilson")
-        rec = {"controller": ctrl, "surface": surf, "runs": n, "falls": falls, "success_rate": (n - falls) / n,
-               "ci_low": float(ci.low), "ci_high": float(ci.high), "confidence": confidence,
-               "recovered": int(g["recovered"].sum())}
+        rec = {
+            "controller": ctrl,
+            "surface": surf,
+            "runs": n,
+            "falls": falls,
+            "success_rate": (n - falls) / n,
+            "ci_low": float(ci.low),
+            "ci_high": float(ci.high),
+            "confidence": confidence,
+            "recovered": int(g["recovered"].sum()),
+        }
         ok = g[~g["fell"]]
         for col in ("max_tilt_deg", "settling_time_s", "overshoot_deg", "peak_drive_current_A", "peak_rw_current_A"):
             vals = ok[col].dropna().to_numpy()
@@ -78,7 +86,7 @@ def _fit(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
 
 
 def _design(g: pd.DataFrame, cols: list[str], ranges: dict[str, tuple[float, float]]) -> tuple[np.ndarray, list[str]]:
-    """Regressors scaled to [-1, 1]; a range symmetric about 0 also gets its magnitude ``|x|`` (effects of either sign)."""
+    """Regressors scaled to [-1, 1]; a range symmetric about 0 also enters by its magnitude ``|x|``."""
     X, names = [], []
     for c in cols:
         lo, hi = ranges[c]
@@ -103,7 +111,8 @@ def sensitivity(df: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> lis
     """
     out = []
     for (ctrl, surf), g in df.groupby(["controller", "surface"], sort=False):
-        cols = [c for c in parameter_columns(g) if c in ranges]
+        # the ice law's coefficients act on the ice surface only
+        cols = [c for c in parameter_columns(g) if c in ranges and (surf == "ice" or not c.startswith("p_ice_"))]
         X, names = _design(g, cols, ranges)
         y = g["fell"].to_numpy(float)
         falls = int(y.sum())
@@ -113,8 +122,10 @@ def sensitivity(df: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> lis
             out.append(rec)
             continue
         beta, se, ok = _fit(X, y)
-        coefs = [{"parameter": c, "coef": float(b), "se": float(s), "z": float(b / s) if s > 0 else math.nan}
-                 for c, b, s in zip(names, beta[1:], se[1:], strict=True)]
+        coefs = [
+            {"parameter": c, "coef": float(b), "se": float(s), "z": float(b / s) if s > 0 else math.nan}
+            for c, b, s in zip(names, beta[1:], se[1:], strict=True)
+        ]
         coefs.sort(key=lambda r: -abs(r["coef"]))
         rec.update(fitted=True, converged=ok, intercept=float(beta[0]), coefficients=coefs, ridge=RIDGE)
         out.append(rec)

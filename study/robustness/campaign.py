@@ -113,9 +113,17 @@ def build_specs(settings: CampaignSettings) -> list[RunSpec]:
         rate = LQR_RATE_HZ if linear else NMPC_RATE_HZ
         for surf in settings.surfaces:
             for i in range(n):
-                specs.append(RunSpec(run_id=len(specs), controller=ctrl, surface=surf, draw=draws[i],
-                                     duration_s=settings.duration_s, control_rate_hz=rate,
-                                     max_delay_ms=settings.max_delay_ms))
+                specs.append(
+                    RunSpec(
+                        run_id=len(specs),
+                        controller=ctrl,
+                        surface=surf,
+                        draw=draws[i],
+                        duration_s=settings.duration_s,
+                        control_rate_hz=rate,
+                        max_delay_ms=settings.max_delay_ms,
+                    )
+                )
     return specs
 
 
@@ -139,16 +147,27 @@ def run_campaign(settings: CampaignSettings, engine: Engine) -> tuple[pd.DataFra
     batches.sort(key=lambda b: b[0])
     # the slow groups first, so the long tasks do not trail at the end
     batches.sort(key=lambda b: specs[b[0]].controller in LQR_CONTROLLERS)
-    log.info("campaign: %d runs in %d tasks on %d workers", len(specs), len(batches),
-             engine.info.workers if engine.info else -1)
+    log.info(
+        "campaign: %d runs in %d tasks on %d workers",
+        len(specs),
+        len(batches),
+        engine.info.workers if engine.info else -1,
+    )
     start = time.perf_counter()
     records = engine.map_batches(run_batch, specs, batches, name="robustness", desc="robustness runs")
     wall = time.perf_counter() - start
     df = pd.DataFrame.from_records(records)
     timing_cols = [c for c in df.columns if c.startswith("timing_")]
-    timings = df[["run_id", "controller", "surface", *timing_cols]].copy() if timing_cols else \
-        pd.DataFrame({"run_id": df["run_id"]})
+    timings = (
+        df[["run_id", "controller", "surface", *timing_cols]].copy()
+        if timing_cols
+        else pd.DataFrame({"run_id": df["run_id"]})
+    )
     runs = df.drop(columns=timing_cols).sort_values("run_id").reset_index(drop=True)
-    stats = {"runs": len(specs), "tasks": len(batches), "campaign_wall_s": wall,
-             "runs_per_s": len(specs) / wall if wall > 0 else None}
+    stats = {
+        "runs": len(specs),
+        "tasks": len(batches),
+        "campaign_wall_s": wall,
+        "runs_per_s": len(specs) / wall if wall > 0 else None,
+    }
     return runs, timings.sort_values("run_id").reset_index(drop=True), stats

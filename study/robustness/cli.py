@@ -50,23 +50,23 @@ DEFAULT_OUT = ROOT / "reports" / "out"
 
 NOTES: dict[str, str] = {
     "designs": "Every controller is designed once from Table 1's nominal plant under the 'geared' reading (the tuned "
-               "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.extras, the NMPC with "
-               "the nominal model of the surface it runs on) and reused unchanged on every perturbed plant: the "
-               "designer does not know the perturbation.",
+    "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.extras, the NMPC with "
+    "the nominal model of the surface it runs on) and reused unchanged on every perturbed plant: the "
+    "designer does not know the perturbation.",
     "outcome": "Success = not fallen (|theta| stays below 45 deg for the whole run). Overshoot and settling time "
-               "are measured about the perturbed body's balance tilt -com_offset (2 % band of the initial "
-               "deviation); 'recovered' = not fallen and within 1 deg of the balance tilt at the end.",
+    "are measured about the perturbed body's balance tilt -com_offset (2 % band of the initial "
+    "deviation); 'recovered' = not fallen and within 1 deg of the balance tilt at the end.",
     "sampling": "Plain Monte Carlo, uniform in every spread; draw i from SeedSequence(entropy, spawn_key=(i,)); the "
-                "same draw for every controller and surface (paired comparison). The NMPC uses the first "
-                "nmpc_runs draws.",
+    "same draw for every controller and surface (paired comparison). The NMPC uses the first "
+    "nmpc_runs draws.",
     "sensor": "Section 5 sensor model (twr.sensors.SensorModel): tilt bias as drawn, tilt drift 0.01 deg/sqrt(s), "
-              "white noise 0.1 deg, 0.3 deg/s, 0.05 rad/s, 0.05 rad/s per 50 Hz sample (scaled by sqrt(rate/50 Hz) at "
-              "1 kHz: the same noise density), the drawn delay on the IMU channels (tilt, tilt rate), none on the "
-              "encoders; x, phi and x_dot are fed back exactly.",
+    "white noise 0.1 deg, 0.3 deg/s, 0.05 rad/s, 0.05 rad/s per 50 Hz sample (scaled by sqrt(rate/50 Hz) at "
+    "1 kHz: the same noise density), the drawn delay on the IMU channels (tilt, tilt rate), none on the "
+    "encoders; x, phi and x_dot are fed back exactly.",
     "rates": "LQR and robust designs at the paper's 1 kHz; the NMPC at the robot's 50 Hz (real-time iteration).",
     "integration": "The plant of twr.dynamics with CasADi's RK4 at 4 steps per control period (the default of "
-                   "twr.simulate), compiled with the plant parameters as inputs (study.robustness.kernel; checked "
-                   "against twr.simulate in the tests).",
+    "twr.simulate), compiled with the plant parameters as inputs (study.robustness.kernel; checked "
+    "against twr.simulate in the tests).",
     "pushes": "Push disturbances are not in this campaign yet: the simulator's external-force option had not landed.",
 }
 
@@ -97,15 +97,17 @@ def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: A
     write_json(bundle / "sensitivity.json", sensitivity(runs, spread_ranges(settings)))
     campaign = settings.as_dict()
     campaign["seed_sequence"] = {"entropy": settings.entropy, "child": "SeedSequence(entropy, spawn_key=(draw,))"}
-    campaign["counts"] = runs.groupby(["controller", "surface"], sort=False).size().reset_index(name="runs") \
-        .to_dict(orient="records")
+    campaign["counts"] = (
+        runs.groupby(["controller", "surface"], sort=False).size().reset_index(name="runs").to_dict(orient="records")
+    )
     write_json(bundle / "campaign.json", campaign)
     write_json(bundle / "session.json", session)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m study.robustness", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m study.robustness", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="CI: 5 s runs, 40 draws per cell, 3 NMPC draws per surface")
     ap.add_argument("--runs", type=int, help="draws per controller x surface (linear controllers; default 1000)")
     ap.add_argument("--nmpc-runs", type=int, help="draws per surface for the NMPC (default 30)")
@@ -115,8 +117,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
     ap.add_argument("--workers", type=int, help="workers of the local cluster (default: one per core)")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
-    ap.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                    help="progress bar (default: on a terminal, off when CI is set)")
+    ap.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: on a terminal, off when CI is set)",
+    )
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
@@ -133,8 +139,13 @@ def main(argv: list[str] | None = None) -> int:
             with Engine(workers=args.workers, scheduler=args.scheduler, progress=args.progress) as engine:
                 runs, timings, stats = run_campaign(settings, engine)
                 info = engine.info.as_dict() if engine.info else {}
-            session = {"engine": info, **stats, "provenance": provenance(), "cpu_count": os.cpu_count(),
-                       "load_average": list(os.getloadavg())}
+            session = {
+                "engine": info,
+                **stats,
+                "provenance": provenance(),
+                "cpu_count": os.cpu_count(),
+                "load_average": list(os.getloadavg()),
+            }
             session["wall_s"] = time.perf_counter() - start
             write_bundle(bundle, settings, runs, timings, session)
             render_pdf(NAME, bundle)

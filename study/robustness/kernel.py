@@ -49,8 +49,17 @@ from twr.params import PlantParams
 from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT
 from twr.surfaces import Surface
 
-__all__ = ["PLANT_FIELDS", "FRICTION_FIELDS", "Structure", "RunInputs", "Trajectory", "run_linear", "run_linear_batch",
-           "run_loop", "param_vector"]
+__all__ = [
+    "PLANT_FIELDS",
+    "FRICTION_FIELDS",
+    "Structure",
+    "RunInputs",
+    "Trajectory",
+    "run_linear",
+    "run_linear_batch",
+    "run_loop",
+    "param_vector",
+]
 
 PLANT_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(PlantParams) if f.name != "friction_speed")
 """Numeric :class:`PlantParams` fields, in the order of the kernel's parameter vector."""
@@ -90,7 +99,9 @@ class Structure:
 
 def param_vector(p: PlantParams, friction: PaperFriction | None) -> np.ndarray:
     """The kernel's parameter vector: :data:`PLANT_FIELDS` then :data:`FRICTION_FIELDS` (zeros without a law)."""
-    law = [float(getattr(friction, f)) for f in FRICTION_FIELDS] if friction is not None else [0.0] * len(FRICTION_FIELDS)
+    law = (
+        [float(getattr(friction, f)) for f in FRICTION_FIELDS] if friction is not None else [0.0] * len(FRICTION_FIELDS)
+    )
     return np.array([float(getattr(p, f)) for f in PLANT_FIELDS] + law)
 
 
@@ -134,7 +145,7 @@ def _measure(st: Structure, X: ca.SX, e: ca.SX, w: ca.SX) -> tuple[ca.SX, ca.SX]
     z = X[:N_STATES]
     cur = ca.vertcat(z[THETA], z[THETA_DOT])
     D = st.max_delay_steps
-    hist = [cur] + [X[N_STATES + 2 * k:N_STATES + 2 * k + 2] for k in range(D)]
+    hist = [cur] + [X[N_STATES + 2 * k : N_STATES + 2 * k + 2] for k in range(D)]
     delayed = sum((w[k] * hist[k] for k in range(D + 1)), ca.SX.zeros(2))
     y = ca.vertcat(*[z[i] for i in range(N_STATES)])
     y[THETA] = delayed[0] + e[0]
@@ -238,8 +249,9 @@ def run_linear(st: Structure, gain: np.ndarray, inp: RunInputs, n_steps: int) ->
     return run_linear_batch(st, [gain], [inp], n_steps, batch=1)[0]
 
 
-def run_linear_batch(st: Structure, gains: list[np.ndarray], inputs: list[RunInputs], n_steps: int,
-                     batch: int = 1) -> list[Trajectory]:
+def run_linear_batch(
+    st: Structure, gains: list[np.ndarray], inputs: list[RunInputs], n_steps: int, batch: int = 1
+) -> list[Trajectory]:
     """Runs of ``u = G y``, ``batch`` of them per compiled call (the last group padded with copies)."""
     if len(gains) != len(inputs):
         raise ValueError("one gain per run")
@@ -265,17 +277,17 @@ def run_linear_batch(st: Structure, gains: list[np.ndarray], inputs: list[RunInp
             take = min(CHUNK, n_steps - done)
             E[:] = 0.0
             for j, i in enumerate(idx):
-                E[:, j * CHUNK:j * CHUNK + take] = inputs[i].errors[done:done + take].T
+                E[:, j * CHUNK : j * CHUNK + take] = inputs[i].errors[done : done + take].T
             call()
             for j in range(batch):
-                zs[j][done + 1:done + 1 + take] = Zs[:, j * CHUNK:j * CHUNK + take].T
-                us[j][done:done + take] = Us[:, j * CHUNK:j * CHUNK + take].T
+                zs[j][done + 1 : done + 1 + take] = Zs[:, j * CHUNK : j * CHUNK + take].T
+                us[j][done : done + take] = Us[:, j * CHUNK : j * CHUNK + take].T
             X[:] = Xe.reshape(nx, batch)  # the last chunk may stop early (take < CHUNK); nothing continues from it
             done += take
             if np.all(np.abs(X[THETA]) > fall):
                 break
         for j in range(len(group)):
-            out.append(_cut(st, zs[j][:done + 1], us[j][:done], n_steps))
+            out.append(_cut(st, zs[j][: done + 1], us[j][:done], n_steps))
     return out
 
 
@@ -318,7 +330,9 @@ def run_loop(st: Structure, controller: Controller, inp: RunInputs, n_steps: int
         y, shifted = measure(X, inp.errors[k], w)
         u = np.asarray(controller(k * st.dt, np.asarray(y).ravel().copy()), dtype=float).reshape(2)
         if not np.all(np.isfinite(u)):
-            raise FloatingPointError(f"controller {controller.name!r} returned non-finite currents {u} at t={k * st.dt:.3f} s")
+            raise FloatingPointError(
+                f"controller {controller.name!r} returned non-finite currents {u} at t={k * st.dt:.3f} s"
+            )
         z_next = np.asarray(step(z, u, par)).ravel()
         X = np.concatenate([z_next, np.asarray(shifted).ravel()])
         zs.append(z_next)

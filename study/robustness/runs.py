@@ -37,8 +37,18 @@ from twr.params import PlantParams
 from twr.sensors import SensorModel
 from twr.state import N_STATES, THETA, THETA_DOT
 
-__all__ = ["CONFIGURATION", "LQR_CONTROLLERS", "CONTROLLERS", "SURFACES", "RunSpec", "run_batch", "plant_for", "controller",
-           "SECTION5_NOISE", "RECOVERED_WITHIN_DEG"]
+__all__ = [
+    "CONFIGURATION",
+    "LQR_CONTROLLERS",
+    "CONTROLLERS",
+    "SURFACES",
+    "RunSpec",
+    "run_batch",
+    "plant_for",
+    "controller",
+    "SECTION5_NOISE",
+    "RECOVERED_WITHIN_DEG",
+]
 
 CONFIGURATION = "geared"
 LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
@@ -48,8 +58,13 @@ SURFACES: tuple[str, ...] = ("no_slip", "ice", "frictionless")
 RECOVERED_WITHIN_DEG = 1.0
 """A run *recovered* if it did not fall and ends within this tilt (deg) of its balance tilt (as study.recovery)."""
 
-SECTION5_NOISE = {"tilt_noise_deg": 0.1, "rate_noise_deg_s": 0.3, "rw_noise_rad_s": 0.05, "wheel_noise_rad_s": 0.05,
-                  "tilt_drift_deg_per_sqrt_s": 0.01}
+SECTION5_NOISE = {
+    "tilt_noise_deg": 0.1,
+    "rate_noise_deg_s": 0.3,
+    "rw_noise_rad_s": 0.05,
+    "wheel_noise_rad_s": 0.05,
+    "tilt_drift_deg_per_sqrt_s": 0.01,
+}
 """White noise per 50 Hz sample and tilt drift of the Section 5 sensor model (study.section5.SENSOR).
 
 At another sample rate the white-noise standard deviations are scaled by
@@ -77,10 +92,14 @@ class RunSpec:
         return (self.controller, self.surface, self.control_rate_hz)
 
     def structure(self) -> Structure:
-        return Structure(contact=self.surface, friction_speed=_nominal().friction_speed,
-                         control_rate_hz=self.control_rate_hz, substeps=self.substeps,
-                         fall_angle_deg=self.fall_angle_deg,
-                         max_delay_steps=int(round(self.max_delay_ms * 1e-3 * self.control_rate_hz)))
+        return Structure(
+            contact=self.surface,
+            friction_speed=_nominal().friction_speed,
+            control_rate_hz=self.control_rate_hz,
+            substeps=self.substeps,
+            fall_angle_deg=self.fall_angle_deg,
+            max_delay_steps=int(round(self.max_delay_ms * 1e-3 * self.control_rate_hz)),
+        )
 
     @property
     def n_steps(self) -> int:
@@ -96,10 +115,20 @@ def plant_for(values: dict[str, float]) -> tuple[PlantParams, PaperFriction]:
     """The perturbed plant and ice law of a draw (quantities that are not drawn stay nominal)."""
     p = _nominal()
     f = {k: values.get(k, 1.0) for k in ("m_P", "I_P", "c_P", "m_W", "I_W", "r", "K_t", "K_f")}
-    plant = replace(p, m_P=p.m_P * f["m_P"], I_P=p.I_P * f["I_P"], c_P=p.c_P * f["c_P"], m_W=p.m_W * f["m_W"],
-                    I_W=p.I_W * f["I_W"], r=p.r * f["r"], k_drive=p.k_drive * f["K_t"], k_rw=p.k_rw * f["K_t"],
-                    b_drive=p.b_drive * f["K_f"], b_rw=p.b_rw * f["K_f"],
-                    com_offset=math.radians(values.get("com_offset_deg", 0.0)))
+    plant = replace(
+        p,
+        m_P=p.m_P * f["m_P"],
+        I_P=p.I_P * f["I_P"],
+        c_P=p.c_P * f["c_P"],
+        m_W=p.m_W * f["m_W"],
+        I_W=p.I_W * f["I_W"],
+        r=p.r * f["r"],
+        k_drive=p.k_drive * f["K_t"],
+        k_rw=p.k_rw * f["K_t"],
+        b_drive=p.b_drive * f["K_f"],
+        b_rw=p.b_rw * f["K_f"],
+        com_offset=math.radians(values.get("com_offset_deg", 0.0)),
+    )
     peak, shape = values.get("ice_peak_scale", 1.0), values.get("ice_shape_scale", 1.0)
     law = PaperFriction(C1=ICE.C1 * peak, C2=ICE.C2 * peak, A1=ICE.A1 * shape, A2=ICE.A2 * shape, name="ice")
     return plant, law
@@ -134,18 +163,21 @@ def _inputs(spec: RunSpec) -> RunInputs:
     n = spec.n_steps
     if spec.sensor:
         scale = math.sqrt(spec.control_rate_hz / 50.0)
-        sensor = SensorModel(tilt_bias_deg=v.get("tilt_bias_deg", 0.0),
-                             tilt_drift_deg_per_sqrt_s=SECTION5_NOISE["tilt_drift_deg_per_sqrt_s"],
-                             tilt_noise_deg=SECTION5_NOISE["tilt_noise_deg"] * scale,
-                             rate_noise_deg_s=SECTION5_NOISE["rate_noise_deg_s"] * scale,
-                             rw_noise_rad_s=SECTION5_NOISE["rw_noise_rad_s"] * scale,
-                             wheel_noise_rad_s=SECTION5_NOISE["wheel_noise_rad_s"] * scale)
+        sensor = SensorModel(
+            tilt_bias_deg=v.get("tilt_bias_deg", 0.0),
+            tilt_drift_deg_per_sqrt_s=SECTION5_NOISE["tilt_drift_deg_per_sqrt_s"],
+            tilt_noise_deg=SECTION5_NOISE["tilt_noise_deg"] * scale,
+            rate_noise_deg_s=SECTION5_NOISE["rate_noise_deg_s"] * scale,
+            rw_noise_rad_s=SECTION5_NOISE["rw_noise_rad_s"] * scale,
+            wheel_noise_rad_s=SECTION5_NOISE["wheel_noise_rad_s"] * scale,
+        )
         errors = sensor.errors(n, 1.0 / spec.control_rate_hz, spec.draw.seed)
     else:
         errors = np.zeros((n, 4))
     delay = int(round(v.get("imu_delay_ms", 0.0) * 1e-3 * spec.control_rate_hz))
-    return RunInputs(par=param_vector(plant, law if spec.surface == "ice" else None), z0=z0, errors=errors,
-                     delay_steps=delay)
+    return RunInputs(
+        par=param_vector(plant, law if spec.surface == "ice" else None), z0=z0, errors=errors, delay_steps=delay
+    )
 
 
 def _record(spec: RunSpec, tr: Trajectory, plant: PlantParams) -> dict[str, Any]:
@@ -154,25 +186,43 @@ def _record(spec: RunSpec, tr: Trajectory, plant: PlantParams) -> dict[str, Any]
     balance = -math.degrees(plant.com_offset)  # the tilt at which the perturbed body balances
     dev = theta - balance
     dev0 = float(dev[0])
-    u = np.clip(tr.u, [-plant.i_max_drive, -plant.i_max_rw], [plant.i_max_drive, plant.i_max_rw]) if len(tr.u) else \
-        np.zeros((1, 2))
+    u = (
+        np.clip(tr.u, [-plant.i_max_drive, -plant.i_max_rw], [plant.i_max_drive, plant.i_max_rw])
+        if len(tr.u)
+        else np.zeros((1, 2))
+    )
     t = np.arange(len(theta)) * dt
     rec: dict[str, Any] = {
-        "run_id": spec.run_id, "draw": spec.draw.index, "controller": spec.controller, "surface": spec.surface,
-        "seed": spec.draw.seed, "duration_s": spec.duration_s, "control_rate_hz": spec.control_rate_hz,
-        "fell": bool(tr.fell), "t_fall_s": float(t[-1]) if tr.fell else math.nan,
-        "max_tilt_deg": float(np.max(np.abs(theta))), "balance_tilt_deg": balance,
-        "peak_drive_current_A": float(np.max(np.abs(u[:, 0]))), "peak_rw_current_A": float(np.max(np.abs(u[:, 1]))),
-        "overshoot_deg": math.nan, "settling_time_s": math.nan, "settling_time_5pct_s": math.nan,
-        "final_tilt_deg": math.nan, "recovered": False,
+        "run_id": spec.run_id,
+        "draw": spec.draw.index,
+        "controller": spec.controller,
+        "surface": spec.surface,
+        "seed": spec.draw.seed,
+        "duration_s": spec.duration_s,
+        "control_rate_hz": spec.control_rate_hz,
+        "fell": bool(tr.fell),
+        "t_fall_s": float(t[-1]) if tr.fell else math.nan,
+        "max_tilt_deg": float(np.max(np.abs(theta))),
+        "balance_tilt_deg": balance,
+        "peak_drive_current_A": float(np.max(np.abs(u[:, 0]))),
+        "peak_rw_current_A": float(np.max(np.abs(u[:, 1]))),
+        "overshoot_deg": math.nan,
+        "settling_time_s": math.nan,
+        "settling_time_5pct_s": math.nan,
+        "final_tilt_deg": math.nan,
+        "recovered": False,
     }
     if not tr.fell:
         over = max(0.0, float(np.max(-np.sign(dev0) * dev))) if dev0 != 0 else float(np.max(np.abs(dev)))
         ts2 = settling_time(t, dev, 0.02 * abs(dev0)) if dev0 != 0 else None
         ts5 = settling_time(t, dev, 0.05 * abs(dev0)) if dev0 != 0 else None
-        rec.update(overshoot_deg=over, settling_time_s=math.nan if ts2 is None else ts2,
-                   settling_time_5pct_s=math.nan if ts5 is None else ts5, final_tilt_deg=float(theta[-1]),
-                   recovered=bool(abs(float(dev[-1])) < RECOVERED_WITHIN_DEG))
+        rec.update(
+            overshoot_deg=over,
+            settling_time_s=math.nan if ts2 is None else ts2,
+            settling_time_5pct_s=math.nan if ts5 is None else ts5,
+            final_tilt_deg=float(theta[-1]),
+            recovered=bool(abs(float(dev[-1])) < RECOVERED_WITHIN_DEG),
+        )
     for k, val in spec.draw.values.items():
         rec[f"p_{k}"] = val
     return rec
@@ -183,14 +233,21 @@ def _nmpc_record(ctrl: Any) -> tuple[dict[str, Any], dict[str, Any]]:
     if not stats:
         return {}, {}
     it = np.array([s.iterations for s in stats], float)
-    fixed = {"nmpc_steps": len(stats), "nmpc_solver_failures": int(sum(not s.success for s in stats)),
-             "nmpc_fallback_steps": int(sum(s.fallback != "none" for s in stats)),
-             "nmpc_fallback_lqr_steps": int(sum(s.fallback == "lqr" for s in stats)),
-             "nmpc_iterations_median": float(np.median(it)), "nmpc_iterations_max": float(np.max(it))}
+    fixed = {
+        "nmpc_steps": len(stats),
+        "nmpc_solver_failures": int(sum(not s.success for s in stats)),
+        "nmpc_fallback_steps": int(sum(s.fallback != "none" for s in stats)),
+        "nmpc_fallback_lqr_steps": int(sum(s.fallback == "lqr" for s in stats)),
+        "nmpc_iterations_median": float(np.median(it)),
+        "nmpc_iterations_max": float(np.max(it)),
+    }
     ms = np.array([s.solve_ms for s in stats])
-    timing = {"timing_solve_ms_median": float(np.median(ms)), "timing_solve_ms_p95": float(np.percentile(ms, 95)),
-              "timing_solve_ms_max": float(np.max(ms)),
-              "timing_deadline_misses": int(np.sum(ms > 1e3 / 50.0))}
+    timing = {
+        "timing_solve_ms_median": float(np.median(ms)),
+        "timing_solve_ms_p95": float(np.percentile(ms, 95)),
+        "timing_solve_ms_max": float(np.max(ms)),
+        "timing_deadline_misses": int(np.sum(ms > 1e3 / 50.0)),
+    }
     return fixed, timing
 
 
