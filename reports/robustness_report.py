@@ -216,6 +216,19 @@ def render(bundle_dir: Path) -> Report:
         _distribution_figure(runs, "settling_time_s", "2 % settling time (s), runs that settled"),
         "Settling time (2 % band of the initial deviation, about the balance tilt) of the runs that settled.",
     )
+    rep.figure(
+        _distribution_figure(runs, "settling_time_5pct_s", "5 % settling time (s), runs that settled"),
+        "Settling time with the 5 % band. The 2 % band is narrow against the slow approach of an offset body to its "
+        "balance tilt and the IMU drift, so many 2 % settling times sit near the end of the run.",
+    )
+    unsettled = sum(r.get("not_settled", 0) for r in summary)
+    upright = sum(r["runs"] - r["falls"] for r in summary)
+    if upright:
+        rep.paragraph(
+            f"Of the {upright} runs that did not fall, {unsettled} never settled into the 2 % band and "
+            f"{sum(r.get('not_settled_5pct', 0) for r in summary)} never into the 5 % band within the run.",
+            small=True,
+        )
 
     rep.heading("What drives the falls")
     rep.paragraph(

@@ -53,11 +53,20 @@ def summary_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str
             "recovered": int(g["recovered"].sum()),
         }
         ok = g[~g["fell"]]
-        for col in ("max_tilt_deg", "settling_time_s", "overshoot_deg", "peak_drive_current_A", "peak_rw_current_A"):
+        cols = (
+            "max_tilt_deg",
+            "settling_time_s",
+            "settling_time_5pct_s",
+            "overshoot_deg",
+            "peak_drive_current_A",
+            "peak_rw_current_A",
+        )
+        for col in cols:
             vals = ok[col].dropna().to_numpy()
             rec[f"{col}_median"] = float(np.median(vals)) if vals.size else None
             rec[f"{col}_p95"] = float(np.percentile(vals, 95)) if vals.size else None
         rec["not_settled"] = int(ok["settling_time_s"].isna().sum())
+        rec["not_settled_5pct"] = int(ok["settling_time_5pct_s"].isna().sum())
         out.append(rec)
     return out
 
