@@ -245,6 +245,7 @@ def test_wilson_interval_and_counts():
             "recovered": False,
             "max_tilt_deg": 1.0,
             "settling_time_s": 1.0,
+            "settling_time_5pct_s": 1.0,
             "overshoot_deg": 0.0,
             "peak_drive_current_A": 1.0,
             "peak_rw_current_A": 0.0,
