@@ -205,10 +205,6 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
         "reach the no-load speed V_s / (k_e N).", "table1",
         m["fell"] and m["max_wheel_rel_speed_rad_s"] >= 0.95 * m["no_load_wheel_speed_rad_s"],
         f"max relative wheel speed {m['max_wheel_rel_speed_rad_s']:.1f} rad/s, no-load speed {m['no_load_wheel_speed_rad_s']:.1f} rad/s")
-    b = results["benchmark"]
-    add("s5-10min-run-seconds", "A 10-minute run at 50 Hz (30,000 periods) takes seconds, not minutes.", "table1",
-        b["best_wall_s"] < 10.0, f"best of {b['repeats']}: {b['best_wall_s']:.3f} s; first call in this process "
-        f"(may hit the compile cache) {b['first_call_s']:.2f} s")
     return claims
 
 
@@ -359,7 +355,7 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         "independent SymPy derivation, by energy conservation and the power balance (tests/test_rig.py). β is a "
         "COM offset (PlantParams.com_offset, default 0, honoured by every model) that gives the 3° imbalance. "
         "The controllers run at 50 Hz with a zero-order hold and see a seeded sensor model (bias, drift, noise, "
-        "delay line) in a compiled closed loop (twr/sampled.py). The controllers are the reduced [θ, dθ/dt, ω] and "
+        "delay line) in a compiled closed loop (twr/simulate.py). The controllers are the reduced [θ, dθ/dt, ω] and "
         "the augmented [θ, dθ/dt, ω, ∫ω] LQR, designed with python-control on the CasADi linearisation of the rig. "
         f"Configuration '{results['configuration']}'; seeds {results['base_seed']}…"
         f"{results['base_seed'] + results['n_seeds'] - 1}, all recorded in section5.json.")
@@ -580,7 +576,6 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                  col_widths=[1.3, 2.6, 1.0, 0.6, 3.5],
                  highlight={(i, 3): ("#c8e6c9" if c["holds"] else "#ffcdd2") if c.get("evaluated", True) else "#e0e0e0"
                             for i, c in enumerate(claims)})
-    b = results["benchmark"]
     r1 = results["seed_sweep"]["table1/rw_reduced"]
     r2 = results["seed_sweep"]["reduced_friction_rw/rw_reduced"]
 
@@ -605,7 +600,6 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         f"model: loop modes {_modes_text(d1.get('modes'))} at the {20 * delay} ms IMU delay; a mode near 0.4 s with "
         f"the IMU-only delay at {near_text}; with the delay on every channel at {near_uniform}. "
         f"No-slip: paper fails within 10 s; model {_outcome(ns)} with the wheels rolling, {_outcome(lk)} with the "
-        f"wheels tied to the body (friction halved). A 10-minute run takes {b['best_wall_s']:.3f} s "
-        f"(first call in this process, which may hit the compile cache: {b['first_call_s']:.2f} s)"
+        "wheels tied to the body (friction halved)"
         + (f"; this report used --quick runs of {dur:.0f} s." if results["quick"] else "."))
     return claims

@@ -6,7 +6,8 @@ Prints, from one process (compare ratios, the machines are noisy):
   1 kHz) in compiled code, its real-time factor, and the same run in the CasADi
   virtual machine and through the generic Python loop, for comparison;
 - the wall time of a 10-minute Section 5 run (30,000 periods at 50 Hz, rig,
-  sensor model, augmented RW controller);
+  sensor model, augmented RW controller), in compiled code and in the CasADi
+  virtual machine, through the same :func:`twr.simulate.simulate`;
 - the wall time of the whole ``reproduce_paper`` session (in a subprocess).
 
 Targets: at most 50 ms per 10 s run and under 2 minutes for the session
@@ -17,6 +18,7 @@ The NMPC solve times are measured by ``study.bench_mpc`` (run by ``nox -s bench`
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -39,18 +41,30 @@ class _Loop:
     def reset(self) -> None:
         self.inner.reset()
 
-    def __call__(self, t, z):
-        return self.inner(t, z)
+    def __call__(self, t, y):
+        return self.inner(t, y)
 
 
-def _time_runs(p, surface, ctrl, cfg, repeats: int) -> list[float]:
-    simulate(p, surface, ctrl, initial_state(10.0), cfg)  # warm-up: compile / load
+def _timed(fn, repeats: int) -> tuple[float, list[float]]:
+    """Wall time of the first call (build or load the compiled loop) and of ``repeats`` further calls."""
+    t0 = time.perf_counter()
+    fn()
+    first = time.perf_counter() - t0
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        simulate(p, surface, ctrl, initial_state(10.0), cfg)
+        fn()
         times.append(time.perf_counter() - t0)
-    return times
+    return first, times
+
+
+def _time_runs(p, surface, ctrl, cfg, repeats: int) -> list[float]:
+    return _timed(lambda: simulate(p, surface, ctrl, initial_state(10.0), cfg), repeats)[1]
+
+
+def _spread(times: list[float]) -> str:
+    return (f"median {statistics.median(times):.3f} s  min {min(times):.3f} s  max {max(times):.3f} s  "
+            f"({len(times)} runs)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,18 +78,25 @@ def main(argv: list[str] | None = None) -> int:
     ctrl = design("reaction_wheel", p, tuned_weights("geared", "reaction_wheel")).feedback()
     cfg = SimConfig(duration_s=10.0, control_rate_hz=1000.0)
     fast = _time_runs(p, surface, ctrl, cfg, args.repeats)
-    vm = _time_runs(p, surface, ctrl, SimConfig(duration_s=10.0, control_rate_hz=1000.0, compile=False), max(3, args.repeats // 4))
+    vm_cfg = SimConfig(duration_s=10.0, control_rate_hz=1000.0, compile=False)
+    vm = _time_runs(p, surface, ctrl, vm_cfg, max(3, args.repeats // 4))
     loop = _time_runs(p, surface, _Loop(ctrl), cfg, 2)
     med = statistics.median(fast)
     print("closed-loop run: 10 s simulated, RW LQR, slip model (ice), 1 kHz, RK4 x4 per sample, geared")
-    print(f"  compiled      median {1e3 * med:7.1f} ms  min {1e3 * min(fast):7.1f} ms  ({10.0 / med:6.0f} x real time; target <= 50 ms)")
-    print(f"  CasADi VM     median {1e3 * statistics.median(vm):7.1f} ms  (x{statistics.median(vm) / med:.1f} of compiled)")
-    print(f"  Python loop   median {1e3 * statistics.median(loop):7.1f} ms  (x{statistics.median(loop) / med:.1f} of compiled)")
-    from study.section5 import benchmark as section5_benchmark
+    print(f"  compiled      median {1e3 * med:7.1f} ms  min {1e3 * min(fast):7.1f} ms  "
+          f"({10.0 / med:6.0f} x real time; target <= 50 ms)")
+    for label, times in (("CasADi VM  ", vm), ("Python loop", loop)):
+        print(f"  {label}   median {1e3 * statistics.median(times):7.1f} ms  "
+              f"(x{statistics.median(times) / med:.1f} of compiled)")
+    from study.section5 import augmented_10min_run
 
-    s5 = section5_benchmark(repeats=3)
-    print(f"Section 5: 10-minute run ({s5['control_periods']} periods at 50 Hz, rig, sensors, augmented RW): "
-          f"best {s5['best_wall_s']:.3f} s, first call in this process {s5['first_call_s']:.2f} s (may hit the compile cache)")
+    first, s5 = _timed(augmented_10min_run, max(3, args.repeats // 4))
+    s5_vm, _ = _timed(lambda: augmented_10min_run(compile=False), 0)
+    run = augmented_10min_run()
+    print(f"Section 5: 10-minute run ({len(run.t) - 1} periods at 50 Hz, rig, sensors, augmented RW, "
+          f"{'fell' if run.fell else 'balanced'}): compiled {_spread(s5)}; first call in this process {first:.2f} s "
+          f"(builds the loop or loads it from the compile cache); CasADi VM (one call) {s5_vm:.2f} s; target: seconds")
+    print(f"  machine load (1, 5, 15 min): {', '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
     if not args.skip_session:
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()

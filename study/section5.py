@@ -8,7 +8,7 @@ results are returned as plain data (dicts, lists, NumPy arrays) for
   and the augmented one (``+ int omega``) on the rig, 10-minute runs at 50 Hz
   with the sensor model, the COM imbalance and several seeds;
 - **drive wheels as reaction wheels**: Eq. 3 only, with the back-EMF limit of
-  :mod:`twr.voltage_motor`, and with the back-EMF limit but lossless gears;
+  :mod:`twr.rig.voltage_motor`, and with the back-EMF limit but lossless gears;
 - **the oscillation**: the period of the least-damped mode of the linearised
   loop against the tilt-rate delay, and the period measured in the runs;
 - **sensitivity**: the RW gear friction (which sets the RW speed limit) and
@@ -20,6 +20,12 @@ results are returned as plain data (dicts, lists, NumPy arrays) for
 (``section5.json`` with the seeds, parameters, designs and metrics;
 ``series.npz`` with the time series of the figure runs).  ``--quick`` shortens
 every run to 60 s and uses fewer seeds; the report says so.
+
+Every run is :func:`twr.simulate.simulate` with the rig's loop settings
+(:func:`twr.rig.config.rig_config`), the sensor model and, where stated, the
+voltage-limited drive.  The results hold no wall-clock figure (the same
+study gives the same files); the speed of a 10-minute run is measured by
+``study/bench.py``.
 """
 
 from __future__ import annotations
@@ -29,7 +35,6 @@ import dataclasses
 import json
 import logging
 import math
-import time
 from pathlib import Path
 from typing import Any
 
@@ -37,16 +42,18 @@ import numpy as np
 
 from twr.interpretation import get_interpretation, resolve
 from twr.params import PlantParams
-from twr.reduced_rw import DRIVE_AS_RW, RW_AUGMENTED, RW_REDUCED, design_rig_controller
-from twr.sampled import LoopConfig, SampledRun, loop_modes, simulate_sampled
-from twr.sensors import SensorModel
-from twr.state import OMEGA, PHI_DOT, THETA_DOT, initial_state
+from twr.rig.config import rig_config
+from twr.rig.designs import DRIVE_AS_RW, RW_AUGMENTED, RW_REDUCED, design_rig_controller, rig_controller
+from twr.rig.modes import loop_modes
+from twr.rig.sensors import SensorModel
+from twr.rig.voltage_motor import SEGWAY_CLASS_DRIVE
+from twr.simulate import SimConfig, SimResult, simulate
+from twr.state import OMEGA, PHI_DOT, THETA, THETA_DOT, initial_state
 from twr.surfaces import get_surface, linear_traction_surface
-from twr.voltage_motor import SEGWAY_CLASS_DRIVE
 
 __all__ = [
     "SENSOR", "BASE_SEED", "PEAK_PROMINENCE", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
-    "run_metrics", "run_section5", "benchmark", "main",
+    "run_metrics", "run_section5", "augmented_10min_run", "write", "load", "main",
 ]
 
 log = logging.getLogger(__name__)
@@ -113,8 +120,8 @@ CHOICES: dict[str, str] = {
     "oscillation period": "resonant peak (0.3-12 Hz) of the Welch spectrum (20 s segments) of the true tilt over "
                           "the second half of the run, 'none' unless a peak's prominence within +-0.5 Hz is at least "
                           f"{PEAK_PROMINENCE:g} times the running median of the spectrum; and the complex modes of the "
-                          "loop linearised at rest (twr.sampled.loop_modes), all pairs sorted by period.",
-    "voltage-limited drive": SEGWAY_CLASS_DRIVE.label + " (twr/voltage_motor.py documents each value).",
+                          "loop linearised at rest (twr.rig.modes.loop_modes), all pairs sorted by period.",
+    "voltage-limited drive": SEGWAY_CLASS_DRIVE.label + " (twr/rig/voltage_motor.py documents each value).",
 }
 
 
@@ -157,15 +164,21 @@ def _dominant_period(t: np.ndarray, y: np.ndarray) -> float | None:
     return float(1.0 / f[band[peaks[i]]]) if ratio[i] >= PEAK_PROMINENCE else None
 
 
-def run_metrics(run: SampledRun, p: PlantParams) -> dict[str, Any]:
-    """Time to fall, settling time, oscillation period, final tilt and RW use of one run."""
-    R = run.result
+def run_metrics(R: SimResult, p: PlantParams) -> dict[str, Any]:
+    """Time to fall, settling time, oscillation period, final tilt and RW use of one run (with a sensor model)."""
+    if R.y is None:
+        raise ValueError("run_metrics needs a run with a sensor model (SimResult.y)")
     t, th = R.t, R.theta_deg
-    th_m = np.rad2deg(run.measured[:, 0])
+    th_m = np.rad2deg(R.y[:, THETA])
     tail = t >= max(t[-1] - 60.0, 0.8 * t[-1])
     final = float(np.mean(th[tail]))
     outside = np.flatnonzero(np.abs(th - final) > SETTLE_BAND_DEG)
-    settled = None if R.fell else (float(t[0]) if outside.size == 0 else (float(t[outside[-1] + 1]) if outside[-1] + 1 < t.size else None))
+    if R.fell:
+        settled = None
+    elif outside.size == 0:
+        settled = float(t[0])
+    else:
+        settled = float(t[outside[-1] + 1]) if outside[-1] + 1 < t.size else None
     w_rel = R.z[:, OMEGA] - R.z[:, THETA_DOT]
     wheel_rel = R.z[:, PHI_DOT] - R.z[:, THETA_DOT]
     rw_limit = p.max_rw_torque / p.b_rw if p.b_rw > 0 else math.inf
@@ -185,8 +198,7 @@ def run_metrics(run: SampledRun, p: PlantParams) -> dict[str, Any]:
         "max_wheel_rel_speed_rad_s": float(np.max(np.abs(wheel_rel))),
         "peak_rw_current_A": float(np.max(np.abs(R.u[:, 1]))),
         "peak_drive_current_A": float(np.max(np.abs(R.u[:, 0]))),
-        "seed": run.seed,
-        "wall_s": run.wall_s,
+        "seed": R.meta["seed"],
     }
 
 
@@ -203,20 +215,20 @@ def _plants(b_rw: float | None = None, balance_tilt_deg: float = BALANCE_TILT_DE
     return p, dataclasses.replace(p, com_offset=-math.radians(balance_tilt_deg))
 
 
-def _series(run: SampledRun, every: int = 1) -> dict[str, np.ndarray]:
-    R = run.result
+def _series(R: SimResult, every: int = 1) -> dict[str, np.ndarray]:
     return {
-        "t": R.t[::every], "theta_deg": R.theta_deg[::every], "theta_meas_deg": np.rad2deg(run.measured[::every, 0]),
+        "t": R.t[::every], "theta_deg": R.theta_deg[::every], "theta_meas_deg": np.rad2deg(R.y[::every, THETA]),
         "omega": R.z[::every, OMEGA], "phi_dot": R.z[::every, PHI_DOT], "theta_dot": R.z[::every, THETA_DOT],
         "u_rw": R.u[::every, 1], "u_drive": R.u[::every, 0],
     }
 
 
-def _one(name: str, design_p: PlantParams, true_p: PlantParams, surface: str, seed: int, cfg: LoopConfig,
-         sensor: SensorModel = SENSOR, drive=None, tilt_deg: float = INITIAL_TILT_DEG) -> tuple[SampledRun, dict[str, Any]]:
-    d = design_rig_controller(name, design_p)
+def _one(name: str, design_p: PlantParams, true_p: PlantParams, surface: str, seed: int, cfg: SimConfig,
+         sensor: SensorModel = SENSOR, drive=None,
+         tilt_deg: float = INITIAL_TILT_DEG) -> tuple[SimResult, dict[str, Any]]:
+    ctrl = rig_controller(name, design_p, cfg.dt)
     surf = get_surface(surface) if isinstance(surface, str) else surface
-    run = simulate_sampled(true_p, surf, d.gain, initial_state(tilt_deg), sensor, seed, cfg, drive=drive, name=name)
+    run = simulate(true_p, surf, ctrl, initial_state(tilt_deg), cfg, sensor=sensor, seed=seed, drive=drive)
     m = run_metrics(run, true_p)
     m.update(controller=name, surface=surf.name, b_rw=true_p.b_rw, b_drive=true_p.b_drive,
              balance_tilt_deg=-math.degrees(true_p.com_offset), voltage_limited=drive is not None)
@@ -233,11 +245,10 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
     out_dir
         Directory for ``section5.json`` and ``series.npz``.
     """
-    t_start = time.perf_counter()
     duration = 60.0 if quick else 600.0
     n_seeds = 2 if quick else 5
-    cfg = LoopConfig(duration_s=duration)
-    short = LoopConfig(duration_s=60.0 if quick else 120.0)
+    cfg = rig_config(duration)
+    short = rig_config(60.0 if quick else 120.0)
     rig = "rig"
     out: dict[str, Any] = {"quick": quick, "duration_s": duration, "n_seeds": n_seeds, "base_seed": BASE_SEED,
                            "configuration": CONFIGURATION, "choices": CHOICES, "sensor": SENSOR.record(),
@@ -295,11 +306,11 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
     for vname, b in variants.items():
         p_nom, _ = _plants(b)
         for ctrl in (RW_REDUCED, RW_AUGMENTED):
-            gain = design_rig_controller(ctrl, p_nom).gain
+            controller = rig_controller(ctrl, p_nom, cfg.dt)
             for model, ds in (("imu", range(0, 5)), ("uniform", UNIFORM_DELAYS)):
                 for d in ds:
                     delays = (d, d, 0, 0) if model == "imu" else (d, d, d, d)
-                    m = loop_modes(p_nom, get_surface(rig), gain, delays)
+                    m = loop_modes(p_nom, get_surface(rig), controller, delays)
                     row = {"variant": vname, "controller": ctrl, "delay_model": model, "delay_steps": d,
                            "delays": list(delays), "delay_ms": 20.0 * d, "spectral_radius": m.spectral_radius,
                            "stable": m.stable, "period_s": m.period_s, "damping": m.damping,
@@ -340,7 +351,7 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
     sec52 = {}
     for vname, b in variants.items():
         p_nom, p_true = _plants(b)
-        gain = design_rig_controller(RW_AUGMENTED, p_nom).gain
+        controller = rig_controller(RW_AUGMENTED, p_nom, cfg.dt)
         # Tire slip as the simple tire effect: mu = k v_r with k = 3 s/m (a stiff tire; much stiffer
         # traction needs a smaller RK4 step than 2.5 ms) and the paper's ice law (slope 0.2 s/m).
         # "no_slip_locked_drive": gear friction 30 N m s/rad ties the wheels to the body, so the robot
@@ -352,8 +363,8 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
                                         ("rig", get_surface(rig), None)):
             pt = p_true if b_drive is None else dataclasses.replace(p_true, b_drive=b_drive)
             run, m = _one(RW_AUGMENTED, p_nom, pt, surf, BASE_SEED, cfg)
-            lm = loop_modes(p_nom if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive), surf, gain,
-                            SENSOR.delay_steps)
+            lm = loop_modes(p_nom if b_drive is None else dataclasses.replace(p_nom, b_drive=b_drive), surf,
+                            controller, SENSOR.delay_steps)
             m.update(linear_period_s=lm.period_s, linear_damping=lm.damping, linear_stable=lm.stable,
                      linear_spectral_radius=lm.spectral_radius, linear_modes=[list(x) for x in lm.oscillatory_modes()])
             # the same without imbalance and sensor errors: is the contact alone the problem?
@@ -376,8 +387,6 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
     }
 
     out["runs"] = runs
-    out["benchmark"] = benchmark(repeats=1 if quick else 3)
-    out["wall_total_s"] = time.perf_counter() - t_start
     try:
         from study.provenance import provenance
 
@@ -424,29 +433,15 @@ def _json_default(o: Any) -> Any:
     return str(o)
 
 
-def benchmark(repeats: int = 3) -> dict[str, Any]:
-    """Wall time of one 10-minute (30,000-period) run of the augmented controller on the rig.
+def augmented_10min_run(compile: bool = True) -> SimResult:
+    """The 10-minute (30,000-period) run of the augmented controller on the rig, RW friction halved, first seed.
 
-    ``first_call_s`` is the first call in this process: it builds the loop or
-    takes it from the compile cache (in memory or on disk, :mod:`twr.codegen`),
-    so after :func:`run_section5` it includes no compilation.  The best of
-    ``repeats`` further calls is the run time.
+    The run whose wall time ``study/bench.py`` reports.
     """
     p_nom, p_true = _plants(REDUCED_FRICTION_RW)
-    gain = design_rig_controller(RW_AUGMENTED, p_nom).gain
-    cfg = LoopConfig(duration_s=600.0)
-    t0 = time.perf_counter()
-    first = simulate_sampled(p_true, get_surface("rig"), gain, initial_state(INITIAL_TILT_DEG), SENSOR, BASE_SEED, cfg)
-    first_s = time.perf_counter() - t0
-    walls = []
-    for _ in range(max(1, repeats)):
-        t0 = time.perf_counter()
-        simulate_sampled(p_true, get_surface("rig"), gain, initial_state(INITIAL_TILT_DEG), SENSOR, BASE_SEED, cfg)
-        walls.append(time.perf_counter() - t0)
-    return {"duration_s": 600.0, "control_periods": cfg.n_steps, "rk4_substeps": cfg.substeps,
-            "first_call_s": first_s,
-            "first_call_note": "first call in this process (may hit the compile cache)", "best_wall_s": min(walls), "loop_only_s": first.wall_s, "repeats": len(walls),
-            "fell": first.result.fell}
+    cfg = rig_config(600.0, compile=compile)
+    return simulate(p_true, get_surface("rig"), rig_controller(RW_AUGMENTED, p_nom, cfg.dt),
+                    initial_state(INITIAL_TILT_DEG), cfg, sensor=SENSOR, seed=BASE_SEED)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -459,10 +454,9 @@ def main(argv: list[str] | None = None) -> None:
     res = run_section5(quick=args.quick, out_dir=args.out)
     for key, m in res["runs"].items():
         outcome = f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else (
-            f"balanced {m['duration_s']:.0f} s, final tilt {m['final_tilt_deg']:.2f} deg, RW {m['final_rw_speed_rad_s']:.1f} rad/s")
+            f"balanced {m['duration_s']:.0f} s, final tilt {m['final_tilt_deg']:.2f} deg, "
+            f"RW {m['final_rw_speed_rad_s']:.1f} rad/s")
         log.info("%-45s %s", key, outcome)
-    b = res["benchmark"]
-    log.info("benchmark: 10-min run %.3f s (first call in this process, may hit the compile cache: %.2f s); total %.1f s", b["best_wall_s"], b["first_call_s"], res["wall_total_s"])
 
 
 if __name__ == "__main__":

@@ -9,15 +9,32 @@ import numpy as np
 import pytest
 
 from study.section5 import SENSOR, _dominant_period, run_metrics
+from twr.controller import LinearController, LinearStateFeedback
 from twr.interpretation import resolve
 from twr.lqr import LQRWeights
-from twr.reduced_rw import DEFAULT_WEIGHTS, DRIVE_AS_RW, RW_AUGMENTED, RW_REDUCED, design_rig_controller
-from twr.sampled import LoopConfig, loop_modes, simulate_sampled
-from twr.sensors import IDEAL
-from twr.state import OMEGA, initial_state
+from twr.rig.config import rig_config
+from twr.rig.designs import (
+    DEFAULT_WEIGHTS,
+    DRIVE_AS_RW,
+    RW_AUGMENTED,
+    RW_REDUCED,
+    design_rig_controller,
+    rig_controller,
+)
+from twr.rig.modes import loop_modes
+from twr.rig.sensors import IDEAL
+from twr.simulate import simulate
+from twr.state import OMEGA, PHI_DOT, THETA, initial_state
 from twr.surfaces import get_surface
 
 RIG = get_surface("rig")
+DT = 0.02
+
+
+def _run(name, p_design, p_true, sensor, seed, duration):
+    cfg = rig_config(duration)
+    return simulate(p_true, RIG, rig_controller(name, p_design, cfg.dt), initial_state(5.0), cfg, sensor=sensor,
+                    seed=seed)
 
 
 @pytest.fixture(scope="module")
@@ -29,31 +46,30 @@ def plants():
 def test_designs_use_the_right_actuator_and_states(plants):
     p, _ = plants
     red, aug, drv = (design_rig_controller(n, p) for n in (RW_REDUCED, RW_AUGMENTED, DRIVE_AS_RW))
-    assert np.all(red.gain[0] == 0) and np.all(aug.gain[0] == 0) and np.all(drv.gain[1] == 0)
-    assert red.gain[1, 4] == 0 and aug.gain[1, 4] != 0  # only the augmented one integrates omega
-    assert not red.integral and aug.integral
-    assert red.gain[1, 3] == 0 and drv.gain[0, 2] == 0  # RW design ignores the wheels; drive design the RW
+    assert np.all(red.plant_gain[0] == 0) and np.all(aug.plant_gain[0] == 0) and np.all(drv.plant_gain[1] == 0)
+    assert red.n_integral == 0 and aug.n_integral == 1 and aug.integral_gain[1, 0] != 0  # only one integrates omega
+    assert isinstance(red.feedback(DT), LinearStateFeedback) and isinstance(aug.feedback(DT), LinearController)
+    assert red.plant_gain[1, PHI_DOT] == 0 and drv.plant_gain[0, OMEGA] == 0  # RW design ignores the wheels, etc.
     assert np.all(np.real(aug.poles) < 0)
+    assert aug.state_names == ("theta", "theta_dot", "omega", "int_omega")
     with pytest.raises(ValueError):
         design_rig_controller(RW_REDUCED, p, LQRWeights(q=(1.0, 1.0), r=(1.0,)))
 
 
 def test_one_period_delay_loop_is_stable_and_the_5A_design_is_not(plants):
-    """The reason for the 1 A current scale of DEFAULT_WEIGHTS (see twr.reduced_rw)."""
+    """The reason for the 1 A current scale of DEFAULT_WEIGHTS (see twr.rig.designs)."""
     p, _ = plants
     p1 = resolve("geared")
     for name in (RW_REDUCED, RW_AUGMENTED):
-        assert loop_modes(p1, RIG, design_rig_controller(name, p1).gain, SENSOR.delay_steps).stable
+        assert loop_modes(p1, RIG, rig_controller(name, p1, DT), SENSOR.delay_steps).stable
         w = DEFAULT_WEIGHTS[name]
         hot = LQRWeights(q=w.q, r=(1 / 25.0,))
-        assert not loop_modes(p1, RIG, design_rig_controller(name, p1, hot).gain, SENSOR.delay_steps).stable
+        assert not loop_modes(p1, RIG, rig_controller(name, p1, DT, hot), SENSOR.delay_steps).stable
 
 
 def test_augmented_finds_the_true_balance_and_stops_the_rw(plants):
     p, pt = plants
-    d = design_rig_controller(RW_AUGMENTED, p)
-    run = simulate_sampled(pt, RIG, d.gain, initial_state(5.0), IDEAL, 0, LoopConfig(duration_s=40.0))
-    m = run_metrics(run, pt)
+    m = run_metrics(_run(RW_AUGMENTED, p, pt, IDEAL, 0, 40.0), pt)
     assert not m["fell"]
     assert m["final_tilt_deg"] == pytest.approx(3.0, abs=0.02)
     assert abs(m["final_rw_speed_rad_s"]) < 0.5
@@ -62,12 +78,11 @@ def test_augmented_finds_the_true_balance_and_stops_the_rw(plants):
 def test_reduced_balances_with_a_spinning_rw(plants):
     p, pt = plants
     d = design_rig_controller(RW_REDUCED, p)
-    run = simulate_sampled(pt, RIG, d.gain, initial_state(5.0), IDEAL, 0, LoopConfig(duration_s=40.0))
-    m = run_metrics(run, pt)
+    m = run_metrics(_run(RW_REDUCED, p, pt, IDEAL, 0, 40.0), pt)
     assert not m["fell"]
     assert m["final_tilt_deg"] == pytest.approx(3.0, abs=0.02)  # physics: no torque at equilibrium
-    g = d.gain[1]
-    omega_eq = g[0] * math.radians(3.0) / (pt.b_rw / pt.k_rw - g[2])  # u = g theta + g_w omega = b omega / k
+    g = d.plant_gain[1]
+    omega_eq = g[THETA] * math.radians(3.0) / (pt.b_rw / pt.k_rw - g[OMEGA])  # u = g theta + g_w omega = b omega / k
     assert m["final_rw_speed_rad_s"] == pytest.approx(omega_eq, rel=0.02)
     assert abs(omega_eq) > 20
 
@@ -77,20 +92,17 @@ def test_table1_rw_cannot_absorb_the_imbalance():
     p = resolve("geared")
     pt = dataclasses.replace(p, com_offset=-math.radians(3.0))
     for name in (RW_REDUCED, RW_AUGMENTED):
-        run = simulate_sampled(pt, RIG, design_rig_controller(name, p).gain, initial_state(5.0), SENSOR, 1,
-                               LoopConfig(duration_s=10.0))
-        assert run.result.fell and run.result.t_fall < 5.0
-        assert np.max(np.abs(run.result.z[:, OMEGA])) > 0.95 * p.max_rw_torque / p.b_rw
+        run = _run(name, p, pt, SENSOR, 1, 10.0)
+        assert run.fell and run.t_fall < 5.0
+        assert np.max(np.abs(run.z[:, OMEGA])) > 0.95 * p.max_rw_torque / p.b_rw
 
 
 def test_the_same_seed_gives_the_same_metrics(plants):
     p, pt = plants
-    d = design_rig_controller(RW_AUGMENTED, p)
-    cfg = LoopConfig(duration_s=20.0)
-    a = run_metrics(simulate_sampled(pt, RIG, d.gain, initial_state(5.0), SENSOR, 3, cfg), pt)
-    b = run_metrics(simulate_sampled(pt, RIG, d.gain, initial_state(5.0), SENSOR, 3, cfg), pt)
-    a.pop("wall_s"), b.pop("wall_s")
-    assert a == b
+    a = run_metrics(_run(RW_AUGMENTED, p, pt, SENSOR, 3, 20.0), pt)
+    b = run_metrics(_run(RW_AUGMENTED, p, pt, SENSOR, 3, 20.0), pt)
+    assert a == b and a["seed"] == 3
+    assert not any("wall" in k for k in a)  # no wall-clock figure in a result record
 
 
 def test_dominant_period_finds_a_known_oscillation():
@@ -119,10 +131,35 @@ def test_dominant_period_rejects_a_broad_hump():
 def test_loop_modes_lists_every_mode_family(plants):
     """The least-damped pair is one of all the complex pairs, which are sorted by period."""
     p, _ = plants
-    lm = loop_modes(p, RIG, design_rig_controller(RW_AUGMENTED, p).gain, SENSOR.delay_steps)
+    lm = loop_modes(p, RIG, rig_controller(RW_AUGMENTED, p, DT), SENSOR.delay_steps)
     modes = lm.oscillatory_modes()
     assert len(modes) >= 2 and modes == sorted(modes)
     assert (lm.period_s, lm.damping) in [pytest.approx(m) for m in modes]
+
+
+def test_loop_modes_linearises_the_simulated_loop(plants):
+    """The linearised loop predicts the simulated one: a small tilt from rest, no errors, delays of the sensor;
+    the state after 40 periods of the nonlinear run equals J^40 times the initial state, to second order."""
+    import casadi as ca
+
+    from twr.rig.modes import loop_modes as _lm  # noqa: F401  (the function under test uses closed_loop_step)
+    from twr.simulate import closed_loop_step
+
+    p, _ = plants
+    ctrl = rig_controller(RW_AUGMENTED, p, DT)
+    cfg = rig_config(0.8)
+    delays = SENSOR.state_delays
+    step = closed_loop_step(p, RIG, cfg, delays=delays, n_xc=1)
+    n = step.size1_in(0)
+    X = ca.SX.sym("X", n)
+    J = np.asarray(ca.Function("J", [X], [ca.jacobian(step(X, np.zeros(7), ctrl.D, ctrl.A, ctrl.B, ctrl.C)[0], X)])(
+        np.zeros(n)))
+    z0 = initial_state(0.01)
+    X0 = np.concatenate([z0, np.repeat(z0[[i for i, d in enumerate(delays) if d]], [d for d in delays if d]), [0.0]])
+    lin = np.linalg.matrix_power(J, cfg.n_steps) @ X0
+    run = simulate(p, RIG, ctrl, z0, cfg, sensor=dataclasses.replace(IDEAL, delay_steps=SENSOR.delay_steps))
+    np.testing.assert_allclose(run.z[-1], lin[:7], atol=1e-8)
+    assert np.max(np.abs(run.z[-1] - z0)) > 1e-5  # it moved
 
 
 def test_claims_are_computed_from_data():
@@ -131,6 +168,8 @@ def test_claims_are_computed_from_data():
     from study.section5 import run_section5
 
     res = run_section5(quick=True)
+    assert "benchmark" not in res and "wall_total_s" not in res  # wall-clock figures belong to study/bench.py
+    assert not any("wall" in k for m in res["runs"].values() for k in m)
     claims = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
     assert all(c["id"].startswith("s5-") and isinstance(c["holds"], bool) for c in claims.values())
     assert len(claims) == len(section5_claims(res))  # (id, configuration) pairs are unique
@@ -141,7 +180,8 @@ def test_claims_are_computed_from_data():
     # Table 1's RW: the augmented controller falls on the rig, so Sec. 5.2 is not evaluated, and the reduced
     # controller's fall is no evidence (both fall equally fast)
     assert res["sec52"]["table1/rig"]["fell"]
-    for cid in ("s5-no-slip-fails-10s", "s5-no-slip-locked-fails-10s", "s5-tire-slip-no-change", "s5-no-slip-period-longer"):
+    for cid in ("s5-no-slip-fails-10s", "s5-no-slip-locked-fails-10s", "s5-tire-slip-no-change",
+                "s5-no-slip-period-longer"):
         c = claims[(cid, "geared/table1_rw")]
         assert not c["evaluated"] and not c["holds"] and "does not balance on the rig" in c["evidence"]
     assert claims[("s5-no-slip-locked-fails-10s", "geared/rw_friction_0.35")]["evaluated"]

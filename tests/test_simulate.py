@@ -5,18 +5,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twr.controller import LinearStateFeedback
+from twr.controller import LinearController, LinearStateFeedback
+from twr.disturbance import Push
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
-from twr.simulate import SimConfig, simulate
-from twr.state import N_STATES, THETA, initial_state
+from twr.rig.config import rig_config
+from twr.rig.designs import RW_AUGMENTED, rig_controller
+from twr.rig.sensors import SensorModel
+from twr.rig.voltage_motor import VoltageLimitedDrive
+from twr.simulate import ControllerError, SimConfig, simulate
+from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT, initial_state
 from twr.surfaces import get_surface
 
 
 class Wrapped:
     """A non-linear-looking controller so the simulator uses its generic Python loop."""
 
-    def __init__(self, inner: LinearStateFeedback) -> None:
+    def __init__(self, inner: LinearStateFeedback | LinearController) -> None:
         self.inner, self.name, self.calls = inner, inner.name, 0
 
     def reset(self) -> None:
@@ -49,10 +54,12 @@ def test_rk4_converges_at_fourth_order(geared):
     """Halving the step divides the error by about 16 (against a CVODES reference)."""
     ctrl = _rw(geared)
     surf = get_surface("ice")
-    ref = simulate(geared, surf, ctrl, initial_state(10), SimConfig(duration_s=0.3, control_rate_hz=50.0, integrator="cvodes"))
+    ref = simulate(geared, surf, ctrl, initial_state(10),
+                   SimConfig(duration_s=0.3, control_rate_hz=50.0, integrator="cvodes"))
     errs = []
     for n in (2, 4):
-        r = simulate(geared, surf, ctrl, initial_state(10), SimConfig(duration_s=0.3, control_rate_hz=50.0, substeps=n, compile=False))
+        r = simulate(geared, surf, ctrl, initial_state(10),
+                     SimConfig(duration_s=0.3, control_rate_hz=50.0, substeps=n, compile=False))
         errs.append(np.max(np.abs(r.z - ref.z)))
     assert 10 < errs[0] / errs[1] < 24
 
@@ -143,3 +150,209 @@ def test_npz_roundtrip(geared, tmp_path):
     meta = json.loads(str(data["metadata"]))
     assert meta["k"] == 1 and meta["integrator"]["substeps"] == 4
     np.testing.assert_array_equal(data["theta"], res.z[:, THETA])
+
+
+# --------------------------------------------------------------------------- #
+# the one loop: options, the compiled path and the Python loop                  #
+# --------------------------------------------------------------------------- #
+
+NOISY = SensorModel(tilt_bias_deg=0.5, tilt_drift_deg_per_sqrt_s=0.02, tilt_noise_deg=0.1, rate_noise_deg_s=0.3,
+                    rw_noise_rad_s=0.05, wheel_noise_rad_s=0.05, position_noise_m=0.002, speed_noise_m_s=0.01,
+                    delay_steps=(1, 2, 0, 1))
+TIGHT = VoltageLimitedDrive(supply_V=3.0, resistance_ohm=0.3, k_e=1.5 / 24.0, gear_ratio=24.0)  # binds at 2 rad/s
+
+
+def _mixed_controller(p) -> LinearController:
+    """A LinearController that drives both motors from the state and an integral of theta (any linear controller)."""
+    G = _rw(p).gain
+    B = np.zeros((1, N_STATES))
+    B[0, THETA] = 0.02
+    return LinearController("mixed", A=[[1.0]], B=B, C=[[-2.0], [-5.0]], D=G, dt=0.02)
+
+
+@pytest.mark.parametrize("surface", ["ice", "rig", "no_slip"])
+def test_python_loop_equals_compiled_loop_with_every_option(geared, surface):
+    """Sensor delays and errors, pushes and the voltage-limited drive: the compiled path of a LinearController and
+    the generic Python loop around the same controller give the same trajectory, measurement and currents."""
+    cfg = SimConfig(duration_s=3.0, control_rate_hz=50.0, substeps=8)
+    surf = get_surface(surface)
+    pushes = (Push(0.5, 4.0), Push(1.23, -3.0, 0.05))
+    kw = dict(sensor=NOISY, seed=4, drive=TIGHT, pushes=pushes)
+    fast = _mixed_controller(geared)
+    slow = Wrapped(_mixed_controller(geared))
+    a = simulate(geared, surf, fast, initial_state(3.0), cfg, **kw)
+    b = simulate(geared, surf, slow, initial_state(3.0), cfg, **kw)
+    assert a.meta["loop"] == "compiled" and b.meta["loop"] == "python"
+    assert slow.calls == cfg.n_steps and not a.fell
+    np.testing.assert_allclose(a.z, b.z, rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(a.y, b.y, rtol=1e-9, atol=1e-11)
+    np.testing.assert_allclose(a.u, b.u, rtol=1e-9, atol=1e-10)
+    np.testing.assert_array_equal(a.f_push, b.f_push)
+    # the controller state lives in the controller: after the compiled run it holds the integral of theta measured
+    assert fast.state[0] == pytest.approx(0.02 * np.sum(a.y[:-1, THETA]), rel=1e-9)
+    assert slow.inner.state[0] == pytest.approx(fast.state[0], rel=1e-9)
+    # every option acts: without it the run differs
+    for drop in ("sensor", "drive", "pushes"):
+        other = dict(kw, **{drop: None if drop != "pushes" else ()})
+        c = simulate(geared, surf, fast, initial_state(3.0), cfg, **other)
+        assert np.max(np.abs(c.z - a.z)) > 1e-6, drop
+
+
+def test_linear_controller_output_and_state_update(geared):
+    """u[k] = C xc[k] + D y[k], xc[k+1] = A xc[k] + B y[k], checked on the recorded trajectory (compiled path)."""
+    ctrl = _mixed_controller(geared)
+    cfg = SimConfig(duration_s=1.0, control_rate_hz=50.0, substeps=8)
+    r = simulate(geared, get_surface("no_slip"), ctrl, initial_state(2.0), cfg)
+    xc = np.concatenate([[0.0], np.cumsum(0.02 * r.z[:-1, THETA])])
+    u = r.z @ ctrl.D.T + xc[:, None] @ ctrl.C.T
+    np.testing.assert_allclose(r.u[:-1], np.clip(u[:-1], -geared.i_max_drive, geared.i_max_drive), atol=1e-10)
+
+
+def test_the_rig_controller_owns_its_integral(geared):
+    """The augmented rig controller is a LinearController: the simulator has no integrator of its own, and a
+    second run after reset starts from xi = 0 again."""
+    cfg = rig_config(2.0)
+    ctrl = rig_controller(RW_AUGMENTED, geared, cfg.dt)
+    assert isinstance(ctrl, LinearController) and ctrl.n_states == 1
+    a = simulate(geared, get_surface("rig"), ctrl, initial_state(2.0), cfg)
+    assert ctrl.state[0] == pytest.approx(cfg.dt * np.sum(a.z[:-1, OMEGA]), rel=1e-9)
+    b = simulate(geared, get_surface("rig"), ctrl, initial_state(2.0), cfg)
+    np.testing.assert_array_equal(a.z, b.z)
+
+
+def test_controller_gets_a_copy_and_z0_is_not_mutated(geared):
+    class Vandal:
+        name = "vandal"
+
+        def __init__(self, inner):
+            self.inner = inner
+
+        def reset(self):
+            pass
+
+        def __call__(self, t, y):
+            u = self.inner(t, y.copy())
+            y[:] = 1e3  # writes into what it was given
+            return u
+
+    z0 = initial_state(5.0)
+    keep = z0.copy()
+    cfg = SimConfig(duration_s=0.5)
+    ref = simulate(geared, get_surface("ice"), _rw(geared), z0, cfg)
+    res = simulate(geared, get_surface("ice"), Vandal(_rw(geared)), z0, cfg)
+    np.testing.assert_array_equal(z0, keep)
+    np.testing.assert_allclose(res.z, ref.z, rtol=1e-10, atol=1e-12)
+    res = simulate(geared, get_surface("ice"), Vandal(_rw(geared)), z0, cfg, sensor=NOISY, seed=1)
+    assert np.all(np.abs(res.z[:, THETA]) < 1.0)
+
+
+class _Returns:
+    def __init__(self, value, name="bad_ctrl"):
+        self.value, self.name = value, name
+
+    def reset(self):
+        pass
+
+    def __call__(self, t, y):
+        return self.value if t >= 0.05 else np.zeros(2)
+
+
+@pytest.mark.parametrize("value, error, text", [
+    (np.zeros(3), ControllerError, r"shape \(3,\)"),
+    (np.zeros((2, 1)), ControllerError, r"shape \(2, 1\)"),
+    (np.array([1.0 + 2j, 0.0]), ControllerError, "complex"),
+    (np.array([np.inf, 0.0]), FloatingPointError, "non-finite"),
+    (["a", "b"], ControllerError, "non-numeric"),
+])
+def test_bad_controller_output_names_the_controller_and_the_time(geared, value, error, text):
+    with pytest.raises(error, match=text) as exc:
+        simulate(geared, get_surface("ice"), _Returns(value), initial_state(5.0), SimConfig(duration_s=0.2))
+    assert "bad_ctrl" in str(exc.value) and "t=0.0500 s" in str(exc.value)
+
+
+def test_bad_inputs_are_rejected_before_simulating(geared):
+    ctrl = _rw(geared)
+    surf = get_surface("ice")
+    with pytest.raises(ValueError, match="z0"):
+        simulate(geared, surf, ctrl, np.zeros(5))
+    with pytest.raises(ValueError, match="z0"):
+        simulate(geared, surf, ctrl, np.full(N_STATES, np.nan))
+    with pytest.raises(ValueError, match="seed"):
+        simulate(geared, surf, ctrl, initial_state(5.0), sensor=NOISY)
+    with pytest.raises(ValueError, match="pushes"):
+        simulate(geared, surf, ctrl, initial_state(5.0), SimConfig(duration_s=1.0), pushes=[Push(1.0, 1.0)])
+    with pytest.raises(TypeError, match="pushes"):
+        simulate(geared, surf, ctrl, initial_state(5.0), pushes=[(0.1, 1.0)])
+    with pytest.raises(ValueError, match="dt"):
+        simulate(geared, surf, _mixed_controller(geared), initial_state(5.0), SimConfig(duration_s=1.0))
+    with pytest.raises(ValueError, match="t_s"):
+        Push(-1.0, 1.0)
+    with pytest.raises(ValueError, match="duration_s"):
+        Push(1.0, 1.0, 0.0)
+    with pytest.raises(ValueError, match="impulse_Ns"):
+        Push(1.0, float("inf"))
+
+
+class _Counting:
+    """A stateful Python controller with a per-step record."""
+
+    name = "counting"
+
+    def __init__(self, inner):
+        self.inner, self.k = inner, 0
+
+    def reset(self):
+        self.k = 0
+
+    def __call__(self, t, y):
+        self.k += 1
+        return self.inner(t, y)
+
+    def info(self):
+        return {"step": self.k, "even": self.k % 2 == 0, "status": "ok" if self.k % 3 else "late", "t_ms": 0.5}
+
+
+def test_info_is_recorded_per_period_and_saved(geared, tmp_path):
+    cfg = SimConfig(duration_s=0.1)
+    res = simulate(geared, get_surface("ice"), _Counting(_rw(geared)), initial_state(5.0), cfg, sensor=NOISY, seed=2)
+    assert set(res.info) == {"step", "even", "status", "t_ms"}
+    np.testing.assert_array_equal(res.info["step"], np.arange(1, cfg.n_steps + 1))
+    assert res.info["step"].dtype == float and res.info["status"].dtype.kind == "U"
+    assert list(res.info["status"][:3]) == ["ok", "ok", "late"]
+    path = tmp_path / "run.npz"
+    res.save_npz(str(path))
+    data = np.load(path)
+    np.testing.assert_array_equal(data["info_step"], res.info["step"])
+    np.testing.assert_array_equal(data["y_theta"], res.y[:, THETA])
+    assert "y_theta" not in np.load(_save(simulate(geared, get_surface("ice"), _rw(geared), initial_state(5.0), cfg),
+                                          tmp_path / "plain.npz"))
+
+
+def _save(res, path):
+    res.save_npz(str(path))
+    return path
+
+
+def test_the_measurement_is_the_delayed_state_plus_the_seeded_errors(geared):
+    """y[k] = z[k - d] + e[k] on every channel, in the Python loop as in the compiled one."""
+    from twr.rig.sensors import measure
+
+    cfg = SimConfig(duration_s=0.5, control_rate_hz=100.0)
+    for ctrl in (_rw(geared), Wrapped(_rw(geared))):
+        r = simulate(geared, get_surface("ice"), ctrl, initial_state(5.0), cfg, sensor=NOISY, seed=8)
+        ref = measure(NOISY, r.z, NOISY.errors(cfg.n_steps + 1, cfg.dt, 8))
+        np.testing.assert_array_equal(r.y[:-1], ref[:-1])
+        assert np.max(np.abs(r.y[:, X_DOT] - r.z[:, X_DOT])) > 1e-4  # the added channels have their errors
+        np.testing.assert_array_equal(r.y[-1], r.y[-2])  # the last sample repeats the last period
+
+
+def test_voltage_limit_binds_in_the_loop(geared):
+    """With a 3 V supply the drive current is capped by the back-EMF window at the recorded wheel speed."""
+    from twr.rig.voltage_motor import current_window
+
+    cfg = SimConfig(duration_s=1.0, control_rate_hz=50.0, substeps=8)
+    r = simulate(geared, get_surface("no_slip"), _rw(geared), initial_state(8.0), cfg, drive=TIGHT)
+    lo, hi = current_window(TIGHT, r.z[:, PHI_DOT] - r.z[:, THETA_DOT])
+    assert np.all(r.u[:, 0] <= hi + 1e-12) and np.all(r.u[:, 0] >= lo - 1e-12)
+    assert np.any(np.isclose(r.u[:, 0], hi) | np.isclose(r.u[:, 0], lo))
+    assert r.meta["drive"]["supply_V"] == 3.0

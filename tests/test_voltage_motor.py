@@ -1,4 +1,4 @@
-"""The back-EMF-limited drive of :mod:`twr.voltage_motor`."""
+"""The back-EMF-limited drive of :mod:`twr.rig.voltage_motor`."""
 
 from __future__ import annotations
 
@@ -9,15 +9,15 @@ import pytest
 
 from twr.dynamics import state_derivative
 from twr.interpretation import resolve
-from twr.state import N_STATES, PHI_DOT, THETA_DOT
-from twr.surfaces import get_surface
-from twr.voltage_motor import (
+from twr.rig.voltage_motor import (
     SEGWAY_CLASS_DRIVE,
     VoltageLimitedDrive,
     current_window,
     limited_currents,
     limited_state_derivative,
 )
+from twr.state import N_STATES, PHI_DOT, THETA_DOT
+from twr.surfaces import get_surface
 
 DRIVE = VoltageLimitedDrive(supply_V=24.0, resistance_ohm=0.5, k_e=0.0625, gear_ratio=24.0)
 

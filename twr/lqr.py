@@ -22,7 +22,14 @@ design model is ``A_c = C A V``, ``B_c = C B`` with ``V`` a right inverse of
   its gear friction is left out of the design model (``omega`` set so that
   the friction torque vanishes).
 
-The LQR itself is python-control's :func:`control.lqr`.
+The LQR itself is python-control's :func:`control.lqr`.  A spec may ask for
+integral action on some of its coordinates (``integral_of``): python-control
+then augments the design model with ``d/dt int s = s`` (``integral_action``),
+and :meth:`LQRDesign.feedback` returns a :class:`~twr.controller.LinearController`
+that owns the integrators, advanced by forward Euler at the control period
+(``xi[k+1] = xi[k] + dt s[k]`` on the measured ``s``).  The reduced
+controllers of the test rig (Sec. 5) are specs of :mod:`twr.rig.designs`,
+designed by the same :func:`design`.
 """
 
 from __future__ import annotations
@@ -35,7 +42,7 @@ from importlib import resources
 import control
 import numpy as np
 
-from twr.controller import LinearStateFeedback
+from twr.controller import LinearController, LinearStateFeedback
 from twr.linearize import linearize
 from twr.params import PlantParams
 from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, THETA_DOT, X_DOT, X
@@ -73,7 +80,11 @@ class LQRWeights:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """What a controller feeds back, which model designs it and which inputs it drives."""
+    """What a controller feeds back, which model designs it and which inputs it drives.
+
+    ``integral_of`` names coordinates (of ``state_names``) whose time integral
+    the controller adds as states of its own (integral action).
+    """
 
     name: str
     label: str
@@ -83,10 +94,28 @@ class ControllerSpec:
     coordinates: Callable[[PlantParams], np.ndarray]  # C: (n_c, 7)
     embedding: Callable[[PlantParams], np.ndarray]  # V: (7, n_c), C V = I
     input_map: np.ndarray  # (2, n_u): plant currents from controller inputs
+    integral_of: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        unknown = [s for s in self.integral_of if s not in self.state_names]
+        if unknown:
+            raise ValueError(f"ControllerSpec {self.name!r}: integral_of names {unknown} are not in {self.state_names}")
 
     @property
     def uses_rw(self) -> bool:
         return self.input_map.shape[1] == 2
+
+    @property
+    def integral_names(self) -> tuple[str, ...]:
+        """Names of the integral states, ``int_<coordinate>``."""
+        return tuple(f"int_{s}" for s in self.integral_of)
+
+    def integral_action(self) -> np.ndarray:
+        """``(n_int, n_c)``: the coordinates that are integrated (python-control's ``integral_action``)."""
+        M = np.zeros((len(self.integral_of), len(self.state_names)))
+        for i, s in enumerate(self.integral_of):
+            M[i, self.state_names.index(s)] = 1.0
+        return M
 
 
 def _idle_rw_row(p: PlantParams, V: np.ndarray) -> None:
@@ -179,16 +208,23 @@ PAPER_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_whee
 
 
 def get_controller_spec(name: str) -> ControllerSpec:
-    """Look up a controller; an unknown name lists the known ones."""
+    """Look up a controller of Sec. 3 or of the test rig (:mod:`twr.rig.designs`); unknown: lists the known ones."""
+    from twr.rig.designs import RIG_CONTROLLERS
+
+    known = {**CONTROLLERS, **RIG_CONTROLLERS}
     try:
-        return CONTROLLERS[name]
+        return known[name]
     except KeyError:
-        raise KeyError(f"unknown controller {name!r}; known: {sorted(CONTROLLERS)}") from None
+        raise KeyError(f"unknown controller {name!r}; known: {sorted(known)}") from None
 
 
 @dataclass(frozen=True)
 class LQRDesign:
-    """An LQR design in the controller's coordinates and its plant-state feedback."""
+    """An LQR design in the controller's coordinates and its feedback on the measured state.
+
+    ``A``, ``B`` and ``K`` are on the design state: the coordinates
+    ``C z`` followed by the integral states (if the spec has integral action).
+    """
 
     spec: ControllerSpec
     weights: LQRWeights
@@ -200,18 +236,70 @@ class LQRDesign:
     C: np.ndarray
 
     @property
+    def state_names(self) -> tuple[str, ...]:
+        """The design state: the spec's coordinates, then ``int_<s>`` for each integrated coordinate."""
+        return self.spec.state_names + self.spec.integral_names
+
+    @property
+    def n_integral(self) -> int:
+        """Number of integral states."""
+        return len(self.spec.integral_of)
+
+    @property
     def plant_gain(self) -> np.ndarray:
-        """``G`` with ``u = G z`` on the plant state (2 x 7)."""
-        return -self.spec.input_map @ self.K @ self.C
+        """``G`` with ``u = G z + G_int xi`` on the plant state (2 x 7)."""
+        n = self.C.shape[0]
+        return -self.spec.input_map @ self.K[:, :n] @ self.C
 
-    def feedback(self) -> LinearStateFeedback:
-        """The controller as the simulator runs it."""
-        return LinearStateFeedback(self.spec.name, self.plant_gain)
+    @property
+    def integral_gain(self) -> np.ndarray:
+        """``G_int`` on the integral states (2 x n_int)."""
+        n = self.C.shape[0]
+        return -self.spec.input_map @ self.K[:, n:]
+
+    def feedback(self, dt: float | None = None) -> LinearStateFeedback | LinearController:
+        """The controller as the simulator runs it.
+
+        Without integral action: ``u = G y`` (:class:`~twr.controller.LinearStateFeedback`).
+        With it: a :class:`~twr.controller.LinearController` for the control
+        period ``dt`` (required) that integrates the measured coordinates by
+        forward Euler, ``xi[k+1] = xi[k] + dt s[k]``, and applies
+        ``u[k] = G y[k] + G_int xi[k]``.
+        """
+        if self.n_integral == 0:
+            return LinearStateFeedback(self.spec.name, self.plant_gain)
+        if dt is None:
+            raise ValueError(f"{self.spec.name} has integral action: feedback(dt=...) needs the control period")
+        if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+            raise ValueError(f"feedback: dt must be > 0, got {dt!r}")
+        Cint = self.spec.integral_action() @ self.C  # the integrated coordinates on the plant state
+        return LinearController(self.spec.name, A=np.eye(self.n_integral), B=dt * Cint, C=self.integral_gain,
+                                D=self.plant_gain, dt=dt, state_names=self.spec.integral_names)
+
+    def record(self) -> dict[str, object]:
+        """Plain data: the design state, weights, ``K``, poles and the gains on the measured state."""
+        return {
+            "name": self.spec.name, "label": self.spec.label, "state": list(self.state_names),
+            "weights": self.weights.as_dict(), "K": self.K.tolist(),
+            "continuous_poles": [complex(e).__repr__() for e in self.poles],
+            "gain_on_state": self.plant_gain.tolist(),
+            "gain_on_integrals": self.integral_gain.tolist(),
+        }
 
 
-def design_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Continuous-time LQR by :func:`control.lqr`: returns ``(K, S, closed-loop poles)``."""
-    K, S, E = control.lqr(A, B, Q, R)
+def design_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray,
+               integral_action: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Continuous-time LQR by :func:`control.lqr`: returns ``(K, S, closed-loop poles)``.
+
+    ``integral_action`` (``n_int x n``) augments the model with the integrals
+    of ``integral_action @ x`` (python-control does the augmentation); ``Q``
+    then weighs the augmented state and ``K`` acts on it.
+    """
+    if integral_action is None:
+        K, S, E = control.lqr(A, B, Q, R)
+    else:
+        sys = control.ss(A, B, np.eye(A.shape[0]), np.zeros((A.shape[0], B.shape[1])))
+        K, S, E = control.lqr(sys, Q, R, integral_action=np.asarray(integral_action, dtype=float))
     return np.asarray(K), np.asarray(S), np.asarray(E)
 
 
@@ -223,15 +311,24 @@ def design_model(spec: ControllerSpec, p: PlantParams) -> tuple[np.ndarray, np.n
 
 
 def design(name: str, p: PlantParams, weights: LQRWeights) -> LQRDesign:
-    """Design one of :data:`CONTROLLERS` for plant ``p`` with the given weights."""
+    """Design a controller of :data:`CONTROLLERS` or :data:`twr.rig.designs.RIG_CONTROLLERS` for plant ``p``.
+
+    With integral action the weights cover the coordinates and then the integrals.
+    """
     spec = get_controller_spec(name)
     A, B, C = design_model(spec, p)
-    if len(weights.q) != A.shape[0] or len(weights.r) != B.shape[1]:
+    n_int = len(spec.integral_of)
+    n = A.shape[0] + n_int
+    if len(weights.q) != n or len(weights.r) != B.shape[1]:
         raise ValueError(
-            f"{name} needs {A.shape[0]} state weights and {B.shape[1]} input weights, "
+            f"{name} needs {n} state weights and {B.shape[1]} input weights, "
             f"got {len(weights.q)} and {len(weights.r)}"
         )
-    K, S, E = design_lqr(A, B, np.diag(weights.q), np.diag(weights.r))
+    Mi = spec.integral_action() if n_int else None
+    K, S, E = design_lqr(A, B, np.diag(weights.q), np.diag(weights.r), integral_action=Mi)
+    if n_int:  # the augmented model python-control designed on: d/dt int s = s
+        A = np.block([[A, np.zeros((A.shape[0], n_int))], [Mi, np.zeros((n_int, n_int))]])
+        B = np.vstack([B, np.zeros((n_int, B.shape[1]))])
     return LQRDesign(spec=spec, weights=weights, A=A, B=B, K=K, S=S, poles=E, C=C)
 
 
@@ -241,5 +338,6 @@ def tuned_weights(configuration: str, controller: str) -> LQRWeights:
     try:
         entry = data["weights"][configuration][controller]
     except KeyError:
-        raise KeyError(f"no tuned weights for controller {controller!r} under configuration {configuration!r}") from None
+        raise KeyError(f"no tuned weights for controller {controller!r} under configuration "
+                       f"{configuration!r}") from None
     return LQRWeights(q=tuple(entry["q"]), r=tuple(entry["r"]))

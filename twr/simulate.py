@@ -1,14 +1,33 @@
-"""Closed-loop simulation with a sampled controller, saturation and fall detection.
+"""The closed loop: a sampled controller, sensors, pushes, saturation and fall detection.
 
-The plant is integrated by CasADi over each control period with the demanded
-currents held (zero-order hold).  Two integrators are offered:
+:func:`simulate` is the one closed-loop simulator of the library.  One control
+period ``k`` (zero-order hold, period ``dt``)::
+
+    y[k]    = z[k - d] + e[k]                 (sensor: delay line + errors; exact copy of z without one)
+    u[k]    = controller(t_k, y[k])           (demanded currents, A)
+    z[k+1]  = F(z[k], u[k], f[k])             (plant over [t_k, t_k+1), currents and push force held)
+
+The plant is integrated by CasADi over each period; its right-hand side is
+:func:`twr.dynamics.state_derivative` (Table 1's current limits, Eq. 3),
+with the supply-voltage window of a :class:`~twr.rig.voltage_motor.VoltageLimitedDrive`
+if one is given, and the pushes of :mod:`twr.disturbance` as a force held over
+each period (its mean there, so each push's impulse is exact).  The sensor
+(:class:`~twr.rig.sensors.SensorModel`) delays each channel of the state by a
+whole number of periods and adds a pre-drawn, seeded error sequence.
+
+Two integrators are offered:
 
 - ``"rk4"`` (default): CasADi's fixed-step ``rk`` integrator with ``substeps``
   classical Runge-Kutta steps per control period.  For a
-  :class:`~twr.controller.LinearStateFeedback`, the whole closed loop runs in
-  compiled code (:mod:`twr.codegen`), which makes a 10 s run take milliseconds.
+  :class:`~twr.controller.LinearStateFeedback` or a
+  :class:`~twr.controller.LinearController`, the whole closed loop (delay line,
+  errors, controller state, pushes and drive included) runs in compiled code
+  (:mod:`twr.codegen`): a 10 s run at 1 kHz, or a 10-minute run at 50 Hz, takes
+  a fraction of a second.  Every other controller runs in a Python loop with
+  the same step function and the same measurement, push and drive semantics.
 - ``"cvodes"``: SUNDIALS CVODES (BDF, adaptive) with tolerances ``rtol``/``atol``,
-  the reference against which ``rk4`` is checked (``tests/test_simulate.py``).
+  the reference against which ``rk4`` is checked (``tests/test_simulate.py``);
+  always the Python loop.
 
 A run stops when ``|theta|`` exceeds ``fall_angle_deg``; it is reported as a
 fall with its time, never as NaN.
@@ -16,8 +35,10 @@ fall with its time, never as NaN.
 
 from __future__ import annotations
 
-import logging
+import dataclasses
+import json
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from typing import Any, Literal
@@ -26,20 +47,25 @@ import casadi as ca
 import numpy as np
 
 from twr.codegen import compiled
-from twr.controller import Controller, LinearStateFeedback
-from twr.dynamics import contact_forces, relative_velocity, state_derivative
-from twr.motor import motor_torques, saturate
+from twr.controller import Controller, LinearController, LinearStateFeedback
+from twr.disturbance import Push, check_pushes, period_forces
+from twr.dynamics import contact_forces, relative_velocity
+from twr.motor import motor_torques
 from twr.params import PlantParams
-from twr.state import N_STATES, THETA
+from twr.rig.sensors import SensorModel
+from twr.rig.voltage_motor import VoltageLimitedDrive, limited_currents, limited_state_derivative
+from twr.state import N_STATES, STATE_NAMES, THETA
 from twr.surfaces import Surface
 
-__all__ = ["SimConfig", "SimResult", "simulate", "plant_step", "open_loop"]
-
-log = logging.getLogger(__name__)
+__all__ = ["SimConfig", "SimResult", "simulate", "plant_step", "closed_loop_step", "open_loop", "ControllerError"]
 
 IntegratorName = Literal["rk4", "cvodes"]
 
-_CHUNK = 250  # control periods per compiled closed-loop call
+_CHUNK = 500  # control periods per compiled closed-loop call
+
+
+class ControllerError(ValueError):
+    """A controller returned something that is not two finite real currents (the message names it)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +90,7 @@ class SimConfig:
     fall_angle_deg
         ``|theta|`` beyond which the robot has fallen; the run stops there.
     compile
-        Compile the closed loop to native code (``rk4`` with linear feedback).
+        Compile the closed loop to native code (``rk4`` with a linear controller).
     """
 
     duration_s: float = 10.0
@@ -101,19 +127,25 @@ class SimConfig:
     def integrator_record(self) -> dict[str, Any]:
         """What was used to integrate, for result metadata."""
         if self.integrator == "rk4":
-            return {"method": "casadi rk (classical RK4, fixed step)", "step_s": self.dt / self.substeps, "substeps": self.substeps}
+            return {"method": "casadi rk (classical RK4, fixed step)", "step_s": self.dt / self.substeps,
+                    "substeps": self.substeps}
         return {"method": "casadi cvodes (BDF, adaptive)", "rtol": self.rtol, "atol": self.atol}
 
 
 @dataclass(frozen=True)
 class SimResult:
-    """Time series and outcome of one run (plain arrays; see :meth:`to_dict`).
+    """Time series and outcome of one run (plain arrays; see :meth:`series`).
 
     Arrays have one row per sample ``t_k = k dt`` up to the end of the run or
-    the fall.  ``u`` are the saturated demanded currents applied on
-    ``[t_k, t_k+1)`` (the last sample starts no interval and repeats the last
-    applied input); torques, slip velocity and traction are evaluated at ``t_k``.
-    The controller is called exactly once per control period.
+    the fall.  ``u`` are the applied currents (demand after Table 1's limits
+    and, with a drive, the voltage window) on ``[t_k, t_k+1)``; ``y`` is what
+    the controller saw at ``t_k`` (``None`` without a sensor model: then it saw
+    ``z`` itself); ``f_push`` the push force held on ``[t_k, t_k+1)`` (``None``
+    without pushes).  The last sample starts no interval: it repeats the last
+    ``u``, ``y`` and ``f_push``.  Torques, slip velocity and traction are
+    evaluated at ``t_k``.  The controller is called exactly once per control
+    period; ``info`` holds its per-period record (one entry per call, the keys
+    of the first call; empty if it has no ``info()``).
     """
 
     t: np.ndarray
@@ -130,6 +162,9 @@ class SimResult:
     surface: str
     config: SimConfig
     meta: dict[str, Any] = field(default_factory=dict)
+    y: np.ndarray | None = None
+    info: dict[str, np.ndarray] = field(default_factory=dict)
+    f_push: np.ndarray | None = None
 
     @property
     def theta_deg(self) -> np.ndarray:
@@ -137,30 +172,43 @@ class SimResult:
         return np.rad2deg(self.z[:, THETA])
 
     def series(self) -> dict[str, np.ndarray]:
-        """Named time series (for NPZ/CSV export)."""
-        from twr.state import STATE_NAMES
-
+        """Named time series (for NPZ/CSV export): ``y_<state>`` and ``info_<key>`` when present."""
         out = {"t": self.t}
         out.update({name: self.z[:, i] for i, name in enumerate(STATE_NAMES)})
         out.update(
             u_drive=self.u[:, 0], u_rw=self.u[:, 1], T_M=self.T_M, T_R=self.T_R,
             v_r=self.v_r, mu=self.mu, normal_force=self.normal_force,
         )
+        if self.y is not None:
+            out.update({f"y_{name}": self.y[:, i] for i, name in enumerate(STATE_NAMES)})
+        if self.f_push is not None:
+            out["f_push"] = self.f_push
+        out.update({f"info_{k}": v for k, v in self.info.items()})
         return out
 
     def save_npz(self, path: str) -> None:
         """Write the time series and a JSON metadata block to ``path`` (``.npz``)."""
-        import json
-
         meta = dict(self.meta, controller=self.controller, surface=self.surface, fell=self.fell,
                     t_fall=self.t_fall, sim_config=asdict(self.config), integrator=self.config.integrator_record())
         np.savez_compressed(path, metadata=np.array(json.dumps(meta, default=str)), **self.series())
 
 
-def _integrator(p: PlantParams, surface: Surface, cfg: SimConfig) -> ca.Function:
+# --------------------------------------------------------------------------- #
+# the plant over one period and the closed-loop step                           #
+# --------------------------------------------------------------------------- #
+
+
+def _step_config(cfg: SimConfig) -> SimConfig:
+    """``cfg`` without what does not change one period (the duration): one cache entry per step function."""
+    return dataclasses.replace(cfg, duration_s=1.0)
+
+
+def _integrator(p: PlantParams, surface: Surface, cfg: SimConfig, drive: VoltageLimitedDrive | None,
+                push: bool) -> ca.Function:
     z = ca.SX.sym("z", N_STATES)
-    u = ca.SX.sym("u", 2)
-    dae = {"x": z, "u": u, "ode": state_derivative(p, surface, z, u)}
+    u = ca.SX.sym("u", 3 if push else 2)
+    ode = limited_state_derivative(p, surface, z, u[:2], drive, u[2] if push else None)
+    dae = {"x": z, "u": u, "ode": ode}
     if cfg.integrator == "rk4":
         opts = {"number_of_finite_elements": cfg.substeps, "simplify": True, "expand": True}
         return ca.integrator("plant_rk4", "rk", dae, 0.0, cfg.dt, opts)
@@ -169,72 +217,270 @@ def _integrator(p: PlantParams, surface: Surface, cfg: SimConfig) -> ca.Function
 
 
 @lru_cache(maxsize=64)
-def plant_step(p: PlantParams, surface: Surface, cfg: SimConfig) -> ca.Function:
-    """``z_next = F(z, u)``: the plant over one control period with ``u`` held."""
-    F = _integrator(p, surface, cfg)
+def _plant_step(p: PlantParams, surface: Surface, cfg: SimConfig, drive: VoltageLimitedDrive | None,
+                push: bool) -> ca.Function:
+    F = _integrator(p, surface, cfg, drive, push)
     z = ca.MX.sym("z", N_STATES)
     u = ca.MX.sym("u", 2)
-    step = ca.Function("plant_step", [z, u], [F(x0=z, u=u)["xf"]], ["z", "u"], ["z_next"])
+    ins, names = [z, u], ["z", "u"]
+    uf = u
+    if push:
+        f = ca.MX.sym("f_push")
+        ins.append(f)
+        names.append("f_push")
+        uf = ca.vertcat(u, f)
+    step = ca.Function("plant_step", ins, [F(x0=z, u=uf)["xf"]], names, ["z_next"])
     return step.expand() if cfg.integrator == "rk4" else step
 
 
+def plant_step(p: PlantParams, surface: Surface, cfg: SimConfig, *, drive: VoltageLimitedDrive | None = None,
+               push: bool = False) -> ca.Function:
+    """``z_next = F(z, u)`` (or ``F(z, u, f_push)``): the plant over one control period with ``u`` held.
+
+    Parameters
+    ----------
+    p, surface, cfg
+        Plant, contact model and the period/integrator settings.
+    drive
+        Optional supply-voltage limit of the drive motors.
+    push
+        Take the push force (N, at the body's COM, held over the period) as a third input.
+    """
+    return _plant_step(p, surface, _step_config(cfg), drive, bool(push))
+
+
 def open_loop(p: PlantParams, surface: Surface, z0: np.ndarray, u: np.ndarray, cfg: SimConfig) -> np.ndarray:
-    """States at every sample of ``cfg`` with the demanded currents ``u`` held throughout (no controller, no fall stop)."""
+    """States at every sample of ``cfg`` with the demanded currents ``u`` held (no controller, no fall stop)."""
     step = plant_step(p, surface, cfg)
-    zs = [np.asarray(z0, dtype=float).reshape(N_STATES)]
+    zs = [np.array(z0, dtype=float).reshape(N_STATES)]
     for _ in range(cfg.n_steps):
         zs.append(np.asarray(step(zs[-1], u)).ravel())
     return np.array(zs)
 
 
 @lru_cache(maxsize=64)
-def _closed_loop_chunk(p: PlantParams, surface: Surface, cfg: SimConfig) -> ca.Function:
-    """``_CHUNK`` closed-loop periods of ``u = G z`` with a frozen state after a fall."""
-    step = plant_step(p, surface, cfg)
-    z = ca.SX.sym("z", N_STATES)
-    G = ca.SX.sym("G", 2, N_STATES)
+def _closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, delays: tuple[int, ...] | None, n_xc: int,
+                      push: bool, drive: VoltageLimitedDrive | None) -> ca.Function:
+    step = plant_step(p, surface, cfg, drive=drive, push=push)
+    n_buf = sum(delays) if delays is not None else 0
+    X = ca.SX.sym("X", N_STATES + n_buf + n_xc)
+    z = X[:N_STATES]
+    buf = X[N_STATES:N_STATES + n_buf]  # per channel j: [z_j[k-1], ..., z_j[k-d_j]]
+    xc = X[N_STATES + n_buf:]
+    ins, names = [X], ["X"]
+    if delays is None:
+        y = z
+    else:
+        e = ca.SX.sym("e", N_STATES)
+        ins.append(e)
+        names.append("e")
+        chans, offset = [], 0
+        for j, d in enumerate(delays):
+            chans.append((z[j] if d == 0 else buf[offset + d - 1]) + e[j])
+            offset += d
+        y = ca.vertcat(*chans)
+    if push:
+        f = ca.SX.sym("f_push")
+        ins.append(f)
+        names.append("f_push")
+    D = ca.SX.sym("D", 2, N_STATES)
+    ins.append(D)
+    names.append("D")
+    u = ca.mtimes(D, y)
+    if n_xc:
+        A, B, C = ca.SX.sym("A", n_xc, n_xc), ca.SX.sym("B", n_xc, N_STATES), ca.SX.sym("C", 2, n_xc)
+        ins += [A, B, C]
+        names += ["A", "B", "C"]
+        u = u + ca.mtimes(C, xc)
     fallen = ca.fabs(z[THETA]) > math.radians(cfg.fall_angle_deg)
-    z_next = ca.if_else(fallen, z, step(z, ca.mtimes(G, z)))
-    one = ca.Function("cl_step", [z, G], [z_next])
-    chunk = one.mapaccum("closed_loop_chunk", _CHUNK)
-    return compiled(chunk, enabled=cfg.compile)
+    z_next = ca.if_else(fallen, z, step(z, u, f) if push else step(z, u))
+    parts = [z_next]
+    if delays is not None:
+        offset = 0
+        for j, d in enumerate(delays):
+            if d:
+                parts += [z[j], buf[offset:offset + d - 1]]
+            offset += d
+    if n_xc:
+        parts.append(ca.mtimes(A, xc) + ca.mtimes(B, y))
+    out = ca.vertcat(y, u) if delays is not None else u
+    return ca.Function("cl_step", ins, [ca.vertcat(*parts), out], names, ["X_next", "out"])
 
 
-def _run_linear(p: PlantParams, surface: Surface, cfg: SimConfig, gain: np.ndarray, z0: np.ndarray) -> np.ndarray:
-    chunk = _closed_loop_chunk(p, surface, cfg)
+def closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, *, delays: tuple[int, ...] | None = None,
+                     n_xc: int = 0, push: bool = False, drive: VoltageLimitedDrive | None = None) -> ca.Function:
+    """One control period of the compiled loop, ``(X, [e], [f_push], D, [A, B, C]) -> (X_next, out)``.
+
+    ``X = [z; delay line; x_c]``: the plant state, per delayed channel ``j``
+    its last ``d_j`` true values, and the controller state.  The linear
+    controller is ``u = D y + C x_c``, ``x_c+ = A x_c + B y``
+    (:class:`~twr.controller.LinearController`; ``n_xc = 0`` is
+    :class:`~twr.controller.LinearStateFeedback` with ``D = G``).  ``out`` is
+    ``[y; u]`` with a sensor (``delays`` not ``None``), else ``u``.  After a
+    fall the plant state is frozen.  :func:`twr.rig.modes.loop_modes`
+    linearises this very function.
+    """
+    d = None if delays is None else tuple(int(k) for k in delays)
+    if d is not None and len(d) != N_STATES:
+        raise ValueError(f"delays must have {N_STATES} entries (state order), got {len(d)}")
+    return _closed_loop_step(p, surface, _step_config(cfg), d, int(n_xc), bool(push), drive)
+
+
+@lru_cache(maxsize=64)
+def _closed_loop_chunk(p: PlantParams, surface: Surface, cfg: SimConfig, delays: tuple[int, ...] | None, n_xc: int,
+                       push: bool, drive: VoltageLimitedDrive | None) -> ca.Function:
+    one = _closed_loop_step(p, surface, cfg, delays, n_xc, push, drive)
+    return compiled(one.mapaccum("closed_loop_chunk", _CHUNK), enabled=cfg.compile)
+
+
+# --------------------------------------------------------------------------- #
+# the two loops                                                                #
+# --------------------------------------------------------------------------- #
+
+
+@dataclass
+class _Trace:
+    """What a loop returns: states at samples 0..M, and per applied period the measurement and the demand."""
+
+    z: np.ndarray  # (M + 1, 7)
+    y: np.ndarray  # (M', 7): measurement of each period that ran (M' >= M; the compiled loop runs on after a fall)
+    u: np.ndarray  # (M', 2)
+    info: list[Mapping[str, Any]]
+    xc: np.ndarray | None = None  # controller state after each period (compiled LinearController only)
+
+
+def _linear_matrices(controller: LinearStateFeedback | LinearController) -> tuple[int, list[np.ndarray]]:
+    if isinstance(controller, LinearStateFeedback):
+        return 0, [controller.gain]
+    if controller.n_states == 0:
+        return 0, [controller.D]
+    return controller.n_states, [controller.D, controller.A, controller.B, controller.C]
+
+
+def _run_compiled(p: PlantParams, surface: Surface, cfg: SimConfig, controller: LinearStateFeedback | LinearController,
+                  z0: np.ndarray, delays: tuple[int, ...] | None, errors: np.ndarray | None, forces: np.ndarray | None,
+                  drive: VoltageLimitedDrive | None) -> _Trace:
+    n_xc, mats = _linear_matrices(controller)
+    chunk = _closed_loop_chunk(p, surface, _step_config(cfg), delays, n_xc, forces is not None, drive)
     n = cfg.n_steps
     fall = math.radians(cfg.fall_angle_deg)
-    out = [z0[None, :]]
-    z = z0
+    buf = [] if delays is None else [np.full(d, z0[j]) for j, d in enumerate(delays) if d]
+    x0c = controller.x0 if n_xc else np.zeros(0)
+    X = np.concatenate([z0, *buf, x0c])
+    states, outs = [X[None, :]], []
     done = 0
     while done < n:
-        block = np.asarray(chunk(z, gain)).T  # (_CHUNK, 7): states after each period
         take = min(_CHUNK, n - done)
-        block = block[:take]
-        out.append(block)
+        args: list[Any] = [X]
+        if errors is not None:
+            e = np.zeros((N_STATES, _CHUNK))
+            e[:, :take] = errors[done:done + take].T
+            args.append(e)
+        if forces is not None:
+            f = np.zeros((1, _CHUNK))
+            f[0, :take] = forces[done:done + take]
+            args.append(f)
+        Xs, Os = chunk(*args, *mats)
+        Xs, Os = np.asarray(Xs).T[:take], np.asarray(Os).T[:take]
+        states.append(Xs)
+        outs.append(Os)
         done += take
-        z = block[-1]
-        if abs(z[THETA]) > fall:
+        X = Xs[-1]
+        if abs(X[THETA]) > fall:
             break
-    return np.concatenate(out, axis=0)
+    Xs, O = np.concatenate(states), np.concatenate(outs)
+    if delays is None:
+        y, u = Xs[:-1, :N_STATES], O
+    else:
+        y, u = O[:, :N_STATES], O[:, N_STATES:]
+    return _Trace(z=Xs[:, :N_STATES], y=y, u=u, info=[], xc=Xs[:, N_STATES + sum(delays or ()):] if n_xc else None)
 
 
-def _run_loop(p: PlantParams, surface: Surface, cfg: SimConfig, controller: Controller, z0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """States and the demanded currents the controller returned, one call per sample."""
-    step = plant_step(p, surface, cfg)
+def _check_output(controller: Controller, out: Any, t: float) -> np.ndarray:
+    name = getattr(controller, "name", type(controller).__name__)
+    try:
+        arr = np.asarray(out)
+    except Exception as exc:  # noqa: BLE001 - anything that is not an array is the controller's error
+        raise ControllerError(f"controller {name!r} returned {type(out).__name__} at t={t:.4f} s: {exc}") from None
+    if np.iscomplexobj(arr):
+        raise ControllerError(f"controller {name!r} returned complex currents {arr} at t={t:.4f} s")
+    if arr.shape != (2,):
+        raise ControllerError(f"controller {name!r} returned shape {arr.shape} at t={t:.4f} s; expected (2,) "
+                              "[u_drive, u_rw]")
+    try:
+        u = arr.astype(float)
+    except (TypeError, ValueError):
+        raise ControllerError(f"controller {name!r} returned non-numeric currents {arr!r} at t={t:.4f} s") from None
+    if not np.all(np.isfinite(u)):
+        raise FloatingPointError(f"controller {name!r} returned non-finite currents {u} at t={t:.4f} s")
+    return u
+
+
+def _run_python(p: PlantParams, surface: Surface, cfg: SimConfig, controller: Controller, z0: np.ndarray,
+                delays: tuple[int, ...] | None, errors: np.ndarray | None, forces: np.ndarray | None,
+                drive: VoltageLimitedDrive | None) -> _Trace:
+    """States and what the controller saw and returned, one call per period."""
+    step = plant_step(p, surface, cfg, drive=drive, push=forces is not None)
     fall = math.radians(cfg.fall_angle_deg)
-    zs, us = [z0], []
-    z = z0
+    info_fn = getattr(controller, "info", None)
+    info_fn = info_fn if callable(info_fn) else None
+    zs, ys, us, infos = [z0.copy()], [], [], []
+    z = z0.copy()
     for k in range(cfg.n_steps):
+        if delays is None:
+            y = z.copy()
+        else:
+            y = np.array([zs[max(k - d, 0)][j] for j, d in enumerate(delays)]) + errors[k]
         if abs(z[THETA]) > fall:
             break
-        u = np.asarray(controller(k * cfg.dt, z), dtype=float).reshape(2)
-        if not np.all(np.isfinite(u)):
-            raise FloatingPointError(f"controller {controller.name!r} returned non-finite currents {u} at t={k * cfg.dt:.3f} s")
-        z = np.asarray(step(z, u)).ravel()
+        t = k * cfg.dt
+        u = _check_output(controller, controller(t, y.copy()), t)
+        if info_fn is not None:
+            rec = info_fn()
+            if not isinstance(rec, Mapping):
+                raise ControllerError(f"controller {controller.name!r}: info() returned {type(rec).__name__}, "
+                                      "expected a mapping")
+            infos.append(dict(rec))
+        z = np.asarray(step(z, u, forces[k]) if forces is not None else step(z, u)).ravel()
         zs.append(z)
+        ys.append(y)
         us.append(u)
-    return np.array(zs), np.array(us).reshape(-1, 2)
+    return _Trace(z=np.array(zs), y=np.array(ys).reshape(-1, N_STATES), u=np.array(us).reshape(-1, 2), info=infos)
+
+
+def _collect_info(controller: Controller, records: list[Mapping[str, Any]]) -> dict[str, np.ndarray]:
+    """One array per key of the first record: numbers (and booleans) as floats, strings as strings."""
+    if not records:
+        return {}
+    out: dict[str, np.ndarray] = {}
+    for key, first in records[0].items():
+        if not isinstance(key, str):
+            raise ControllerError(f"controller {controller.name!r}: info() key {key!r} is not a string")
+        if isinstance(first, str):
+            out[key] = np.array([str(r.get(key, "")) for r in records])
+        elif isinstance(first, (bool, int, float, np.integer, np.floating, np.bool_)):
+            vals = [r.get(key, math.nan) for r in records]
+            try:
+                out[key] = np.array(vals, dtype=float)
+            except (TypeError, ValueError):
+                raise ControllerError(f"controller {controller.name!r}: info()[{key!r}] mixes numbers and other "
+                                      "values") from None
+        else:
+            raise ControllerError(f"controller {controller.name!r}: info()[{key!r}] is {type(first).__name__}; "
+                                  "expected a number, bool or str")
+    return out
+
+
+# --------------------------------------------------------------------------- #
+# simulate                                                                     #
+# --------------------------------------------------------------------------- #
+
+
+def _per_sample(per_period: np.ndarray, m: int, empty: np.ndarray) -> np.ndarray:
+    """Rows for samples ``0..m-1`` from the periods ``0..m-2``: the last sample repeats the last period."""
+    if m == 1:
+        return empty
+    return np.concatenate([per_period[:m - 1], per_period[m - 2:m - 1]])
 
 
 def simulate(
@@ -244,6 +490,10 @@ def simulate(
     z0: np.ndarray,
     cfg: SimConfig = SimConfig(),
     *,
+    sensor: SensorModel | None = None,
+    seed: int | None = None,
+    drive: VoltageLimitedDrive | None = None,
+    pushes: Sequence[Push] = (),
     meta: dict[str, Any] | None = None,
 ) -> SimResult:
     """Run the closed loop from ``z0`` and return the sampled trajectory.
@@ -253,41 +503,101 @@ def simulate(
     p, surface
         The plant and the ground.
     controller
-        The sampled controller; its ``reset`` is called first.
+        The sampled controller; its ``reset`` is called first.  It gets a copy
+        of the measurement each period and must return two finite real currents.
     z0
-        Initial plant state (see :func:`twr.state.initial_state`).
+        Initial plant state (see :func:`twr.state.initial_state`); not modified.
     cfg
         Duration, sample rate, integrator, fall threshold.
+    sensor
+        What the controller measures (:class:`twr.rig.sensors.SensorModel`):
+        delays and seeded errors.  ``None``: the exact state.
+    seed
+        Seed of the sensor's error sequence; required if the sensor has random
+        errors (noise or drift).  Recorded in ``meta``.
+    drive
+        Supply-voltage limit of the drive motors (:mod:`twr.rig.voltage_motor`).
+    pushes
+        Horizontal force pulses on the body (:class:`twr.disturbance.Push`).
     meta
         Extra metadata stored with the result.
+
+    Raises
+    ------
+    ValueError
+        Bad input (shape or non-finite ``z0``, a random sensor without a seed, a
+        push outside the run, a linear controller for another period), before
+        any simulation.
+    ControllerError, FloatingPointError
+        The controller returned a wrong shape, complex or non-numeric values
+        (``ControllerError``) or non-finite currents (``FloatingPointError``);
+        the message names the controller and the time.
     """
-    z0 = np.asarray(z0, dtype=float).reshape(N_STATES)
+    z0 = np.array(z0, dtype=float, copy=True)
+    if z0.shape != (N_STATES,):
+        raise ValueError(f"z0 must have shape ({N_STATES},), got {z0.shape}")
+    if not np.all(np.isfinite(z0)):
+        raise ValueError(f"z0 must be finite, got {z0}")
+    if sensor is not None and not isinstance(sensor, SensorModel):
+        raise TypeError(f"sensor must be a twr.rig.sensors.SensorModel or None, got {type(sensor).__name__}")
+    if drive is not None and not isinstance(drive, VoltageLimitedDrive):
+        raise TypeError(f"drive must be a twr.rig.voltage_motor.VoltageLimitedDrive or None, "
+                        f"got {type(drive).__name__}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ValueError(f"seed must be an integer >= 0 or None, got {seed!r}")
+    if sensor is not None and sensor.random and seed is None:
+        raise ValueError("the sensor model has random errors (noise or drift): pass seed=... to simulate")
+    pushes = check_pushes(pushes, cfg.duration_s)
+    if isinstance(controller, LinearController) and not math.isclose(controller.dt, cfg.dt, rel_tol=1e-12):
+        raise ValueError(f"controller {controller.name!r} is discretised for dt = {controller.dt} s, "
+                         f"the loop runs at dt = {cfg.dt} s")
+    n = cfg.n_steps
+    if n < 1:
+        raise ValueError(f"the run has no control period (duration {cfg.duration_s} s at {cfg.control_rate_hz} Hz)")
+    delays = sensor.state_delays if sensor is not None else None
+    errors = sensor.errors(n + 1, cfg.dt, 0 if seed is None else int(seed)) if sensor is not None else None
+    forces = period_forces(pushes, n, cfg.dt) if pushes else None
+
     controller.reset()
-    if isinstance(controller, LinearStateFeedback) and cfg.integrator == "rk4":
-        zs = _run_linear(p, surface, cfg, controller.gain, z0)
-        u_dem = zs[:-1] @ controller.gain.T
-    else:
-        zs, u_dem = _run_loop(p, surface, cfg, controller, z0)
-    u_dem = np.vstack([u_dem, np.zeros((1, 2))])
+    fast = isinstance(controller, (LinearStateFeedback, LinearController)) and cfg.integrator == "rk4"
+    run = _run_compiled if fast else _run_python
+    trace = run(p, surface, cfg, controller, z0, delays, errors, forces, drive)  # type: ignore[arg-type]
+
+    zs = trace.z
     fall = math.radians(cfg.fall_angle_deg)
     fallen = np.flatnonzero(np.abs(zs[:, THETA]) > fall)
     fell = fallen.size > 0
-    if fell:
-        zs = zs[: fallen[0] + 1]
-        u_dem = u_dem[: fallen[0] + 1]
-    if len(u_dem) > 1:  # the last sample starts no interval: it shows the last applied input again
-        u_dem[-1] = u_dem[-2]
+    m = int(fallen[0]) + 1 if fell else zs.shape[0]
+    zs = zs[:m]
     if not np.all(np.isfinite(zs)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(zs), axis=1))[0])
-        raise FloatingPointError(f"integration produced non-finite states at t={bad * cfg.dt:.4f} s ({controller.name} on {surface.name})")
-    t = np.arange(zs.shape[0]) * cfg.dt
-    u_d, u_r = saturate(p, u_dem[:, 0], u_dem[:, 1])
+        raise FloatingPointError(f"integration produced non-finite states at t={bad * cfg.dt:.4f} s "
+                                 f"({controller.name} on {surface.name})")
+    if isinstance(controller, LinearController) and trace.xc is not None:
+        controller.state = trace.xc[m - 1].copy()  # the compiled loop ran the controller: leave it where it is
+    u_dem = _per_sample(trace.u, m, np.zeros((1, 2)))
+    y = None
+    if sensor is not None:
+        y = _per_sample(trace.y, m, (z0 + errors[0])[None, :] if trace.y.shape[0] == 0 else trace.y[:1])
+    f_s = None if forces is None else _per_sample(forces[:, None], m, np.zeros((1, 1))).ravel()
+    info = _collect_info(controller, trace.info[:m - 1])
+
+    t = np.arange(m) * cfg.dt
     zT = zs.T
+    u_d, u_r = limited_currents(p, drive, zT, u_dem.T)
     T_M, T_R = motor_torques(p, zT, u_d, u_r)
-    F, N, mu = contact_forces(p, surface, zT, T_M, T_R)
+    _, N, mu = contact_forces(p, surface, zT, T_M, T_R, f_s)
+    record = dict(meta or {})
+    record["loop"] = "compiled" if fast else "python"
+    if sensor is not None:
+        record.update(sensor=sensor.record(), seed=None if seed is None else int(seed))
+    if drive is not None:
+        record["drive"] = drive.record()
+    if pushes:
+        record["pushes"] = [push.record() for push in pushes]
     return SimResult(
-        t=t, z=zs, u=np.column_stack([u_d, u_r]), T_M=np.asarray(T_M), T_R=np.asarray(T_R),
-        v_r=np.asarray(relative_velocity(p, zT)), mu=np.asarray(mu), normal_force=np.asarray(N),
-        fell=bool(fell), t_fall=float(t[-1]) if fell else None,
-        controller=controller.name, surface=surface.name, config=cfg, meta=dict(meta or {}),
+        t=t, z=zs, u=np.column_stack([u_d, u_r]), T_M=np.asarray(T_M, float), T_R=np.asarray(T_R, float),
+        v_r=np.asarray(relative_velocity(p, zT), float), mu=np.asarray(mu, float),
+        normal_force=np.asarray(N, float), fell=bool(fell), t_fall=float(t[-1]) if fell else None,
+        controller=controller.name, surface=surface.name, config=cfg, meta=record, y=y, info=info, f_push=f_s,
     )

@@ -35,7 +35,8 @@ from twr.params import PlantParams
 from twr.state import PHI_DOT, THETA_DOT
 from twr.surfaces import Surface
 
-__all__ = ["VoltageLimitedDrive", "SEGWAY_CLASS_DRIVE", "current_window", "limited_state_derivative"]
+__all__ = ["VoltageLimitedDrive", "SEGWAY_CLASS_DRIVE", "current_window", "limited_currents",
+           "limited_state_derivative"]
 
 
 @dataclass(frozen=True)
@@ -123,8 +124,9 @@ def limited_currents(p: PlantParams, drive: VoltageLimitedDrive | None, z: Any, 
     return u_d, u_r
 
 
-def limited_state_derivative(p: PlantParams, surface: Surface, z: Any, u: Any, drive: VoltageLimitedDrive | None) -> Any:
+def limited_state_derivative(p: PlantParams, surface: Surface, z: Any, u: Any, drive: VoltageLimitedDrive | None,
+                             f_push: Any = None) -> Any:
     """:func:`twr.dynamics.state_derivative` with the drive's voltage limit (``drive=None``: identical)."""
     u_d, u_r = limited_currents(p, drive, z, u)
     T_M, T_R = motor_torques(p, z, u_d, u_r)
-    return closed_form_rhs(p, surface, z, T_M, T_R)
+    return closed_form_rhs(p, surface, z, T_M, T_R, f_push)
