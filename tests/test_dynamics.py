@@ -5,7 +5,9 @@
    :mod:`twr.dynamics` at random states, inputs and friction coefficients.
 2. Energy conservation with no input and no losses; the power balance
    ``dE/dt = T_M (phi_dot - theta_dot) + T_R (omega - theta_dot) - F v_r``.
-3. Conservation of horizontal momentum on a frictionless surface.
+3. Conservation of horizontal momentum on a frictionless surface; with a push
+   (a horizontal force at the body's COM) it changes by exactly the impulse,
+   and the power balance gains ``F_p`` times the COM velocity.
 4. The slip model tends to the no-slip model as traction becomes stiff.
 5. Units: every term of each acceleration has the same dimension.
 """
@@ -35,7 +37,7 @@ def _sympy_models():
     """Euler-Lagrange equations from positions and velocities of each body."""
     t = sp.symbols("t")
     mP, IP, cP, mW, IW, r, IR, g = sp.symbols("m_P I_P c_P m_W I_W r I_R g", positive=True)
-    TM, TR, mu = sp.symbols("T_M T_R mu")
+    TM, TR, mu, Fp = sp.symbols("T_M T_R mu F_p")
     x, y, th, ph, ps = (sp.Function(n)(t) for n in ("x", "y", "theta", "phi", "psi"))
     # Body CoM: the axle (x, y) plus c_P along the body, tilted forward by theta.
     xc, yc = x + cP * sp.sin(th), y + cP * sp.cos(th)
@@ -53,6 +55,9 @@ def _sympy_models():
     # wheel and -T_M on the body, T_R on the RW and -T_R on the body.
     Fx, N = sp.symbols("F_x N")
     Q = {x: Fx, y: N, th: -TM - TR, ph: TM - r * Fx, ps: TR}
+    # A push: horizontal force F_p at the body's CoM; virtual work F_p d(xc), so Q_q += F_p dxc/dq.
+    for q in (x, y, th, ph, ps):
+        Q[q] = Q[q] + Fp * sp.diff(xc, q)
     eqs = {q: sp.diff(L.diff(q.diff(t)), t) - L.diff(q) - Q[q] for q in (x, y, th, ph, ps)}
     # Constrain the axle height: y = 0 for all t.
     sub = {y.diff(t, 2): 0, y.diff(t): 0, y: 0}
@@ -63,7 +68,7 @@ def _sympy_models():
     sub_vel = {th.diff(t): thd}
     clean = {q: e.subs(sub_acc).subs(sub_vel).subs(th, sp.Symbol("th")) for q, e in eqs.items()}
     th_s = sp.Symbol("th")
-    args = [mP, IP, cP, mW, IW, r, IR, g, TM, TR, mu, th_s, thd]
+    args = [mP, IP, cP, mW, IW, r, IR, g, TM, TR, mu, th_s, thd, Fp]
     order = (x, y, th, ph, ps)
     # Slip: F_x = mu N (Eq. 7).  The equations are linear in the unknowns:
     # build the matrix symbolically, solve numerically.
@@ -94,8 +99,8 @@ def sympy_models():
     return _sympy_models()
 
 
-def _args(p: PlantParams, TM: float, TR: float, mu: float, th: float, thd: float) -> list[float]:
-    return [p.m_P, p.I_P, p.c_P, p.m_W, p.I_W, p.r, p.I_R, p.g, TM, TR, mu, th, thd]
+def _args(p: PlantParams, TM: float, TR: float, mu: float, th: float, thd: float, Fp: float = 0.0) -> list[float]:
+    return [p.m_P, p.I_P, p.c_P, p.m_W, p.I_W, p.r, p.I_R, p.g, TM, TR, mu, th, thd, Fp]
 
 
 def test_slip_model_matches_independent_derivation(plant, sympy_models, rng):
@@ -129,6 +134,29 @@ def test_no_slip_traction_matches_independent_derivation(plant, sympy_models, rn
         TM, TR = rng.uniform(-20, 20), rng.uniform(-30, 30)
         _, _, F_ref, N_ref = ns_fn(*_args(plant, TM, TR, 0.0, z[THETA], z[THETA_DOT]))
         F, N, _ = contact_forces(plant, surf, z, TM, TR)
+        np.testing.assert_allclose([F, N], [F_ref, N_ref], rtol=1e-10, atol=1e-9)
+
+
+def test_push_matches_independent_derivation(plant, sympy_models, rng):
+    """A horizontal force at the body's CoM (SymPy: virtual work F_p d(x_CoM)) in the slip and no-slip models,
+    the no-slip constraint forces included."""
+    from twr.dynamics import contact_forces
+
+    slip_fn, ns_fn, _ = sympy_models
+    surf = get_surface("no_slip")
+    for _ in range(30):
+        th, thd = rng.uniform(-1.2, 1.2), rng.uniform(-5, 5)
+        TM, TR, mu, Fp = rng.uniform(-20, 20), rng.uniform(-30, 30), rng.uniform(-0.8, 0.8), rng.uniform(-300, 300)
+        ref = np.array(slip_fn(*_args(plant, TM, TR, mu, th, thd, Fp)), dtype=float)
+        got = np.array(slip_accelerations(plant, mu, th, thd, TM, TR, Fp), dtype=float)
+        np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10)
+        assert np.max(np.abs(got - np.array(slip_accelerations(plant, mu, th, thd, TM, TR), float))) > 1e-3
+        x_dd, th_dd, F_ref, N_ref = ns_fn(*_args(plant, TM, TR, 0.0, th, thd, Fp))
+        np.testing.assert_allclose(no_slip_accelerations(plant, th, thd, TM, TR, Fp), [x_dd, th_dd, x_dd / plant.r],
+                                   rtol=1e-10, atol=1e-10)
+        z = np.zeros(N_STATES)
+        z[THETA], z[THETA_DOT] = th, thd
+        F, N, _ = contact_forces(plant, surf, z, TM, TR, Fp)
         np.testing.assert_allclose([F, N], [F_ref, N_ref], rtol=1e-10, atol=1e-9)
 
 
@@ -184,6 +212,30 @@ def test_power_balance(plant, surface, rng):
         assert float(edot(zi, tm, tr)) == pytest.approx(expected, rel=1e-9, abs=1e-9)
 
 
+@pytest.mark.parametrize("surface", ["ice", "frictionless", "no_slip", "rig"])
+def test_power_balance_with_a_push(plant, surface, rng):
+    """A push adds F_p times the horizontal velocity of the CoM to dE/dt (on the rig, x_dot = 0)."""
+    from twr.dynamics import com_velocity, contact_forces, relative_velocity
+
+    surf = get_surface(surface)
+    z = ca.SX.sym("z", N_STATES)
+    TM, TR, Fp = ca.SX.sym("TM"), ca.SX.sym("TR"), ca.SX.sym("Fp")
+    rhs = closed_form_rhs(plant, surf, z, TM, TR, Fp)
+    edot = ca.Function("edot", [z, TM, TR, Fp], [ca.jtimes(energy(plant, z), z, rhs)])
+    for _ in range(30):
+        zi = rng.normal(size=N_STATES)
+        if surf.model == "no_slip":
+            zi[PHI_DOT] = zi[X_DOT] / plant.r
+        if surf.model == "rig":
+            zi[X_DOT] = 0.0
+        tm, tr, fp = rng.uniform(-15, 15), rng.uniform(-30, 30), rng.uniform(-200, 200)
+        F, _, _ = contact_forces(plant, surf, zi, tm, tr, fp)
+        friction = 0.0 if surf.model == "rig" else F * relative_velocity(plant, zi)
+        expected = tm * (zi[PHI_DOT] - zi[THETA_DOT]) + tr * (zi[OMEGA] - zi[THETA_DOT]) - friction \
+            + fp * com_velocity(plant, zi)
+        assert float(edot(zi, tm, tr, fp)) == pytest.approx(expected, rel=1e-9, abs=1e-9)
+
+
 def test_friction_dissipates_on_ice(plant):
     """Slip on ice (no input, no gear losses) loses energy, never gains it."""
     p = _lossless(plant)
@@ -215,6 +267,38 @@ def test_momentum_rate_is_exactly_zero_on_frictionless(plant, rng):
     for _ in range(30):
         val = float(pdot(rng.normal(size=N_STATES), rng.uniform(-15, 15), rng.uniform(-30, 30)))
         assert abs(val) < 1e-10
+
+
+def test_momentum_rate_is_the_push_on_frictionless(plant, rng):
+    """d/dt (m_T x_dot + a cos(theta) theta_dot) = F_p: the push is the only external horizontal force."""
+    surf = get_surface("frictionless")
+    z = ca.SX.sym("z", N_STATES)
+    TM, TR, Fp = ca.SX.sym("TM"), ca.SX.sym("TR"), ca.SX.sym("Fp")
+    pdot = ca.Function("pdot", [z, TM, TR, Fp], [ca.jtimes(horizontal_momentum(plant, z), z,
+                                                            closed_form_rhs(plant, surf, z, TM, TR, Fp))])
+    for _ in range(30):
+        fp = rng.uniform(-300, 300)
+        val = float(pdot(rng.normal(size=N_STATES), rng.uniform(-15, 15), rng.uniform(-30, 30), fp))
+        assert val == pytest.approx(fp, rel=1e-10, abs=1e-10)
+
+
+@pytest.mark.parametrize("integrator, tol", [("cvodes", 1e-7), ("rk4", 1e-6)])
+def test_push_changes_the_momentum_by_its_impulse_on_frictionless(plant, integrator, tol):
+    """Through the closed loop: on frictionless ground, whatever the controller does, the horizontal momentum after
+    the pushes differs from before by exactly their total impulse (one push off the control-period grid)."""
+    from twr.disturbance import Push
+    from twr.lqr import design, tuned_weights
+    from twr.simulate import simulate
+
+    ctrl = design("reaction_wheel", plant, tuned_weights("geared", "reaction_wheel")).feedback()
+    cfg = SimConfig(duration_s=1.0, control_rate_hz=100.0, integrator=integrator, rtol=1e-11, atol=1e-12)
+    pushes = (Push(0.2, 3.0), Push(0.4137, -1.25, 0.033))
+    res = simulate(plant, get_surface("frictionless"), ctrl, np.zeros(N_STATES), cfg, pushes=pushes)
+    pm = horizontal_momentum(plant, res.z.T)
+    assert not res.fell and np.ptp(res.z[:, THETA]) > 1e-3  # the robot reacts
+    assert pm[-1] - pm[0] == pytest.approx(3.0 - 1.25, abs=tol)
+    assert np.sum(res.f_push[:-1]) * cfg.dt == pytest.approx(1.75, rel=1e-12)
+    np.testing.assert_allclose(pm[:20], 0.0, atol=1e-12)  # nothing before the first push
 
 
 def test_momentum_changes_with_friction(plant):

@@ -90,3 +90,66 @@ def test_wrong_number_of_weights():
         LQRWeights((1.0,), (0.0,))
     with pytest.raises(KeyError, match="unknown controller"):
         design("pid", resolve("geared"), LQRWeights((1.0,), (1.0,)))
+
+
+# --------------------------------------------------------------------------- #
+# integral action (python-control) and the rig designs                         #
+# --------------------------------------------------------------------------- #
+
+
+def test_integral_action_is_the_augmented_lqr(plant):
+    """design() with integral_of = python-control's integral_action equals an LQR on the augmented model built by
+    hand (d/dt int omega = omega), and its poles are those of the augmented closed loop."""
+    import control
+
+    from twr.rig.designs import DEFAULT_WEIGHTS, RIG_CONTROLLERS, RW_AUGMENTED
+
+    d = design(RW_AUGMENTED, plant, DEFAULT_WEIGHTS[RW_AUGMENTED])
+    A, B, _ = design_model(RIG_CONTROLLERS[RW_AUGMENTED], plant)
+    Aa = np.block([[A, np.zeros((3, 1))], [np.array([[0.0, 0.0, 1.0]]), np.zeros((1, 1))]])
+    Ba = np.vstack([B, np.zeros((1, 1))])
+    K, _, _ = control.lqr(Aa, Ba, np.diag(DEFAULT_WEIGHTS[RW_AUGMENTED].q), np.diag(DEFAULT_WEIGHTS[RW_AUGMENTED].r))
+    np.testing.assert_allclose(d.K, K, rtol=1e-12)
+    np.testing.assert_allclose(d.A, Aa)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(d.A - d.B @ d.K)), np.sort_complex(d.poles), rtol=1e-6)
+    assert np.all(d.poles.real < 0) and d.state_names[-1] == "int_omega"
+
+
+def test_feedback_with_integral_action_is_a_forward_euler_linear_controller(plant):
+    from twr.controller import LinearController, LinearStateFeedback
+    from twr.rig.designs import RW_AUGMENTED, RW_REDUCED, design_rig_controller
+
+    d = design_rig_controller(RW_AUGMENTED, plant)
+    with pytest.raises(ValueError, match="dt"):
+        d.feedback()
+    c = d.feedback(0.02)
+    assert isinstance(c, LinearController) and c.dt == 0.02
+    np.testing.assert_array_equal(c.A, [[1.0]])
+    e = np.zeros(N_STATES)
+    e[OMEGA] = 0.02
+    np.testing.assert_array_equal(c.B, e[None, :])  # xi[k+1] = xi[k] + dt y_omega[k]
+    np.testing.assert_array_equal(c.D, d.plant_gain)
+    np.testing.assert_array_equal(c.C, d.integral_gain)
+    # the controller integrates: three calls with omega = 1 give u = G y + G_int * (0, 0.02, 0.04)
+    c.reset()
+    y = np.zeros(N_STATES)
+    y[OMEGA] = 1.0
+    us = [c(0.0, y) for _ in range(3)]
+    np.testing.assert_allclose([u[1] for u in us], [d.plant_gain[1] @ y + d.integral_gain[1, 0] * xi
+                                                    for xi in (0.0, 0.02, 0.04)], rtol=1e-12)
+    c.reset()
+    np.testing.assert_allclose(c(0.0, y), us[0])
+    assert isinstance(design_rig_controller(RW_REDUCED, plant).feedback(), LinearStateFeedback)
+
+
+def test_rig_specs_are_known_to_design_and_bad_integral_is_rejected(plant):
+    from twr.lqr import ControllerSpec, get_controller_spec
+
+    assert get_controller_spec("rw_augmented").integral_of == ("omega",)
+    with pytest.raises(KeyError, match="rw_augmented"):
+        get_controller_spec("nope")
+    with pytest.raises(ValueError, match="integral_of"):
+        ControllerSpec("bad", "bad", ("a",), "rig", ("u",), lambda p: None, lambda p: None, np.eye(2)[:, :1],
+                       integral_of=("b",))
+    with pytest.raises(ValueError, match="needs 4 state weights"):
+        design("rw_augmented", plant, LQRWeights((1.0, 1.0, 1.0), (1.0,)))

@@ -39,13 +39,15 @@ def _sympy_rig():
     """Lagrangian of the rig: the axle is fixed at the origin."""
     t = sp.symbols("t")
     mP, IP, cP, IW, IR, g, beta = sp.symbols("m_P I_P c_P I_W I_R g beta", real=True)
-    TM, TR = sp.symbols("T_M T_R")
+    TM, TR, Fp = sp.symbols("T_M T_R F_p")
     th, ph, ps = (sp.Function(n)(t) for n in ("theta", "phi", "psi"))
     xc, yc = cP * sp.sin(th + beta), cP * sp.cos(th + beta)
     T = (sp.Rational(1, 2) * mP * (xc.diff(t) ** 2 + yc.diff(t) ** 2) + sp.Rational(1, 2) * IP * th.diff(t) ** 2
          + sp.Rational(1, 2) * IW * ph.diff(t) ** 2 + sp.Rational(1, 2) * IR * ps.diff(t) ** 2)
     L = T - mP * g * yc
     Q = {th: -TM - TR, ph: TM, ps: TR}
+    for q in (th, ph, ps):  # a push F_p at the CoM: virtual work F_p d(xc); the held axle takes the rest
+        Q[q] = Q[q] + Fp * sp.diff(xc, q)
     acc = sp.symbols("thdd phdd psdd")
     thd, th_s = sp.symbols("thd th")
     eqs = []
@@ -54,7 +56,7 @@ def _sympy_rig():
         e = e.subs({th.diff(t, 2): acc[0], ph.diff(t, 2): acc[1], ps.diff(t, 2): acc[2]}).subs(th.diff(t), thd).subs(th, th_s)
         eqs.append(e)
     sol = sp.solve(eqs, acc, dict=True)[0]
-    args = (mP, IP, cP, IW, IR, g, beta, TM, TR, th_s, thd)
+    args = (mP, IP, cP, IW, IR, g, beta, TM, TR, th_s, thd, Fp)
     return sp.lambdify(args, [sol[a] for a in acc], "numpy")
 
 
@@ -71,11 +73,14 @@ def test_rig_matches_independent_derivation(plant, rig_reference, rng, offset_de
         z = rng.normal(size=N_STATES)
         z[X_DOT] = 0.0
         TM, TR = rng.uniform(-15, 15), rng.uniform(-30, 30)
-        thdd, phdd, psdd = rig_reference(p.m_P, p.I_P, p.c_P, p.I_W, p.I_R, p.g, p.com_offset, TM, TR, z[THETA], z[THETA_DOT])
-        x_dd, th_dd, ph_dd = rig_accelerations(p, z[THETA], z[THETA_DOT], TM, TR)
-        np.testing.assert_allclose([x_dd, th_dd, ph_dd], [0.0, thdd, phdd], rtol=1e-11, atol=1e-11)
-        zdot = np.asarray(closed_form_rhs(p, surf, z, TM, TR), float).ravel()
-        np.testing.assert_allclose(zdot, [0.0, z[THETA_DOT], z[PHI_DOT], 0.0, thdd, phdd, psdd], rtol=1e-11, atol=1e-11)
+        for fp in (None, rng.uniform(-200, 200)):
+            thdd, phdd, psdd = rig_reference(p.m_P, p.I_P, p.c_P, p.I_W, p.I_R, p.g, p.com_offset, TM, TR,
+                                             z[THETA], z[THETA_DOT], 0.0 if fp is None else fp)
+            x_dd, th_dd, ph_dd = rig_accelerations(p, z[THETA], z[THETA_DOT], TM, TR, fp)
+            np.testing.assert_allclose([x_dd, th_dd, ph_dd], [0.0, thdd, phdd], rtol=1e-11, atol=1e-11)
+            zdot = np.asarray(closed_form_rhs(p, surf, z, TM, TR, fp), float).ravel()
+            np.testing.assert_allclose(zdot, [0.0, z[THETA_DOT], z[PHI_DOT], 0.0, thdd, phdd, psdd],
+                                       rtol=1e-11, atol=1e-11)
 
 
 def test_rig_differs_from_the_ground_models(plant):
@@ -130,6 +135,23 @@ def test_rig_small_oscillation_period_hanging(plant):
     crossings = np.flatnonzero(np.diff(np.sign(y)) > 0) * 0.02
     period = np.mean(np.diff(crossings))
     assert period == pytest.approx(2 * math.pi * math.sqrt(p.I_O / (p.a * p.g)), rel=0.02)
+
+
+def test_rig_bearings_take_the_push(plant, rng):
+    """On the rig the horizontal bearing force and the push together give the rate of horizontal momentum."""
+    import casadi as ca
+
+    surf = get_surface("rig")
+    z = ca.SX.sym("z", N_STATES)
+    TM, TR, Fp = ca.SX.sym("TM"), ca.SX.sym("TR"), ca.SX.sym("Fp")
+    pdot = ca.Function("pdot", [z, TM, TR, Fp], [ca.jtimes(horizontal_momentum(plant, z), z,
+                                                            closed_form_rhs(plant, surf, z, TM, TR, Fp))])
+    for _ in range(20):
+        zi = rng.normal(size=N_STATES)
+        zi[X_DOT] = 0.0
+        tm, tr, fp = rng.uniform(-15, 15), rng.uniform(-30, 30), rng.uniform(-200, 200)
+        F, _, _ = contact_forces(plant, surf, zi, tm, tr, fp)
+        assert float(F) + fp == pytest.approx(float(pdot(zi, tm, tr, fp)), rel=1e-9, abs=1e-9)
 
 
 def test_rig_bearing_forces_carry_the_weight_at_rest(plant):
