@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
 import math
 from pathlib import Path
@@ -400,37 +399,28 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
 
 
 def write(results: dict[str, Any], out_dir: str | Path) -> Path:
-    """``section5.json`` (everything but the series) and ``series.npz`` (the figure runs)."""
+    """``section5.json`` (everything but the series) and ``series.npz`` (the figure runs) in ``out_dir``.
+
+    Written with :func:`study.io.write_json` (strict JSON) and
+    :func:`study.io.write_series` (keys ``run|channel``); :func:`load` reads them back.
+    """
+    from study.io import write_json, write_series
+
     path = Path(out_dir)
     path.mkdir(parents=True, exist_ok=True)
-    data = {k: v for k, v in results.items() if k != "series"}
-    (path / "section5.json").write_text(json.dumps(data, indent=1, default=_json_default))
-    flat = {f"{run}|{name}": arr for run, s in results["series"].items() for name, arr in s.items()}
-    np.savez_compressed(path / "series.npz", **flat)
+    write_json(path / "section5.json", {k: v for k, v in results.items() if k != "series"})
+    write_series(path / "series.npz", results["series"],
+                 meta={"quick": results["quick"], "base_seed": results["base_seed"]})
     return path
 
 
 def load(out_dir: str | Path) -> dict[str, Any]:
     """Read back what :func:`write` wrote (the input of :func:`reports.section5_report.add_section5`)."""
-    path = Path(out_dir)
-    results = json.loads((path / "section5.json").read_text())
-    series: dict[str, dict[str, np.ndarray]] = {}
-    with np.load(path / "series.npz") as z:
-        for key in z.files:
-            run, name = key.split("|")
-            series.setdefault(run, {})[name] = z[key]
-    results["series"] = series
+    from reports.bundle import read_json, read_series
+
+    results = read_json(Path(out_dir), "section5.json")
+    results["series"] = read_series(Path(out_dir) / "series.npz")[0]
     return results
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return str(o)
 
 
 def augmented_10min_run(compile: bool = True) -> SimResult:

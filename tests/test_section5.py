@@ -207,3 +207,19 @@ def test_report_section_builds(tmp_path, monkeypatch):
     claims = add_section5(rep, res)
     assert len(claims) > 10
     assert rep.write(tmp_path / "s5.pdf").stat().st_size > 10_000
+
+
+def test_write_and_load_round_trip(tmp_path):
+    """study.io writes section5.json (strict JSON) and series.npz; load gives back the same records and series."""
+    import json
+
+    from study.section5 import load, write
+
+    res = {"quick": True, "base_seed": 1, "runs": {"a": {"t_fall_s": None, "x": 1.5, "big": float("inf")}},
+           "series": {"a/b": {"t": np.arange(3.0), "theta_deg": np.ones(3)}}}
+    write(res, tmp_path)
+    json.loads((tmp_path / "section5.json").read_text())  # strict: inf became null
+    back = load(tmp_path)
+    assert back["runs"]["a"] == {"t_fall_s": None, "x": 1.5, "big": None}
+    np.testing.assert_array_equal(back["series"]["a/b"]["t"], np.arange(3.0))
+    assert set(back["series"]) == {"a/b"}
