@@ -356,3 +356,23 @@ def test_voltage_limit_binds_in_the_loop(geared):
     assert np.all(r.u[:, 0] <= hi + 1e-12) and np.all(r.u[:, 0] >= lo - 1e-12)
     assert np.any(np.isclose(r.u[:, 0], hi) | np.isclose(r.u[:, 0], lo))
     assert r.meta["drive"]["supply_V"] == 3.0
+
+
+def test_a_stateless_linear_controller_is_the_state_feedback(geared):
+    G = _rw(geared).gain
+    cfg = SimConfig(duration_s=1.0)
+    a = simulate(geared, get_surface("ice"), LinearStateFeedback("g", G), initial_state(5.0), cfg)
+    b = simulate(geared, get_surface("ice"), LinearController("g", np.zeros((0, 0)), np.zeros((0, N_STATES)),
+                                                              np.zeros((2, 0)), G, dt=cfg.dt), initial_state(5.0), cfg)
+    np.testing.assert_array_equal(a.z, b.z)
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_a_run_that_starts_fallen_calls_no_controller(geared, wrap):
+    ctrl = Wrapped(_rw(geared)) if wrap else _rw(geared)
+    res = simulate(geared, get_surface("ice"), ctrl, initial_state(50.0), SimConfig(duration_s=0.5),
+                   sensor=NOISY, seed=0)
+    assert res.fell and res.t_fall == 0.0 and len(res.t) == 1
+    np.testing.assert_array_equal(res.u, 0.0)
+    if wrap:
+        assert ctrl.calls == 0
