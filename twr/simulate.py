@@ -390,7 +390,13 @@ def _run_compiled(p: PlantParams, surface: Surface, cfg: SimConfig, controller: 
             break
     Xs, O = np.concatenate(states), np.concatenate(outs)
     if delays is None:
-        y, u = Xs[:-1, :N_STATES], O
+        # The controller saw the state.  The demand is recorded as G z (+ C x_c) in NumPy from the recorded states,
+        # as the paper study always recorded it: it equals the compiled loop's own value O to rounding (an ulp),
+        # and keeps the paper's metrics byte for byte.
+        y = Xs[:-1, :N_STATES]
+        u = y @ mats[0].T
+        if n_xc:
+            u = u + Xs[:-1, N_STATES:] @ mats[3].T
     else:
         y, u = O[:, :N_STATES], O[:, N_STATES:]
     return _Trace(z=Xs[:, :N_STATES], y=y, u=u, info=[], xc=Xs[:, N_STATES + sum(delays or ()):] if n_xc else None)
