@@ -143,7 +143,8 @@ def test_reproduce_paper_quick_end_to_end(tmp_path):
     assert all(not c["evaluated"] for c in s5 if c["id"] == "s5-augmented-balances-10min")  # --quick cannot test it
     assert (tmp_path / "reproduce_paper" / "section5" / "section5.json").exists()
     assert len(list((tmp_path / "reproduce_paper" / "runs").glob("*.npz"))) == len(metrics)
-    assert not list(tmp_path.glob(".*"))  # no staging leftovers
+    versions = list((tmp_path / ".reproduce_paper.versions").iterdir())  # no staging leftovers: the published one only
+    assert versions == [(tmp_path / "reproduce_paper").resolve()]
 
 
 def test_bad_study_writes_nothing(tmp_path):
@@ -170,7 +171,7 @@ def test_failed_report_leaves_previous_outputs(tmp_path, monkeypatch):
         rp.main(["--quick", "--study", str(spec_file), "--out", str(tmp_path)])
     assert not (tmp_path / "study_paper.pdf").exists() and not (tmp_path / "reproduce_paper.pdf").exists()
     assert (tmp_path / "reproduce_paper" / "metrics.json").read_text() == "previous"
-    assert not list(tmp_path.glob(".*"))
+    assert not list((tmp_path / ".study_paper.versions").glob("*"))  # the failed run's staging is gone
 
 
 def test_tuning_is_seeded_and_repeatable():
