@@ -20,12 +20,13 @@ from study.robustness.campaign import CampaignSettings, build_specs
 from study.robustness.kernel import RunInputs, Structure, param_vector, run_linear, run_linear_batch, run_loop
 from study.robustness.runs import _inputs, controller, plant_for, run_batch
 from study.robustness.spreads import DEFAULT_SPREADS, Spread, SpreadError, check_spreads, draw, parse_spread
+from twr.disturbance import Push, period_forces
 from twr.friction import PaperFriction
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
-from twr.sensors import SensorModel, measure
+from twr.rig.sensors import SensorModel, measure
 from twr.simulate import SimConfig, simulate
-from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, initial_state
+from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT, initial_state
 from twr.surfaces import Surface, get_surface
 
 P0 = resolve("geared")
@@ -95,35 +96,62 @@ class _Recorder:
         return self.gain @ y
 
 
-def test_sensor_errors_and_imu_delay_follow_the_section5_model():
-    """y = z, with tilt and tilt rate delayed d periods, plus twr.sensors' error sequence on the measured channels."""
+SENSOR = SensorModel(
+    tilt_bias_deg=0.7,
+    tilt_noise_deg=0.2,
+    rate_noise_deg_s=0.5,
+    rw_noise_rad_s=0.05,
+    wheel_noise_rad_s=0.05,
+    tilt_drift_deg_per_sqrt_s=0.01,
+    delay_steps=(4, 4, 0, 0),
+)
+SENSED = [THETA, THETA_DOT, OMEGA, PHI_DOT]
+
+
+@pytest.mark.parametrize("contact", list(SURFACES))
+def test_kernel_with_sensor_and_push_matches_simulate(contact):
+    """Sensor errors, the IMU delay and a push: the kernel against twr.simulate's own options, perturbed plant."""
     ctrl = design("reaction_wheel", P0, tuned_weights("geared", "reaction_wheel")).feedback()
-    sensor = SensorModel(
-        tilt_bias_deg=0.7,
-        tilt_noise_deg=0.2,
-        rate_noise_deg_s=0.5,
-        rw_noise_rad_s=0.05,
-        wheel_noise_rad_s=0.05,
-        tilt_drift_deg_per_sqrt_s=0.01,
-        delay_steps=(4, 4, 0, 0),
+    n, seed = 1200, 123
+    push = Push(t_s=0.3037, impulse_Ns=-6.0)  # starts inside a period: the force is the period mean
+    ref = simulate(
+        PERTURBED,
+        SURFACES[contact],
+        ctrl,
+        initial_state(6.0),
+        SimConfig(duration_s=n / 1000.0),
+        sensor=SENSOR,
+        seed=seed,
+        pushes=[push],
     )
-    n = 600
-    e = sensor.errors(n, 1e-3, seed=123)
-    inp = RunInputs(param_vector(PERTURBED, LAW), initial_state(6.0), e, 4)
-    st = _structure("ice", delay=6)
+    e = SENSOR.errors(n, 1e-3, seed)[:, SENSED]
+    forces = period_forces([push], n, 1e-3)
+    inp = RunInputs(param_vector(PERTURBED, LAW if contact == "ice" else None), initial_state(6.0), e, 4, forces)
+    st = _structure(contact, delay=6)
     rec = _Recorder(ctrl.gain)
-    tr = run_loop(st, rec, inp, n)
+    for tr in (run_linear(st, ctrl.gain, inp, n), run_loop(st, rec, inp, n)):
+        assert tr.fell == ref.fell and tr.z.shape == ref.z.shape
+        np.testing.assert_allclose(tr.z, ref.z, rtol=0, atol=1e-9)
+    # what the controller saw is twr.rig.sensors.measure of the true states
     seen = np.array(rec.seen)
-    expected = measure(sensor, tr.z[:-1], e)  # [theta, theta_dot, omega, phi_dot]
-    np.testing.assert_allclose(seen[:, [THETA, THETA_DOT, OMEGA, PHI_DOT]], expected, rtol=0, atol=1e-12)
-    others = [i for i in range(N_STATES) if i not in (THETA, THETA_DOT, OMEGA, PHI_DOT)]
-    np.testing.assert_array_equal(seen[:, others], tr.z[:-1][:, others])
-    # the compiled loop runs the same sensor model
-    fast = run_linear(st, ctrl.gain, inp, n)
-    np.testing.assert_allclose(fast.z, tr.z, rtol=0, atol=1e-10)
-    # and the errors matter
+    expected = measure(SENSOR, ref.z[:-1], SENSOR.errors(n, 1e-3, seed))
+    np.testing.assert_allclose(seen, expected[: len(seen)], rtol=0, atol=1e-12)
+    # the errors and the push matter
     clean = run_linear(st, ctrl.gain, RunInputs(inp.par, inp.z0, np.zeros_like(e), 0), n)
-    assert np.max(np.abs(clean.z[:, THETA] - fast.z[:, THETA])) > 1e-4
+    assert np.max(np.abs(clean.z[:, THETA] - ref.z[:, THETA])) > 1e-4
+
+
+def test_push_changes_the_tilt_rate_by_the_impulse_balance():
+    """A short push on the upright robot at rest: the jump in tilt rate of the linearised impulse balance."""
+    st = _structure("no_slip")
+    zero = np.zeros((2, N_STATES))
+    n, J = 40, 8.0
+    forces = period_forces([Push(t_s=0.0, impulse_Ns=J, duration_s=0.002)], n, 1e-3)
+    tr = run_linear(st, zero, RunInputs(param_vector(P0, None), np.zeros(N_STATES), np.zeros((n, 4)), 0, forces), n)
+    M = np.array([[P0.m_O, P0.a], [P0.a, P0.I_O]])
+    dx, dth = np.linalg.solve(M, [J, P0.c_P * J])
+    assert tr.z[2, THETA_DOT] == pytest.approx(dth, rel=0.02)  # 2 ms pulse: gravity adds well under 2 %
+    assert tr.z[2, X_DOT] == pytest.approx(dx, rel=0.02)
 
 
 def test_batched_compiled_call_equals_one_run_per_call():

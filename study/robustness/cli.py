@@ -59,7 +59,7 @@ NOTES: dict[str, str] = {
     "sampling": "Plain Monte Carlo, uniform in every spread; draw i from SeedSequence(entropy, spawn_key=(i,)); the "
     "same draw for every controller and surface (paired comparison). The NMPC uses the first "
     "nmpc_runs draws.",
-    "sensor": "Section 5 sensor model (twr.sensors.SensorModel): tilt bias as drawn, tilt drift 0.01 deg/sqrt(s), "
+    "sensor": "Section 5 sensor model (twr.rig.sensors.SensorModel): tilt bias as drawn, tilt drift 0.01 deg/sqrt(s), "
     "white noise 0.1 deg, 0.3 deg/s, 0.05 rad/s, 0.05 rad/s per 50 Hz sample (scaled by sqrt(rate/50 Hz) at "
     "1 kHz: the same noise density), the drawn delay on the IMU channels (tilt, tilt rate), none on the "
     "encoders; x, phi and x_dot are fed back exactly.",
@@ -67,7 +67,12 @@ NOTES: dict[str, str] = {
     "integration": "The plant of twr.dynamics with CasADi's RK4 at 4 steps per control period (the default of "
     "twr.simulate), compiled with the plant parameters as inputs (study.robustness.kernel; checked "
     "against twr.simulate in the tests).",
-    "pushes": "Push disturbances are not in this campaign yet: the simulator's external-force option had not landed.",
+    "pushes": "One push per run (twr.disturbance.Push, 20 ms), its force held per control period as in "
+    "twr.simulate (twr.disturbance.period_forces), entering the equations of motion as the generalised forces of "
+    "twr.dynamics (Q_x = F, Q_theta = c_P cos(theta + beta) F).",
+    "simulator": "twr.simulate compiles its loop per plant, so a campaign of perturbed plants would compile once per "
+    "run; the campaign kernel (study.robustness.kernel) builds the same plant (twr.dynamics.state_derivative, the "
+    "same RK4) with the parameters as inputs and is checked against twr.simulate, sensor and pushes included.",
 }
 
 

@@ -15,9 +15,13 @@ number of perturbed plants through it.
 One control period ``k`` (zero-order hold)::
 
     y[k]   = z[k] with  theta, theta_dot  <- delayed by d periods + e[k, 0:2]
-                         omega, phi_dot    <- + e[k, 2:4]            (twr.sensors errors)
+                         omega, phi_dot    <- + e[k, 2:4]            (twr.rig.sensors errors)
     u[k]   = G y[k]                                                    (linear state feedback)
-    z[k+1] = F(z[k], u[k]; params)           (frozen once |theta| > fall angle)
+    z[k+1] = F(z[k], u[k], f[k]; params)     (frozen once |theta| > fall angle)
+
+``f[k]`` is the push force on the body's centre of mass held over the period
+(:func:`twr.disturbance.period_forces`, the simulator's own convention), the
+5th row of the per-period input.
 
 The IMU channels (tilt, tilt rate) share the delay ``d`` (Sec. 5's sensor
 model delays the IMU, not the encoders); ``x``, ``phi``, ``x_dot`` are not
@@ -68,6 +72,8 @@ FRICTION_FIELDS: tuple[str, ...] = ("C1", "C2", "A1", "A2")
 N_PAR = len(PLANT_FIELDS) + len(FRICTION_FIELDS)
 CHUNK = 2000
 """Control periods per compiled call."""
+N_IN = 5
+"""Per-period inputs: errors on theta, theta_dot, omega, phi_dot, and the push force (N)."""
 IMU = (THETA, THETA_DOT)
 ENCODERS = (OMEGA, PHI_DOT)
 
@@ -129,15 +135,16 @@ def _symbolic(st: Structure) -> tuple[PlantParams, Surface, ca.SX]:
 
 @lru_cache(maxsize=16)
 def plant_step(st: Structure) -> ca.Function:
-    """``z_next = F(z, u, par)``: one control period with ``u`` held (CasADi RK4, ``st.substeps`` steps)."""
+    """``z_next = F(z, u, par, f)``: one control period with ``u`` and the push force ``f`` held (CasADi RK4)."""
     p, surface, par = _symbolic(st)
     z = ca.SX.sym("z", N_STATES)
     u = ca.SX.sym("u", 2)
-    dae = {"x": z, "u": u, "p": par, "ode": state_derivative(p, surface, z, u)}
+    f = ca.SX.sym("f_push")
+    dae = {"x": z, "u": ca.vertcat(u, f), "p": par, "ode": state_derivative(p, surface, z, u, f_push=f)}
     opts = {"number_of_finite_elements": st.substeps, "simplify": True, "expand": True}
     F = ca.integrator("campaign_rk4", "rk", dae, 0.0, st.dt, opts)
-    zm, um, pm = ca.MX.sym("z", N_STATES), ca.MX.sym("u", 2), ca.MX.sym("par", N_PAR)
-    return ca.Function("campaign_plant_step", [zm, um, pm], [F(x0=zm, u=um, p=pm)["xf"]]).expand()
+    zm, um, pm, fm = ca.MX.sym("z", N_STATES), ca.MX.sym("u", 2), ca.MX.sym("par", N_PAR), ca.MX.sym("f_push")
+    return ca.Function("campaign_plant_step", [zm, um, pm, fm], [F(x0=zm, u=ca.vertcat(um, fm), p=pm)["xf"]]).expand()
 
 
 def _measure(st: Structure, X: ca.SX, e: ca.SX, w: ca.SX) -> tuple[ca.SX, ca.SX]:
@@ -161,7 +168,7 @@ def _linear_step(st: Structure) -> ca.Function:
     """``(X, e, G, par, w) -> (X_next, u)``: one period of ``u = G y`` (``w``: one-hot delay selection)."""
     step = plant_step(st)
     X = ca.SX.sym("X", st.n_state)
-    e = ca.SX.sym("e", 4)
+    e = ca.SX.sym("e", N_IN)
     G = ca.SX.sym("G", 2, N_STATES)
     par = ca.SX.sym("par", N_PAR)
     w = ca.SX.sym("w", st.max_delay_steps + 1)
@@ -169,7 +176,7 @@ def _linear_step(st: Structure) -> ca.Function:
     y, shifted = _measure(st, X, e, w)
     u = ca.mtimes(G, y)
     fallen = ca.fabs(z[THETA]) > math.radians(st.fall_angle_deg)
-    z_next = ca.if_else(fallen, z, step(z, u, par))
+    z_next = ca.if_else(fallen, z, step(z, u, par, e[4]))
     return ca.Function("campaign_cl_step", [X, e, G, par, w], [ca.vertcat(z_next, shifted), u])
 
 
@@ -179,7 +186,7 @@ def linear_chunk(st: Structure, batch: int = 1) -> ca.Function:
     acc = _linear_step(st).mapaccum("campaign_steps", CHUNK, 1)
     # G, par and w are per-run constants: repeated here, so that a map over runs sees one column block per run
     X = ca.MX.sym("X", st.n_state)
-    E = ca.MX.sym("E", 4, CHUNK)
+    E = ca.MX.sym("E", N_IN, CHUNK)
     G = ca.MX.sym("G", 2, N_STATES)
     par = ca.MX.sym("par", N_PAR)
     w = ca.MX.sym("w", st.max_delay_steps + 1)
@@ -194,7 +201,7 @@ def linear_chunk(st: Structure, batch: int = 1) -> ca.Function:
 @lru_cache(maxsize=16)
 def _measure_fn(st: Structure) -> ca.Function:
     X = ca.SX.sym("X", st.n_state)
-    e = ca.SX.sym("e", 4)
+    e = ca.SX.sym("e", N_IN)
     w = ca.SX.sym("w", st.max_delay_steps + 1)
     y, shifted = _measure(st, X, e, w)
     return ca.Function("campaign_measure", [X, e, w], [y, shifted])
@@ -206,8 +213,14 @@ class RunInputs:
 
     par: np.ndarray  # (N_PAR,)
     z0: np.ndarray  # (7,)
-    errors: np.ndarray  # (n_steps, 4): sensor errors per period (twr.sensors.SensorModel.errors)
+    errors: np.ndarray  # (n_steps, 4): errors on theta, theta_dot, omega, phi_dot per period (twr.rig.sensors)
     delay_steps: int  # IMU delay in control periods
+    forces: np.ndarray | None = None  # (n_steps,): push force per period (twr.disturbance.period_forces), N
+
+    def per_period(self, start: int, stop: int) -> np.ndarray:
+        """The per-period inputs ``[errors, force]`` of periods ``start .. stop - 1`` (``stop - start`` x 5)."""
+        f = np.zeros(stop - start) if self.forces is None else self.forces[start:stop]
+        return np.column_stack([self.errors[start:stop], f])
 
     def one_hot(self, st: Structure) -> np.ndarray:
         if not (0 <= self.delay_steps <= st.max_delay_steps):
@@ -277,7 +290,7 @@ def run_linear_batch(
             take = min(CHUNK, n_steps - done)
             E[:] = 0.0
             for j, i in enumerate(idx):
-                E[:, j * CHUNK : j * CHUNK + take] = inputs[i].errors[done : done + take].T
+                E[:, j * CHUNK : j * CHUNK + take] = inputs[i].per_period(done, done + take).T
             call()
             for j in range(batch):
                 zs[j][done + 1 : done + 1 + take] = Zs[:, j * CHUNK : j * CHUNK + take].T
@@ -314,27 +327,42 @@ class _Buffered:
 
 
 def run_loop(st: Structure, controller: Controller, inp: RunInputs, n_steps: int) -> Trajectory:
-    """One run with any controller: one ``controller(t, y)`` call per period, the same plant and sensor model."""
+    """One run with any controller: one ``controller(t, y)`` call per period, the same plant and sensor model.
+
+    A controller with an ``info()`` method (the Controller protocol's optional
+    per-step record) is asked for it after every call; the records are
+    returned as arrays in :attr:`Trajectory.info` (keys of the first step).
+    """
     step = plant_step(st)
     measure = _measure_fn(st)
     fall = math.radians(st.fall_angle_deg)
     X = inp.initial(st)
     w = inp.one_hot(st)
     par = inp.par
+    inputs = inp.per_period(0, n_steps)
+    info_fn = getattr(controller, "info", None)
+    records: list[Any] = []
     controller.reset()
     zs, us = [X[:N_STATES].copy()], []
     for k in range(n_steps):
         z = X[:N_STATES]
         if abs(z[THETA]) > fall:
             break
-        y, shifted = measure(X, inp.errors[k], w)
+        y, shifted = measure(X, inputs[k], w)
         u = np.asarray(controller(k * st.dt, np.asarray(y).ravel().copy()), dtype=float).reshape(2)
         if not np.all(np.isfinite(u)):
             raise FloatingPointError(
                 f"controller {controller.name!r} returned non-finite currents {u} at t={k * st.dt:.3f} s"
             )
-        z_next = np.asarray(step(z, u, par)).ravel()
+        if callable(info_fn):
+            records.append(dict(info_fn()))
+        z_next = np.asarray(step(z, u, par, inputs[k, 4])).ravel()
         X = np.concatenate([z_next, np.asarray(shifted).ravel()])
         zs.append(z_next)
         us.append(u)
-    return _cut(st, np.array(zs), np.array(us).reshape(-1, 2), n_steps)
+    tr = _cut(st, np.array(zs), np.array(us).reshape(-1, 2), n_steps)
+    if records:
+        keys = list(records[0])
+        info = {key: np.array([r.get(key) for r in records]) for key in keys}
+        tr = Trajectory(tr.z, tr.u, tr.fell, info)
+    return tr

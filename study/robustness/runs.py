@@ -30,12 +30,13 @@ from study.robustness.kernel import (
 )
 from study.robustness.spreads import Draw
 from twr.controller import Controller, LinearStateFeedback
+from twr.disturbance import Push, period_forces
 from twr.friction import ICE, PaperFriction
 from twr.interpretation import resolve
 from twr.metrics import settling_time
 from twr.params import PlantParams
-from twr.sensors import SensorModel
-from twr.state import N_STATES, THETA, THETA_DOT
+from twr.rig.sensors import SensorModel
+from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT
 
 __all__ = [
     "CONFIGURATION",
@@ -57,6 +58,11 @@ CONTROLLERS: tuple[str, ...] = LQR_CONTROLLERS + ("nmpc_rti",)
 SURFACES: tuple[str, ...] = ("no_slip", "ice", "frictionless")
 RECOVERED_WITHIN_DEG = 1.0
 """A run *recovered* if it did not fall and ends within this tilt (deg) of its balance tilt (as study.recovery)."""
+
+SENSED = (THETA, THETA_DOT, OMEGA, PHI_DOT)
+"""The channels with sensor errors in the kernel (twr.rig.sensors errors are in state order)."""
+PUSH_DURATION_S = 0.02
+"""Length of a push pulse (twr.disturbance.Push's default: a sharp shove)."""
 
 SECTION5_NOISE = {
     "tilt_noise_deg": 0.1,
@@ -171,13 +177,26 @@ def _inputs(spec: RunSpec) -> RunInputs:
             rw_noise_rad_s=SECTION5_NOISE["rw_noise_rad_s"] * scale,
             wheel_noise_rad_s=SECTION5_NOISE["wheel_noise_rad_s"] * scale,
         )
-        errors = sensor.errors(n, 1.0 / spec.control_rate_hz, spec.draw.seed)
+        errors = sensor.errors(n, 1.0 / spec.control_rate_hz, spec.draw.seed)[:, list(SENSED)]
     else:
         errors = np.zeros((n, 4))
     delay = int(round(v.get("imu_delay_ms", 0.0) * 1e-3 * spec.control_rate_hz))
+    pushes = push_for(v, spec.duration_s)
+    forces = period_forces(pushes, n, 1.0 / spec.control_rate_hz) if pushes else None
     return RunInputs(
-        par=param_vector(plant, law if spec.surface == "ice" else None), z0=z0, errors=errors, delay_steps=delay
+        par=param_vector(plant, law if spec.surface == "ice" else None),
+        z0=z0,
+        errors=errors,
+        delay_steps=delay,
+        forces=forces,
     )
+
+
+def push_for(values: dict[str, float], duration_s: float) -> tuple[Push, ...]:
+    """The draw's push (an impulse on the body's centre of mass, :class:`twr.disturbance.Push`), if it has one."""
+    if "push_impulse_Ns" not in values or values["push_time_s"] >= duration_s:
+        return ()
+    return (Push(t_s=values["push_time_s"], impulse_Ns=values["push_impulse_Ns"], duration_s=PUSH_DURATION_S),)
 
 
 def _record(spec: RunSpec, tr: Trajectory, plant: PlantParams) -> dict[str, Any]:

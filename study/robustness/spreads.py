@@ -170,6 +170,24 @@ DEFAULT_SPREADS: tuple[Spread, ...] = (
         "Delay of the IMU channels (tilt, tilt rate) from none to one 50 Hz "
         "period, the Section 5 sensor model's 20 ms (rounded to control periods).",
     ),
+    Spread(
+        "push_impulse_Ns",
+        -8.0,
+        8.0,
+        False,
+        "N s",
+        "One push on the body's centre of mass, a 20 ms pulse of up to 8 N s either way (400 N peak): a firm "
+        "shove by hand; at 8 N s it changes the nominal robot's tilt rate by 20 deg/s on no-slip ground (14 deg/s "
+        "on frictionless ground, from the impulse balance of the linearised model).",
+    ),
+    Spread(
+        "push_time_s",
+        1.0,
+        4.0,
+        False,
+        "s",
+        "Time of the push, 1 to 4 s: after the start transient has mostly decayed, and within the quick runs (5 s).",
+    ),
 )
 
 
