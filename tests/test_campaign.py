@@ -192,3 +192,16 @@ def test_weight_search_through_the_engine_gives_the_serial_result():
     assert parallel.evaluations == serial.evaluations
     with pytest.raises(ValueError, match="deferred"):
         tune(p, TuningProblem("baseline", ("no_slip",), maxiter=1, popsize=2), map=map)
+
+
+def test_progress_bar_is_off_in_ci_and_off_a_terminal(monkeypatch):
+    from study.campaign import progress_enabled
+
+    monkeypatch.setenv("CI", "true")
+    assert progress_enabled() is False
+    monkeypatch.delenv("CI")
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: False)
+    assert progress_enabled() is False
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert progress_enabled() is True
+    assert progress_enabled(False) is False
