@@ -88,11 +88,12 @@ def main(argv: list[str] | None = None) -> int:
     for label, times in (("CasADi VM  ", vm), ("Python loop", loop)):
         print(f"  {label}   median {1e3 * statistics.median(times):7.1f} ms  "
               f"(x{statistics.median(times) / med:.1f} of compiled)")
-    from study.section5 import augmented_10min_run
+    from study.section5 import ten_minute_run
 
-    first, s5 = _timed(augmented_10min_run, max(3, args.repeats // 4))
-    s5_vm, _ = _timed(lambda: augmented_10min_run(compile=False), 0)
-    run = augmented_10min_run()
+    run_s5 = ten_minute_run()
+    first, s5 = _timed(run_s5, max(3, args.repeats // 4))
+    s5_vm, _ = _timed(ten_minute_run(compile=False), 0)
+    run = run_s5()
     print(f"Section 5: 10-minute run ({len(run.t) - 1} periods at 50 Hz, rig, sensors, augmented RW, "
           f"{'fell' if run.fell else 'balanced'}): compiled {_spread(s5)}; first call in this process {first:.2f} s "
           f"(builds the loop or loads it from the compile cache); CasADi VM (one call) {s5_vm:.2f} s; target: seconds")

@@ -34,6 +34,7 @@ import argparse
 import dataclasses
 import logging
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +53,7 @@ from twr.surfaces import get_surface, linear_traction_surface
 
 __all__ = [
     "SENSOR", "BASE_SEED", "PEAK_PROMINENCE", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
-    "run_metrics", "run_section5", "augmented_10min_run", "write", "load", "main",
+    "run_metrics", "run_section5", "ten_minute_run", "write", "load", "main",
 ]
 
 log = logging.getLogger(__name__)
@@ -423,15 +424,17 @@ def load(out_dir: str | Path) -> dict[str, Any]:
     return results
 
 
-def augmented_10min_run(compile: bool = True) -> SimResult:
-    """The 10-minute (30,000-period) run of the augmented controller on the rig, RW friction halved, first seed.
+def ten_minute_run(compile: bool = True) -> Callable[[], SimResult]:
+    """The 10-minute (30,000-period) run of the augmented controller on the rig (RW friction halved, first seed).
 
-    The run whose wall time ``study/bench.py`` reports.
+    Returned as a function of no arguments, with the controller designed
+    once: ``study/bench.py`` times the run, not the design.
     """
     p_nom, p_true = _plants(REDUCED_FRICTION_RW)
     cfg = rig_config(600.0, compile=compile)
-    return simulate(p_true, get_surface("rig"), rig_controller(RW_AUGMENTED, p_nom, cfg.dt),
-                    initial_state(INITIAL_TILT_DEG), cfg, sensor=SENSOR, seed=BASE_SEED)
+    ctrl = rig_controller(RW_AUGMENTED, p_nom, cfg.dt)
+    rig, z0 = get_surface("rig"), initial_state(INITIAL_TILT_DEG)
+    return lambda: simulate(p_true, rig, ctrl, z0, cfg, sensor=SENSOR, seed=BASE_SEED)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -201,4 +201,5 @@ def test_ideal_sensor_is_the_exact_state(rig_setup):
     assert ref.y is None
     np.testing.assert_array_equal(run.z, ref.z)
     np.testing.assert_array_equal(run.y[:-1], run.z[:-1])
-    np.testing.assert_array_equal(run.T_R, ref.T_R)
+    # the demand is the compiled loop's own with a sensor, recomputed as G z without one: equal to an ulp
+    np.testing.assert_allclose(run.T_R, ref.T_R, rtol=1e-13, atol=1e-13)

@@ -24,7 +24,7 @@ import numpy as np
 
 from twr.state import N_STATES
 
-__all__ = ["Controller", "LinearStateFeedback", "LinearController"]
+__all__ = ["Controller", "InfoController", "LinearStateFeedback", "LinearController"]
 
 
 @runtime_checkable
