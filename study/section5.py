@@ -18,7 +18,8 @@ results are returned as plain data (dicts, lists, NumPy arrays) for
 
 ``python -m study.section5 [--quick]`` writes ``reports/out/section5/``
 (``section5.json`` with the seeds, parameters, designs and metrics;
-``series.npz`` with the time series of the figure runs).  ``--quick`` shortens
+``series.npz`` with the time series of the figure runs; ``session.json`` with
+the provenance and the wall time, which the results do not contain).  ``--quick`` shortens
 every run to 60 s and uses fewer seeds; the report says so.
 
 Every run is :func:`twr.simulate.simulate` with the rig's loop settings
@@ -34,6 +35,7 @@ import argparse
 import dataclasses
 import logging
 import math
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -387,12 +389,6 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
     }
 
     out["runs"] = runs
-    try:
-        from study.provenance import provenance
-
-        out["provenance"] = provenance()
-    except Exception:  # pragma: no cover - provenance is best effort
-        out["provenance"] = None
     out["series"] = series
     if out_dir is not None:
         write(out, out_dir)
@@ -444,7 +440,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default="reports/out/section5", help="output directory")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    start = time.perf_counter()
     res = run_section5(quick=args.quick, out_dir=args.out)
+    # provenance and wall time: the session's record, not a result (section5.json is the same for the same study)
+    from study.io import write_json
+    from study.provenance import provenance
+
+    write_json(Path(args.out) / "session.json", {"provenance": provenance(), "wall_s": time.perf_counter() - start})
     for key, m in res["runs"].items():
         outcome = f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else (
             f"balanced {m['duration_s']:.0f} s, final tilt {m['final_tilt_deg']:.2f} deg, "

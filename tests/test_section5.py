@@ -202,6 +202,10 @@ def test_report_section_builds(tmp_path, monkeypatch):
     from study.section5 import load, run_section5
 
     run_section5(quick=True, out_dir=tmp_path / "s5")
+    run_section5(quick=True, out_dir=tmp_path / "again")
+    for name in ("section5.json", "series.npz"):  # no wall clock or timestamp: the same study, the same bytes
+        assert (tmp_path / "s5" / name).read_bytes() == (tmp_path / "again" / name).read_bytes(), name
+    assert "provenance" not in load(tmp_path / "s5")
     res = load(tmp_path / "s5")  # the JSON/NPZ round trip feeds the report
     rep = Report("s5")
     claims = add_section5(rep, res)
