@@ -202,10 +202,6 @@ def test_report_section_builds(tmp_path, monkeypatch):
     from study.section5 import load, run_section5
 
     run_section5(quick=True, out_dir=tmp_path / "s5")
-    run_section5(quick=True, out_dir=tmp_path / "again")
-    for name in ("section5.json", "series.npz"):  # no wall clock or timestamp: the same study, the same bytes
-        assert (tmp_path / "s5" / name).read_bytes() == (tmp_path / "again" / name).read_bytes(), name
-    assert "provenance" not in load(tmp_path / "s5")
     res = load(tmp_path / "s5")  # the JSON/NPZ round trip feeds the report
     rep = Report("s5")
     claims = add_section5(rep, res)
@@ -227,3 +223,15 @@ def test_write_and_load_round_trip(tmp_path):
     assert back["runs"]["a"] == {"t_fall_s": None, "x": 1.5, "big": None}
     np.testing.assert_array_equal(back["series"]["a/b"]["t"], np.arange(3.0))
     assert set(back["series"]) == {"a/b"}
+
+
+def test_the_same_study_writes_the_same_bytes(tmp_path):
+    """No wall clock or timestamp in the results: two --quick runs write byte-identical section5.json and
+    series.npz (provenance and wall time go to the CLI's session.json)."""
+    from study.section5 import load, run_section5
+
+    run_section5(quick=True, out_dir=tmp_path / "a")
+    run_section5(quick=True, out_dir=tmp_path / "b")
+    for name in ("section5.json", "series.npz"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    assert "provenance" not in load(tmp_path / "a")
