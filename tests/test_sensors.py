@@ -203,3 +203,18 @@ def test_ideal_sensor_is_the_exact_state(rig_setup):
     np.testing.assert_array_equal(run.y[:-1], run.z[:-1])
     # the demand is the compiled loop's own with a sensor, recomputed as G z without one: equal to an ulp
     np.testing.assert_allclose(run.T_R, ref.T_R, rtol=1e-13, atol=1e-13)
+
+
+def test_the_delay_lines_deadbeat_zeros_are_no_oscillation(rig_setup):
+    """With a 4-period tilt delay the Jacobian has numerically zero eigenvalues (|lambda| ~ eps^(1/k)); they are not
+    reported as modes, while every reported mode is one of the eigenvalues above the threshold."""
+    from twr.rig.modes import DEADBEAT_TOL
+
+    p, rig, d = rig_setup
+    lm = loop_modes(p, rig, d.feedback(0.02), (4, 4, 0, 0))
+    tiny = lm.eigenvalues[np.abs(lm.eigenvalues) < DEADBEAT_TOL]
+    assert tiny.size >= 4 and np.max(np.abs(tiny)) < 1e-3  # the filter has something to remove, far below 1e-2
+    kept = lm.eigenvalues[(np.abs(lm.eigenvalues) >= DEADBEAT_TOL) & (lm.eigenvalues.imag > 1e-9)
+                          & (np.abs(lm.eigenvalues - 1.0) > 1e-9)]
+    assert len(lm.oscillatory_modes()) == kept.size >= 2
+    assert np.min(np.abs(kept)) > 0.3

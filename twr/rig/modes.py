@@ -33,7 +33,7 @@ reads a delayed value through a rank-one input), which ``eigvals`` returns as
 complex numbers of size ``eps^(1/k)`` (1e-8 to 3e-4 here) with arbitrary
 phases: spurious 2-8-period "modes".  A mode that decays by a factor of 100
 within one period is none a sampled loop can show; every physical mode of the
-Sec. 5 loops has ``|lambda| > 0.5``.
+Sec. 5 loops has ``|lambda| > 0.4``.
 """
 
 
