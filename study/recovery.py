@@ -25,9 +25,10 @@ def recovers(p: PlantParams, surface: Surface, ctrl: Controller, tilt_deg: float
     return (not res.fell) and abs(float(res.theta_deg[-1])) < RECOVERED_WITHIN_DEG
 
 
-def largest_recovered_tilt(p: PlantParams, surface: Surface, ctrl: Controller, sim: SimConfig, *,
-                           tol_deg: float = 0.1, max_deg: float = 44.0) -> float:
-    """Largest initial tilt (deg, up to ``max_deg``) recovered from, to within ``tol_deg``; 0 if not even ``tol_deg``."""
+def largest_recovered_tilt(
+    p: PlantParams, surface: Surface, ctrl: Controller, sim: SimConfig, *, tol_deg: float = 0.1, max_deg: float = 44.0
+) -> float:
+    """Largest initial tilt (deg, up to ``max_deg``) recovered from, to within ``tol_deg``; 0 if not ``tol_deg``."""
     if recovers(p, surface, ctrl, max_deg, sim):
         return max_deg
     if not recovers(p, surface, ctrl, tol_deg, sim):

@@ -45,7 +45,9 @@ def copy_bundle(src: Path, dst: Path, skip: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("name", choices=sorted(RENDERERS), help="which report")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
     args = ap.parse_args(argv)

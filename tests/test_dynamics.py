@@ -152,8 +152,9 @@ def test_push_matches_independent_derivation(plant, sympy_models, rng):
         np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-10)
         assert np.max(np.abs(got - np.array(slip_accelerations(plant, mu, th, thd, TM, TR), float))) > 1e-3
         x_dd, th_dd, F_ref, N_ref = ns_fn(*_args(plant, TM, TR, 0.0, th, thd, Fp))
-        np.testing.assert_allclose(no_slip_accelerations(plant, th, thd, TM, TR, Fp), [x_dd, th_dd, x_dd / plant.r],
-                                   rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(
+            no_slip_accelerations(plant, th, thd, TM, TR, Fp), [x_dd, th_dd, x_dd / plant.r], rtol=1e-10, atol=1e-10
+        )
         z = np.zeros(N_STATES)
         z[THETA], z[THETA_DOT] = th, thd
         F, N, _ = contact_forces(plant, surf, z, TM, TR, Fp)
@@ -231,8 +232,12 @@ def test_power_balance_with_a_push(plant, surface, rng):
         tm, tr, fp = rng.uniform(-15, 15), rng.uniform(-30, 30), rng.uniform(-200, 200)
         F, _, _ = contact_forces(plant, surf, zi, tm, tr, fp)
         friction = 0.0 if surf.model == "rig" else F * relative_velocity(plant, zi)
-        expected = tm * (zi[PHI_DOT] - zi[THETA_DOT]) + tr * (zi[OMEGA] - zi[THETA_DOT]) - friction \
+        expected = (
+            tm * (zi[PHI_DOT] - zi[THETA_DOT])
+            + tr * (zi[OMEGA] - zi[THETA_DOT])
+            - friction
             + fp * com_velocity(plant, zi)
+        )
         assert float(edot(zi, tm, tr, fp)) == pytest.approx(expected, rel=1e-9, abs=1e-9)
 
 
@@ -263,7 +268,9 @@ def test_momentum_rate_is_exactly_zero_on_frictionless(plant, rng):
     surf = get_surface("frictionless")
     z = ca.SX.sym("z", N_STATES)
     TM, TR = ca.SX.sym("TM"), ca.SX.sym("TR")
-    pdot = ca.Function("pdot", [z, TM, TR], [ca.jtimes(horizontal_momentum(plant, z), z, closed_form_rhs(plant, surf, z, TM, TR))])
+    pdot = ca.Function(
+        "pdot", [z, TM, TR], [ca.jtimes(horizontal_momentum(plant, z), z, closed_form_rhs(plant, surf, z, TM, TR))]
+    )
     for _ in range(30):
         val = float(pdot(rng.normal(size=N_STATES), rng.uniform(-15, 15), rng.uniform(-30, 30)))
         assert abs(val) < 1e-10
@@ -274,8 +281,11 @@ def test_momentum_rate_is_the_push_on_frictionless(plant, rng):
     surf = get_surface("frictionless")
     z = ca.SX.sym("z", N_STATES)
     TM, TR, Fp = ca.SX.sym("TM"), ca.SX.sym("TR"), ca.SX.sym("Fp")
-    pdot = ca.Function("pdot", [z, TM, TR, Fp], [ca.jtimes(horizontal_momentum(plant, z), z,
-                                                            closed_form_rhs(plant, surf, z, TM, TR, Fp))])
+    pdot = ca.Function(
+        "pdot",
+        [z, TM, TR, Fp],
+        [ca.jtimes(horizontal_momentum(plant, z), z, closed_form_rhs(plant, surf, z, TM, TR, Fp))],
+    )
     for _ in range(30):
         fp = rng.uniform(-300, 300)
         val = float(pdot(rng.normal(size=N_STATES), rng.uniform(-15, 15), rng.uniform(-30, 30), fp))
@@ -345,8 +355,15 @@ def test_every_term_has_consistent_units():
     p = resolve("geared")
     M, L, T = 1.7, 0.6, 1.3
     q = dataclasses.replace(
-        p, m_P=p.m_P * M, I_P=p.I_P * M * L**2, c_P=p.c_P * L, m_W=p.m_W * M, I_W=p.I_W * M * L**2,
-        r=p.r * L, I_R=p.I_R * M * L**2, g=p.g * L / T**2,
+        p,
+        m_P=p.m_P * M,
+        I_P=p.I_P * M * L**2,
+        c_P=p.c_P * L,
+        m_W=p.m_W * M,
+        I_W=p.I_W * M * L**2,
+        r=p.r * L,
+        I_R=p.I_R * M * L**2,
+        g=p.g * L / T**2,
     )
     torque = M * L**2 / T**2
     mu, th, thd, TM, TR = 0.3, 0.4, 1.1, 3.0, -2.0
@@ -365,11 +382,22 @@ def test_paper_eq8_as_printed_is_dimensionally_inconsistent():
     def eq8_printed(q, mu, th, thd, T):
         s, c = np.sin(th), np.cos(th)
         d2 = q.m_T * q.I_O - q.a**2 * c * (c + mu * s)
-        return q.a / d2 * ((c + mu * s) * (T - q.a * q.g * s) + q.I_O * thd**2 * (s - mu * c) + mu * q.g * q.m_T * q.I_O)
+        return (
+            q.a / d2 * ((c + mu * s) * (T - q.a * q.g * s) + q.I_O * thd**2 * (s - mu * c) + mu * q.g * q.m_T * q.I_O)
+        )
 
     M, L, T = 1.7, 0.6, 1.3
-    q = dataclasses.replace(p, m_P=p.m_P * M, I_P=p.I_P * M * L**2, c_P=p.c_P * L, m_W=p.m_W * M,
-                            I_W=p.I_W * M * L**2, r=p.r * L, I_R=p.I_R * M * L**2, g=p.g * L / T**2)
+    q = dataclasses.replace(
+        p,
+        m_P=p.m_P * M,
+        I_P=p.I_P * M * L**2,
+        c_P=p.c_P * L,
+        m_W=p.m_W * M,
+        I_W=p.I_W * M * L**2,
+        r=p.r * L,
+        I_R=p.I_R * M * L**2,
+        g=p.g * L / T**2,
+    )
     torque = M * L**2 / T**2
     a = eq8_printed(p, 0.3, 0.4, 1.1, 1.0)
     b = eq8_printed(q, 0.3, 0.4, 1.1 / T, torque)

@@ -22,16 +22,26 @@ def test_linearisation_matches_finite_differences(plant, surface):
     f0 = np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), np.zeros(2)), float).ravel()
     assert np.allclose(f0, 0)  # upright rest is an equilibrium
     h = 1e-6
-    A_fd = np.column_stack([
-        (np.asarray(state_derivative(plant, surf, h * e, np.zeros(2)), float).ravel()
-         - np.asarray(state_derivative(plant, surf, -h * e, np.zeros(2)), float).ravel()) / (2 * h)
-        for e in np.eye(N_STATES)
-    ])
-    B_fd = np.column_stack([
-        (np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), h * e), float).ravel()
-         - np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), -h * e), float).ravel()) / (2 * h)
-        for e in np.eye(2)
-    ])
+    A_fd = np.column_stack(
+        [
+            (
+                np.asarray(state_derivative(plant, surf, h * e, np.zeros(2)), float).ravel()
+                - np.asarray(state_derivative(plant, surf, -h * e, np.zeros(2)), float).ravel()
+            )
+            / (2 * h)
+            for e in np.eye(N_STATES)
+        ]
+    )
+    B_fd = np.column_stack(
+        [
+            (
+                np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), h * e), float).ravel()
+                - np.asarray(state_derivative(plant, surf, np.zeros(N_STATES), -h * e), float).ravel()
+            )
+            / (2 * h)
+            for e in np.eye(2)
+        ]
+    )
     # rtol 1e-5: Eq. 2 is sign(v) g(|v|) with g'' != 0, so central differences at v = 0 carry an O(h) error
     np.testing.assert_allclose(lin.A, A_fd, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(lin.B, B_fd, rtol=1e-5, atol=1e-6)
@@ -68,7 +78,9 @@ def test_reduced_design_model_is_exact(plant, name, rng):
             assert z[OMEGA] == pytest.approx(z[THETA_DOT])
         np.testing.assert_allclose(C @ lin.A @ z, A_c @ C @ z, rtol=1e-10, atol=1e-10)
     if spec.design_surface == "frictionless":
-        assert V[X_DOT] @ np.ones(C.shape[0]) == pytest.approx(-plant.a / plant.m_T * V[THETA_DOT] @ np.ones(C.shape[0]))
+        assert V[X_DOT] @ np.ones(C.shape[0]) == pytest.approx(
+            -plant.a / plant.m_T * V[THETA_DOT] @ np.ones(C.shape[0])
+        )
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
@@ -76,7 +88,9 @@ def test_designs_are_stabilising_on_their_design_model(name):
     for conf in ("geared", "literal"):
         d = design(name, resolve(conf), tuned_weights(conf, name))
         assert np.all(np.linalg.eigvals(d.A - d.B @ d.K).real < 0)
-        np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(d.A - d.B @ d.K)), np.sort_complex(d.poles), rtol=1e-6)
+        np.testing.assert_allclose(
+            np.sort_complex(np.linalg.eigvals(d.A - d.B @ d.K)), np.sort_complex(d.poles), rtol=1e-6
+        )
         G = d.plant_gain
         assert G.shape == (2, N_STATES)
         if not d.spec.uses_rw:
@@ -135,8 +149,9 @@ def test_feedback_with_integral_action_is_a_forward_euler_linear_controller(plan
     y = np.zeros(N_STATES)
     y[OMEGA] = 1.0
     us = [c(0.0, y) for _ in range(3)]
-    np.testing.assert_allclose([u[1] for u in us], [d.plant_gain[1] @ y + d.integral_gain[1, 0] * xi
-                                                    for xi in (0.0, 0.02, 0.04)], rtol=1e-12)
+    np.testing.assert_allclose(
+        [u[1] for u in us], [d.plant_gain[1] @ y + d.integral_gain[1, 0] * xi for xi in (0.0, 0.02, 0.04)], rtol=1e-12
+    )
     c.reset()
     np.testing.assert_allclose(c(0.0, y), us[0])
     assert isinstance(design_rig_controller(RW_REDUCED, plant).feedback(), LinearStateFeedback)
@@ -149,7 +164,8 @@ def test_rig_specs_are_known_to_design_and_bad_integral_is_rejected(plant):
     with pytest.raises(KeyError, match="rw_augmented"):
         get_controller_spec("nope")
     with pytest.raises(ValueError, match="integral_of"):
-        ControllerSpec("bad", "bad", ("a",), "rig", ("u",), lambda p: None, lambda p: None, np.eye(2)[:, :1],
-                       integral_of=("b",))
+        ControllerSpec(
+            "bad", "bad", ("a",), "rig", ("u",), lambda p: None, lambda p: None, np.eye(2)[:, :1], integral_of=("b",)
+        )
     with pytest.raises(ValueError, match="needs 4 state weights"):
         design("rw_augmented", plant, LQRWeights((1.0, 1.0, 1.0), (1.0,)))

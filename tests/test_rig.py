@@ -42,8 +42,12 @@ def _sympy_rig():
     TM, TR, Fp = sp.symbols("T_M T_R F_p")
     th, ph, ps = (sp.Function(n)(t) for n in ("theta", "phi", "psi"))
     xc, yc = cP * sp.sin(th + beta), cP * sp.cos(th + beta)
-    T = (sp.Rational(1, 2) * mP * (xc.diff(t) ** 2 + yc.diff(t) ** 2) + sp.Rational(1, 2) * IP * th.diff(t) ** 2
-         + sp.Rational(1, 2) * IW * ph.diff(t) ** 2 + sp.Rational(1, 2) * IR * ps.diff(t) ** 2)
+    T = (
+        sp.Rational(1, 2) * mP * (xc.diff(t) ** 2 + yc.diff(t) ** 2)
+        + sp.Rational(1, 2) * IP * th.diff(t) ** 2
+        + sp.Rational(1, 2) * IW * ph.diff(t) ** 2
+        + sp.Rational(1, 2) * IR * ps.diff(t) ** 2
+    )
     L = T - mP * g * yc
     Q = {th: -TM - TR, ph: TM, ps: TR}
     for q in (th, ph, ps):  # a push F_p at the CoM: virtual work F_p d(xc); the held axle takes the rest
@@ -53,7 +57,11 @@ def _sympy_rig():
     eqs = []
     for q in (th, ph, ps):
         e = sp.diff(L.diff(q.diff(t)), t) - L.diff(q) - Q[q]
-        e = e.subs({th.diff(t, 2): acc[0], ph.diff(t, 2): acc[1], ps.diff(t, 2): acc[2]}).subs(th.diff(t), thd).subs(th, th_s)
+        e = (
+            e.subs({th.diff(t, 2): acc[0], ph.diff(t, 2): acc[1], ps.diff(t, 2): acc[2]})
+            .subs(th.diff(t), thd)
+            .subs(th, th_s)
+        )
         eqs.append(e)
     sol = sp.solve(eqs, acc, dict=True)[0]
     args = (mP, IP, cP, IW, IR, g, beta, TM, TR, th_s, thd, Fp)
@@ -74,13 +82,26 @@ def test_rig_matches_independent_derivation(plant, rig_reference, rng, offset_de
         z[X_DOT] = 0.0
         TM, TR = rng.uniform(-15, 15), rng.uniform(-30, 30)
         for fp in (None, rng.uniform(-200, 200)):
-            thdd, phdd, psdd = rig_reference(p.m_P, p.I_P, p.c_P, p.I_W, p.I_R, p.g, p.com_offset, TM, TR,
-                                             z[THETA], z[THETA_DOT], 0.0 if fp is None else fp)
+            thdd, phdd, psdd = rig_reference(
+                p.m_P,
+                p.I_P,
+                p.c_P,
+                p.I_W,
+                p.I_R,
+                p.g,
+                p.com_offset,
+                TM,
+                TR,
+                z[THETA],
+                z[THETA_DOT],
+                0.0 if fp is None else fp,
+            )
             x_dd, th_dd, ph_dd = rig_accelerations(p, z[THETA], z[THETA_DOT], TM, TR, fp)
             np.testing.assert_allclose([x_dd, th_dd, ph_dd], [0.0, thdd, phdd], rtol=1e-11, atol=1e-11)
             zdot = np.asarray(closed_form_rhs(p, surf, z, TM, TR, fp), float).ravel()
-            np.testing.assert_allclose(zdot, [0.0, z[THETA_DOT], z[PHI_DOT], 0.0, thdd, phdd, psdd],
-                                       rtol=1e-11, atol=1e-11)
+            np.testing.assert_allclose(
+                zdot, [0.0, z[THETA_DOT], z[PHI_DOT], 0.0, thdd, phdd, psdd], rtol=1e-11, atol=1e-11
+            )
 
 
 def test_rig_differs_from_the_ground_models(plant):
@@ -144,8 +165,11 @@ def test_rig_bearings_take_the_push(plant, rng):
     surf = get_surface("rig")
     z = ca.SX.sym("z", N_STATES)
     TM, TR, Fp = ca.SX.sym("TM"), ca.SX.sym("TR"), ca.SX.sym("Fp")
-    pdot = ca.Function("pdot", [z, TM, TR, Fp], [ca.jtimes(horizontal_momentum(plant, z), z,
-                                                            closed_form_rhs(plant, surf, z, TM, TR, Fp))])
+    pdot = ca.Function(
+        "pdot",
+        [z, TM, TR, Fp],
+        [ca.jtimes(horizontal_momentum(plant, z), z, closed_form_rhs(plant, surf, z, TM, TR, Fp))],
+    )
     for _ in range(20):
         zi = rng.normal(size=N_STATES)
         zi[X_DOT] = 0.0
@@ -180,12 +204,22 @@ def test_offset_is_a_shift_of_theta(plant, surface, offset_deg, rng):
         zb = z.copy()
         zb[THETA] = z[THETA] - pb.com_offset
         TM, TR = rng.uniform(-15, 15), rng.uniform(-30, 30)
-        np.testing.assert_allclose(np.asarray(closed_form_rhs(pb, surf, zb, TM, TR), float).ravel(),
-                                   np.asarray(closed_form_rhs(p0, surf, z, TM, TR), float).ravel(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            np.asarray(closed_form_rhs(pb, surf, zb, TM, TR), float).ravel(),
+            np.asarray(closed_form_rhs(p0, surf, z, TM, TR), float).ravel(),
+            rtol=1e-12,
+            atol=1e-12,
+        )
         assert float(energy(pb, zb)) == pytest.approx(float(energy(p0, z)), rel=1e-12, abs=1e-12)
-        np.testing.assert_allclose(np.asarray(contact_forces(pb, surf, zb, TM, TR), float).ravel(),
-                                   np.asarray(contact_forces(p0, surf, z, TM, TR), float).ravel(), rtol=1e-11, atol=1e-11)
-        assert float(horizontal_momentum(pb, zb)) == pytest.approx(float(horizontal_momentum(p0, z)), rel=1e-12, abs=1e-12)
+        np.testing.assert_allclose(
+            np.asarray(contact_forces(pb, surf, zb, TM, TR), float).ravel(),
+            np.asarray(contact_forces(p0, surf, z, TM, TR), float).ravel(),
+            rtol=1e-11,
+            atol=1e-11,
+        )
+        assert float(horizontal_momentum(pb, zb)) == pytest.approx(
+            float(horizontal_momentum(p0, z)), rel=1e-12, abs=1e-12
+        )
     # and the offset does change the model at the same theta (the test above is not vacuous)
     z = np.zeros(N_STATES)
     assert abs(float(np.asarray(closed_form_rhs(pb, surf, z, 0.0, 0.0))[THETA_DOT])) > 1e-3

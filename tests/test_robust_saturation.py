@@ -55,18 +55,36 @@ def test_saturated_loop_matches_the_plant_in_full_coordinates(rw) -> None:
     for k in (0.0, ICE_SLOPE, 5.0):
         Ap, B, Gk, e = _saturated_loop(fam, k)
         assert np.allclose(e, fam.T @ z0 / math.radians(8.0))
-        full = solve_ivp(lambda _t, z, k=k: pf.A(k) @ z + pf.B @ np.clip(G @ z, -umax, umax), (0.0, 3.0), z0,
-                         rtol=1e-10, atol=1e-12, t_eval=ts)
-        quot = solve_ivp(lambda _t, zb, Ap=Ap, B=B, Gk=Gk: Ap @ zb + B @ np.clip(Gk @ zb, -umax, umax), (0.0, 3.0),
-                         fam.T @ z0, rtol=1e-10, atol=1e-12, t_eval=ts)
+        full = solve_ivp(
+            lambda _t, z, k=k: pf.A(k) @ z + pf.B @ np.clip(G @ z, -umax, umax),
+            (0.0, 3.0),
+            z0,
+            rtol=1e-10,
+            atol=1e-12,
+            t_eval=ts,
+        )
+        quot = solve_ivp(
+            lambda _t, zb, Ap=Ap, B=B, Gk=Gk: Ap @ zb + B @ np.clip(Gk @ zb, -umax, umax),
+            (0.0, 3.0),
+            fam.T @ z0,
+            rtol=1e-10,
+            atol=1e-12,
+            t_eval=ts,
+        )
         assert np.all(np.abs(G @ full.y).max(axis=1) > umax)  # both currents saturate
         Zf = fam.T @ full.y
         assert np.abs(Zf - quot.y).max() < 1e-6 * np.abs(Zf).max(), k
         # without the conserved-mode correction of the input map (currents G T^+ z_bar) the saturated loops differ
         Gq = G @ np.linalg.pinv(fam.T)
         Aq = fam.A(k) - B @ Gq
-        wrong = solve_ivp(lambda _t, zb, Aq=Aq, Gq=Gq, B=B: Aq @ zb + B @ np.clip(Gq @ zb, -umax, umax), (0.0, 3.0),
-                          fam.T @ z0, rtol=1e-10, atol=1e-12, t_eval=ts)
+        wrong = solve_ivp(
+            lambda _t, zb, Aq=Aq, Gq=Gq, B=B: Aq @ zb + B @ np.clip(Gq @ zb, -umax, umax),
+            (0.0, 3.0),
+            fam.T @ z0,
+            rtol=1e-10,
+            atol=1e-12,
+            t_eval=ts,
+        )
         assert np.abs(Zf - wrong.y).max() > 1e-3 * np.abs(Zf).max(), k
     Ap, B, G, _ = _saturated_loop(fam, math.inf)
     assert np.allclose(Ap + B @ G, fam.A_inf(), atol=1e-9 * np.abs(fam.A_inf()).max())
@@ -86,8 +104,13 @@ def test_saturation_aware_is_not_beaten_by_simulation(rw) -> None:
     sat = saturation_aware(fam, ICE_SLOPE)
     from twr.controller import LinearStateFeedback
 
-    r = simulate(p, linear_traction_surface(ICE_SLOPE), LinearStateFeedback("rw", G), initial_state(0.97 * sat.value),
-                 SimConfig(duration_s=6.0))
+    r = simulate(
+        p,
+        linear_traction_surface(ICE_SLOPE),
+        LinearStateFeedback("rw", G),
+        initial_state(0.97 * sat.value),
+        SimConfig(duration_s=6.0),
+    )
     assert not r.fell and abs(r.theta_deg[-1]) < 1.0
 
 
@@ -119,7 +142,9 @@ def unstable_scalar() -> TractionFamily:
     B = np.array([[0.0, 0.0], [1.0, 0.0]])
     G = np.array([[0.0, -2.0], [0.0, 0.0]])
     A_open = np.diag([-1.0, 1.0])
-    return TractionFamily.from_matrices(A_open + B @ G, [-1.0, 0.0], [1.0, 0.0], "unstable_scalar", G=G, u_max=(1.0, 1.0), B=B)
+    return TractionFamily.from_matrices(
+        A_open + B @ G, [-1.0, 0.0], [1.0, 0.0], "unstable_scalar", G=G, u_max=(1.0, 1.0), B=B
+    )
 
 
 def test_known_answers_with_and_without_saturation() -> None:

@@ -27,7 +27,15 @@ def test_records_schema() -> None:
     recs, mats = certificate_records(res, timings)
     recs = clean_json(recs)
     analyses = {r["analysis"] for r in recs}
-    assert {"quadratic", "popov", "pdlf", "decay", "ellipsoid_no_saturation", "saturation_aware", "simulated_max_tilt"} <= analyses
+    assert {
+        "quadratic",
+        "popov",
+        "pdlf",
+        "decay",
+        "ellipsoid_no_saturation",
+        "saturation_aware",
+        "simulated_max_tilt",
+    } <= analyses
     for r in recs:
         assert {"id", "controller", "analysis", "k_min", "k_max", "max_tilt_deg", "verified"} <= set(r)
         assert "solve_time_s" not in r  # wall clock lives in session.json, not in the results
@@ -38,8 +46,9 @@ def test_records_schema() -> None:
     pop = res.certificates["popov"]
     assert abs(np.linalg.norm(res.family.b) * np.linalg.norm(res.family.c) - 1.0) > 0.1
     assert pop.ok and pop.k_min < pop.k_max
-    assert verify_popov(res.family, pop.k_min, pop.k_max, pop.matrices["P"], float(pop.matrices["q"]),
-                        float(pop.matrices["tau"]))[0]
+    assert verify_popov(
+        res.family, pop.k_min, pop.k_max, pop.matrices["P"], float(pop.matrices["q"]), float(pop.matrices["tau"])
+    )[0]
     q = next(r for r in recs if r["analysis"] == "quadratic")
     assert q["verified"] is True and q["k_max"] is None  # certified up to the no-slip limit
 

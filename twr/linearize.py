@@ -31,7 +31,9 @@ class LinearModel:
     surface: str
 
 
-def linearize(p: PlantParams, surface: Surface, z_eq: np.ndarray | None = None, u_eq: np.ndarray | None = None) -> LinearModel:
+def linearize(
+    p: PlantParams, surface: Surface, z_eq: np.ndarray | None = None, u_eq: np.ndarray | None = None
+) -> LinearModel:
     """Jacobians of ``f(z, u)`` at ``(z_eq, u_eq)`` (default: upright, at rest, no current).
 
     For slip surfaces the friction law enters through its slope at ``v_r = 0``;

@@ -114,10 +114,14 @@ class PlantParams:
             ("m_P", "I_P", "c_P", "m_W", "I_W", "r", "I_R", "g", "k_drive", "i_max_drive", "k_rw", "i_max_rw"),
             allow_zero=("b_drive", "b_rw"),
         )
-        if isinstance(self.com_offset, bool) or not isinstance(self.com_offset, (int, float)) or not (
-            math.isfinite(self.com_offset) and abs(self.com_offset) < math.pi / 2
+        if (
+            isinstance(self.com_offset, bool)
+            or not isinstance(self.com_offset, (int, float))
+            or not (math.isfinite(self.com_offset) and abs(self.com_offset) < math.pi / 2)
         ):
-            raise ParameterError(f"PlantParams.com_offset must be a finite angle below pi/2 in rad, got {self.com_offset!r}")
+            raise ParameterError(
+                f"PlantParams.com_offset must be a finite angle below pi/2 in rad, got {self.com_offset!r}"
+            )
         if self.friction_speed not in ("relative", "absolute"):
             raise ParameterError(
                 f"PlantParams.friction_speed must be 'relative' or 'absolute', got {self.friction_speed!r}"

@@ -14,7 +14,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["STATE_NAMES", "STATE_UNITS", "N_STATES", "X", "THETA", "PHI", "X_DOT", "THETA_DOT", "PHI_DOT", "OMEGA", "initial_state"]
+__all__ = [
+    "STATE_NAMES",
+    "STATE_UNITS",
+    "N_STATES",
+    "X",
+    "THETA",
+    "PHI",
+    "X_DOT",
+    "THETA_DOT",
+    "PHI_DOT",
+    "OMEGA",
+    "initial_state",
+]
 
 STATE_NAMES: tuple[str, ...] = ("x", "theta", "phi", "x_dot", "theta_dot", "phi_dot", "omega")
 STATE_UNITS: tuple[str, ...] = ("m", "rad", "rad", "m/s", "rad/s", "rad/s", "rad/s")
