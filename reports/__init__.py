@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # pragma: no cover
     from reports.pdf import Report
 
-__all__ = ["RENDERERS", "render"]
+__all__ = ["RENDERERS", "PREFIXES", "renderer_for", "render"]
 
 RENDERERS: dict[str, str] = {
     "reproduce_paper": "reports.reproduce_report:render",
@@ -26,13 +26,23 @@ RENDERERS: dict[str, str] = {
 """Report name -> ``"module:function"`` of its renderer ``render(bundle_dir) -> Report``."""
 
 
+PREFIXES: dict[str, str] = {"study_": "reproduce_paper", "robust_study_": "robust_study"}
+"""Bundles of other studies rendered by a registered report: ``study_NAME`` (a custom study file), ``robust_study_X``."""
+
+
+def renderer_for(name: str) -> str:
+    """The ``"module:function"`` that renders the bundle ``name`` (a registered report or a prefixed variant)."""
+    if name in RENDERERS:
+        return RENDERERS[name]
+    for prefix, report in PREFIXES.items():
+        if name.startswith(prefix) and report in RENDERERS:
+            return RENDERERS[report]
+    raise KeyError(f"no renderer for {name!r}; known: {sorted(RENDERERS)} and {', '.join(p + '*' for p in PREFIXES)}")
+
+
 def render(name: str, bundle_dir: Path) -> Report:
     """The report ``name`` rendered from the files in ``bundle_dir``."""
-    try:
-        target = RENDERERS[name]
-    except KeyError:
-        raise KeyError(f"unknown report {name!r}; known: {sorted(RENDERERS)}") from None
-    module, func = target.split(":")
+    module, func = renderer_for(name).split(":")
     bundle_dir = Path(bundle_dir)
     if not bundle_dir.is_dir():
         raise FileNotFoundError(f"no bundle for {name!r} at {bundle_dir}: run its study session first")

@@ -176,16 +176,22 @@ def _replace_with_link(target: str, link: Path) -> None:
 
 
 def _adopt_legacy(out_dir: Path, name: str) -> None:
-    """Turn a bundle of the older layout (a plain ``name/`` directory and ``name.pdf`` file) into a version."""
+    """Turn a bundle of the older layout (a plain ``name/`` directory and ``name.pdf`` file) into a version.
+
+    Also repairs what an interrupted adoption can leave: a ``legacy-*`` version with no link to it.
+    """
     link, pdf = out_dir / name, out_dir / f"{name}.pdf"
-    if not link.exists() or link.is_symlink():
-        return
-    legacy = _versions(out_dir, name) / f"legacy-{secrets.token_hex(4)}"
-    legacy.parent.mkdir(parents=True, exist_ok=True)
-    link.rename(legacy)
-    if pdf.is_file() and not pdf.is_symlink():
-        pdf.rename(legacy / f"{name}.pdf")
-    _replace_with_link(os.path.relpath(legacy, out_dir), link)
+    root = _versions(out_dir, name)
+    if link.exists() and not link.is_symlink():
+        legacy = root / f"legacy-{secrets.token_hex(4)}"
+        legacy.parent.mkdir(parents=True, exist_ok=True)
+        link.rename(legacy)
+        if pdf.is_file() and not pdf.is_symlink():
+            pdf.rename(legacy / f"{name}.pdf")
+    if not link.exists() and root.is_dir():
+        orphans = sorted(root.glob("legacy-*"), key=lambda d: d.stat().st_mtime)
+        if orphans:
+            _replace_with_link(os.path.relpath(orphans[-1], out_dir), link)
 
 
 def _publish(out_dir: Path, name: str, version: Path) -> None:
@@ -198,11 +204,16 @@ def _publish(out_dir: Path, name: str, version: Path) -> None:
 
 
 def _prune(out_dir: Path, name: str, keep: Path | None) -> None:
-    """Remove every version but ``keep`` (called under the lock: no other run of this name is writing)."""
+    """Remove every version but ``keep`` (called under the lock: no other run of this name is writing).
+
+    With nothing published (``keep`` is None) an adopted ``legacy-*`` version is kept: it may be the only copy.
+    """
     root = _versions(out_dir, name)
     if not root.is_dir():
         return
     for child in root.iterdir():
+        if keep is None and child.name.startswith("legacy-"):
+            continue
         if keep is None or child.resolve() != keep.resolve():
             shutil.rmtree(child, ignore_errors=True)
 
@@ -218,8 +229,8 @@ def publishing(out_dir: str | Path, name: str) -> Iterator[Path]:
     shows it.  If the block raises, nothing is published and the previous
     output is left as it was.
     """
-    out = check_output_dir(out_dir)
     check_name(name)
+    out = check_output_dir(out_dir)
     with _lock(out, name):
         _adopt_legacy(out, name)
         _prune(out, name, published_version(out, name))  # leftovers of killed runs
@@ -230,7 +241,9 @@ def publishing(out_dir: str | Path, name: str) -> Iterator[Path]:
             yield staging
             _publish(out, name, staging)
         except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
+            # an interrupt can arrive after the swap: never delete what is now the published version
+            if published_version(out, name) != staging.resolve():
+                shutil.rmtree(staging, ignore_errors=True)
             raise
         _prune(out, name, staging)
 

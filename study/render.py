@@ -17,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from reports import RENDERERS
+from reports import RENDERERS, renderer_for
 from study.io import OutputError, check_output_dir, published_version, publishing, render_pdf
 
 __all__ = ["main", "copy_bundle"]
@@ -48,18 +48,24 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="report", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("name", choices=sorted(RENDERERS), help="which report")
+    ap.add_argument("name", help=f"which bundle: {', '.join(sorted(RENDERERS))}, or a custom study's (study_NAME)")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
     args = ap.parse_args(argv)
+    try:
+        renderer_for(args.name)
+    except KeyError as exc:
+        ap.error(str(exc.args[0]))
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     start = time.perf_counter()
     try:
         out = check_output_dir(args.out)
-        src = published_version(out, args.name)
-        if src is None:
-            log.error("no saved bundle %s: run `nox -s %s` first", out / args.name, args.name)
+        if published_version(out, args.name) is None:
+            log.error("no saved bundle %s: run its study session first", out / args.name)
             return 2
         with publishing(out, args.name) as staging:
+            src = published_version(out, args.name)  # resolved under the lock: no run can swap it now
+            if src is None:
+                raise OutputError(f"the bundle {out / args.name} disappeared")
             copy_bundle(src, staging, skip=f"{args.name}.pdf")
             render_pdf(args.name, staging)
     except OutputError as exc:

@@ -179,3 +179,29 @@ def test_render_cli_refuses_while_a_run_writes(tmp_path, monkeypatch):
         assert (tmp_path / "rep.pdf").read_text() == "old"
         raise KeyboardInterrupt  # the holder is interrupted: nothing of it is published
     assert (tmp_path / "rep.pdf").read_text() == "old"
+
+
+def test_interrupt_right_after_the_swap_keeps_the_new_bundle(tmp_path, monkeypatch):
+    _publish(tmp_path, "old", pdf="pdf old")
+    real = sio._publish
+
+    def publish_then_interrupt(out, name, version):
+        real(out, name, version)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sio, "_publish", publish_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        _publish(tmp_path, "new", pdf="pdf new")
+    assert read_json(tmp_path / "rep", "data.json")["value"] == "new"
+    assert (tmp_path / "rep.pdf").read_text() == "pdf new"
+
+
+def test_an_interrupted_adoption_of_the_old_layout_loses_nothing(tmp_path):
+    """Killed between moving the old directory and linking it: the next run relinks it, and never prunes it."""
+    legacy = tmp_path / ".rep.versions" / "legacy-0000"
+    legacy.mkdir(parents=True)
+    (legacy / "data.json").write_text('{"value": "legacy"}')
+    with pytest.raises(ValueError, match="boom"), publishing(tmp_path, "rep"):
+        raise ValueError("boom")
+    assert read_json(tmp_path / "rep", "data.json")["value"] == "legacy"
+
