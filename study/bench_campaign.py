@@ -53,8 +53,8 @@ def _on_engine(engine: Engine, specs: list[RunSpec], batch_size: int) -> float:
 
 def _spread(xs: list[float]) -> str:
     if len(xs) == 1:
-        return f"{xs[0]:.1f}"
-    return f"{statistics.median(xs):.1f} (min {min(xs):.1f}, max {max(xs):.1f}, n={len(xs)})"
+        return f"{xs[0]:.2f}"
+    return f"{statistics.median(xs):.2f} (min {min(xs):.2f}, max {max(xs):.2f}, n={len(xs)})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,12 +74,16 @@ def main(argv: list[str] | None = None) -> int:
 
     # 1. bare loop in this process (after compiling / loading the kernel once)
     run_batch(specs[:2])
-    bare = []
+    bare, cpu_ms = [], []
     for _ in range(args.repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         run_batch(specs)
         bare.append(args.runs / (time.perf_counter() - t))
-    print(f"bare loop, one process: {_spread(bare)} runs/s; {_load()}")
+        cpu_ms.append((time.process_time() - c) / args.runs * 1e3)
+    print(
+        f"bare loop, one process: {_spread(bare)} runs/s wall, {_spread(cpu_ms)} ms CPU per run "
+        f"(an idle core would give {1e3 / statistics.median(cpu_ms):.0f} runs/s); {_load()}"
+    )
 
     # 4. one compiled call per run against a CasADi map over runs
     from study.robustness.kernel import run_linear_batch
@@ -90,15 +94,17 @@ def main(argv: list[str] | None = None) -> int:
     inputs = [_inputs(s) for s in specs[:64]]
     for b in (1, 8, 32):
         run_linear_batch(st, [gain] * b, inputs[:b], 10_000, batch=b)  # compile / load
-    per_call = {}
-    for b in (1, 8, 32):
-        t = time.perf_counter()
-        run_linear_batch(st, [gain] * len(inputs), inputs, 10_000, batch=b)
-        per_call[b] = (time.perf_counter() - t) / len(inputs) * 1e3
+    per_call: dict[int, list[float]] = {b: [] for b in (1, 8, 32)}
+    for _ in range(args.repeat):  # interleaved, CPU time: the shared machine's load moves between measurements
+        for b in per_call:
+            t = time.process_time()
+            run_linear_batch(st, [gain] * len(inputs), inputs, 10_000, batch=b)
+            per_call[b].append((time.process_time() - t) / len(inputs) * 1e3)
+    med = {b: statistics.median(v) for b, v in per_call.items()}
     print(
-        "compiled call per run vs batched: "
-        + ", ".join(f"batch {b}: {ms:.2f} ms/run" for b, ms in per_call.items())
-        + f" (ratio batch 1 / best = {per_call[1] / min(per_call.values()):.2f}); {_load()}"
+        "CPU time per run, one compiled call per run vs a CasADi map over runs: "
+        + ", ".join(f"batch {b}: {_spread(v)} ms" for b, v in per_call.items())
+        + f" (ratio batch 1 / best = {med[1] / min(med.values()):.2f}); {_load()}"
     )
 
     # 2-3. engine with 1 and 2 workers
