@@ -76,13 +76,12 @@ def bench(session: nox.Session) -> None:
 def robust_study(session: nox.Session) -> None:
     """Robust stability over friction uncertainty by LMIs: reports/out/robust_study.pdf and its bundle.
 
-    ``-- --quick`` uses coarser bisections and shorter simulations (for CI). Every saved certificate is
-    then re-checked from the files alone (``python -m twr.robust.verify reports/out/robust_study``).
+    ``-- --quick`` uses coarser bisections and shorter simulations (for CI). The study re-checks every saved
+    certificate from its files before publishing; ``python -m twr.robust.verify reports/out/robust_study``
+    does it again at any time.
     """
     _install(session)
     session.run("python", "-m", "study.robust_study", *session.posargs, env=ENV)
-    out = next((session.posargs[i + 1] for i, a in enumerate(session.posargs[:-1]) if a == "--out"), "reports/out")
-    session.run("python", "-m", "twr.robust.verify", f"{out}/robust_study", env=ENV)
 
 
 @nox.session(python=PYTHON, default=False)

@@ -50,7 +50,7 @@ from twr.robust.popov import popov
 from twr.robust.quadratic import circle_criterion, decay_rate, largest_interval, quadratic_stability
 from twr.robust.synthesis import robust_design
 from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
-from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN
+from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN, verify_bundle
 from twr.simulate import SimConfig
 from twr.surfaces import PAPER_SURFACES, Surface, get_surface, linear_traction_surface
 
@@ -333,13 +333,19 @@ def analysis_record(res: ControllerAnalysis) -> dict[str, Any]:
     }
 
 
+def bundle_name(interpretation: str) -> str:
+    """``robust_study`` for the main interpretation, ``robust_study_<interpretation>`` for another one."""
+    return "robust_study" if interpretation == "geared" else f"robust_study_{interpretation}"
+
+
 def run(interpretation: str = "geared", quick: bool = False, out_dir: Path = DEFAULT_OUT) -> dict[str, Any]:
     """Run the study and publish its bundle and PDF (reports/out/robust_study/); return certificates.json's content.
 
     The output place is checked and locked before anything is computed.
     """
     start = time.perf_counter()
-    with publishing(out_dir, "robust_study") as bundle:
+    name = bundle_name(interpretation)
+    with publishing(out_dir, name) as bundle:
         p = resolve(get_interpretation(interpretation))
         sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
         gains = {name: design(name, p, tuned_weights(interpretation, name)).plant_gain for name in PAPER_CONTROLLERS}
@@ -423,7 +429,10 @@ def run(interpretation: str = "geared", quick: bool = False, out_dir: Path = DEF
             "load_average": list(os.getloadavg()),
         }
         write_json(bundle / "session.json", session)
-        render_pdf("robust_study", bundle)
+        failed = [r for r in verify_bundle(bundle) if not r.ok]  # from the files just written, before publishing
+        if failed:
+            raise RuntimeError("saved certificates do not re-verify: " + "; ".join(f"{r.id}: {r.detail}" for r in failed))
+        render_pdf(name, bundle)
     log.info(
         "wrote %s and %s (%.1f s)",
         out_dir / "robust_study.pdf",
@@ -450,11 +459,12 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         get_interpretation(args.interpretation)
-        check_output_dir(args.out)
-        run(args.interpretation, args.quick, args.out)
     except KeyError as exc:
         log.error("%s", exc.args[0])
         return 2
+    try:
+        check_output_dir(args.out)
+        run(args.interpretation, args.quick, args.out)
     except OutputError as exc:
         log.error("%s", exc)
         return 1

@@ -108,3 +108,61 @@ def test_a_tampered_record_is_rejected(bundle, tmp_path, field, change):
 
 def test_unreadable_bundle_exits_2(tmp_path):
     assert verify.main([str(tmp_path)]) == 2
+
+
+def test_a_tampered_family_is_rejected(bundle, tmp_path):
+    """Shifting a saved closed loop (A0 - 0.5 I) keeps the certificates self-consistent: the plant must catch it."""
+    dst = _copy(bundle, tmp_path)
+    mats, meta = read_series(dst / "certificates.npz")
+    mats["family.robust"]["A0"] = mats["family.robust"]["A0"] - 0.5 * np.eye(mats["family.robust"]["A0"].shape[0])
+    write_series(dst / "certificates.npz", mats, meta)
+    results = verify.verify_bundle(dst)
+    robust = [r for r in results if r.id.startswith("robust.")]
+    assert robust and not any(r.ok for r in robust)
+    assert all(r.ok for r in results if not r.id.startswith("robust."))
+
+
+@pytest.mark.parametrize("tamper", ["unknown_analysis", "decay_without_rate", "popov_without_multipliers"])
+def test_records_that_cannot_be_rechecked_fail(bundle, tmp_path, tamper):
+    dst = _copy(bundle, tmp_path)
+    doc = json.loads((dst / "certificates.json").read_text())
+    mats, meta = read_series(dst / "certificates.npz")
+    if tamper == "unknown_analysis":
+        target = "robust.quadratic"
+        next(r for r in doc["records"] if r["id"] == target)["analysis"] = "quadratic "
+    elif tamper == "decay_without_rate":
+        target = "robust.decay"
+        next(r for r in doc["records"] if r["id"] == target)["value"] = None
+    else:
+        target = "robust.popov"
+        mats[target] = {"P": mats[target]["P"]}
+        write_series(dst / "certificates.npz", mats, meta)
+    (dst / "certificates.json").write_text(json.dumps(doc))
+    results = {r.id: r for r in verify.verify_bundle(dst)}
+    assert not results[target].ok
+
+
+def test_hurwitz_intervals_are_rechecked(bundle, tmp_path):
+    """An eigenvalue record widened past the baseline's Hopf crossing (down to frictionless ground) fails."""
+    dst = _copy(bundle, tmp_path)
+    doc = json.loads((dst / "certificates.json").read_text())
+    rec = next(r for r in doc["records"] if r["id"].startswith("baseline.eigenvalues"))
+    assert rec["k_min"] > 0
+    rec["k_min"] = 0.0
+    (dst / "certificates.json").write_text(json.dumps(doc))
+    assert not {r.id: r for r in verify.verify_bundle(dst)}[rec["id"]].ok
+
+
+def test_certificates_json_holds_no_wall_clock(bundle):
+    def keys(o):
+        if isinstance(o, dict):
+            for k, v in o.items():
+                yield k
+                yield from keys(v)
+        elif isinstance(o, list):
+            for v in o:
+                yield from keys(v)
+
+    found = {k for k in keys(json.loads((bundle / "certificates.json").read_text())) if "time" in k or "wall" in k
+             or "created" in k}
+    assert not found

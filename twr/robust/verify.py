@@ -119,7 +119,13 @@ def check_no_slip_end(
 CERTIFICATES_JSON = "certificates.json"
 CERTIFICATES_NPZ = "certificates.npz"
 CERTIFICATE_ANALYSES = ("quadratic", "decay", "popov", "pdlf", "ellipsoid_no_saturation", "saturation_aware")
-"""Records of these analyses carry matrices that certify them; the others (eigenvalues, circle, simulation) do not."""
+"""Records of these analyses carry matrices that certify them."""
+OTHER_ANALYSES = ("eigenvalues", "circle", "simulated_max_tilt")
+"""Records without matrices: eigenvalue intervals are re-checked on a grid, the other two are not certificates."""
+FAMILY_RTOL = 1e-8
+"""Relative tolerance between a saved closed-loop family and the one rebuilt from the saved plant and gain."""
+EIGEN_GRID = 25
+"""Interior points per saved Hurwitz interval at which the spectral abscissa is re-checked."""
 TILT_RTOL = 1e-6
 """Relative tolerance between a recorded certified tilt and the one recomputed from the saved matrices."""
 
@@ -149,18 +155,33 @@ def recheck_record(rec: dict[str, Any], matrices: dict[str, np.ndarray], fam: An
     """Re-verify one certificate record with its saved matrices on its saved family, in NumPy only."""
     import math
 
+    from twr.robust.eigen import spectral_abscissa
     from twr.robust.ellipsoid import verify_no_saturation, verify_saturation_aware
     from twr.robust.pdlf import verify_pdlf
     from twr.robust.popov import verify_popov
     from twr.robust.quadratic import verify_quadratic
 
     an = rec["analysis"]
+    cid = rec.get("id", "?")
     k1 = math.inf if rec.get("k_min") is None else float(rec["k_min"])
     k2 = math.inf if rec.get("k_max") is None else float(rec["k_max"])
     span = f"k in [{k1:g}, {k2:g}]"
     try:
-        if an in ("quadratic", "decay") or (an == "popov" and "q" not in matrices):
-            alpha = float(rec.get("value") or 0.0) if an == "decay" else 0.0
+        if an == "eigenvalues":
+            lo = max(k1, 1e-6) if k1 == 0 else k1
+            hi = 1e6 * max(lo, 1.0) if math.isinf(k2) else k2
+            ks = np.geomspace(lo, hi, EIGEN_GRID + 2)[1:-1]
+            ks = np.concatenate([[0.0] if k1 == 0 else [], ks, [math.inf] if math.isinf(k2) else []])
+            worst = max(spectral_abscissa(fam, float(k)) for k in ks)
+            ok, detail = worst < 0, f"{span}, largest Re eig {worst:.3g} 1/s at {len(ks)} points"
+        elif an == "decay" and rec.get("value") is None:
+            return Recheck(cid, an, False, "a decay certificate without a rate")
+        elif an in ("quadratic", "decay") or (an == "popov" and "q" not in matrices):
+            if an == "popov" and k1 != k2:
+                return Recheck(cid, an, False, "a Popov certificate on a sector needs its multipliers q and tau")
+            alpha = float(rec["value"]) if an == "decay" else 0.0
+            if an == "decay" and rec.get("decay_rate_per_s", alpha) != alpha:
+                return Recheck(cid, an, False, "decay_rate_per_s differs from the certified value")
             ok = verify_quadratic(fam, matrices["P"], k1, k2, alpha).verified
             detail = span + (f", decay {alpha:.4g} 1/s" if an == "decay" else "")
         elif an == "popov":
@@ -174,44 +195,77 @@ def recheck_record(rec: dict[str, Any], matrices: dict[str, np.ndarray], fam: An
                 ok, _, tilt = verify_saturation_aware(fam, k1, matrices["P"], matrices["H"])
             else:
                 ok, _, tilt = verify_no_saturation(fam, k1, k2, matrices["P"])
-            claimed = float(rec.get("value") or 0.0)
-            same = abs(tilt - claimed) <= TILT_RTOL * max(abs(claimed), 1.0)
+            claimed = float(rec["value"])
+            copies = [v for v in (rec.get("max_tilt_deg"),) if v is not None]
+            same = all(abs(v - claimed) <= TILT_RTOL * max(abs(claimed), 1.0) for v in [tilt, *copies])
             ok = ok and same
             detail = f"{span}, tilt {tilt:.4f} deg recomputed, {claimed:.4f} deg recorded"
         else:
-            return Recheck(rec["id"], an, False, f"unknown analysis {an!r}")
-    except (KeyError, ValueError, np.linalg.LinAlgError) as exc:
-        return Recheck(rec["id"], an, False, f"cannot re-check: {type(exc).__name__}: {exc}")
-    return Recheck(rec["id"], an, bool(ok), detail)
+            return Recheck(cid, an, False, f"unknown analysis {an!r}")
+    except (KeyError, ValueError, TypeError, IndexError, np.linalg.LinAlgError) as exc:
+        return Recheck(cid, an, False, f"cannot re-check: {type(exc).__name__}: {exc}")
+    return Recheck(cid, an, bool(ok), detail)
+
+
+def _plant(meta: dict[str, Any]) -> Any:
+    from dataclasses import fields
+
+    from twr.params import PlantParams
+
+    names = {f.name for f in fields(PlantParams)}
+    return PlantParams(**{k: v for k, v in meta["plant"].items() if k in names})
+
+
+def _family_matches(saved: Any, rebuilt: Any) -> bool:
+    for key, arr in saved.arrays().items():
+        ref = rebuilt.arrays()[key]
+        if arr.shape != ref.shape or not np.allclose(arr, ref, rtol=FAMILY_RTOL, atol=FAMILY_RTOL * max(np.abs(ref).max(), 1.0)):
+            return False
+    return True
 
 
 def verify_bundle(bundle_dir: Any) -> list[Recheck]:
-    """Re-check every certificate that ``certificates.json`` claims as verified, from the files alone."""
+    """Re-check every record that ``certificates.json`` claims as verified, from the files alone.
+
+    Each controller's saved closed-loop family must be the one rebuilt from the
+    saved plant parameters and the saved gain; every certificate is then
+    re-checked on it, and every Hurwitz interval on a grid of its interior.
+    Records of an unknown analysis that claim to be verified fail.
+    """
     import json
     from pathlib import Path
 
-    from twr.robust.uncertainty import TractionFamily
+    from twr.robust.uncertainty import TractionFamily, closed_loop_family
 
-    root = Path(bundle_dir)
+    root = Path(bundle_dir).resolve()  # one version, even if a run publishes another meanwhile
     doc = json.loads((root / CERTIFICATES_JSON).read_text())
     arrays = _load_npz(root / CERTIFICATES_NPZ)
-    families: dict[str, TractionFamily] = {}
+    plant = _plant(doc["metadata"])
+    families: dict[str, TractionFamily | None] = {}
     out: list[Recheck] = []
     for rec in doc["records"]:
-        if rec.get("analysis") not in CERTIFICATE_ANALYSES or not rec.get("verified"):
+        an = rec.get("analysis")
+        if not rec.get("verified") or an in ("circle", "simulated_max_tilt"):
             continue
         if "id" not in rec:
-            out.append(
-                Recheck("?", rec["analysis"], False, f"a {rec['analysis']} record of {rec.get('controller')} has no id")
-            )
+            out.append(Recheck("?", str(an), False, f"a {an} record of {rec.get('controller')} has no id"))
+            continue
+        if an not in CERTIFICATE_ANALYSES + OTHER_ANALYSES:
+            out.append(Recheck(rec["id"], str(an), False, f"unknown analysis {an!r} claims to be verified"))
             continue
         name = rec["controller"]
         if name not in families:
-            families[name] = TractionFamily.from_arrays(name, arrays[f"family.{name}"])
-        if rec["id"] not in arrays:
-            out.append(Recheck(rec["id"], rec["analysis"], False, "its matrices are missing from the bundle"))
+            saved = TractionFamily.from_arrays(name, arrays[f"family.{name}"])
+            rebuilt = closed_loop_family(plant, saved.G, name)
+            families[name] = saved if _family_matches(saved, rebuilt) else None
+        fam = families[name]
+        if fam is None:
+            out.append(Recheck(rec["id"], an, False, "the saved family is not the closed loop of the saved plant and gain"))
             continue
-        out.append(recheck_record(rec, arrays[rec["id"]], families[name]))
+        if an in CERTIFICATE_ANALYSES and rec["id"] not in arrays:
+            out.append(Recheck(rec["id"], an, False, "its matrices are missing from the bundle"))
+            continue
+        out.append(recheck_record(rec, arrays.get(rec["id"], {}), fam))
     return out
 
 
