@@ -27,7 +27,7 @@ RENDERERS: dict[str, str] = {
 
 
 PREFIXES: dict[str, str] = {"study_": "reproduce_paper", "robust_study_": "robust_study"}
-"""Bundles of other studies rendered by a registered report: ``study_NAME`` (a custom study file), ``robust_study_X``."""
+"""Bundles rendered by a registered report: ``study_NAME`` (a custom study file), ``robust_study_X``."""
 
 
 def renderer_for(name: str) -> str:

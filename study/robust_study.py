@@ -431,7 +431,9 @@ def run(interpretation: str = "geared", quick: bool = False, out_dir: Path = DEF
         write_json(bundle / "session.json", session)
         failed = [r for r in verify_bundle(bundle) if not r.ok]  # from the files just written, before publishing
         if failed:
-            raise RuntimeError("saved certificates do not re-verify: " + "; ".join(f"{r.id}: {r.detail}" for r in failed))
+            raise RuntimeError(
+                "saved certificates do not re-verify: " + "; ".join(f"{r.id}: {r.detail}" for r in failed)
+            )
         render_pdf(name, bundle)
     log.info(
         "wrote %s and %s (%.1f s)",

@@ -219,7 +219,9 @@ def _plant(meta: dict[str, Any]) -> Any:
 def _family_matches(saved: Any, rebuilt: Any) -> bool:
     for key, arr in saved.arrays().items():
         ref = rebuilt.arrays()[key]
-        if arr.shape != ref.shape or not np.allclose(arr, ref, rtol=FAMILY_RTOL, atol=FAMILY_RTOL * max(np.abs(ref).max(), 1.0)):
+        if arr.shape != ref.shape or not np.allclose(
+            arr, ref, rtol=FAMILY_RTOL, atol=FAMILY_RTOL * max(np.abs(ref).max(), 1.0)
+        ):
             return False
     return True
 
@@ -260,7 +262,9 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
             families[name] = saved if _family_matches(saved, rebuilt) else None
         fam = families[name]
         if fam is None:
-            out.append(Recheck(rec["id"], an, False, "the saved family is not the closed loop of the saved plant and gain"))
+            out.append(
+                Recheck(rec["id"], an, False, "the saved family is not the closed loop of the saved plant and gain")
+            )
             continue
         if an in CERTIFICATE_ANALYSES and rec["id"] not in arrays:
             out.append(Recheck(rec["id"], an, False, "its matrices are missing from the bundle"))
