@@ -16,7 +16,7 @@ results are returned as plain data (dicts, lists, NumPy arrays) for
 - **Sec. 5.2, Fig. 12**: the augmented controller, not retuned, on the
   no-slip surface, and on a finite-traction ("tire slip") contact.
 
-``python -m study.section5 [--quick]`` writes ``reports/out/section5/``
+``python -m study.section5 [--quick]`` publishes the bundle ``reports/out/section5/``
 (``section5.json`` with the seeds, parameters, designs and metrics;
 ``series.npz`` with the time series of the figure runs; ``session.json`` with
 the provenance and the wall time, which the results do not contain).  ``--quick`` shortens
@@ -433,26 +433,32 @@ def ten_minute_run(compile: bool = True) -> Callable[[], SimResult]:
     return lambda: simulate(p_true, rig, ctrl, z0, cfg, sensor=SENSOR, seed=BASE_SEED)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """CLI: ``python -m study.section5 [--quick] [--out DIR]``."""
+def main(argv: list[str] | None = None) -> int:
+    """CLI: ``python -m study.section5 [--quick] [--out DIR]``: publishes the bundle ``DIR/section5/``."""
+    from study.io import OutputError, publishing, write_json
+    from study.provenance import provenance
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="60 s runs and 2 seeds (CI)")
-    ap.add_argument("--out", default="reports/out/section5", help="output directory")
+    ap.add_argument("--out", default="reports/out", help="output directory (the bundle is DIR/section5/)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     start = time.perf_counter()
-    res = run_section5(quick=args.quick, out_dir=args.out)
-    # provenance and wall time: the session's record, not a result (section5.json is the same for the same study)
-    from study.io import write_json
-    from study.provenance import provenance
-
-    write_json(Path(args.out) / "session.json", {"provenance": provenance(), "wall_s": time.perf_counter() - start})
+    try:
+        with publishing(args.out, "section5") as bundle:  # locked before computing, published in one step
+            res = run_section5(quick=args.quick, out_dir=bundle)
+            # provenance and wall time: the session's record, not a result (section5.json is the same for the same study)
+            write_json(bundle / "session.json", {"provenance": provenance(), "wall_s": time.perf_counter() - start})
+    except OutputError as exc:
+        log.error("%s", exc)
+        return 1
     for key, m in res["runs"].items():
         outcome = f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else (
             f"balanced {m['duration_s']:.0f} s, final tilt {m['final_tilt_deg']:.2f} deg, "
             f"RW {m['final_rw_speed_rad_s']:.1f} rad/s")
         log.info("%-45s %s", key, outcome)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -376,3 +376,32 @@ def test_a_run_that_starts_fallen_calls_no_controller(geared, wrap):
     np.testing.assert_array_equal(res.u, 0.0)
     if wrap:
         assert ctrl.calls == 0
+
+
+def test_number_of_control_steps_is_bounded():
+    from twr.simulate import MAX_STEPS
+
+    with pytest.raises(ValueError, match="at least 1"):
+        SimConfig(duration_s=1e-5)  # zero periods at 1 kHz
+    with pytest.raises(ValueError, match="MAX_STEPS"):
+        SimConfig(duration_s=MAX_STEPS / 1000.0 + 1.0)
+    assert SimConfig(duration_s=600.0).n_steps == 600_000
+
+
+def test_a_controller_exception_names_the_controller():
+    from twr.interpretation import resolve
+    from twr.state import initial_state
+    from twr.surfaces import get_surface
+
+    class Broken:
+        name = "broken"
+
+        def reset(self):
+            pass
+
+        def __call__(self, t, y):
+            raise ZeroDivisionError("oops")
+
+    with pytest.raises(ZeroDivisionError) as info:
+        simulate(resolve("geared"), get_surface("ice"), Broken(), initial_state(5.0), SimConfig(duration_s=0.1))
+    assert any("broken" in note for note in getattr(info.value, "__notes__", []))

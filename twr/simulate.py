@@ -57,11 +57,15 @@ from twr.rig.voltage_motor import VoltageLimitedDrive, limited_currents, limited
 from twr.state import N_STATES, STATE_NAMES, THETA
 from twr.surfaces import Surface
 
-__all__ = ["SimConfig", "SimResult", "simulate", "plant_step", "closed_loop_step", "open_loop", "ControllerError"]
+__all__ = ["SimConfig", "SimResult", "simulate", "plant_step", "closed_loop_step", "open_loop", "ControllerError",
+           "MAX_STEPS"]
 
 IntegratorName = Literal["rk4", "cvodes"]
 
 _CHUNK = 500  # control periods per compiled closed-loop call
+
+MAX_STEPS = 10_000_000
+"""Most control periods in one run (about 2.8 h at 1 kHz, 55 h at 50 Hz): a run's arrays stay within a few GB."""
 
 
 class ControllerError(ValueError):
@@ -113,6 +117,11 @@ class SimConfig:
             raise ValueError(f"SimConfig.substeps must be an integer >= 1, got {self.substeps!r}")
         if not (0 < self.fall_angle_deg < 90):
             raise ValueError(f"SimConfig.fall_angle_deg must be in (0, 90), got {self.fall_angle_deg!r}")
+        if not 1 <= self.n_steps <= MAX_STEPS:
+            raise ValueError(
+                f"SimConfig: {self.duration_s:g} s at {self.control_rate_hz:g} Hz is {self.n_steps} control periods; "
+                f"a run needs at least 1 and at most {MAX_STEPS:,} (MAX_STEPS)"
+            )
 
     @property
     def dt(self) -> float:
@@ -461,7 +470,12 @@ def _run_python(p: PlantParams, surface: Surface, cfg: SimConfig, controller: Co
         if abs(z[THETA]) > fall:
             break
         t = k * cfg.dt
-        u = _check_output(controller, controller(t, y.copy()), t)
+        try:
+            out = controller(t, y.copy())
+        except Exception as exc:
+            exc.add_note(f"raised by controller {controller.name!r} at t = {t:.4f} s")
+            raise
+        u = _check_output(controller, out, t)
         if info_fn is not None:
             rec = info_fn()
             if not isinstance(rec, Mapping):
@@ -586,7 +600,8 @@ def simulate(
     forces = period_forces(pushes, n, cfg.dt) if pushes else None
 
     controller.reset()
-    fast = isinstance(controller, (LinearStateFeedback, LinearController)) and cfg.integrator == "rk4"
+    # exactly these classes: a subclass may override __call__ or add info(), so it runs as written
+    fast = type(controller) in (LinearStateFeedback, LinearController) and cfg.integrator == "rk4"
     run = _run_compiled if fast else _run_python
     trace = run(p, surface, cfg, controller, z0, delays, errors, forces, drive)  # type: ignore[arg-type]
 

@@ -51,6 +51,8 @@ __all__ = ["SEC5_CHANNELS", "SensorModel", "IDEAL", "measure"]
 
 SEC5_CHANNELS: tuple[int, ...] = (THETA, THETA_DOT, OMEGA, PHI_DOT)
 """State indices of the channels of a 4-tuple ``delay_steps``: IMU tilt and tilt rate, RW and wheel encoders."""
+MAX_DELAY_STEPS = 1000
+"""Longest delay line (control periods; 20 s at 50 Hz): the compiled loop carries it in its state."""
 
 
 @dataclass(frozen=True)
@@ -101,9 +103,9 @@ class SensorModel:
         except TypeError:
             d = ()
         if len(d) not in (len(SEC5_CHANNELS), N_STATES) or not all(
-                isinstance(k, int) and not isinstance(k, bool) and k >= 0 for k in d):
-            raise ValueError(f"SensorModel.delay_steps must be {len(SEC5_CHANNELS)} integers >= 0 (theta, theta_dot, "
-                             f"omega, phi_dot) or {N_STATES} (state order), got {self.delay_steps!r}")
+                isinstance(k, int) and not isinstance(k, bool) and 0 <= k <= MAX_DELAY_STEPS for k in d):
+            raise ValueError(f"SensorModel.delay_steps must be {len(SEC5_CHANNELS)} integers in [0, {MAX_DELAY_STEPS}] "
+                             f"(theta, theta_dot, omega, phi_dot) or {N_STATES} (state order), got {self.delay_steps!r}")
         object.__setattr__(self, "delay_steps", d)
 
     @property
