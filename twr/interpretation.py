@@ -8,6 +8,18 @@ frictionless one more than ``a g sin(10 deg)`` = 14.6 N m, and the RW is said to
 30 N m = 8 x 3.75 N m.  An :class:`Interpretation` makes every such choice
 explicit; :func:`resolve` turns it and :class:`~twr.params.RobotParams` into the
 :class:`~twr.params.PlantParams` that the models use.
+
+The readings:
+
+- ``literal``: Table 1 as printed, one drive actuator (7.5 N m, 3.75 N m).
+- ``geared``: the drive constant already at the wheel (two motors, 15 N m), the
+  RW constant times 8 (30 N m): the two rows read by two conventions.
+- ``geared_lossless``: ``geared`` without gear friction (a sensitivity case).
+- ``motor_side``: one convention for both rows: each K_t is the motor's own
+  constant, times the gear ratio (24 for the drive, Sec. 5.1; 8 for the RW,
+  from Sec. 4.1's 30 N m), K_f at the output for both, two drive motors (one
+  per wheel of the Segway p133 base): 360 N m and 30 N m peak.  It differs from
+  ``geared`` in the drive gear ratio only.
 """
 
 from __future__ import annotations
@@ -16,7 +28,24 @@ from dataclasses import dataclass, field
 
 from twr.params import TABLE_1, FrictionSpeed, ParameterError, PlantParams, RobotParams
 
-__all__ = ["Interpretation", "LITERAL", "GEARED", "GEARED_LOSSLESS", "INTERPRETATIONS", "get_interpretation", "resolve"]
+__all__ = [
+    "Interpretation",
+    "LITERAL",
+    "GEARED",
+    "GEARED_LOSSLESS",
+    "MOTOR_SIDE",
+    "DRIVE_GEAR_RATIO",
+    "RW_GEAR_RATIO",
+    "INTERPRETATIONS",
+    "get_interpretation",
+    "resolve",
+]
+
+DRIVE_GEAR_RATIO = 24.0
+"""Sec. 5.1: "The high gear ratio of 24 in the drive wheels"."""
+
+RW_GEAR_RATIO = 8.0
+"""The RW ratio that gives Sec. 4.1's "additional 30 N m": 30 N m / (0.75 N m/A x 5 A)."""
 
 
 @dataclass(frozen=True)
@@ -106,7 +135,7 @@ LITERAL = Interpretation(
 GEARED = Interpretation(
     name="geared",
     drive_gear_ratio=1.0,
-    rw_gear_ratio=8.0,
+    rw_gear_ratio=RW_GEAR_RATIO,
     n_drive_motors=2,
     friction_speed="relative",
     wheel_values_per_wheel=False,
@@ -140,7 +169,41 @@ GEARED_LOSSLESS = Interpretation(
     ),
 )
 
-INTERPRETATIONS: dict[str, Interpretation] = {i.name: i for i in (LITERAL, GEARED, GEARED_LOSSLESS)}
+MOTOR_SIDE = Interpretation(
+    name="motor_side",
+    drive_gear_ratio=DRIVE_GEAR_RATIO,
+    rw_gear_ratio=RW_GEAR_RATIO,
+    n_drive_motors=2,
+    friction_speed="relative",
+    wheel_values_per_wheel=False,
+    rationale={
+        "drive_gear_ratio": (
+            "One convention for both actuator rows of Table 1: K_t is the motor's own constant, multiplied by the "
+            "gear ratio to give the torque at the output. The drive ratio is the 24 of Sec. 5.1: 1.5 x 24 = "
+            "36 N m/A per wheel. (Sec. 5.1 also blames this ratio for the drive's back-EMF limit on the rig, which "
+            "this reading's large output constant makes plausible.)"
+        ),
+        "rw_gear_ratio": (
+            "8, the only ratio that gives Sec. 4.1's 'additional 30 N m' (8 x 0.75 N m/A x 5 A), read by the same "
+            "convention as the drive row (the paper states no RW ratio; 30 N m calibrates it)."
+        ),
+        "n_drive_motors": (
+            "Two drive motors, one per wheel: the chassis and drive wheels are a Segway p133 HT's (Sec. 5), which "
+            "has one motor per wheel. Table 1 has one K_t,M row because the two motors are identical: the row, like "
+            "the single RW row, gives one motor's constants (and its +-5 A demand), so the planar model's drive is "
+            "2 x 36 N m/A x 5 A = 360 N m peak at the wheels. The gear friction is read per gear train in the same "
+            "way (2 x 1.4 = 2.8 N m s/rad), as 'geared' reads it."
+        ),
+        "friction_speed": "Gear friction acts on the rotor speed relative to the body, where the gears turn.",
+        "wheel_values_per_wheel": "m_W, I_W are for the 'wheel section' (both wheels), as in Eq. 5.",
+        "gear_friction_scale": (
+            "1: Table 1's K_f as printed, at the output (Eq. 3 multiplies it by the wheel or RW speed), for both "
+            "actuators, as 'geared' takes it for the RW."
+        ),
+    },
+)
+
+INTERPRETATIONS: dict[str, Interpretation] = {i.name: i for i in (LITERAL, GEARED, GEARED_LOSSLESS, MOTOR_SIDE)}
 
 
 def get_interpretation(name: str) -> Interpretation:
