@@ -1,0 +1,382 @@
+r"""The recoverability frontier: the largest tilt from which any input, and each controller, recovers.
+
+Over a grid of drive actuators (peak drive torque at the wheels x gear-friction
+scale), on ice and frictionless ground, for the drive alone and drive + RW:
+
+- ``any_input``: the largest initial tilt (from rest) from which some
+  admissible input (current limits, gear friction, the project's nonlinear
+  model) reaches an upright equilibrium: the optimum of the optimal control
+  problem of :mod:`study.frontier_ocp` (``method = "ocp_max_tilt"``);
+- ``linear_bound``: the same question for the model linearised upright, in
+  closed form (:func:`linear_bound_deg`);
+- ``constant_max_current``: the largest tilt from which the maximal currents,
+  held from rest, bring the tilt to zero before a fall (:func:`constant_current_deg`);
+- each paper controller (``baseline``, ``low_friction``: drive; ``reaction_wheel``:
+  drive + RW): :func:`study.recovery.largest_recovered_tilt`, the shared
+  bisection (not fallen, within 1 deg of upright after 10 s at 1 kHz).
+
+**The grid plant.**  Everything but the drive is the main reading's plant (RW
+30 N m and 0.7 N m s/rad for ``geared`` and ``motor_side``; friction on the
+relative speed); the drive has ``k_drive = T_peak / i_max`` and gear friction
+``b_drive = scale x 2.8 N m s/rad`` (two drive trains of Table 1's
+``K_f,M = 1.4``).  The controllers on a grid plant are the LQRs of
+:mod:`twr.lqr` designed for that plant with the main reading's tuned weights
+(the weights are in the controllers' own coordinates; the gains follow the plant).
+
+**Why the bounds differ from the frontier** (each is exact for something else):
+
+- The linear bound is exact for the linearised model (see
+  :func:`linear_bound_deg`); the nonlinear frontier differs by ``sin theta``
+  against ``theta`` (gravity's torque grows more slowly than linearly, so the
+  nonlinear frontier can be larger), the tilt-dependent inertia, and on ice by
+  the saturation of traction at ``mu_peak ~ 0.043`` (the linear model's traction
+  grows without bound with slip, so there the linear bound is optimistic).
+- Constant maximum current only asks that the tilt reach zero, not that the
+  robot stop there; for the linear model it gives the linear bound exactly
+  (the unstable mode changes sign), for the nonlinear one it is a close upper
+  estimate of the frontier (stopping costs little because the braking torque,
+  ``k i + b w``, exceeds the accelerating one once the wheel spins).
+- A controller uses less than every admissible input, so it can only be lower;
+  ``tests/test_frontier.py`` checks that on the quick grid.
+
+:func:`compute_frontier` returns one record per point; the paper helper's
+session writes them to ``reports/out/reproduce_paper/frontier.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from study.frontier_ocp import (
+    FALL_DEG,
+    TILT_CAP_DEG,
+    Actuators,
+    OCPSettings,
+    bisect_frontier,
+    frontier_ocp,
+    interval_functions,
+    model_vector,
+    solve_frontier,
+)
+from study.recovery import largest_recovered_tilt
+from twr.interpretation import INTERPRETATIONS, get_interpretation, resolve
+from twr.linearize import linearize
+from twr.lqr import design, tuned_weights
+from twr.params import TABLE_1, PlantParams
+from twr.simulate import SimConfig
+from twr.surfaces import get_surface
+
+__all__ = [
+    "PEAK_DRIVE_TORQUES_NM",
+    "GEAR_FRICTION_SCALES",
+    "QUICK_PEAK_DRIVE_TORQUES_NM",
+    "QUICK_GEAR_FRICTION_SCALES",
+    "FRONTIER_SURFACES",
+    "DRIVE_GEAR_FRICTION_AT_SCALE_1",
+    "CONTROLLER_ACTUATORS",
+    "RECORD_KEYS",
+    "grid_plant",
+    "linear_bound_deg",
+    "constant_current_deg",
+    "controller_recovered_tilt",
+    "named_reading_points",
+    "compute_frontier",
+]
+
+PEAK_DRIVE_TORQUES_NM: tuple[float, ...] = (7.5, 15.0, 30.0, 45.0, 60.0, 90.0, 180.0)
+GEAR_FRICTION_SCALES: tuple[float, ...] = (0.0, 0.01, 0.03, 0.1, 0.3, 1.0)
+QUICK_PEAK_DRIVE_TORQUES_NM: tuple[float, ...] = (15.0, 60.0, 180.0)
+QUICK_GEAR_FRICTION_SCALES: tuple[float, ...] = (0.0, 1.0)
+FRONTIER_SURFACES: tuple[str, ...] = ("ice", "frictionless")
+ACTUATOR_SETS: tuple[Actuators, ...] = ("drive", "drive+rw")
+DRIVE_GEAR_FRICTION_AT_SCALE_1 = 2.0 * TABLE_1.K_fM
+"""N m s/rad at the wheels: two drive trains of Table 1's ``K_f,M`` (scale 1)."""
+
+CONTROLLER_ACTUATORS: dict[str, Actuators] = {"baseline": "drive", "low_friction": "drive", "reaction_wheel": "drive+rw"}
+
+RECORD_KEYS: tuple[str, ...] = (
+    "peak_drive_torque_Nm", "gear_friction_scale", "drive_gear_friction_Nms", "surface", "actuators",
+    "controller", "max_recovered_tilt_deg", "method", "configuration", "at_cap",
+)
+"""Keys of every record of :func:`compute_frontier` (``configuration``: the named reading, or None on the grid;
+``at_cap``: the value is the search cap of 44 deg, so the true limit is at least that)."""
+
+SIM = SimConfig()  # the study's runs: 10 s at 1 kHz, RK4, fall at 45 deg
+_DIGITS = 3  # tilts are rounded to 1e-3 deg so that result files are byte-identical across machines
+
+
+def grid_plant(main: PlantParams, peak_drive_torque_Nm: float, gear_friction_scale: float) -> PlantParams:
+    """The main reading's plant with the grid point's drive (see the module docstring)."""
+    if not (math.isfinite(peak_drive_torque_Nm) and peak_drive_torque_Nm > 0):
+        raise ValueError(f"peak_drive_torque_Nm must be > 0, got {peak_drive_torque_Nm!r}")
+    if not (math.isfinite(gear_friction_scale) and gear_friction_scale >= 0):
+        raise ValueError(f"gear_friction_scale must be >= 0, got {gear_friction_scale!r}")
+    return dataclasses.replace(main, k_drive=peak_drive_torque_Nm / main.i_max_drive,
+                               b_drive=gear_friction_scale * DRIVE_GEAR_FRICTION_AT_SCALE_1)
+
+
+def _reduced_linear_model(p: PlantParams, surface: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, B)`` upright on ``(theta, x_dot, theta_dot, phi_dot, omega)`` (``x``, ``phi`` do not enter)."""
+    lin = linearize(p, get_surface(surface))
+    idx = [1, 3, 4, 5, 6]
+    return lin.A[np.ix_(idx, idx)], lin.B[idx]
+
+
+def linear_bound_deg(p: PlantParams, surface: str, actuators: Actuators) -> float:
+    r"""The exact frontier of the model linearised upright (deg; may exceed the nonlinear range).
+
+    Derivation.  Linearised, ``r_dot = A r + B u`` has one unstable eigenvalue
+    ``lambda`` (the body falling); let ``l`` be its left eigenvector
+    (``l A = lambda l``).  The mode ``m = l r`` obeys ``m_dot = lambda m + l B u``,
+    so ``m(t) e^{-lambda t} = m_0 + int_0^t e^{-lambda s} l B u(s) ds``.  The
+    trajectory stays bounded (and so can reach upright) only if the integral
+    reaches ``-m_0``; with ``|u_j| <= i_j`` it is at most
+    ``sum_j |l B_j| i_j / lambda`` in size, attained by constant maximal currents.
+    From rest at ``theta_0``, ``m_0 = l_theta theta_0``, so::
+
+        theta_max = sum_j |l B_j| i_j / (lambda |l_theta|).
+
+    The other modes are stable or marginal (momentum, a lossless wheel's speed),
+    so the condition is also sufficient (null controllability with bounded
+    inputs).  ``l`` carries everything the linear model knows: the wheel's
+    spin-up through gear friction, the friction's coupling to the body rate and,
+    on ice, the traction slope.  For the frictionless body with one actuator of
+    torque constant ``k``, gear friction ``b`` and rotor inertia ``I``, neglecting
+    the body rate in the friction speed, it reduces to the time-weighted
+    capacity of :func:`study.budget.budget`: ``theta_max = k i I / ((b + lambda I) J lambda)``.
+    """
+    A, B = _reduced_linear_model(p, surface)
+    ev, left = np.linalg.eig(A.T)
+    k = int(np.argmax(ev.real))
+    lam = float(ev[k].real)
+    if lam <= 0:
+        return math.inf
+    ell = np.real(left[:, k])
+    lim = np.array([p.i_max_drive, p.i_max_rw])
+    n = 2 if actuators == "drive+rw" else 1
+    push = float(np.sum(np.abs(ell @ B[:, :n]) * lim[:n]))
+    return math.degrees(push / (lam * abs(ell[0])))
+
+
+@lru_cache(maxsize=16)
+def _rollout(surface: str, actuators: Actuators, friction_speed: str, step_s: float = 0.005,
+             duration_s: float = 2.0) -> ca.Function:
+    """``theta`` at every step of the plant under constant currents: ``(r0, u, model) -> (1, n)``."""
+    step, _, _ = interval_functions(surface, 2 if actuators == "drive+rw" else 1, friction_speed, step_s, 1)
+    acc = step.mapaccum("cc_roll", int(round(duration_s / step_s)))
+    r0, u, m = ca.MX.sym("r0", 5), ca.MX.sym("u", step.size1_in(1)), ca.MX.sym("m", step.size1_in(2))
+    return ca.Function("cc_tilt", [r0, u, m], [acc(r0, u, m)[0, :]])
+
+
+def constant_current_deg(p: PlantParams, surface: str, actuators: Actuators, *, tol_deg: float = 0.01) -> float:
+    """Largest tilt (deg, up to the cap) from which the maximal currents held from rest bring the tilt to zero.
+
+    RK4 with 5 ms steps over 2 s; "reaches zero" means ``theta <= 0`` at a step
+    before ``|theta|`` exceeds 45 deg.  Bisection on the tilt (the outcome is
+    monotone in it: a larger tilt only adds gravity torque).
+    """
+    roll = _rollout(surface, actuators, p.friction_speed)
+    m = model_vector(p)
+    u = np.array([p.i_max_drive, p.i_max_rw])[: 2 if actuators == "drive+rw" else 1]
+    fall = math.radians(FALL_DEG)
+
+    def reaches(th_deg: float) -> bool:
+        r0 = np.array([math.radians(th_deg), 0, 0, 0, 0])
+        th = np.asarray(roll(r0, u, m)).ravel()
+        down = np.flatnonzero(th <= 0.0)
+        if down.size == 0:
+            return False
+        return bool(np.all(np.abs(th[: down[0]]) < fall))
+
+    if reaches(TILT_CAP_DEG):
+        return TILT_CAP_DEG
+    lo, hi = 0.0, TILT_CAP_DEG
+    while hi - lo > tol_deg:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if reaches(mid) else (lo, mid)
+    return lo
+
+
+def controller_recovered_tilt(p: PlantParams, surface: str, controller: str, weights_from: str,
+                              max_deg: float = TILT_CAP_DEG) -> float | None:
+    """:func:`study.recovery.largest_recovered_tilt` of an LQR designed for ``p`` with stored weights (None: no design)."""
+    try:
+        ctrl = design(controller, p, tuned_weights(weights_from, controller)).feedback()
+    except (ValueError, np.linalg.LinAlgError, ArithmeticError) as exc:  # no stabilising Riccati solution
+        del exc
+        return None
+    return largest_recovered_tilt(p, get_surface(surface), ctrl, SIM, max_deg=max_deg)
+
+
+def named_reading_points(main_configuration: str = "motor_side",
+                         configurations: Iterable[str] | None = None) -> list[dict[str, Any]]:
+    """Where each named reading sits on the map: its peak drive torque and gear-friction scale.
+
+    ``differs_from_grid_plant`` lists the plant fields, other than the drive's
+    torque constant and gear friction, in which the reading differs from the
+    grid plant (the main reading with the grid point's drive), e.g. the
+    ``literal`` reading's RW and friction speed; ``on_grid`` is whether the
+    point lies inside the grid's range.
+    """
+    main = resolve(main_configuration)
+    out = []
+    for name in configurations if configurations is not None else sorted(INTERPRETATIONS):
+        p = resolve(get_interpretation(name))
+        scale = p.b_drive / DRIVE_GEAR_FRICTION_AT_SCALE_1
+        differs = [f.name for f in dataclasses.fields(PlantParams)
+                   if f.name not in ("k_drive", "b_drive") and getattr(p, f.name) != getattr(main, f.name)]
+        out.append({
+            "configuration": name, "peak_drive_torque_Nm": p.max_drive_torque, "gear_friction_scale": scale,
+            "drive_gear_friction_Nms": p.b_drive, "rw_peak_torque_Nm": p.max_rw_torque,
+            "friction_speed": p.friction_speed, "differs_from_grid_plant": differs,
+            "on_grid": bool(min(PEAK_DRIVE_TORQUES_NM) <= p.max_drive_torque <= max(PEAK_DRIVE_TORQUES_NM)
+                            and min(GEAR_FRICTION_SCALES) <= scale <= max(GEAR_FRICTION_SCALES)),
+        })
+    return out
+
+
+# ---------------------------------------------------------------------------- tasks (one per map_fn item)
+Task = tuple[str, ...]
+
+
+def _record(p: PlantParams, surface: str, actuators: str, controller: str, value: float | None, method: str,
+            configuration: str | None) -> dict[str, Any]:
+    tilt = None if value is None else round(float(value), _DIGITS)
+    return {
+        "peak_drive_torque_Nm": round(p.max_drive_torque, 9),
+        "gear_friction_scale": round(p.b_drive / DRIVE_GEAR_FRICTION_AT_SCALE_1, 9),
+        "drive_gear_friction_Nms": round(p.b_drive, 9),
+        "surface": surface, "actuators": actuators, "controller": controller,
+        "max_recovered_tilt_deg": tilt, "method": method, "configuration": configuration,
+        "at_cap": bool(tilt is not None and tilt >= TILT_CAP_DEG - 1e-6),
+    }
+
+
+OCP_METHOD = "ocp_max_tilt"
+OCP_BISECTION_METHOD = "ocp_bisection"
+LINEAR_METHOD = "linear_unstable_mode_impulse"
+CONSTANT_METHOD = "constant_max_current_rk4"
+CONTROLLER_METHOD = "recovery_bisection_sim"
+
+
+def _plants(task: dict[str, Any]) -> list[tuple[PlantParams, str | None]]:
+    if task["configuration"] is not None:
+        return [(resolve(task["configuration"]), task["configuration"])]
+    main = resolve(task["main"])
+    return [(grid_plant(main, T, task["scale"]), None) for T in task["torques"]]
+
+
+def _run_task(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row of the grid (increasing torque, warm-started) or one named reading, on one surface.
+
+    For each plant: the any-input frontier and both bounds for each actuator set,
+    then each controller's largest recovered tilt, searched up to the frontier of
+    its actuators plus :data:`CONTROLLER_BRACKET_DEG` (so a controller above the
+    frontier would be found, and the search is shorter).  Pure and deterministic.
+    """
+    surface = task["surface"]
+    out: list[dict[str, Any]] = []
+    plants = _plants(task)
+    # the grid's problems are compiled (many solves); a named reading with another friction speed is solved in the VM
+    native = task["configuration"] is None or plants[0][0].friction_speed == resolve(task["main"]).friction_speed
+    frontier: dict[tuple[int, str], float] = {}
+    for actuators in ACTUATOR_SETS:
+        ocp = frontier_ocp(surface, actuators, plants[0][0].friction_speed, OCPSettings(), native)
+        w = None
+        for i, (p, conf) in enumerate(plants):
+            sol = solve_frontier(ocp, p, w)
+            if sol.success:
+                w = sol.w
+                frontier[i, actuators] = sol.max_tilt_deg
+            out.append(_record(p, surface, actuators, "any_input", sol.max_tilt_deg if sol.success else None,
+                               OCP_METHOD, conf))
+            if task["bisect"]:
+                out.append(_record(p, surface, actuators, "any_input", bisect_frontier(ocp, p, tol_deg=0.05),
+                                   OCP_BISECTION_METHOD, conf))
+            out.append(_record(p, surface, actuators, "linear_bound", linear_bound_deg(p, surface, actuators),
+                               LINEAR_METHOD, conf))
+            out.append(_record(p, surface, actuators, "constant_max_current",
+                               constant_current_deg(p, surface, actuators), CONSTANT_METHOD, conf))
+    weights_from = task["configuration"] or task["main"]
+    for name in task["controllers"]:
+        act = CONTROLLER_ACTUATORS[name]
+        for i, (p, conf) in enumerate(plants):
+            top = min(TILT_CAP_DEG, frontier.get((i, act), TILT_CAP_DEG) + CONTROLLER_BRACKET_DEG)
+            out.append(_record(p, surface, act, name, controller_recovered_tilt(p, surface, name, weights_from, top),
+                               CONTROLLER_METHOD, conf))
+    return out
+
+
+CONTROLLER_BRACKET_DEG = 1.0
+"""A controller's search goes up to the any-input frontier plus this (deg)."""
+
+
+def _tasks(quick: bool, main_configuration: str, named: Sequence[str], controllers: Sequence[str],
+           bisect_scales: Sequence[float]) -> list[dict[str, Any]]:
+    torques = QUICK_PEAK_DRIVE_TORQUES_NM if quick else PEAK_DRIVE_TORQUES_NM
+    scales = QUICK_GEAR_FRICTION_SCALES if quick else GEAR_FRICTION_SCALES
+    tasks: list[dict[str, Any]] = []
+    for surface in FRONTIER_SURFACES:
+        for scale in scales:
+            tasks.append({"surface": surface, "scale": scale, "torques": torques, "main": main_configuration,
+                          "configuration": None, "bisect": scale in bisect_scales,
+                          # --quick: the controllers at the named readings only (the grid's searches dominate)
+                          "controllers": () if quick else tuple(controllers)})
+        for conf in named:
+            tasks.append({"surface": surface, "scale": None, "torques": (), "main": main_configuration,
+                          "configuration": conf, "bisect": False, "controllers": tuple(controllers)})
+    tasks.sort(key=lambda t: (t["surface"] != "ice", t["configuration"] is not None))  # slowest first
+    return tasks
+
+
+def compute_frontier(quick: bool = False, map_fn: Callable[..., Iterable[Any]] | None = None, *,
+                     main_configuration: str = "motor_side", named: Sequence[str] | None = None,
+                     controllers: Sequence[str] = tuple(CONTROLLER_ACTUATORS)) -> list[dict[str, Any]]:
+    """Every frontier record of the grid and the named readings (see :data:`RECORD_KEYS`).
+
+    Parameters
+    ----------
+    quick
+        The coarse grid (peak torques 15, 60, 180 N m x friction scales 0, 1) instead of the full one.
+    map_fn
+        ``map``-like function that runs the independent tasks (e.g. a Dask
+        engine's map); the default is a two-process pool.  The result does not
+        depend on it: each task is deterministic and warm-starts only within itself.
+    main_configuration
+        The reading whose plant (RW, friction speed, body) and tuned weights the grid uses.
+    named
+        Named readings computed on their own plants (``configuration`` in the records);
+        default: all of :data:`twr.interpretation.INTERPRETATIONS`.
+    controllers
+        Controllers whose largest recovered tilt is computed.
+
+    Returns
+    -------
+    list of dict
+        Sorted by surface, actuators, controller, method, configuration, torque, friction scale.
+    """
+    get_interpretation(main_configuration)
+    named = sorted(INTERPRETATIONS) if named is None else list(named)
+    for name in named:
+        get_interpretation(name)
+    for c in controllers:
+        if c not in CONTROLLER_ACTUATORS:
+            raise KeyError(f"unknown controller {c!r}; known: {sorted(CONTROLLER_ACTUATORS)}")
+    tasks = _tasks(quick, main_configuration, named, controllers, bisect_scales=() if quick else (1.0,))
+    if map_fn is None:
+        with ProcessPoolExecutor(2) as pool:
+            results = list(pool.map(_run_task, tasks))
+    else:
+        results = list(map_fn(_run_task, tasks))
+    records = [r for rows in results for r in rows]
+    records.sort(key=lambda r: (r["surface"], r["actuators"], r["controller"], r["method"], r["configuration"] or "",
+                                r["peak_drive_torque_Nm"], r["gear_friction_scale"]))
+    return records
