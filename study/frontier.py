@@ -40,7 +40,22 @@ relative speed); the drive has ``k_drive = T_peak / i_max`` and gear friction
   ``tests/test_frontier.py`` checks that on the quick grid.
 
 :func:`compute_frontier` returns one record per point; the paper helper's
-session writes them to ``reports/out/reproduce_paper/frontier.json``.
+session writes them to ``reports/out/reproduce_paper/frontier.json``::
+
+    records = compute_frontier(quick=args.quick, main_configuration=main)   # list of dicts, RECORD_KEYS
+    marks = named_reading_points(main)        # where each named reading sits on the map
+    notes = disagreements(records)            # bounds that differ from the frontier by > 5 %, with the reason
+
+Record fields: ``peak_drive_torque_Nm``, ``gear_friction_scale``,
+``drive_gear_friction_Nms`` (``= scale x 2.8``), ``surface`` (``"ice"`` or
+``"frictionless"``), ``actuators`` (``"drive"`` or ``"drive+rw"``),
+``controller`` (``"any_input"``, ``"linear_bound"``, ``"constant_max_current"``
+or a controller name), ``max_recovered_tilt_deg`` (None: the computation
+failed), ``method`` (:data:`OCP_METHOD`, :data:`OCP_BISECTION_METHOD`,
+:data:`LINEAR_METHOD`, :data:`CONSTANT_METHOD`, :data:`CONTROLLER_METHOD`),
+``configuration`` (the named reading computed on its own plant, or None for a
+grid point) and ``at_cap``.  ``--quick`` computes the any-input frontier and the
+bounds on the coarse grid and the controllers at the named readings only.
 """
 
 from __future__ import annotations
@@ -88,6 +103,7 @@ __all__ = [
     "constant_current_deg",
     "controller_recovered_tilt",
     "named_reading_points",
+    "disagreements",
     "compute_frontier",
 ]
 
@@ -335,6 +351,48 @@ def _tasks(quick: bool, main_configuration: str, named: Sequence[str], controlle
                           "configuration": conf, "bisect": False, "controllers": tuple(controllers)})
     tasks.sort(key=lambda t: (t["surface"] != "ice", t["configuration"] is not None))  # slowest first
     return tasks
+
+
+def disagreements(records: Sequence[dict[str, Any]], rel_tol: float = 0.05) -> list[dict[str, Any]]:
+    """Where a bound or the bisection differs from the any-input frontier by more than ``rel_tol``, and why.
+
+    One entry per such point with both values and a reason chosen from what
+    differs between the two computations (see the module docstring): the search
+    cap, ice's saturating traction, the nonlinear gravity torque, the extra cost
+    of stopping, or (bisection) a local optimum of the maximisation.
+    """
+    key = ("surface", "actuators", "configuration", "peak_drive_torque_Nm", "gear_friction_scale")
+    frontier = {tuple(r[k] for k in key): r for r in records
+                if r["controller"] == "any_input" and r["method"] == OCP_METHOD}
+    out = []
+    for r in records:
+        if r["controller"] not in ("linear_bound", "constant_max_current") and r["method"] != OCP_BISECTION_METHOD:
+            continue
+        ref = frontier.get(tuple(r[k] for k in key))
+        if ref is None or ref["max_recovered_tilt_deg"] is None or r["max_recovered_tilt_deg"] is None:
+            continue
+        f, v = ref["max_recovered_tilt_deg"], r["max_recovered_tilt_deg"]
+        if abs(v - f) <= rel_tol * max(f, 1e-9):
+            continue
+        if r["method"] == OCP_BISECTION_METHOD:
+            why = ("the maximisation stopped at a local optimum below a feasible tilt" if v > f else
+                   "a feasibility solve failed to converge below the maximised tilt")
+        elif ref["at_cap"] and v > f:
+            why = "the frontier is at the 44 deg search cap; the bound has no cap"
+        elif r["controller"] == "linear_bound" and r["surface"] != "frictionless" and v > f:
+            why = ("the linear model's traction grows without bound with slip; Eq. 2's saturates "
+                   "(mu_peak 0.043 on ice), so the linear limit is optimistic")
+        elif r["controller"] == "linear_bound" and v < f:
+            why = "gravity's torque a g sin(theta) grows more slowly than the linear a g theta, so large tilts are easier"
+        elif r["controller"] == "linear_bound":
+            why = "the nonlinear model's tilt-dependent inertia and rate terms make large tilts harder than linearised"
+        elif v > f:
+            why = "constant current only has to bring the tilt to zero; stopping the robot there costs the difference"
+        else:
+            why = "a varying input does better than a constant one (e.g. the drive and the RW timed apart)"
+        out.append({**{k: r[k] for k in key}, "controller": r["controller"], "method": r["method"],
+                    "value_deg": v, "any_input_deg": f, "reason": why})
+    return out
 
 
 def compute_frontier(quick: bool = False, map_fn: Callable[..., Iterable[Any]] | None = None, *,
