@@ -47,7 +47,6 @@ Every plant number is a parameter of the NLP, so one problem per
 from __future__ import annotations
 
 import hashlib
-import inspect
 import logging
 import math
 import os
@@ -246,9 +245,7 @@ class FrontierOCP:
         self._tilt_rows = np.array([1 + 5 * k + TH for k in range(N)])
         self._u_rows = 1 + 5 * N + np.arange(nu * N)
         self._uT_rows = 1 + 5 * N + nu * N + np.arange(nu)
-        definition = repr((surface, actuators, friction_speed, settings, None if linear is None else
-                           (np.asarray(linear[0]).tolist(), np.asarray(linear[1]).tolist())))
-        self.solver = _solver(self.nlp, compile_native, definition)
+        self.solver = _solver(self.nlp, compile_native)
 
     def bounds(self, p: PlantParams, theta0_deg: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds: current limits, the fall threshold, and ``theta_0`` (fixed if given)."""
@@ -289,33 +286,26 @@ NATIVE_FLAGS: tuple[str, ...] = ("-O1",)
 """Compiler flags of the NLP's generated C (compiled once per machine, cached by source hash)."""
 
 
-def _problem_key(definition: str) -> str:
-    """Hash of what defines the generated NLP code: the problem's arguments and the model's source."""
-    import twr.dynamics
-    import twr.friction
-    import twr.motor
-    import twr.surfaces
-
-    sources = [inspect.getsource(m) for m in (twr.dynamics, twr.friction, twr.motor, twr.surfaces)]
-    sources.append(inspect.getsource(FrontierOCP))
-    sources.append(inspect.getsource(interval_functions))
-    text = definition + "".join(sources) + " ".join(NATIVE_FLAGS) + repr(IPOPT_OPTIONS) + ca.__version__
+def _problem_key(nlp: dict[str, Any]) -> str:
+    """Hash of the NLP itself (CasADi's serialisation of its objective and constraints), the flags and options."""
+    graph = ca.Function("frontier_key", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]]).serialize()
+    text = graph + " ".join(NATIVE_FLAGS) + repr(sorted(IPOPT_OPTIONS.items())) + ca.__version__
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def _solver(nlp: dict[str, Any], compile_native: bool, definition: str) -> ca.Function:
+def _solver(nlp: dict[str, Any], compile_native: bool) -> ca.Function:
     """IPOPT on ``nlp``; its functions natively compiled when a C compiler exists.
 
     In the CasADi VM one solve takes 0.2-1 s, compiled 10-50 ms.  The library is
-    cached on disk (:func:`twr.codegen.cache_dir`) under a hash of the problem's
-    definition and the model's source code, so a warm machine neither generates
-    nor compiles code (generating it alone takes 0.5 s per problem).
+    cached on disk (:func:`twr.codegen.cache_dir`) under a hash of the NLP's
+    serialised expression graph, so a warm machine neither generates nor
+    compiles code (generating it alone takes 0.5 s per problem).
     """
     plain = ca.nlpsol("frontier", "ipopt", nlp, IPOPT_OPTIONS)
     cc = compiler_available()
     if not compile_native or cc is None:
         return plain
-    target = cache_dir() / f"frontier_nlp_{_problem_key(definition)}.so"
+    target = cache_dir() / f"frontier_nlp_{_problem_key(nlp)}.so"
     if not target.exists():
         with tempfile.TemporaryDirectory() as tmp:
             cwd = os.getcwd()
