@@ -149,3 +149,9 @@ def test_grid_plant_rejects_bad_points():
         grid_plant(GEARED, 0.0, 1.0)
     with pytest.raises(ValueError, match="gear_friction_scale"):
         grid_plant(GEARED, 15.0, -1.0)
+
+
+def test_a_task_is_deterministic():
+    task = {"surface": "frictionless", "scale": 0.3, "torques": (15.0, 45.0), "main": "geared", "configuration": None,
+            "bisect": False, "controllers": ()}
+    assert _run_task(task) == _run_task(task)
