@@ -98,6 +98,7 @@ __all__ = [
     "DRIVE_GEAR_FRICTION_AT_SCALE_1",
     "CONTROLLER_ACTUATORS",
     "RECORD_KEYS",
+    "CHOICES",
     "grid_plant",
     "linear_bound_deg",
     "constant_current_deg",
@@ -124,6 +125,42 @@ RECORD_KEYS: tuple[str, ...] = (
 )
 """Keys of every record of :func:`compute_frontier` (``configuration``: the named reading, or None on the grid;
 ``at_cap``: the value is the search cap of 44 deg, so the true limit is at least that)."""
+
+CHOICES: dict[str, str] = {
+    "end_condition": (
+        "Recovered means brought to an upright equilibrium: tilt and tilt rate zero, both output torques zero with "
+        "currents inside their limits (gear friction cancelled by current) and, on ice, no slip, so the robot stays "
+        "upright with constant currents. For the drive alone the idle RW must be at rest relative to the body (its "
+        "drag would tilt it again; it decays within I_R/b_R = 0.07 s)."),
+    "horizon": (
+        "1.5 s (15 unstable time constants) in 30 intervals of 50 ms with the currents held, 4 RK4 steps each: "
+        "finer intervals (25 ms) and a longer horizon (2.5 s) change the frontier by < 0.05 deg (tested), because "
+        "at the frontier the currents sit at their limits until the unstable mode is cancelled."),
+    "search_range": "0 to 44 deg, the range of study.recovery's search; every trajectory stays within the 45 deg fall threshold.",
+    "maximisation": (
+        "The initial tilt is a decision variable that IPOPT maximises (one NLP per point, warm-started along the "
+        "torque axis); bisection on feasibility problems at fixed tilt cross-checks it on the friction scale 1 rows "
+        "(agreement within the 0.05 deg bisection tolerance)."),
+    "grid_plant": (
+        "The main reading's plant with the grid point's drive: k_drive = T_peak / 5 A, b_drive = scale x 2.8 N m s/rad "
+        "(two trains of Table 1's 1.4); the RW as in the main reading (30 N m, 0.7 N m s/rad), friction on the "
+        "relative speed."),
+    "grid_controllers": (
+        "On a grid plant each controller is the LQR of twr.lqr designed for that plant with the main reading's "
+        "tuned weights: the weights live in the controller's own coordinates, the gains follow the plant."),
+    "named_readings": "Each named reading is also computed on its own plant with its own tuned weights (configuration set).",
+    "controller_search": (
+        "study.recovery.largest_recovered_tilt (not fallen, within 1 deg after 10 s at 1 kHz, 0.1 deg bisection), "
+        "searched up to the any-input frontier + 1 deg: a controller recovering there would show it exceeds the frontier."),
+    "constant_current": (
+        "Maximal currents held from rest (RK4, 5 ms, 2 s); counted as reaching upright when the tilt reaches zero "
+        "before 45 deg; it ignores stopping there."),
+    "linear_bound": (
+        "The exact limit of the model linearised upright (left eigenvector of the unstable mode, maximal currents): "
+        "it includes the rotor spin-up through gear friction and, on ice, the traction slope at zero slip."),
+    "rounding": "Tilts are rounded to 1e-3 deg so that result files are byte-identical across machines.",
+}
+"""Every interpretation choice of the frontier computation, with its reason (for the report)."""
 
 SIM = SimConfig()  # the study's runs: 10 s at 1 kHz, RK4, fall at 45 deg
 _DIGITS = 3  # tilts are rounded to 1e-3 deg so that result files are byte-identical across machines
