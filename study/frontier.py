@@ -133,8 +133,9 @@ CHOICES: dict[str, str] = {
         "upright with constant currents. For the drive alone the idle RW must be at rest relative to the body (its "
         "drag would tilt it again; it decays within I_R/b_R = 0.07 s)."),
     "horizon": (
-        "1.5 s (15 unstable time constants) in 30 intervals of 50 ms with the currents held, 4 RK4 steps each: "
-        "finer intervals (25 ms) and a longer horizon (2.5 s) change the frontier by < 0.05 deg (tested), because "
+        "2.5 s (25 unstable time constants) in 50 intervals of 50 ms with the currents held, 4 RK4 steps each: "
+        "25 ms intervals and a 4 s horizon change the frontier by < 0.02 deg (tested at the hardest point, ice with "
+        "a lossless 45 N m drive, where a 1.5 s horizon lost 0.33 deg: traction limits how fast the robot stops); "
         "at the frontier the currents sit at their limits until the unstable mode is cancelled."),
     "search_range": "0 to 44 deg, the range of study.recovery's search; every trajectory stays within the 45 deg fall threshold.",
     "maximisation": (

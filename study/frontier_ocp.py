@@ -31,8 +31,10 @@ Interpretation choices (each with its reason):
   further control effort growing.  For the drive alone this includes an idle RW
   at rest relative to the body (it would otherwise drag the body); its drag
   decays within ``I_R / b_rw`` = 0.07 s, short against the horizon.
-- *A finite horizon* ``N dt`` (default 1.5 s, 15 times the unstable time
-  constant ``1/lambda`` ~ 0.1 s) and *piecewise-constant currents* (default
+- *A finite horizon* ``N dt`` (default 2.5 s, 25 times the unstable time
+  constant ``1/lambda`` ~ 0.1 s; on ice, where traction limits how fast the
+  robot can be stopped, 1.5 s lost up to 0.33 deg at large tilts, 2.5 s is
+  within 0.01 deg of 4 s) and *piecewise-constant currents* (default
   50 ms, four RK4 steps each): both restrict the inputs, so the optimum is a lower bound on the
   continuous-time, infinite-horizon frontier that tends to it as ``dt -> 0``
   and ``N dt -> inf``; :mod:`tests.test_frontier` checks both effects are small.
@@ -113,7 +115,7 @@ class OCPSettings:
         RK4 steps per interval.
     """
 
-    horizon_s: float = 1.5
+    horizon_s: float = 2.5
     interval_s: float = 0.05
     substeps: int = 4
 

@@ -97,11 +97,12 @@ def test_bisection_agrees_with_the_maximised_tilt():
 
 
 def test_finer_intervals_and_a_longer_horizon_change_the_frontier_little():
-    p = grid_plant(GEARED, 30.0, 1.0)
+    """At the hardest point found on the grid (ice, lossless 45 N m drive: stopping is traction-limited)."""
+    p = grid_plant(GEARED, 45.0, 0.0)
     ref = solve_frontier(frontier_ocp("ice", "drive"), p).max_tilt_deg
-    for st in (OCPSettings(interval_s=0.025), OCPSettings(horizon_s=2.5)):
+    for st in (OCPSettings(interval_s=0.025), OCPSettings(horizon_s=4.0)):
         other = FrontierOCP("ice", "drive", p.friction_speed, st, compile_native=False)
-        assert solve_frontier(other, p).max_tilt_deg == pytest.approx(ref, abs=0.05)
+        assert solve_frontier(other, p).max_tilt_deg == pytest.approx(ref, abs=0.02)
 
 
 @pytest.fixture(scope="module")
