@@ -374,7 +374,7 @@ CONTROLLER_BRACKET_DEG = 1.0
 
 
 def _tasks(quick: bool, main_configuration: str, named: Sequence[str], controllers: Sequence[str],
-           bisect_scales: Sequence[float]) -> list[dict[str, Any]]:
+           bisect_scales: Sequence[float], grid_controllers: bool) -> list[dict[str, Any]]:
     torques = QUICK_PEAK_DRIVE_TORQUES_NM if quick else PEAK_DRIVE_TORQUES_NM
     scales = QUICK_GEAR_FRICTION_SCALES if quick else GEAR_FRICTION_SCALES
     tasks: list[dict[str, Any]] = []
@@ -382,8 +382,8 @@ def _tasks(quick: bool, main_configuration: str, named: Sequence[str], controlle
         for scale in scales:
             tasks.append({"surface": surface, "scale": scale, "torques": torques, "main": main_configuration,
                           "configuration": None, "bisect": scale in bisect_scales,
-                          # --quick: the controllers at the named readings only (the grid's searches dominate)
-                          "controllers": () if quick else tuple(controllers)})
+                          # the controllers' searches dominate the cost: optional on the grid
+                          "controllers": tuple(controllers) if grid_controllers else ()})
         for conf in named:
             tasks.append({"surface": surface, "scale": None, "torques": (), "main": main_configuration,
                           "configuration": conf, "bisect": False, "controllers": tuple(controllers)})
@@ -435,7 +435,8 @@ def disagreements(records: Sequence[dict[str, Any]], rel_tol: float = 0.05) -> l
 
 def compute_frontier(quick: bool = False, map_fn: Callable[..., Iterable[Any]] | None = None, *,
                      main_configuration: str = "motor_side", named: Sequence[str] | None = None,
-                     controllers: Sequence[str] = tuple(CONTROLLER_ACTUATORS)) -> list[dict[str, Any]]:
+                     controllers: Sequence[str] = tuple(CONTROLLER_ACTUATORS),
+                     grid_controllers: bool | None = None) -> list[dict[str, Any]]:
     """Every frontier record of the grid and the named readings (see :data:`RECORD_KEYS`).
 
     Parameters
@@ -453,6 +454,10 @@ def compute_frontier(quick: bool = False, map_fn: Callable[..., Iterable[Any]] |
         default: all of :data:`twr.interpretation.INTERPRETATIONS`.
     controllers
         Controllers whose largest recovered tilt is computed.
+    grid_controllers
+        Whether the controllers are also searched on the grid (not only at the named
+        readings); default: on the full grid, not with ``quick``.  They take about
+        85 % of the full grid's time.
 
     Returns
     -------
@@ -466,7 +471,10 @@ def compute_frontier(quick: bool = False, map_fn: Callable[..., Iterable[Any]] |
     for c in controllers:
         if c not in CONTROLLER_ACTUATORS:
             raise KeyError(f"unknown controller {c!r}; known: {sorted(CONTROLLER_ACTUATORS)}")
-    tasks = _tasks(quick, main_configuration, named, controllers, bisect_scales=() if quick else (1.0,))
+    if grid_controllers is None:
+        grid_controllers = not quick
+    tasks = _tasks(quick, main_configuration, named, controllers, bisect_scales=() if quick else (1.0,),
+                   grid_controllers=grid_controllers)
     if map_fn is None:
         with ProcessPoolExecutor(2) as pool:
             results = list(pool.map(_run_task, tasks))

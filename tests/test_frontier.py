@@ -156,3 +156,33 @@ def test_a_task_is_deterministic():
     task = {"surface": "frictionless", "scale": 0.3, "torques": (15.0, 45.0), "main": "geared", "configuration": None,
             "bisect": False, "controllers": ()}
     assert _run_task(task) == _run_task(task)
+
+
+def test_compute_frontier_quick_covers_the_coarse_grid():
+    from study.frontier import QUICK_GEAR_FRICTION_SCALES, QUICK_PEAK_DRIVE_TORQUES_NM, compute_frontier
+
+    recs = compute_frontier(quick=True, map_fn=map, main_configuration="geared", named=["geared"],
+                            controllers=("low_friction",))
+    grid = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"])
+            for r in recs if r["controller"] == "any_input" and r["configuration"] is None}
+    assert len(grid) == 2 * 2 * len(QUICK_PEAK_DRIVE_TORQUES_NM) * len(QUICK_GEAR_FRICTION_SCALES)
+    assert {r["controller"] for r in recs if r["configuration"] == "geared"} == {
+        "any_input", "linear_bound", "constant_max_current", "low_friction"}
+    assert not [r for r in recs if r["configuration"] is None and r["controller"] == "low_friction"]  # quick: named only
+    # the any-input frontier grows with torque and falls with gear friction
+    f = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"]): r["max_recovered_tilt_deg"]
+         for r in recs if r["controller"] == "any_input" and r["configuration"] is None}
+    for (s, a, T, k), v in f.items():
+        assert v <= f[s, a, T, 0.0] + 1e-3
+        bigger = [t for t in QUICK_PEAK_DRIVE_TORQUES_NM if t > T]
+        if bigger:
+            assert v <= f[s, a, bigger[0], k] + 1e-3
+
+
+def test_bad_arguments_are_refused_before_computing():
+    from study.frontier import compute_frontier
+
+    with pytest.raises(KeyError, match="unknown controller"):
+        compute_frontier(quick=True, map_fn=map, controllers=("pid",))
+    with pytest.raises(KeyError, match="unknown interpretation"):
+        compute_frontier(quick=True, map_fn=map, main_configuration="optimistic")
