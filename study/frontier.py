@@ -387,7 +387,11 @@ def _tasks(quick: bool, main_configuration: str, named: Sequence[str], controlle
         for conf in named:
             tasks.append({"surface": surface, "scale": None, "torques": (), "main": main_configuration,
                           "configuration": conf, "bisect": False, "controllers": tuple(controllers)})
-    tasks.sort(key=lambda t: (t["surface"] != "ice", t["configuration"] is not None))  # slowest first
+    # slowest first (so that a pool's workers finish together): a named reading whose friction speed differs from
+    # the main one is solved in the CasADi VM; then ice before frictionless
+    main_speed = resolve(main_configuration).friction_speed
+    tasks.sort(key=lambda t: (t["configuration"] is None or resolve(t["configuration"]).friction_speed == main_speed,
+                              t["surface"] != "ice"))
     return tasks
 
 
