@@ -136,8 +136,12 @@ def budget(p: PlantParams, tilt_deg: float = 10.0) -> dict[str, float]:
     }
 
 
-def bound_comparison(configuration: str, surface: str = "frictionless", *,
-                     controllers: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel")) -> list[dict[str, Any]]:
+def bound_comparison(
+    configuration: str,
+    surface: str = "frictionless",
+    *,
+    controllers: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel"),
+) -> list[dict[str, Any]]:
     """Each bound's largest tilt next to the simulated limits, for a named reading on one surface.
 
     One record per actuator set (``"drive"``, ``"drive+rw"``) with, in deg:
@@ -174,8 +178,13 @@ def bound_comparison(configuration: str, surface: str = "frictionless", *,
             if CONTROLLER_ACTUATORS[name] == act:
                 values[name] = controller_recovered_tilt(p, surface, name, configuration, TILT_CAP_DEG)
         ref = values["any_input"]
-        out.append({
-            "configuration": configuration, "surface": surface, "actuators": act, "max_tilt_deg": values,
-            "ratio_to_any_input": {k: (None if v is None or not ref else v / ref) for k, v in values.items()},
-        })
+        out.append(
+            {
+                "configuration": configuration,
+                "surface": surface,
+                "actuators": act,
+                "max_tilt_deg": values,
+                "ratio_to_any_input": {k: (None if v is None or not ref else v / ref) for k, v in values.items()},
+            }
+        )
     return out

@@ -117,11 +117,23 @@ ACTUATOR_SETS: tuple[Actuators, ...] = ("drive", "drive+rw")
 DRIVE_GEAR_FRICTION_AT_SCALE_1 = 2.0 * TABLE_1.K_fM
 """N m s/rad at the wheels: two drive trains of Table 1's ``K_f,M`` (scale 1)."""
 
-CONTROLLER_ACTUATORS: dict[str, Actuators] = {"baseline": "drive", "low_friction": "drive", "reaction_wheel": "drive+rw"}
+CONTROLLER_ACTUATORS: dict[str, Actuators] = {
+    "baseline": "drive",
+    "low_friction": "drive",
+    "reaction_wheel": "drive+rw",
+}
 
 RECORD_KEYS: tuple[str, ...] = (
-    "peak_drive_torque_Nm", "gear_friction_scale", "drive_gear_friction_Nms", "surface", "actuators",
-    "controller", "max_recovered_tilt_deg", "method", "configuration", "at_cap",
+    "peak_drive_torque_Nm",
+    "gear_friction_scale",
+    "drive_gear_friction_Nms",
+    "surface",
+    "actuators",
+    "controller",
+    "max_recovered_tilt_deg",
+    "method",
+    "configuration",
+    "at_cap",
 )
 """Keys of every record of :func:`compute_frontier` (``configuration``: the named reading, or None on the grid;
 ``at_cap``: the value is the search cap of 44 deg, so the true limit is at least that)."""
@@ -131,34 +143,47 @@ CHOICES: dict[str, str] = {
         "Recovered means brought to an upright equilibrium: tilt and tilt rate zero, both output torques zero with "
         "currents inside their limits (gear friction cancelled by current) and, on ice, no slip, so the robot stays "
         "upright with constant currents. For the drive alone the idle RW must be at rest relative to the body (its "
-        "drag would tilt it again; it decays within I_R/b_R = 0.07 s)."),
+        "drag would tilt it again; it decays within I_R/b_R = 0.07 s)."
+    ),
     "horizon": (
         "2.5 s (25 unstable time constants) in 50 intervals of 50 ms with the currents held, 4 RK4 steps each: "
         "25 ms intervals and a 4 s horizon change the frontier by < 0.02 deg (tested at the hardest point, ice with "
         "a lossless 45 N m drive, where a 1.5 s horizon lost 0.33 deg: traction limits how fast the robot stops); "
-        "at the frontier the currents sit at their limits until the unstable mode is cancelled."),
-    "search_range": "0 to 44 deg, the range of study.recovery's search; every trajectory stays within the 45 deg fall threshold.",
+        "at the frontier the currents sit at their limits until the unstable mode is cancelled."
+    ),
+    "search_range": (
+        "0 to 44 deg, the range of study.recovery's search; every trajectory stays within the 45 deg fall threshold."
+    ),
     "maximisation": (
         "The initial tilt is a decision variable that IPOPT maximises (one NLP per point, warm-started along the "
         "torque axis); bisection on feasibility problems at fixed tilt cross-checks it on the friction scale 1 rows "
-        "(agreement within the 0.05 deg bisection tolerance)."),
+        "(agreement within the 0.05 deg bisection tolerance)."
+    ),
     "grid_plant": (
         "The main reading's plant with the grid point's drive: k_drive = T_peak / 5 A, b_drive = scale x 2.8 N m s/rad "
         "(two trains of Table 1's 1.4); the RW as in the main reading (30 N m, 0.7 N m s/rad), friction on the "
-        "relative speed."),
+        "relative speed."
+    ),
     "grid_controllers": (
         "On a grid plant each controller is the LQR of twr.lqr designed for that plant with the main reading's "
-        "tuned weights: the weights live in the controller's own coordinates, the gains follow the plant."),
-    "named_readings": "Each named reading is also computed on its own plant with its own tuned weights (configuration set).",
+        "tuned weights: the weights live in the controller's own coordinates, the gains follow the plant."
+    ),
+    "named_readings": (
+        "Each named reading is also computed on its own plant with its own tuned weights (configuration set)."
+    ),
     "controller_search": (
         "study.recovery.largest_recovered_tilt (not fallen, within 1 deg after 10 s at 1 kHz, 0.1 deg bisection), "
-        "searched up to the any-input frontier + 1 deg: a controller recovering there would show it exceeds the frontier."),
+        "searched up to the any-input frontier + 1 deg: a controller recovering there would show it exceeds the "
+        "frontier."
+    ),
     "constant_current": (
         "Maximal currents held from rest (RK4, 5 ms, 2 s); counted as reaching upright when the tilt reaches zero "
-        "before 45 deg; it ignores stopping there."),
+        "before 45 deg; it ignores stopping there."
+    ),
     "linear_bound": (
         "The exact limit of the model linearised upright (left eigenvector of the unstable mode, maximal currents): "
-        "it includes the rotor spin-up through gear friction and, on ice, the traction slope at zero slip."),
+        "it includes the rotor spin-up through gear friction and, on ice, the traction slope at zero slip."
+    ),
     "rounding": "Tilts are rounded to 1e-3 deg so that result files are byte-identical across machines.",
 }
 """Every interpretation choice of the frontier computation, with its reason (for the report)."""
@@ -173,8 +198,11 @@ def grid_plant(main: PlantParams, peak_drive_torque_Nm: float, gear_friction_sca
         raise ValueError(f"peak_drive_torque_Nm must be > 0, got {peak_drive_torque_Nm!r}")
     if not (math.isfinite(gear_friction_scale) and gear_friction_scale >= 0):
         raise ValueError(f"gear_friction_scale must be >= 0, got {gear_friction_scale!r}")
-    return dataclasses.replace(main, k_drive=peak_drive_torque_Nm / main.i_max_drive,
-                               b_drive=gear_friction_scale * DRIVE_GEAR_FRICTION_AT_SCALE_1)
+    return dataclasses.replace(
+        main,
+        k_drive=peak_drive_torque_Nm / main.i_max_drive,
+        b_drive=gear_friction_scale * DRIVE_GEAR_FRICTION_AT_SCALE_1,
+    )
 
 
 def _reduced_linear_model(p: PlantParams, surface: str) -> tuple[np.ndarray, np.ndarray]:
@@ -221,8 +249,9 @@ def linear_bound_deg(p: PlantParams, surface: str, actuators: Actuators) -> floa
 
 
 @lru_cache(maxsize=16)
-def _rollout(surface: str, actuators: Actuators, friction_speed: str, step_s: float = 0.005,
-             duration_s: float = 2.0) -> ca.Function:
+def _rollout(
+    surface: str, actuators: Actuators, friction_speed: str, step_s: float = 0.005, duration_s: float = 2.0
+) -> ca.Function:
     """``theta`` at every step of the plant under constant currents: ``(r0, u, model) -> (1, n)``."""
     step, _, _ = interval_functions(surface, 2 if actuators == "drive+rw" else 1, friction_speed, step_s, 1)
     acc = step.mapaccum("cc_roll", int(round(duration_s / step_s)))
@@ -259,9 +288,13 @@ def constant_current_deg(p: PlantParams, surface: str, actuators: Actuators, *, 
     return lo
 
 
-def controller_recovered_tilt(p: PlantParams, surface: str, controller: str, weights_from: str,
-                              max_deg: float = TILT_CAP_DEG) -> float | None:
-    """:func:`study.recovery.largest_recovered_tilt` of an LQR designed for ``p`` with stored weights (None: no design)."""
+def controller_recovered_tilt(
+    p: PlantParams, surface: str, controller: str, weights_from: str, max_deg: float = TILT_CAP_DEG
+) -> float | None:
+    """:func:`study.recovery.largest_recovered_tilt` of an LQR designed for ``p`` with stored weights.
+
+    None if no LQR exists for the plant.
+    """
     try:
         ctrl = design(controller, p, tuned_weights(weights_from, controller)).feedback()
     except (ValueError, np.linalg.LinAlgError, ArithmeticError) as exc:  # no stabilising Riccati solution
@@ -270,8 +303,9 @@ def controller_recovered_tilt(p: PlantParams, surface: str, controller: str, wei
     return largest_recovered_tilt(p, get_surface(surface), ctrl, SIM, max_deg=max_deg)
 
 
-def named_reading_points(main_configuration: str = "motor_side",
-                         configurations: Iterable[str] | None = None) -> list[dict[str, Any]]:
+def named_reading_points(
+    main_configuration: str = "motor_side", configurations: Iterable[str] | None = None
+) -> list[dict[str, Any]]:
     """Where each named reading sits on the map: its peak drive torque and gear-friction scale.
 
     ``differs_from_grid_plant`` lists the plant fields, other than the drive's
@@ -285,15 +319,26 @@ def named_reading_points(main_configuration: str = "motor_side",
     for name in configurations if configurations is not None else sorted(INTERPRETATIONS):
         p = resolve(get_interpretation(name))
         scale = p.b_drive / DRIVE_GEAR_FRICTION_AT_SCALE_1
-        differs = [f.name for f in dataclasses.fields(PlantParams)
-                   if f.name not in ("k_drive", "b_drive") and getattr(p, f.name) != getattr(main, f.name)]
-        out.append({
-            "configuration": name, "peak_drive_torque_Nm": p.max_drive_torque, "gear_friction_scale": scale,
-            "drive_gear_friction_Nms": p.b_drive, "rw_peak_torque_Nm": p.max_rw_torque,
-            "friction_speed": p.friction_speed, "differs_from_grid_plant": differs,
-            "on_grid": bool(min(PEAK_DRIVE_TORQUES_NM) <= p.max_drive_torque <= max(PEAK_DRIVE_TORQUES_NM)
-                            and min(GEAR_FRICTION_SCALES) <= scale <= max(GEAR_FRICTION_SCALES)),
-        })
+        differs = [
+            f.name
+            for f in dataclasses.fields(PlantParams)
+            if f.name not in ("k_drive", "b_drive") and getattr(p, f.name) != getattr(main, f.name)
+        ]
+        out.append(
+            {
+                "configuration": name,
+                "peak_drive_torque_Nm": p.max_drive_torque,
+                "gear_friction_scale": scale,
+                "drive_gear_friction_Nms": p.b_drive,
+                "rw_peak_torque_Nm": p.max_rw_torque,
+                "friction_speed": p.friction_speed,
+                "differs_from_grid_plant": differs,
+                "on_grid": bool(
+                    min(PEAK_DRIVE_TORQUES_NM) <= p.max_drive_torque <= max(PEAK_DRIVE_TORQUES_NM)
+                    and min(GEAR_FRICTION_SCALES) <= scale <= max(GEAR_FRICTION_SCALES)
+                ),
+            }
+        )
     return out
 
 
@@ -301,15 +346,26 @@ def named_reading_points(main_configuration: str = "motor_side",
 Task = tuple[str, ...]
 
 
-def _record(p: PlantParams, surface: str, actuators: str, controller: str, value: float | None, method: str,
-            configuration: str | None) -> dict[str, Any]:
+def _record(
+    p: PlantParams,
+    surface: str,
+    actuators: str,
+    controller: str,
+    value: float | None,
+    method: str,
+    configuration: str | None,
+) -> dict[str, Any]:
     tilt = None if value is None else round(float(value), _DIGITS)
     return {
         "peak_drive_torque_Nm": round(p.max_drive_torque, 9),
         "gear_friction_scale": round(p.b_drive / DRIVE_GEAR_FRICTION_AT_SCALE_1, 9),
         "drive_gear_friction_Nms": round(p.b_drive, 9),
-        "surface": surface, "actuators": actuators, "controller": controller,
-        "max_recovered_tilt_deg": tilt, "method": method, "configuration": configuration,
+        "surface": surface,
+        "actuators": actuators,
+        "controller": controller,
+        "max_recovered_tilt_deg": tilt,
+        "method": method,
+        "configuration": configuration,
         "at_cap": bool(tilt is not None and tilt >= TILT_CAP_DEG - 1e-6),
     }
 
@@ -350,22 +406,53 @@ def _run_task(task: dict[str, Any]) -> list[dict[str, Any]]:
             if sol.success:
                 w = sol.w
                 frontier[i, actuators] = sol.max_tilt_deg
-            out.append(_record(p, surface, actuators, "any_input", sol.max_tilt_deg if sol.success else None,
-                               OCP_METHOD, conf))
+            out.append(
+                _record(p, surface, actuators, "any_input", sol.max_tilt_deg if sol.success else None, OCP_METHOD, conf)
+            )
             if task["bisect"]:
-                out.append(_record(p, surface, actuators, "any_input", bisect_frontier(ocp, p, tol_deg=0.05),
-                                   OCP_BISECTION_METHOD, conf))
-            out.append(_record(p, surface, actuators, "linear_bound", linear_bound_deg(p, surface, actuators),
-                               LINEAR_METHOD, conf))
-            out.append(_record(p, surface, actuators, "constant_max_current",
-                               constant_current_deg(p, surface, actuators), CONSTANT_METHOD, conf))
+                out.append(
+                    _record(
+                        p,
+                        surface,
+                        actuators,
+                        "any_input",
+                        bisect_frontier(ocp, p, tol_deg=0.05),
+                        OCP_BISECTION_METHOD,
+                        conf,
+                    )
+                )
+            out.append(
+                _record(
+                    p, surface, actuators, "linear_bound", linear_bound_deg(p, surface, actuators), LINEAR_METHOD, conf
+                )
+            )
+            out.append(
+                _record(
+                    p,
+                    surface,
+                    actuators,
+                    "constant_max_current",
+                    constant_current_deg(p, surface, actuators),
+                    CONSTANT_METHOD,
+                    conf,
+                )
+            )
     weights_from = task["configuration"] or task["main"]
     for name in task["controllers"]:
         act = CONTROLLER_ACTUATORS[name]
         for i, (p, conf) in enumerate(plants):
             top = min(TILT_CAP_DEG, frontier.get((i, act), TILT_CAP_DEG) + CONTROLLER_BRACKET_DEG)
-            out.append(_record(p, surface, act, name, controller_recovered_tilt(p, surface, name, weights_from, top),
-                               CONTROLLER_METHOD, conf))
+            out.append(
+                _record(
+                    p,
+                    surface,
+                    act,
+                    name,
+                    controller_recovered_tilt(p, surface, name, weights_from, top),
+                    CONTROLLER_METHOD,
+                    conf,
+                )
+            )
     return out
 
 
@@ -373,25 +460,52 @@ CONTROLLER_BRACKET_DEG = 1.0
 """A controller's search goes up to the any-input frontier plus this (deg)."""
 
 
-def _tasks(quick: bool, main_configuration: str, named: Sequence[str], controllers: Sequence[str],
-           bisect_scales: Sequence[float], grid_controllers: bool) -> list[dict[str, Any]]:
+def _tasks(
+    quick: bool,
+    main_configuration: str,
+    named: Sequence[str],
+    controllers: Sequence[str],
+    bisect_scales: Sequence[float],
+    grid_controllers: bool,
+) -> list[dict[str, Any]]:
     torques = QUICK_PEAK_DRIVE_TORQUES_NM if quick else PEAK_DRIVE_TORQUES_NM
     scales = QUICK_GEAR_FRICTION_SCALES if quick else GEAR_FRICTION_SCALES
     tasks: list[dict[str, Any]] = []
     for surface in FRONTIER_SURFACES:
         for scale in scales:
-            tasks.append({"surface": surface, "scale": scale, "torques": torques, "main": main_configuration,
-                          "configuration": None, "bisect": scale in bisect_scales,
-                          # the controllers' searches dominate the cost: optional on the grid
-                          "controllers": tuple(controllers) if grid_controllers else ()})
+            tasks.append(
+                {
+                    "surface": surface,
+                    "scale": scale,
+                    "torques": torques,
+                    "main": main_configuration,
+                    "configuration": None,
+                    "bisect": scale in bisect_scales,
+                    # the controllers' searches dominate the cost: optional on the grid
+                    "controllers": tuple(controllers) if grid_controllers else (),
+                }
+            )
         for conf in named:
-            tasks.append({"surface": surface, "scale": None, "torques": (), "main": main_configuration,
-                          "configuration": conf, "bisect": False, "controllers": tuple(controllers)})
+            tasks.append(
+                {
+                    "surface": surface,
+                    "scale": None,
+                    "torques": (),
+                    "main": main_configuration,
+                    "configuration": conf,
+                    "bisect": False,
+                    "controllers": tuple(controllers),
+                }
+            )
     # slowest first (so that a pool's workers finish together): a named reading whose friction speed differs from
     # the main one is solved in the CasADi VM; then ice before frictionless
     main_speed = resolve(main_configuration).friction_speed
-    tasks.sort(key=lambda t: (t["configuration"] is None or resolve(t["configuration"]).friction_speed == main_speed,
-                              t["surface"] != "ice"))
+    tasks.sort(
+        key=lambda t: (
+            t["configuration"] is None or resolve(t["configuration"]).friction_speed == main_speed,
+            t["surface"] != "ice",
+        )
+    )
     return tasks
 
 
@@ -404,8 +518,9 @@ def disagreements(records: Sequence[dict[str, Any]], rel_tol: float = 0.05) -> l
     of stopping, or (bisection) a local optimum of the maximisation.
     """
     key = ("surface", "actuators", "configuration", "peak_drive_torque_Nm", "gear_friction_scale")
-    frontier = {tuple(r[k] for k in key): r for r in records
-                if r["controller"] == "any_input" and r["method"] == OCP_METHOD}
+    frontier = {
+        tuple(r[k] for k in key): r for r in records if r["controller"] == "any_input" and r["method"] == OCP_METHOD
+    }
     out = []
     for r in records:
         if r["controller"] not in ("linear_bound", "constant_max_current") and r["method"] != OCP_BISECTION_METHOD:
@@ -417,30 +532,50 @@ def disagreements(records: Sequence[dict[str, Any]], rel_tol: float = 0.05) -> l
         if abs(v - f) <= rel_tol * max(f, 1e-9):
             continue
         if r["method"] == OCP_BISECTION_METHOD:
-            why = ("the maximisation stopped at a local optimum below a feasible tilt" if v > f else
-                   "a feasibility solve failed to converge below the maximised tilt")
+            why = (
+                "the maximisation stopped at a local optimum below a feasible tilt"
+                if v > f
+                else "a feasibility solve failed to converge below the maximised tilt"
+            )
         elif ref["at_cap"] and v > f:
             why = "the frontier is at the 44 deg search cap; the bound has no cap"
         elif r["controller"] == "linear_bound" and r["surface"] != "frictionless" and v > f:
-            why = ("the linear model's traction grows without bound with slip; Eq. 2's saturates "
-                   "(mu_peak 0.043 on ice), so the linear limit is optimistic")
+            why = (
+                "the linear model's traction grows without bound with slip; Eq. 2's saturates "
+                "(mu_peak 0.043 on ice), so the linear limit is optimistic"
+            )
         elif r["controller"] == "linear_bound" and v < f:
-            why = "gravity's torque a g sin(theta) grows more slowly than the linear a g theta, so large tilts are easier"
+            why = (
+                "gravity's torque a g sin(theta) grows more slowly than the linear a g theta, so large tilts are easier"
+            )
         elif r["controller"] == "linear_bound":
             why = "the nonlinear model's tilt-dependent inertia and rate terms make large tilts harder than linearised"
         elif v > f:
             why = "constant current only has to bring the tilt to zero; stopping the robot there costs the difference"
         else:
             why = "a varying input does better than a constant one (e.g. the drive and the RW timed apart)"
-        out.append({**{k: r[k] for k in key}, "controller": r["controller"], "method": r["method"],
-                    "value_deg": v, "any_input_deg": f, "reason": why})
+        out.append(
+            {
+                **{k: r[k] for k in key},
+                "controller": r["controller"],
+                "method": r["method"],
+                "value_deg": v,
+                "any_input_deg": f,
+                "reason": why,
+            }
+        )
     return out
 
 
-def compute_frontier(quick: bool = False, map_fn: Callable[..., Iterable[Any]] | None = None, *,
-                     main_configuration: str = "motor_side", named: Sequence[str] | None = None,
-                     controllers: Sequence[str] = tuple(CONTROLLER_ACTUATORS),
-                     grid_controllers: bool | None = None) -> list[dict[str, Any]]:
+def compute_frontier(
+    quick: bool = False,
+    map_fn: Callable[..., Iterable[Any]] | None = None,
+    *,
+    main_configuration: str = "motor_side",
+    named: Sequence[str] | None = None,
+    controllers: Sequence[str] = tuple(CONTROLLER_ACTUATORS),
+    grid_controllers: bool | None = None,
+) -> list[dict[str, Any]]:
     """Every frontier record of the grid and the named readings (see :data:`RECORD_KEYS`).
 
     Parameters
@@ -477,14 +612,29 @@ def compute_frontier(quick: bool = False, map_fn: Callable[..., Iterable[Any]] |
             raise KeyError(f"unknown controller {c!r}; known: {sorted(CONTROLLER_ACTUATORS)}")
     if grid_controllers is None:
         grid_controllers = not quick
-    tasks = _tasks(quick, main_configuration, named, controllers, bisect_scales=() if quick else (1.0,),
-                   grid_controllers=grid_controllers)
+    tasks = _tasks(
+        quick,
+        main_configuration,
+        named,
+        controllers,
+        bisect_scales=() if quick else (1.0,),
+        grid_controllers=grid_controllers,
+    )
     if map_fn is None:
         with ProcessPoolExecutor(2) as pool:
             results = list(pool.map(_run_task, tasks))
     else:
         results = list(map_fn(_run_task, tasks))
     records = [r for rows in results for r in rows]
-    records.sort(key=lambda r: (r["surface"], r["actuators"], r["controller"], r["method"], r["configuration"] or "",
-                                r["peak_drive_torque_Nm"], r["gear_friction_scale"]))
+    records.sort(
+        key=lambda r: (
+            r["surface"],
+            r["actuators"],
+            r["controller"],
+            r["method"],
+            r["configuration"] or "",
+            r["peak_drive_torque_Nm"],
+            r["gear_friction_scale"],
+        )
+    )
     return records

@@ -165,8 +165,14 @@ def _full(r: Any) -> Any:
     return ca.vertcat(0, r[TH], 0, r[XD], r[THD], r[PHD], r[OM])
 
 
-def interval_functions(surface: str, nu: int, friction_speed: str, interval_s: float, substeps: int,
-                       linear: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[ca.Function, ca.Function, ca.Function]:
+def interval_functions(
+    surface: str,
+    nu: int,
+    friction_speed: str,
+    interval_s: float,
+    substeps: int,
+    linear: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[ca.Function, ca.Function, ca.Function]:
     """``step(r, u, model)`` over one interval (RK4, currents held), ``torques(r, u, model)``, ``slip(r, model)``.
 
     ``nu = 1``: the drive alone (RW current 0).  ``linear = (A, B)``: the linear
@@ -206,8 +212,15 @@ def interval_functions(surface: str, nu: int, friction_speed: str, interval_s: f
 class FrontierOCP:
     """The NLP of the module docstring for one surface, actuator set and discretisation."""
 
-    def __init__(self, surface: str, actuators: Actuators, friction_speed: str, settings: OCPSettings,
-                 linear: tuple[np.ndarray, np.ndarray] | None = None, compile_native: bool = True) -> None:
+    def __init__(
+        self,
+        surface: str,
+        actuators: Actuators,
+        friction_speed: str,
+        settings: OCPSettings,
+        linear: tuple[np.ndarray, np.ndarray] | None = None,
+        compile_native: bool = True,
+    ) -> None:
         if actuators not in ("drive", "drive+rw"):
             raise ValueError(f"actuators must be 'drive' or 'drive+rw', got {actuators!r}")
         self.surface = get_surface(surface)
@@ -216,8 +229,9 @@ class FrontierOCP:
         self.actuators, self.settings = actuators, settings
         nu = 2 if actuators == "drive+rw" else 1
         self.nu = nu
-        self.step, torques, slip = interval_functions(surface, nu, friction_speed, settings.interval_s,
-                                                      settings.substeps, linear)
+        self.step, torques, slip = interval_functions(
+            surface, nu, friction_speed, settings.interval_s, settings.substeps, linear
+        )
         self.n_model = len(MODEL_FIELDS)
 
         N = settings.n_intervals
@@ -281,8 +295,12 @@ class FrontierOCP:
 
 
 IPOPT_OPTIONS: dict[str, Any] = {
-    "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 500,
-    "ipopt.tol": 1e-8, "ipopt.acceptable_tol": 1e-6,
+    "ipopt.print_level": 0,
+    "print_time": False,
+    "ipopt.sb": "yes",
+    "ipopt.max_iter": 500,
+    "ipopt.tol": 1e-8,
+    "ipopt.acceptable_tol": 1e-6,
 }
 NATIVE_FLAGS: tuple[str, ...] = ("-O1",)
 """Compiler flags of the NLP's generated C (compiled once per machine, cached by source hash)."""
@@ -317,8 +335,11 @@ def _solver(nlp: dict[str, Any], compile_native: bool) -> ca.Function:
             finally:
                 os.chdir(cwd)
             partial = Path(tmp, "lib.so")
-            proc = subprocess.run([cc, "-shared", "-fPIC", *NATIVE_FLAGS, "-o", str(partial),
-                                   str(Path(tmp, "frontier_nlp.c")), "-lm"], capture_output=True, text=True)
+            proc = subprocess.run(
+                [cc, "-shared", "-fPIC", *NATIVE_FLAGS, "-o", str(partial), str(Path(tmp, "frontier_nlp.c")), "-lm"],
+                capture_output=True,
+                text=True,
+            )
             if proc.returncode != 0:
                 log.warning("compiling the frontier NLP failed (%s); using the CasADi VM", proc.stderr.strip()[:300])
                 return plain
@@ -329,8 +350,13 @@ def _solver(nlp: dict[str, Any], compile_native: bool) -> ca.Function:
 
 
 @lru_cache(maxsize=32)
-def frontier_ocp(surface: str, actuators: Actuators, friction_speed: str = "relative",
-                 settings: OCPSettings = OCPSettings(), compile_native: bool = True) -> FrontierOCP:
+def frontier_ocp(
+    surface: str,
+    actuators: Actuators,
+    friction_speed: str = "relative",
+    settings: OCPSettings = OCPSettings(),
+    compile_native: bool = True,
+) -> FrontierOCP:
     """The (cached) NLP for a surface, actuator set, friction-speed convention and discretisation."""
     return FrontierOCP(surface, actuators, friction_speed, settings, compile_native=compile_native)
 
@@ -347,8 +373,9 @@ def _solve(ocp: FrontierOCP, p: PlantParams, w0: np.ndarray, theta0_deg: float |
     return w, ok, str(stats["return_status"])
 
 
-def solve_frontier(ocp: FrontierOCP, p: PlantParams, w0: np.ndarray | None = None,
-                   guess_deg: float = 5.0) -> FrontierSolution:
+def solve_frontier(
+    ocp: FrontierOCP, p: PlantParams, w0: np.ndarray | None = None, guess_deg: float = 5.0
+) -> FrontierSolution:
     """Maximise ``theta_0`` for plant ``p`` (from ``w0``, e.g. the neighbouring grid point's solution)."""
     tries = [w0] if w0 is not None else []
     tries += [ocp.initial_guess(p, guess_deg), ocp.initial_guess(p, 1.0)]
@@ -368,7 +395,9 @@ def solve_frontier(ocp: FrontierOCP, p: PlantParams, w0: np.ndarray | None = Non
     return best
 
 
-def feasible_at(ocp: FrontierOCP, p: PlantParams, theta0_deg: float, w0: np.ndarray | None = None) -> tuple[bool, np.ndarray]:
+def feasible_at(
+    ocp: FrontierOCP, p: PlantParams, theta0_deg: float, w0: np.ndarray | None = None
+) -> tuple[bool, np.ndarray]:
     """Whether the end condition is reachable from ``theta0_deg`` (a feasibility NLP at fixed ``theta_0``)."""
     starts = ([w0] if w0 is not None else []) + [ocp.initial_guess(p, theta0_deg)]
     for start in starts:
@@ -380,8 +409,9 @@ def feasible_at(ocp: FrontierOCP, p: PlantParams, theta0_deg: float, w0: np.ndar
     return False, w
 
 
-def bisect_frontier(ocp: FrontierOCP, p: PlantParams, *, tol_deg: float = 0.1, lo_deg: float = 0.0,
-                    hi_deg: float = TILT_CAP_DEG) -> float:
+def bisect_frontier(
+    ocp: FrontierOCP, p: PlantParams, *, tol_deg: float = 0.1, lo_deg: float = 0.0, hi_deg: float = TILT_CAP_DEG
+) -> float:
     """The frontier by bisection on ``theta_0`` with feasibility NLPs (the cross-check of :func:`solve_frontier`)."""
     ok, w_lo = feasible_at(ocp, p, hi_deg)
     if ok:

@@ -14,9 +14,11 @@ from twr.interpretation import resolve
 
 def _weighted_impulse(k, inertia, b, lam, u_of_t, t_end=3.0):
     """int e^{-lambda t} T dt for I w_dot = T = k u(t) - b w, by SciPy's adaptive RK45."""
+
     def rhs(t, y):
         T = k * u_of_t(t) - b * y[0]
         return [T / inertia, math.exp(-lam * t) * T]
+
     sol = solve_ivp(rhs, (0.0, t_end), [0.0, 0.0], rtol=1e-10, atol=1e-12, max_step=0.005)
     return sol.y[1, -1]
 
@@ -25,7 +27,8 @@ def _weighted_impulse(k, inertia, b, lam, u_of_t, t_end=3.0):
 def test_weighted_capacity_is_the_spin_up_integral_at_constant_current(b):
     k, i, inertia, lam = 3.0, 5.0, 0.178, 10.56
     assert weighted_capacity(k, i, inertia, b, lam) == pytest.approx(
-        _weighted_impulse(k, inertia, b, lam, lambda t: i), rel=1e-6)
+        _weighted_impulse(k, inertia, b, lam, lambda t: i), rel=1e-6
+    )
 
 
 def test_no_admissible_current_beats_the_weighted_capacity():
@@ -45,9 +48,13 @@ def test_budget_numbers_for_the_geared_reading():
     lam, J = bud["frictionless_pole_rad_s"], bud["frictionless_inertia_kgm2"]
     assert bud["drive_impulse_capacity_Nms"] == pytest.approx(0.178 * 15 / 2.8)  # the kept asymptotic key
     assert bud["drive_weighted_capacity_Nms"] == pytest.approx(15 * 0.178 / (lam * 0.178 + 2.8))
-    assert bud["drive_impulse_capacity_Nms"] / bud["drive_weighted_capacity_Nms"] == pytest.approx(1 + lam * 0.178 / 2.8)
+    assert bud["drive_impulse_capacity_Nms"] / bud["drive_weighted_capacity_Nms"] == pytest.approx(
+        1 + lam * 0.178 / 2.8
+    )
     assert bud["frictionless_needed_impulse_Nms"] == pytest.approx(J * lam * math.radians(10))
-    assert bud["drive_weighted_margin_Nms"] < 0 < bud["drive_rw_weighted_margin_Nms"]  # drive alone cannot return from 10 deg
+    assert (
+        bud["drive_weighted_margin_Nms"] < 0 < bud["drive_rw_weighted_margin_Nms"]
+    )  # drive alone cannot return from 10 deg
     assert bud["drive_static_torque_margin_Nm"] == pytest.approx(15 - 43 * 0.2 * 9.81 * math.sin(math.radians(10)))
     assert bud["drive_static_max_tilt_deg"] == pytest.approx(math.degrees(math.asin(15 / (8.6 * 9.81))))
 

@@ -57,7 +57,9 @@ def test_ocp_on_the_linear_model_attains_the_unstable_mode_bound():
     assert sol.max_tilt_deg == pytest.approx(bound, rel=2e-3)
 
 
-@pytest.mark.parametrize("surface,actuators", [("frictionless", "drive"), ("frictionless", "drive+rw"), ("ice", "drive")])
+@pytest.mark.parametrize(
+    "surface,actuators", [("frictionless", "drive"), ("frictionless", "drive+rw"), ("ice", "drive")]
+)
 def test_linear_bound_separates_recovery_from_falling_under_maximal_current(surface, actuators):
     """Independent of the eigenvector formula: the exact linear flow (matrix exponential) under constant maximal
     currents from 0.99 x the bound brings the tilt below zero; from 1.01 x the bound the tilt grows without end."""
@@ -109,16 +111,37 @@ def test_finer_intervals_and_a_longer_horizon_change_the_frontier_little():
 def geared_records():
     recs = []
     for surface in ("frictionless", "ice"):
-        recs += _run_task({"surface": surface, "scale": None, "torques": (), "main": "geared", "configuration": "geared",
-                           "bisect": False, "controllers": tuple(CONTROLLER_ACTUATORS)})
-        recs += _run_task({"surface": surface, "scale": 0.0, "torques": (30.0,), "main": "geared", "configuration": None,
-                           "bisect": False, "controllers": tuple(CONTROLLER_ACTUATORS)})
+        recs += _run_task(
+            {
+                "surface": surface,
+                "scale": None,
+                "torques": (),
+                "main": "geared",
+                "configuration": "geared",
+                "bisect": False,
+                "controllers": tuple(CONTROLLER_ACTUATORS),
+            }
+        )
+        recs += _run_task(
+            {
+                "surface": surface,
+                "scale": 0.0,
+                "torques": (30.0,),
+                "main": "geared",
+                "configuration": None,
+                "bisect": False,
+                "controllers": tuple(CONTROLLER_ACTUATORS),
+            }
+        )
     return recs
 
 
 def test_no_controller_exceeds_the_any_input_frontier(geared_records):
-    frontier = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"]): r["max_recovered_tilt_deg"]
-                for r in geared_records if r["controller"] == "any_input"}
+    frontier = {
+        (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"]): r["max_recovered_tilt_deg"]
+        for r in geared_records
+        if r["controller"] == "any_input"
+    }
     checked = 0
     for r in geared_records:
         if r["controller"] in CONTROLLER_ACTUATORS and r["max_recovered_tilt_deg"] is not None:
@@ -153,25 +176,45 @@ def test_grid_plant_rejects_bad_points():
 
 
 def test_a_task_is_deterministic():
-    task = {"surface": "frictionless", "scale": 0.3, "torques": (15.0, 45.0), "main": "geared", "configuration": None,
-            "bisect": False, "controllers": ()}
+    task = {
+        "surface": "frictionless",
+        "scale": 0.3,
+        "torques": (15.0, 45.0),
+        "main": "geared",
+        "configuration": None,
+        "bisect": False,
+        "controllers": (),
+    }
     assert _run_task(task) == _run_task(task)
 
 
 def test_compute_frontier_quick_covers_the_coarse_grid():
     from study.frontier import QUICK_GEAR_FRICTION_SCALES, QUICK_PEAK_DRIVE_TORQUES_NM, compute_frontier
 
-    recs = compute_frontier(quick=True, map_fn=map, main_configuration="geared", named=["geared"],
-                            controllers=("low_friction",))
-    grid = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"])
-            for r in recs if r["controller"] == "any_input" and r["configuration"] is None}
+    recs = compute_frontier(
+        quick=True, map_fn=map, main_configuration="geared", named=["geared"], controllers=("low_friction",)
+    )
+    grid = {
+        (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"])
+        for r in recs
+        if r["controller"] == "any_input" and r["configuration"] is None
+    }
     assert len(grid) == 2 * 2 * len(QUICK_PEAK_DRIVE_TORQUES_NM) * len(QUICK_GEAR_FRICTION_SCALES)
     assert {r["controller"] for r in recs if r["configuration"] == "geared"} == {
-        "any_input", "linear_bound", "constant_max_current", "low_friction"}
-    assert not [r for r in recs if r["configuration"] is None and r["controller"] == "low_friction"]  # quick: named only
+        "any_input",
+        "linear_bound",
+        "constant_max_current",
+        "low_friction",
+    }
+    assert not [
+        r for r in recs if r["configuration"] is None and r["controller"] == "low_friction"
+    ]  # quick: named only
     # the any-input frontier grows with torque and falls with gear friction
-    f = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"]): r["max_recovered_tilt_deg"]
-         for r in recs if r["controller"] == "any_input" and r["configuration"] is None}
+    f = {
+        (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"]): r["max_recovered_tilt_deg"]
+        for r in recs
+        if r["controller"] == "any_input" and r["configuration"] is None
+    }
     for (s, a, T, k), v in f.items():
         assert v <= f[s, a, T, 0.0] + 1e-3
         bigger = [t for t in QUICK_PEAK_DRIVE_TORQUES_NM if t > T]
