@@ -1,11 +1,16 @@
-"""Figures of the paper reproduction (Figs. 4-9), from study runs.
+"""Figures of the paper reproduction (Figs. 4-9 and the recoverability map), from saved bundle files.
 
-Plotting only: every function takes results and returns a Matplotlib figure.
+Plotting only: every function takes data read from a bundle (:class:`RunData`,
+plain records) and returns a Matplotlib figure.  Colours, line styles and
+display names come from :mod:`reports.style`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -13,33 +18,72 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from study.runner import Run  # noqa: E402
-from twr.friction import FrictionLaw  # noqa: E402
+from reports.bundle import read_arrays  # noqa: E402
+from reports.style import color, label, linestyle, surface_label  # noqa: E402
 
-__all__ = ["COLORS", "LABELS", "friction_curves", "tilt_comparison", "torques_no_slip", "tilt_grid", "SURFACE_LABELS"]
-
-COLORS = {"baseline": "#1f77b4", "low_friction": "#ff7f0e", "reaction_wheel": "#2ca02c", "robust": "#9467bd"}
-LABELS = {"baseline": "Baseline", "low_friction": "Low-friction", "reaction_wheel": "Reaction-wheel", "robust": "Robust (LMI)"}
-STYLES = {"baseline": "-", "low_friction": "--", "reaction_wheel": "-.", "robust": ":"}
-SURFACE_LABELS = {"no_slip": "no-slip", "ice": "ice-like (Eq. 2)", "frictionless": "frictionless"}
+__all__ = ["RunData", "load_run", "coinciding", "friction_curves", "tilt_comparison", "torques_no_slip", "tilt_grid",
+           "slip_on_ice", "recoverability_map"]
 
 plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "legend.fontsize": 8, "figure.dpi": 100})
 
 
-def _label(name: str) -> str:
-    return LABELS.get(name, name)
+@dataclass(frozen=True)
+class RunData:
+    """One saved run: the channels the figures use and its outcome."""
+
+    interpretation: str
+    controller: str
+    surface: str
+    t: np.ndarray
+    theta_deg: np.ndarray
+    T_M: np.ndarray
+    T_R: np.ndarray
+    v_r: np.ndarray
+    mu: np.ndarray
+    fell: bool
+    t_fall: float | None
+    fall_angle_deg: float
+    duration_s: float
 
 
-def _color(name: str, i: int) -> str:
-    return COLORS.get(name, f"C{(i + 4) % 10}")
+def load_run(path: str | Path) -> RunData:
+    """A run from its NPZ (``SimResult.save_npz`` format: channels and a metadata block)."""
+    a, meta = read_arrays(path)
+    cfg = meta.get("sim_config", {})
+    return RunData(
+        interpretation=str(meta.get("interpretation", meta.get("configuration", ""))),
+        controller=str(meta["controller"]), surface=str(meta["surface"]), t=a["t"],
+        theta_deg=np.rad2deg(a["theta"]), T_M=a["T_M"], T_R=a["T_R"], v_r=a["v_r"], mu=a["mu"],
+        fell=bool(meta["fell"]), t_fall=meta.get("t_fall"), fall_angle_deg=float(cfg.get("fall_angle_deg", 45.0)),
+        duration_s=float(cfg.get("duration_s", a["t"][-1])),
+    )
 
 
-def friction_curves(laws: Mapping[str, FrictionLaw], v_max: float = 4.0) -> plt.Figure:
-    """Fig. 4: friction coefficient against relative wheel velocity."""
-    v = np.linspace(-v_max, v_max, 801)
+def coinciding(runs: Sequence[RunData], channel: str = "theta_deg", tol: float = 0.05,
+               t_max: float | None = None) -> list[tuple[str, str, float]]:
+    """Pairs of runs whose ``channel`` agrees within ``tol`` over their common time (up to ``t_max``).
+
+    Returns ``(controller a, controller b, common duration s)`` for each pair;
+    the report's captions say which curves lie on top of each other.
+    """
+    out = []
+    for i, a in enumerate(runs):
+        for b in runs[i + 1:]:
+            n = min(len(a.t), len(b.t))
+            if t_max is not None:
+                n = min(n, int(np.searchsorted(a.t, t_max, side="right")))
+            if n < 2:
+                continue
+            if float(np.max(np.abs(getattr(a, channel)[:n] - getattr(b, channel)[:n]))) <= tol:
+                out.append((a.controller, b.controller, float(a.t[n - 1])))
+    return out
+
+
+def friction_curves(curves: Mapping[str, Mapping[str, np.ndarray]], labels: Mapping[str, str]) -> plt.Figure:
+    """Fig. 4: friction coefficient against relative wheel velocity (first curve bold, the others dashed)."""
     fig, ax = plt.subplots(figsize=(6.4, 3.4))
-    for i, (label, law) in enumerate(laws.items()):
-        ax.plot(v, np.asarray(law(v), dtype=float), lw=2.0 if i == 0 else 1.2, ls="-" if i == 0 else "--", label=label)
+    for i, (name, c) in enumerate(curves.items()):
+        ax.plot(c["v_r"], c["mu"], lw=2.0 if i == 0 else 1.2, ls="-" if i == 0 else "--", label=labels.get(name, name))
     ax.axhline(0, color="k", lw=0.5)
     ax.axvline(0, color="k", lw=0.5)
     ax.set_xlabel("relative wheel velocity $v_r = r\\dot\\phi - \\dot x$ (m/s)")
@@ -49,26 +93,36 @@ def friction_curves(laws: Mapping[str, FrictionLaw], v_max: float = 4.0) -> plt.
     return fig
 
 
-def _plot_tilt(ax: plt.Axes, run: Run, color: str, label: str, t_max: float, ls: str = "-") -> None:
-    res = run.result
-    ax.plot(res.t, res.theta_deg, color=color, lw=1.4, ls=ls, label=label + (f" (fell at {res.t[-1]:.2f} s)" if res.fell else ""))
-    if res.fell:
-        ax.plot(res.t[-1], res.theta_deg[-1], "x", color=color, ms=8, mew=2)
+def _plot_tilt(ax: plt.Axes, run: RunData, c: str, name: str, ls: str = "-", lw: float = 1.4) -> None:
+    ax.plot(run.t, run.theta_deg, color=c, lw=lw, ls=ls, label=name + (f" (fell at {run.t[-1]:.2f} s)" if run.fell else ""))
+    if run.fell:
+        ax.plot(run.t[-1], run.theta_deg[-1], "x", color=c, ms=8, mew=2)
 
 
-def tilt_comparison(runs: Sequence[Run], title: str, t_max: float | None = None, ylim: tuple[float, float] = (-15.0, 47.0),
+def _fall_line(ax: plt.Axes, runs: Sequence[RunData], with_label: bool = True) -> None:
+    fall = runs[0].fall_angle_deg
+    ax.axhline(fall, color="#b00000", lw=0.8, ls=":", label=f"fall threshold ({fall:g} deg)" if with_label else None)
+
+
+def tilt_comparison(runs: Sequence[RunData], title: str, ylim: tuple[float, float] = (-15.0, 50.0),
                     key: str = "controller") -> plt.Figure:
-    """Tilt responses of several runs on one axis (Figs. 5, 6, 8, 9), with a zoom on the settling band."""
+    """Tilt responses of several runs on one axis (Figs. 5, 6, 8, 9), with a zoom on the settling band.
+
+    Runs are drawn widest first, so a curve that lies on top of another stays visible.
+    """
     fig, (ax, az) = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-    t_max = t_max or max(r.result.config.duration_s for r in runs)
+    t_max = max(r.duration_s for r in runs)
+    n = len(runs)
     for i, run in enumerate(runs):
         name = getattr(run, key)
-        color = _color(name, i) if key == "controller" else f"C{i}"
-        label = _label(name) if key == "controller" else SURFACE_LABELS.get(name, name)
-        ls = STYLES.get(name, "-") if key == "controller" else "-"
-        _plot_tilt(ax, run, color, label, t_max, ls)
-        az.plot(run.result.t, run.result.theta_deg, color=color, lw=1.2, ls=ls)
-    theta0 = abs(runs[0].result.theta_deg[0])
+        if key == "controller":
+            c, lab, ls = color(name), label(name), linestyle(name)
+        else:
+            c, lab, ls = f"C{i}", surface_label(name), "-"
+        lw = 1.2 + 1.2 * (n - 1 - i) / max(n - 1, 1)
+        _plot_tilt(ax, run, c, lab, ls, lw)
+        az.plot(run.t, run.theta_deg, color=c, lw=lw - 0.2, ls=ls)
+    theta0 = abs(runs[0].theta_deg[0])
     for a in (ax, az):
         a.axhline(0, color="k", lw=0.5)
     for band, alpha in ((0.02, 0.12), (0.05, 0.06)):
@@ -77,7 +131,7 @@ def tilt_comparison(runs: Sequence[Run], title: str, t_max: float | None = None,
     az.set_ylabel("tilt (deg), zoom")
     az.text(0.99, 0.95, "shaded: 2 % and 5 % bands", transform=az.transAxes, ha="right", va="top", fontsize=7)
     ax.set_ylim(*ylim)
-    ax.axhline(runs[0].result.config.fall_angle_deg, color="#b00000", lw=0.6, ls=":")
+    _fall_line(ax, runs)
     ax.set_xlim(0, t_max)
     ax.set_ylabel("tilt angle $\\theta$ (deg)")
     az.set_xlabel("time (s)")
@@ -87,23 +141,22 @@ def tilt_comparison(runs: Sequence[Run], title: str, t_max: float | None = None,
     return fig
 
 
-def torques_no_slip(runs: Sequence[Run], zoom_s: float = 0.1) -> plt.Figure:
-    """Fig. 7: drive and RW output torques on no-slip, full run and the first ``zoom_s``."""
+def torques_no_slip(runs: Sequence[RunData], zoom_s: float = 0.1, early_s: float = 0.02) -> plt.Figure:
+    """Fig. 7: drive and RW output torques on no-slip, first 2 s and the first ``zoom_s`` (widest line first)."""
     fig, axes = plt.subplots(2, 2, figsize=(6.8, 4.8), sharey="row")
+    n = len(runs)
     for i, run in enumerate(runs):
-        c = _color(run.controller, i)
-        res = run.result
-        for col, t_end in enumerate((min(2.0, res.t[-1]), zoom_s)):
-            w = res.t <= t_end + 1e-12
-            ls = STYLES.get(run.controller, "-")
-            lw = 2.2 if i == 0 else 1.3
-            axes[0, col].step(res.t[w], res.T_M[w], where="post", color=c, lw=lw, ls=ls, label=_label(run.controller))
-            axes[1, col].step(res.t[w], res.T_R[w], where="post", color=c, lw=lw, ls=ls)
+        c, ls = color(run.controller), linestyle(run.controller)
+        lw = 1.1 + 1.4 * (n - 1 - i) / max(n - 1, 1)
+        for col, t_end in enumerate((min(2.0, run.t[-1]), zoom_s)):
+            w = run.t <= t_end + 1e-12
+            axes[0, col].step(run.t[w], run.T_M[w], where="post", color=c, lw=lw, ls=ls, label=label(run.controller))
+            axes[1, col].step(run.t[w], run.T_R[w], where="post", color=c, lw=lw, ls=ls)
     for col, title in enumerate(("first 2 s", f"zoom: first {zoom_s:g} s")):
         axes[0, col].set_title(title, fontsize=9)
         axes[1, col].set_xlabel("time (s)")
-        axes[0, col].axvline(0.02, color="k", ls=":", lw=0.8)
-        axes[1, col].axvline(0.02, color="k", ls=":", lw=0.8)
+        for r in (0, 1):
+            axes[r, col].axvline(early_s, color="k", ls=":", lw=0.8)
     axes[0, 0].set_ylabel("drive torque $T_M$ (N m)")
     axes[1, 0].set_ylabel("RW torque $T_R$ (N m)")
     axes[0, 0].legend(loc="upper right")
@@ -111,40 +164,124 @@ def torques_no_slip(runs: Sequence[Run], zoom_s: float = 0.1) -> plt.Figure:
     return fig
 
 
-def tilt_grid(runs: Sequence[Run], controllers: Sequence[str], surfaces: Sequence[str], title: str) -> plt.Figure:
+def tilt_grid(runs: Sequence[RunData], controllers: Sequence[str], surfaces: Sequence[str], title: str) -> plt.Figure:
     """Tilt of every controller on every surface, one panel per surface (a compact overview)."""
-    fig, axes = plt.subplots(1, len(surfaces), figsize=(7.2, 2.6), sharey=True)
+    fig, axes = plt.subplots(1, len(surfaces), figsize=(7.2, 2.8), sharey=True)
     axes = np.atleast_1d(axes)
     table = {(r.controller, r.surface): r for r in runs}
     for j, s in enumerate(surfaces):
         ax = axes[j]
-        for i, c in enumerate(controllers):
-            if (c, s) in table:
-                _plot_tilt(ax, table[c, s], _color(c, i), _label(c), table[c, s].result.config.duration_s, STYLES.get(c, "-"))
-        ax.set_title(SURFACE_LABELS.get(s, s), fontsize=9)
+        present = [c for c in controllers if (c, s) in table]
+        for i, c in enumerate(present):
+            lw = 1.0 + 1.2 * (len(present) - 1 - i) / max(len(present) - 1, 1)
+            _plot_tilt(ax, table[c, s], color(c), label(c), linestyle(c), lw)
+        if present:
+            _fall_line(ax, [table[present[0], s]], with_label=(j == 0))
+        ax.set_title(surface_label(s), fontsize=9)
         ax.set_xlabel("time (s)")
         ax.set_ylim(-15, 50)
         ax.axhline(0, color="k", lw=0.5)
+        ax.legend(loc="upper right", fontsize=5.5)
     axes[0].set_ylabel("tilt (deg)")
-    for ax in axes:
-        ax.legend(loc="upper right", fontsize=6)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return fig
 
 
-def slip_on_ice(runs: Sequence[Run], t_max: float = 3.0) -> plt.Figure:
+def slip_on_ice(runs: Sequence[RunData], t_max: float = 3.0) -> plt.Figure:
     """Relative wheel velocity and traction used on the ice-like surface."""
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(6.4, 4.0), sharex=True)
+    n = len(runs)
     for i, run in enumerate(runs):
-        c = _color(run.controller, i)
-        w = run.result.t <= t_max
-        ls = STYLES.get(run.controller, "-")
-        a1.plot(run.result.t[w], run.result.v_r[w], color=c, lw=1.2, ls=ls, label=_label(run.controller))
-        a2.plot(run.result.t[w], run.result.mu[w], color=c, lw=1.2, ls=ls)
+        c, ls = color(run.controller), linestyle(run.controller)
+        lw = 1.0 + 1.2 * (n - 1 - i) / max(n - 1, 1)
+        w = run.t <= t_max
+        a1.plot(run.t[w], run.v_r[w], color=c, lw=lw, ls=ls, label=label(run.controller))
+        a2.plot(run.t[w], run.mu[w], color=c, lw=lw, ls=ls)
     a1.set_ylabel("$v_r$ (m/s)")
     a2.set_ylabel("$\\mu$ (-)")
     a2.set_xlabel("time (s)")
     a1.legend(loc="upper right")
     fig.tight_layout()
+    return fig
+
+
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X")
+
+
+def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[str, tuple[float, float]],
+                       tilt_deg: float = 10.0) -> plt.Figure:
+    """The recoverability map: any-input frontier contours over (peak drive torque, gear-friction scale).
+
+    One panel per (surface, actuators).  Filled contours: the largest tilt
+    (deg) from which some admissible input recovers (``controller ==
+    "any_input"``); bold line: the ``tilt_deg`` contour.  Each named reading
+    is marked at its (peak drive torque, gear-friction scale); a controller's
+    marker where it recovers from ``tilt_deg`` (filled) or not (open).
+    The friction axis is symmetric-logarithmic (0 is on it).
+    """
+    keys = sorted({(r["surface"], r["actuators"]) for r in records}, key=lambda k: (k[0] != "ice", k[1] != "drive"))
+    fig, axes = plt.subplots(len({k[0] for k in keys}) or 1, len({k[1] for k in keys}) or 1, figsize=(7.4, 6.2),
+                             squeeze=False, sharex=True, sharey=True)
+    surfaces = sorted({k[0] for k in keys}, key=lambda s: s != "ice")
+    acts = sorted({k[1] for k in keys}, key=lambda a: a != "drive")
+    levels = [0, 2, 4, 6, 8, 10, 15, 20, 30, 45]
+    cs = None
+    for i, s in enumerate(surfaces):
+        for j, act in enumerate(acts):
+            ax = axes[i, j]
+            pts = [r for r in records if r["surface"] == s and r["actuators"] == act]
+            anyin = [r for r in pts if r["controller"] == "any_input" and r["max_recovered_tilt_deg"] is not None]
+            T = sorted({r["peak_drive_torque_Nm"] for r in anyin})
+            F = sorted({r["gear_friction_scale"] for r in anyin})
+            if len(T) >= 2 and len(F) >= 2:
+                Z = np.full((len(F), len(T)), np.nan)
+                for r in anyin:
+                    Z[F.index(r["gear_friction_scale"]), T.index(r["peak_drive_torque_Nm"])] = r["max_recovered_tilt_deg"]
+                X, Y = np.meshgrid(T, F)
+                cs = ax.contourf(X, Y, Z, levels=levels, cmap="Blues", extend="max")
+                if np.nanmin(Z) < tilt_deg < np.nanmax(Z):
+                    ax.contour(X, Y, Z, levels=[tilt_deg], colors="#b00000", linewidths=1.8)
+            ctrls = sorted({r["controller"] for r in pts if r["controller"] != "any_input"})
+            for k, c in enumerate(ctrls):
+                rs = [r for r in pts if r["controller"] == c and r["max_recovered_tilt_deg"] is not None]
+                ok = [r for r in rs if r["max_recovered_tilt_deg"] >= tilt_deg]
+                bad = [r for r in rs if r["max_recovered_tilt_deg"] < tilt_deg]
+                m = _MARKERS[k % len(_MARKERS)]
+                if ok:
+                    ax.scatter([r["peak_drive_torque_Nm"] for r in ok], [r["gear_friction_scale"] for r in ok], marker=m,
+                               s=22, color=color(c), edgecolor="k", lw=0.4, zorder=4,
+                               label=f"{label(c)} recovers from {tilt_deg:g} deg")
+                if bad:
+                    ax.scatter([r["peak_drive_torque_Nm"] for r in bad], [r["gear_friction_scale"] for r in bad],
+                               marker=m, s=22, facecolor="none", edgecolor=color(c), lw=0.8, zorder=4,
+                               label=f"{label(c)} does not")
+            for k, (name, (torque, scale)) in enumerate(readings.items()):
+                ax.scatter([torque], [scale], marker="*", s=120, color="#ffd700", edgecolor="k", lw=0.7, zorder=5)
+                ax.annotate(name, (torque, scale), textcoords="offset points", xytext=(5, 4 + 7 * (k % 2)), fontsize=6.5,
+                            zorder=6)
+            ax.set_xscale("log")
+            ax.set_yscale("symlog", linthresh=0.01)
+            ax.set_title(f"{surface_label(s)}, {act}", fontsize=9)
+            if i == len(surfaces) - 1:
+                ax.set_xlabel("peak drive torque at the wheels (N m)")
+            if j == 0:
+                ax.set_ylabel("drive gear-friction scale (x 2.8 N m s/rad)")
+    handles, labels_ = [], []
+    for ax in axes.ravel():
+        h, lab = ax.get_legend_handles_labels()
+        for hh, ll in zip(h, lab, strict=True):
+            if ll not in labels_:
+                handles.append(hh)
+                labels_.append(ll)
+    from matplotlib.lines import Line2D
+
+    handles += [Line2D([], [], color="#b00000", lw=1.8),
+                Line2D([], [], marker="*", ls="", color="#ffd700", markeredgecolor="k", ms=10)]
+    labels_ += [f"any input recovers from {tilt_deg:g} deg (frontier)", "named reading"]
+    fig.legend(handles, labels_, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
+    if cs is not None:
+        cb = fig.colorbar(cs, ax=axes.ravel().tolist(), shrink=0.8, pad=0.02)
+        cb.set_label("largest recoverable tilt, any input (deg)")
+    fig.subplots_adjust(bottom=0.2)
     return fig

@@ -99,7 +99,7 @@ class Report:
         if caption:
             block.insert(0, Paragraph(f"<b>Table {self._tables}.</b> {caption}", _CAPTION))
         # Small tables stay on one page; long ones may split (the header row repeats).
-        self._story.extend([KeepTogether(block)] if len(rows) <= 12 else block)
+        self._story.extend([KeepTogether(self._take_headings() + block)] if len(rows) <= 12 else block)
         self._story.append(Spacer(1, 6))
 
     def figure(self, fig: Any, caption: str, width_fraction: float = 1.0) -> None:
@@ -114,8 +114,21 @@ class Report:
         buf.seek(0)
         width = PAGE_WIDTH * width_fraction
         img = Image(buf, width=width, height=width * h_in / w_in)
-        self._story.append(KeepTogether([img, Paragraph(f"<b>Figure {self._figures}.</b> {caption}", _CAPTION)]))
+        self._story.append(KeepTogether(self._take_headings()
+                                        + [img, Paragraph(f"<b>Figure {self._figures}.</b> {caption}", _CAPTION)]))
         self._story.append(Spacer(1, 8))
+
+    def _take_headings(self) -> list[Any]:
+        """Headings that end the story, removed from it, to go into the next block's KeepTogether.
+
+        ReportLab's keepWithNext does not reach into a KeepTogether (a figure or a
+        table), so a heading right before one would be left alone at a page foot.
+        """
+        taken: list[Any] = []
+        while len(self._story) > 1 and isinstance(self._story[-1], Paragraph) and \
+                self._story[-1].style.name in (_H1.name, _H2.name):
+            taken.insert(0, self._story.pop())
+        return taken
 
     def page_break(self) -> None:
         self._story.append(PageBreak())

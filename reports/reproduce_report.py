@@ -1,43 +1,43 @@
-"""The ``reproduce_paper`` PDF: Secs. 1-4 of Jones and Stol (2010), claim by claim."""
+"""The ``reproduce_paper`` PDF, rendered from its bundle alone.
+
+``render(bundle_dir)`` reads ``study.json``, ``metrics.json``, ``claims.json``,
+``session.json``, ``runs/*.npz``, ``curves.npz`` and, when present,
+``frontier.json`` and ``section5/``; it imports nothing from :mod:`study`.
+Every sentence that states a result is built from those files.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from reports import figures as fg
+from reports.bundle import read_json, read_series
 from reports.pdf import Report
-from study.claims import THRESHOLDS
-from study.config import StudySpec
-from study.runner import Run
-from twr.friction import ICE, MagicFormula, SmoothCoulomb
-from twr.interpretation import get_interpretation
-from twr.params import TABLE_1
+from reports.section5_report import add_section5, load_section5
+from reports.style import label, surface_label
 
-__all__ = ["ReproductionContext", "build_report"]
+__all__ = ["render"]
+
+STATUS_TEXT = {"holds": "holds", "fails": "fails", "not_evaluated": "not evaluated", "calibrated": "calibrated"}
+STATUS_COLOUR = {"holds": "#d8efd8", "fails": "#f6d5d5", "not_evaluated": "#e6e6e6", "calibrated": "#fff3c4"}
+REC_COLOUR, FELL_COLOUR, EXPECT_COLOUR = "#d8efd8", "#f6d5d5", "#eef2fa"
+FIG_NO = {"no_slip": 6, "ice": 8, "frictionless": 9}
+BUDGET_LABELS = {
+    "max_drive_torque_Nm": "peak drive torque (N m)",
+    "max_rw_torque_Nm": "peak RW torque (N m)",
+    "no_slip_holding_torque_Nm": "no-slip holding torque at {tilt} (N m)",
+    "frictionless_static_torque_Nm": "frictionless: a g sin({tilt}) (N m)",
+    "frictionless_needed_impulse_Nms": "frictionless: impulse needed from {tilt} (N m s)",
+    "drive_impulse_capacity_Nms": "drive impulse capacity (N m s)",
+    "rw_impulse_capacity_Nms": "RW impulse capacity (N m s)",
+}
 
 
-@dataclass
-class ReproductionContext:
-    """Everything the report shows; computed by :mod:`study.reproduce_paper`."""
-
-    spec: StudySpec
-    runs: list[Run]
-    claims: list[dict[str, Any]]
-    errata: list[dict[str, Any]]
-    integrator_check: list[dict[str, Any]]
-    sampling_check: list[dict[str, Any]]
-    budgets: dict[str, dict[str, float]]
-    tuning: dict[str, Any]
-    designs: dict[str, dict[str, Any]]
-    provenance: dict[str, Any]
-    quick: bool
-    wall_s: float = 0.0
-    skipped: list[dict[str, str]] = field(default_factory=list)
-    extra_sections: list[Callable[[Report], None]] = field(default_factory=list)
+# --------------------------------------------------------------------------- #
+# small helpers                                                                #
+# --------------------------------------------------------------------------- #
 
 
 def _fmt(v: float | None, nd: int = 2, unit: str = "") -> str:
@@ -48,154 +48,469 @@ def _fmt(v: float | None, nd: int = 2, unit: str = "") -> str:
     return f"{v:.{nd}f}{unit}"
 
 
-def _outcome(run: Run) -> str:
-    m = run.metrics
-    if m.fell:
-        return f"<font color='#b00000'>fell at {m.t_fall_s:.2f} s</font>"
-    return "recovered" if m.settling_time_s is not None else "upright, not settled"
+def _and(items: Sequence[str]) -> str:
+    items = list(items)
+    if not items:
+        return "none"
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
-def _metrics_table(report: Report, runs: Sequence[Run], conf: str, caption: str) -> None:
+def _mark(rec: Mapping[str, Any]) -> str:
+    if rec["fell"]:
+        return f"fell {rec['t_fall_s']:.2f} s"
+    if not rec["recovered"]:
+        return "upright, not recovered"
+    ts = rec["settling_time_s"]
+    return "recovered" + (f", t_s {ts:.2f} s" if ts is not None else "")
+
+
+def _margin_text(c: Mapping[str, Any]) -> str:
+    ms = c.get("margins") or []
+    if not ms:
+        return ""
+    parts = []
+    for m in ms:
+        v, th, mg, u = m["value"], m["threshold"], m["margin"], m["unit"]
+        u = f" {u}" if u else ""
+        if v is None or mg is None:
+            parts.append(f"{m['quantity']}: none (did not settle)")
+        else:
+            parts.append(f"{m['quantity']} = {v:.3g}{u} vs {m['sense']} {th:.3g}{u} (margin {mg:+.2g}{u})")
+    return "; ".join(parts)
+
+
+class Bundle:
+    """The files of one reproduce_paper bundle, read once."""
+
+    def __init__(self, bundle_dir: Path) -> None:
+        self.dir = Path(bundle_dir)
+        self.study = read_json(bundle_dir, "study.json")
+        self.metrics = read_json(bundle_dir, "metrics.json")
+        self.claims = read_json(bundle_dir, "claims.json")
+        self.session = read_json(bundle_dir, "session.json")
+        self.frontier = read_json(bundle_dir, "frontier.json") if (self.dir / "frontier.json").is_file() else None
+        self.curves = read_series(self.dir / "curves.npz")[0]
+        self.runs = [fg.load_run(p) for p in sorted((self.dir / "runs").glob("*.npz"))]
+        self.section5 = load_section5(bundle_dir)
+        spec = self.study["spec"]
+        self.spec = spec
+        self.tilt = f"{abs(spec['initial_tilt_deg']):g} deg"
+        self.main = self.study["main_interpretation"]
+        self.interps = list(spec["interpretations"])
+        self.controllers = list(spec["controllers"]) + [c for c in spec["extras"]]
+        self.surfaces = list(spec["surfaces"])
+
+    def rec(self, interp: str, ctrl: str, surface: str) -> Mapping[str, Any] | None:
+        for r in self.metrics:
+            if (r["interpretation"], r["controller"], r["surface"]) == (interp, ctrl, surface):
+                return r
+        return None
+
+    def run(self, interp: str, ctrl: str, surface: str) -> fg.RunData | None:
+        for r in self.runs:
+            if (r.interpretation, r.controller, r.surface) == (interp, ctrl, surface):
+                return r
+        return None
+
+    def claims_of(self, interp: str, prefix: str = "s") -> list[Mapping[str, Any]]:
+        return [c for c in self.claims if c["interpretation"] == interp and not c["id"].startswith("s5-")
+                and c["id"].startswith(prefix)]
+
+
+def _coincide_text(runs: Sequence[fg.RunData], channel: str, tol: float, what: str, t_max: float | None = None) -> str:
+    pairs = fg.coinciding(runs, channel, tol, t_max)
+    if not pairs:
+        return ""
+    return " " + "; ".join(f"The {label(a)} and {label(b)} {what} coincide (within {tol:g}) over the first "
+                           f"{t:.2f} s, so one curve hides the other (the wider line is drawn first)."
+                           for a, b, t in pairs)
+
+
+# --------------------------------------------------------------------------- #
+# parts of the report                                                          #
+# --------------------------------------------------------------------------- #
+
+
+def _outcome_counts(B: Bundle) -> dict[str, dict[str, Any]]:
+    return B.study["criterion"]["readings"]
+
+
+def _abstract(rep: Report, B: Bundle) -> None:
+    crit = B.study["criterion"]
+    per = crit["readings"]
+    main = B.main
+    pm = per[main]
+    mine = B.claims_of(main)
+    indep = [c for c in mine if c["status"] != "calibrated"]
+    count = {s: [c for c in indep if c["status"] == s] for s in ("holds", "fails", "not_evaluated")}
+    others = [n for n in B.interps if n != main]
+    s1 = (f"We re-derive the slip-inclusive model of a two-wheeled robot with a reaction wheel (RW), simulate the "
+          f"paper's three LQR controllers from rest at {B.tilt} on no-slip, ice-like and frictionless ground, and test "
+          f"each claim of Secs. 3-4 and 6 under {len(B.interps)} named readings of the ambiguous actuator numbers of "
+          "Table 1.")
+    if crit["reproduces_all"]:
+        s2 = (f"Under <b>{main}</b>, the reading chosen by the stated criterion, the paper's reported simulation outcomes "
+              f"are reproduced: {pm['n_outcomes_matched']} of {pm['n_outcomes']} controller-surface outcomes of "
+              "Figs. 5-9 match.")
+    else:
+        s2 = (f"No reading consistent with the text reproduces all of the paper's reported outcomes; the criterion "
+              f"chooses <b>{main}</b>, with {pm['n_outcomes_matched']} of {pm['n_outcomes']} controller-surface outcomes "
+              "of Figs. 5-9.")
+    s3 = ("Other readings: " + "; ".join(
+        f"{n} {per[n]['n_outcomes_matched']} of {per[n]['n_outcomes']}"
+        + ("" if per[n]["consistent_with_text"] else " (a sensitivity case, not a reading)") for n in others) + ".") \
+        if others else ""
+    s4 = (f"Of the {len(indep)} claims that stay independent tests under {main}, {len(count['holds'])} hold, "
+          f"{len(count['fails'])} fail" + (f" ({_and([c['id'] for c in count['fails']])})" if count["fails"] else "")
+          + f" and {len(count['not_evaluated'])} cannot be evaluated because a precondition fails.")
+    parts = [s1, s2, s3, s4]
+    if B.frontier:
+        parts.append(_frontier_sentence(B))
+    if B.section5 is not None:
+        s5 = [c for c in B.claims if c["id"].startswith("s5-")]
+        n = {s: sum(1 for c in s5 if c["status"] == s) for s in STATUS_TEXT}
+        parts.append(f"In the Section 5 replica (test rig, 50 Hz, sensor errors) {n['holds']} of {len(s5)} claim checks "
+                     f"hold, {n['fails']} fail and {n['not_evaluated']} are not evaluated.")
+    rep.heading("Abstract")
+    rep.paragraph(" ".join(p for p in parts if p))
+
+
+def _frontier_sentence(B: Bundle) -> str:
+    """The smallest grid torque at Table 1's gear friction (scale 1) from which any input recovers the start tilt."""
+    tilt = abs(B.spec["initial_tilt_deg"])
+    out = []
+    for s in ("ice", "frictionless"):
+        for act in ("drive", "drive+rw"):
+            pts = sorted((r for r in B.frontier if r["controller"] == "any_input" and r["surface"] == s
+                          and r["actuators"] == act and r["gear_friction_scale"] == 1.0
+                          and r["max_recovered_tilt_deg"] is not None), key=lambda r: r["peak_drive_torque_Nm"])
+            if not pts:
+                continue
+            ok = [r for r in pts if r["max_recovered_tilt_deg"] >= tilt]
+            out.append(f"{surface_label(s)}, {act}: " + (f"from {ok[0]['peak_drive_torque_Nm']:g} N m" if ok else
+                                                          f"not up to {pts[-1]['peak_drive_torque_Nm']:g} N m"))
+    if not out:
+        return ""
+    return (f"With Table 1's gear friction, some admissible input recovers from {B.tilt} (the any-input frontier, "
+            "by optimal control) at a peak drive torque " + "; ".join(out) + ".")
+
+
+def _introduction(rep: Report, B: Bundle) -> None:
+    rep.heading("1 Introduction")
+    rep.paragraph(
+        "Jones and Stol (ACRA 2010) derive a slip-inclusive model of a two-wheeled robot, design a baseline LQR for "
+        "no-slip ground and two LQRs for low traction (one using the drive wheels, one adding a reaction wheel), and "
+        "report, from rest at an initial tilt, who recovers on which surface (Figs. 5-9) and how fast. Sec. 5 tests a "
+        f"reaction-wheel controller on a rig and on the floor. This report simulates them from rest at {B.tilt} from "
+        "the equations, states every reading of the paper where its numbers are ambiguous, chooses the main reading by "
+        "a criterion written below, and tests every claim as a computation on the saved runs"
+        + (", and maps the limit that no controller can pass: the largest tilt from which any admissible input brings "
+           "the robot back" if B.frontier else "")
+        + (". Sec. 5 is replicated in simulation as its own part." if B.section5 is not None else "."))
+    rep.paragraph(
+        "The ambiguity that matters is Table 1's actuator rows: taken literally the drive gives 1.5 N m/A x 5 A = "
+        "7.5 N m and the RW 3.75 N m, while Sec. 4.1 says the RW 'sources an additional 30 N m' and Sec. 5.1 names a "
+        "drive gear ratio of 24. Each reading of these numbers is a named interpretation with its reasons "
+        "(twr.interpretation); the study runs all of them.")
+
+
+def _method(rep: Report, B: Bundle) -> None:
+    st, sim = B.study, B.study["sim"]
+    thr = st["thresholds"]
+    rep.heading("2 Method")
+    rep.paragraph(
+        "<b>Models.</b> The equations of motion are derived from the Lagrangian of body, wheel section and RW "
+        "(module twr.dynamics): no-slip with the rolling constraint x = r phi (Eqs. 4-6), slip-inclusive with "
+        "the traction F = mu(v_r) N at the contact (Eqs. 7-10), and omega_dot = T_R / I_R (Eq. 11). The tests check "
+        "them against an independent SymPy Euler-Lagrange derivation, energy conservation without input or losses, "
+        "the power balance, conservation of horizontal momentum on frictionless ground, the no-slip limit of very "
+        "stiff traction, and dimensional scaling.")
+    rep.paragraph(
+        "<b>Controllers.</b> Each LQR (python-control) acts on the paper's state vector: the baseline on "
+        "[int(x_dot - v_ref), x_dot, theta, theta_dot] designed on the no-slip linearisation (v_ref = 0); the "
+        "low-friction controller on [int(phi_dot - x_dot/r), theta, theta_dot, phi_dot] designed at mu = 0; the RW "
+        "controller adds omega and the RW current. The integrals are exact functions of the plant state from rest, so "
+        "each controller is a constant gain on the plant state. Weights come from a seeded search for the shortest "
+        "simulated settling time (Appendix C)."
+        + (" Beyond the paper: " + _and([label(e) for e in B.spec["extras"]]) + ", run in the same harness; the "
+           "claims concern the paper's three only." if B.spec["extras"] else ""))
+    samp = st["sampling_check"]
+    rep.paragraph(
+        f"<b>Simulation.</b> The controller is sampled at {sim['control_rate_hz']:g} Hz with a zero-order hold; "
+        "demanded currents are saturated at Table 1's limits. The plant is integrated by CasADi's RK4 with "
+        f"{sim['substeps']} steps per sample (step {1e3 * sim['dt_s'] / sim['substeps']:.3g} ms). A run stops as a fall "
+        f"when |theta| exceeds {sim['fall_angle_deg']:g} deg; runs last {sim['duration_s']:g} s. A run <i>recovers</i> "
+        "if it does not fall and ends within 1 deg of upright. Metrics: overshoot (largest excursion past zero, % of "
+        "the initial tilt), settling time (2 % and 5 % of the initial tilt), final tilt, peak output torques."
+        + (f" Sampled {samp[0]['rate_hz'] / sim['control_rate_hz']:g} times faster, the main reading's tilt responses "
+           f"change by at most {max(c['max_abs_tilt_diff_deg'] for c in samp):.2g} deg"
+           + ("" if all(c["same_outcome"] for c in samp) else " and some outcomes change") + "." if samp else ""))
+    rep.paragraph(
+        "<b>Claims.</b> Each claim of the paper is a function of the saved run records (study.claims) with a status: "
+        "<i>holds</i> or <i>fails</i> (an independent test), <i>not evaluated</i> (a precondition of the claim's words "
+        "fails, e.g. an overshoot is asked of a run that fell), or <i>calibrated</i> (true by construction: the reading "
+        "was chosen to make it so). 'Stable' and 'unstable' are tested by the closed loop's eigenvalues linearised at "
+        "each surface's traction slope (twr.robust.eigen), separately from recovery from the initial tilt. Vague "
+        f"words get thresholds: 'significant overshoot' at least {thr['significant_overshoot_pct']:g} % of the initial "
+        f"tilt; 'about 30 N m' within {100 * thr['rw_torque_tolerance']:g} %; a current is 'limited' at "
+        f"{100 * thr['saturation_fraction']:.1f} % of its limit within the first {thr['early_window_s']:g} s; a loop "
+        f"is stable if max Re(eig) < -{thr['linear_stability_tol_per_s']:g} 1/s. Every threshold or comparison "
+        "verdict shows its margin.")
+    rep.paragraph("<b>Choice of the main reading.</b> " + st["criterion"]["criterion"])
+
+
+def _readings_table(rep: Report, B: Bundle) -> None:
+    st = B.study
+    keys = ["drive_gear_ratio", "rw_gear_ratio", "n_drive_motors", "friction_speed", "wheel_values_per_wheel",
+            "gear_friction_scale"]
+    rows = []
+    for k in keys:
+        row = [k.replace("_", " ")]
+        for n in B.interps:
+            r = st["readings"][n]
+            row.append(f"<b>{r['choices'][k]}</b>: {r['rationale'].get(k, '')}")
+        rows.append(row)
+    budgets = st["budgets"]
+    bkeys = list(dict.fromkeys(k for n in B.interps for k in budgets[n]))
+    for k in bkeys:
+        lab = BUDGET_LABELS.get(k, k.replace("_", " ")).format(tilt=B.tilt)
+        rows.append([lab] + [_fmt(budgets[n].get(k), 3 if k.endswith("Nms") else 2) for n in B.interps])
+    per = st["criterion"]["readings"]
+    rows.append(["consistent with the text<super>a</super>"] + [
+        ("yes" if per[n]["consistent_with_text"] else "no") + f": {per[n]['consistency']}" for n in B.interps])
+    rep.table(["choice"] + B.interps, rows,
+              "Named readings of Table 1's actuator numbers, their reasons and the torque and impulse budgets they give "
+              "(necessary conditions from the linearised physics, study.budget). <super>a</super> The criterion's first "
+              "condition (Sec. 2).", col_widths=[1.6] + [2.4] * len(B.interps))
+
+
+def _criterion_table(rep: Report, B: Bundle) -> None:
+    crit = B.study["criterion"]
     rows, hl = [], {}
-    for i, r in enumerate(x for x in runs if x.configuration == conf):
-        m = r.metrics
-        rows.append([
-            fg.LABELS.get(r.controller, r.controller), fg.SURFACE_LABELS.get(r.surface, r.surface), _outcome(r),
-            _fmt(m.overshoot_deg), _fmt(m.overshoot_pct, 1), _fmt(m.settling_time_s), _fmt(m.settling_time_5pct_s),
-            _fmt(m.final_tilt_deg, 3), _fmt(m.peak_drive_torque_Nm, 1), _fmt(m.peak_rw_torque_Nm, 1),
-        ])
-        if m.fell:
-            hl[(i, 2)] = "#f6d5d5"
-    report.table(
-        ["controller", "surface", "outcome", "overshoot (deg)", "overshoot (%)", "t_s 2 % (s)", "t_s 5 % (s)",
-         "final tilt (deg)", "peak |T_M| (N m)", "peak |T_R| (N m)"],
-        rows, caption, col_widths=[1.3, 1.2, 1.3, 0.9, 0.9, 0.8, 0.8, 0.9, 0.9, 0.9], highlight=hl,
-    )
+    for i, n in enumerate(B.interps):
+        r = crit["readings"][n]
+        rows.append([f"<b>{n}</b>" + (" (main)" if n == B.main else ""), "yes" if r["consistent_with_text"] else "no",
+                     f"{r['n_criterion_claims_held']} of {len(crit['criterion_claims'])}: "
+                     + (_and(r["criterion_claims_held"]) if r["criterion_claims_held"] else "none"),
+                     f"{r['n_outcomes_matched']} of {r['n_outcomes']}"])
+        if n == B.main:
+            hl[(i, 0)] = STATUS_COLOUR["calibrated"]
+    rep.table(["reading", "consistent with the text", "criterion claims that hold", "Fig. 5-9 outcomes matched"], rows,
+              "The criterion, evaluated on the claims grid (study.criterion). The chosen reading is highlighted; "
+              "its criterion claims are marked calibrated in the claims table.", col_widths=[1.4, 1.3, 4.2, 1.4],
+              highlight=hl)
+    chosen = crit["readings"][B.main]
+    rest = [i for i in crit["criterion_claims"] if i not in chosen["criterion_claims_held"]]
+    rep.paragraph(
+        f"The criterion chooses <b>{B.main}</b>"
+        + (" among the readings consistent with the text (" + _and(crit["candidates"]) + ")" if crit["candidates"]
+           else " although no reading is consistent with the text") + ". "
+        + ("It reproduces every reported outcome." if crit["reproduces_all"] else
+           f"It does not reproduce every reported outcome: {_and(rest)} still fail under it.")
+        + " Its criterion claims are calibrated under it, not tested; the independent tests of the paper are the "
+        "remaining claims: " + _and([c["id"] for c in B.claims_of(B.main) if c["status"] != "calibrated"]) + ".")
 
 
-def _claims_table(report: Report, claims: Sequence[dict[str, Any]], configurations: Sequence[str]) -> None:
-    by_id: dict[str, dict[str, dict[str, Any]]] = {}
-    for c in claims:
-        by_id.setdefault(c["id"], {})[c["configuration"]] = c
+def _outcome_grid(rep: Report, B: Bundle) -> None:
+    ctrls = [c for c in B.controllers if any(B.rec(n, c, s) for n in B.interps for s in B.surfaces)]
+    rows: list[list[str]] = []
+    hl: dict[tuple[int, int], str] = {}
+    expected = {("baseline", "frictionless"): False}
+    for n in B.interps:
+        for c in (c for c in ctrls if any(B.rec(n, c, s) for s in B.surfaces)):
+            row = [f"<b>{n}</b>" + (" (main)" if n == B.main else ""), label(c)]
+            for j, s in enumerate(B.surfaces):
+                r = B.rec(n, c, s)
+                if r is None:
+                    row.append("-")
+                    continue
+                lin = r.get("linearly_stable")
+                lin_txt = "" if lin is None else ("; linear: stable" if lin else "; linear: <b>unstable</b>")
+                paper = "" if c not in ("baseline", "low_friction", "reaction_wheel") or s not in FIG_NO else (
+                    " (paper: " + ("falls" if expected.get((c, s), True) is False else "recovers") + ")")
+                row.append(_mark(r) + lin_txt + f"<font size=6>{paper}</font>")
+                hl[(len(rows), j + 2)] = REC_COLOUR if r["recovered"] else FELL_COLOUR
+            rows.append(row)
+    rep.table(["reading", "controller"] + [surface_label(s) for s in B.surfaces], rows,
+              f"Outcome from rest at {B.tilt}, for every controller, surface and reading: recovered (green; settling "
+              "time t_s to 2 %) or fell (red; time of the fall), and the closed loop's linear stability at the "
+              "surface's traction slope. In brackets: the outcome the paper reports (Figs. 5-9).",
+              col_widths=[1.3, 1.2] + [2.3] * len(B.surfaces), highlight=hl)
+
+
+def _claims_table(rep: Report, B: Bundle) -> None:
+    ids = list(dict.fromkeys(c["id"] for c in B.claims if not c["id"].startswith("s5-")))
+    by = {(c["id"], c["interpretation"]): c for c in B.claims}
     rows, hl = [], {}
-    for i, (cid, per_conf) in enumerate(by_id.items()):
-        first = next(iter(per_conf.values()))
-        row = [f"<b>{cid}</b><br/>{first['text']} <i>({first['source']})</i>"]
-        for j, conf in enumerate(configurations):
-            c = per_conf.get(conf)
+    for i, cid in enumerate(ids):
+        first = next(c for c in B.claims if c["id"] == cid)
+        row = [f"<font size=6.5><b>{cid}</b></font><br/>{first['text']} <i>({first['source']})</i>"]
+        for j, n in enumerate(B.interps):
+            c = by.get((cid, n))
             if c is None:
                 row.append("-")
                 continue
-            verdict = "PASS" if c["holds"] else "FAIL"
-            row.append(f"<b>{verdict}</b><br/>{c['evidence']}")
-            hl[(i, j + 1)] = "#d8efd8" if c["holds"] else "#f6d5d5"
+            detail = _margin_text(c) or c["evidence"]
+            if c["status"] == "calibrated" and c.get("calibrated_by"):
+                detail = f"calibrated: {c['calibrated_by']}. " + detail
+            row.append(f"<b>{STATUS_TEXT[c['status']]}</b><br/><font size=6>{detail}</font>")
+            hl[(i, j + 1)] = STATUS_COLOUR[c["status"]]
         rows.append(row)
-    report.table(["claim"] + [f"{c}" for c in configurations], rows,
-                 "Claims of Secs. 3-4, evaluated from the simulations of each configuration (computed, not hand-written).",
-                 col_widths=[2.4] + [2.0] * len(configurations), highlight=hl)
+    rep.table(["claim"] + B.interps, rows,
+              "Claims of Secs. 3-4 and 6 under each reading (claims.json): status and margins (signed, positive when "
+              "the condition is met; a run that fell has no settling time). Yellow: calibrated, not a test.",
+              col_widths=[2.6] + [2.0] * len(B.interps), highlight=hl)
 
 
-def build_report(ctx: ReproductionContext) -> Report:
-    """Assemble the PDF content."""
-    spec, runs = ctx.spec, ctx.runs
-    main = spec.main_configuration
-    main_runs = [r for r in runs if r.configuration == main]
-    table = {(r.controller, r.surface): r for r in main_runs}
-    rep = Report(
-        "Two-wheeled robots on low-traction ground: reproducing Jones and Stol (ACRA 2010), Secs. 1-4",
-        f"twr-lowtraction, commit {ctx.provenance['git_commit'][:12]}, {ctx.provenance['created_utc']}"
-        + (" - QUICK BUILD (CI): integrator cross-check shortened" if ctx.quick else ""),
-    )
+def _main_figures(rep: Report, B: Bundle) -> None:
+    main = B.main
+    surfaces = [s for s in ("no_slip", "ice", "frictionless") if s in B.surfaces]
+    labels = {"ice": "ice, Eq. 2 (Sec. 2.3)", "magic_formula": "Magic Formula fitted to it (alternative)",
+              "smooth_coulomb": "smoothed Coulomb with the same slope and limit (alternative)"}
+    fr = B.study["friction"]
+    rep.figure(fg.friction_curves(B.curves, labels),
+               f"(paper Fig. 4) Friction curve of the ice-like surface. Slope at zero {fr['ice_slope_at_zero']:.3f} s/m, "
+               f"peak mu = {fr['ice_peak_mu']:.4f} at v_r = {fr['ice_peak_v_r']:.3f} m/s, limit {fr['ice_mu_infinity']:.3f}. "
+               "The dashed laws are selectable surfaces ('ice_magic_formula', 'ice_coulomb').", 0.8)
+    base = [B.run(main, "baseline", s) for s in surfaces]
+    if all(base):
+        rep.figure(fg.tilt_comparison(base, f"Baseline on three surfaces ({main})", key="surface"),
+                   f"(paper Fig. 5) Baseline tilt response from {B.tilt} on each surface, {main} reading; x: a fall.", 0.8)
+    for s in surfaces:
+        rs = [r for r in (B.run(main, c, s) for c in B.controllers) if r is not None]
+        if not rs:
+            continue
+        rep.figure(fg.tilt_comparison(rs, f"Controllers on the {surface_label(s)} surface ({main})"),
+                   f"(paper Fig. {FIG_NO.get(s, '-')}) Tilt responses from {B.tilt} on the {surface_label(s)} surface, "
+                   f"{main} reading; lower panel: zoom with the 2 % and 5 % settling bands; x: a fall."
+                   + _coincide_text(rs, "theta_deg", 0.05, "tilt responses"), 0.8)
+        if s == "no_slip":
+            early = B.study["thresholds"]["early_window_s"]
+            limit = B.study["readings"][main]["plant"]
+            tol = 1e-6 * float(limit["k_drive"]) * float(limit["i_max_drive"])
+            rep.figure(fg.torques_no_slip(rs, early_s=early),
+                       f"(paper Fig. 7) Drive and RW output torques (Eq. 3, gear friction included) on no-slip, {main}; "
+                       f"right: the first 0.1 s, dotted line at {early:g} s."
+                       + _coincide_text(rs, "T_M", tol, "drive torques (both at the current limit)", t_max=early)
+                       + _coincide_text([r for r in rs if r.controller != "reaction_wheel"], "T_R", 1e-6,
+                                        "RW torques (gear friction only: they do not drive the RW)"), 0.85)
+    if "ice" in surfaces:
+        rs = [r for r in (B.run(main, c, "ice") for c in B.controllers) if r is not None]
+        rep.figure(fg.slip_on_ice(rs), f"Relative wheel velocity and traction coefficient on the ice-like surface "
+                   f"(first 3 s), {main}." + _coincide_text(rs, "v_r", 1e-3, "slip velocities"), 0.75)
 
-    # -- summary ---------------------------------------------------------------
-    rep.heading("Summary")
-    n_pass = {c: sum(1 for x in ctx.claims if x["configuration"] == c and x["holds"] and x["id"].startswith("s4-")) for c in spec.configurations}
-    n_all = {c: sum(1 for x in ctx.claims if x["configuration"] == c and x["id"].startswith("s4-")) for c in spec.configurations}
-    rep.paragraph(
-        "This report re-derives the slip-inclusive model of a two-wheeled robot with a reaction wheel (RW), simulates the "
-        "three surfaces of the paper (no-slip, ice-like, frictionless) and compares the three LQR controllers (baseline, "
-        "low-friction, reaction-wheel) by the overshoot and settling time of the tilt response from "
-        f"{spec.initial_tilt_deg:g} deg. The paper's actuator numbers are ambiguous, so the study runs under named "
-        f"interpretations; the main figures use <b>{main}</b>. Claims of Secs. 3-4 that hold: "
-        + ", ".join(f"<b>{n_pass[c]} of {n_all[c]}</b> under {c}" for c in spec.configurations) + "."
-    )
-    rep.bullets(_summary_bullets(ctx))
 
-    # -- method ----------------------------------------------------------------
-    rep.heading("Method")
-    rep.paragraph(
-        "<b>Models.</b> The equations of motion are derived from the Lagrangian of body, wheel section and RW "
-        "(module <i>twr.dynamics</i>): no-slip with the rolling constraint x = r phi (Eqs. 4-6), slip-inclusive with "
-        "the traction F = mu(v_r) N at the contact (Eqs. 7-10), and omega_dot = T_R / I_R (Eq. 11). The tests check "
-        "them against an independent SymPy Euler-Lagrange derivation, energy conservation without input or losses, the "
-        "power balance dE/dt = T_M(phi_dot - theta_dot) + T_R(omega - theta_dot) - F v_r, conservation of horizontal "
-        "momentum on frictionless ground, the no-slip limit of very stiff traction, and dimensional scaling; changing "
-        "any term of the equations fails them. One generic implementation serves NumPy and CasADi, so simulation, "
-        "linearisation (CasADi automatic differentiation) and the MPC share it."
-    )
-    rep.paragraph(
-        "<b>Controllers.</b> Each LQR (python-control) acts on the paper's state vector: the baseline on "
-        "[int(x_dot - v_ref), x_dot, theta, theta_dot] designed on the no-slip linearisation (v_ref = 0); the low-friction "
-        "controller on [int(phi_dot - x_dot/r), theta, theta_dot, phi_dot] designed at mu = 0; the RW controller adds "
-        "omega and the RW current. The integrals are exact functions of the plant state from rest (x and phi - x/r), so "
-        "each controller is a constant gain on the plant state. The weights were tuned by a seeded differential-evolution "
-        "search for the shortest simulated settling time (objective in the Deviations section, weights in the appendix; "
-        "<i>nox -s tune</i> repeats it)."
-    )
-    if spec.extras:
-        rep.paragraph(
-            "<b>Beyond the paper.</b> Extra controllers (" + ", ".join(fg.LABELS.get(e, e) for e in spec.extras) + ") are run "
-            "in the same harness and shown in the figures and tables; the claims concern the paper's three only. The "
-            "robust controller is an LMI state-feedback design whose quadratic-stability certificate covers every "
-            "traction slope from frictionless to no-slip (see the robust_study report)."
-        )
-    cfg = main_runs[0].result.config
-    rep.paragraph(
-        f"<b>Simulation.</b> The controller is sampled at {cfg.control_rate_hz:g} Hz with a zero-order hold (the paper's "
-        "Fig. 7 resolves the torque within 0.02 s, so its Simulink model ran far faster than the robot's 50 Hz). Sampled "
-        f"{ctx.sampling_check[0]['rate_hz'] / cfg.control_rate_hz:g} times faster, the main configuration's tilt responses "
-        f"change by at most {max(c['max_abs_tilt_diff_deg'] for c in ctx.sampling_check):.2g} deg"
-        f"{'' if all(c['same_outcome'] for c in ctx.sampling_check) else ' (and some outcomes change)'}, so 1 kHz is close "
-        "to continuous-time control. Demanded currents are "
-        f"saturated at the limits of Table 1. The plant is integrated by CasADi's RK4 with {cfg.substeps} steps per "
-        f"sample (step {1e3 * cfg.dt / cfg.substeps:.3g} ms), checked against CVODES (rtol {cfg.rtol:g}) below. A run "
-        f"stops as a fall when |theta| exceeds {cfg.fall_angle_deg:g} deg. Runs last {cfg.duration_s:g} s. "
-        "Metrics: overshoot = largest excursion past zero (deg and % of the initial tilt); settling time = first time "
-        "after which |theta| stays within 2 % (and 5 %) of the initial tilt; final tilt at the end; peak output torques."
-    )
+def _metrics_table(rep: Report, B: Bundle, interp: str) -> None:
+    rows, hl = [], {}
+    notes = False
+    for i, r in enumerate(x for x in B.metrics if x["interpretation"] == interp):
+        rw_note = r["controller"] not in ("reaction_wheel", "robust") and r["peak_rw_torque_Nm"] > 0
+        notes |= rw_note
+        rows.append([label(r["controller"]), surface_label(r["surface"]), _mark(r), _fmt(r["overshoot_pct"], 1),
+                     _fmt(r["settling_time_s"]), _fmt(r["settling_time_5pct_s"]), _fmt(r["final_tilt_deg"], 3),
+                     _fmt(r["peak_drive_torque_Nm"], 1),
+                     _fmt(r["peak_rw_torque_Nm"], 2) + ("<super>b</super>" if rw_note else ""),
+                     _fmt(r.get("linear_abscissa_per_s"), 3)])
+        hl[(i, 2)] = REC_COLOUR if r["recovered"] else FELL_COLOUR
+    rep.table(["controller", "surface", "outcome", "overshoot (%)", "t_s 2 % (s)", "t_s 5 % (s)", "final tilt (deg)",
+               "peak |T_M| (N m)", "peak |T_R| (N m)", "max Re(eig)<super>a</super> (1/s)"], rows,
+              f"Tilt response from {B.tilt}, {interp} reading. <super>a</super> Spectral abscissa of the closed loop "
+              "linearised at the surface's traction slope (negative: stable)."
+              + (" <super>b</super> Controllers that do not use the RW still see its gear-friction torque (the RW "
+                 "spins with the body), so their |T_R| is small but not zero." if notes else ""),
+              col_widths=[1.2, 1.1, 1.4, 0.8, 0.7, 0.7, 0.8, 0.8, 0.8, 0.9], highlight=hl)
 
-    # -- parameters and interpretations ------------------------------------------
-    rep.heading("Parameters and interpretations")
-    rep.table(["symbol", "value", "symbol", "value"], _param_rows(), "Table 1 of the paper (SI units), as used.",
-              col_widths=[1.4, 1.2, 1.4, 1.2])
-    interp_rows = []
-    keys = ["drive_gear_ratio", "rw_gear_ratio", "n_drive_motors", "friction_speed", "wheel_values_per_wheel"]
-    for k in keys:
-        row = [k]
-        for conf in spec.configurations:
-            it = get_interpretation(conf)
-            row.append(f"<b>{it.choices()[k]}</b>: {it.rationale.get(k, '')}")
-        interp_rows.append(row)
-    for label, key, nd in (("peak drive torque (N m)", "max_drive_torque_Nm", 2), ("peak RW torque (N m)", "max_rw_torque_Nm", 2),
-                           ("no-slip holding torque at 10 deg (N m)", "no_slip_holding_torque_Nm", 2),
-                           ("frictionless: a g sin(10 deg) (N m)", "frictionless_static_torque_Nm", 2),
-                           ("frictionless: impulse needed from 10 deg (N m s)", "frictionless_needed_impulse_Nms", 3),
-                           ("drive impulse capacity I_W k i / b (N m s)", "drive_impulse_capacity_Nms", 3),
-                           ("RW impulse capacity I_R k i / b (N m s)", "rw_impulse_capacity_Nms", 3)):
-        interp_rows.append([label] + [_fmt(ctx.budgets[c][key], nd) for c in spec.configurations])
-    rep.table(["choice"] + list(spec.configurations), interp_rows,
-              f"Named interpretations of the actuator numbers and the resulting torque and impulse budgets. The main "
-              f"figures use '{main}': it is the reading under which the torque statements of Sec. 4.1 (drive limited in "
-              "the first 0.02 s, 'an additional 30 N m' from the RW) are consistent with Table 1 as printed, and the only "
-              "such reading in which a controller can recover on every surface ('geared_lossless' drops Table 1's gear "
-              "friction: a sensitivity case, not a reading). The budgets are necessary conditions from the linearised "
-              "physics (module study.budget).",
-              col_widths=[1.6] + [2.4] * len(spec.configurations))
 
-    # -- corrections of the printed equations -------------------------------------
-    rep.heading("Typographical errors in the printed equations")
+def _frontier_part(rep: Report, B: Bundle) -> None:
+    if not B.frontier:
+        return
+    K_fM = float(B.spec["robot"]["K_fM"])
+    readings = {}
+    for n in B.interps:
+        pl = B.study["readings"][n]["plant"]
+        readings[n] = (float(pl["k_drive"]) * float(pl["i_max_drive"]), float(pl["b_drive"]) / (2 * K_fM))
+    methods = sorted({r["method"] for r in B.frontier})
+    rep.figure(fg.recoverability_map(B.frontier, readings, abs(B.spec["initial_tilt_deg"])),
+               f"Recoverability map. Shading: the largest tilt from rest from which some admissible input recovers "
+               f"(the any-input frontier); red line: {B.tilt}. Stars: the named readings at their peak drive torque and "
+               "drive gear friction (as a multiple of two drive trains of Table 1's K_f,M). Markers: where each "
+               f"controller recovers from {B.tilt} (filled) or not (open). Methods in frontier.json: {_and(methods)}.",
+               1.0)
+    above = [r for r in B.frontier if r["controller"] != "any_input" and r["max_recovered_tilt_deg"] is not None]
+    anyin = {(r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]): r
+             for r in B.frontier if r["controller"] == "any_input"}
+    worst = None
+    for r in above:
+        a = anyin.get((r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]))
+        if a is not None and a["max_recovered_tilt_deg"] is not None:
+            d = r["max_recovered_tilt_deg"] - a["max_recovered_tilt_deg"]
+            worst = d if worst is None else max(worst, d)
+    if worst is not None:
+        rep.paragraph(f"Over the {len(above)} controller points of the map, the largest excess of a controller's "
+                      f"recovered tilt over the any-input frontier at the same point is {worst:+.2f} deg "
+                      "(a controller cannot exceed the frontier; a positive value is within the bisection tolerance "
+                      "or a frontier that is too low).")
+
+
+def _discussion(rep: Report, B: Bundle) -> None:
+    rep.heading("4 Discussion")
+    main = B.main
+    mine = B.claims_of(main)
+    fails = [c for c in mine if c["status"] == "fails"]
+    ne = [c for c in mine if c["status"] == "not_evaluated"]
+    if fails:
+        rep.paragraph(f"<b>What fails under {main}.</b> " + " ".join(
+            f"{c['id']}: {_margin_text(c) or c['evidence']}." for c in fails))
+    if ne:
+        rep.paragraph(f"<b>What cannot be tested under {main}.</b> " + " ".join(
+            f"{c['id']}: {c['evidence'].removeprefix('not evaluated: ')}." for c in ne))
+    per = B.study["criterion"]["readings"]
+    sens = [n for n in B.interps if not per[n]["consistent_with_text"]]
+    for n in sens:
+        changed = []
+        for c in B.controllers:
+            for s in B.surfaces:
+                a, b = B.rec(main, c, s), B.rec(n, c, s)
+                if a is not None and b is not None and a["recovered"] != b["recovered"]:
+                    changed.append(f"{label(c)} on {surface_label(s)} ({'recovers' if b['recovered'] else 'falls'})")
+        choices = B.study["readings"][n]["choices"]
+        rep.paragraph(f"<b>Sensitivity case {n}</b> (gear-friction scale {choices['gear_friction_scale']:g}): relative "
+                      f"to {main}, the outcomes that change are {_and(changed)}.")
+    b = B.study["budgets"].get(main, {})
+    if "frictionless_static_torque_Nm" in b and "max_drive_torque_Nm" in b:
+        rep.paragraph(f"<b>Torque margin on frictionless ground ({main}).</b> The drive's peak "
+                      f"{b['max_drive_torque_Nm']:.1f} N m against a g sin({B.tilt}) = "
+                      f"{b['frictionless_static_torque_Nm']:.1f} N m: a margin of "
+                      f"{b['max_drive_torque_Nm'] - b['frictionless_static_torque_Nm']:+.1f} N m.")
+
+
+def _conclusions(rep: Report, B: Bundle) -> None:
+    rep.heading("5 Conclusions")
+    crit = B.study["criterion"]
+    main = B.main
+    mine = B.claims_of(main)
+    held = [c["id"] for c in mine if c["status"] == "holds"]
+    failed = [c["id"] for c in mine if c["status"] == "fails"]
+    items = [
+        f"The main reading, computed by the criterion, is <b>{main}</b>; it "
+        + ("reproduces" if crit["reproduces_all"] else "does not fully reproduce")
+        + f" the paper's reported outcomes ({crit['readings'][main]['n_outcomes_matched']} of "
+        f"{crit['readings'][main]['n_outcomes']}).",
+        f"Independent claims that hold under {main}: {_and(held)}.",
+        f"Independent claims that fail under {main}: {_and(failed)}.",
+    ]
+    for n in B.interps:
+        if n != main:
+            items.append(f"Under {n}: " + ", ".join(
+                f"{sum(1 for c in B.claims_of(n) if c['status'] == s)} {STATUS_TEXT[s]}" for s in STATUS_TEXT) + ".")
+    rep.bullets(items)
+
+
+def _appendix(rep: Report, B: Bundle) -> None:
+    st = B.study
+    rep.heading("Appendix A: typographical errors in the printed equations")
     rows = []
-    for e in ctx.errata:
+    for e in st["errata"]:
         check = "-"
         if e.get("checked"):
             check = (f"printed form off by up to {100 * e['max_relative_discrepancy']:.0f} %; dimensionally consistent: "
@@ -203,185 +518,144 @@ def build_report(ctx: ReproductionContext) -> Report:
                      f"{'yes' if e['corrected_dimensionally_consistent'] else 'NO'}")
         rows.append([f"<b>{e['location']}</b>", e["printed"], e["corrected"], e["reason"], check])
     rep.table(["where", "printed", "corrected", "why", "numerical check"], rows,
-              "Errata. Each printed form is coded as printed (study.errata) and compared with the derived model at random "
-              "states; the dimensional check scales mass, length and time and tests whether the expression scales as its unit.",
-              col_widths=[1.1, 2.0, 2.0, 2.2, 1.4])
+              "Errata. Each printed form is coded as printed (study.errata) and compared with the derived model at "
+              "random states; the dimensional check scales mass, length and time.", col_widths=[1.1, 2.0, 2.0, 2.2, 1.4])
 
-    # -- figures ------------------------------------------------------------------
-    rep.page_break()
-    rep.heading(f"Simulation results ({main} configuration)")
-    rep.figure(fg.friction_curves({"ice, Eq. 2 (Sec. 2.3: C1=0.3, C2=0.27, A1=2.45, A2=2)": ICE,
-                                   "Magic Formula fitted to it (alternative)": MagicFormula(),
-                                   "smoothed Coulomb with the same slope and limit (alternative)": SmoothCoulomb()}),
-               f"(paper Fig. 4) Friction curve of the ice-like surface. Slope at zero {ICE.slope_at_zero:.3f} s/m, peak "
-               f"mu = {ICE.peak[1]:.4f} at v_r = {ICE.peak[0]:.3f} m/s, limit {ICE.mu_infinity:.3f}. The dashed laws can be "
-               "selected as surfaces 'ice_magic_formula' and 'ice_coulomb'.", 0.85)
-    surfaces = [s for s in ("no_slip", "ice", "frictionless") if s in spec.surfaces]
-    controllers = list(spec.controllers) + list(spec.extras)
-    if all(("baseline", s) in table for s in surfaces):
-        rep.figure(fg.tilt_comparison([table["baseline", s] for s in surfaces], "Baseline controller on three surfaces",
-                                      key="surface"),
-                   "(paper Fig. 5) Baseline tilt response from 10 deg on each surface.", 0.85)
-    fig_no = {"no_slip": 6, "ice": 8, "frictionless": 9}
-    for s in surfaces:
-        runs_s = [table[c, s] for c in controllers if (c, s) in table]
-        rep.figure(fg.tilt_comparison(runs_s, f"Controllers on the {fg.SURFACE_LABELS.get(s, s)} surface"),
-                   f"(paper Fig. {fig_no.get(s, '-')}) Tilt responses of the controllers on the {fg.SURFACE_LABELS.get(s, s)} "
-                   "surface; lower panel: zoom with the 2 % and 5 % settling bands.", 0.85)
-        if s == "no_slip":
-            rep.figure(fg.torques_no_slip(runs_s),
-                       "(paper Fig. 7) Drive and RW output torques (Eq. 3, gear friction included) on no-slip; right: the "
-                       "first 0.1 s, dotted line at 0.02 s.", 0.9)
-    if "ice" in surfaces:
-        rep.figure(fg.slip_on_ice([table[c, "ice"] for c in controllers if (c, "ice") in table]),
-                   "Relative wheel velocity and traction coefficient on the ice-like surface (first 3 s).", 0.8)
+    rep.heading("Appendix B: numerical checks")
+    ic = st["integrator_check"]
+    if ic:
+        rows = [[label(c["controller"]), surface_label(c["surface"]), _fmt(c["compared_over_s"], 1),
+                 f"{c['max_abs_tilt_diff_deg']:.1e}", f"{c['max_abs_state_diff']:.1e}", f"{c['max_abs_state_diff_2x']:.1e}",
+                 _fmt(c["observed_order"], 1), "yes" if c["same_outcome"] else "NO"] for c in ic]
+        rep.table(["controller", "surface", "compared over (s)", "max |d theta| (deg)", "max |d z| (SI)",
+                   "max |d z|, 2x steps", "observed order", "same outcome"], rows,
+                  f"RK4 with {ic[0]['substeps']} steps per sample against the same RK4 with "
+                  f"{ic[0]['reference_substeps']} (the reference), {B.main} reading; the observed order is "
+                  "log2 of the ratio of the errors at 1x and 2x the steps (4 expected for RK4 above round-off)."
+                  + (" Quick build: shortened horizon." if st["quick"] else ""),
+                  col_widths=[1.2, 1.2, 0.9, 1.0, 1.0, 1.0, 0.8, 0.8])
+    rep.bullets(_deviations(B))
 
-    rep.heading("Overshoot and settling time")
-    _metrics_table(rep, runs, main, f"Tilt response from {spec.initial_tilt_deg:g} deg, {main} configuration. Settling "
-                   "bands: 2 % and 5 % of the initial tilt.")
-    for conf in spec.configurations:
-        if conf == main:
-            continue
-        rep.figure(fg.tilt_grid([r for r in runs if r.configuration == conf], controllers, surfaces,
-                                f"{conf} configuration"), f"Tilt responses under the {conf} configuration.", 0.95)
-        _metrics_table(rep, runs, conf, f"Tilt response from {spec.initial_tilt_deg:g} deg, {conf} configuration.")
-
-    # -- claims ----------------------------------------------------------------
-    rep.heading("Claims checklist")
-    rep.paragraph(
-        "Each claim of Secs. 3-4 is a function of the simulated runs (module study.claims). Vague words get explicit "
-        f"thresholds: 'significant overshoot' is at least {THRESHOLDS['significant_overshoot_pct']:g} % of the initial "
-        f"tilt; 'about 30 N m' is within {100 * THRESHOLDS['rw_torque_tolerance']:g} %; a current is 'limited' when it "
-        f"reaches {100 * THRESHOLDS['saturation_fraction']:.1f} % of its limit within the first "
-        f"{THRESHOLDS['early_window_s']:g} s; a fall never settles."
-    )
-    _claims_table(rep, [c for c in ctx.claims if c["id"].startswith("s4-")], spec.configurations)
-
-    for section in ctx.extra_sections:
-        section(rep)
-
-    # -- deviations -------------------------------------------------------------
-    rep.heading("Deviations from the paper and interpretations")
-    rep.bullets(_deviations(ctx))
-
-    rep.heading("Integrator accuracy")
-    rows = [[fg.LABELS.get(c["controller"], c["controller"]), fg.SURFACE_LABELS.get(c["surface"], c["surface"]),
-             _fmt(c["duration_s"], 1), f"{c['max_abs_tilt_diff_deg']:.2e}", f"{c['max_abs_state_diff']:.2e}",
-             "yes" if c["same_outcome"] else "NO"] for c in ctx.integrator_check]
-    rep.table(["controller", "surface", "compared over (s)", "max |d theta| (deg)", "max |d z| (SI)", "same outcome"], rows,
-              f"RK4 ({cfg.substeps} steps per {1e3 * cfg.dt:g} ms sample) against CVODES (BDF, rtol {cfg.rtol:g}, atol "
-              f"{cfg.atol:g}) with the same sampled controller, {main} configuration."
-              + (" Quick build: compared over a shortened horizon." if ctx.quick else ""),
-              col_widths=[1.3, 1.3, 1, 1.2, 1.2, 1])
-
-    rep.heading("Appendix: tuned weights and gains")
+    rep.heading("Appendix C: tuned weights and gains")
     rows = []
-    for conf in spec.configurations:
-        for name, d in ctx.designs[conf].items():
-            t = ctx.tuning.get(conf, {}).get(name, {})
-            rows.append([conf, fg.LABELS.get(name, name), ", ".join(d["state_names"]),
+    for n in B.interps:
+        for name, d in st["designs"][n].items():
+            t = st["tuning"].get(n, {}).get(name, {})
+            rows.append([n, label(name), ", ".join(d["state_names"]),
                          "q = " + ", ".join(f"{v:.3g}" for v in d["q"]) + "<br/>r = " + ", ".join(f"{v:.3g}" for v in d["r"]),
                          "<br/>".join("[" + ", ".join(f"{v:.3g}" for v in row) + "]" for row in d["K"]),
-                         ", ".join(f"{v.real:.3g}{'' if abs(v.imag) < 1e-9 else f'{v.imag:+.3g}j'}" for v in d["poles"]),
-                         f"{'+'.join(t.get('surfaces', []))}<br/>J = {t.get('cost', float('nan')):.3f}, {t.get('evaluations', '-')} eval."])
-    rep.table(["config.", "controller", "state", "weights", "LQR gain K (u = -K x)", "design closed-loop poles", "tuned on"],
-              rows, "LQR weights from twr/data/tuned_weights.json, gains and poles of the design model.",
-              col_widths=[0.8, 1.0, 1.4, 1.5, 2.0, 1.8, 1.2])
-
-    rep.heading("Provenance")
-    prov = ctx.provenance
-    rep.code("\n".join([
-        f"git commit      {prov['git_commit']}",
-        f"created (UTC)   {prov['created_utc']}",
-        f"python          {prov['python']} on {prov['platform']}",
-        "versions        " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items() if v),
-        f"study           {spec.name}: configurations {list(spec.configurations)}, controllers {list(spec.controllers)} + extras {list(spec.extras)}, "
-        f"surfaces {list(spec.surfaces)}",
-        f"session wall    {ctx.wall_s:.1f} s" + (" (quick)" if ctx.quick else ""),
-        "data            reports/out/reproduce_paper/: metrics.json, claims.json, runs/*.npz (time series + metadata)",
-    ]))
-    return rep
+                         ", ".join(_pole(v) for v in d["poles"]),
+                         f"{'+'.join(t.get('surfaces', []))}<br/>J = {_fmt(t.get('cost'), 3)}"])
+    rep.table(["reading", "controller", "state", "weights", "LQR gain K (u = -K x)", "design poles", "tuned on"],
+              rows, "LQR weights (twr/data/tuned_weights.json), gains and poles of the design model.",
+              col_widths=[0.9, 1.0, 1.4, 1.5, 2.0, 1.8, 1.1])
 
 
-def _param_rows() -> list[list[str]]:
-    p = TABLE_1
-    items = [("m_P (kg)", p.m_P), ("I_P (kg m^2)", p.I_P), ("c_P (m)", p.c_P), ("m_W (kg)", p.m_W), ("I_W (kg m^2)", p.I_W),
-             ("r (m)", p.r), ("K_t,M (N m/A)", p.K_tM), ("K_f,M (N m s/rad)", p.K_fM), ("drive current limit (A)", p.i_max_M),
-             ("I_R (kg m^2)", p.I_R), ("K_t,R (N m/A)", p.K_tR), ("K_f,R (N m s/rad)", p.K_fR),
-             ("RW current limit (A)", p.i_max_R), ("g (m/s^2, not in Table 1)", p.g)]
-    rows = []
-    for i in range(0, len(items), 2):
-        a, b = items[i], items[i + 1] if i + 1 < len(items) else ("", "")
-        rows.append([a[0], f"{a[1]:g}", b[0], f"{b[1]:g}" if b[0] else ""])
-    return rows
+def _pole(v: Any) -> str:
+    if isinstance(v, list):
+        re, im = v
+        return f"{re:.3g}{'' if abs(im) < 1e-9 else f'{im:+.3g}j'}"
+    return f"{float(v):.3g}"
 
 
-def _summary_bullets(ctx: ReproductionContext) -> list[str]:
-    main = ctx.spec.main_configuration
-    out = []
-    for conf in ctx.spec.configurations:
-        runs = [r for r in ctx.runs if r.configuration == conf]
-        rec = [f"{fg.LABELS.get(r.controller, r.controller)} on {fg.SURFACE_LABELS.get(r.surface, r.surface)}" for r in runs if not r.metrics.fell]
-        fell = [f"{fg.LABELS.get(r.controller, r.controller)} on {fg.SURFACE_LABELS.get(r.surface, r.surface)}" for r in runs if r.metrics.fell]
-        out.append(f"<b>{conf}</b>{' (main)' if conf == main else ''}: recovers - {', '.join(rec) or 'none'}; "
-                   f"falls - {', '.join(fell) or 'none'}.")
-    b = ctx.budgets.get(main)
-    if b:
-        out.append(
-            f"<b>Why the drive alone fails on slippery ground ({main}):</b> from 10 deg on frictionless ground the body needs a "
-            f"torque impulse of at least {b['frictionless_needed_impulse_Nms']:.2f} N m s; a wheel spinning freely against its "
-            f"gear friction can deliver about {_fmt(b['drive_impulse_capacity_Nms'])} N m s, the RW {_fmt(b['rw_impulse_capacity_Nms'])} "
-            f"N m s. The ice-like surface (peak mu {ICE.peak[1]:.3f}) adds little traction. So only the controllers using the RW "
-            "recover there; without gear friction (geared_lossless) every controller does."
-        )
-    s5 = [c for c in ctx.claims if c["id"].startswith("s5-")]
-    if s5:
-        held = sum(1 for c in s5 if c["holds"])
-        skipped = sum(1 for c in s5 if not c.get("evaluated", True))
-        out.append(f"<b>Section 5 replica:</b> {held} of {len(s5)} claim checks hold"
-                   + (f" ({skipped} not evaluated in this quick build)" if skipped else "") + "; see that section.")
-    for s in ctx.skipped:
-        out.append(f"<b>{fg.LABELS.get(s['controller'], s['controller'])}</b> is not available under {s['configuration']}: "
-                   f"its design failed ({s['reason']}).")
-    failed = [c for c in ctx.claims if c["configuration"] == main and not c["holds"] and c["id"].startswith("s4-")]
-    if failed:
-        out.append(f"Claims that do <b>not</b> hold under {main}: " + "; ".join(f"{c['id']} ({c['evidence']})" for c in failed) + ".")
+def _deviations(B: Bundle) -> list[str]:
+    st = B.study
+    out = [
+        "<b>Gear friction at the output.</b> K_f is applied to the output speed (Eq. 3 multiplies it by the wheel "
+        "speed), so a gear ratio scales only the torque constant. Rotor inertias reflected through the gears are not "
+        "modelled (not given).",
+        "<b>Idle RW in the design model.</b> The baseline and low-friction controllers do not use the RW; in their "
+        "design models its friction torque on the body is left out. The simulation keeps the RW and its friction.",
+        "<b>Low-friction design model.</b> At mu = 0 the horizontal momentum is conserved; from rest it is zero, which "
+        "closes the paper's 4-state vector (x_dot = -a theta_dot / m_T).",
+        "<b>Ideal sensing, ideal current loop.</b> As in Secs. 2.1 and 2.4: full state measured without noise or "
+        "delay; no current-loop delay.",
+        "<b>Contact.</b> Single contact point, no rolling resistance; the smallest normal force over all runs of this "
+        f"study is {st['min_normal_force_N']:.0f} N (lift-off would need N < 0).",
+        "<b>Friction laws.</b> Eq. 2 is coded as sign(v) g(|v|), which differentiates correctly at v_r = 0.",
+    ]
+    for s in st["skipped"]:
+        out.append(f"<b>{label(s['controller'])}</b> is not available under {s['interpretation']}: its design failed "
+                   f"({s['reason']}).")
     return out
 
 
-def _deviations(ctx: ReproductionContext) -> list[str]:
-    b = ctx.budgets.get(ctx.spec.main_configuration, {})
-    n_min = min(float(np.min(r.result.normal_force)) for r in ctx.runs)
-    return [
-        "<b>Actuator numbers.</b> Table 1 taken literally cannot hold 10 deg on any surface (7.5 N m drive against 8.1 N m "
-        "needed on no-slip). The study therefore runs under named interpretations (table above), each a frozen "
-        "dataclass in twr.interpretation; a user can add more.",
-        "<b>Lossless sensitivity case.</b> 'geared_lossless' is 'geared' with the gear friction removed. It is not a "
-        "reading of the paper but a test of which results hinge on Table 1's large K_f: gear friction caps the speed, "
-        "and so the reaction impulse, of a wheel that spins freely on slippery ground.",
-        "<b>Gear friction at the output.</b> K_f is applied to the output speed (Eq. 3 multiplies it by the wheel speed), so a "
-        "gear ratio scales only the torque constant. Rotor inertias reflected through the gears are not modelled (not given).",
-        "<b>Idle RW in the design model.</b> The baseline and low-friction controllers do not use the RW; in their design "
-        "models its friction torque on the body is left out (omega chosen so that it vanishes). The simulation keeps the RW "
-        "and its friction.",
-        "<b>Low-friction design model.</b> At mu = 0 the horizontal momentum is conserved; from rest it is zero, which closes "
-        "the paper's 4-state vector (x_dot = -a theta_dot / m_T). This is exact on frictionless ground from rest.",
-        "<b>Tuning objective.</b> The paper tunes for 'the shortest tilt angle settling time'. Here: the 2 % settling time; "
-        "T + 10 |theta(T)|/|theta_0| if upright but unsettled at T = 10 s; 2T + (T - t_fall) for a fall (any recovery beats "
-        "any fall, a later fall beats an earlier one), plus 0.01 int |theta|/|theta_0| dt as a tie-breaker, minimised over "
-        "log10 weights in [-3, 4] (drive R fixed at 1) by seeded differential evolution. The baseline is tuned on no-slip "
-        "(Sec. 3.1). The paper tunes the new controllers for frictionless ground; under the paper's readings of Table 1 "
-        "no drive-only controller can recover there (drive impulse capacity "
-        f"{_fmt(b.get('drive_impulse_capacity_Nms'))} N m s against {_fmt(b.get('frictionless_needed_impulse_Nms'))} N m s "
-        f"needed under {ctx.spec.main_configuration}), which makes that score flat, so the low-friction and RW controllers "
-        "are tuned on the sum over all three surfaces, under every configuration.",
-        "<b>Sampling.</b> 1 kHz zero-order hold; the paper's simulation rate is not stated (Sec. 5 uses 50 Hz on the robot).",
-        "<b>Falls.</b> A run stops when |theta| exceeds 45 deg; metrics of a fallen run are undefined and shown as '-'.",
-        "<b>Ideal sensing, ideal current loop.</b> As in Sec. 2.4 and 2.1: full state measured without noise or delay; the "
-        "current loop has no delay.",
-        "<b>Contact.</b> Single contact point, no rolling resistance, wheels stay on the ground: the normal force is "
-        f"recorded, and its smallest value over all runs of this study is {n_min:.0f} N (lift-off would need N < 0). The "
-        "RW's mass is part of the body; its inertia about its own axis is I_R.",
-        "<b>Friction laws.</b> Eq. 2 is coded as sign(v) g(|v|) with an if-else that differentiates correctly at v_r = 0; the "
-        "Magic Formula and smoothed-Coulomb alternatives are fitted to the same slope, peak and limit.",
+def _provenance(rep: Report, B: Bundle) -> None:
+    rep.heading("Provenance")
+    prov = B.session["provenance"]
+    sp = B.spec
+    tm = B.session.get("timings", {})
+    lines = [
+        f"git commit  {prov['git_commit']}",
+        f"created     {prov['created_utc']} (UTC)",
+        f"python      {prov['python']}",
+        f"platform    {prov['platform']}",
     ]
+    vers = [f"{k} {v}" for k, v in prov["versions"].items() if v]
+    lines += ["versions    " + ", ".join(vers[i:i + 4]) for i in range(0, len(vers), 4)]
+    lines += [
+        f"study       {sp['name']}: {len(sp['interpretations'])} readings, "
+        f"{len(sp['controllers']) + len(sp['extras'])} controllers, {len(sp['surfaces'])} surfaces",
+        f"readings    {', '.join(sp['interpretations'])}",
+        f"compute     {B.session.get('compute_wall_s', 0.0):.1f} s wall"
+        + (" (quick)" if st_quick(B) else "") + ": "
+        + ", ".join(f"{k.removesuffix('_s')} {v:.1f}" for k, v in tm.items()),
+        f"data        {sp['output_name']}/: metrics.json, claims.json, study.json, session.json, runs/*.npz",
+    ]
+    rep.code("\n".join(lines))
+
+
+def st_quick(B: Bundle) -> bool:
+    return bool(B.study["quick"])
+
+
+# --------------------------------------------------------------------------- #
+# the report                                                                   #
+# --------------------------------------------------------------------------- #
+
+
+def render(bundle_dir: str | Path) -> Report:
+    """The reproduce_paper report of the bundle in ``bundle_dir`` (files only)."""
+    B = Bundle(Path(bundle_dir))
+    prov = B.session["provenance"]
+    title = ("Jones and Stol (ACRA 2010) reproduced: readings of Table 1"
+             + (", recoverability frontier" if B.frontier else "")
+             + (", Section 5 rig" if B.section5 is not None else ""))
+    if B.spec["name"] != "paper":
+        title = f"Study '{B.spec['name']}': " + title
+    rep = Report(title, f"twr-lowtraction, commit {prov['git_commit'][:12]}, {prov['created_utc']}"
+                 + (" - QUICK BUILD (CI): shortened checks and Section 5 runs" if st_quick(B) else ""))
+    _abstract(rep, B)
+    _introduction(rep, B)
+    _method(rep, B)
+    rep.heading("3 Results")
+    rep.heading("3.1 Readings of Table 1 and the choice of the main one", level=2)
+    _readings_table(rep, B)
+    _criterion_table(rep, B)
+    rep.heading("3.2 Who recovers where", level=2)
+    _outcome_grid(rep, B)
+    if B.frontier:
+        rep.heading("3.3 What any controller could do: the recoverability frontier", level=2)
+        _frontier_part(rep, B)
+    rep.heading(f"3.{4 if B.frontier else 3} The main reading ({B.main}), figure by figure", level=2)
+    _main_figures(rep, B)
+    _metrics_table(rep, B, B.main)
+    rep.heading(f"3.{5 if B.frontier else 4} The claims", level=2)
+    _claims_table(rep, B)
+    others = [n for n in B.interps if n != B.main]
+    if others:
+        rep.heading(f"3.{6 if B.frontier else 5} The other readings", level=2)
+        surfaces = [s for s in ("no_slip", "ice", "frictionless") if s in B.surfaces]
+        for n in others:
+            rep.figure(fg.tilt_grid([r for r in B.runs if r.interpretation == n], B.controllers, surfaces,
+                                    f"{n} reading"), f"Tilt responses from {B.tilt} under the {n} reading; x: a fall.", 0.95)
+            _metrics_table(rep, B, n)
+    _discussion(rep, B)
+    _conclusions(rep, B)
+    if B.section5 is not None:
+        rep.page_break()
+        rep.heading("6 Section 5 replica: the test rig, 50 Hz control and sensor errors")
+        add_section5(rep, B.section5, [c for c in B.claims if c["id"].startswith("s5-")])
+    _appendix(rep, B)
+    _provenance(rep, B)
+    return rep

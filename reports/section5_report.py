@@ -1,18 +1,24 @@
-"""The "Section 5 replica" section of the reproduce_paper report.
+"""The "Section 5 replica" part of the reproduce_paper report, rendered from saved data.
 
-:func:`add_section5` takes the plain data of :func:`study.section5.run_section5`
-(or :func:`study.section5.load`), adds text, figures like Figs. 11 and 12 and
-the tables to a :class:`reports.pdf.Report`, and returns the Sec. 5 claims,
-each computed from the data (``holds`` is never written by hand).
+:func:`load_section5` reads the Section 5 data of a bundle (``section5/section5.json``
+and ``section5/series.npz``, written by the study); :func:`add_section5` adds
+text, figures like Figs. 11 and 12 and the tables to a
+:class:`reports.pdf.Report`.  The Sec. 5 claims are evaluated by the study
+(``study/section5_claims.py``) and saved in ``claims.json``; this module only
+prints them.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["add_section5", "section5_claims", "PAPER"]
+from reports.bundle import read_json, read_series
+from reports.style import color
+
+__all__ = ["add_section5", "load_section5", "PAPER"]
 
 PAPER = {
     "reduced_fall_s": 38.0,  # Sec. 5.1: "falls after about 38 seconds"
@@ -24,14 +30,21 @@ PAPER = {
 }
 VARIANTS = {"table1": "Table 1 RW (K_f,R = 0.7 N m s/rad)", "reduced_friction_rw": "RW friction halved (0.35 N m s/rad)"}
 CTRL = {"rw_reduced": "reduced [θ, dθ/dt, ω]", "rw_augmented": "augmented [+∫ω]"}
-PERIOD_TOLERANCE = 0.25
-PEAK_PROMINENCE_TEXT = "10"  # study.section5.PEAK_PROMINENCE (not imported: the report reads plain data)  # "about 0.4 s": within +-25 %
-QUICK_UNEVALUATED = frozenset({"s5-augmented-balances-10min", "s5-augmented-outlasts-reduced",
-                               "s5-reduced-falls-late-near-limit"})
-"""Claims about 10-minute runs: not evaluated in --quick (the runs are shortened); PDF and claims.json agree."""
-SEC52_IDS = {"s5-no-slip-fails-10s", "s5-no-slip-locked-fails-10s", "s5-no-slip-period-longer", "s5-tire-slip-no-change"}
-CONF_NAMES = {"table1": "table1_rw", "reduced_friction_rw": "rw_friction_0.35", "sweep": "rw_friction_sweep"}
-"""Configuration names of the claims: the plant configuration (e.g. ``geared``) / the RW variant."""
+PERIOD_TOLERANCE = 0.25  # "about 0.4 s": within +-25 % (the tolerance of study.section5_claims)
+
+
+STATUS_TEXT = {"holds": "holds", "fails": "fails", "not_evaluated": "not evaluated", "calibrated": "calibrated"}
+STATUS_COLOUR = {"holds": "#c8e6c9", "fails": "#ffcdd2", "not_evaluated": "#e0e0e0", "calibrated": "#fff3c4"}
+
+
+def load_section5(bundle_dir: str | Path) -> dict[str, Any] | None:
+    """The Section 5 data of a bundle (``None`` if the bundle has none): JSON plus the figure series."""
+    path = Path(bundle_dir) / "section5"
+    if not (path / "section5.json").is_file():
+        return None
+    results = read_json(path, "section5.json")
+    results["series"] = read_series(path / "series.npz")[0]
+    return results
 
 
 def _f(x: float | None, fmt: str = ".2f", none: str = "-") -> str:
@@ -73,146 +86,6 @@ def _nl_outcome(d: dict[str, Any]) -> str:
 
 
 # --------------------------------------------------------------------------- #
-# claims                                                                       #
-# --------------------------------------------------------------------------- #
-
-
-def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
-    """The claims of Sec. 5, each with ``holds`` computed from ``results``."""
-    claims: list[dict[str, Any]] = []
-    dur = results["duration_s"]
-    quick = f" (--quick: runs shortened to {dur:.0f} s)" if results["quick"] else ""
-    delay = results["sensor"]["delay_steps"][1]
-
-    base = results["configuration"]
-
-    def add(cid: str, text: str, conf: str, holds: bool, evidence: str, not_evaluated: str | None = None) -> None:
-        source = "Sec. 5.2" if cid in SEC52_IDS else ("issue 5 (speed)" if cid == "s5-10min-run-seconds" else "Sec. 5.1")
-        if not_evaluated is None and results["quick"] and cid in QUICK_UNEVALUATED:
-            not_evaluated = "not evaluated in --quick (runs shortened)"
-        if not_evaluated is not None:
-            holds, evidence = False, f"{not_evaluated}; {evidence}"
-        claims.append({"id": cid, "text": text, "configuration": f"{base}/{CONF_NAMES.get(conf, conf)}", "source": source,
-                       "holds": bool(holds), "evaluated": not_evaluated is None, "evidence": evidence + quick})
-
-    for v in VARIANTS:
-        red, aug = results["seed_sweep"][f"{v}/rw_reduced"], results["seed_sweep"][f"{v}/rw_augmented"]
-        seeds = ", ".join(str(m["seed"]) for m in red)
-        fall_red = [m["t_fall_s"] for m in red]
-        # A fall is the paper's finding only where the augmented controller (same seed) balances: if both fall
-        # equally fast, the robot cannot balance at all and the reduced controller's fall says nothing.
-        add("s5-reduced-falls-60s", "The reduced RW controller [θ, dθ/dt, ω] falls within 60 s (paper: after about 38 s), "
-            "where the augmented one, same seed, balances.",
-            v, all(r["fell"] and r["t_fall_s"] <= 60.0 and not a["fell"] for r, a in zip(red, aug, strict=False)),
-            f"time to fall over seeds {seeds}: " + ", ".join("no fall" if t is None else f"{t:.2f} s" for t in fall_red)
-            + "; augmented: " + ", ".join(_outcome(m) for m in aug))
-        add("s5-augmented-balances-10min", "The augmented RW controller (+ ∫ω) balances for 10 minutes.", v,
-            all(not m["fell"] and m["duration_s"] >= 600.0 - 1e-9 for m in aug),
-            "over seeds " + seeds + ": " + ", ".join(_outcome(m) for m in aug))
-        add("s5-augmented-outlasts-reduced", "The augmented controller stays up longer than the reduced one (every seed).",
-            v, all((not a["fell"]) and r["fell"] or (a["fell"] and r["fell"] and a["t_fall_s"] > r["t_fall_s"])
-                   for a, r in zip(aug, red, strict=False)),
-            "reduced: " + ", ".join(_outcome(m) for m in red) + "; augmented: " + ", ".join(_outcome(m) for m in aug))
-        r0, a0 = results["runs"][f"{v}/rw_reduced"], results["runs"][f"{v}/rw_augmented"]
-        add("s5-reduced-settles-5s", "The reduced controller reaches steady state within about 5 s.", v,
-            (not r0["fell"]) and r0["settling_time_s"] is not None and r0["settling_time_s"] <= PAPER["reduced_settle_s"],
-            f"settling (±0.5° of the final tilt): {_f(r0['settling_time_s'])} s; {_outcome(r0)}")
-        add("s5-augmented-settles-15s", "The augmented controller reaches steady state within about 15 s.", v,
-            (not a0["fell"]) and a0["settling_time_s"] is not None and a0["settling_time_s"] <= PAPER["augmented_settle_s"],
-            f"settling: {_f(a0['settling_time_s'])} s; {_outcome(a0)}")
-        bal = results["balance_tilt_deg"]
-        add("s5-augmented-true-balance", "The augmented controller settles at the true balance tilt (3°) with the RW at rest.",
-            v, (not a0["fell"]) and abs(a0["final_tilt_deg"] - bal) < 0.25 and abs(a0["final_rw_speed_rad_s"]) < 1.0,
-            f"final true tilt {_f(a0['final_tilt_deg'])}° (measured {_f(a0['final_measured_tilt_deg'])}°), "
-            f"RW {_f(a0['final_rw_speed_rad_s'], '.1f')} rad/s")
-        add("s5-reduced-spins-rw", "Without the integral the steady state keeps the RW spinning (|ω| > 5 rad/s), "
-            "using up RW speed range; the augmented controller returns it to rest.", v,
-            (not r0["fell"]) and (not a0["fell"]) and abs(r0["final_rw_speed_rad_s"]) > 5.0 and abs(a0["final_rw_speed_rad_s"]) < 1.0,
-            f"final RW speed: reduced {_f(r0['final_rw_speed_rad_s'], '.1f')} rad/s "
-            f"({_f(r0['rw_friction_speed_limit_rad_s'], '.0f')} rad/s limit), augmented {_f(a0['final_rw_speed_rad_s'], '.1f')} rad/s")
-        mode = _mode(results, v, "rw_augmented", delay)
-        sweep_text = "; ".join(
-            f"{d['delay_ms']:.0f} ms: {_f(d['period_s'], '.2f')} s ({'stable' if d['stable'] else 'unstable'})"
-            for d in results["delay_sweep"]
-            if d["variant"] == v and d["controller"] == "rw_augmented" and d.get("delay_model", "imu") == "imu")
-        add("s5-period-0.4s", f"The delay-induced oscillation has a period of about 0.4 s (±{PERIOD_TOLERANCE:.0%}), "
-            f"with the modelled {20 * delay} ms tilt-rate delay.", v,
-            mode["period_s"] is not None and abs(mode["period_s"] - PAPER["period_s"]) <= PERIOD_TOLERANCE * PAPER["period_s"],
-            f"least-damped mode of the linearised loop: period {_f(mode['period_s'], '.3f')} s, damping "
-            f"{_f(mode['damping'])} (all pairs: {_modes_text(mode.get('modes'))}); tilt spectrum resonance "
-            f"{_f(a0['oscillation_period_s'], '.2f', 'none')} s; IMU-only delays: " + sweep_text)
-        s52 = results["sec52"]
-        ns, lk, rg = s52[f"{v}/no_slip"], s52[f"{v}/no_slip_locked_drive"], s52[f"{v}/rig"]
-        # Sec. 5.2 compares the ground with the rig, where the controller balanced: without that baseline a fall
-        # on the ground says nothing about the contact.
-        rig_fail = None if not rg["fell"] else (
-            f"not evaluated: the augmented controller does not balance on the rig in this configuration ({_outcome(rg)})")
-        add("s5-no-slip-fails-10s", "Sec. 5.2: the augmented controller, not retuned, fails within 10 s on the no-slip "
-            "surface (wheels rolling, drive idle).", v, ns["fell"] and ns["t_fall_s"] <= PAPER["no_slip_fail_s"],
-            f"{_outcome(ns)}; without sensor errors and imbalance: {'fell at {:.2f} s'.format(ns['ideal_t_fall_s']) if ns['ideal_fell'] else 'balanced'}; "
-            f"max RW speed {ns['max_rw_speed_fraction']:.0%} of its limit", rig_fail)
-        add("s5-no-slip-locked-fails-10s", "Sec. 5.2 with the wheels tied to the body (robot pivots about the contact "
-            "point): the augmented controller fails within 10 s.", v, lk["fell"] and lk["t_fall_s"] <= PAPER["no_slip_fail_s"],
-            f"{_outcome(lk)}; ideal sensors: {'fell at {:.2f} s'.format(lk['ideal_t_fall_s']) if lk['ideal_fell'] else 'balanced'}",
-            rig_fail)
-        # Like with like: each of the rig's complex modes against the no-slip mode of the same family (the
-        # i-th shortest period), not the least-damped pair, which switches between the fast and the slow mode.
-        pairs = _paired(rg.get("linear_modes") or [], ns.get("linear_modes") or [])
-        add("s5-no-slip-period-longer", "On the ground the oscillation period is longer than on the rig "
-            "(linearised loop, wheels rolling; every mode family longer than its rig counterpart).", v,
-            bool(pairs) and all(o > r for r, _, o, _ in pairs),
-            "modes paired by family (period / damping), rig -> no-slip rolling: "
-            + ("; ".join(f"{r:.3f} s / {zr:.2f} -> {o:.3f} s / {zo:.2f}" for r, zr, o, zo in pairs) or "none")
-            + f"; no-slip locked drive: {_modes_text(lk.get('linear_modes'))}",
-            rig_fail if pairs or rig_fail else "not evaluated: the linear modes were not recorded")
-        tk, ice = s52[f"{v}/tire_k3"], s52[f"{v}/ice"]
-        add("s5-tire-slip-no-change", "A simple tire-slip effect (μ = 3 v_r, or the ice law) does not change the "
-            "no-slip outcome.", v, tk["fell"] == ns["fell"] and ice["fell"] == ns["fell"],
-            f"no-slip: {_outcome(ns)}; tire k = 3 s/m: {_outcome(tk)}; ice: {_outcome(ice)}", rig_fail)
-
-    sweep = results["friction_sweep"]
-    pairs = [(r, a) for r in sweep if r["controller"] == "rw_reduced"
-             for a in sweep if a["controller"] == "rw_augmented" and a["b_rw"] == r["b_rw"]]
-    add("s5-ordering-in-friction-sweep", "For some RW friction, the reduced controller falls while the augmented one "
-        "balances for the whole run (the paper's ordering), both designed for that friction.", "sweep",
-        any(r["fell"] and not a["fell"] for r, a in pairs),
-        "; ".join(f"K_f,R = {r['b_rw']:g}: reduced {_outcome(r)}, augmented {_outcome(a)}" for r, a in pairs))
-    for row in results.get("threshold_sweep", []):
-        if row["controller"] != "rw_reduced":
-            continue
-        aug = next(r for r in results["threshold_sweep"] if r["controller"] == "rw_augmented" and r["b_rw"] == row["b_rw"])
-        late = [t for t in row["t_fall_s"] if t is not None and t > 10.0]
-        add("s5-reduced-falls-late-near-limit", f"Near the RW speed limit (K_f,R = {row['b_rw']:g}), the reduced "
-            "controller falls after tens of seconds or more in some seeds (paper: about 38 s) while the augmented one "
-            "balances in every seed.", f"rw_friction_{row['b_rw']:g}",
-            bool(late) and all(t is None for t in aug["t_fall_s"]),
-            "reduced: " + ", ".join("no fall" if t is None else f"{t:.0f} s" for t in row["t_fall_s"])
-            + "; augmented: " + ", ".join("no fall" if t is None else f"{t:.0f} s" for t in aug["t_fall_s"]))
-    drive = {k: results["runs"][k] for k in ("drive/eq3", "drive/eq3+backemf", "drive/lossless+backemf")}
-
-    def saturated(m: dict[str, Any]) -> bool:
-        limits = [x for x in (m.get("friction_wheel_speed_limit_rad_s"), m.get("no_load_wheel_speed_rad_s")) if x]
-        return m["fell"] and m["max_wheel_rel_speed_rad_s"] >= 0.95 * min(limits)
-
-    add("s5-drive-wheels-saturate", "Used as reaction wheels (RW idle), the drive wheels reach their speed limit and "
-        "the robot falls (Eq. 3 alone, with the back-EMF limit, and with lossless gears and the back-EMF limit).",
-        "table1", all(saturated(m) for m in drive.values()),
-        "; ".join(f"{k.split('/', 1)[1]}: {_outcome(m)}, max wheel speed {m['max_wheel_rel_speed_rad_s']:.1f} rad/s "
-                  f"(friction limit {_f(m['friction_wheel_speed_limit_rad_s'], '.1f')}, back-EMF limit "
-                  f"{_f(m['no_load_wheel_speed_rad_s'], '.1f')})" for k, m in drive.items()))
-    m = drive["drive/lossless+backemf"]
-    add("s5-backemf-binds", "With lossless gears, the back-EMF (not friction) is what stops the drive wheels: they "
-        "reach the no-load speed V_s / (k_e N).", "table1",
-        m["fell"] and m["max_wheel_rel_speed_rad_s"] >= 0.95 * m["no_load_wheel_speed_rad_s"],
-        f"max relative wheel speed {m['max_wheel_rel_speed_rad_s']:.1f} rad/s, no-load speed {m['no_load_wheel_speed_rad_s']:.1f} rad/s")
-    b = results["benchmark"]
-    add("s5-10min-run-seconds", "A 10-minute run at 50 Hz (30,000 periods) takes seconds, not minutes.", "table1",
-        b["best_wall_s"] < 10.0, f"best of {b['repeats']}: {b['best_wall_s']:.3f} s; first call in this process "
-        f"(may hit the compile cache) {b['first_call_s']:.2f} s")
-    return claims
-
-
-# --------------------------------------------------------------------------- #
 # figures                                                                      #
 # --------------------------------------------------------------------------- #
 
@@ -222,7 +95,7 @@ def _fig11(results: dict[str, Any], window_s: float = 30.0):
 
     fig, ax = plt.subplots(2, 2, figsize=(9.0, 5.4), sharex=True)
     for j, v in enumerate(VARIANTS):
-        for ctrl, colour in (("rw_reduced", "tab:red"), ("rw_augmented", "tab:blue")):
+        for ctrl, colour in ((c, color(c)) for c in ("rw_reduced", "rw_augmented")):
             s = results["series"][f"{v}/{ctrl}"]
             k = s["t"] <= window_s
             ax[0, j].plot(s["t"][k], s["theta_meas_deg"][k], color=colour, lw=0.7, label=f"{CTRL[ctrl]} (measured)")
@@ -244,17 +117,17 @@ def _fig_sweeps(results: dict[str, Any]):
 
     fig, ax = plt.subplots(1, 2, figsize=(9.0, 3.2))
     dur = results["duration_s"]
-    for ctrl, colour in (("rw_reduced", "tab:red"), ("rw_augmented", "tab:blue")):
+    for ctrl, colour in ((c, color(c)) for c in ("rw_reduced", "rw_augmented")):
         rows = [m for m in results["friction_sweep"] if m["controller"] == ctrl]
         b = [m["b_rw"] for m in rows]
         t = [m["t_fall_s"] if m["fell"] else dur for m in rows]
         ax[0].semilogy(b, t, "o-", color=colour, label=CTRL[ctrl])
-    ax[0].axhline(PAPER["reduced_fall_s"], color="tab:red", ls=":", lw=0.8, label="paper: reduced falls at 38 s")
+    ax[0].axhline(PAPER["reduced_fall_s"], color=color("rw_reduced"), ls=":", lw=0.8, label="paper: reduced falls at 38 s")
     ax[0].set_xlabel("RW gear friction K_f,R (N m s/rad)")
     ax[0].set_ylabel(f"time to fall (s; {dur:.0f} = balanced)")
     ax[0].legend(fontsize=7)
     for v, ls in (("table1", "-"), ("reduced_friction_rw", "--")):
-        for ctrl, colour in (("rw_reduced", "tab:red"), ("rw_augmented", "tab:blue")):
+        for ctrl, colour in ((c, color(c)) for c in ("rw_reduced", "rw_augmented")):
             rows = [d for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == ctrl and d["delay_steps"] > 0
                     and d.get("delay_model", "imu") == "imu"]
             uni = [d for d in results["delay_sweep"] if d["variant"] == v and d["controller"] == ctrl
@@ -328,26 +201,20 @@ def _fig12(results: dict[str, Any], window_s: float = 20.0):
 # --------------------------------------------------------------------------- #
 
 
-def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
-    """Add the "Section 5 replica" to ``report`` (a :class:`reports.pdf.Report`); return the claims.
+def add_section5(report: Any, results: dict[str, Any], claims: list[dict[str, Any]]) -> None:
+    """Add the "Section 5 replica" to ``report`` (a :class:`reports.pdf.Report`).
 
     Parameters
     ----------
     report
         The report being built.
     results
-        From :func:`study.section5.run_section5` or :func:`study.section5.load`.
-
-    Returns
-    -------
-    list of dict
-        Claims with keys ``id`` (``s5-...``), ``text``, ``configuration``,
-        ``holds`` (computed) and ``evidence``.
+        The saved Section 5 data (:func:`load_section5`).
+    claims
+        The ``s5-`` records of ``claims.json`` (computed by the study).
     """
-    claims = section5_claims(results)
     dur = results["duration_s"]
     runs, s52, inertia = results["runs"], results["sec52"], results["inertia"]
-    report.heading("Section 5 replica: the test rig, 50 Hz control and sensor errors")
     if results["quick"]:
         report.paragraph(f"<b>--quick:</b> the 10-minute runs of this section were shortened to {dur:.0f} s and "
                          f"{results['n_seeds']} seeds; the claims about 10-minute runs are marked not evaluated (here and in "
@@ -361,13 +228,13 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         "The controllers run at 50 Hz with a zero-order hold and see a seeded sensor model (bias, drift, noise, "
         "delay line) in a compiled closed loop (twr/sampled.py). The controllers are the reduced [θ, dθ/dt, ω] and "
         "the augmented [θ, dθ/dt, ω, ∫ω] LQR, designed with python-control on the CasADi linearisation of the rig. "
-        f"Configuration '{results['configuration']}'; seeds {results['base_seed']}…"
+        f"Interpretation '{results['configuration']}'; seeds {results['base_seed']}…"
         f"{results['base_seed'] + results['n_seeds'] - 1}, all recorded in section5.json.")
     report.paragraph("<b>Modelling choices</b> (each is a guess where the paper gives no value):")
     report.bullets([f"<b>{k}</b>: {v}" for k, v in results["choices"].items()])
 
     # -- Sec. 5.1 -----------------------------------------------------------
-    report.heading("5.1 Frictionless rig: reduced and augmented RW controllers", level=2)
+    report.heading("6.1 The frictionless rig (paper Sec. 5.1): reduced and augmented RW controllers", level=2)
     seed = results["base_seed"]
     report.figure(_fig11(results), "Like Fig. 11: measured (solid) and true (dotted) tilt and RW speed after a 5° "
                   f"initial tilt, first 30 s of the {dur:.0f} s runs (seed {seed}). Dashed: the true balance tilt, 3°. "
@@ -391,7 +258,7 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
                  "settles in about 5 s and falls after about 38 s, the augmented one settles in about 15 s and balances "
                  "for over 10 minutes; oscillation period about 0.4 s. 'Loop modes' are all complex pairs of "
                  "the linearised 50 Hz loop with the modelled delay (none for the ideal case), sorted by period. "
-                 f"'Tilt spectrum resonance': a Welch peak whose prominence is at least {results.get('peak_prominence', '?')} times "
+                 f"'Tilt spectrum resonance': a Welch peak whose prominence is at least {results['peak_prominence']:g} times "
                  "the running median of the spectrum, else 'none'.",
                  col_widths=[1.2, 1.3, 1.4, 1.2, 0.8, 0.9, 1.1, 0.7, 0.8, 0.8, 0.8])
     seed_rows = []
@@ -428,8 +295,7 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         f"with Table 1's RW: reduced {_outcome(t1r)}, augmented {_outcome(t1)}. Without the imbalance and "
         f"sensor errors: reduced {_outcome(runs['table1/rw_reduced/ideal'])}, augmented "
         f"{_outcome(runs['table1/rw_augmented/ideal'])}, with up to "
-        f"{runs['table1/rw_augmented/ideal']['max_rw_speed_fraction']:.0%} of the RW speed range. The paper's "
-        "robot balanced with its imbalance, so its RW probably had more speed range than Table 1 implies. With "
+        f"{runs['table1/rw_augmented/ideal']['max_rw_speed_fraction']:.0%} of the RW speed range. With "
         f"the friction halved ({w2:.0f} rad/s): reduced {_outcome(v2r)}, augmented {_outcome(v2a)}. "
         f"The reduced controller ends with the RW at {_f(v2r['final_rw_speed_rad_s'], '.0f')} rad/s "
         f"({abs(v2r['final_rw_speed_rad_s'] or 0.0) / v2r['rw_friction_speed_limit_rad_s']:.0%} of its limit). "
@@ -495,7 +361,7 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         "IMU-only one-period delay.")
 
     # -- drive wheels --------------------------------------------------------
-    report.heading("5.1 The drive wheels as reaction wheels", level=2)
+    report.heading("6.2 The drive wheels as reaction wheels (paper Sec. 5.1)", level=2)
     report.figure(_fig_drive(results), "Drive wheels as reaction wheels on the rig (controller [θ, dθ/dt, dφ/dt], RW idle, "
                   "3° imbalance, sensor model): true tilt and wheel speed relative to the body, with Table 1's gear "
                   "friction (Eq. 3), plus the back-EMF limit of a 72 V Segway-class drive, and with lossless gears "
@@ -522,7 +388,7 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         "the one that binds once the gear friction is small.")
 
     # -- Sec. 5.2 -----------------------------------------------------------
-    report.heading("5.2 The augmented controller on the no-slip surface", level=2)
+    report.heading("6.3 The augmented controller on the no-slip surface (paper Sec. 5.2)", level=2)
     report.figure(_fig12(results), "Like Fig. 12: the augmented controller, designed on the rig and not retuned, on "
                   "the no-slip surface with the same sensor model and imbalance. Blue: wheels free to roll (drive "
                   "idle, Table 1 gear friction). Orange: wheels tied to the body (gear friction 30 N m s/rad), so "
@@ -566,21 +432,18 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         f"limit). Wheels tied to the body: {family_text(lk)}; linear loop "
         f"{'stable' if lk['linear_stable'] else 'unstable'}; {_outcome(lk)}; with ideal sensors {lk_ideal}. "
         f"So the tied-wheel case {'fails early, as' if lk['fell'] and lk['t_fall_s'] <= PAPER['no_slip_fail_s'] else 'does not fail early, unlike'} "
-        "the paper's Sec. 5.2 robot. A geared "
-        "(24:1), back-driven Segway drive with Table 1's friction sits between the two cases. A simple tire "
+        "the paper's Sec. 5.2 robot. A simple tire "
         "effect, a finite slip stiffness (μ = 3 v_r) or the ice law, changes the outcome "
         f"{'little' if s52['reduced_friction_rw/tire_k3']['fell'] == ns['fell'] else 'qualitatively'} (table above). "
         "A contact patch that moves the pivot was not modelled.")
 
-    report.heading("Section 5 claims", level=2)
-    report.table(["id", "claim", "configuration", "holds", "evidence"],
-                 [[c["id"], c["text"], c["configuration"],
-                   ("PASS" if c["holds"] else "FAIL") if c.get("evaluated", True) else "not evaluated", c["evidence"]]
-                  for c in claims],
-                 col_widths=[1.3, 2.6, 1.0, 0.6, 3.5],
-                 highlight={(i, 3): ("#c8e6c9" if c["holds"] else "#ffcdd2") if c.get("evaluated", True) else "#e0e0e0"
-                            for i, c in enumerate(claims)})
-    b = results["benchmark"]
+    report.heading("6.4 Section 5 claims", level=2)
+    report.table(["id", "claim", "case", "status", "evidence"],
+                 [[f"<font size=6>{c['id']}</font>", c["text"], f"<font size=6>{c['interpretation']}</font>",
+                   STATUS_TEXT[c["status"]], c["evidence"]] for c in claims],
+                 caption="Claims of Sec. 5, evaluated by the study from the data of this section (claims.json).",
+                 col_widths=[1.3, 2.6, 1.0, 0.7, 3.4],
+                 highlight={(i, 3): STATUS_COLOUR[c["status"]] for i, c in enumerate(claims)})
     r1 = results["seed_sweep"]["table1/rw_reduced"]
     r2 = results["seed_sweep"]["reduced_friction_rw/rw_reduced"]
 
@@ -605,7 +468,5 @@ def add_section5(report: Any, results: dict[str, Any]) -> list[dict[str, Any]]:
         f"model: loop modes {_modes_text(d1.get('modes'))} at the {20 * delay} ms IMU delay; a mode near 0.4 s with "
         f"the IMU-only delay at {near_text}; with the delay on every channel at {near_uniform}. "
         f"No-slip: paper fails within 10 s; model {_outcome(ns)} with the wheels rolling, {_outcome(lk)} with the "
-        f"wheels tied to the body (friction halved). A 10-minute run takes {b['best_wall_s']:.3f} s "
-        f"(first call in this process, which may hit the compile cache: {b['first_call_s']:.2f} s)"
+        f"wheels tied to the body (friction halved)"
         + (f"; this report used --quick runs of {dur:.0f} s." if results["quick"] else "."))
-    return claims

@@ -127,24 +127,26 @@ def test_loop_modes_lists_every_mode_family(plants):
 
 def test_claims_are_computed_from_data():
     """Flip one number in a tiny results dict and the claim flips."""
-    from reports.section5_report import section5_claims
     from study.section5 import run_section5
+    from study.section5_claims import section5_claims
 
     res = run_section5(quick=True)
     claims = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
-    assert all(c["id"].startswith("s5-") and isinstance(c["holds"], bool) for c in claims.values())
+    assert all(c["id"].startswith("s5-") and c["status"] in ("holds", "fails", "not_evaluated") for c in claims.values())
+    assert all((c["holds"] is None) == (c["status"] == "not_evaluated") for c in claims.values())
+    assert "s5-10min-run-seconds" not in {c["id"] for c in claims.values()}  # wall clock: the benchmark prints it
     assert len(claims) == len(section5_claims(res))  # (id, configuration) pairs are unique
     # quick runs are 60 s: the 10-minute claims are not evaluated (section5_claims decides, for PDF and claims.json)
     for cid in ("s5-augmented-balances-10min", "s5-augmented-outlasts-reduced"):
         c = claims[(cid, "geared/rw_friction_0.35")]
-        assert not c["holds"] and not c["evaluated"] and c["evidence"].startswith("not evaluated in --quick")
+        assert c["holds"] is None and c["status"] == "not_evaluated" and c["evidence"].startswith("not evaluated in --quick")
     # Table 1's RW: the augmented controller falls on the rig, so Sec. 5.2 is not evaluated, and the reduced
     # controller's fall is no evidence (both fall equally fast)
     assert res["sec52"]["table1/rig"]["fell"]
     for cid in ("s5-no-slip-fails-10s", "s5-no-slip-locked-fails-10s", "s5-tire-slip-no-change", "s5-no-slip-period-longer"):
         c = claims[(cid, "geared/table1_rw")]
-        assert not c["evaluated"] and not c["holds"] and "does not balance on the rig" in c["evidence"]
-    assert claims[("s5-no-slip-locked-fails-10s", "geared/rw_friction_0.35")]["evaluated"]
+        assert c["status"] == "not_evaluated" and c["holds"] is None and "does not balance on the rig" in c["evidence"]
+    assert claims[("s5-no-slip-locked-fails-10s", "geared/rw_friction_0.35")]["status"] != "not_evaluated"
     assert not claims[("s5-reduced-falls-60s", "geared/table1_rw")]["holds"]
     res["runs"]["reduced_friction_rw/rw_augmented"]["final_tilt_deg"] += 1.0
     flipped = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
@@ -158,12 +160,14 @@ def test_report_section_builds(tmp_path, monkeypatch):
 
     matplotlib.use("Agg")
     from reports.pdf import Report
-    from reports.section5_report import add_section5
-    from study.section5 import load, run_section5
+    from reports.section5_report import add_section5, load_section5
+    from study.section5 import run_section5
+    from study.section5_claims import section5_claims
 
-    run_section5(quick=True, out_dir=tmp_path / "s5")
-    res = load(tmp_path / "s5")  # the JSON/NPZ round trip feeds the report
+    res = run_section5(quick=True, out_dir=tmp_path / "section5")
+    claims = section5_claims(res)
+    saved = load_section5(tmp_path)  # the JSON/NPZ round trip feeds the report
     rep = Report("s5")
-    claims = add_section5(rep, res)
+    add_section5(rep, saved, claims)
     assert len(claims) > 10
     assert rep.write(tmp_path / "s5.pdf").stat().st_size > 10_000

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from study.claims import CLAIMS, evaluate_claims
-from study.config import StudyError, StudySpec, load_study
+from study.config import PAPER_STUDY, StudyError, StudySpec, load_study
 from study.errata import check_errata
 from study.runner import metrics_record, run_study
 from twr.interpretation import resolve
@@ -39,8 +39,13 @@ def test_paper_study_file_loads():
     ("[study]\n[robot]\nmass = 3.0\n", "unknown key robot.mass"),
     ("[study\nname = 1\n", "malformed TOML"),
     ("[other]\n", "unknown section"),
-    ("[study]\nconfigurations = ['geared']\nmain_configuration = 'literal'\n", "main_configuration"),
+    ("[study]\nconfigurations = ['geared']\nmain_configuration = 'literal'\n", "no longer set by hand"),
     ("[study]\ninitial_tilt_deg = 0\n", "initial_tilt_deg"),
+    ("[study]\nname = 'a/b'\n", "not a safe identifier"),
+    ("[study]\nname = 'x'\nduration_s = 0.0001\n", "at least 1"),
+    ("[study]\nname = 'x'\nduration_s = 2000.0\n", "at most 1,000,000"),
+    ("[study]\nname = 'paper'\ninitial_tilt_deg = 5.0\n", "reserved for the built-in paper study"),
+    ("[study]\nname = 'x'\ninterpretations = ['geared']\nconfigurations = ['geared']\n", "old name"),
 ])
 def test_bad_study_files_are_refused(tmp_path, text, match):
     with pytest.raises(StudyError, match=match):
@@ -50,6 +55,23 @@ def test_bad_study_files_are_refused(tmp_path, text, match):
 def test_missing_study_file(tmp_path):
     with pytest.raises(StudyError, match="not found"):
         load_study(tmp_path / "nope.toml")
+
+
+def test_a_directory_or_a_binary_file_is_refused(tmp_path):
+    with pytest.raises(StudyError, match="is a directory"):
+        load_study(tmp_path)
+    binary = tmp_path / "b.toml"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    with pytest.raises(StudyError, match="not UTF-8"):
+        load_study(binary)
+
+
+def test_a_study_file_without_a_name_is_named_after_the_file(tmp_path):
+    f = tmp_path / "tilt5.toml"
+    f.write_text("[study]\ninitial_tilt_deg = 5.0\nconfigurations = ['geared']\n")
+    spec = load_study(f)
+    assert spec.name == "tilt5" and spec.interpretations == ("geared",) and spec.output_name == "study_tilt5"
+    assert not spec.includes_section5 and PAPER_STUDY.includes_section5
 
 
 def test_errata_are_demonstrated():
@@ -79,98 +101,183 @@ def small_runs():
 
 def test_metrics_records_have_the_documented_keys(small_runs):
     spec, runs = small_runs
-    keys = {"controller", "surface", "configuration", "fell", "overshoot_deg", "overshoot_pct", "settling_time_s",
-            "settling_time_5pct_s", "final_tilt_deg", "peak_drive_torque_Nm", "peak_rw_torque_Nm"}
+    keys = {"controller", "surface", "configuration", "interpretation", "fell", "recovered", "overshoot_deg",
+            "overshoot_pct", "settling_time_s", "settling_time_5pct_s", "final_tilt_deg", "peak_drive_torque_Nm",
+            "peak_rw_torque_Nm", "early_peak_drive_current_fraction", "early_peak_rw_torque_Nm",
+            "linear_abscissa_per_s", "linearly_stable"}
     recs = [metrics_record(r) for r in runs]
-    assert len(recs) == len(spec.configurations) * len(spec.controllers) * len(spec.surfaces)
+    assert len(recs) == len(spec.interpretations) * len(spec.controllers) * len(spec.surfaces)
     for rec in recs:
-        assert keys <= set(rec)
+        assert keys <= set(rec) and "wall_s" not in rec  # wall clock goes to session.json only
+        assert rec["configuration"] == rec["interpretation"]
         assert all(v is None or np.isfinite(v) for v in rec.values() if isinstance(v, float))
         json.dumps(rec)
 
 
-def test_claims_are_computed_per_configuration(small_runs):
+def test_claims_are_computed_per_interpretation(small_runs):
     spec, runs = small_runs
-    claims = evaluate_claims(runs, list(spec.configurations))
-    assert len(claims) == len(CLAIMS) * len(spec.configurations)
-    assert all(c["id"].startswith("s4-") and isinstance(c["holds"], bool) for c in claims)
-    by = {(c["id"], c["configuration"]): c["holds"] for c in claims}
+    recs = [metrics_record(r) for r in runs]
+    claims = evaluate_claims(recs, list(spec.interpretations))
+    assert len(claims) == len(CLAIMS) * len(spec.interpretations)
+    for c in claims:
+        assert c["status"] in ("holds", "fails", "not_evaluated", "calibrated")
+        assert (c["holds"] is None) == (c["status"] == "not_evaluated")
+    st = {(c["id"], c["interpretation"]): c["status"] for c in claims}
     # Physics, not the paper: 7.5 N m cannot hold 10 deg on no-slip (8.1 N m needed).
-    assert by["s4-all-recover-no-slip", "literal"] is False
-    assert by["s4-baseline-unstable-frictionless", "geared"] is True
+    assert st["s4-all-recover-no-slip", "literal"] == "fails"
+    assert st["s4-lf-faster-no-slip", "literal"] == "not_evaluated"  # nothing recovers: nothing to compare
+    # linear stability at the traction slope: the baseline loop is unstable on frictionless ground
+    assert st["s3-baseline-unstable-frictionless", "geared"] == "holds"
 
 
-def test_claims_follow_the_data(small_runs):
-    """Flip a run's outcome: the verdict of a claim that depends on it flips too."""
-    import dataclasses
+def test_linear_abscissa_is_that_of_the_closed_loop(small_runs):
+    """The record's abscissa is max Re(eig) of the loop linearised at the surface's slope (independent check)."""
+    from twr.linearize import linearize
+    from twr.lqr import design
+    from twr.surfaces import get_surface
 
-    spec, runs = small_runs
-    geared = [r for r in runs if r.configuration == "geared"]
-    base = {c["id"]: c["holds"] for c in evaluate_claims(geared, ["geared"])}
-    flipped = []
-    for r in geared:
-        if (r.controller, r.surface) == ("baseline", "frictionless"):
-            m = dataclasses.replace(r.metrics, fell=not r.metrics.fell, t_fall_s=None, settling_time_s=1.0,
-                                    overshoot_pct=0.0, overshoot_deg=0.0, final_tilt_deg=0.0)
-            r = dataclasses.replace(r, metrics=m)
-        flipped.append(r)
-    after = {c["id"]: c["holds"] for c in evaluate_claims(flipped, ["geared"])}
-    assert after["s4-baseline-unstable-frictionless"] != base["s4-baseline-unstable-frictionless"]
+    _, runs = small_runs
+    r = next(x for x in runs if (x.interpretation, x.controller, x.surface) == ("geared", "baseline", "frictionless"))
+    p = resolve("geared")
+    G = design("baseline", p, tuned_weights("geared", "baseline")).feedback().gain
+    lin = linearize(p, get_surface("frictionless"))
+    eig = np.linalg.eigvals(lin.A + lin.B @ G)
+    assert r.linear_abscissa == pytest.approx(float(np.max(eig.real)), rel=1e-6)
+    assert r.linear_abscissa > 0  # the baseline is unstable on frictionless ground
 
 
 def test_same_study_gives_same_tables():
-    spec = StudySpec(configurations=("geared",), main_configuration="geared", duration_s=2.0, extras=())
+    spec = StudySpec(interpretations=("geared",), duration_s=2.0, extras=())
     a = [metrics_record(r) for r in run_study(spec, progress=False)]
     b = [metrics_record(r) for r in run_study(spec, progress=False)]
-    strip = lambda recs: [{k: v for k, v in r.items() if k != "wall_s"} for r in recs]  # noqa: E731
-    assert strip(a) == strip(b)
+    assert json.dumps(a) == json.dumps(b)
 
 
-def test_reproduce_paper_quick_end_to_end(tmp_path):
+def _paragraph_texts(rep) -> str:
+    from reportlab.platypus import KeepTogether, Paragraph
+
+    out = []
+
+    def walk(items):
+        for f in items:
+            if isinstance(f, Paragraph):
+                out.append(f.text)
+            elif isinstance(f, KeepTogether):
+                walk(f._content)
+    walk(rep._story)
+    return "\n".join(out)
+
+
+def test_reproduce_paper_quick_end_to_end_and_deterministic(tmp_path):
+    """Two --quick runs: the bundle is complete, and metrics.json and claims.json are byte-identical."""
     from study.reproduce_paper import main
 
-    assert main(["--quick", "--out", str(tmp_path)]) == 0
-    pdf = tmp_path / "reproduce_paper.pdf"
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["--quick", "--out", str(a)]) == 0
+    assert main(["--quick", "--out", str(b)]) == 0
+    for f in ("metrics.json", "claims.json"):
+        assert (a / "reproduce_paper" / f).read_bytes() == (b / "reproduce_paper" / f).read_bytes(), f
+    pdf = a / "reproduce_paper.pdf"
     assert pdf.read_bytes()[:5] == b"%PDF-" and pdf.stat().st_size > 50_000
-    metrics = json.loads((tmp_path / "reproduce_paper" / "metrics.json").read_text())
-    claims = json.loads((tmp_path / "reproduce_paper" / "claims.json").read_text())
-    paper = {(m["configuration"], m["controller"], m["surface"]) for m in metrics if m["controller"] != "robust"}
-    assert len(paper) == 27  # 3 configurations x 3 controllers x 3 surfaces
-    assert any(m["controller"] == "robust" and m["configuration"] == "geared" for m in metrics)  # the extra
-    assert {c["configuration"] for c in claims if c["id"].startswith("s4-")} == {"geared", "literal", "geared_lossless"}
+    bundle = a / "reproduce_paper"
+    metrics = json.loads((bundle / "metrics.json").read_text())
+    claims = json.loads((bundle / "claims.json").read_text())
+    session = json.loads((bundle / "session.json").read_text())
+    study = json.loads((bundle / "study.json").read_text())
+    paper = {(m["interpretation"], m["controller"], m["surface"]) for m in metrics if m["controller"] != "robust"}
+    n = len(PAPER_STUDY.interpretations)
+    assert len(paper) == 9 * n
+    assert not any("wall" in k for m in metrics for k in m)  # wall clock only in session.json
+    assert "s5-10min-run-seconds" not in {c["id"] for c in claims}
+    for c in claims:
+        assert {"id", "text", "configuration", "interpretation", "status", "holds"} <= set(c)
+        assert c["configuration"] == c["interpretation"]
+        assert c["status"] in ("holds", "fails", "not_evaluated", "calibrated")
+    # the main interpretation is computed by the criterion, recorded in session.json and used for the checks
+    main_name = session["main_configuration"]
+    assert main_name == study["criterion"]["main_interpretation"] == session["criterion"]["main_interpretation"]
+    assert {c["controller"] for c in study["integrator_check"]} >= {"baseline", "low_friction", "reaction_wheel"}
+    calibrated = {c["id"] for c in claims if c["status"] == "calibrated" and c["interpretation"] == main_name}
+    assert calibrated & set(study["criterion"]["criterion_claims"]) == set(study["criterion"]["readings"][main_name]
+                                                                          ["criterion_claims_held"])
+    assert {"runs_s", "section5_s", "integrator_check_s", "render_s"} <= set(session["timings"])
+    assert all(c["observed_order"] is None or 3.0 < c["observed_order"] < 5.5 for c in study["integrator_check"]
+               if c["max_abs_state_diff"] > 1e-11)
     s5 = [c for c in claims if c["id"].startswith("s5-")]
-    assert s5 and all(isinstance(c["holds"], bool) for c in s5)
-    assert all(not c["evaluated"] for c in s5 if c["id"] == "s5-augmented-balances-10min")  # --quick cannot test it
-    assert (tmp_path / "reproduce_paper" / "section5" / "section5.json").exists()
-    assert len(list((tmp_path / "reproduce_paper" / "runs").glob("*.npz"))) == len(metrics)
-    assert not list(tmp_path.glob(".*"))  # no staging leftovers
+    assert s5 and all(c["status"] == "not_evaluated" for c in s5 if c["id"] == "s5-augmented-balances-10min")
+    assert (bundle / "section5" / "section5.json").exists()
+    assert len(list((bundle / "runs").glob("*.npz"))) == len(metrics)
+    # the report is a function of the bundle: it renders again from the files alone
+    from reports import render
+
+    rep = render("reproduce_paper", bundle)
+    text = _paragraph_texts(rep)
+    assert f"chooses <b>{main_name}</b>" in text
 
 
-def test_bad_study_writes_nothing(tmp_path):
+def test_custom_study_is_labelled_from_the_study(tmp_path):
+    """A 5 deg study: labels say 5 deg, never 10 deg; it writes under its own name; no Section 5."""
+    from reports import render
     from study.reproduce_paper import main
 
-    bad = _write(tmp_path, "[study]\nsurfaces = ['mud']\n")
+    f = tmp_path / "tilt5.toml"
+    f.write_text("[study]\nname = 'tilt5'\ninterpretations = ['geared']\ncontrollers = ['baseline', "
+                 "'reaction_wheel']\nextras = []\nsurfaces = ['no_slip', 'ice']\ninitial_tilt_deg = 5.0\n"
+                 "duration_s = 1.0\n")
+    out = tmp_path / "out"
+    assert main(["--quick", "--study", str(f), "--out", str(out)]) == 0
+    assert (out / "study_tilt5.pdf").exists() and not (out / "reproduce_paper").exists()
+    bundle = out / "study_tilt5"
+    assert not (bundle / "section5").exists()
+    claims = json.loads((bundle / "claims.json").read_text())
+    assert not any(c["id"].startswith("s5-") for c in claims)
+    text = _paragraph_texts(render("reproduce_paper", bundle))
+    assert "5 deg" in text and "10 deg" not in text
+    assert "Study 'tilt5'" in render("reproduce_paper", bundle).title
+
+
+@pytest.mark.parametrize("text,match", [
+    ("[study]\nsurfaces = ['mud']\n", "unknown entry 'mud'"),
+    ("[study]\nname = 'paper'\n[robot]\nm_P = 50.0\n", "reserved"),
+    ("[study]\nname = 'x'\nduration_s = 0.0001\n", "at least 1"),
+])
+def test_bad_study_writes_nothing(tmp_path, text, match, caplog):
+    from study.reproduce_paper import main
+
+    bad = _write(tmp_path, text)
     out = tmp_path / "out"
     assert main(["--study", str(bad), "--out", str(out)]) == 2
     assert not out.exists()
+    assert match in caplog.text
+
+
+def test_output_path_that_is_a_file_is_refused_before_computing(tmp_path, monkeypatch):
+    from study import reproduce_paper as rp
+
+    monkeypatch.setattr(rp, "compute", lambda *a, **k: pytest.fail("computed before checking the output"))
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert rp.main(["--quick", "--out", str(target)]) == 2
+    assert rp.main(["--quick", "--study", str(tmp_path), "--out", str(tmp_path / "o")]) == 2  # a directory
 
 
 def test_failed_report_leaves_previous_outputs(tmp_path, monkeypatch):
     from study import reproduce_paper as rp
 
-    (tmp_path / "reproduce_paper").mkdir()
-    (tmp_path / "reproduce_paper" / "metrics.json").write_text("previous")
+    spec_file = _write(tmp_path, "[study]\nname = 'one'\nconfigurations = ['geared']\nextras = []\n"
+                       "surfaces = ['no_slip']\nduration_s = 1.0\n")
+    out = tmp_path / "out"
+    assert rp.main(["--quick", "--study", str(spec_file), "--out", str(out)]) == 0
+    before = (out / "study_one" / "metrics.json").read_bytes()
 
-    def boom(ctx):
+    def boom(name, b):
         raise RuntimeError("plotting failed")
 
-    monkeypatch.setattr(rp, "build_report", boom)
-    spec_file = _write(tmp_path, "[study]\nconfigurations = ['geared']\nduration_s = 1.0\n")
+    monkeypatch.setattr(rp, "_render", boom)
     with pytest.raises(RuntimeError, match="plotting failed"):
-        rp.main(["--quick", "--study", str(spec_file), "--out", str(tmp_path)])
-    assert not (tmp_path / "study_paper.pdf").exists() and not (tmp_path / "reproduce_paper.pdf").exists()
-    assert (tmp_path / "reproduce_paper" / "metrics.json").read_text() == "previous"
-    assert not list(tmp_path.glob(".*"))
+        rp.main(["--quick", "--study", str(spec_file), "--out", str(out)])
+    assert (out / "study_one" / "metrics.json").read_bytes() == before
+    assert (out / "study_one.pdf").exists()
 
 
 def test_tuning_is_seeded_and_repeatable():
