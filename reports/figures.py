@@ -209,6 +209,17 @@ def slip_on_ice(runs: Sequence[RunData], t_max: float = 3.0) -> plt.Figure:
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X")
 
 
+def frontier_method(records: Sequence[Mapping[str, Any]]) -> str | None:
+    """The any-input method the map contours: optimal control (``ocp...``) if present, else the most common one."""
+    methods = [r["method"] for r in records if r["controller"] == "any_input"]
+    if not methods:
+        return None
+    ocp = sorted({m for m in methods if m.startswith("ocp")})
+    if ocp:
+        return max(ocp, key=methods.count)
+    return max(sorted(set(methods)), key=methods.count)
+
+
 def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[str, tuple[float, float]],
                        tilt_deg: float = 10.0) -> plt.Figure:
     """The recoverability map: any-input frontier contours over (peak drive torque, gear-friction scale).
@@ -220,9 +231,11 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
     marker where it recovers from ``tilt_deg`` (filled) or not (open).
     The friction axis is symmetric-logarithmic (0 is on it).
     """
+    records = [r for r in records if r.get("configuration") is None]  # the grid (named-reading points are extra)
     keys = sorted({(r["surface"], r["actuators"]) for r in records}, key=lambda k: (k[0] != "ice", k[1] != "drive"))
-    fig, axes = plt.subplots(len({k[0] for k in keys}) or 1, len({k[1] for k in keys}) or 1, figsize=(7.4, 6.2),
+    fig, axes = plt.subplots(len({k[0] for k in keys}) or 1, len({k[1] for k in keys}) or 1, figsize=(7.4, 6.8),
                              squeeze=False, sharex=True, sharey=True)
+    method = frontier_method(records)
     surfaces = sorted({k[0] for k in keys}, key=lambda s: s != "ice")
     acts = sorted({k[1] for k in keys}, key=lambda a: a != "drive")
     levels = [0, 2, 4, 6, 8, 10, 15, 20, 30, 45]
@@ -231,7 +244,8 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
         for j, act in enumerate(acts):
             ax = axes[i, j]
             pts = [r for r in records if r["surface"] == s and r["actuators"] == act]
-            anyin = [r for r in pts if r["controller"] == "any_input" and r["max_recovered_tilt_deg"] is not None]
+            anyin = [r for r in pts if r["controller"] == "any_input" and r["max_recovered_tilt_deg"] is not None
+                     and r["method"] == method]
             T = sorted({r["peak_drive_torque_Nm"] for r in anyin})
             F = sorted({r["gear_friction_scale"] for r in anyin})
             if len(T) >= 2 and len(F) >= 2:
@@ -258,15 +272,13 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
                                label=f"{label(c)} does not")
             for k, (name, (torque, scale)) in enumerate(readings.items()):
                 ax.scatter([torque], [scale], marker="*", s=120, color="#ffd700", edgecolor="k", lw=0.7, zorder=5)
-                ax.annotate(name, (torque, scale), textcoords="offset points", xytext=(5, 4 + 7 * (k % 2)), fontsize=6.5,
-                            zorder=6)
+                ax.annotate(name, (torque, scale), textcoords="offset points", xytext=(4, -9 - 7 * (k % 2)),
+                            fontsize=6, zorder=6)
             ax.set_xscale("log")
             ax.set_yscale("symlog", linthresh=0.01)
             ax.set_title(f"{surface_label(s)}, {act}", fontsize=9)
             if i == len(surfaces) - 1:
                 ax.set_xlabel("peak drive torque at the wheels (N m)")
-            if j == 0:
-                ax.set_ylabel("drive gear-friction scale (x 2.8 N m s/rad)")
     handles, labels_ = [], []
     for ax in axes.ravel():
         h, lab = ax.get_legend_handles_labels()
@@ -280,8 +292,9 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
                 Line2D([], [], marker="*", ls="", color="#ffd700", markeredgecolor="k", ms=10)]
     labels_ += [f"any input recovers from {tilt_deg:g} deg (frontier)", "named reading"]
     fig.legend(handles, labels_, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
+    fig.subplots_adjust(left=0.11, right=0.85, bottom=0.19, top=0.95, hspace=0.28, wspace=0.08)
+    fig.supylabel("drive gear-friction scale (x 2.8 N m s/rad)", fontsize=8)
     if cs is not None:
-        cb = fig.colorbar(cs, ax=axes.ravel().tolist(), shrink=0.8, pad=0.02)
+        cb = fig.colorbar(cs, cax=fig.add_axes((0.875, 0.3, 0.02, 0.6)))
         cb.set_label("largest recoverable tilt, any input (deg)")
-    fig.subplots_adjust(bottom=0.2)
     return fig

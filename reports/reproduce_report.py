@@ -179,9 +179,11 @@ def _frontier_sentence(B: Bundle) -> str:
     """The smallest grid torque at Table 1's gear friction (scale 1) from which any input recovers the start tilt."""
     tilt = abs(B.spec["initial_tilt_deg"])
     out = []
+    method = fg.frontier_method(B.frontier)
     for s in ("ice", "frictionless"):
         for act in ("drive", "drive+rw"):
             pts = sorted((r for r in B.frontier if r["controller"] == "any_input" and r["surface"] == s
+                          and r["method"] == method and r.get("configuration") is None
                           and r["actuators"] == act and r["gear_friction_scale"] == 1.0
                           and r["max_recovered_tilt_deg"] is not None), key=lambda r: r["peak_drive_torque_Nm"])
             if not pts:
@@ -436,9 +438,11 @@ def _frontier_part(rep: Report, B: Bundle) -> None:
                "drive gear friction (as a multiple of two drive trains of Table 1's K_f,M). Markers: where each "
                f"controller recovers from {B.tilt} (filled) or not (open). Methods in frontier.json: {_and(methods)}.",
                1.0)
-    above = [r for r in B.frontier if r["controller"] != "any_input" and r["max_recovered_tilt_deg"] is not None]
+    method = fg.frontier_method(B.frontier)
+    grid = [r for r in B.frontier if r.get("configuration") is None]
+    above = [r for r in grid if r["controller"] != "any_input" and r["max_recovered_tilt_deg"] is not None]
     anyin = {(r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]): r
-             for r in B.frontier if r["controller"] == "any_input"}
+             for r in grid if r["controller"] == "any_input" and r["method"] == method}
     worst = None
     for r in above:
         a = anyin.get((r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]))
@@ -450,6 +454,34 @@ def _frontier_part(rep: Report, B: Bundle) -> None:
                       f"recovered tilt over the any-input frontier at the same point is {worst:+.2f} deg "
                       "(a controller cannot exceed the frontier; a positive value is within the bisection tolerance "
                       "or a frontier that is too low).")
+    _frontier_methods_table(rep, B)
+
+
+def _frontier_methods_table(rep: Report, B: Bundle) -> None:
+    """Any-input frontier by method at Table 1's gear friction (scale 1), and each named reading's own points."""
+    rows = []
+    methods = sorted({r["method"] for r in B.frontier if r["controller"] == "any_input"})
+    keys = sorted({(r["surface"], r["actuators"], r["peak_drive_torque_Nm"]) for r in B.frontier
+                   if r["controller"] == "any_input" and r.get("configuration") is None and r["gear_friction_scale"] == 1})
+    val = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["method"]): r["max_recovered_tilt_deg"]
+           for r in B.frontier if r["controller"] == "any_input" and r.get("configuration") is None
+           and r["gear_friction_scale"] == 1}
+    for s, act, T in keys:
+        rows.append([surface_label(s), act, f"{T:g}"] + [_fmt(val.get((s, act, T, m)), 2) for m in methods])
+    if rows:
+        rep.table(["surface", "actuators", "peak drive torque (N m)"] + [m.replace("_", " ") for m in methods], rows,
+                  "Largest recoverable tilt (deg) by any admissible input at Table 1's gear friction (scale 1), by "
+                  "method (frontier.json): optimal control on the model, the linear unstable-mode impulse bound, and "
+                  "constant maximum current. '-': not computed at that point.",
+                  col_widths=[1.2, 1.0, 1.2] + [1.4] * len(methods))
+    named = [r for r in B.frontier if r.get("configuration") is not None]
+    if named:
+        rows = [[r["configuration"], surface_label(r["surface"]), r["actuators"], label(r["controller"])
+                 if r["controller"] != "any_input" else "any input", r["method"].replace("_", " "),
+                 _fmt(r["max_recovered_tilt_deg"], 2)] for r in named]
+        rep.table(["reading", "surface", "actuators", "controller", "method", "largest recovered tilt (deg)"], rows,
+                  "The named readings on their own plants (frontier.json records with a configuration).",
+                  col_widths=[1.2, 1.2, 1.0, 1.4, 2.0, 1.2])
 
 
 def _discussion(rep: Report, B: Bundle) -> None:

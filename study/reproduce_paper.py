@@ -163,17 +163,24 @@ def _spec_record(spec: StudySpec) -> dict[str, Any]:
             "control_steps": spec.control_steps, "output_name": spec.output_name}
 
 
-def _frontier(spec: StudySpec, quick: bool) -> list[dict[str, Any]] | None:
-    """``study.frontier``'s records for this study, if that module is available (``None`` otherwise)."""
+def _frontier(spec: StudySpec, main: str, quick: bool) -> list[dict[str, Any]] | None:
+    """The recoverability frontier (``study.frontier.compute_frontier``) around the main reading.
+
+    Only for the paper study (the grid is built on Table 1's robot), and only
+    where ``study.frontier`` is available; ``None`` otherwise.
+    """
+    if spec.name != "paper":
+        return None
     try:
         mod = importlib.import_module("study.frontier")
     except ImportError:
         return None
-    fn = getattr(mod, "frontier_records", None) or getattr(mod, "compute", None)
+    fn = getattr(mod, "compute_frontier", None)
     if fn is None:
-        log.warning("study.frontier has no frontier_records(); frontier.json not written")
+        log.warning("study.frontier has no compute_frontier(); frontier.json not written")
         return None
-    return list(fn(quick=quick))
+    log.info("recoverability frontier%s", " - quick (coarse grid)" if quick else "")
+    return list(fn(quick=quick, main_configuration=main, named=list(spec.interpretations)))
 
 
 # --------------------------------------------------------------------------- #
@@ -217,7 +224,7 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
     t0 = lap("integrator_check_s", t0)
     sampling = sampling_check(spec, runs, main)
     t0 = lap("sampling_check_s", t0)
-    frontier = _frontier(spec, quick)
+    frontier = _frontier(spec, main, quick)
     if frontier is not None:
         t0 = lap("frontier_s", t0)
     cfg = runs[0].result.config

@@ -234,6 +234,57 @@ def test_custom_study_is_labelled_from_the_study(tmp_path):
     text = _paragraph_texts(render("reproduce_paper", bundle))
     assert "5 deg" in text and "10 deg" not in text
     assert "Study 'tilt5'" in render("reproduce_paper", bundle).title
+    # a frontier.json in the bundle (synthetic, in study.frontier's record format) gives the map and its sentences
+    (bundle / "frontier.json").write_text(json.dumps(synthetic_frontier()))
+    rep = render("reproduce_paper", bundle)
+    text = _paragraph_texts(rep)
+    assert "Recoverability map" in text and "recoverability frontier" in rep.title
+    assert "some admissible input recovers from 5 deg" in text  # the abstract's frontier sentence, from the data
+    # at scale 1: tilt = 10 T / 30 / 11 (+2 on ice, +3 with the RW): below 5 deg up to 60 N m on frictionless
+    # ground with the drive alone; 2 + 3 + 0.23 >= 5 on ice with the RW from the smallest torque
+    assert "frictionless, drive: not up to 60 N m" in text and "ice-like (Eq. 2), drive+rw: from 7.5 N m" in text
+    assert "largest excess of a controller's recovered tilt over the any-input frontier" in text
+
+
+def synthetic_frontier() -> list[dict]:
+    """Frontier records with a known answer: tilt = 10 deg x T / 30 N m / (1 + 10 s) on frictionless ground."""
+    recs = []
+    for surface, extra in (("ice", 2.0), ("frictionless", 0.0)):
+        for act, rw in (("drive", 0.0), ("drive+rw", 3.0)):
+            for T in (7.5, 15.0, 30.0, 60.0):
+                for scale in (0.0, 0.1, 1.0):
+                    tilt = 10.0 * T / 30.0 / (1 + 10 * scale) + extra + rw
+                    base = {"peak_drive_torque_Nm": T, "gear_friction_scale": scale,
+                            "drive_gear_friction_Nms": 2.8 * scale, "surface": surface, "actuators": act,
+                            "configuration": None}
+                    recs.append(dict(base, controller="any_input", max_recovered_tilt_deg=tilt, method="ocp_max_tilt"))
+                    recs.append(dict(base, controller="any_input", max_recovered_tilt_deg=1.2 * tilt,
+                                     method="linear_unstable_mode_impulse"))
+                    c = "reaction_wheel" if act == "drive+rw" else "low_friction"
+                    recs.append(dict(base, controller=c, max_recovered_tilt_deg=0.8 * tilt,
+                                     method="recovery_bisection_sim"))
+    recs.append({"peak_drive_torque_Nm": 15.0, "gear_friction_scale": 1.0, "drive_gear_friction_Nms": 2.8,
+                 "surface": "frictionless", "actuators": "drive", "controller": "any_input",
+                 "max_recovered_tilt_deg": 3.0, "method": "ocp_max_tilt", "configuration": "geared"})
+    return recs
+
+
+def test_recoverability_map_draws_the_frontier_and_the_markers():
+    from reports import figures as fg
+
+    recs = synthetic_frontier()
+    assert fg.frontier_method(recs) == "ocp_max_tilt"
+    fig = fg.recoverability_map(recs, {"geared": (15.0, 1.0), "literal": (7.5, 0.5)}, tilt_deg=10.0)
+    axes = [a for a in fig.axes if a.get_title()]
+    assert len(axes) == 4 and {a.get_title() for a in axes} >= {"frictionless, drive", "ice-like (Eq. 2), drive+rw"}
+    fr = next(a for a in axes if a.get_title() == "frictionless, drive")
+    # the 10 deg contour of tilt = 10 T / 30 / (1 + 10 s) passes through (30 N m, 0): a red line exists on that panel
+    reds = [c for c in fr.collections if hasattr(c, "get_edgecolor") and len(c.get_edgecolor())
+            and np.allclose(c.get_edgecolor()[0][:3], (0.69, 0.0, 0.0), atol=0.01)]
+    assert reds
+    labels = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert "Low-friction recovers from 10 deg" in labels and "Low-friction does not" in labels
+    assert "named reading" in labels and any("frontier" in lab for lab in labels)
 
 
 @pytest.mark.parametrize("text,match", [
