@@ -21,8 +21,17 @@ import numpy as np  # noqa: E402
 from reports.bundle import read_arrays  # noqa: E402
 from reports.style import color, label, linestyle, surface_label  # noqa: E402
 
-__all__ = ["RunData", "load_run", "coinciding", "friction_curves", "tilt_comparison", "torques_no_slip", "tilt_grid",
-           "slip_on_ice", "recoverability_map"]
+__all__ = [
+    "RunData",
+    "load_run",
+    "coinciding",
+    "friction_curves",
+    "tilt_comparison",
+    "torques_no_slip",
+    "tilt_grid",
+    "slip_on_ice",
+    "recoverability_map",
+]
 
 plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "legend.fontsize": 8, "figure.dpi": 100})
 
@@ -52,15 +61,24 @@ def load_run(path: str | Path) -> RunData:
     cfg = meta.get("sim_config", {})
     return RunData(
         interpretation=str(meta.get("interpretation", meta.get("configuration", ""))),
-        controller=str(meta["controller"]), surface=str(meta["surface"]), t=a["t"],
-        theta_deg=np.rad2deg(a["theta"]), T_M=a["T_M"], T_R=a["T_R"], v_r=a["v_r"], mu=a["mu"],
-        fell=bool(meta["fell"]), t_fall=meta.get("t_fall"), fall_angle_deg=float(cfg.get("fall_angle_deg", 45.0)),
+        controller=str(meta["controller"]),
+        surface=str(meta["surface"]),
+        t=a["t"],
+        theta_deg=np.rad2deg(a["theta"]),
+        T_M=a["T_M"],
+        T_R=a["T_R"],
+        v_r=a["v_r"],
+        mu=a["mu"],
+        fell=bool(meta["fell"]),
+        t_fall=meta.get("t_fall"),
+        fall_angle_deg=float(cfg.get("fall_angle_deg", 45.0)),
         duration_s=float(cfg.get("duration_s", a["t"][-1])),
     )
 
 
-def coinciding(runs: Sequence[RunData], channel: str = "theta_deg", tol: float = 0.05,
-               t_max: float | None = None) -> list[tuple[str, str, float]]:
+def coinciding(
+    runs: Sequence[RunData], channel: str = "theta_deg", tol: float = 0.05, t_max: float | None = None
+) -> list[tuple[str, str, float]]:
     """Pairs of runs whose ``channel`` agrees within ``tol`` over their common time (up to ``t_max``).
 
     Returns ``(controller a, controller b, common duration s)`` for each pair;
@@ -68,7 +86,7 @@ def coinciding(runs: Sequence[RunData], channel: str = "theta_deg", tol: float =
     """
     out = []
     for i, a in enumerate(runs):
-        for b in runs[i + 1:]:
+        for b in runs[i + 1 :]:
             n = min(len(a.t), len(b.t))
             if t_max is not None:
                 n = min(n, int(np.searchsorted(a.t, t_max, side="right")))
@@ -94,7 +112,9 @@ def friction_curves(curves: Mapping[str, Mapping[str, np.ndarray]], labels: Mapp
 
 
 def _plot_tilt(ax: plt.Axes, run: RunData, c: str, name: str, ls: str = "-", lw: float = 1.4) -> None:
-    ax.plot(run.t, run.theta_deg, color=c, lw=lw, ls=ls, label=name + (f" (fell at {run.t[-1]:.2f} s)" if run.fell else ""))
+    ax.plot(
+        run.t, run.theta_deg, color=c, lw=lw, ls=ls, label=name + (f" (fell at {run.t[-1]:.2f} s)" if run.fell else "")
+    )
     if run.fell:
         ax.plot(run.t[-1], run.theta_deg[-1], "x", color=c, ms=8, mew=2)
 
@@ -104,8 +124,9 @@ def _fall_line(ax: plt.Axes, runs: Sequence[RunData], with_label: bool = True) -
     ax.axhline(fall, color="#b00000", lw=0.8, ls=":", label=f"fall threshold ({fall:g} deg)" if with_label else None)
 
 
-def tilt_comparison(runs: Sequence[RunData], title: str, ylim: tuple[float, float] = (-15.0, 50.0),
-                    key: str = "controller") -> plt.Figure:
+def tilt_comparison(
+    runs: Sequence[RunData], title: str, ylim: tuple[float, float] = (-15.0, 50.0), key: str = "controller"
+) -> plt.Figure:
     """Tilt responses of several runs on one axis (Figs. 5, 6, 8, 9), with a zoom on the settling band.
 
     Runs are drawn widest first, so a curve that lies on top of another stays visible.
@@ -220,8 +241,9 @@ def frontier_method(records: Sequence[Mapping[str, Any]]) -> str | None:
     return max(sorted(set(methods)), key=methods.count)
 
 
-def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[str, tuple[float, float]],
-                       tilt_deg: float = 10.0) -> plt.Figure:
+def recoverability_map(
+    records: Sequence[Mapping[str, Any]], readings: Mapping[str, tuple[float, float]], tilt_deg: float = 10.0
+) -> plt.Figure:
     """The recoverability map: any-input frontier contours over (peak drive torque, gear-friction scale).
 
     One panel per (surface, actuators).  Filled contours: the largest tilt
@@ -233,8 +255,14 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
     """
     records = [r for r in records if r.get("configuration") is None]  # the grid (named-reading points are extra)
     keys = sorted({(r["surface"], r["actuators"]) for r in records}, key=lambda k: (k[0] != "ice", k[1] != "drive"))
-    fig, axes = plt.subplots(len({k[0] for k in keys}) or 1, len({k[1] for k in keys}) or 1, figsize=(7.4, 6.8),
-                             squeeze=False, sharex=True, sharey=True)
+    fig, axes = plt.subplots(
+        len({k[0] for k in keys}) or 1,
+        len({k[1] for k in keys}) or 1,
+        figsize=(7.4, 6.8),
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+    )
     method = frontier_method(records)
     surfaces = sorted({k[0] for k in keys}, key=lambda s: s != "ice")
     acts = sorted({k[1] for k in keys}, key=lambda a: a != "drive")
@@ -244,14 +272,19 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
         for j, act in enumerate(acts):
             ax = axes[i, j]
             pts = [r for r in records if r["surface"] == s and r["actuators"] == act]
-            anyin = [r for r in pts if r["controller"] == "any_input" and r["max_recovered_tilt_deg"] is not None
-                     and r["method"] == method]
+            anyin = [
+                r
+                for r in pts
+                if r["controller"] == "any_input" and r["max_recovered_tilt_deg"] is not None and r["method"] == method
+            ]
             T = sorted({r["peak_drive_torque_Nm"] for r in anyin})
             F = sorted({r["gear_friction_scale"] for r in anyin})
             if len(T) >= 2 and len(F) >= 2:
                 Z = np.full((len(F), len(T)), np.nan)
                 for r in anyin:
-                    Z[F.index(r["gear_friction_scale"]), T.index(r["peak_drive_torque_Nm"])] = r["max_recovered_tilt_deg"]
+                    Z[F.index(r["gear_friction_scale"]), T.index(r["peak_drive_torque_Nm"])] = r[
+                        "max_recovered_tilt_deg"
+                    ]
                 X, Y = np.meshgrid(T, F)
                 cs = ax.contourf(X, Y, Z, levels=levels, cmap="Blues", extend="max")
                 if np.nanmin(Z) < tilt_deg < np.nanmax(Z):
@@ -263,17 +296,39 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
                 bad = [r for r in rs if r["max_recovered_tilt_deg"] < tilt_deg]
                 m = _MARKERS[k % len(_MARKERS)]
                 if ok:
-                    ax.scatter([r["peak_drive_torque_Nm"] for r in ok], [r["gear_friction_scale"] for r in ok], marker=m,
-                               s=22, color=color(c), edgecolor="k", lw=0.4, zorder=4,
-                               label=f"{label(c)} recovers from {tilt_deg:g} deg")
+                    ax.scatter(
+                        [r["peak_drive_torque_Nm"] for r in ok],
+                        [r["gear_friction_scale"] for r in ok],
+                        marker=m,
+                        s=22,
+                        color=color(c),
+                        edgecolor="k",
+                        lw=0.4,
+                        zorder=4,
+                        label=f"{label(c)} recovers from {tilt_deg:g} deg",
+                    )
                 if bad:
-                    ax.scatter([r["peak_drive_torque_Nm"] for r in bad], [r["gear_friction_scale"] for r in bad],
-                               marker=m, s=22, facecolor="none", edgecolor=color(c), lw=0.8, zorder=4,
-                               label=f"{label(c)} does not")
+                    ax.scatter(
+                        [r["peak_drive_torque_Nm"] for r in bad],
+                        [r["gear_friction_scale"] for r in bad],
+                        marker=m,
+                        s=22,
+                        facecolor="none",
+                        edgecolor=color(c),
+                        lw=0.8,
+                        zorder=4,
+                        label=f"{label(c)} does not",
+                    )
             for k, (name, (torque, scale)) in enumerate(readings.items()):
                 ax.scatter([torque], [scale], marker="*", s=120, color="#ffd700", edgecolor="k", lw=0.7, zorder=5)
-                ax.annotate(name, (torque, scale), textcoords="offset points", xytext=(4, -9 - 7 * (k % 2)),
-                            fontsize=6, zorder=6)
+                ax.annotate(
+                    name,
+                    (torque, scale),
+                    textcoords="offset points",
+                    xytext=(4, -9 - 7 * (k % 2)),
+                    fontsize=6,
+                    zorder=6,
+                )
             ax.set_xscale("log")
             ax.set_yscale("symlog", linthresh=0.01)
             ax.set_title(f"{surface_label(s)}, {act}", fontsize=9)
@@ -288,8 +343,10 @@ def recoverability_map(records: Sequence[Mapping[str, Any]], readings: Mapping[s
                 labels_.append(ll)
     from matplotlib.lines import Line2D
 
-    handles += [Line2D([], [], color="#b00000", lw=1.8),
-                Line2D([], [], marker="*", ls="", color="#ffd700", markeredgecolor="k", ms=10)]
+    handles += [
+        Line2D([], [], color="#b00000", lw=1.8),
+        Line2D([], [], marker="*", ls="", color="#ffd700", markeredgecolor="k", ms=10),
+    ]
     labels_ += [f"any input recovers from {tilt_deg:g} deg (frontier)", "named reading"]
     fig.legend(handles, labels_, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
     fig.subplots_adjust(left=0.11, right=0.85, bottom=0.19, top=0.95, hspace=0.28, wspace=0.08)

@@ -113,17 +113,22 @@ class Bundle:
         return None
 
     def claims_of(self, interp: str, prefix: str = "s") -> list[Mapping[str, Any]]:
-        return [c for c in self.claims if c["interpretation"] == interp and not c["id"].startswith("s5-")
-                and c["id"].startswith(prefix)]
+        return [
+            c
+            for c in self.claims
+            if c["interpretation"] == interp and not c["id"].startswith("s5-") and c["id"].startswith(prefix)
+        ]
 
 
 def _coincide_text(runs: Sequence[fg.RunData], channel: str, tol: float, what: str, t_max: float | None = None) -> str:
     pairs = fg.coinciding(runs, channel, tol, t_max)
     if not pairs:
         return ""
-    return " " + "; ".join(f"The {label(a)} and {label(b)} {what} coincide (within {tol:g}) over the first "
-                           f"{t:.2f} s, so one curve hides the other (the wider line is drawn first)."
-                           for a, b, t in pairs)
+    return " " + "; ".join(
+        f"The {label(a)} and {label(b)} {what} coincide (within {tol:g}) over the first "
+        f"{t:.2f} s, so one curve hides the other (the wider line is drawn first)."
+        for a, b, t in pairs
+    )
 
 
 # --------------------------------------------------------------------------- #
@@ -144,33 +149,54 @@ def _abstract(rep: Report, B: Bundle) -> None:
     indep = [c for c in mine if c["status"] != "calibrated"]
     count = {s: [c for c in indep if c["status"] == s] for s in ("holds", "fails", "not_evaluated")}
     others = [n for n in B.interps if n != main]
-    s1 = (f"We re-derive the slip-inclusive model of a two-wheeled robot with a reaction wheel (RW), simulate the "
-          f"paper's three LQR controllers from rest at {B.tilt} on no-slip, ice-like and frictionless ground, and test "
-          f"each claim of Secs. 3-4 and 6 under {len(B.interps)} named readings of the ambiguous actuator numbers of "
-          "Table 1.")
+    s1 = (
+        f"We re-derive the slip-inclusive model of a two-wheeled robot with a reaction wheel (RW), simulate the "
+        f"paper's three LQR controllers from rest at {B.tilt} on no-slip, ice-like and frictionless ground, and test "
+        f"each claim of Secs. 3-4 and 6 under {len(B.interps)} named readings of the ambiguous actuator numbers of "
+        "Table 1."
+    )
     if crit["reproduces_all"]:
-        s2 = (f"Under <b>{main}</b>, the reading chosen by the stated criterion, the paper's reported simulation outcomes "
-              f"are reproduced: {pm['n_outcomes_matched']} of {pm['n_outcomes']} controller-surface outcomes of "
-              "Figs. 5-9 match.")
+        s2 = (
+            f"Under <b>{main}</b>, the reading chosen by the stated criterion, the paper's reported simulation "
+            "outcomes "
+            f"are reproduced: {pm['n_outcomes_matched']} of {pm['n_outcomes']} controller-surface outcomes of "
+            "Figs. 5-9 match."
+        )
     else:
-        s2 = (f"No reading consistent with the text reproduces all of the paper's reported outcomes; the criterion "
-              f"chooses <b>{main}</b>, with {pm['n_outcomes_matched']} of {pm['n_outcomes']} controller-surface outcomes "
-              "of Figs. 5-9.")
-    s3 = ("Other readings: " + "; ".join(
-        f"{n} {per[n]['n_outcomes_matched']} of {per[n]['n_outcomes']}"
-        + ("" if per[n]["consistent_with_text"] else " (a sensitivity case, not a reading)") for n in others) + ".") \
-        if others else ""
-    s4 = (f"Of the {len(indep)} claims that stay independent tests under {main}, {len(count['holds'])} hold, "
-          f"{len(count['fails'])} fail" + (f" ({_and([c['id'] for c in count['fails']])})" if count["fails"] else "")
-          + f" and {len(count['not_evaluated'])} cannot be evaluated because a precondition fails.")
+        s2 = (
+            f"No reading consistent with the text reproduces all of the paper's reported outcomes; the criterion "
+            f"chooses <b>{main}</b>, with {pm['n_outcomes_matched']} of {pm['n_outcomes']} controller-surface outcomes "
+            "of Figs. 5-9."
+        )
+    s3 = (
+        (
+            "Other readings: "
+            + "; ".join(
+                f"{n} {per[n]['n_outcomes_matched']} of {per[n]['n_outcomes']}"
+                + ("" if per[n]["consistent_with_text"] else " (a sensitivity case, not a reading)")
+                for n in others
+            )
+            + "."
+        )
+        if others
+        else ""
+    )
+    s4 = (
+        f"Of the {len(indep)} claims that stay independent tests under {main}, {len(count['holds'])} hold, "
+        f"{len(count['fails'])} fail"
+        + (f" ({_and([c['id'] for c in count['fails']])})" if count["fails"] else "")
+        + f" and {len(count['not_evaluated'])} cannot be evaluated because a precondition fails."
+    )
     parts = [s1, s2, s3, s4]
     if B.frontier:
         parts.append(_frontier_sentence(B))
     if B.section5 is not None:
         s5 = [c for c in B.claims if c["id"].startswith("s5-")]
         n = {s: sum(1 for c in s5 if c["status"] == s) for s in STATUS_TEXT}
-        parts.append(f"In the Section 5 replica (test rig, 50 Hz, sensor errors) {n['holds']} of {len(s5)} claim checks "
-                     f"hold, {n['fails']} fail and {n['not_evaluated']} are not evaluated.")
+        parts.append(
+            f"In the Section 5 replica (test rig, 50 Hz, sensor errors) {n['holds']} of {len(s5)} claim checks "
+            f"hold, {n['fails']} fail and {n['not_evaluated']} are not evaluated."
+        )
     rep.heading("Abstract")
     rep.paragraph(" ".join(p for p in parts if p))
 
@@ -182,19 +208,37 @@ def _frontier_sentence(B: Bundle) -> str:
     method = fg.frontier_method(B.frontier)
     for s in ("ice", "frictionless"):
         for act in ("drive", "drive+rw"):
-            pts = sorted((r for r in B.frontier if r["controller"] == "any_input" and r["surface"] == s
-                          and r["method"] == method and r.get("configuration") is None
-                          and r["actuators"] == act and r["gear_friction_scale"] == 1.0
-                          and r["max_recovered_tilt_deg"] is not None), key=lambda r: r["peak_drive_torque_Nm"])
+            pts = sorted(
+                (
+                    r
+                    for r in B.frontier
+                    if r["controller"] == "any_input"
+                    and r["surface"] == s
+                    and r["method"] == method
+                    and r.get("configuration") is None
+                    and r["actuators"] == act
+                    and r["gear_friction_scale"] == 1.0
+                    and r["max_recovered_tilt_deg"] is not None
+                ),
+                key=lambda r: r["peak_drive_torque_Nm"],
+            )
             if not pts:
                 continue
             ok = [r for r in pts if r["max_recovered_tilt_deg"] >= tilt]
-            out.append(f"{surface_label(s)}, {act}: " + (f"from {ok[0]['peak_drive_torque_Nm']:g} N m" if ok else
-                                                          f"not up to {pts[-1]['peak_drive_torque_Nm']:g} N m"))
+            out.append(
+                f"{surface_label(s)}, {act}: "
+                + (
+                    f"from {ok[0]['peak_drive_torque_Nm']:g} N m"
+                    if ok
+                    else f"not up to {pts[-1]['peak_drive_torque_Nm']:g} N m"
+                )
+            )
     if not out:
         return ""
-    return (f"With Table 1's gear friction, some admissible input recovers from {B.tilt} (the any-input frontier, "
-            "by optimal control) at a peak drive torque " + "; ".join(out) + ".")
+    return (
+        f"With Table 1's gear friction, some admissible input recovers from {B.tilt} (the any-input frontier, "
+        "by optimal control) at a peak drive torque " + "; ".join(out) + "."
+    )
 
 
 def _introduction(rep: Report, B: Bundle) -> None:
@@ -206,14 +250,20 @@ def _introduction(rep: Report, B: Bundle) -> None:
         f"reaction-wheel controller on a rig and on the floor. This report simulates them from rest at {B.tilt} from "
         "the equations, states every reading of the paper where its numbers are ambiguous, chooses the main reading by "
         "a criterion written below, and tests every claim as a computation on the saved runs"
-        + (", and maps the limit that no controller can pass: the largest tilt from which any admissible input brings "
-           "the robot back" if B.frontier else "")
-        + (". Sec. 5 is replicated in simulation as its own part." if B.section5 is not None else "."))
+        + (
+            ", and maps the limit that no controller can pass: the largest tilt from which any admissible input brings "
+            "the robot back"
+            if B.frontier
+            else ""
+        )
+        + (". Sec. 5 is replicated in simulation as its own part." if B.section5 is not None else ".")
+    )
     rep.paragraph(
         "The ambiguity that matters is Table 1's actuator rows: taken literally the drive gives 1.5 N m/A x 5 A = "
         "7.5 N m and the RW 3.75 N m, while Sec. 4.1 says the RW 'sources an additional 30 N m' and Sec. 5.1 names a "
         "drive gear ratio of 24. Each reading of these numbers is a named interpretation with its reasons "
-        "(twr.interpretation); the study runs all of them.")
+        "(twr.interpretation); the study runs all of them."
+    )
 
 
 def _method(rep: Report, B: Bundle) -> None:
@@ -226,7 +276,8 @@ def _method(rep: Report, B: Bundle) -> None:
         "the traction F = mu(v_r) N at the contact (Eqs. 7-10), and omega_dot = T_R / I_R (Eq. 11). The tests check "
         "them against an independent SymPy Euler-Lagrange derivation, energy conservation without input or losses, "
         "the power balance, conservation of horizontal momentum on frictionless ground, the no-slip limit of very "
-        "stiff traction, and dimensional scaling.")
+        "stiff traction, and dimensional scaling."
+    )
     rep.paragraph(
         "<b>Controllers.</b> Each LQR (python-control) acts on the paper's state vector: the baseline on "
         "[int(x_dot - v_ref), x_dot, theta, theta_dot] designed on the no-slip linearisation (v_ref = 0); the "
@@ -234,37 +285,57 @@ def _method(rep: Report, B: Bundle) -> None:
         "controller adds omega and the RW current. The integrals are exact functions of the plant state from rest, so "
         "each controller is a constant gain on the plant state. Weights come from a seeded search for the shortest "
         "simulated settling time (Appendix C)."
-        + (" Beyond the paper: " + _and([label(e) for e in B.spec["extras"]]) + ", run in the same harness; the "
-           "claims concern the paper's three only." if B.spec["extras"] else ""))
+        + (
+            " Beyond the paper: " + _and([label(e) for e in B.spec["extras"]]) + ", run in the same harness; the "
+            "claims concern the paper's three only."
+            if B.spec["extras"]
+            else ""
+        )
+    )
     samp = st["sampling_check"]
     rep.paragraph(
         f"<b>Simulation.</b> The controller is sampled at {sim['control_rate_hz']:g} Hz with a zero-order hold; "
         "demanded currents are saturated at Table 1's limits. The plant is integrated by CasADi's RK4 with "
-        f"{sim['substeps']} steps per sample (step {1e3 * sim['dt_s'] / sim['substeps']:.3g} ms). A run stops as a fall "
+        f"{sim['substeps']} steps per sample (step {1e3 * sim['dt_s'] / sim['substeps']:.3g} ms). A run stops as a "
+        "fall "
         f"when |theta| exceeds {sim['fall_angle_deg']:g} deg; runs last {sim['duration_s']:g} s. A run <i>recovers</i> "
         "if it does not fall and ends within 1 deg of upright. Metrics: overshoot (largest excursion past zero, % of "
         "the initial tilt), settling time (2 % and 5 % of the initial tilt), final tilt, peak output torques."
-        + (f" Sampled {samp[0]['rate_hz'] / sim['control_rate_hz']:g} times faster, the main reading's tilt responses "
-           f"change by at most {max(c['max_abs_tilt_diff_deg'] for c in samp):.2g} deg"
-           + ("" if all(c["same_outcome"] for c in samp) else " and some outcomes change") + "." if samp else ""))
+        + (
+            f" Sampled {samp[0]['rate_hz'] / sim['control_rate_hz']:g} times faster, the main reading's tilt responses "
+            f"change by at most {max(c['max_abs_tilt_diff_deg'] for c in samp):.2g} deg"
+            + ("" if all(c["same_outcome"] for c in samp) else " and some outcomes change")
+            + "."
+            if samp
+            else ""
+        )
+    )
     rep.paragraph(
         "<b>Claims.</b> Each claim of the paper is a function of the saved run records (study.claims) with a status: "
         "<i>holds</i> or <i>fails</i> (an independent test), <i>not evaluated</i> (a precondition of the claim's words "
-        "fails, e.g. an overshoot is asked of a run that fell), or <i>calibrated</i> (true by construction: the reading "
+        "fails, e.g. an overshoot is asked of a run that fell), or <i>calibrated</i> (true by construction: the "
+        "reading "
         "was chosen to make it so). 'Stable' and 'unstable' are tested by the closed loop's eigenvalues linearised at "
         "each surface's traction slope (twr.robust.eigen), separately from recovery from the initial tilt. Vague "
         f"words get thresholds: 'significant overshoot' at least {thr['significant_overshoot_pct']:g} % of the initial "
         f"tilt; 'about 30 N m' within {100 * thr['rw_torque_tolerance']:g} %; a current is 'limited' at "
         f"{100 * thr['saturation_fraction']:.1f} % of its limit within the first {thr['early_window_s']:g} s; a loop "
         f"is stable if max Re(eig) < -{thr['linear_stability_tol_per_s']:g} 1/s. Every threshold or comparison "
-        "verdict shows its margin.")
+        "verdict shows its margin."
+    )
     rep.paragraph("<b>Choice of the main reading.</b> " + st["criterion"]["criterion"])
 
 
 def _readings_table(rep: Report, B: Bundle) -> None:
     st = B.study
-    keys = ["drive_gear_ratio", "rw_gear_ratio", "n_drive_motors", "friction_speed", "wheel_values_per_wheel",
-            "gear_friction_scale"]
+    keys = [
+        "drive_gear_ratio",
+        "rw_gear_ratio",
+        "n_drive_motors",
+        "friction_speed",
+        "wheel_values_per_wheel",
+        "gear_friction_scale",
+    ]
     rows = []
     for k in keys:
         row = [k.replace("_", " ")]
@@ -278,12 +349,18 @@ def _readings_table(rep: Report, B: Bundle) -> None:
         lab = BUDGET_LABELS.get(k, k.replace("_", " ")).format(tilt=B.tilt)
         rows.append([lab] + [_fmt(budgets[n].get(k), 3 if k.endswith("Nms") else 2) for n in B.interps])
     per = st["criterion"]["readings"]
-    rows.append(["consistent with the text<super>a</super>"] + [
-        ("yes" if per[n]["consistent_with_text"] else "no") + f": {per[n]['consistency']}" for n in B.interps])
-    rep.table(["choice"] + B.interps, rows,
-              "Named readings of Table 1's actuator numbers, their reasons and the torque and impulse budgets they give "
-              "(necessary conditions from the linearised physics, study.budget). <super>a</super> The criterion's first "
-              "condition (Sec. 2).", col_widths=[1.6] + [2.4] * len(B.interps))
+    rows.append(
+        ["consistent with the text<super>a</super>"]
+        + [("yes" if per[n]["consistent_with_text"] else "no") + f": {per[n]['consistency']}" for n in B.interps]
+    )
+    rep.table(
+        ["choice"] + B.interps,
+        rows,
+        "Named readings of Table 1's actuator numbers, their reasons and the torque and impulse budgets they give "
+        "(necessary conditions from the linearised physics, study.budget). <super>a</super> The criterion's first "
+        "condition (Sec. 2).",
+        col_widths=[1.6] + [2.4] * len(B.interps),
+    )
 
 
 def _criterion_table(rep: Report, B: Bundle) -> None:
@@ -291,26 +368,43 @@ def _criterion_table(rep: Report, B: Bundle) -> None:
     rows, hl = [], {}
     for i, n in enumerate(B.interps):
         r = crit["readings"][n]
-        rows.append([f"<b>{n}</b>" + (" (main)" if n == B.main else ""), "yes" if r["consistent_with_text"] else "no",
-                     f"{r['n_criterion_claims_held']} of {len(crit['criterion_claims'])}: "
-                     + (_and(r["criterion_claims_held"]) if r["criterion_claims_held"] else "none"),
-                     f"{r['n_outcomes_matched']} of {r['n_outcomes']}"])
+        rows.append(
+            [
+                f"<b>{n}</b>" + (" (main)" if n == B.main else ""),
+                "yes" if r["consistent_with_text"] else "no",
+                f"{r['n_criterion_claims_held']} of {len(crit['criterion_claims'])}: "
+                + (_and(r["criterion_claims_held"]) if r["criterion_claims_held"] else "none"),
+                f"{r['n_outcomes_matched']} of {r['n_outcomes']}",
+            ]
+        )
         if n == B.main:
             hl[(i, 0)] = STATUS_COLOUR["calibrated"]
-    rep.table(["reading", "consistent with the text", "criterion claims that hold", "Fig. 5-9 outcomes matched"], rows,
-              "The criterion, evaluated on the claims grid (study.criterion). The chosen reading is highlighted; "
-              "its criterion claims are marked calibrated in the claims table.", col_widths=[1.4, 1.3, 4.2, 1.4],
-              highlight=hl)
+    rep.table(
+        ["reading", "consistent with the text", "criterion claims that hold", "Fig. 5-9 outcomes matched"],
+        rows,
+        "The criterion, evaluated on the claims grid (study.criterion). The chosen reading is highlighted; "
+        "its criterion claims are marked calibrated in the claims table.",
+        col_widths=[1.4, 1.3, 4.2, 1.4],
+        highlight=hl,
+    )
     chosen = crit["readings"][B.main]
     rest = [i for i in crit["criterion_claims"] if i not in chosen["criterion_claims_held"]]
     rep.paragraph(
         f"The criterion chooses <b>{B.main}</b>"
-        + (" among the readings consistent with the text (" + _and(crit["candidates"]) + ")" if crit["candidates"]
-           else " although no reading is consistent with the text") + ". "
-        + ("It reproduces every reported outcome." if crit["reproduces_all"] else
-           f"It does not reproduce every reported outcome: {_and(rest)} still fail under it.")
+        + (
+            " among the readings consistent with the text (" + _and(crit["candidates"]) + ")"
+            if crit["candidates"]
+            else " although no reading is consistent with the text"
+        )
+        + ". "
+        + (
+            "It reproduces every reported outcome."
+            if crit["reproduces_all"]
+            else f"It does not reproduce every reported outcome: {_and(rest)} still fail under it."
+        )
         + " Its criterion claims are calibrated under it, not tested; the independent tests of the paper are the "
-        "remaining claims: " + _and([c["id"] for c in B.claims_of(B.main) if c["status"] != "calibrated"]) + ".")
+        "remaining claims: " + _and([c["id"] for c in B.claims_of(B.main) if c["status"] != "calibrated"]) + "."
+    )
 
 
 def _outcome_grid(rep: Report, B: Bundle) -> None:
@@ -328,16 +422,23 @@ def _outcome_grid(rep: Report, B: Bundle) -> None:
                     continue
                 lin = r.get("linearly_stable")
                 lin_txt = "" if lin is None else ("; linear: stable" if lin else "; linear: <b>unstable</b>")
-                paper = "" if c not in ("baseline", "low_friction", "reaction_wheel") or s not in FIG_NO else (
-                    " (paper: " + ("falls" if expected.get((c, s), True) is False else "recovers") + ")")
+                paper = (
+                    ""
+                    if c not in ("baseline", "low_friction", "reaction_wheel") or s not in FIG_NO
+                    else (" (paper: " + ("falls" if expected.get((c, s), True) is False else "recovers") + ")")
+                )
                 row.append(_mark(r) + lin_txt + f"<font size=6>{paper}</font>")
                 hl[(len(rows), j + 2)] = REC_COLOUR if r["recovered"] else FELL_COLOUR
             rows.append(row)
-    rep.table(["reading", "controller"] + [surface_label(s) for s in B.surfaces], rows,
-              f"Outcome from rest at {B.tilt}, for every controller, surface and reading: recovered (green; settling "
-              "time t_s to 2 %) or fell (red; time of the fall), and the closed loop's linear stability at the "
-              "surface's traction slope. In brackets: the outcome the paper reports (Figs. 5-9).",
-              col_widths=[1.3, 1.2] + [2.3] * len(B.surfaces), highlight=hl)
+    rep.table(
+        ["reading", "controller"] + [surface_label(s) for s in B.surfaces],
+        rows,
+        f"Outcome from rest at {B.tilt}, for every controller, surface and reading: recovered (green; settling "
+        "time t_s to 2 %) or fell (red; time of the fall), and the closed loop's linear stability at the "
+        "surface's traction slope. In brackets: the outcome the paper reports (Figs. 5-9).",
+        col_widths=[1.3, 1.2] + [2.3] * len(B.surfaces),
+        highlight=hl,
+    )
 
 
 def _claims_table(rep: Report, B: Bundle) -> None:
@@ -358,48 +459,75 @@ def _claims_table(rep: Report, B: Bundle) -> None:
             row.append(f"<b>{STATUS_TEXT[c['status']]}</b><br/><font size=6>{detail}</font>")
             hl[(i, j + 1)] = STATUS_COLOUR[c["status"]]
         rows.append(row)
-    rep.table(["claim"] + B.interps, rows,
-              "Claims of Secs. 3-4 and 6 under each reading (claims.json): status and margins (signed, positive when "
-              "the condition is met; a run that fell has no settling time). Yellow: calibrated, not a test.",
-              col_widths=[2.6] + [2.0] * len(B.interps), highlight=hl)
+    rep.table(
+        ["claim"] + B.interps,
+        rows,
+        "Claims of Secs. 3-4 and 6 under each reading (claims.json): status and margins (signed, positive when "
+        "the condition is met; a run that fell has no settling time). Yellow: calibrated, not a test.",
+        col_widths=[2.6] + [2.0] * len(B.interps),
+        highlight=hl,
+    )
 
 
 def _main_figures(rep: Report, B: Bundle) -> None:
     main = B.main
     surfaces = [s for s in ("no_slip", "ice", "frictionless") if s in B.surfaces]
-    labels = {"ice": "ice, Eq. 2 (Sec. 2.3)", "magic_formula": "Magic Formula fitted to it (alternative)",
-              "smooth_coulomb": "smoothed Coulomb with the same slope and limit (alternative)"}
+    labels = {
+        "ice": "ice, Eq. 2 (Sec. 2.3)",
+        "magic_formula": "Magic Formula fitted to it (alternative)",
+        "smooth_coulomb": "smoothed Coulomb with the same slope and limit (alternative)",
+    }
     fr = B.study["friction"]
-    rep.figure(fg.friction_curves(B.curves, labels),
-               f"(paper Fig. 4) Friction curve of the ice-like surface. Slope at zero {fr['ice_slope_at_zero']:.3f} s/m, "
-               f"peak mu = {fr['ice_peak_mu']:.4f} at v_r = {fr['ice_peak_v_r']:.3f} m/s, limit {fr['ice_mu_infinity']:.3f}. "
-               "The dashed laws are selectable surfaces ('ice_magic_formula', 'ice_coulomb').", 0.8)
+    rep.figure(
+        fg.friction_curves(B.curves, labels),
+        f"(paper Fig. 4) Friction curve of the ice-like surface. Slope at zero {fr['ice_slope_at_zero']:.3f} s/m, "
+        f"peak mu = {fr['ice_peak_mu']:.4f} at v_r = {fr['ice_peak_v_r']:.3f} m/s, limit {fr['ice_mu_infinity']:.3f}. "
+        "The dashed laws are selectable surfaces ('ice_magic_formula', 'ice_coulomb').",
+        0.8,
+    )
     base = [B.run(main, "baseline", s) for s in surfaces]
     if all(base):
-        rep.figure(fg.tilt_comparison(base, f"Baseline on three surfaces ({main})", key="surface"),
-                   f"(paper Fig. 5) Baseline tilt response from {B.tilt} on each surface, {main} reading; x: a fall.", 0.8)
+        rep.figure(
+            fg.tilt_comparison(base, f"Baseline on three surfaces ({main})", key="surface"),
+            f"(paper Fig. 5) Baseline tilt response from {B.tilt} on each surface, {main} reading; x: a fall.",
+            0.8,
+        )
     for s in surfaces:
         rs = [r for r in (B.run(main, c, s) for c in B.controllers) if r is not None]
         if not rs:
             continue
-        rep.figure(fg.tilt_comparison(rs, f"Controllers on the {surface_label(s)} surface ({main})"),
-                   f"(paper Fig. {FIG_NO.get(s, '-')}) Tilt responses from {B.tilt} on the {surface_label(s)} surface, "
-                   f"{main} reading; lower panel: zoom with the 2 % and 5 % settling bands; x: a fall."
-                   + _coincide_text(rs, "theta_deg", 0.05, "tilt responses"), 0.8)
+        rep.figure(
+            fg.tilt_comparison(rs, f"Controllers on the {surface_label(s)} surface ({main})"),
+            f"(paper Fig. {FIG_NO.get(s, '-')}) Tilt responses from {B.tilt} on the {surface_label(s)} surface, "
+            f"{main} reading; lower panel: zoom with the 2 % and 5 % settling bands; x: a fall."
+            + _coincide_text(rs, "theta_deg", 0.05, "tilt responses"),
+            0.8,
+        )
         if s == "no_slip":
             early = B.study["thresholds"]["early_window_s"]
             limit = B.study["readings"][main]["plant"]
             tol = 1e-6 * float(limit["k_drive"]) * float(limit["i_max_drive"])
-            rep.figure(fg.torques_no_slip(rs, early_s=early),
-                       f"(paper Fig. 7) Drive and RW output torques (Eq. 3, gear friction included) on no-slip, {main}; "
-                       f"right: the first 0.1 s, dotted line at {early:g} s."
-                       + _coincide_text(rs, "T_M", tol, "drive torques (both at the current limit)", t_max=early)
-                       + _coincide_text([r for r in rs if r.controller != "reaction_wheel"], "T_R", 1e-6,
-                                        "RW torques (gear friction only: they do not drive the RW)"), 0.85)
+            rep.figure(
+                fg.torques_no_slip(rs, early_s=early),
+                f"(paper Fig. 7) Drive and RW output torques (Eq. 3, gear friction included) on no-slip, {main}; "
+                f"right: the first 0.1 s, dotted line at {early:g} s."
+                + _coincide_text(rs, "T_M", tol, "drive torques (both at the current limit)", t_max=early)
+                + _coincide_text(
+                    [r for r in rs if r.controller != "reaction_wheel"],
+                    "T_R",
+                    1e-6,
+                    "RW torques (gear friction only: they do not drive the RW)",
+                ),
+                0.85,
+            )
     if "ice" in surfaces:
         rs = [r for r in (B.run(main, c, "ice") for c in B.controllers) if r is not None]
-        rep.figure(fg.slip_on_ice(rs), f"Relative wheel velocity and traction coefficient on the ice-like surface "
-                   f"(first 3 s), {main}." + _coincide_text(rs, "v_r", 1e-3, "slip velocities"), 0.75)
+        rep.figure(
+            fg.slip_on_ice(rs),
+            f"Relative wheel velocity and traction coefficient on the ice-like surface "
+            f"(first 3 s), {main}." + _coincide_text(rs, "v_r", 1e-3, "slip velocities"),
+            0.75,
+        )
 
 
 def _metrics_table(rep: Report, B: Bundle, interp: str) -> None:
@@ -408,19 +536,46 @@ def _metrics_table(rep: Report, B: Bundle, interp: str) -> None:
     for i, r in enumerate(x for x in B.metrics if x["interpretation"] == interp):
         rw_note = r["controller"] not in ("reaction_wheel", "robust") and r["peak_rw_torque_Nm"] > 0
         notes |= rw_note
-        rows.append([label(r["controller"]), surface_label(r["surface"]), _mark(r), _fmt(r["overshoot_pct"], 1),
-                     _fmt(r["settling_time_s"]), _fmt(r["settling_time_5pct_s"]), _fmt(r["final_tilt_deg"], 3),
-                     _fmt(r["peak_drive_torque_Nm"], 1),
-                     _fmt(r["peak_rw_torque_Nm"], 2) + ("<super>b</super>" if rw_note else ""),
-                     _fmt(r.get("linear_abscissa_per_s"), 3)])
+        rows.append(
+            [
+                label(r["controller"]),
+                surface_label(r["surface"]),
+                _mark(r),
+                _fmt(r["overshoot_pct"], 1),
+                _fmt(r["settling_time_s"]),
+                _fmt(r["settling_time_5pct_s"]),
+                _fmt(r["final_tilt_deg"], 3),
+                _fmt(r["peak_drive_torque_Nm"], 1),
+                _fmt(r["peak_rw_torque_Nm"], 2) + ("<super>b</super>" if rw_note else ""),
+                _fmt(r.get("linear_abscissa_per_s"), 3),
+            ]
+        )
         hl[(i, 2)] = REC_COLOUR if r["recovered"] else FELL_COLOUR
-    rep.table(["controller", "surface", "outcome", "overshoot (%)", "t_s 2 % (s)", "t_s 5 % (s)", "final tilt (deg)",
-               "peak |T_M| (N m)", "peak |T_R| (N m)", "max Re(eig)<super>a</super> (1/s)"], rows,
-              f"Tilt response from {B.tilt}, {interp} reading. <super>a</super> Spectral abscissa of the closed loop "
-              "linearised at the surface's traction slope (negative: stable)."
-              + (" <super>b</super> Controllers that do not use the RW still see its gear-friction torque (the RW "
-                 "spins with the body), so their |T_R| is small but not zero." if notes else ""),
-              col_widths=[1.2, 1.1, 1.4, 0.8, 0.7, 0.7, 0.8, 0.8, 0.8, 0.9], highlight=hl)
+    rep.table(
+        [
+            "controller",
+            "surface",
+            "outcome",
+            "overshoot (%)",
+            "t_s 2 % (s)",
+            "t_s 5 % (s)",
+            "final tilt (deg)",
+            "peak |T_M| (N m)",
+            "peak |T_R| (N m)",
+            "max Re(eig)<super>a</super> (1/s)",
+        ],
+        rows,
+        f"Tilt response from {B.tilt}, {interp} reading. <super>a</super> Spectral abscissa of the closed loop "
+        "linearised at the surface's traction slope (negative: stable)."
+        + (
+            " <super>b</super> Controllers that do not use the RW still see its gear-friction torque (the RW "
+            "spins with the body), so their |T_R| is small but not zero."
+            if notes
+            else ""
+        ),
+        col_widths=[1.2, 1.1, 1.4, 0.8, 0.7, 0.7, 0.8, 0.8, 0.8, 0.9],
+        highlight=hl,
+    )
 
 
 def _frontier_part(rep: Report, B: Bundle) -> None:
@@ -432,17 +587,22 @@ def _frontier_part(rep: Report, B: Bundle) -> None:
         pl = B.study["readings"][n]["plant"]
         readings[n] = (float(pl["k_drive"]) * float(pl["i_max_drive"]), float(pl["b_drive"]) / (2 * K_fM))
     methods = sorted({r["method"] for r in B.frontier})
-    rep.figure(fg.recoverability_map(B.frontier, readings, abs(B.spec["initial_tilt_deg"])),
-               f"Recoverability map. Shading: the largest tilt from rest from which some admissible input recovers "
-               f"(the any-input frontier); red line: {B.tilt}. Stars: the named readings at their peak drive torque and "
-               "drive gear friction (as a multiple of two drive trains of Table 1's K_f,M). Markers: where each "
-               f"controller recovers from {B.tilt} (filled) or not (open). Methods in frontier.json: {_and(methods)}.",
-               1.0)
+    rep.figure(
+        fg.recoverability_map(B.frontier, readings, abs(B.spec["initial_tilt_deg"])),
+        f"Recoverability map. Shading: the largest tilt from rest from which some admissible input recovers "
+        f"(the any-input frontier); red line: {B.tilt}. Stars: the named readings at their peak drive torque and "
+        "drive gear friction (as a multiple of two drive trains of Table 1's K_f,M). Markers: where each "
+        f"controller recovers from {B.tilt} (filled) or not (open). Methods in frontier.json: {_and(methods)}.",
+        1.0,
+    )
     method = fg.frontier_method(B.frontier)
     grid = [r for r in B.frontier if r.get("configuration") is None]
     above = [r for r in grid if r["controller"] != "any_input" and r["max_recovered_tilt_deg"] is not None]
-    anyin = {(r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]): r
-             for r in grid if r["controller"] == "any_input" and r["method"] == method}
+    anyin = {
+        (r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]): r
+        for r in grid
+        if r["controller"] == "any_input" and r["method"] == method
+    }
     worst = None
     for r in above:
         a = anyin.get((r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]))
@@ -450,10 +610,12 @@ def _frontier_part(rep: Report, B: Bundle) -> None:
             d = r["max_recovered_tilt_deg"] - a["max_recovered_tilt_deg"]
             worst = d if worst is None else max(worst, d)
     if worst is not None:
-        rep.paragraph(f"Over the {len(above)} controller points of the map, the largest excess of a controller's "
-                      f"recovered tilt over the any-input frontier at the same point is {worst:+.2f} deg "
-                      "(a controller cannot exceed the frontier; a positive value is within the bisection tolerance "
-                      "or a frontier that is too low).")
+        rep.paragraph(
+            f"Over the {len(above)} controller points of the map, the largest excess of a controller's "
+            f"recovered tilt over the any-input frontier at the same point is {worst:+.2f} deg "
+            "(a controller cannot exceed the frontier; a positive value is within the bisection tolerance "
+            "or a frontier that is too low)."
+        )
     _frontier_methods_table(rep, B)
 
 
@@ -461,27 +623,48 @@ def _frontier_methods_table(rep: Report, B: Bundle) -> None:
     """Any-input frontier by method at Table 1's gear friction (scale 1), and each named reading's own points."""
     rows = []
     methods = sorted({r["method"] for r in B.frontier if r["controller"] == "any_input"})
-    keys = sorted({(r["surface"], r["actuators"], r["peak_drive_torque_Nm"]) for r in B.frontier
-                   if r["controller"] == "any_input" and r.get("configuration") is None and r["gear_friction_scale"] == 1})
-    val = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["method"]): r["max_recovered_tilt_deg"]
-           for r in B.frontier if r["controller"] == "any_input" and r.get("configuration") is None
-           and r["gear_friction_scale"] == 1}
+    keys = sorted(
+        {
+            (r["surface"], r["actuators"], r["peak_drive_torque_Nm"])
+            for r in B.frontier
+            if r["controller"] == "any_input" and r.get("configuration") is None and r["gear_friction_scale"] == 1
+        }
+    )
+    val = {
+        (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["method"]): r["max_recovered_tilt_deg"]
+        for r in B.frontier
+        if r["controller"] == "any_input" and r.get("configuration") is None and r["gear_friction_scale"] == 1
+    }
     for s, act, T in keys:
         rows.append([surface_label(s), act, f"{T:g}"] + [_fmt(val.get((s, act, T, m)), 2) for m in methods])
     if rows:
-        rep.table(["surface", "actuators", "peak drive torque (N m)"] + [m.replace("_", " ") for m in methods], rows,
-                  "Largest recoverable tilt (deg) by any admissible input at Table 1's gear friction (scale 1), by "
-                  "method (frontier.json): optimal control on the model, the linear unstable-mode impulse bound, and "
-                  "constant maximum current. '-': not computed at that point.",
-                  col_widths=[1.2, 1.0, 1.2] + [1.4] * len(methods))
+        rep.table(
+            ["surface", "actuators", "peak drive torque (N m)"] + [m.replace("_", " ") for m in methods],
+            rows,
+            "Largest recoverable tilt (deg) by any admissible input at Table 1's gear friction (scale 1), by "
+            "method (frontier.json): optimal control on the model, the linear unstable-mode impulse bound, and "
+            "constant maximum current. '-': not computed at that point.",
+            col_widths=[1.2, 1.0, 1.2] + [1.4] * len(methods),
+        )
     named = [r for r in B.frontier if r.get("configuration") is not None]
     if named:
-        rows = [[r["configuration"], surface_label(r["surface"]), r["actuators"], label(r["controller"])
-                 if r["controller"] != "any_input" else "any input", r["method"].replace("_", " "),
-                 _fmt(r["max_recovered_tilt_deg"], 2)] for r in named]
-        rep.table(["reading", "surface", "actuators", "controller", "method", "largest recovered tilt (deg)"], rows,
-                  "The named readings on their own plants (frontier.json records with a configuration).",
-                  col_widths=[1.2, 1.2, 1.0, 1.4, 2.0, 1.2])
+        rows = [
+            [
+                r["configuration"],
+                surface_label(r["surface"]),
+                r["actuators"],
+                label(r["controller"]) if r["controller"] != "any_input" else "any input",
+                r["method"].replace("_", " "),
+                _fmt(r["max_recovered_tilt_deg"], 2),
+            ]
+            for r in named
+        ]
+        rep.table(
+            ["reading", "surface", "actuators", "controller", "method", "largest recovered tilt (deg)"],
+            rows,
+            "The named readings on their own plants (frontier.json records with a configuration).",
+            col_widths=[1.2, 1.2, 1.0, 1.4, 2.0, 1.2],
+        )
 
 
 def _discussion(rep: Report, B: Bundle) -> None:
@@ -491,11 +674,15 @@ def _discussion(rep: Report, B: Bundle) -> None:
     fails = [c for c in mine if c["status"] == "fails"]
     ne = [c for c in mine if c["status"] == "not_evaluated"]
     if fails:
-        rep.paragraph(f"<b>What fails under {main}.</b> " + " ".join(
-            f"{c['id']}: {_margin_text(c) or c['evidence']}." for c in fails))
+        rep.paragraph(
+            f"<b>What fails under {main}.</b> "
+            + " ".join(f"{c['id']}: {_margin_text(c) or c['evidence']}." for c in fails)
+        )
     if ne:
-        rep.paragraph(f"<b>What cannot be tested under {main}.</b> " + " ".join(
-            f"{c['id']}: {c['evidence'].removeprefix('not evaluated: ')}." for c in ne))
+        rep.paragraph(
+            f"<b>What cannot be tested under {main}.</b> "
+            + " ".join(f"{c['id']}: {c['evidence'].removeprefix('not evaluated: ')}." for c in ne)
+        )
     per = B.study["criterion"]["readings"]
     sens = [n for n in B.interps if not per[n]["consistent_with_text"]]
     for n in sens:
@@ -506,14 +693,18 @@ def _discussion(rep: Report, B: Bundle) -> None:
                 if a is not None and b is not None and a["recovered"] != b["recovered"]:
                     changed.append(f"{label(c)} on {surface_label(s)} ({'recovers' if b['recovered'] else 'falls'})")
         choices = B.study["readings"][n]["choices"]
-        rep.paragraph(f"<b>Sensitivity case {n}</b> (gear-friction scale {choices['gear_friction_scale']:g}): relative "
-                      f"to {main}, the outcomes that change are {_and(changed)}.")
+        rep.paragraph(
+            f"<b>Sensitivity case {n}</b> (gear-friction scale {choices['gear_friction_scale']:g}): relative "
+            f"to {main}, the outcomes that change are {_and(changed)}."
+        )
     b = B.study["budgets"].get(main, {})
     if "frictionless_static_torque_Nm" in b and "max_drive_torque_Nm" in b:
-        rep.paragraph(f"<b>Torque margin on frictionless ground ({main}).</b> The drive's peak "
-                      f"{b['max_drive_torque_Nm']:.1f} N m against a g sin({B.tilt}) = "
-                      f"{b['frictionless_static_torque_Nm']:.1f} N m: a margin of "
-                      f"{b['max_drive_torque_Nm'] - b['frictionless_static_torque_Nm']:+.1f} N m.")
+        rep.paragraph(
+            f"<b>Torque margin on frictionless ground ({main}).</b> The drive's peak "
+            f"{b['max_drive_torque_Nm']:.1f} N m against a g sin({B.tilt}) = "
+            f"{b['frictionless_static_torque_Nm']:.1f} N m: a margin of "
+            f"{b['max_drive_torque_Nm'] - b['frictionless_static_torque_Nm']:+.1f} N m."
+        )
 
 
 def _conclusions(rep: Report, B: Bundle) -> None:
@@ -533,8 +724,13 @@ def _conclusions(rep: Report, B: Bundle) -> None:
     ]
     for n in B.interps:
         if n != main:
-            items.append(f"Under {n}: " + ", ".join(
-                f"{sum(1 for c in B.claims_of(n) if c['status'] == s)} {STATUS_TEXT[s]}" for s in STATUS_TEXT) + ".")
+            items.append(
+                f"Under {n}: "
+                + ", ".join(
+                    f"{sum(1 for c in B.claims_of(n) if c['status'] == s)} {STATUS_TEXT[s]}" for s in STATUS_TEXT
+                )
+                + "."
+            )
     rep.bullets(items)
 
 
@@ -545,27 +741,54 @@ def _appendix(rep: Report, B: Bundle) -> None:
     for e in st["errata"]:
         check = "-"
         if e.get("checked"):
-            check = (f"printed form off by up to {100 * e['max_relative_discrepancy']:.0f} %; dimensionally consistent: "
-                     f"printed {'yes' if e['printed_dimensionally_consistent'] else 'NO'}, corrected "
-                     f"{'yes' if e['corrected_dimensionally_consistent'] else 'NO'}")
+            check = (
+                f"printed form off by up to {100 * e['max_relative_discrepancy']:.0f} %; dimensionally consistent: "
+                f"printed {'yes' if e['printed_dimensionally_consistent'] else 'NO'}, corrected "
+                f"{'yes' if e['corrected_dimensionally_consistent'] else 'NO'}"
+            )
         rows.append([f"<b>{e['location']}</b>", e["printed"], e["corrected"], e["reason"], check])
-    rep.table(["where", "printed", "corrected", "why", "numerical check"], rows,
-              "Errata. Each printed form is coded as printed (study.errata) and compared with the derived model at "
-              "random states; the dimensional check scales mass, length and time.", col_widths=[1.1, 2.0, 2.0, 2.2, 1.4])
+    rep.table(
+        ["where", "printed", "corrected", "why", "numerical check"],
+        rows,
+        "Errata. Each printed form is coded as printed (study.errata) and compared with the derived model at "
+        "random states; the dimensional check scales mass, length and time.",
+        col_widths=[1.1, 2.0, 2.0, 2.2, 1.4],
+    )
 
     rep.heading("Appendix B: numerical checks")
     ic = st["integrator_check"]
     if ic:
-        rows = [[label(c["controller"]), surface_label(c["surface"]), _fmt(c["compared_over_s"], 1),
-                 f"{c['max_abs_tilt_diff_deg']:.1e}", f"{c['max_abs_state_diff']:.1e}", f"{c['max_abs_state_diff_2x']:.1e}",
-                 _fmt(c["observed_order"], 1), "yes" if c["same_outcome"] else "NO"] for c in ic]
-        rep.table(["controller", "surface", "compared over (s)", "max |d theta| (deg)", "max |d z| (SI)",
-                   "max |d z|, 2x steps", "observed order", "same outcome"], rows,
-                  f"RK4 with {ic[0]['substeps']} steps per sample against the same RK4 with "
-                  f"{ic[0]['reference_substeps']} (the reference), {B.main} reading; the observed order is "
-                  "log2 of the ratio of the errors at 1x and 2x the steps (4 expected for RK4 above round-off)."
-                  + (" Quick build: shortened horizon." if st["quick"] else ""),
-                  col_widths=[1.2, 1.2, 0.9, 1.0, 1.0, 1.0, 0.8, 0.8])
+        rows = [
+            [
+                label(c["controller"]),
+                surface_label(c["surface"]),
+                _fmt(c["compared_over_s"], 1),
+                f"{c['max_abs_tilt_diff_deg']:.1e}",
+                f"{c['max_abs_state_diff']:.1e}",
+                f"{c['max_abs_state_diff_2x']:.1e}",
+                _fmt(c["observed_order"], 1),
+                "yes" if c["same_outcome"] else "NO",
+            ]
+            for c in ic
+        ]
+        rep.table(
+            [
+                "controller",
+                "surface",
+                "compared over (s)",
+                "max |d theta| (deg)",
+                "max |d z| (SI)",
+                "max |d z|, 2x steps",
+                "observed order",
+                "same outcome",
+            ],
+            rows,
+            f"RK4 with {ic[0]['substeps']} steps per sample against the same RK4 with "
+            f"{ic[0]['reference_substeps']} (the reference), {B.main} reading; the observed order is "
+            "log2 of the ratio of the errors at 1x and 2x the steps (4 expected for RK4 above round-off)."
+            + (" Quick build: shortened horizon." if st["quick"] else ""),
+            col_widths=[1.2, 1.2, 0.9, 1.0, 1.0, 1.0, 0.8, 0.8],
+        )
     rep.bullets(_deviations(B))
 
     rep.heading("Appendix C: tuned weights and gains")
@@ -573,14 +796,26 @@ def _appendix(rep: Report, B: Bundle) -> None:
     for n in B.interps:
         for name, d in st["designs"][n].items():
             t = st["tuning"].get(n, {}).get(name, {})
-            rows.append([n, label(name), ", ".join(d["state_names"]),
-                         "q = " + ", ".join(f"{v:.3g}" for v in d["q"]) + "<br/>r = " + ", ".join(f"{v:.3g}" for v in d["r"]),
-                         "<br/>".join("[" + ", ".join(f"{v:.3g}" for v in row) + "]" for row in d["K"]),
-                         ", ".join(_pole(v) for v in d["poles"]),
-                         f"{'+'.join(t.get('surfaces', []))}<br/>J = {_fmt(t.get('cost'), 3)}"])
-    rep.table(["reading", "controller", "state", "weights", "LQR gain K (u = -K x)", "design poles", "tuned on"],
-              rows, "LQR weights (twr/data/tuned_weights.json), gains and poles of the design model.",
-              col_widths=[0.9, 1.0, 1.4, 1.5, 2.0, 1.8, 1.1])
+            rows.append(
+                [
+                    n,
+                    label(name),
+                    ", ".join(d["state_names"]),
+                    "q = "
+                    + ", ".join(f"{v:.3g}" for v in d["q"])
+                    + "<br/>r = "
+                    + ", ".join(f"{v:.3g}" for v in d["r"]),
+                    "<br/>".join("[" + ", ".join(f"{v:.3g}" for v in row) + "]" for row in d["K"]),
+                    ", ".join(_pole(v) for v in d["poles"]),
+                    f"{'+'.join(t.get('surfaces', []))}<br/>J = {_fmt(t.get('cost'), 3)}",
+                ]
+            )
+    rep.table(
+        ["reading", "controller", "state", "weights", "LQR gain K (u = -K x)", "design poles", "tuned on"],
+        rows,
+        "LQR weights (twr/data/tuned_weights.json), gains and poles of the design model.",
+        col_widths=[0.9, 1.0, 1.4, 1.5, 2.0, 1.8, 1.1],
+    )
 
 
 def _pole(v: Any) -> str:
@@ -607,8 +842,10 @@ def _deviations(B: Bundle) -> list[str]:
         "<b>Friction laws.</b> Eq. 2 is coded as sign(v) g(|v|), which differentiates correctly at v_r = 0.",
     ]
     for s in st["skipped"]:
-        out.append(f"<b>{label(s['controller'])}</b> is not available under {s['interpretation']}: its design failed "
-                   f"({s['reason']}).")
+        out.append(
+            f"<b>{label(s['controller'])}</b> is not available under {s['interpretation']}: its design failed "
+            f"({s['reason']})."
+        )
     return out
 
 
@@ -624,13 +861,14 @@ def _provenance(rep: Report, B: Bundle) -> None:
         f"platform    {prov['platform']}",
     ]
     vers = [f"{k} {v}" for k, v in prov["versions"].items() if v]
-    lines += ["versions    " + ", ".join(vers[i:i + 4]) for i in range(0, len(vers), 4)]
+    lines += ["versions    " + ", ".join(vers[i : i + 4]) for i in range(0, len(vers), 4)]
     lines += [
         f"study       {sp['name']}: {len(sp['interpretations'])} readings, "
         f"{len(sp['controllers']) + len(sp['extras'])} controllers, {len(sp['surfaces'])} surfaces",
         f"readings    {', '.join(sp['interpretations'])}",
         f"compute     {B.session.get('compute_wall_s', 0.0):.1f} s wall"
-        + (" (quick)" if st_quick(B) else "") + ": "
+        + (" (quick)" if st_quick(B) else "")
+        + ": "
         + ", ".join(f"{k.removesuffix('_s')} {v:.1f}" for k, v in tm.items()),
         f"data        {sp['output_name']}/: metrics.json, claims.json, study.json, session.json, runs/*.npz",
     ]
@@ -650,13 +888,18 @@ def render(bundle_dir: str | Path) -> Report:
     """The reproduce_paper report of the bundle in ``bundle_dir`` (files only)."""
     B = Bundle(Path(bundle_dir))
     prov = B.session["provenance"]
-    title = ("Jones and Stol (ACRA 2010) reproduced: readings of Table 1"
-             + (", recoverability frontier" if B.frontier else "")
-             + (", Section 5 rig" if B.section5 is not None else ""))
+    title = (
+        "Jones and Stol (ACRA 2010) reproduced: readings of Table 1"
+        + (", recoverability frontier" if B.frontier else "")
+        + (", Section 5 rig" if B.section5 is not None else "")
+    )
     if B.spec["name"] != "paper":
         title = f"Study '{B.spec['name']}': " + title
-    rep = Report(title, f"twr-lowtraction, commit {prov['git_commit'][:12]}, {prov['created_utc']}"
-                 + (" - QUICK BUILD (CI): shortened checks and Section 5 runs" if st_quick(B) else ""))
+    rep = Report(
+        title,
+        f"twr-lowtraction, commit {prov['git_commit'][:12]}, {prov['created_utc']}"
+        + (" - QUICK BUILD (CI): shortened checks and Section 5 runs" if st_quick(B) else ""),
+    )
     _abstract(rep, B)
     _introduction(rep, B)
     _method(rep, B)
@@ -679,8 +922,11 @@ def render(bundle_dir: str | Path) -> Report:
         rep.heading(f"3.{6 if B.frontier else 5} The other readings", level=2)
         surfaces = [s for s in ("no_slip", "ice", "frictionless") if s in B.surfaces]
         for n in others:
-            rep.figure(fg.tilt_grid([r for r in B.runs if r.interpretation == n], B.controllers, surfaces,
-                                    f"{n} reading"), f"Tilt responses from {B.tilt} under the {n} reading; x: a fall.", 0.95)
+            rep.figure(
+                fg.tilt_grid([r for r in B.runs if r.interpretation == n], B.controllers, surfaces, f"{n} reading"),
+                f"Tilt responses from {B.tilt} under the {n} reading; x: a fall.",
+                0.95,
+            )
             _metrics_table(rep, B, n)
     _discussion(rep, B)
     _conclusions(rep, B)

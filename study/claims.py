@@ -32,8 +32,18 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Claim", "CLAIMS", "THRESHOLDS", "STATUSES", "Margin", "Verdict", "NotEvaluated", "evaluate_claims",
-           "calibration_reason", "claim_record"]
+__all__ = [
+    "Claim",
+    "CLAIMS",
+    "THRESHOLDS",
+    "STATUSES",
+    "Margin",
+    "Verdict",
+    "NotEvaluated",
+    "evaluate_claims",
+    "calibration_reason",
+    "claim_record",
+]
 
 THRESHOLDS = {
     "significant_overshoot_pct": 10.0,  # "significant overshoot": >= 10 % of the initial tilt
@@ -88,12 +98,20 @@ class Margin:
 
     def text(self) -> str:
         u = f" {self.unit}" if self.unit else ""
-        return (f"{self.quantity} {_num(self.value)}{u} against {self.sense} {_num(self.threshold)}{u} "
-                f"(margin {self.margin:+.3g}{u})")
+        return (
+            f"{self.quantity} {_num(self.value)}{u} against {self.sense} {_num(self.threshold)}{u} "
+            f"(margin {self.margin:+.3g}{u})"
+        )
 
     def record(self) -> dict[str, Any]:
-        return {"quantity": self.quantity, "value": self.value, "threshold": self.threshold, "sense": self.sense,
-                "unit": self.unit, "margin": self.margin}
+        return {
+            "quantity": self.quantity,
+            "value": self.value,
+            "threshold": self.threshold,
+            "sense": self.sense,
+            "unit": self.unit,
+            "margin": self.margin,
+        }
 
 
 def _num(x: float) -> str:
@@ -170,8 +188,11 @@ def _faster(table: Table, fast: tuple[str, str], slow: tuple[str, str]) -> Margi
 
 
 def _verdict(margins: Sequence[Margin], evidence: str) -> Verdict:
-    return Verdict(all(m.met for m in margins), evidence + ("; " if evidence else "")
-                   + "; ".join(m.text() for m in margins), tuple(margins))
+    return Verdict(
+        all(m.met for m in margins),
+        evidence + ("; " if evidence else "") + "; ".join(m.text() for m in margins),
+        tuple(margins),
+    )
 
 
 def _recovery_verdict(table: Table, expected: Mapping[tuple[str, str], bool]) -> Verdict:
@@ -227,8 +248,9 @@ def _c_baseline_final_error(t: Table) -> Verdict:
     err = {c: abs(float(t[c, "no_slip"]["final_tilt_deg"])) for c in PAPER_CONTROLLERS}
     other = max(err["low_friction"], err["reaction_wheel"])
     m = Margin("final |tilt| baseline - max(others)", err["baseline"] - other, 0.0, ">=", "deg")
-    return _verdict([m], "final |tilt| at the end of the run: " + ", ".join(f"{NAMES[c]} {e:.3g} deg"
-                                                                            for c, e in err.items()))
+    return _verdict(
+        [m], "final |tilt| at the end of the run: " + ", ".join(f"{NAMES[c]} {e:.3g} deg" for c, e in err.items())
+    )
 
 
 def _c_lf_faster_no_slip(t: Table) -> Verdict:
@@ -247,9 +269,15 @@ def _c_rw_fastest(surface: str) -> Callable[[Table], Verdict]:
 
 def _c_drive_saturates_early(t: Table) -> Verdict:
     frac = THRESHOLDS["saturation_fraction"]
-    margins = [Margin(f"peak |i_drive| / i_max in the first {THRESHOLDS['early_window_s']:g} s, {_who(c)}",
-                      float(t[c, "no_slip"]["early_peak_drive_current_fraction"]), frac, ">=")
-               for c in ("baseline", "low_friction")]
+    margins = [
+        Margin(
+            f"peak |i_drive| / i_max in the first {THRESHOLDS['early_window_s']:g} s, {_who(c)}",
+            float(t[c, "no_slip"]["early_peak_drive_current_fraction"]),
+            frac,
+            ">=",
+        )
+        for c in ("baseline", "low_friction")
+    ]
     return _verdict(margins, "no-slip")
 
 
@@ -257,8 +285,9 @@ def _c_rw_adds_30(t: Table) -> Verdict:
     peak = float(t["reaction_wheel", "no_slip"]["early_peak_rw_torque_Nm"])
     target, tol = THRESHOLDS["rw_torque_Nm"], THRESHOLDS["rw_torque_tolerance"]
     q = f"peak |T_R| in the first {THRESHOLDS['early_window_s']:g} s on no-slip"
-    return _verdict([Margin(q, peak, (1 - tol) * target, ">=", "N m"), Margin(q, peak, (1 + tol) * target, "<=", "N m")],
-                    "")
+    return _verdict(
+        [Margin(q, peak, (1 - tol) * target, ">=", "N m"), Margin(q, peak, (1 + tol) * target, "<=", "N m")], ""
+    )
 
 
 def _c_new_beat_baseline_ice(t: Table) -> Verdict:
@@ -275,8 +304,9 @@ def _c_overshoot(pairs: Sequence[tuple[str, str]]) -> Callable[[Table], Verdict]
     def check(t: Table) -> Verdict:
         _require_recovered(t, pairs, "overshoot is asked of a recovering run")
         th = THRESHOLDS["significant_overshoot_pct"]
-        return _verdict([Margin(f"overshoot {_who(c, s)}", float(t[c, s]["overshoot_pct"]), th, ">=", "%")
-                         for c, s in pairs], "")
+        return _verdict(
+            [Margin(f"overshoot {_who(c, s)}", float(t[c, s]["overshoot_pct"]), th, ">=", "%") for c, s in pairs], ""
+        )
 
     return check
 
@@ -301,45 +331,136 @@ def _c_new_stable_everywhere(t: Table) -> Verdict:
 
 
 CLAIMS: tuple[Claim, ...] = (
-    Claim("s3-baseline-unstable-frictionless", "On frictionless terrain the baseline closed loop is unstable "
-          "(linearised, eigenvalue in the right half plane).", "Sec. 3.1, Sec. 6", "linear",
-          _c_baseline_unstable_frictionless),
-    Claim("s3-baseline-falls-frictionless", "From the initial tilt, the baseline falls on frictionless ground.",
-          "Sec. 3.1, Fig. 5", "outcome", _c_baseline_falls_frictionless),
-    Claim("s3-baseline-deteriorates", "The baseline response deteriorates with decreasing friction: it still "
-          "recovers on no-slip and on ice, and settles more slowly on ice.", "Sec. 3.1, Fig. 5", "comparison",
-          _c_baseline_deteriorates),
-    Claim("s4-all-recover-no-slip", "All three controllers recover from the initial tilt on the no-slip surface.",
-          "Sec. 4.1, Fig. 6", "outcome", _c_all_recover("no_slip")),
-    Claim("s4-baseline-final-error", "On no-slip the baseline ends with a larger tilt error than the other two "
-          "(small gain on the reference speed).", "Sec. 4.1", "comparison", _c_baseline_final_error),
-    Claim("s4-lf-faster-no-slip", "The low-friction controller settles faster than the baseline on no-slip.",
-          "Sec. 4.1", "comparison", _c_lf_faster_no_slip),
-    Claim("s4-rw-fastest-no-slip", "The reaction-wheel controller settles faster than both others on no-slip.",
-          "Sec. 4.1", "comparison", _c_rw_fastest("no_slip")),
-    Claim("s4-drive-saturates-early", "In the first 0.02 s both the baseline and the low-friction controllers are "
-          "limited by the drive torque limits (no-slip).", "Sec. 4.1, Fig. 7", "threshold", _c_drive_saturates_early),
-    Claim("s4-rw-adds-30Nm", "The reaction-wheel controller sources an additional 30 N m from the RW in the first "
-          "0.02 s (no-slip).", "Sec. 4.1, Fig. 7", "threshold", _c_rw_adds_30),
-    Claim("s4-all-recover-ice", "All three controllers recover from the initial tilt on the low-traction (ice) "
-          "surface.", "Sec. 4.2, Fig. 8", "outcome", _c_all_recover("ice")),
-    Claim("s4-new-beat-baseline-ice", "On the low-traction (ice) surface the two new controllers settle faster than "
-          "the baseline.", "Sec. 4.2", "comparison", _c_new_beat_baseline_ice),
-    Claim("s4-rw-fastest-ice", "The reaction-wheel controller settles fastest on the low-traction surface.",
-          "Sec. 4.2", "comparison", _c_rw_fastest("ice")),
-    Claim("s4-rw-overshoot-ice", "The reaction-wheel controller shows a significant tilt overshoot on the "
-          "low-traction surface.", "Sec. 4.2", "threshold", _c_overshoot([("reaction_wheel", "ice")])),
-    Claim("s4-only-new-frictionless", "On the frictionless surface the baseline fails while the low-friction and RW "
-          "controllers recover.", "Sec. 4.3, Fig. 9, abstract", "outcome",
-          lambda t: _recovery_verdict(t, {("baseline", "frictionless"): False, ("low_friction", "frictionless"): True,
-                                          ("reaction_wheel", "frictionless"): True})),
-    Claim("s4-new-overshoot-frictionless", "The low-friction and RW controllers succeed on frictionless ground with "
-          "significant overshoot.", "Sec. 4.3", "threshold",
-          _c_overshoot([("low_friction", "frictionless"), ("reaction_wheel", "frictionless")])),
-    Claim("s4-new-outperform-baseline", "Both new controllers outperform the baseline on the other surfaces (no-slip "
-          "and ice).", "Abstract, Sec. 6", "comparison", _c_new_outperform_everywhere),
-    Claim("s6-new-stable-linear", "The new controllers achieve stability: their closed loops are stable on every "
-          "surface (linearised at each traction slope).", "Sec. 6, Sec. 5.2", "linear", _c_new_stable_everywhere),
+    Claim(
+        "s3-baseline-unstable-frictionless",
+        "On frictionless terrain the baseline closed loop is unstable "
+        "(linearised, eigenvalue in the right half plane).",
+        "Sec. 3.1, Sec. 6",
+        "linear",
+        _c_baseline_unstable_frictionless,
+    ),
+    Claim(
+        "s3-baseline-falls-frictionless",
+        "From the initial tilt, the baseline falls on frictionless ground.",
+        "Sec. 3.1, Fig. 5",
+        "outcome",
+        _c_baseline_falls_frictionless,
+    ),
+    Claim(
+        "s3-baseline-deteriorates",
+        "The baseline response deteriorates with decreasing friction: it still "
+        "recovers on no-slip and on ice, and settles more slowly on ice.",
+        "Sec. 3.1, Fig. 5",
+        "comparison",
+        _c_baseline_deteriorates,
+    ),
+    Claim(
+        "s4-all-recover-no-slip",
+        "All three controllers recover from the initial tilt on the no-slip surface.",
+        "Sec. 4.1, Fig. 6",
+        "outcome",
+        _c_all_recover("no_slip"),
+    ),
+    Claim(
+        "s4-baseline-final-error",
+        "On no-slip the baseline ends with a larger tilt error than the other two (small gain on the reference speed).",
+        "Sec. 4.1",
+        "comparison",
+        _c_baseline_final_error,
+    ),
+    Claim(
+        "s4-lf-faster-no-slip",
+        "The low-friction controller settles faster than the baseline on no-slip.",
+        "Sec. 4.1",
+        "comparison",
+        _c_lf_faster_no_slip,
+    ),
+    Claim(
+        "s4-rw-fastest-no-slip",
+        "The reaction-wheel controller settles faster than both others on no-slip.",
+        "Sec. 4.1",
+        "comparison",
+        _c_rw_fastest("no_slip"),
+    ),
+    Claim(
+        "s4-drive-saturates-early",
+        "In the first 0.02 s both the baseline and the low-friction controllers are "
+        "limited by the drive torque limits (no-slip).",
+        "Sec. 4.1, Fig. 7",
+        "threshold",
+        _c_drive_saturates_early,
+    ),
+    Claim(
+        "s4-rw-adds-30Nm",
+        "The reaction-wheel controller sources an additional 30 N m from the RW in the first 0.02 s (no-slip).",
+        "Sec. 4.1, Fig. 7",
+        "threshold",
+        _c_rw_adds_30,
+    ),
+    Claim(
+        "s4-all-recover-ice",
+        "All three controllers recover from the initial tilt on the low-traction (ice) surface.",
+        "Sec. 4.2, Fig. 8",
+        "outcome",
+        _c_all_recover("ice"),
+    ),
+    Claim(
+        "s4-new-beat-baseline-ice",
+        "On the low-traction (ice) surface the two new controllers settle faster than the baseline.",
+        "Sec. 4.2",
+        "comparison",
+        _c_new_beat_baseline_ice,
+    ),
+    Claim(
+        "s4-rw-fastest-ice",
+        "The reaction-wheel controller settles fastest on the low-traction surface.",
+        "Sec. 4.2",
+        "comparison",
+        _c_rw_fastest("ice"),
+    ),
+    Claim(
+        "s4-rw-overshoot-ice",
+        "The reaction-wheel controller shows a significant tilt overshoot on the low-traction surface.",
+        "Sec. 4.2",
+        "threshold",
+        _c_overshoot([("reaction_wheel", "ice")]),
+    ),
+    Claim(
+        "s4-only-new-frictionless",
+        "On the frictionless surface the baseline fails while the low-friction and RW controllers recover.",
+        "Sec. 4.3, Fig. 9, abstract",
+        "outcome",
+        lambda t: _recovery_verdict(
+            t,
+            {
+                ("baseline", "frictionless"): False,
+                ("low_friction", "frictionless"): True,
+                ("reaction_wheel", "frictionless"): True,
+            },
+        ),
+    ),
+    Claim(
+        "s4-new-overshoot-frictionless",
+        "The low-friction and RW controllers succeed on frictionless ground with significant overshoot.",
+        "Sec. 4.3",
+        "threshold",
+        _c_overshoot([("low_friction", "frictionless"), ("reaction_wheel", "frictionless")]),
+    ),
+    Claim(
+        "s4-new-outperform-baseline",
+        "Both new controllers outperform the baseline on the other surfaces (no-slip and ice).",
+        "Abstract, Sec. 6",
+        "comparison",
+        _c_new_outperform_everywhere,
+    ),
+    Claim(
+        "s6-new-stable-linear",
+        "The new controllers achieve stability: their closed loops are stable on every "
+        "surface (linearised at each traction slope).",
+        "Sec. 6, Sec. 5.2",
+        "linear",
+        _c_new_stable_everywhere,
+    ),
 )
 
 
@@ -362,8 +483,10 @@ def calibration_reason(claim_id: str, reading: Mapping[str, Any]) -> str | None:
     plant = reading["plant"]
     from_claim = THRESHOLDS["rw_torque_Nm"] / (float(reading["K_tR"]) * float(plant["i_max_rw"]))
     if ratio != 1.0 and math.isclose(ratio, from_claim, rel_tol=1e-9):
-        return (f"the reading's RW gear ratio {ratio:g} is 30 N m / (K_t,R x i_max,R) = {from_claim:g}, taken from "
-                "this claim")
+        return (
+            f"the reading's RW gear ratio {ratio:g} is 30 N m / (K_t,R x i_max,R) = {from_claim:g}, taken from "
+            "this claim"
+        )
     return None
 
 
@@ -372,12 +495,20 @@ def calibration_reason(claim_id: str, reading: Mapping[str, Any]) -> str | None:
 # --------------------------------------------------------------------------- #
 
 
-def claim_record(claim: Claim, interpretation: str, table: Table, reading: Mapping[str, Any] | None = None
-                 ) -> dict[str, Any]:
+def claim_record(
+    claim: Claim, interpretation: str, table: Table, reading: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The ``claims.json`` record of one claim under one interpretation."""
-    rec: dict[str, Any] = {"id": claim.id, "text": claim.text, "source": claim.source, "kind": claim.kind,
-                           "configuration": interpretation, "interpretation": interpretation, "margins": [],
-                           "calibrated_by": None}
+    rec: dict[str, Any] = {
+        "id": claim.id,
+        "text": claim.text,
+        "source": claim.source,
+        "kind": claim.kind,
+        "configuration": interpretation,
+        "interpretation": interpretation,
+        "margins": [],
+        "calibrated_by": None,
+    }
     try:
         v = claim.check(table)
     except NotEvaluated as exc:
@@ -386,8 +517,12 @@ def claim_record(claim: Claim, interpretation: str, table: Table, reading: Mappi
     except KeyError as exc:
         rec.update(status="not_evaluated", holds=None, evidence=f"not evaluated: the study has no run {exc.args[0]}")
         return rec
-    rec.update(holds=bool(v.holds), evidence=v.evidence, margins=[m.record() for m in v.margins],
-               status="holds" if v.holds else "fails")
+    rec.update(
+        holds=bool(v.holds),
+        evidence=v.evidence,
+        margins=[m.record() for m in v.margins],
+        status="holds" if v.holds else "fails",
+    )
     # calibrated only where it holds: a reading that supplies the premise (30 N m available) does not make a
     # controller that uses less of it pass
     reason = calibration_reason(claim.id, reading) if reading is not None and v.holds else None
@@ -396,8 +531,9 @@ def claim_record(claim: Claim, interpretation: str, table: Table, reading: Mappi
     return rec
 
 
-def evaluate_claims(records: Sequence[Record], interpretations: Sequence[str],
-                    readings: Mapping[str, Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
+def evaluate_claims(
+    records: Sequence[Record], interpretations: Sequence[str], readings: Mapping[str, Mapping[str, Any]] | None = None
+) -> list[dict[str, Any]]:
     """``claims.json`` records: one per claim and interpretation.
 
     Parameters

@@ -71,8 +71,10 @@ class StudySpec:
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name):
-            raise StudyError(f"study.name {self.name!r} is not a safe identifier (a letter, then up to 63 letters, "
-                             "digits, '_' or '-')")
+            raise StudyError(
+                f"study.name {self.name!r} is not a safe identifier (a letter, then up to 63 letters, "
+                "digits, '_' or '-')"
+            )
         _check_names("interpretations", self.interpretations, INTERPRETATIONS)
         _check_names("controllers", self.controllers, CONTROLLERS)
         if self.extras:
@@ -83,13 +85,17 @@ class StudySpec:
             if not math.isfinite(v):
                 raise StudyError(f"study.{key} must be finite, got {v!r}")
         if not 0 < abs(self.initial_tilt_deg) < 45:
-            raise StudyError(f"study.initial_tilt_deg must be non-zero and within +-45 deg, got {self.initial_tilt_deg!r}")
+            raise StudyError(
+                f"study.initial_tilt_deg must be non-zero and within +-45 deg, got {self.initial_tilt_deg!r}"
+            )
         if self.duration_s <= 0 or self.control_rate_hz <= 0:
             raise StudyError("study.duration_s and study.control_rate_hz must be > 0")
         steps = self.control_steps
         if not 1 <= steps <= MAX_CONTROL_STEPS:
-            raise StudyError(f"study.duration_s x study.control_rate_hz gives {steps} control steps per run; it must "
-                             f"be at least 1 and at most {MAX_CONTROL_STEPS:,}")
+            raise StudyError(
+                f"study.duration_s x study.control_rate_hz gives {steps} control steps per run; it must "
+                f"be at least 1 and at most {MAX_CONTROL_STEPS:,}"
+            )
 
     @property
     def control_steps(self) -> int:
@@ -146,8 +152,9 @@ def load_study(path: str | Path) -> StudySpec:
     except OSError as exc:
         raise StudyError(f"study file {path} cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
-        raise StudyError(f"study file {path} is not UTF-8 text (byte {exc.start}: {exc.reason}); is it a binary "
-                         "file?") from None
+        raise StudyError(
+            f"study file {path} is not UTF-8 text (byte {exc.start}: {exc.reason}); is it a binary file?"
+        ) from None
     if "\x00" in text:
         raise StudyError(f"study file {path} contains NUL bytes: a binary file, not TOML")
     try:
@@ -162,8 +169,10 @@ def load_study(path: str | Path) -> StudySpec:
     study = raw["study"]
     kwargs: dict[str, Any] = {}
     if "main_configuration" in study:
-        raise StudyError(f"{path}: study.main_configuration is no longer set by hand: the main interpretation is "
-                         "chosen by the criterion of study.criterion (remove the key)")
+        raise StudyError(
+            f"{path}: study.main_configuration is no longer set by hand: the main interpretation is "
+            "chosen by the criterion of study.criterion (remove the key)"
+        )
     if "configurations" in study and "interpretations" in study:
         raise StudyError(f"{path}: give study.interpretations only (study.configurations is its old name)")
     for key, value in study.items():
@@ -195,8 +204,10 @@ def load_study(path: str | Path) -> StudySpec:
     except StudyError as exc:
         raise StudyError(f"{path}: {exc}") from None
     if spec.name == "paper" and spec != PAPER_STUDY:
-        raise StudyError(f"{path}: the study name 'paper' is reserved for the built-in paper study "
-                         "(study/studies/paper.toml); give this study another name")
+        raise StudyError(
+            f"{path}: the study name 'paper' is reserved for the built-in paper study "
+            "(study/studies/paper.toml); give this study another name"
+        )
     return spec
 
 

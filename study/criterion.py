@@ -24,15 +24,22 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-__all__ = ["CRITERION_CLAIMS", "CRITERION_TEXT", "EXPECTED_OUTCOMES", "consistent_with_text", "choose_main",
-           "mark_calibrated"]
+__all__ = [
+    "CRITERION_CLAIMS",
+    "CRITERION_TEXT",
+    "EXPECTED_OUTCOMES",
+    "consistent_with_text",
+    "choose_main",
+    "mark_calibrated",
+]
 
 CRITERION_CLAIMS = ("s4-all-recover-no-slip", "s4-all-recover-ice", "s4-only-new-frictionless")
 """The outcome claims of Figs. 5-9 that the criterion uses."""
 
 EXPECTED_OUTCOMES: dict[tuple[str, str], bool] = {
     (c, s): not (c == "baseline" and s == "frictionless")
-    for c in ("baseline", "low_friction", "reaction_wheel") for s in ("no_slip", "ice", "frictionless")
+    for c in ("baseline", "low_friction", "reaction_wheel")
+    for s in ("no_slip", "ice", "frictionless")
 }
 """(controller, surface) -> recovers, as the paper reports it (Figs. 5, 6, 8, 9)."""
 
@@ -40,7 +47,8 @@ CRITERION_TEXT = (
     "Among the readings of Table 1 that are consistent with the paper's text (Table 1's numbers as printed, every "
     "factor stated in the text; a reading that scales Table 1's gear friction is a sensitivity case), the main "
     "reading is the one under which the paper's own reported simulation outcomes are reproduced: the claims "
-    + ", ".join(CRITERION_CLAIMS) + " (Figs. 5, 6, 8, 9: every controller recovers on no-slip and on ice, only the "
+    + ", ".join(CRITERION_CLAIMS)
+    + " (Figs. 5, 6, 8, 9: every controller recovers on no-slip and on ice, only the "
     "two new ones on frictionless ground). Most of these claims holding wins; ties go to the most matched "
     "(controller, surface) outcomes, then to the study's order."
 )
@@ -54,8 +62,12 @@ def consistent_with_text(choices: Mapping[str, Any]) -> tuple[bool, str]:
     return True, "Table 1's numbers as printed, with factors stated in the text"
 
 
-def choose_main(claims: Sequence[Mapping[str, Any]], records: Sequence[Mapping[str, Any]],
-                readings: Mapping[str, Mapping[str, Any]], order: Sequence[str]) -> dict[str, Any]:
+def choose_main(
+    claims: Sequence[Mapping[str, Any]],
+    records: Sequence[Mapping[str, Any]],
+    readings: Mapping[str, Mapping[str, Any]],
+    order: Sequence[str],
+) -> dict[str, Any]:
     """Apply the criterion; return its outcome (``main``, per-reading scores, the text).
 
     Parameters
@@ -74,19 +86,31 @@ def choose_main(claims: Sequence[Mapping[str, Any]], records: Sequence[Mapping[s
         ok, why = consistent_with_text(readings[name]["choices"])
         held = [c["id"] for c in claims if c["interpretation"] == name and c["id"] in CRITERION_CLAIMS and c["holds"]]
         rec = {(r["controller"], r["surface"]): r for r in records if r["interpretation"] == name}
-        matched = [f"{c}/{s}" for (c, s), want in EXPECTED_OUTCOMES.items()
-                   if (c, s) in rec and bool(rec[c, s]["recovered"]) == want]
-        per[name] = {"consistent_with_text": ok, "consistency": why, "criterion_claims_held": held,
-                     "n_criterion_claims_held": len(held), "outcomes_matched": matched,
-                     "n_outcomes_matched": len(matched),
-                     "n_outcomes": sum(1 for k in EXPECTED_OUTCOMES if k in rec)}
+        matched = [
+            f"{c}/{s}"
+            for (c, s), want in EXPECTED_OUTCOMES.items()
+            if (c, s) in rec and bool(rec[c, s]["recovered"]) == want
+        ]
+        per[name] = {
+            "consistent_with_text": ok,
+            "consistency": why,
+            "criterion_claims_held": held,
+            "n_criterion_claims_held": len(held),
+            "outcomes_matched": matched,
+            "n_outcomes_matched": len(matched),
+            "n_outcomes": sum(1 for k in EXPECTED_OUTCOMES if k in rec),
+        }
     candidates = [n for n in order if per[n]["consistent_with_text"]]
     fallback = not candidates
     pool = candidates or list(order)
     best = max(pool, key=lambda n: (per[n]["n_criterion_claims_held"], per[n]["n_outcomes_matched"], -order.index(n)))
     return {
-        "criterion": CRITERION_TEXT, "criterion_claims": list(CRITERION_CLAIMS), "main_configuration": best,
-        "main_interpretation": best, "readings": per, "candidates": candidates,
+        "criterion": CRITERION_TEXT,
+        "criterion_claims": list(CRITERION_CLAIMS),
+        "main_configuration": best,
+        "main_interpretation": best,
+        "readings": per,
+        "candidates": candidates,
         "reproduces_all": per[best]["n_criterion_claims_held"] == len(CRITERION_CLAIMS),
         "no_consistent_reading": fallback,
     }

@@ -60,47 +60,70 @@ def _eq10_printed(p, mu, th, thd, TM, TR):
 
 ERRATA: tuple[Erratum, ...] = (
     Erratum(
-        "a-definition", "Sec. 2.2, definitions under Eq. 6",
-        "a = m_P c_P^2", "a = m_P c_P",
+        "a-definition",
+        "Sec. 2.2, definitions under Eq. 6",
+        "a = m_P c_P^2",
+        "a = m_P c_P",
         "a multiplies g sin(theta) to give a torque and appears as a^2 next to I_O m_O in d_1, so it must be in kg m. "
         "With a = m_P c_P Eqs. 5-6 agree exactly with the Lagrangian model.",
-        _eq5_with_printed_a, lambda p, mu, th, thd, TM, TR: no_slip_accelerations(p, th, thd, TM, TR)[0], (0, 1, -2),
+        _eq5_with_printed_a,
+        lambda p, mu, th, thd, TM, TR: no_slip_accelerations(p, th, thd, TM, TR)[0],
+        (0, 1, -2),
     ),
     Erratum(
-        "eq8-mu-term", "Eq. 8 (x_dd, slip model)",
+        "eq8-mu-term",
+        "Eq. 8 (x_dd, slip model)",
         "x_dd = (a/d_2) [ (cos + mu sin)(T_M + T_R - a g sin) + I_O theta_dot^2 (sin - mu cos) + mu g m_T I_O ]",
         "x_dd = (1/d_2) [ a (cos + mu sin)(T_M + T_R - a g sin) + a I_O theta_dot^2 (sin - mu cos) + mu g m_T I_O ]",
-        "The factor a must not multiply mu g m_T I_O: that term would have units kg^3 m^4 s^-2 instead of kg^2 m^3 s^-2. "
+        "The factor a must not multiply mu g m_T I_O: that term would have units kg^3 m^4 s^-2 instead of kg^2 m^3 "
+        "s^-2. "
         "It is the friction force mu m_T g acting on the total mass.",
-        _eq8_printed, lambda p, mu, th, thd, TM, TR: slip_accelerations(p, mu, th, thd, TM, TR)[0], (0, 1, -2),
+        _eq8_printed,
+        lambda p, mu, th, thd, TM, TR: slip_accelerations(p, mu, th, thd, TM, TR)[0],
+        (0, 1, -2),
     ),
     Erratum(
-        "eq10-d2", "Eq. 10 (phi_dd, slip model; printed with the label (9))",
+        "eq10-d2",
+        "Eq. 10 (phi_dd, slip model; printed with the label (9))",
         "phi_dd = T_M/I_W + (r mu / I_W) [ (g m_T - a theta_dot^2 cos)(a^2 - m_T I_O) - a m_T sin (T_M + T_R) ]",
         "phi_dd = T_M/I_W + (r mu / (I_W d_2)) [ (g m_T - a theta_dot^2 cos)(a^2 - m_T I_O) - a m_T sin (T_M + T_R) ]",
-        "The bracket is -N d_2 (N the normal force), so it must be divided by d_2; as printed the friction term has units "
+        "The bracket is -N d_2 (N the normal force), so it must be divided by d_2; as printed the friction term has "
+        "units "
         "kg^2 m^2 s^-2 per kg m^2 instead of s^-2.",
-        _eq10_printed, lambda p, mu, th, thd, TM, TR: slip_accelerations(p, mu, th, thd, TM, TR)[2], (0, 0, -2),
+        _eq10_printed,
+        lambda p, mu, th, thd, TM, TR: slip_accelerations(p, mu, th, thd, TM, TR)[2],
+        (0, 0, -2),
     ),
     Erratum(
-        "eq-numbering", "Sec. 2.2, slip-inclusive derivation",
+        "eq-numbering",
+        "Sec. 2.2, slip-inclusive derivation",
         "'Equations (8), (9) and (10)'; the theta_dd equation has no number and the phi_dd equation carries (9)",
         "x_dd is Eq. 8, theta_dd Eq. 9, phi_dd Eq. 10",
         "Labels are shifted; this report uses the numbering of the text.",
     ),
     Erratum(
-        "eq3-symbols", "Eq. 3 and Table 1",
+        "eq3-symbols",
+        "Eq. 3 and Table 1",
         "T_M, T_R = K_t u - K_f omega, with 'omega the wheel angular velocity'; K_f in 'Nm/rad.s'",
-        "T = K_t u - K_f w with w the gear speed (an interpretation choice: absolute or relative to the body); K_f in N m s/rad",
-        "Eq. 3 is used for both motors, but omega also names the RW speed (Eq. 11); the unit of K_f is a torque per speed.",
+        "T = K_t u - K_f w with w the gear speed (an interpretation choice: absolute or relative to the body); K_f "
+        "in N m s/rad",
+        "Eq. 3 is used for both motors, but omega also names the RW speed (Eq. 11); the unit of K_f is a torque per "
+        "speed.",
     ),
 )
 
 
 def _scaled(p: PlantParams, M: float, L: float, T: float) -> PlantParams:
     return dataclasses.replace(
-        p, m_P=p.m_P * M, I_P=p.I_P * M * L**2, c_P=p.c_P * L, m_W=p.m_W * M, I_W=p.I_W * M * L**2,
-        r=p.r * L, I_R=p.I_R * M * L**2, g=p.g * L / T**2,
+        p,
+        m_P=p.m_P * M,
+        I_P=p.I_P * M * L**2,
+        c_P=p.c_P * L,
+        m_W=p.m_W * M,
+        I_W=p.I_W * M * L**2,
+        r=p.r * L,
+        I_R=p.I_R * M * L**2,
+        g=p.g * L / T**2,
     )
 
 
@@ -112,8 +135,14 @@ def check_errata(p: PlantParams, seed: int = 7) -> list[dict[str, object]]:
     torque = M * L**2 / T**2
     out = []
     for e in ERRATA:
-        rec: dict[str, object] = {"id": e.id, "location": e.location, "printed": e.printed, "corrected": e.corrected,
-                                  "reason": e.reason, "checked": e.printed_fn is not None}
+        rec: dict[str, object] = {
+            "id": e.id,
+            "location": e.location,
+            "printed": e.printed,
+            "corrected": e.corrected,
+            "reason": e.reason,
+            "checked": e.printed_fn is not None,
+        }
         if e.printed_fn is not None and e.model_fn is not None:
             worst, printed_dims_ok, model_dims_ok = 0.0, True, True
             me, le, te = e.output_dimension
@@ -126,7 +155,10 @@ def check_errata(p: PlantParams, seed: int = 7) -> list[dict[str, object]]:
                 args_q = (mu, th, thd / T, TM * torque, TR * torque)
                 printed_dims_ok &= bool(np.isclose(e.printed_fn(q, *args_q), pr * unit, rtol=1e-9))
                 model_dims_ok &= bool(np.isclose(e.model_fn(q, *args_q), mo * unit, rtol=1e-9))
-            rec.update(max_relative_discrepancy=worst, printed_dimensionally_consistent=printed_dims_ok,
-                       corrected_dimensionally_consistent=model_dims_ok)
+            rec.update(
+                max_relative_discrepancy=worst,
+                printed_dimensionally_consistent=printed_dims_ok,
+                corrected_dimensionally_consistent=model_dims_ok,
+            )
         out.append(rec)
     return out

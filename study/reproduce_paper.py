@@ -69,8 +69,9 @@ REFERENCE_REFINEMENT = 8
 # --------------------------------------------------------------------------- #
 
 
-def integrator_check(spec: StudySpec, runs: Sequence[Run], interpretation: str, duration_s: float,
-                     refinement: int = REFERENCE_REFINEMENT) -> list[dict[str, Any]]:
+def integrator_check(
+    spec: StudySpec, runs: Sequence[Run], interpretation: str, duration_s: float, refinement: int = REFERENCE_REFINEMENT
+) -> list[dict[str, Any]]:
     """Compare the study's RK4 with the same RK4 at 2x and ``refinement`` x more steps per period.
 
     The finest run is the reference (its own error is about ``refinement^-4``
@@ -87,21 +88,36 @@ def integrator_check(spec: StudySpec, runs: Sequence[Run], interpretation: str, 
         z = {}
         for k in (1, 2, refinement):
             cfg = SimConfig(duration_s=dur, control_rate_hz=spec.control_rate_hz, substeps=base.substeps * k)
-            res = run.result if k == 1 and dur >= spec.duration_s else simulate(
-                p, get_surface(run.surface), factories[run.controller](interpretation, p),
-                initial_state(spec.initial_tilt_deg), cfg)
+            res = (
+                run.result
+                if k == 1 and dur >= spec.duration_s
+                else simulate(
+                    p,
+                    get_surface(run.surface),
+                    factories[run.controller](interpretation, p),
+                    initial_state(spec.initial_tilt_deg),
+                    cfg,
+                )
+            )
             z[k] = res
         n = min(len(r.t) for r in z.values())
         e1 = float(np.max(np.abs(z[1].z[:n] - z[refinement].z[:n])))
         e2 = float(np.max(np.abs(z[2].z[:n] - z[refinement].z[:n])))
         th = float(np.max(np.abs(z[1].theta_deg[:n] - z[refinement].theta_deg[:n])))
-        out.append({
-            "controller": run.controller, "surface": run.surface, "compared_over_s": float(z[1].t[n - 1]),
-            "substeps": base.substeps, "reference_substeps": base.substeps * refinement,
-            "max_abs_tilt_diff_deg": th, "max_abs_state_diff": e1, "max_abs_state_diff_2x": e2,
-            "observed_order": math.log2(e1 / e2) if e1 > 0 and e2 > 0 else None,
-            "same_outcome": bool(z[1].fell == z[refinement].fell),
-        })
+        out.append(
+            {
+                "controller": run.controller,
+                "surface": run.surface,
+                "compared_over_s": float(z[1].t[n - 1]),
+                "substeps": base.substeps,
+                "reference_substeps": base.substeps * refinement,
+                "max_abs_tilt_diff_deg": th,
+                "max_abs_state_diff": e1,
+                "max_abs_state_diff_2x": e2,
+                "observed_order": math.log2(e1 / e2) if e1 > 0 and e2 > 0 else None,
+                "same_outcome": bool(z[1].fell == z[refinement].fell),
+            }
+        )
     return out
 
 
@@ -112,12 +128,24 @@ def sampling_check(spec: StudySpec, runs: Sequence[Run], interpretation: str, fa
     factories = controller_factories(spec)
     for run in (r for r in runs if r.interpretation == interpretation):
         cfg = SimConfig(duration_s=spec.duration_s, control_rate_hz=factor * spec.control_rate_hz)
-        fast = simulate(p, get_surface(run.surface), factories[run.controller](interpretation, p),
-                        initial_state(spec.initial_tilt_deg), cfg)
+        fast = simulate(
+            p,
+            get_surface(run.surface),
+            factories[run.controller](interpretation, p),
+            initial_state(spec.initial_tilt_deg),
+            cfg,
+        )
         n = min(len(run.result.t), (len(fast.t) - 1) // factor + 1)
         diff = np.abs(fast.theta_deg[: factor * (n - 1) + 1 : factor] - run.result.theta_deg[:n])
-        out.append({"controller": run.controller, "surface": run.surface, "rate_hz": cfg.control_rate_hz,
-                    "max_abs_tilt_diff_deg": float(np.max(diff)), "same_outcome": fast.fell == run.result.fell})
+        out.append(
+            {
+                "controller": run.controller,
+                "surface": run.surface,
+                "rate_hz": cfg.control_rate_hz,
+                "max_abs_tilt_diff_deg": float(np.max(diff)),
+                "same_outcome": fast.fell == run.result.fell,
+            }
+        )
     return out
 
 
@@ -134,8 +162,13 @@ def designs_summary(spec: StudySpec) -> dict[str, dict[str, Any]]:
         out[name] = {}
         for ctrl in spec.controllers:
             d = design(ctrl, p, tuned_weights(name, ctrl))
-            out[name][ctrl] = {"state_names": list(d.spec.state_names), "q": list(d.weights.q), "r": list(d.weights.r),
-                               "K": d.K.tolist(), "poles": d.poles}
+            out[name][ctrl] = {
+                "state_names": list(d.spec.state_names),
+                "q": list(d.weights.q),
+                "r": list(d.weights.r),
+                "K": d.K.tolist(),
+                "poles": d.poles,
+            }
     return out
 
 
@@ -144,23 +177,38 @@ def readings(spec: StudySpec) -> dict[str, dict[str, Any]]:
     out = {}
     for name in spec.interpretations:
         it = get_interpretation(name)
-        out[name] = {"choices": it.choices(), "rationale": dict(it.rationale), "plant": resolve(it, spec.robot).as_dict(),
-                     "K_tR": spec.robot.K_tR}
+        out[name] = {
+            "choices": it.choices(),
+            "rationale": dict(it.rationale),
+            "plant": resolve(it, spec.robot).as_dict(),
+            "K_tR": spec.robot.K_tR,
+        }
     return out
 
 
 def friction_curves(v_max: float = 4.0) -> dict[str, dict[str, np.ndarray]]:
     """Fig. 4's curves: the ice law of Eq. 2 and the two fitted alternatives."""
     v = np.linspace(-v_max, v_max, 801)
-    return {name: {"v_r": v, "mu": np.asarray(law(v), dtype=float)}
-            for name, law in (("ice", ICE), ("magic_formula", MagicFormula()), ("smooth_coulomb", SmoothCoulomb()))}
+    return {
+        name: {"v_r": v, "mu": np.asarray(law(v), dtype=float)}
+        for name, law in (("ice", ICE), ("magic_formula", MagicFormula()), ("smooth_coulomb", SmoothCoulomb()))
+    }
 
 
 def _spec_record(spec: StudySpec) -> dict[str, Any]:
-    return {"name": spec.name, "interpretations": list(spec.interpretations), "controllers": list(spec.controllers),
-            "extras": list(spec.extras), "surfaces": list(spec.surfaces), "initial_tilt_deg": spec.initial_tilt_deg,
-            "duration_s": spec.duration_s, "control_rate_hz": spec.control_rate_hz, "robot": spec.robot.__dict__,
-            "control_steps": spec.control_steps, "output_name": spec.output_name}
+    return {
+        "name": spec.name,
+        "interpretations": list(spec.interpretations),
+        "controllers": list(spec.controllers),
+        "extras": list(spec.extras),
+        "surfaces": list(spec.surfaces),
+        "initial_tilt_deg": spec.initial_tilt_deg,
+        "duration_s": spec.duration_s,
+        "control_rate_hz": spec.control_rate_hz,
+        "robot": spec.robot.__dict__,
+        "control_steps": spec.control_steps,
+        "output_name": spec.output_name,
+    }
 
 
 def _frontier(spec: StudySpec, main: str, quick: bool) -> list[dict[str, Any]] | None:
@@ -197,8 +245,13 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         return time.perf_counter()
 
     t0 = time.perf_counter()
-    log.info("study %r: %d interpretations x %d controllers x %d surfaces", spec.name, len(spec.interpretations),
-             len(spec.controllers) + len(spec.extras), len(spec.surfaces))
+    log.info(
+        "study %r: %d interpretations x %d controllers x %d surfaces",
+        spec.name,
+        len(spec.interpretations),
+        len(spec.controllers) + len(spec.extras),
+        len(spec.surfaces),
+    )
     skipped: list[dict[str, str]] = []
     runs = run_study(spec, skipped=skipped)
     records = [metrics_record(r) for r in runs]
@@ -229,23 +282,49 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         t0 = lap("frontier_s", t0)
     cfg = runs[0].result.config
     study = {
-        "spec": _spec_record(spec), "quick": quick, "thresholds": THRESHOLDS, "readings": rd,
-        "criterion": criterion, "main_interpretation": main, "main_configuration": main,
+        "spec": _spec_record(spec),
+        "quick": quick,
+        "thresholds": THRESHOLDS,
+        "readings": rd,
+        "criterion": criterion,
+        "main_interpretation": main,
+        "main_configuration": main,
         "budgets": {c: budget(resolve(c, spec.robot), spec.initial_tilt_deg) for c in spec.interpretations},
-        "errata": check_errata(resolve(main, spec.robot)), "designs": designs_summary(spec),
+        "errata": check_errata(resolve(main, spec.robot)),
+        "designs": designs_summary(spec),
         "tuning": json.loads((ROOT / "twr" / "data" / "tuned_weights.json").read_text()).get("tuning", {}),
-        "integrator_check": check, "sampling_check": sampling, "skipped": skipped,
-        "sim": {"substeps": cfg.substeps, "dt_s": cfg.dt, "fall_angle_deg": cfg.fall_angle_deg,
-                "duration_s": cfg.duration_s, "control_rate_hz": cfg.control_rate_hz,
-                "reference_refinement": REFERENCE_REFINEMENT},
-        "friction": {"ice_slope_at_zero": ICE.slope_at_zero, "ice_peak_v_r": ICE.peak[0], "ice_peak_mu": ICE.peak[1],
-                     "ice_mu_infinity": ICE.mu_infinity, "ice_params": {"C1": ICE.C1, "C2": ICE.C2, "A1": ICE.A1,
-                                                                        "A2": ICE.A2}},
+        "integrator_check": check,
+        "sampling_check": sampling,
+        "skipped": skipped,
+        "sim": {
+            "substeps": cfg.substeps,
+            "dt_s": cfg.dt,
+            "fall_angle_deg": cfg.fall_angle_deg,
+            "duration_s": cfg.duration_s,
+            "control_rate_hz": cfg.control_rate_hz,
+            "reference_refinement": REFERENCE_REFINEMENT,
+        },
+        "friction": {
+            "ice_slope_at_zero": ICE.slope_at_zero,
+            "ice_peak_v_r": ICE.peak[0],
+            "ice_peak_mu": ICE.peak[1],
+            "ice_mu_infinity": ICE.mu_infinity,
+            "ice_params": {"C1": ICE.C1, "C2": ICE.C2, "A1": ICE.A1, "A2": ICE.A2},
+        },
         "min_normal_force_N": min(float(np.min(r.result.normal_force)) for r in runs),
-        "section5": section5 is not None, "frontier": frontier is not None,
+        "section5": section5 is not None,
+        "frontier": frontier is not None,
     }
-    return {"spec": spec, "runs": runs, "records": records, "claims": claims, "study": study, "section5": section5,
-            "frontier": frontier, "timings": timings}
+    return {
+        "spec": spec,
+        "runs": runs,
+        "records": records,
+        "claims": claims,
+        "study": study,
+        "section5": section5,
+        "frontier": frontier,
+        "timings": timings,
+    }
 
 
 def write_bundle(b: Path, results: dict[str, Any], quick: bool) -> None:
@@ -287,8 +366,9 @@ def check_inputs(argv_study: Path | None, out: Path) -> tuple[StudySpec, Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="reproduce_paper", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="reproduce_paper", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="shorter checks and Section 5 runs (CI)")
     ap.add_argument("--study", type=Path, help="study TOML file (default: study/studies/paper.toml)")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
@@ -308,10 +388,16 @@ def main(argv: list[str] | None = None) -> int:
             write_bundle(b, results, args.quick)
             timings = dict(results["timings"], write_s=time.perf_counter() - t0)
             crit = results["study"]["criterion"]
-            session = {"quick": args.quick, "provenance": provenance(), "timings": timings,
-                       "main_configuration": crit["main_configuration"], "main_interpretation": crit["main_interpretation"],
-                       "criterion": crit, "study": spec.name,
-                       "run_wall_s": {f"{r.interpretation}/{r.controller}/{r.surface}": r.wall_s for r in results["runs"]}}
+            session = {
+                "quick": args.quick,
+                "provenance": provenance(),
+                "timings": timings,
+                "main_configuration": crit["main_configuration"],
+                "main_interpretation": crit["main_interpretation"],
+                "criterion": crit,
+                "study": spec.name,
+                "run_wall_s": {f"{r.interpretation}/{r.controller}/{r.surface}": r.wall_s for r in results["runs"]},
+            }
             session["compute_wall_s"] = time.perf_counter() - start
             write_json(b / "session.json", session)  # rendered from: the PDF shows the compute time
             t0 = time.perf_counter()
@@ -326,8 +412,14 @@ def main(argv: list[str] | None = None) -> int:
     main_name = results["study"]["main_interpretation"]
     mine = [c for c in results["claims"] if c["interpretation"] == main_name]
     counts = {s: sum(1 for c in mine if c["status"] == s) for s in ("holds", "fails", "not_evaluated", "calibrated")}
-    log.info("wrote %s.pdf and %s/ (main interpretation %s: %s) in %.1f s", out / name, out / name, main_name,
-             ", ".join(f"{v} {k}" for k, v in counts.items()), time.perf_counter() - start)
+    log.info(
+        "wrote %s.pdf and %s/ (main interpretation %s: %s) in %.1f s",
+        out / name,
+        out / name,
+        main_name,
+        ", ".join(f"{v} {k}" for k, v in counts.items()),
+        time.perf_counter() - start,
+    )
     return 0
 
 

@@ -29,10 +29,19 @@ from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import initial_state
 from twr.surfaces import get_surface
 
-__all__ = ["Run", "run_study", "metrics_record", "lqr_controllers", "controller_factories", "ControllerFactory",
-           "EXTRA_CONTROLLERS", "linear_abscissae"]
+__all__ = [
+    "Run",
+    "run_study",
+    "metrics_record",
+    "lqr_controllers",
+    "controller_factories",
+    "ControllerFactory",
+    "EXTRA_CONTROLLERS",
+    "linear_abscissae",
+]
 
 log = logging.getLogger(__name__)
+
 
 @dataclass(frozen=True)
 class Run:
@@ -181,23 +190,49 @@ def run_study(
                     raise
                 log.warning("extra controller %r is not available under %s: %s", ctrl_name, conf, exc)
                 if skipped is not None:
-                    skipped.append({"interpretation": conf, "configuration": conf, "controller": ctrl_name,
-                                    "reason": f"{type(exc).__name__}: {exc}"})
+                    skipped.append(
+                        {
+                            "interpretation": conf,
+                            "configuration": conf,
+                            "controller": ctrl_name,
+                            "reason": f"{type(exc).__name__}: {exc}",
+                        }
+                    )
                 continue
             abscissa = linear_abscissae(p, ctrl, spec.surfaces)
             for surf_name in spec.surfaces:
                 start = time.perf_counter()
-                res = simulate(p, get_surface(surf_name), ctrl, initial_state(spec.initial_tilt_deg), sim,
-                               meta={"configuration": conf, "interpretation": conf, "plant": p.as_dict(),
-                                     "choices": get_interpretation(conf).choices()})
+                res = simulate(
+                    p,
+                    get_surface(surf_name),
+                    ctrl,
+                    initial_state(spec.initial_tilt_deg),
+                    sim,
+                    meta={
+                        "configuration": conf,
+                        "interpretation": conf,
+                        "plant": p.as_dict(),
+                        "choices": get_interpretation(conf).choices(),
+                    },
+                )
                 wall = time.perf_counter() - start
-                run = Run(conf, ctrl_name, surf_name, res, tilt_metrics(res), wall,
-                          linear_abscissa=abscissa[surf_name])
+                run = Run(conf, ctrl_name, surf_name, res, tilt_metrics(res), wall, linear_abscissa=abscissa[surf_name])
                 runs.append(run)
                 if progress:
                     m = run.metrics
-                    outcome = f"fell at {m.t_fall_s:.2f} s" if m.fell else (
-                        f"t_s = {m.settling_time_s:.2f} s" if m.settling_time_s is not None else "not settled")
-                    log.info("[%d/%d] %-8s %-15s %-13s %s (%.0f ms)", len(runs), total, conf, ctrl_name, surf_name,
-                             outcome, 1e3 * wall)
+                    outcome = (
+                        f"fell at {m.t_fall_s:.2f} s"
+                        if m.fell
+                        else (f"t_s = {m.settling_time_s:.2f} s" if m.settling_time_s is not None else "not settled")
+                    )
+                    log.info(
+                        "[%d/%d] %-8s %-15s %-13s %s (%.0f ms)",
+                        len(runs),
+                        total,
+                        conf,
+                        ctrl_name,
+                        surf_name,
+                        outcome,
+                        1e3 * wall,
+                    )
     return runs

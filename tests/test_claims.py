@@ -13,13 +13,35 @@ CTRLS = ("baseline", "low_friction", "reaction_wheel")
 SURFS = ("no_slip", "ice", "frictionless")
 
 
-def _rec(interp: str, ctrl: str, surf: str, *, fell: bool = False, ts: float | None = 1.0, overshoot: float = 5.0,
-         final: float = 0.01, abscissa: float = -0.5, early_frac: float = 1.0, rw_peak: float = 0.0) -> dict:
-    return {"interpretation": interp, "configuration": interp, "controller": ctrl, "surface": surf, "fell": fell,
-            "t_fall_s": 0.3 if fell else None, "recovered": not fell, "settling_time_s": None if fell else ts,
-            "overshoot_pct": None if fell else overshoot, "final_tilt_deg": None if fell else final,
-            "linear_abscissa_per_s": abscissa, "early_peak_drive_current_fraction": early_frac,
-            "early_peak_rw_torque_Nm": rw_peak, "initial_tilt_deg": 10.0}
+def _rec(
+    interp: str,
+    ctrl: str,
+    surf: str,
+    *,
+    fell: bool = False,
+    ts: float | None = 1.0,
+    overshoot: float = 5.0,
+    final: float = 0.01,
+    abscissa: float = -0.5,
+    early_frac: float = 1.0,
+    rw_peak: float = 0.0,
+) -> dict:
+    return {
+        "interpretation": interp,
+        "configuration": interp,
+        "controller": ctrl,
+        "surface": surf,
+        "fell": fell,
+        "t_fall_s": 0.3 if fell else None,
+        "recovered": not fell,
+        "settling_time_s": None if fell else ts,
+        "overshoot_pct": None if fell else overshoot,
+        "final_tilt_deg": None if fell else final,
+        "linear_abscissa_per_s": abscissa,
+        "early_peak_drive_current_fraction": early_frac,
+        "early_peak_rw_torque_Nm": rw_peak,
+        "initial_tilt_deg": 10.0,
+    }
 
 
 def paper_like(interp: str = "x") -> list[dict]:
@@ -28,16 +50,28 @@ def paper_like(interp: str = "x") -> list[dict]:
     for c in CTRLS:
         for s in SURFS:
             ts = {"baseline": 2.0, "low_friction": 1.0, "reaction_wheel": 0.5}[c] * (1 + SURFS.index(s))
-            recs.append(_rec(interp, c, s, fell=(c, s) == ("baseline", "frictionless"), ts=ts,
-                             overshoot=15.0 if s != "no_slip" else 3.0, final=0.05 if c == "baseline" else 0.01,
-                             abscissa=1.0 if (c, s) == ("baseline", "frictionless") else -0.5,
-                             rw_peak=30.0 if c == "reaction_wheel" else 0.1))
+            recs.append(
+                _rec(
+                    interp,
+                    c,
+                    s,
+                    fell=(c, s) == ("baseline", "frictionless"),
+                    ts=ts,
+                    overshoot=15.0 if s != "no_slip" else 3.0,
+                    final=0.05 if c == "baseline" else 0.01,
+                    abscissa=1.0 if (c, s) == ("baseline", "frictionless") else -0.5,
+                    rw_peak=30.0 if c == "reaction_wheel" else 0.1,
+                )
+            )
     return recs
 
 
 def _reading(rw_ratio: float = 1.0, scale: float = 1.0) -> dict:
-    return {"choices": {"rw_gear_ratio": rw_ratio, "gear_friction_scale": scale},
-            "plant": {"i_max_rw": 5.0}, "K_tR": 0.75}
+    return {
+        "choices": {"rw_gear_ratio": rw_ratio, "gear_friction_scale": scale},
+        "plant": {"i_max_rw": 5.0},
+        "K_tR": 0.75,
+    }
 
 
 def _by_id(claims: list[dict], interp: str = "x") -> dict[str, dict]:

@@ -31,22 +31,25 @@ def test_paper_study_file_loads():
     assert spec == StudySpec()
 
 
-@pytest.mark.parametrize("text,match", [
-    ("[study]\nsurfaces = ['sand']\n", "unknown entry 'sand' in study.surfaces"),
-    ("[study]\ncontrolers = ['baseline']\n", "unknown key study.controlers"),
-    ("[study]\nduration_s = 'long'\n", "study.duration_s has the wrong type"),
-    ("[study]\nname = 'x'\n[robot]\nm_P = -4.0\n", "m_P must be > 0"),
-    ("[study]\n[robot]\nmass = 3.0\n", "unknown key robot.mass"),
-    ("[study\nname = 1\n", "malformed TOML"),
-    ("[other]\n", "unknown section"),
-    ("[study]\nconfigurations = ['geared']\nmain_configuration = 'literal'\n", "no longer set by hand"),
-    ("[study]\ninitial_tilt_deg = 0\n", "initial_tilt_deg"),
-    ("[study]\nname = 'a/b'\n", "not a safe identifier"),
-    ("[study]\nname = 'x'\nduration_s = 0.0001\n", "at least 1"),
-    ("[study]\nname = 'x'\nduration_s = 2000.0\n", "at most 1,000,000"),
-    ("[study]\nname = 'paper'\ninitial_tilt_deg = 5.0\n", "reserved for the built-in paper study"),
-    ("[study]\nname = 'x'\ninterpretations = ['geared']\nconfigurations = ['geared']\n", "old name"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[study]\nsurfaces = ['sand']\n", "unknown entry 'sand' in study.surfaces"),
+        ("[study]\ncontrolers = ['baseline']\n", "unknown key study.controlers"),
+        ("[study]\nduration_s = 'long'\n", "study.duration_s has the wrong type"),
+        ("[study]\nname = 'x'\n[robot]\nm_P = -4.0\n", "m_P must be > 0"),
+        ("[study]\n[robot]\nmass = 3.0\n", "unknown key robot.mass"),
+        ("[study\nname = 1\n", "malformed TOML"),
+        ("[other]\n", "unknown section"),
+        ("[study]\nconfigurations = ['geared']\nmain_configuration = 'literal'\n", "no longer set by hand"),
+        ("[study]\ninitial_tilt_deg = 0\n", "initial_tilt_deg"),
+        ("[study]\nname = 'a/b'\n", "not a safe identifier"),
+        ("[study]\nname = 'x'\nduration_s = 0.0001\n", "at least 1"),
+        ("[study]\nname = 'x'\nduration_s = 2000.0\n", "at most 1,000,000"),
+        ("[study]\nname = 'paper'\ninitial_tilt_deg = 5.0\n", "reserved for the built-in paper study"),
+        ("[study]\nname = 'x'\ninterpretations = ['geared']\nconfigurations = ['geared']\n", "old name"),
+    ],
+)
 def test_bad_study_files_are_refused(tmp_path, text, match):
     with pytest.raises(StudyError, match=match):
         load_study(_write(tmp_path, text))
@@ -101,10 +104,25 @@ def small_runs():
 
 def test_metrics_records_have_the_documented_keys(small_runs):
     spec, runs = small_runs
-    keys = {"controller", "surface", "configuration", "interpretation", "fell", "recovered", "overshoot_deg",
-            "overshoot_pct", "settling_time_s", "settling_time_5pct_s", "final_tilt_deg", "peak_drive_torque_Nm",
-            "peak_rw_torque_Nm", "early_peak_drive_current_fraction", "early_peak_rw_torque_Nm",
-            "linear_abscissa_per_s", "linearly_stable"}
+    keys = {
+        "controller",
+        "surface",
+        "configuration",
+        "interpretation",
+        "fell",
+        "recovered",
+        "overshoot_deg",
+        "overshoot_pct",
+        "settling_time_s",
+        "settling_time_5pct_s",
+        "final_tilt_deg",
+        "peak_drive_torque_Nm",
+        "peak_rw_torque_Nm",
+        "early_peak_drive_current_fraction",
+        "early_peak_rw_torque_Nm",
+        "linear_abscissa_per_s",
+        "linearly_stable",
+    }
     recs = [metrics_record(r) for r in runs]
     assert len(recs) == len(spec.interpretations) * len(spec.controllers) * len(spec.surfaces)
     for rec in recs:
@@ -164,6 +182,7 @@ def _paragraph_texts(rep) -> str:
                 out.append(f.text)
             elif isinstance(f, KeepTogether):
                 walk(f._content)
+
     walk(rep._story)
     return "\n".join(out)
 
@@ -198,11 +217,15 @@ def test_reproduce_paper_quick_end_to_end_and_deterministic(tmp_path):
     assert main_name == study["criterion"]["main_interpretation"] == session["criterion"]["main_interpretation"]
     assert {c["controller"] for c in study["integrator_check"]} >= {"baseline", "low_friction", "reaction_wheel"}
     calibrated = {c["id"] for c in claims if c["status"] == "calibrated" and c["interpretation"] == main_name}
-    assert calibrated & set(study["criterion"]["criterion_claims"]) == set(study["criterion"]["readings"][main_name]
-                                                                          ["criterion_claims_held"])
+    assert calibrated & set(study["criterion"]["criterion_claims"]) == set(
+        study["criterion"]["readings"][main_name]["criterion_claims_held"]
+    )
     assert {"runs_s", "section5_s", "integrator_check_s", "render_s"} <= set(session["timings"])
-    assert all(c["observed_order"] is None or 3.0 < c["observed_order"] < 5.5 for c in study["integrator_check"]
-               if c["max_abs_state_diff"] > 1e-11)
+    assert all(
+        c["observed_order"] is None or 3.0 < c["observed_order"] < 5.5
+        for c in study["integrator_check"]
+        if c["max_abs_state_diff"] > 1e-11
+    )
     s5 = [c for c in claims if c["id"].startswith("s5-")]
     assert s5 and all(c["status"] == "not_evaluated" for c in s5 if c["id"] == "s5-augmented-balances-10min")
     assert (bundle / "section5" / "section5.json").exists()
@@ -221,9 +244,11 @@ def test_custom_study_is_labelled_from_the_study(tmp_path):
     from study.reproduce_paper import main
 
     f = tmp_path / "tilt5.toml"
-    f.write_text("[study]\nname = 'tilt5'\ninterpretations = ['geared']\ncontrollers = ['baseline', "
-                 "'reaction_wheel']\nextras = []\nsurfaces = ['no_slip', 'ice']\ninitial_tilt_deg = 5.0\n"
-                 "duration_s = 1.0\n")
+    f.write_text(
+        "[study]\nname = 'tilt5'\ninterpretations = ['geared']\ncontrollers = ['baseline', "
+        "'reaction_wheel']\nextras = []\nsurfaces = ['no_slip', 'ice']\ninitial_tilt_deg = 5.0\n"
+        "duration_s = 1.0\n"
+    )
     out = tmp_path / "out"
     assert main(["--quick", "--study", str(f), "--out", str(out)]) == 0
     assert (out / "study_tilt5.pdf").exists() and not (out / "reproduce_paper").exists()
@@ -254,18 +279,40 @@ def synthetic_frontier() -> list[dict]:
             for T in (7.5, 15.0, 30.0, 60.0):
                 for scale in (0.0, 0.1, 1.0):
                     tilt = 10.0 * T / 30.0 / (1 + 10 * scale) + extra + rw
-                    base = {"peak_drive_torque_Nm": T, "gear_friction_scale": scale,
-                            "drive_gear_friction_Nms": 2.8 * scale, "surface": surface, "actuators": act,
-                            "configuration": None}
+                    base = {
+                        "peak_drive_torque_Nm": T,
+                        "gear_friction_scale": scale,
+                        "drive_gear_friction_Nms": 2.8 * scale,
+                        "surface": surface,
+                        "actuators": act,
+                        "configuration": None,
+                    }
                     recs.append(dict(base, controller="any_input", max_recovered_tilt_deg=tilt, method="ocp_max_tilt"))
-                    recs.append(dict(base, controller="any_input", max_recovered_tilt_deg=1.2 * tilt,
-                                     method="linear_unstable_mode_impulse"))
+                    recs.append(
+                        dict(
+                            base,
+                            controller="any_input",
+                            max_recovered_tilt_deg=1.2 * tilt,
+                            method="linear_unstable_mode_impulse",
+                        )
+                    )
                     c = "reaction_wheel" if act == "drive+rw" else "low_friction"
-                    recs.append(dict(base, controller=c, max_recovered_tilt_deg=0.8 * tilt,
-                                     method="recovery_bisection_sim"))
-    recs.append({"peak_drive_torque_Nm": 15.0, "gear_friction_scale": 1.0, "drive_gear_friction_Nms": 2.8,
-                 "surface": "frictionless", "actuators": "drive", "controller": "any_input",
-                 "max_recovered_tilt_deg": 3.0, "method": "ocp_max_tilt", "configuration": "geared"})
+                    recs.append(
+                        dict(base, controller=c, max_recovered_tilt_deg=0.8 * tilt, method="recovery_bisection_sim")
+                    )
+    recs.append(
+        {
+            "peak_drive_torque_Nm": 15.0,
+            "gear_friction_scale": 1.0,
+            "drive_gear_friction_Nms": 2.8,
+            "surface": "frictionless",
+            "actuators": "drive",
+            "controller": "any_input",
+            "max_recovered_tilt_deg": 3.0,
+            "method": "ocp_max_tilt",
+            "configuration": "geared",
+        }
+    )
     return recs
 
 
@@ -279,19 +326,27 @@ def test_recoverability_map_draws_the_frontier_and_the_markers():
     assert len(axes) == 4 and {a.get_title() for a in axes} >= {"frictionless, drive", "ice-like (Eq. 2), drive+rw"}
     fr = next(a for a in axes if a.get_title() == "frictionless, drive")
     # the 10 deg contour of tilt = 10 T / 30 / (1 + 10 s) passes through (30 N m, 0): a red line exists on that panel
-    reds = [c for c in fr.collections if hasattr(c, "get_edgecolor") and len(c.get_edgecolor())
-            and np.allclose(c.get_edgecolor()[0][:3], (0.69, 0.0, 0.0), atol=0.01)]
+    reds = [
+        c
+        for c in fr.collections
+        if hasattr(c, "get_edgecolor")
+        and len(c.get_edgecolor())
+        and np.allclose(c.get_edgecolor()[0][:3], (0.69, 0.0, 0.0), atol=0.01)
+    ]
     assert reds
     labels = {t.get_text() for t in fig.legends[0].get_texts()}
     assert "Low-friction recovers from 10 deg" in labels and "Low-friction does not" in labels
     assert "named reading" in labels and any("frontier" in lab for lab in labels)
 
 
-@pytest.mark.parametrize("text,match", [
-    ("[study]\nsurfaces = ['mud']\n", "unknown entry 'mud'"),
-    ("[study]\nname = 'paper'\n[robot]\nm_P = 50.0\n", "reserved"),
-    ("[study]\nname = 'x'\nduration_s = 0.0001\n", "at least 1"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[study]\nsurfaces = ['mud']\n", "unknown entry 'mud'"),
+        ("[study]\nname = 'paper'\n[robot]\nm_P = 50.0\n", "reserved"),
+        ("[study]\nname = 'x'\nduration_s = 0.0001\n", "at least 1"),
+    ],
+)
 def test_bad_study_writes_nothing(tmp_path, text, match, caplog):
     from study.reproduce_paper import main
 
@@ -315,8 +370,10 @@ def test_output_path_that_is_a_file_is_refused_before_computing(tmp_path, monkey
 def test_failed_report_leaves_previous_outputs(tmp_path, monkeypatch):
     from study import reproduce_paper as rp
 
-    spec_file = _write(tmp_path, "[study]\nname = 'one'\nconfigurations = ['geared']\nextras = []\n"
-                       "surfaces = ['no_slip']\nduration_s = 1.0\n")
+    spec_file = _write(
+        tmp_path,
+        "[study]\nname = 'one'\nconfigurations = ['geared']\nextras = []\nsurfaces = ['no_slip']\nduration_s = 1.0\n",
+    )
     out = tmp_path / "out"
     assert rp.main(["--quick", "--study", str(spec_file), "--out", str(out)]) == 0
     before = (out / "study_one" / "metrics.json").read_bytes()
@@ -353,7 +410,9 @@ def test_largest_recovered_tilt_brackets_the_paper_start():
     rw = design("reaction_wheel", g, tuned_weights("geared", "reaction_wheel")).feedback()
     tilt = largest_recovered_tilt(g, get_surface("no_slip"), rw, sim, tol_deg=0.5)
     assert 10.0 < tilt < 44.0
-    assert recovers(g, get_surface("no_slip"), rw, tilt, sim) and not recovers(g, get_surface("no_slip"), rw, tilt + 0.5, sim)
+    assert recovers(g, get_surface("no_slip"), rw, tilt, sim) and not recovers(
+        g, get_surface("no_slip"), rw, tilt + 0.5, sim
+    )
     lit = resolve("literal")
     base = design("baseline", lit, tuned_weights("literal", "baseline")).feedback()
     assert largest_recovered_tilt(lit, get_surface("no_slip"), base, sim, tol_deg=0.5) < 10.0
