@@ -17,6 +17,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter  # noqa: E402
 
 from reports.bundle import read_arrays  # noqa: E402
 from reports.style import color, label, linestyle, surface_label  # noqa: E402
@@ -330,6 +331,11 @@ def recoverability_map(
                     zorder=6,
                 )
             ax.set_xscale("log")
+            ticks = sorted({r["peak_drive_torque_Nm"] for r in pts} | {t for t, _ in readings.values()})
+            ax.xaxis.set_major_locator(FixedLocator(ticks))
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.tick_params(axis="x", labelsize=6, labelrotation=60)
             ax.set_yscale("symlog", linthresh=0.01)
             ax.set_title(f"{surface_label(s)}, {act}", fontsize=9)
             if i == len(surfaces) - 1:

@@ -623,7 +623,7 @@ def add_section5(report: Any, results: dict[str, Any], claims: list[dict[str, An
         ["id", "claim", "case", "status", "evidence"],
         [
             [
-                f"<font size=6>{c['id']}</font>",
+                f"<font size=5.5>{c['id']}</font>",
                 c["text"],
                 f"<font size=6>{c['interpretation']}</font>",
                 STATUS_TEXT[c["status"]],
@@ -632,7 +632,7 @@ def add_section5(report: Any, results: dict[str, Any], claims: list[dict[str, An
             for c in claims
         ],
         caption="Claims of Sec. 5, evaluated by the study from the data of this section (claims.json).",
-        col_widths=[1.3, 2.6, 1.0, 0.7, 3.4],
+        col_widths=[1.8, 2.3, 1.3, 0.9, 2.8],
         highlight={(i, 3): STATUS_COLOUR[c["status"]] for i, c in enumerate(claims)},
     )
     r1 = results["seed_sweep"]["table1/rw_reduced"]
