@@ -31,9 +31,11 @@ import importlib
 import json
 import logging
 import math
+import multiprocessing
 import sys
 import time
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -245,6 +247,16 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         return time.perf_counter()
 
     t0 = time.perf_counter()
+    s5_job = None
+    pool = None
+    if spec.includes_section5:
+        # Section 5 is independent of the rest: it runs in a second process while this one simulates the study
+        # (its results do not depend on where it runs)
+        from study.section5 import run_section5
+
+        log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s, in a second process", " - quick" if quick else "")
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+        s5_job = pool.submit(run_section5, quick)
     log.info(
         "study %r: %d interpretations x %d controllers x %d surfaces",
         spec.name,
@@ -263,20 +275,22 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
     main = criterion["main_interpretation"]
     log.info("main interpretation by the criterion: %s", main)
     t0 = lap("claims_s", t0)
-    section5 = None
-    if spec.includes_section5:
-        from study.section5 import run_section5
-        from study.section5_claims import section5_claims
-
-        log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s", " - quick" if quick else "")
-        section5 = run_section5(quick=quick)
-        claims += section5_claims(section5)
-        t0 = lap("section5_s", t0)
     log.info("integrator check: RK4 against the same RK4 at %dx the steps", REFERENCE_REFINEMENT)
     check = integrator_check(spec, runs, main, 2.0 if quick else spec.duration_s)
     t0 = lap("integrator_check_s", t0)
     sampling = sampling_check(spec, runs, main)
     t0 = lap("sampling_check_s", t0)
+    section5 = None
+    if s5_job is not None and pool is not None:
+        from study.section5_claims import section5_claims
+
+        try:
+            section5 = s5_job.result()
+        finally:
+            pool.shutdown()
+        claims += section5_claims(section5)
+        t0 = lap("section5_wait_s", t0)
+        timings["section5_s"] = float(section5["wall_total_s"])  # its own wall time, in the second process
     frontier = _frontier(spec, main, quick)
     if frontier is not None:
         t0 = lap("frontier_s", t0)
