@@ -416,3 +416,18 @@ def test_largest_recovered_tilt_brackets_the_paper_start():
     lit = resolve("literal")
     base = design("baseline", lit, tuned_weights("literal", "baseline")).feedback()
     assert largest_recovered_tilt(lit, get_surface("no_slip"), base, sim, tol_deg=0.5) < 10.0
+
+
+def test_a_second_concurrent_run_stops_at_once_with_exit_1(tmp_path, monkeypatch):
+    """While another run holds the output name, the session exits 1 before computing and leaves it alone."""
+    from study import reproduce_paper as rp
+    from study.io import publishing
+
+    monkeypatch.setattr(rp, "compute", lambda *a, **k: pytest.fail("computed while another run held the lock"))
+    spec_file = _write(tmp_path, "[study]\nname = 'locked'\nconfigurations = ['geared']\nextras = []\n"
+                       "surfaces = ['no_slip']\nduration_s = 1.0\n")
+    out = tmp_path / "out"
+    with publishing(out, "study_locked") as staging:
+        (staging / "marker").write_text("first run")
+        assert rp.main(["--quick", "--study", str(spec_file), "--out", str(out)]) == 1
+    assert (out / "study_locked" / "marker").read_text() == "first run"
