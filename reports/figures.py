@@ -230,6 +230,14 @@ def slip_on_ice(runs: Sequence[RunData], t_max: float = 3.0) -> plt.Figure:
 
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X")
 
+BOUNDS = ("any_input", "linear_bound", "constant_max_current")
+"""``controller`` values of frontier records that are bounds or cross-checks, not controllers."""
+
+
+def is_controller(record: Mapping[str, Any]) -> bool:
+    """A frontier record of a controller's own largest recovered tilt (not the frontier or a cross-check)."""
+    return record["controller"] not in BOUNDS
+
 
 def frontier_method(records: Sequence[Mapping[str, Any]]) -> str | None:
     """The any-input method the map contours: optimal control (``ocp...``) if present, else the most common one."""
@@ -290,7 +298,7 @@ def recoverability_map(
                 cs = ax.contourf(X, Y, Z, levels=levels, cmap="Blues", extend="max")
                 if np.nanmin(Z) < tilt_deg < np.nanmax(Z):
                     ax.contour(X, Y, Z, levels=[tilt_deg], colors="#b00000", linewidths=1.8)
-            ctrls = sorted({r["controller"] for r in pts if r["controller"] != "any_input"})
+            ctrls = sorted({r["controller"] for r in pts if is_controller(r)})
             for k, c in enumerate(ctrls):
                 rs = [r for r in pts if r["controller"] == c and r["max_recovered_tilt_deg"] is not None]
                 ok = [r for r in rs if r["max_recovered_tilt_deg"] >= tilt_deg]

@@ -597,7 +597,7 @@ def _frontier_part(rep: Report, B: Bundle) -> None:
     )
     method = fg.frontier_method(B.frontier)
     grid = [r for r in B.frontier if r.get("configuration") is None]
-    above = [r for r in grid if r["controller"] != "any_input" and r["max_recovered_tilt_deg"] is not None]
+    above = [r for r in grid if fg.is_controller(r) and r["max_recovered_tilt_deg"] is not None]
     anyin = {
         (r["peak_drive_torque_Nm"], r["gear_friction_scale"], r["surface"], r["actuators"]): r
         for r in grid
@@ -622,18 +622,18 @@ def _frontier_part(rep: Report, B: Bundle) -> None:
 def _frontier_methods_table(rep: Report, B: Bundle) -> None:
     """Any-input frontier by method at Table 1's gear friction (scale 1), and each named reading's own points."""
     rows = []
-    methods = sorted({r["method"] for r in B.frontier if r["controller"] == "any_input"})
+    methods = sorted({r["method"] for r in B.frontier if not fg.is_controller(r)})
     keys = sorted(
         {
             (r["surface"], r["actuators"], r["peak_drive_torque_Nm"])
             for r in B.frontier
-            if r["controller"] == "any_input" and r.get("configuration") is None and r["gear_friction_scale"] == 1
+            if not fg.is_controller(r) and r.get("configuration") is None and r["gear_friction_scale"] == 1
         }
     )
     val = {
         (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["method"]): r["max_recovered_tilt_deg"]
         for r in B.frontier
-        if r["controller"] == "any_input" and r.get("configuration") is None and r["gear_friction_scale"] == 1
+        if not fg.is_controller(r) and r.get("configuration") is None and r["gear_friction_scale"] == 1
     }
     for s, act, T in keys:
         rows.append([surface_label(s), act, f"{T:g}"] + [_fmt(val.get((s, act, T, m)), 2) for m in methods])
@@ -646,25 +646,68 @@ def _frontier_methods_table(rep: Report, B: Bundle) -> None:
             "constant maximum current. '-': not computed at that point.",
             col_widths=[1.2, 1.0, 1.2] + [1.4] * len(methods),
         )
+    _frontier_ordering(rep, B)
     named = [r for r in B.frontier if r.get("configuration") is not None]
     if named:
-        rows = [
-            [
-                r["configuration"],
-                surface_label(r["surface"]),
-                r["actuators"],
-                label(r["controller"]) if r["controller"] != "any_input" else "any input",
-                r["method"].replace("_", " "),
-                _fmt(r["max_recovered_tilt_deg"], 2),
+        cols = sorted(
+            {(r["controller"], r["method"]) for r in named}, key=lambda k: (fg.is_controller({"controller": k[0]}), k)
+        )
+        cell = {
+            (r["configuration"], r["surface"], r["actuators"], r["controller"], r["method"]): r[
+                "max_recovered_tilt_deg"
             ]
             for r in named
+        }
+        keys = sorted({(r["configuration"], r["surface"], r["actuators"]) for r in named})
+        rows = [
+            [n, surface_label(s_), act] + [_fmt(cell.get((n, s_, act, c, m)), 2) for c, m in cols]
+            for n, s_, act in keys
         ]
+        heads = [(label(c) if fg.is_controller({"controller": c}) else c.replace("_", " ")) for c, _m in cols]
         rep.table(
-            ["reading", "surface", "actuators", "controller", "method", "largest recovered tilt (deg)"],
+            ["reading", "surface", "actuators"] + heads,
             rows,
-            "The named readings on their own plants (frontier.json records with a configuration).",
-            col_widths=[1.2, 1.2, 1.0, 1.4, 2.0, 1.2],
+            "Largest recovered tilt (deg) of each named reading on its own plant (frontier.json records with a "
+            "configuration): the any-input frontier and its cross-checks, and each controller. '-': not computed.",
+            col_widths=[1.2, 1.1, 0.9] + [1.0] * len(cols),
         )
+
+
+def _frontier_ordering(rep: Report, B: Bundle) -> None:
+    """Whether constant maximum current <= optimal control <= linear bound at every grid point (a computed check)."""
+    val: dict[tuple, dict[str, float]] = {}
+    for r in B.frontier:
+        if r.get("configuration") is None and not fg.is_controller(r) and r["max_recovered_tilt_deg"] is not None:
+            key = (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"])
+            val.setdefault(key, {})[r["controller"]] = r["max_recovered_tilt_deg"]
+    full = {k: v for k, v in val.items() if {"any_input", "linear_bound", "constant_max_current"} <= set(v)}
+    if not full:
+        return
+    tol = 0.05
+    bad_low = [k for k, v in full.items() if v["constant_max_current"] > v["any_input"] + tol]
+    bad_high = [k for k, v in full.items() if v["any_input"] > v["linear_bound"] + tol]
+
+    def where(keys: list[tuple]) -> str:
+        return _and([f"{surface_label(s)}, {a}, {T:g} N m, scale {f:g}" for s, a, T, f in keys[:4]]) + (
+            f" and {len(keys) - 4} more" if len(keys) > 4 else ""
+        )
+
+    text = (
+        f"<b>Cross-checks.</b> Constant maximum current is one admissible input, so it can recover at most what the "
+        f"optimal control recovers; the linear unstable-mode bound is a necessary condition of the linearised body, "
+        f"so the optimal control should not exceed it. Over the {len(full)} grid points with all three (tolerance "
+        f"{tol:g} deg): constant current above the optimal control at {len(bad_low)}"
+        + (f" ({where(bad_low)}: the optimiser missed an input that a constant current finds)" if bad_low else "")
+        + f"; optimal control above the linear bound at {len(bad_high)}"
+        + (
+            f" ({where(bad_high)}: there the nonlinear model recovers more than the linearisation allows, so the "
+            "linear bound is not a bound of the nonlinear model at that tilt)"
+            if bad_high
+            else ""
+        )
+        + "."
+    )
+    rep.paragraph(text)
 
 
 def _discussion(rep: Report, B: Bundle) -> None:
