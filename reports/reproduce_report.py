@@ -326,6 +326,44 @@ def _method(rep: Report, B: Bundle) -> None:
     rep.paragraph("<b>Choice of the main reading.</b> " + st["criterion"]["criterion"])
 
 
+ROBOT_LABELS = {
+    "m_P": "m_P (kg)",
+    "I_P": "I_P (kg m^2)",
+    "c_P": "c_P (m)",
+    "m_W": "m_W (kg)",
+    "I_W": "I_W (kg m^2)",
+    "r": "r (m)",
+    "K_tM": "K_t,M (N m/A)",
+    "K_fM": "K_f,M (N m s/rad)",
+    "i_max_M": "drive current limit (A)",
+    "I_R": "I_R (kg m^2)",
+    "K_tR": "K_t,R (N m/A)",
+    "K_fR": "K_f,R (N m s/rad)",
+    "i_max_R": "RW current limit (A)",
+    "g": "g (m/s^2, not in Table 1)",
+}
+
+
+def _robot_table(rep: Report, B: Bundle) -> None:
+    """The study's robot (Table 1 unless the study overrides it; overrides marked)."""
+    robot, table1 = B.spec["robot"], B.study["table1"]
+    items = [(ROBOT_LABELS.get(k, k), v, v != table1.get(k)) for k, v in robot.items()]
+    rows = []
+    for i in range(0, len(items), 2):
+        row: list[str] = []
+        for lab, v, changed in items[i : i + 2]:
+            row += [lab, f"<b>{v:g}</b><super>a</super>" if changed else f"{v:g}"]
+        rows.append(row + [""] * (4 - len(row)))
+    overrides = [k for k, v in robot.items() if v != table1.get(k)]
+    rep.table(
+        ["symbol", "value", "symbol", "value"],
+        rows,
+        "The robot of this study: Table 1 of the paper"
+        + (f", with <super>a</super> the study's overrides ({_and(overrides)})." if overrides else ", as printed."),
+        col_widths=[1.6, 1.0, 1.6, 1.0],
+    )
+
+
 def _readings_table(rep: Report, B: Bundle) -> None:
     st = B.study
     keys = [
@@ -948,6 +986,7 @@ def render(bundle_dir: str | Path) -> Report:
     _method(rep, B)
     rep.heading("3 Results")
     rep.heading("3.1 Readings of Table 1 and the choice of the main one", level=2)
+    _robot_table(rep, B)
     _readings_table(rep, B)
     _criterion_table(rep, B)
     rep.heading("3.2 Who recovers where", level=2)

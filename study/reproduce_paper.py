@@ -27,6 +27,7 @@ Section 5 runs), ``--study FILE`` (a study TOML file, see :mod:`study.config`),
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import json
 import logging
@@ -52,6 +53,7 @@ from study.runner import Run, controller_factories, metrics_record, run_study
 from twr.friction import ICE, MagicFormula, SmoothCoulomb
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import design, tuned_weights
+from twr.params import TABLE_1
 from twr.simulate import SimConfig, simulate
 from twr.state import initial_state
 from twr.surfaces import get_surface
@@ -207,7 +209,7 @@ def _spec_record(spec: StudySpec) -> dict[str, Any]:
         "initial_tilt_deg": spec.initial_tilt_deg,
         "duration_s": spec.duration_s,
         "control_rate_hz": spec.control_rate_hz,
-        "robot": spec.robot.__dict__,
+        "robot": dataclasses.asdict(spec.robot),
         "control_steps": spec.control_steps,
         "output_name": spec.output_name,
     }
@@ -326,6 +328,7 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
             "ice_params": {"C1": ICE.C1, "C2": ICE.C2, "A1": ICE.A1, "A2": ICE.A2},
         },
         "min_normal_force_N": min(float(np.min(r.result.normal_force)) for r in runs),
+        "table1": dataclasses.asdict(TABLE_1),
         "section5": section5 is not None,
         "frontier": frontier is not None,
     }

@@ -172,7 +172,8 @@ def test_same_study_gives_same_tables():
 
 
 def _paragraph_texts(rep) -> str:
-    from reportlab.platypus import KeepTogether, Paragraph
+    """Every paragraph of a report (captions and table cells included), joined."""
+    from reportlab.platypus import KeepTogether, Paragraph, Table
 
     out = []
 
@@ -182,6 +183,8 @@ def _paragraph_texts(rep) -> str:
                 out.append(f.text)
             elif isinstance(f, KeepTogether):
                 walk(f._content)
+            elif isinstance(f, Table):
+                walk([c for row in f._cellvalues for c in row])
 
     walk(rep._story)
     return "\n".join(out)
@@ -247,7 +250,7 @@ def test_custom_study_is_labelled_from_the_study(tmp_path):
     f.write_text(
         "[study]\nname = 'tilt5'\ninterpretations = ['geared']\ncontrollers = ['baseline', "
         "'reaction_wheel']\nextras = []\nsurfaces = ['no_slip', 'ice']\ninitial_tilt_deg = 5.0\n"
-        "duration_s = 1.0\n"
+        "duration_s = 1.0\n[robot]\nm_P = 45.0\n"
     )
     out = tmp_path / "out"
     assert main(["--quick", "--study", str(f), "--out", str(out)]) == 0
@@ -259,6 +262,7 @@ def test_custom_study_is_labelled_from_the_study(tmp_path):
     text = _paragraph_texts(render("reproduce_paper", bundle))
     assert "5 deg" in text and "10 deg" not in text
     assert "Study 'tilt5'" in render("reproduce_paper", bundle).title
+    assert "the study's overrides (m_P)" in text and "<b>45</b>" in text  # the study's robot, not Table 1's
     # a frontier.json in the bundle (synthetic, in study.frontier's record format) gives the map and its sentences
     (bundle / "frontier.json").write_text(json.dumps(synthetic_frontier()))
     rep = render("reproduce_paper", bundle)
