@@ -277,7 +277,7 @@ def add_section5(report: Any, results: dict[str, Any], claims: list[dict[str, An
         "independent SymPy derivation, by energy conservation and the power balance (tests/test_rig.py). β is a "
         "COM offset (PlantParams.com_offset, default 0, honoured by every model) that gives the 3° imbalance. "
         "The controllers run at 50 Hz with a zero-order hold and see a seeded sensor model (bias, drift, noise, "
-        "delay line) in a compiled closed loop (twr/sampled.py). The controllers are the reduced [θ, dθ/dt, ω] and "
+        "delay line) in a compiled closed loop (twr/simulate.py). The controllers are the reduced [θ, dθ/dt, ω] and "
         "the augmented [θ, dθ/dt, ω, ∫ω] LQR, designed with python-control on the CasADi linearisation of the rig. "
         f"Interpretation '{results['configuration']}'; seeds {results['base_seed']}…"
         f"{results['base_seed'] + results['n_seeds'] - 1}, all recorded in section5.json."

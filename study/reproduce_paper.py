@@ -240,6 +240,14 @@ def _frontier(spec: StudySpec, main: str, quick: bool) -> list[dict[str, Any]] |
 # --------------------------------------------------------------------------- #
 
 
+def _timed_section5(quick: bool) -> tuple[dict[str, Any], float]:
+    """:func:`study.section5.run_section5` and its wall time (runs in the second process)."""
+    from study.section5 import run_section5
+
+    t0 = time.perf_counter()
+    return run_section5(quick=quick), time.perf_counter() - t0
+
+
 def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
     """Every result of the study (plain data), with per-phase wall-clock timings under ``"timings"``."""
     timings: dict[str, float] = {}
@@ -254,11 +262,9 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
     if spec.includes_section5:
         # Section 5 is independent of the rest: it runs in a second process while this one simulates the study
         # (its results do not depend on where it runs)
-        from study.section5 import run_section5
-
         log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s, in a second process", " - quick" if quick else "")
         pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-        s5_job = pool.submit(run_section5, quick)
+        s5_job = pool.submit(_timed_section5, quick)
     log.info(
         "study %r: %d interpretations x %d controllers x %d surfaces",
         spec.name,
@@ -287,12 +293,12 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         from study.section5_claims import section5_claims
 
         try:
-            section5 = s5_job.result()
+            section5, s5_wall = s5_job.result()
         finally:
             pool.shutdown()
         claims += section5_claims(section5)
         t0 = lap("section5_wait_s", t0)
-        timings["section5_s"] = float(section5["wall_total_s"])  # its own wall time, in the second process
+        timings["section5_s"] = s5_wall  # its own wall time, in the second process
     frontier = _frontier(spec, main, quick)
     if frontier is not None:
         t0 = lap("frontier_s", t0)
