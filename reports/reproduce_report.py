@@ -30,6 +30,8 @@ BUDGET_LABELS = {
     "no_slip_holding_torque_Nm": "no-slip holding torque at {tilt} (N m)",
     "frictionless_static_torque_Nm": "frictionless: a g sin({tilt}) (N m)",
     "frictionless_needed_impulse_Nms": "frictionless: impulse needed from {tilt} (N m s)",
+    "frictionless_inertia_kgm2": "frictionless: effective body inertia J (kg m^2)",
+    "frictionless_pole_rad_s": "frictionless: unstable pole sqrt(a g / J) (1/s)",
     "drive_impulse_capacity_Nms": "drive impulse capacity (N m s)",
     "rw_impulse_capacity_Nms": "RW impulse capacity (N m s)",
 }

@@ -233,6 +233,8 @@ def test_reproduce_paper_quick_end_to_end_and_deterministic(tmp_path):
     assert s5 and all(c["status"] == "not_evaluated" for c in s5 if c["id"] == "s5-augmented-balances-10min")
     assert (bundle / "section5" / "section5.json").exists()
     assert len(list((bundle / "runs").glob("*.npz"))) == len(metrics)
+    versions = list((a / ".reproduce_paper.versions").iterdir())  # no staging leftovers: the published one only
+    assert versions == [(a / "reproduce_paper").resolve()]
     # the report is a function of the bundle: it renders again from the files alone
     from reports import render
 
@@ -390,6 +392,8 @@ def test_failed_report_leaves_previous_outputs(tmp_path, monkeypatch):
         rp.main(["--quick", "--study", str(spec_file), "--out", str(out)])
     assert (out / "study_one" / "metrics.json").read_bytes() == before
     assert (out / "study_one.pdf").exists()
+    # the failed run's staging is gone: only the published version is left
+    assert list((out / ".study_one.versions").iterdir()) == [(out / "study_one").resolve()]
 
 
 def test_tuning_is_seeded_and_repeatable():
