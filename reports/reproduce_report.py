@@ -348,7 +348,8 @@ ROBOT_LABELS = {
 
 def _robot_table(rep: Report, B: Bundle) -> None:
     """The study's robot (Table 1 unless the study overrides it; overrides marked)."""
-    robot, table1 = B.spec["robot"], B.study["table1"]
+    robot = B.spec["robot"]
+    table1 = B.study.get("table1", robot)
     items = [(ROBOT_LABELS.get(k, k), v, v != table1.get(k)) for k, v in robot.items()]
     rows = []
     for i in range(0, len(items), 2):
@@ -760,6 +761,43 @@ def _discussion(rep: Report, B: Bundle) -> None:
         rep.paragraph(
             f"<b>What fails under {main}.</b> "
             + " ".join(f"{c['id']}: {_margin_text(c) or c['evidence']}." for c in fails)
+        )
+    stable_falls = [
+        r for r in B.metrics if r["interpretation"] == main and r.get("linearly_stable") and not r["recovered"]
+    ]
+    if stable_falls:
+        tilt = abs(B.spec["initial_tilt_deg"])
+
+        def why(r: Mapping[str, Any]) -> str:
+            act = "drive+rw" if r["controller"] in ("reaction_wheel", "robust") else "drive"
+            f = [
+                x
+                for x in (B.frontier or [])
+                if x.get("configuration") == main
+                and x["surface"] == r["surface"]
+                and x["actuators"] == act
+                and x["controller"] == "any_input"
+                and x["max_recovered_tilt_deg"] is not None
+            ]
+            if not f:
+                return ""
+            v = f[0]["max_recovered_tilt_deg"]
+            return (
+                f"; no admissible input recovers either (any-input frontier {v:.2f} deg)"
+                if v < tilt
+                else f"; some admissible input does (any-input frontier {v:.2f} deg), so the controller is the limit"
+            )
+
+        rep.paragraph(
+            f"<b>Stable, yet it falls ({main}).</b> "
+            + _and(
+                [
+                    f"{label(r['controller'])} on {surface_label(r['surface'])} (max Re(eig) "
+                    f"{r['linear_abscissa_per_s']:.3g} 1/s, {_mark(r)}{why(r)})"
+                    for r in stable_falls
+                ]
+            )
+            + f": linear stability at the surface's traction slope does not imply recovery from {B.tilt}."
         )
     if ne:
         rep.paragraph(
