@@ -265,29 +265,36 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s, in a second process", " - quick" if quick else "")
         pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
         s5_job = pool.submit(_timed_section5, quick)
-    log.info(
-        "study %r: %d interpretations x %d controllers x %d surfaces",
-        spec.name,
-        len(spec.interpretations),
-        len(spec.controllers) + len(spec.extras),
-        len(spec.surfaces),
-    )
-    skipped: list[dict[str, str]] = []
-    runs = run_study(spec, skipped=skipped)
-    records = [metrics_record(r) for r in runs]
-    t0 = lap("runs_s", t0)
-    rd = readings(spec)
-    claims = evaluate_claims(records, spec.interpretations, rd)
-    criterion = choose_main(claims, records, rd, list(spec.interpretations))
-    mark_calibrated(claims, criterion)
-    main = criterion["main_interpretation"]
-    log.info("main interpretation by the criterion: %s", main)
-    t0 = lap("claims_s", t0)
-    log.info("integrator check: RK4 against the same RK4 at %dx the steps", REFERENCE_REFINEMENT)
-    check = integrator_check(spec, runs, main, 2.0 if quick else spec.duration_s)
-    t0 = lap("integrator_check_s", t0)
-    sampling = sampling_check(spec, runs, main)
-    t0 = lap("sampling_check_s", t0)
+    try:
+        log.info(
+            "study %r: %d interpretations x %d controllers x %d surfaces",
+            spec.name,
+            len(spec.interpretations),
+            len(spec.controllers) + len(spec.extras),
+            len(spec.surfaces),
+        )
+        skipped: list[dict[str, str]] = []
+        runs = run_study(spec, skipped=skipped)
+        records = [metrics_record(r) for r in runs]
+        t0 = lap("runs_s", t0)
+        rd = readings(spec)
+        claims = evaluate_claims(records, spec.interpretations, rd)
+        criterion = choose_main(claims, records, rd, list(spec.interpretations))
+        mark_calibrated(claims, criterion)
+        main = criterion["main_interpretation"]
+        log.info("main interpretation by the criterion: %s", main)
+        t0 = lap("claims_s", t0)
+        log.info("integrator check: RK4 against the same RK4 at %dx the steps", REFERENCE_REFINEMENT)
+        check = integrator_check(spec, runs, main, 2.0 if quick else spec.duration_s)
+        t0 = lap("integrator_check_s", t0)
+        sampling = sampling_check(spec, runs, main)
+        t0 = lap("sampling_check_s", t0)
+    except BaseException:
+        if pool is not None:  # stop the Section 5 process instead of waiting for it
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        raise
     section5 = None
     if s5_job is not None and pool is not None:
         from study.section5_claims import section5_claims
