@@ -138,10 +138,6 @@ def _coincide_text(runs: Sequence[fg.RunData], channel: str, tol: float, what: s
 # --------------------------------------------------------------------------- #
 
 
-def _outcome_counts(B: Bundle) -> dict[str, dict[str, Any]]:
-    return B.study["criterion"]["readings"]
-
-
 def _abstract(rep: Report, B: Bundle) -> None:
     crit = B.study["criterion"]
     per = crit["readings"]

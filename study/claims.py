@@ -172,10 +172,6 @@ def _who(c: str, s: str | None = None) -> str:
     return NAMES.get(c, c) + ("" if s is None else f" on {SURFACE_NAMES.get(s, s)}")
 
 
-def _tilt(table: Table) -> str:
-    return f"{abs(next(iter(table.values()))['initial_tilt_deg']):g} deg"
-
-
 def _require_recovered(table: Table, pairs: Sequence[tuple[str, str]], why: str) -> None:
     bad = [(c, s) for c, s in pairs if not _ok(table[c, s])]
     if bad:

@@ -73,17 +73,6 @@ def _paired(rig: list[list[float]], other: list[list[float]]) -> list[tuple[floa
     return [(r[0], r[1], o[0], o[1]) for r, o in zip(sorted(rig), sorted(other), strict=False)]
 
 
-def _nl_outcome(d: dict[str, Any]) -> str:
-    if "nonlinear_fell" not in d:
-        return "not run"
-    if d["nonlinear_fell"]:
-        return f"falls at {d['nonlinear_t_fall_s']:.2f} s"
-    peak = d.get("nonlinear_oscillation_period_s")
-    return f"balances {d['nonlinear_duration_s']:.0f} s, " + (
-        f"tilt spectrum resonance at {peak:.2f} s" if peak is not None else "no tilt spectrum resonance"
-    )
-
-
 def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
     """The claims of Sec. 5, each with ``holds`` computed from ``results``."""
     claims: list[dict[str, Any]] = []
