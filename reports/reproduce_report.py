@@ -32,8 +32,18 @@ BUDGET_LABELS = {
     "frictionless_needed_impulse_Nms": "frictionless: impulse needed from {tilt} (N m s)",
     "frictionless_inertia_kgm2": "frictionless: effective body inertia J (kg m^2)",
     "frictionless_pole_rad_s": "frictionless: unstable pole sqrt(a g / J) (1/s)",
-    "drive_impulse_capacity_Nms": "drive impulse capacity (N m s)",
-    "rw_impulse_capacity_Nms": "RW impulse capacity (N m s)",
+    "drive_impulse_capacity_Nms": "drive impulse capacity, asymptotic free wheel I k i / b (N m s)",
+    "rw_impulse_capacity_Nms": "RW impulse capacity, asymptotic free wheel I k i / b (N m s)",
+    "drive_weighted_capacity_Nms": "drive impulse capacity, time-weighted against the unstable mode (N m s)",
+    "rw_weighted_capacity_Nms": "RW impulse capacity, time-weighted against the unstable mode (N m s)",
+    "drive_weighted_margin_Nms": "frictionless impulse margin from {tilt}, drive (N m s)",
+    "drive_rw_weighted_margin_Nms": "frictionless impulse margin from {tilt}, drive + RW (N m s)",
+    "drive_weighted_max_tilt_deg": "largest tilt by the impulse bound, drive (deg)",
+    "drive_rw_weighted_max_tilt_deg": "largest tilt by the impulse bound, drive + RW (deg)",
+    "drive_static_torque_margin_Nm": "torque margin against a g sin({tilt}), drive (N m)",
+    "drive_rw_static_torque_margin_Nm": "torque margin against a g sin({tilt}), drive + RW (N m)",
+    "drive_static_max_tilt_deg": "largest tilt by the static torque bound, drive (deg)",
+    "drive_rw_static_max_tilt_deg": "largest tilt by the static torque bound, drive + RW (deg)",
 }
 
 
