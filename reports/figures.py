@@ -18,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter  # noqa: E402
+from matplotlib.transforms import offset_copy  # noqa: E402
 
 from reports.bundle import read_arrays  # noqa: E402
 from reports.style import color, label, linestyle, surface_label  # noqa: E402
@@ -262,7 +263,13 @@ def recoverability_map(
     marker where it recovers from ``tilt_deg`` (filled) or not (open).
     The friction axis is symmetric-logarithmic (0 is on it).
     """
+    named_ctrl = [
+        r
+        for r in records
+        if r.get("configuration") is not None and is_controller(r) and r["max_recovered_tilt_deg"] is not None
+    ]
     records = [r for r in records if r.get("configuration") is None]  # the grid (named-reading points are extra)
+    all_ctrls = sorted({r["controller"] for r in records + named_ctrl if is_controller(r)})
     keys = sorted({(r["surface"], r["actuators"]) for r in records}, key=lambda k: (k[0] != "ice", k[1] != "drive"))
     fig, axes = plt.subplots(
         len({k[0] for k in keys}) or 1,
@@ -299,7 +306,8 @@ def recoverability_map(
                 if np.nanmin(Z) < tilt_deg < np.nanmax(Z):
                     ax.contour(X, Y, Z, levels=[tilt_deg], colors="#b00000", linewidths=1.8)
             ctrls = sorted({r["controller"] for r in pts if is_controller(r)})
-            for k, c in enumerate(ctrls):
+            for c in ctrls:
+                k = all_ctrls.index(c)
                 rs = [r for r in pts if r["controller"] == c and r["max_recovered_tilt_deg"] is not None]
                 ok = [r for r in rs if r["max_recovered_tilt_deg"] >= tilt_deg]
                 bad = [r for r in rs if r["max_recovered_tilt_deg"] < tilt_deg]
@@ -328,6 +336,26 @@ def recoverability_map(
                         zorder=4,
                         label=f"{label(c)} does not",
                     )
+            # each controller's own result at each named reading: a marker beside the star (filled: recovers)
+            here = [r for r in named_ctrl if r["surface"] == s and r["actuators"] == act]
+            for r in here:
+                k = all_ctrls.index(r["controller"])
+                off = offset_copy(ax.transData, fig=fig, x=7 + 6 * k, y=6, units="points")
+                ok = r["max_recovered_tilt_deg"] >= tilt_deg
+                ax.plot(
+                    [r["peak_drive_torque_Nm"]],
+                    [r["gear_friction_scale"]],
+                    _MARKERS[k % len(_MARKERS)],
+                    transform=off,
+                    ms=4.5,
+                    mec=color(r["controller"]),
+                    mew=0.8,
+                    mfc=color(r["controller"]) if ok else "none",
+                    zorder=6,
+                    label=f"{label(r['controller'])} recovers from {tilt_deg:g} deg"
+                    if ok
+                    else f"{label(r['controller'])} does not",
+                )
             for k, (name, (torque, scale)) in enumerate(readings.items()):
                 ax.scatter([torque], [scale], marker="*", s=120, color="#ffd700", edgecolor="k", lw=0.7, zorder=5)
                 ax.annotate(
@@ -345,6 +373,9 @@ def recoverability_map(
             ax.xaxis.set_minor_formatter(NullFormatter())
             ax.tick_params(axis="x", labelsize=6, labelrotation=60)
             ax.set_yscale("symlog", linthresh=0.01)
+            ax.set_ylim(-0.002, 3.0)  # room above scale 1 (Table 1's friction) for the markers
+            if ticks:
+                ax.set_xlim(min(ticks) / 1.4, max(ticks) * 1.8)
             ax.set_title(f"{surface_label(s)}, {act}", fontsize=9)
             if i == len(surfaces) - 1:
                 ax.set_xlabel("peak drive torque at the wheels (N m)")
