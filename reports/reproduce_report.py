@@ -292,7 +292,7 @@ def _method(rep: Report, B: Bundle) -> None:
         "low-friction controller on [int(phi_dot - x_dot/r), theta, theta_dot, phi_dot] designed at mu = 0; the RW "
         "controller adds omega and the RW current. The integrals are exact functions of the plant state from rest, so "
         "each controller is a constant gain on the plant state. Weights come from a seeded search for the shortest "
-        "simulated settling time (Appendix C)."
+        "simulated settling time (Appendix D)."
         + (
             " Beyond the paper: " + _and([label(e) for e in B.spec["extras"]]) + ", run in the same harness; the "
             "claims concern the paper's three only."
@@ -916,9 +916,10 @@ def _appendix(rep: Report, B: Bundle) -> None:
             + (" Quick build: shortened horizon." if st["quick"] else ""),
             col_widths=[1.2, 1.2, 0.9, 1.0, 1.0, 1.0, 0.8, 0.8],
         )
+    rep.heading("Appendix C: modelling choices and deviations from the paper")
     rep.bullets(_deviations(B))
 
-    rep.heading("Appendix C: tuned weights and gains")
+    rep.heading("Appendix D: tuned weights and gains")
     rows = []
     for n in B.interps:
         for name, d in st["designs"][n].items():
@@ -941,7 +942,7 @@ def _appendix(rep: Report, B: Bundle) -> None:
         ["reading", "controller", "state", "weights", "LQR gain K (u = -K x)", "design poles", "tuned on"],
         rows,
         "LQR weights (twr/data/tuned_weights.json), gains and poles of the design model.",
-        col_widths=[0.9, 1.0, 1.4, 1.5, 2.0, 1.8, 1.1],
+        col_widths=[1.2, 1.25, 1.3, 1.4, 1.9, 1.7, 1.0],
     )
 
 
@@ -993,11 +994,15 @@ def _provenance(rep: Report, B: Bundle) -> None:
         f"study       {sp['name']}: {len(sp['interpretations'])} readings, "
         f"{len(sp['controllers']) + len(sp['extras'])} controllers, {len(sp['surfaces'])} surfaces",
         f"readings    {', '.join(sp['interpretations'])}",
-        f"compute     {B.session.get('compute_wall_s', 0.0):.1f} s wall"
-        + (" (quick)" if st_quick(B) else "")
-        + ": "
-        + ", ".join(f"{k.removesuffix('_s')} {v:.1f}" for k, v in tm.items()),
-        f"data        {sp['output_name']}/: metrics.json, claims.json, study.json, session.json, runs/*.npz",
+        f"compute     {B.session.get('compute_wall_s', 0.0):.1f} s wall" + (" (quick)" if st_quick(B) else ""),
+    ]
+    parts = [f"{k.removesuffix('_s')} {v:.1f} s" for k, v in tm.items()]
+    lines += [("phases      " if i == 0 else " " * 12) + ", ".join(parts[i : i + 5]) for i in range(0, len(parts), 5)]
+    lines += [
+        f"data        {sp['output_name']}/: metrics.json, claims.json, study.json, session.json,",
+        "            runs/*.npz, curves.npz"
+        + (", section5/" if B.section5 is not None else "")
+        + (", frontier.json" if B.frontier else ""),
     ]
     rep.code("\n".join(lines))
 
