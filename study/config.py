@@ -4,7 +4,7 @@ A study file looks like ``study/studies/paper.toml``::
 
     [study]
     name = "paper"
-    interpretations = ["geared", "literal", "geared_lossless"]
+    # interpretations = ["geared", "literal"]  # default: every named reading of twr.interpretation
     controllers = ["baseline", "low_friction", "reaction_wheel"]
     extras = ["robust"]  # beyond the paper: the LMI robust design (empty list: none)
     surfaces = ["no_slip", "ice", "frictionless"]
@@ -60,7 +60,7 @@ class StudySpec:
     """A study: interpretations x controllers x surfaces from one initial tilt."""
 
     name: str = "paper"
-    interpretations: tuple[str, ...] = ("geared", "literal", "geared_lossless")
+    interpretations: tuple[str, ...] = tuple(INTERPRETATIONS)  # every named reading (twr.interpretation)
     controllers: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel")
     extras: tuple[str, ...] = ("robust",)
     surfaces: tuple[str, ...] = ("no_slip", "ice", "frictionless")
