@@ -721,40 +721,57 @@ def _frontier_methods_table(rep: Report, B: Bundle) -> None:
 
 
 def _frontier_ordering(rep: Report, B: Bundle) -> None:
-    """Whether constant maximum current <= optimal control <= linear bound at every grid point (a computed check)."""
+    """How the two cross-checks compare with the optimal-control frontier, and why they differ (study's reasons)."""
     val: dict[tuple, dict[str, float]] = {}
     for r in B.frontier:
         if r.get("configuration") is None and not fg.is_controller(r) and r["max_recovered_tilt_deg"] is not None:
             key = (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"])
             val.setdefault(key, {})[r["controller"]] = r["max_recovered_tilt_deg"]
     full = {k: v for k, v in val.items() if {"any_input", "linear_bound", "constant_max_current"} <= set(v)}
-    if not full:
-        return
-    tol = 0.05
-    bad_low = [k for k, v in full.items() if v["constant_max_current"] > v["any_input"] + tol]
-    bad_high = [k for k, v in full.items() if v["any_input"] > v["linear_bound"] + tol]
-
-    def where(keys: list[tuple]) -> str:
-        return _and([f"{surface_label(s)}, {a}, {T:g} N m, scale {f:g}" for s, a, T, f in keys[:4]]) + (
-            f" and {len(keys) - 4} more" if len(keys) > 4 else ""
+    if full:
+        tol = 0.05
+        n_cc = sum(1 for v in full.values() if v["constant_max_current"] > v["any_input"] + tol)
+        n_lb = sum(1 for v in full.values() if v["linear_bound"] < v["any_input"] - tol)
+        rep.paragraph(
+            f"<b>Cross-checks.</b> Over the {len(full)} grid points with all three values (tolerance {tol:g} deg), "
+            f"constant maximum current exceeds the optimal-control frontier at {n_cc} and the linear unstable-mode "
+            f"bound lies below it at {n_lb}. The three do not answer the same question (constant current need not "
+            "stop the robot; the linear bound uses the linearised body and traction), so they are cross-checks, not "
+            "bounds; the table below gives the study's reason at each point where they differ by more than 5 %."
         )
-
-    text = (
-        f"<b>Cross-checks.</b> Constant maximum current is one admissible input, so it can recover at most what the "
-        f"optimal control recovers; the linear unstable-mode bound is a necessary condition of the linearised body, "
-        f"so the optimal control should not exceed it. Over the {len(full)} grid points with all three (tolerance "
-        f"{tol:g} deg): constant current above the optimal control at {len(bad_low)}"
-        + (f" ({where(bad_low)}: the optimiser missed an input that a constant current finds)" if bad_low else "")
-        + f"; optimal control above the linear bound at {len(bad_high)}"
-        + (
-            f" ({where(bad_high)}: there the nonlinear model recovers more than the linearisation allows, so the "
-            "linear bound is not a bound of the nonlinear model at that tilt)"
-            if bad_high
-            else ""
+    dis = B.study.get("frontier_disagreements") or []
+    if dis:
+        rows = [
+            [
+                surface_label(d["surface"]),
+                d["actuators"],
+                d.get("configuration") or "grid",
+                f"{d['peak_drive_torque_Nm']:g}",
+                f"{d['gear_friction_scale']:g}",
+                d["controller"].replace("_", " "),
+                _fmt(d["value_deg"], 2),
+                _fmt(d["any_input_deg"], 2),
+                d["reason"],
+            ]
+            for d in dis
+        ]
+        rep.table(
+            [
+                "surface",
+                "actuators",
+                "reading",
+                "T (N m)",
+                "friction scale",
+                "check",
+                "value (deg)",
+                "frontier (deg)",
+                "why they differ (study.frontier.disagreements)",
+            ],
+            rows,
+            f"Where a cross-check or the bisection differs from the optimal-control frontier by more than 5 % "
+            f"({len(dis)} points).",
+            col_widths=[1.0, 0.8, 0.9, 0.6, 0.6, 1.1, 0.7, 0.7, 3.2],
         )
-        + "."
-    )
-    rep.paragraph(text)
 
 
 def _discussion(rep: Report, B: Bundle) -> None:

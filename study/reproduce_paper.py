@@ -307,8 +307,11 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         t0 = lap("section5_wait_s", t0)
         timings["section5_s"] = s5_wall  # its own wall time, in the second process
     frontier = _frontier(spec, main, quick)
+    disagreements = None
     if frontier is not None:
         t0 = lap("frontier_s", t0)
+        fn = getattr(importlib.import_module("study.frontier"), "disagreements", None)
+        disagreements = fn(frontier) if fn is not None else None
     cfg = runs[0].result.config
     study = {
         "spec": _spec_record(spec),
@@ -344,6 +347,7 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         "table1": dataclasses.asdict(TABLE_1),
         "section5": section5 is not None,
         "frontier": frontier is not None,
+        "frontier_disagreements": disagreements,
     }
     return {
         "spec": spec,
