@@ -47,7 +47,7 @@ from study.claims import THRESHOLDS, evaluate_claims
 from study.config import PAPER_STUDY, StudyError, StudySpec, load_study
 from study.criterion import choose_main, mark_calibrated
 from study.errata import check_errata
-from study.io import OutputError, check_name, check_output_dir, publishing, write_json, write_series
+from study.io import OutputError, check_name, check_output_dir, publishing, render_pdf, write_json, write_series
 from study.provenance import provenance
 from study.runner import Run, controller_factories, metrics_record, run_study
 from twr.friction import ICE, MagicFormula, SmoothCoulomb
@@ -381,12 +381,8 @@ def write_bundle(b: Path, results: dict[str, Any], quick: bool) -> None:
 
 
 def _render(name: str, b: Path) -> Path:
-    """The reproduce_paper renderer on the bundle ``b``, written as ``b/name.pdf`` (custom studies too)."""
-    from reports import render
-
-    path = b / f"{name}.pdf"
-    render("reproduce_paper", b).write(path)
-    return path
+    """``b/name.pdf`` rendered from the bundle ``b`` alone (:func:`study.io.render_pdf`; ``study_NAME`` too)."""
+    return render_pdf(name, b)
 
 
 def check_inputs(argv_study: Path | None, out: Path) -> tuple[StudySpec, Path]:
