@@ -1,30 +1,41 @@
 """NMPC controllers: the IPOPT reference and the real-time iteration (RTI).
 
 Both re-solve the one :class:`~mpc.problem.OCP` every sample from a shifted
-warm start and implement :class:`twr.controller.Controller`.
+warm start and implement :class:`twr.controller.Controller` (with ``info()``).
 
 ``method="ipopt"``
-    Solve the NLP to convergence (IPOPT, exact Hessian, ``tol`` 1e-8): the
+    Solve the NLP to convergence (IPOPT, exact Hessian, ``tol`` 1e-8), its
+    functions natively compiled (:func:`mpc.build.compiled_nlpsol`): the
     reference.
 ``method="rti"``
     Real-time iteration (Diehl's scheme): one Gauss-Newton SQP step per
-    sample.  *Preparation* linearises the dynamics along the shifted previous
-    solution (natively compiled :attr:`~mpc.problem.OCP.qp_data`); *feedback*
-    solves the QP for the measured state with a QP solver that CasADi ships
-    (``hpipm``, structure-exploiting interior point, mode ``speed_abs``, by default; ``qrqp``,
-    an active-set solver warm-started with the shifted active set, and
-    ``osqp`` are options).  The first sample starts from a rollout of the
-    terminal LQR; the solvers allocate their memory at construction.
+    sample, split (:mod:`mpc.rti`) into
 
-Every step records its wall time, iterations, success and whether a fallback
-was used (:class:`StepStats`).  A failed solve (solver status, non-finite
-result, exception, or a time budget exceeded when ``enforce_deadline``) never
-reaches the motors: the controller applies the next input of the last good
-solution (shifted), and once that is used up, the terminal LQR.  Every command
-is clipped to the current limits.
+    - *feedback*: from the measurement to the command, one call: the condensed
+      dense QP of the prepared linearisation with the measured initial state
+      (DAQP by default; ``qpoases`` and ``qrqp`` are options);
+    - *preparation*: after the command, one compiled function: the iterate
+      updated with the QP step and shifted one stage, the dynamics
+      linearised along it and the QP condensed for the next sample.
 
-The simulator calls the controller exactly once per control period, so the
-statistics are those of the run itself.
+    The first sample (and the one after a failed solve) prepares at the
+    measurement from a rollout of the terminal LQR; that preparation counts in
+    the step's feedback time.  ``split=False`` prepares at the measurement on
+    every step (the same arithmetic, for the test that the split changes no
+    command).
+
+Every step records its preparation and feedback wall times, iterations,
+success, status and fallback (:class:`StepStats`, :meth:`MPCController.info`).
+A failed solve (solver status, non-finite result, exception, a fault injected
+by :class:`FaultInjection`, or a time budget exceeded when
+``enforce_deadline``) never reaches the motors: the controller applies the next
+input of the last good plan (``"shift"``), and once that is used up the
+terminal LQR (``"lqr"``).  Every command is clipped to the current limits.
+
+A measurement with a NaN or an infinite entry raises
+:class:`NonFiniteMeasurementError` (naming the controller and the states)
+before anything is computed: no command is better than a guessed one, and the
+caller (the simulator, or a rig's safety layer) decides what the motors do.
 """
 
 from __future__ import annotations
@@ -32,23 +43,32 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import casadi as ca
 import numpy as np
 
+from mpc.build import compiled_many, compiled_nlpsol
 from mpc.problem import OCP, MPCConfig, MPCWeights, build_ocp, terminal_lqr
+from mpc.rti import DENSE_QP_SOLVERS, RTIFunctions, rti_functions
 from twr.params import PlantParams
+from twr.state import STATE_NAMES
 
-__all__ = ["StepStats", "MPCController", "make_nmpc", "summarize_stats"]
+__all__ = ["StepStats", "MPCController", "make_nmpc", "summarize_stats", "FaultInjection",
+           "NonFiniteMeasurementError", "TIMING_KEYS", "LATE"]
 
 log = logging.getLogger(__name__)
 
 Method = Literal["ipopt", "rti"]
-QPSolver = Literal["qrqp", "hpipm", "osqp"]
+QPSolver = Literal["daqp", "qpoases", "qrqp"]
 
 _OCP_CACHE: dict[tuple[MPCConfig, str], OCP] = {}
+
+
+class NonFiniteMeasurementError(ValueError):
+    """A controller was given a measured state with NaN or infinite entries."""
 
 
 @dataclass(frozen=True)
@@ -56,12 +76,14 @@ class StepStats:
     """What one control step cost and how it ended."""
 
     t: float
-    solve_ms: float  # whole step: preparation + feedback (+ fallback)
-    feedback_ms: float  # RTI: QP solve only; IPOPT: equal to solve_ms
+    solve_ms: float  # preparation + feedback (+ fallback)
+    preparation_ms: float  # RTI: after the command (0 at a step that prepared at the measurement); IPOPT: the shift
+    feedback_ms: float  # measurement -> command
     iterations: int
     success: bool
     fallback: str  # "none", "shift" or "lqr"
     status: str
+    injected: str = "none"  # "none", "failure" or "late" (FaultInjection)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -70,33 +92,95 @@ class StepStats:
 LATE = "deadline missed"
 """Status prefix of a solve that succeeded too late and was discarded (not a solver failure)."""
 
+TIMING_KEYS: tuple[str, ...] = (
+    "solve_ms_median", "solve_ms_p95", "solve_ms_p99", "solve_ms_max", "solve_ms_first",
+    "feedback_ms_median", "feedback_ms_p99", "feedback_ms_max", "preparation_ms_median", "preparation_ms_max",
+    "deadline_misses",
+)
+"""Keys of :func:`summarize_stats` that are wall-clock figures (they differ between identical runs)."""
+
+
+@dataclass(frozen=True)
+class FaultInjection:
+    """Seeded solver failures and late solutions, to exercise the fallback.
+
+    Each step independently fails with probability ``p_failure`` or, if not,
+    is late with probability ``p_late`` (one generator seeded with ``seed``,
+    re-seeded at every ``reset``, so a run's faults are reproducible).  The
+    solver runs and is timed as usual; its result is then treated as failed
+    or as a late solution (discarded, the warm start advanced one stage).
+    ``steps`` forces a fault at given step indices (``{3: "failure"}``).
+    """
+
+    p_failure: float = 0.0
+    p_late: float = 0.0
+    seed: int = 0
+    steps: Mapping[int, str] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("p_failure", "p_late"):
+            v = getattr(self, name)
+            if not (0.0 <= v <= 1.0):
+                raise ValueError(f"FaultInjection.{name} must be in [0, 1], got {v!r}")
+        bad = {k: v for k, v in self.steps.items() if v not in ("failure", "late")}
+        if bad:
+            raise ValueError(f"FaultInjection.steps values must be 'failure' or 'late', got {bad}")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"p_failure": self.p_failure, "p_late": self.p_late, "seed": self.seed,
+                "steps": {str(k): v for k, v in sorted(self.steps.items())}}
+
 
 def summarize_stats(stats: list[StepStats], budget_ms: float = 20.0) -> dict[str, Any]:
     """Per-run solver statistics.
 
     ``solver_failures`` counts solves that failed (solver status, exception,
-    non-finite result); ``late_discards`` counts solves that succeeded after the
-    deadline and were discarded under ``enforce_deadline``.
+    non-finite result, injected failure); ``late_discards`` counts solves that
+    were discarded as late (``enforce_deadline`` or injected).  The keys in
+    :data:`TIMING_KEYS` are wall-clock figures; the others are deterministic.
     """
-    if not stats:
-        return {"solve_ms_median": None, "solve_ms_p95": None, "solve_ms_max": None, "solver_failures": 0,
-                "late_discards": 0, "fallback_steps": 0, "deadline_misses": 0, "steps": 0}
-    ms = np.array([s.solve_ms for s in stats])
-    fb = np.array([s.feedback_ms for s in stats])
-    return {
-        "solve_ms_median": float(np.median(ms)),
-        "solve_ms_p95": float(np.percentile(ms, 95)),
-        "solve_ms_max": float(np.max(ms)),
-        "feedback_ms_median": float(np.median(fb)),
-        "solve_ms_first": float(ms[0]),
+    counts = {
         "solver_failures": int(sum(not s.success and not s.status.startswith(LATE) for s in stats)),
         "late_discards": int(sum(s.status.startswith(LATE) for s in stats)),
+        "injected_failures": int(sum(s.injected == "failure" for s in stats)),
+        "injected_late": int(sum(s.injected == "late" for s in stats)),
         "fallback_steps": int(sum(s.fallback != "none" for s in stats)),
+        "fallback_shift_steps": int(sum(s.fallback == "shift" for s in stats)),
         "fallback_lqr_steps": int(sum(s.fallback == "lqr" for s in stats)),
-        "deadline_misses": int(np.sum(ms > budget_ms)),
-        "iterations_median": float(np.median([s.iterations for s in stats])),
+        "iterations_median": float(np.median([s.iterations for s in stats])) if stats else None,
         "steps": len(stats),
     }
+    if not stats:
+        return {**counts, **{k: None for k in TIMING_KEYS}, "deadline_misses": 0}
+    ms = np.array([s.solve_ms for s in stats])
+    fb = np.array([s.feedback_ms for s in stats])
+    pr = np.array([s.preparation_ms for s in stats])
+    return {
+        **counts,
+        "solve_ms_median": float(np.median(ms)),
+        "solve_ms_p95": float(np.percentile(ms, 95)),
+        "solve_ms_p99": float(np.percentile(ms, 99)),
+        "solve_ms_max": float(np.max(ms)),
+        "solve_ms_first": float(ms[0]),
+        "feedback_ms_median": float(np.median(fb)),
+        "feedback_ms_p99": float(np.percentile(fb, 99)),
+        "feedback_ms_max": float(np.max(fb)),
+        "preparation_ms_median": float(np.median(pr)),
+        "preparation_ms_max": float(np.max(pr)),
+        "deadline_misses": int(np.sum(fb > budget_ms)),
+    }
+
+
+def _check_measurement(name: str, t: float, z: np.ndarray, nx: int) -> np.ndarray:
+    z = np.asarray(z, dtype=float).ravel()
+    if z.shape != (nx,):
+        raise ValueError(f"controller {name!r}: measured state must have {nx} entries, got shape {z.shape}")
+    bad = ~np.isfinite(z)
+    if bad.any():
+        which = ", ".join(f"{STATE_NAMES[i]}={z[i]}" for i in np.flatnonzero(bad))
+        raise NonFiniteMeasurementError(
+            f"controller {name!r}: non-finite measurement at t={t:.4f} s ({which}); no command computed")
+    return z
 
 
 class MPCController:
@@ -113,18 +197,28 @@ class MPCController:
     method
         ``"ipopt"`` or ``"rti"``.
     qpsol
-        QP solver of the RTI.
-    sqp_iterations
-        Gauss-Newton steps per sample for ``"rti"`` (1 = real-time iteration).
+        Dense QP solver of the RTI's feedback (a CasADi plugin: ``"daqp"``, ``"qpoases"``, ``"qrqp"``).
+    split
+        RTI: prepare the next step after the command (``True``) or at the measurement (``False``).
     deadline_ms
-        Time budget of a step; with ``enforce_deadline`` a later solution is
-        discarded and the fallback applied (off by default: wall times on a
-        shared machine would make the runs non-deterministic).  Misses are
+        Time budget of the feedback; with ``enforce_deadline`` a later solution
+        is discarded and the fallback applied (off by default: wall times on a
+        shared machine would make the runs non-deterministic; use
+        :class:`FaultInjection` for reproducible late solutions).  Misses are
         counted either way.
     ipopt_options
-        Extra IPOPT options (e.g. ``{"max_iter": 0}`` to force failures in a test).
+        Extra IPOPT options (e.g. ``{"max_iter": 0}`` to force failures).
     weights
         Stage and terminal weights (default: ``ocp.cfg.weights``); parameters of the problem.
+    faults
+        Seeded solver failures and late solutions (:class:`FaultInjection`).
+    compile
+        Natively compile the RTI's functions and the first-step rollout (``False``: the CasADi VM).
+    compile_nlp
+        IPOPT: evaluate the NLP's functions natively compiled (:func:`mpc.build.compiled_nlpsol`, the
+        mapped formulation :attr:`~mpc.problem.OCP.nlp_mapped`) instead of the inlined SX NLP in the
+        CasADi VM.  Off by default: at N = 50 the generated derivatives take a minute or more to compile
+        (once per machine: cached), which the benchmark pays and CI should not.
     """
 
     def __init__(
@@ -134,15 +228,20 @@ class MPCController:
         model: PlantParams,
         method: Method = "rti",
         *,
-        qpsol: QPSolver = "hpipm",
-        sqp_iterations: int = 1,
+        qpsol: QPSolver = "daqp",
+        split: bool = True,
         deadline_ms: float = 20.0,
         enforce_deadline: bool = False,
         ipopt_options: dict[str, Any] | None = None,
         weights: MPCWeights | None = None,
+        faults: FaultInjection | None = None,
+        compile: bool = True,
+        compile_nlp: bool = False,
     ) -> None:
         if method not in ("ipopt", "rti"):
             raise ValueError(f"method must be 'ipopt' or 'rti', got {method!r}")
+        if method == "rti" and qpsol not in DENSE_QP_SOLVERS:
+            raise ValueError(f"qpsol must be one of {DENSE_QP_SOLVERS}, got {qpsol!r}")
         if model.friction_speed != ocp.friction_speed:
             raise ValueError("the model's friction_speed differs from the one the problem was built with")
         self.name = name
@@ -150,9 +249,10 @@ class MPCController:
         self.model = model
         self.method = method
         self.qpsol = qpsol
-        self.sqp_iterations = int(sqp_iterations)
+        self.split = bool(split)
         self.deadline_ms = float(deadline_ms)
         self.enforce_deadline = enforce_deadline
+        self.faults = faults
         self.weights = weights or ocp.cfg.weights
         self.P, self.K = terminal_lqr(ocp, model, self.weights)
         if self.weights.terminal == "none":
@@ -160,151 +260,237 @@ class MPCController:
         self.limits = np.array([model.i_max_drive, model.i_max_rw])
         self.lbw, self.ubw = ocp.input_bounds(model)
         self._par_tail = ocp.parameters(np.zeros(ocp.nx), model, self.P, self.weights)[ocp.nx:]
+        self._model_vec = self._par_tail[: ocp.n_model]
+        self._rollout = _rollout_function(ocp, compile)
         if method == "ipopt":
             opts = {"print_level": 0, "tol": 1e-8, "max_iter": 200, "sb": "yes",
                     "warm_start_init_point": "yes", "mu_init": 1e-3,
                     "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6}
             opts.update(ipopt_options or {})
-            self._solver = ca.nlpsol(_casadi_name(name) + "_ipopt", "ipopt", ocp.nlp,
-                                     {"ipopt": opts, "print_time": False, "error_on_fail": False})
+            nlp_opts = {"ipopt": opts, "print_time": False, "error_on_fail": False}
+            solver_name = _casadi_name(name) + "_ipopt"
+            self._solver = (compiled_nlpsol(solver_name, "ipopt", ocp.nlp_mapped, nlp_opts) if compile_nlp
+                            else ca.nlpsol(solver_name, "ipopt", ocp.nlp, nlp_opts))
             self._lbg = np.zeros(ocp.nx + ocp.n_gaps)
         else:
-            self._qp_data = ocp.qp_data
-            self._qp = _make_qp(ocp, qpsol)
+            self._rti: RTIFunctions = rti_functions(ocp, qpsol, compile=compile)
+            self._dm = {"tail": ca.DM(self._par_tail), "K": ca.DM(self.K), "lim": ca.DM(self.limits),
+                        "one": ca.DM(1.0), "zero": ca.DM(0.0), "dU0": ca.DM.zeros(ocp.N * ocp.nu, 1),
+                        "dx00": ca.DM.zeros(ocp.nx, 1), "lin0": ca.DM.zeros(self._rti.n_lin, 1)}
+        self._u_rows = ocp.u_idx.ravel().tolist()
         self.stats: list[StepStats] = []
-        self._rollout = _lqr_rollout(ocp)
-        self._step_fn = ocp.step
-        self._model_vec = self._par_tail[: ocp.n_model]
+        # allocate solver memory now, not in the first control step (errors here are bugs: not caught)
         self.reset()
-        try:  # allocate solver memory now, not in the first control step
-            self._solve(np.zeros(ocp.nx))
-        except Exception as exc:
-            log.warning("%s: warm-up solve raised %s", name, exc)
+        self(0.0, np.zeros(ocp.nx))
         self.reset()
 
     # -- Controller protocol -------------------------------------------------
     def reset(self) -> None:
-        """Start a new run: forget the warm start and the statistics of the last run."""
-        self._ws: dict[str, Any] | None = None
+        """Start a new run: forget the warm start, the plan, the statistics and the fault generator."""
+        self._ws: dict[str, Any] | None = None  # IPOPT warm start
+        self._prep: list[ca.DM] | None = None  # RTI: the prepared QP (outputs of RTIFunctions.prepare)
         self._age = 0
-        self._last_U: np.ndarray | None = None
+        self._last_U: np.ndarray | None = None  # the last good plan's inputs (N, 2)
+        self._plan_src: tuple[ca.DM, ca.DM] | None = None  # RTI: (u_bar, dU) of the last good plan, lazily converted
         self._new_run = True
+        self.stats = []
+        self._rng = np.random.default_rng(self.faults.seed) if self.faults else None
 
     def __call__(self, t: float, z: np.ndarray) -> np.ndarray:
-        z = np.asarray(z, dtype=float).ravel()
+        z = _check_measurement(self.name, t, z, self.ocp.nx)
         if self._new_run:
             self.stats = []
+            self._step_index = 0
             self._new_run = False
-        return self._step(t, z)
+        u = self._step(float(t), z)
+        self._step_index += 1
+        return u
+
+    def info(self) -> dict[str, float | int | bool | str]:
+        """The last step's record (:class:`StepStats` without ``t``), for the simulator's ``SimResult.info``."""
+        if not self.stats:
+            return {}
+        d = self.stats[-1].as_dict()
+        d.pop("t")
+        return d
 
     # -- one step --------------------------------------------------------------
+    def _draw_fault(self) -> str:
+        if self.faults is None:
+            return "none"
+        forced = self.faults.steps.get(self._step_index)
+        r_fail, r_late = self._rng.random(2)  # two draws every step: the sequence does not depend on the outcome
+        if forced is not None:
+            return forced
+        if r_fail < self.faults.p_failure:
+            return "failure"
+        if r_late < self.faults.p_late:
+            return "late"
+        return "none"
+
     def _step(self, t: float, z: np.ndarray) -> np.ndarray:
+        fault = self._draw_fault()
         start = time.perf_counter()
-        before = (self._ws, self._last_U)
         try:
-            u, iters, ok, status, fb_ms = self._solve(z)
-            if not np.all(np.isfinite(u)):
+            if self.method == "rti":
+                u, iters, ok, status = self._feedback_rti(z)
+            else:
+                u, iters, ok, status = self._solve_ipopt(z)
+            if ok and not np.all(np.isfinite(u)):
                 ok, status = False, "non-finite solution"
         except Exception as exc:  # a solver exception must not stop the motors
-            u, iters, ok, status, fb_ms = np.zeros(2), 0, False, f"exception: {exc}"[:200], 0.0
-            self._ws = None
+            u, iters, ok, status = np.zeros(2), 0, False, f"exception: {exc}"[:200]
         elapsed = 1e3 * (time.perf_counter() - start)
-        if ok and self.enforce_deadline and elapsed > self.deadline_ms:
-            # too late to be applied: discard it entirely, keep flying the previous plan;
-            # that plan is now one period older, so its warm start advances one stage
-            ok, status = False, f"{LATE} ({elapsed:.1f} ms)"
-            self._ws, self._last_U = (None if before[0] is None else self._advance(before[0])), before[1]
+        late = ok and ((self.enforce_deadline and elapsed > self.deadline_ms) or fault == "late")
+        if ok and fault == "failure":
+            ok, status = False, "injected failure"
+        elif late:
+            ok, status = False, f"{LATE} ({'injected' if fault == 'late' else f'{elapsed:.1f} ms'})"
         fallback = "none"
         if ok:
             self._age = 0
+            self._accept()
         else:
             u, fallback = self._fallback(z)
             log.debug("%s: step at t=%.2f s failed (%s); fallback %s", self.name, t, status, fallback)
         u = np.clip(u, -self.limits, self.limits)
-        total = 1e3 * (time.perf_counter() - start)
-        self.stats.append(StepStats(float(t), total, fb_ms if self.method == "rti" else total, int(iters), bool(ok), fallback, status))
+        fb_ms = 1e3 * (time.perf_counter() - start)
+        # --- the command is out; prepare the next step ---
+        p0 = time.perf_counter()
+        self._prepare_next(ok, late)
+        prep_ms = 1e3 * (time.perf_counter() - p0)
+        self.stats.append(StepStats(t, fb_ms + prep_ms, prep_ms, fb_ms, int(iters), bool(ok), fallback, status,
+                                    fault))
         return u
 
-    def _advance(self, ws: dict[str, Any]) -> dict[str, Any]:
-        """A stored warm start moved one stage forward in time (for a discarded late solve)."""
-        ocp = self.ocp
-        out = {"w": _shift_w(ocp, ws["w"])}
-        if "lam_g" in ws:
-            out.update(lam_g=_shift_lam_g(ocp, ws["lam_g"]), lam_x=_shift_w(ocp, ws["lam_x"]))
-        if "lam" in ws:
-            out["lam"] = (_shift_w(ocp, ws["lam"][0]), _shift_lam_a(ocp, ws["lam"][1]))
-        return out
-
     def _fallback(self, z: np.ndarray) -> tuple[np.ndarray, str]:
-        """Next input of the last good solution while there is one, else the terminal LQR."""
+        """Next input of the last good plan while there is one, else the terminal LQR."""
         self._age += 1
-        if self._last_U is not None and self._age < self._last_U.shape[0]:
-            return self._last_U[self._age].copy(), "shift"
+        plan = self._plan()
+        if plan is not None and self._age < plan.shape[0]:
+            return plan[self._age].copy(), "shift"
         return -self.K @ z, "lqr"
 
-    def _solve(self, z: np.ndarray) -> tuple[np.ndarray, int, bool, str, float]:
+    def _plan(self) -> np.ndarray | None:
+        """The last good plan's inputs ``(N, 2)``, clipped (converted from the RTI's data when first needed)."""
+        if self._last_U is None and self._plan_src is not None:
+            u_bar, dU = self._plan_src
+            U = (np.asarray(u_bar).ravel() + np.asarray(dU).ravel()).reshape(self.ocp.N, self.ocp.nu)
+            self._last_U = np.clip(U, -self.limits, self.limits)
+        return self._last_U
+
+    # -- RTI -------------------------------------------------------------------------
+    def _prepare(self, w: ca.DM, lin: ca.DM, dU: ca.DM, dx0: ca.DM, update: bool, shift: bool) -> list[ca.DM]:
+        d = self._dm
+        return self._rti.prepare.call([w, lin, dU, dx0, d["tail"], d["K"], d["lim"],
+                                       d["one"] if update else d["zero"], d["one"] if shift else d["zero"]])
+
+    def _prepare_from_rollout(self, z: np.ndarray) -> list[ca.DM]:
+        w0 = self._rollout.call([ca.DM(z), self._dm["K"], self._dm["lim"], ca.DM(self._model_vec)])[0]
+        d = self._dm
+        return self._prepare(w0, d["lin0"], d["dU0"], d["dx00"], False, False)
+
+    def _feedback_rti(self, z: np.ndarray) -> tuple[np.ndarray, int, bool, str]:
+        if self._prep is None:  # first step, or after a failure: prepare at the measurement
+            self._prep = self._prepare_from_rollout(z)
+        elif not self.split:
+            self._prep = self._prepare(*self._pending)
+        prep = self._prep
+        # prepare outputs: w_bar, lin, H, g, F, lbU, ubU, x0_bar, u0_bar
+        u, dU, dx0 = self._rti.feedback.call([ca.DM(z), prep[7], prep[8], prep[2], prep[3], prep[4], prep[5], prep[6]])
+        st = self._rti.feedback.stats()
+        self._result = (dU, dx0)
+        ok = bool(st["success"])
+        status = "ok" if ok else f"QP: {st.get('return_status', 'failed')}"
+        return np.asarray(u).ravel(), 1, ok, status  # one SQP iteration
+
+    def _accept(self) -> None:
+        if self.method == "rti":
+            dU, _ = self._result
+            self._plan_src = (self._prep[0][self._u_rows], dU)
+            self._last_U = None
+        else:
+            self._last_U = np.clip(np.asarray(self._sol["x"]).ravel()[self.ocp.u_idx], -self.limits, self.limits)
+
+    def _prepare_next(self, ok: bool, late: bool) -> None:
+        if self.method != "rti":
+            self._prepare_next_ipopt(ok, late)
+            return
+        if ok:
+            dU, dx0 = self._result
+            args = (self._prep[0], self._prep[1], dU, dx0, True, True)
+        elif late and self._prep is not None:  # keep flying the previous plan: its warm start advances one stage
+            d = self._dm
+            args = (self._prep[0], self._prep[1], d["dU0"], d["dx00"], False, True)
+        else:  # restart from an LQR rollout at the next measurement
+            self._prep = None
+            return
+        if self.split:
+            self._prep = self._prepare(*args)
+        else:
+            self._pending = args
+
+    def last_plan(self, *, clipped: bool = True) -> np.ndarray | None:
+        """The inputs ``(N, 2)`` of the last accepted solution (``clipped=False``: as the optimiser returned them)."""
+        if clipped:
+            return self._plan()
+        if self.method == "rti":
+            if self._plan_src is None:
+                return None
+            u_bar, dU = self._plan_src
+            return (np.asarray(u_bar).ravel() + np.asarray(dU).ravel()).reshape(self.ocp.N, self.ocp.nu)
+        return None if self._ws is None or "solution" not in self._ws else self._ws["solution"][self.ocp.u_idx]
+
+    def guess(self) -> np.ndarray | None:
+        """RTI: the prepared iterate ``w_bar`` the next feedback linearises about (``None`` before a first step)."""
+        if self.method != "rti":
+            raise ValueError("guess() is the RTI's prepared iterate")
+        if not self.split:
+            return np.asarray(self._prepare(*self._pending)[0]).ravel()
+        return None if self._prep is None else np.asarray(self._prep[0]).ravel()
+
+    # -- IPOPT -------------------------------------------------------------------------
+    def _solve_ipopt(self, z: np.ndarray) -> tuple[np.ndarray, int, bool, str]:
         ocp = self.ocp
         par = np.concatenate([z, self._par_tail])
-        w0 = self._guess(z)
-        if self.method == "ipopt":
-            lbw, ubw = self.lbw, self.ubw
-            args: dict[str, Any] = {"x0": w0, "p": par, "lbx": lbw, "ubx": ubw, "lbg": self._lbg, "ubg": self._lbg}
-            if self._ws is not None and "lam_g" in self._ws:
-                args["lam_g0"], args["lam_x0"] = self._ws["lam_g"], self._ws["lam_x"]
-            sol = self._solver(**args)
-            st = self._solver.stats()
-            ok = bool(st["success"])
-            w = np.asarray(sol["x"]).ravel()
-            if ok:
-                lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
-                self._ws = {"w": w, "lam_g": _shift_lam_g(ocp, lam_g), "lam_x": _shift_w(ocp, lam_x)}
-                self._keep(w)
-            else:
-                self._ws = None  # restart from an LQR rollout rather than from a stale plan
-            return w[ocp.u_idx[0]], int(st["iter_count"]), ok, str(st["return_status"]), 0.0
-        # RTI: sqp_iterations Gauss-Newton steps from the shifted guess
-        w = w0
-        lam = self._ws.get("lam") if self._ws else None
-        if lam is None:
-            lam = _active_set_guess(ocp, w, self.limits)
-        fb_ms, iters, ok, status = 0.0, 0, True, "ok"
-        for _ in range(self.sqp_iterations):
-            H, g, A, b = self._qp_data(w, par)
-            lbx, ubx = self.lbw - w, self.ubw - w
-            x0 = ocp.x_idx[0]
-            lbx[x0] = ubx[x0] = z - w[x0]
-            f0 = time.perf_counter()
-            sol = self._qp(h=H, g=g, a=A, lba=-b, uba=-b, lbx=lbx, ubx=ubx, lam_x0=lam[0], lam_a0=lam[1])
-            fb_ms += 1e3 * (time.perf_counter() - f0)
-            st = self._qp.stats()
-            iters += int(st.get("iter_count", 1) or 1)
-            dw = np.asarray(sol["x"]).ravel()
-            if not st["success"] or not np.all(np.isfinite(dw)):
-                ok, status = False, f"QP: {st.get('return_status', 'failed')}"
-                break
-            w = w + dw
-            lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_a"]).ravel())
-        if ok:
-            self._ws = {"w": w, "lam": (_shift_w(ocp, lam[0]), _shift_lam_a(ocp, lam[1]))}
-            self._keep(w)
-        else:
-            self._ws = None
-        return w[ocp.u_idx[0]], iters, ok, status, fb_ms
-
-    def _keep(self, w: np.ndarray) -> None:
-        self._last_U = np.clip(w[self.ocp.u_idx], -self.limits, self.limits)
-
-    def _guess(self, z: np.ndarray) -> np.ndarray:
-        """Shifted previous solution, or an LQR rollout from ``z`` at the first step."""
         if self._ws is None:
-            X, U = self._rollout(z, self.K, self.limits, self._par_tail[: self.ocp.n_model])
-            return self.ocp.join(np.asarray(X).T, np.asarray(U).T)
+            w0 = np.asarray(self._rollout.call([ca.DM(z), ca.DM(self.K), ca.DM(self.limits),
+                                                ca.DM(self._model_vec)])[0]).ravel()
+        else:
+            w0 = self._ws["w"]
+        args: dict[str, Any] = {"x0": w0, "p": par, "lbx": self.lbw, "ubx": self.ubw, "lbg": self._lbg,
+                                "ubg": self._lbg}
+        if self._ws is not None and "lam_g" in self._ws:
+            args["lam_g0"], args["lam_x0"] = self._ws["lam_g"], self._ws["lam_x"]
+        sol = self._solver(**args)
+        st = self._solver.stats()
+        ok = bool(st["success"])
+        self._sol = sol
+        w = np.asarray(sol["x"]).ravel()
+        return w[ocp.u_idx[0]], int(st["iter_count"]), ok, str(st["return_status"])
+
+    def _prepare_next_ipopt(self, ok: bool, late: bool) -> None:
+        """The warm start of the next solve: this solution shifted; after a late one the last warm start advanced."""
         ocp = self.ocp
-        w = _shift_w(ocp, self._ws["w"])
+        if ok:
+            w = np.asarray(self._sol["x"]).ravel()
+            lam_g, lam_x = np.asarray(self._sol["lam_g"]).ravel(), np.asarray(self._sol["lam_x"]).ravel()
+            self._ws = {"w": self._shift_guess(w), "lam_g": ocp.shift_lam_g(lam_g), "lam_x": ocp.shift_w(lam_x),
+                        "solution": w}
+        elif late and self._ws is not None:
+            self._ws = {"w": self._shift_guess(self._ws["w"]), "lam_g": ocp.shift_lam_g(self._ws["lam_g"]),
+                        "lam_x": ocp.shift_w(self._ws["lam_x"])}
+        else:
+            self._ws = None  # restart from an LQR rollout rather than from a stale plan
+
+    def _shift_guess(self, w: np.ndarray) -> np.ndarray:
+        """``w`` shifted one stage; the new last input is the clipped terminal LQR, the new last state its prediction."""
+        ocp = self.ocp
+        w = ocp.shift_w(w)
         x_last = w[ocp.x_idx[-1]]
         u_last = np.clip(-self.K @ x_last, -self.limits, self.limits)
         w[ocp.u_idx[-1]] = u_last
-        w[ocp.x_idx[-1]] = np.asarray(self._step_fn(x_last, u_last, self._model_vec)).ravel()
+        w[ocp.x_idx[-1]] = np.asarray(ocp.step(x_last, u_last, self._model_vec)).ravel()
         return w
 
     def summary(self) -> dict[str, Any]:
@@ -319,88 +505,26 @@ def _casadi_name(name: str) -> str:
     return "c_" + out.strip("_") if not out[:1].isalpha() else out.strip("_")
 
 
-def _shift_indices(ocp: OCP) -> dict[str, np.ndarray]:
-    """Index arrays that shift ``w``-like, gap-like and IPOPT ``g``-like vectors by one stage (last stage repeated)."""
-    cached = getattr(ocp, "_shift_cache", None)
-    if cached is not None:
-        return cached
-    N, nx = ocp.N, ocp.nx
-    w = np.arange(ocp.nw)
-    xs = np.vstack([ocp.x_idx[1:], ocp.x_idx[-1:]])
-    us = np.vstack([ocp.u_idx[1:], ocp.u_idx[-1:]])
-    w[ocp.x_idx] = xs
-    w[ocp.u_idx] = us
-    gaps = np.arange(N * nx).reshape(N, nx)
-    a = np.vstack([gaps[1:], gaps[-1:]]).ravel()
-    g = np.concatenate([nx + gaps[0], nx + a])
-    cached = {"w": w, "a": a, "g": g}
-    ocp._shift_cache = cached  # type: ignore[attr-defined]
-    return cached
-
-
-def _shift_w(ocp: OCP, v: np.ndarray) -> np.ndarray:
-    """Shift a vector laid out like ``w`` by one stage (repeat the last stage)."""
-    return v[_shift_indices(ocp)["w"]]
-
-
-def _shift_lam_g(ocp: OCP, lam_g: np.ndarray) -> np.ndarray:
-    """IPOPT's ``g = [x_0 - z, gaps]`` multipliers shifted by one stage.
-
-    The new ``x_0 - z`` takes the multiplier of the old first gap
-    ``F(x_0, u_0) - x_1`` with the opposite sign: that gap has ``-I`` on ``x_1``
-    where ``x_0 - z`` has ``+I``.
-    """
-    out = lam_g[_shift_indices(ocp)["g"]]
-    out[: ocp.nx] *= -1.0
-    return out
-
-
-def _shift_lam_a(ocp: OCP, lam_a: np.ndarray) -> np.ndarray:
-    """The QP's gap multipliers shifted by one stage."""
-    return lam_a[_shift_indices(ocp)["a"]]
-
-
-def _active_set_guess(ocp: OCP, w: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Bound multipliers whose signs mark the inputs at a limit in ``w`` (an active-set warm start)."""
-    lam_x = np.zeros(ocp.nw)
-    U = w[ocp.u_idx]
-    lam_x[ocp.u_idx] = np.where(np.abs(U) >= limits - 1e-9, np.sign(U), 0.0)
-    return lam_x, np.zeros(ocp.n_gaps)
-
-
-def _make_qp(ocp: OCP, qpsol: str) -> ca.Function:
-    sp = {"h": ocp.H_sparsity, "a": ocp.A_sparsity}
-    if qpsol == "qrqp":
-        opts: dict[str, Any] = {"print_iter": False, "print_header": False, "print_info": False,
-                                "error_on_fail": False, "max_iter": 100}
-    elif qpsol == "hpipm":
-        tol = 1e-8
-        opts = {"error_on_fail": False, "inf": 1e3,
-                "hpipm": {"mode": "speed_abs", "iter_max": 50, "res_g_max": tol, "res_b_max": tol,
-                          "res_d_max": tol, "res_m_max": tol}}
-    elif qpsol == "osqp":
-        opts = {"error_on_fail": False, "warm_start_primal": True, "warm_start_dual": True,
-                "osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000, "polish": True}}
-    else:
-        raise ValueError(f"unknown QP solver {qpsol!r}; use 'qrqp', 'hpipm' or 'osqp'")
-    return ca.conic(f"mpc_qp_{qpsol}", qpsol, sp, opts)
-
-
-def _lqr_rollout(ocp: OCP) -> ca.Function:
-    """``(z, K, limits, model) -> (X, U)``: the model under ``u = clip(-K x)`` over the horizon."""
+def _rollout_function(ocp: OCP, compile: bool) -> ca.Function:
+    """``(z, K, limits, model) -> w``: the model under ``u = clip(-K x)`` over the horizon, laid out like ``w``."""
+    key = (id(ocp), compile)
+    if key in _ROLLOUTS:
+        return _ROLLOUTS[key]
     x = ca.MX.sym("x", ocp.nx)
     K = ca.MX.sym("K", ocp.nu, ocp.nx)
     lim = ca.MX.sym("lim", ocp.nu)
     m = ca.MX.sym("m", ocp.n_model)
     u = ca.fmin(ca.fmax(-ca.mtimes(K, x), -lim), lim)
-    one = ca.Function("lqr_step", [x, K, lim, m], [ocp.step(x, u, m), u])
-    xs, us = [x], []
-    xk = x
-    for _ in range(ocp.N):
-        xk, uk = one(xk, K, lim, m)
-        xs.append(xk)
-        us.append(uk)
-    return ca.Function("lqr_rollout", [x, K, lim, m], [ca.horzcat(*xs), ca.horzcat(*us)]).expand()
+    xn = ocp.step(x, u, m)
+    one = ca.Function("lqr_step", [x, K, lim, m], [xn, ca.vertcat(x, u)])
+    xs, stages = one.mapaccum("lqr_steps", ocp.N, [0], [0])(x, K, lim, m)
+    w = ca.vertcat(ca.vec(stages), xs[:, -1])
+    fn = ca.Function(f"mpc_lqr_rollout_{ocp.N}", [x, K, lim, m], [w])
+    _ROLLOUTS[key] = compiled_many([fn])[0] if compile else fn
+    return _ROLLOUTS[key]
+
+
+_ROLLOUTS: dict[tuple[int, bool], ca.Function] = {}
 
 
 def make_nmpc(

@@ -71,7 +71,9 @@ MODEL_FIELDS: tuple[str, ...] = tuple(
 )
 """The :class:`PlantParams` fields that are parameters of the problem (not rebuilt when they change)."""
 
-_REDUCED = (THETA, X_DOT, THETA_DOT, PHI_DOT, OMEGA)  # the dynamics do not depend on x and phi
+REDUCED_STATES = (THETA, X_DOT, THETA_DOT, PHI_DOT, OMEGA)
+"""The states the dynamics and the cost depend on (not the positions ``x`` and ``phi``)."""
+_REDUCED = REDUCED_STATES
 
 
 @dataclass(frozen=True)
@@ -273,6 +275,64 @@ class OCP:
         )
         self.H_sparsity = H.sparsity()
         self.A_sparsity = A_lin.sparsity()
+
+    @cached_property
+    def nlp_mapped(self) -> dict[str, ca.MX]:
+        """The same NLP as :attr:`nlp` (same variables, parameters, cost and constraints, same order), with
+        the interval map and the stage cost as functions mapped over the horizon instead of inlined.
+
+        Its derivatives are maps of the stage derivatives, so the generated code (for the compiled IPOPT
+        reference, :func:`mpc.build.compiled_nlpsol`) stays small: about 1/N of the inlined NLP's.
+        """
+        N, nx, nu = self.N, self.nx, self.nu
+        stride = nx + nu
+        w = ca.MX.sym("w", self.nw)
+        par = ca.MX.sym("par", self.np_)
+        z0, mvec = par[:nx], par[nx:nx + self.n_model]
+        P = ca.reshape(par[nx + self.n_model:nx + self.n_model + nx * nx], nx, nx)
+        wts = par[nx + self.n_model + nx * nx:]
+        xs, us = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
+        ms, ws = ca.SX.sym("m", self.n_model), ca.SX.sym("wts", self.n_weights)
+        y = self._y(xs, ms)
+        lk = self.cfg.dt * (ca.bilin(ca.diag(ws[:5]), y, y) + ca.bilin(ca.diag(ws[5:]), us, us))
+        stage = ca.Function("mpc_nlp_stage", [xs, us, ms, ws], [self.step(xs, us, ms), lk])
+        Xm = ca.reshape(w[: N * stride], stride, N)
+        X, U = Xm[:nx, :], Xm[nx:, :]
+        xN = w[N * stride:]
+        Fk, Lk = stage.map(N)(X, U, mvec, wts)
+        J = ca.sum2(Lk) + ca.bilin(P, xN, xN)
+        gaps = Fk - ca.horzcat(X[:, 1:], xN)
+        return {"x": w, "p": par, "f": J, "g": ca.vertcat(X[:, 0] - z0, ca.vec(gaps))}
+
+    # -- shifting warm starts by one stage --------------------------------------
+    @cached_property
+    def shift_index(self) -> dict[str, np.ndarray]:
+        """Index arrays that shift ``w``-like (``"w"``) and IPOPT ``g``-like (``"g"``) vectors one stage.
+
+        The last stage is repeated.
+        """
+        N, nx = self.N, self.nx
+        w = np.arange(self.nw)
+        w[self.x_idx] = np.vstack([self.x_idx[1:], self.x_idx[-1:]])
+        w[self.u_idx] = np.vstack([self.u_idx[1:], self.u_idx[-1:]])
+        gaps = np.arange(N * nx).reshape(N, nx)
+        a = np.vstack([gaps[1:], gaps[-1:]]).ravel()
+        return {"w": w, "g": np.concatenate([nx + gaps[0], nx + a])}
+
+    def shift_w(self, v: np.ndarray) -> np.ndarray:
+        """A vector laid out like ``w`` shifted one stage (the last stage repeated)."""
+        return np.asarray(v)[self.shift_index["w"]]
+
+    def shift_lam_g(self, lam_g: np.ndarray) -> np.ndarray:
+        """IPOPT's ``g = [x_0 - z, gaps]`` multipliers shifted by one stage.
+
+        The new ``x_0 - z`` takes the multiplier of the old first gap
+        ``F(x_0, u_0) - x_1`` with the opposite sign: that gap has ``-I`` on ``x_1``
+        where ``x_0 - z`` has ``+I``.
+        """
+        out = np.asarray(lam_g)[self.shift_index["g"]]
+        out[: self.nx] *= -1.0
+        return out
 
     # -- numeric helpers -----------------------------------------------------
     @cached_property

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mpc import MPCConfig, MPCWeights, make_nmpc
-from mpc.controller import summarize_stats
+from mpc.controller import FaultInjection, summarize_stats
 from mpc.problem import terminal_lqr
 from twr.interpretation import resolve
 from twr.simulate import SimConfig, simulate
@@ -108,7 +108,7 @@ def test_commands_always_within_current_limits(method: str, rng: np.random.Gener
     out = np.array(rec.outputs)
     assert not res.fell
     assert all(s.success for s in ctrl.stats)
-    plan = ctrl._ws["w"][ctrl.ocp.u_idx]  # the optimiser's own plan, before any clipping
+    plan = ctrl.last_plan(clipped=False)  # the optimiser's own plan, before any clipping
     assert np.all(np.abs(plan) <= lim + 1e-6)
     assert np.all(np.abs(out) <= lim + 1e-12)
     assert np.any(np.isclose(np.abs(out), lim, atol=1e-6))  # the limits were reached, so the test bites
@@ -135,28 +135,22 @@ def test_forced_ipopt_failure_falls_back_to_lqr() -> None:
 
 
 def test_failure_after_good_solves_uses_shifted_solution_then_lqr() -> None:
-    """A QP that fails from step 3 on: steps 3.. use the stored plan, then the LQR."""
-    ctrl = make_nmpc("nmpc_rti", MPCConfig(horizon=10), GEARED, "rti")
-    good_qp = ctrl._qp
-    calls = {"n": 0}
-
-    def flaky_qp(**kw):
-        calls["n"] += 1
-        if calls["n"] > 3:
-            raise RuntimeError("injected QP failure")
-        return good_qp(**kw)
-
-    flaky_qp.stats = good_qp.stats
-    ctrl._qp = flaky_qp
+    """Failures injected from step 3 on: steps 3.. use the stored plan, then the LQR."""
+    faults = FaultInjection(steps={k: "failure" for k in range(3, 14)})
+    ctrl = make_nmpc("nmpc_rti", MPCConfig(horizon=10), GEARED, "rti", faults=faults)
     z = initial_state(3.0)
     u = [ctrl(0.02 * k, z) for k in range(14)]
     fb = [s.fallback for s in ctrl.stats]
     assert fb[:3] == ["none"] * 3
     assert fb[3:12] == ["shift"] * 9  # the rest of the last good plan (N = 10)
     assert fb[12:] == ["lqr", "lqr"]
-    plan = ctrl._last_U
+    plan = ctrl.last_plan()
     np.testing.assert_allclose(u[3], plan[1])
+    np.testing.assert_allclose(u[11], plan[9])
+    lim = np.array([GEARED.i_max_drive, GEARED.i_max_rw])
+    np.testing.assert_allclose(u[12], np.clip(-ctrl.K @ z, -lim, lim))
     assert not any(s.success for s in ctrl.stats[3:])
+    assert summarize_stats(ctrl.stats)["injected_failures"] == 11
 
 
 def test_solution_past_the_deadline_is_discarded() -> None:
@@ -166,29 +160,29 @@ def test_solution_past_the_deadline_is_discarded() -> None:
     u = [ctrl(0.02 * k, z) for k in range(3)]
     assert [s.fallback for s in ctrl.stats] == ["lqr"] * 3
     assert all(s.status.startswith("deadline missed") for s in ctrl.stats)
-    assert ctrl._last_U is None
+    assert ctrl.last_plan() is None
     lim = np.array([GEARED.i_max_drive, GEARED.i_max_rw])
     np.testing.assert_allclose(u[0], np.clip(-ctrl.K @ z, -lim, lim))
     s = summarize_stats(ctrl.stats)
     assert s["late_discards"] == 3 and s["solver_failures"] == 0  # late is not failed
 
 
-def test_after_a_late_solve_the_warm_start_is_advanced_one_stage() -> None:
-    """Good step, then a discarded late one: the next guess is the good plan shifted twice, not once."""
-    from mpc.controller import _shift_w
-
-    ctrl = make_nmpc("nmpc_late2", MPCConfig(horizon=10), GEARED, "rti", deadline_ms=1e9, enforce_deadline=True)
+@pytest.mark.parametrize("split", [True, False])
+def test_after_a_late_solve_the_warm_start_is_advanced_one_stage(split: bool) -> None:
+    """Good step, then a late one (injected): the next guess is the good plan shifted twice, not once."""
+    ctrl = make_nmpc("nmpc_late2", MPCConfig(horizon=10), GEARED, "rti", split=split,
+                     faults=FaultInjection(steps={1: "late"}))
     z = initial_state(3.0)
     ctrl(0.0, z)
-    good = ctrl._ws["w"].copy()
-    ctrl.deadline_ms = -1.0  # the next solve is late whatever it takes
+    once = ctrl.guess()  # the good solution shifted once (prepared for step 1)
     ctrl(0.02, z)
-    assert ctrl.stats[-1].status.startswith("deadline missed")
-    guess = ctrl._guess(z)
-    twice = _shift_w(ctrl.ocp, _shift_w(ctrl.ocp, good))
-    x1 = ctrl.ocp.x_idx[1]
-    np.testing.assert_allclose(guess[x1], twice[x1])
-    assert not np.allclose(guess[x1], _shift_w(ctrl.ocp, good)[x1])
+    assert ctrl.stats[-1].status.startswith("deadline missed") and ctrl.stats[-1].fallback == "shift"
+    twice = ctrl.guess()
+    ocp = ctrl.ocp
+    for k in range(ocp.N - 1):
+        np.testing.assert_allclose(twice[ocp.x_idx[k]], once[ocp.x_idx[k + 1]], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(twice[ocp.u_idx[k]], once[ocp.u_idx[k + 1]], rtol=0, atol=1e-12)
+    assert not np.allclose(twice[ocp.x_idx[1]], once[ocp.x_idx[1]])
 
 
 def test_shifted_ipopt_multipliers_have_the_sign_of_the_next_solution() -> None:
@@ -219,17 +213,21 @@ def test_shifted_ipopt_multipliers_have_the_sign_of_the_next_solution() -> None:
 def test_rti_qp_reporting_failure_triggers_the_fallback() -> None:
     """A QP that returns but reports failure (not an exception) must not reach the motors."""
     ctrl = make_nmpc("nmpc_rti_qpfail", MPCConfig(horizon=10), GEARED, "rti")
-    good_qp = ctrl._qp
+    good = ctrl._rti.feedback
 
-    def failing_qp(**kw):
-        return good_qp(**kw)
+    class Failing:
+        def call(self, args):
+            return good.call(args)
 
-    failing_qp.stats = lambda: {"success": False, "return_status": "injected", "iter_count": 1}
+        def stats(self):
+            return {"success": False, "return_status": "injected"}
+
     z = initial_state(3.0)
     ctrl(0.0, z)  # one good step
-    ctrl._qp = failing_qp
+    ctrl._rti = dataclasses.replace(ctrl._rti, feedback=Failing())
     ctrl(0.02, z)
     assert ctrl.stats[-1].success is False and ctrl.stats[-1].fallback == "shift"
+    assert ctrl.stats[-1].status == "QP: injected"
     assert summarize_stats(ctrl.stats)["solver_failures"] == 1
 
 
@@ -276,7 +274,7 @@ def test_model_parameters_are_parameters_not_structure() -> None:
     assert a.ocp is b.ocp
     ocp = a.ocp
     z = initial_state(0.5)
-    w = a._guess(z)
+    w = np.asarray(a._rollout(z, a.K, a.limits, a._model_vec)).ravel()
     par_a = ocp.parameters(z, GEARED, a.P, a.weights)
     par_b = ocp.parameters(z, heavy, a.P, a.weights)  # same P: only the model differs
     assert not np.allclose(par_a, par_b)

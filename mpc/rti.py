@@ -1,0 +1,250 @@
+r"""The real-time iteration split into a compiled preparation and a one-call feedback.
+
+One Gauss-Newton SQP step per sample on the multiple-shooting problem of
+:class:`~mpc.problem.OCP`, with the states condensed out (the initial state is
+the only data that arrives with the measurement):
+
+**Preparation** (:meth:`RTIFunctions.prepare`, one natively compiled CasADi
+function, run after the command has been sent): update the iterate with the
+last QP step, shift it one stage (the new last input is the clipped terminal
+LQR, the new last state its prediction), linearise the interval map along it
+(``A_k, B_k`` by AD, shooting gaps ``c_k``), and condense the QP::
+
+    dx_0 = z - xbar_0,   dx_{k+1} = A_k dx_k + B_k du_k + c_k
+    X = X0 + Phi dx_0 + Gamma dU
+    min_dU  1/2 dU' Hc dU + (gc + Fc dx_0)' dU   s.t.  lbU <= dU <= ubU
+
+``Hc = Gamma' Qbar Gamma + Rbar`` is computed without forming ``Gamma' Qbar
+Gamma``: with ``S_N = 2P``, ``S_k = Q + A_k' S_{k+1} A_k`` (a backward
+Lyapunov recursion), block ``(i, j <= i)`` is ``B_i' S_{i+1} Gamma_{i+1, j}``;
+``gc`` and ``Fc`` come from the same recursion (``lambda_k = Q X0_k + A_k'
+lambda_{k+1}``).  Cost ``O(N^2 nx nu + N nx^3)``, about 0.2 Mflop at N = 50.
+
+**Feedback** (:meth:`RTIFunctions.feedback`, one CasADi function call): ``g =
+gc + Fc (z - xbar_0)``, the dense box-constrained QP (``N nu`` = 100 variables
+at N = 50) by a CasADi QP plugin (DAQP, a dual active-set solver for dense
+QPs, by default; qpOASES or qrqp as options), and ``u_0 = ubar_0 + dU_0``.
+Nothing else runs between the measurement and the command.
+
+The equivalence with the uncondensed QP (``OCP.qp_data`` with ``x_0`` fixed by
+a bound) is checked in ``tests/test_mpc_rti.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import casadi as ca
+import numpy as np
+
+from mpc.build import compiled_many
+from mpc.problem import OCP, REDUCED_STATES
+
+__all__ = ["DenseQPSolver", "DENSE_QP_SOLVERS", "RTIFunctions", "rti_functions"]
+
+DenseQPSolver = Literal["daqp", "qpoases", "qrqp"]
+DENSE_QP_SOLVERS: tuple[str, ...] = ("daqp", "qpoases", "qrqp")
+
+
+def _stage_hessian(ocp: OCP) -> ca.Function:
+    """``(model, weights) -> Q``: the Gauss-Newton Hessian of one stage's state cost (``2 dt Cy' W Cy``)."""
+    z = ca.SX.sym("z", ocp.nx)
+    m = ca.SX.sym("m", ocp.n_model)
+    wts = ca.SX.sym("wts", ocp.n_weights)
+    y = ocp._y(z, m)
+    J = ocp.cfg.dt * ca.bilin(ca.diag(wts[:5]), y, y)
+    return ca.Function("mpc_stage_hessian", [m, wts], [ca.hessian(J, z)[0]])
+
+
+def _kernels(nx: int, nu: int) -> dict[str, ca.Function]:
+    """The small dense products of the condensing as unrolled SX functions."""
+    A, S, Phi = ca.SX.sym("A", nx, nx), ca.SX.sym("S", nx, nx), ca.SX.sym("Phi", nx, nx)
+    Gb, B, T = ca.SX.sym("G", nx, nu), ca.SX.sym("B", nx, nu), ca.SX.sym("T", nu, nx)
+    d, c, lam, Q, x0 = ca.SX.sym("d", nx), ca.SX.sym("c", nx), ca.SX.sym("lam", nx), ca.SX.sym("Q", nx, nx), ca.SX.sym("x0", nx)
+    R, u = ca.SX.sym("R", nu, nu), ca.SX.sym("u", nu)
+    Tr = ca.mtimes(B.T, S)
+    Di = ca.mtimes(Tr, B) + R
+    return {
+        "AG": ca.Function("cond_AG", [A, Gb], [ca.mtimes(A, Gb)]),
+        "fwd": ca.Function("cond_fwd", [A, Phi, d, c], [ca.mtimes(A, Phi), ca.mtimes(A, d) + c]),
+        "bwd": ca.Function("cond_bwd", [A, S, lam, Q, x0],
+                           [Q + ca.mtimes([A.T, S, A]), ca.mtimes(Q, x0) + ca.mtimes(A.T, lam)]),
+        "row": ca.Function("cond_row", [B, S, lam, Phi, R, u],
+                           [Tr, 0.5 * (Di + Di.T), ca.mtimes(B.T, lam) + ca.mtimes(R, u), ca.mtimes(Tr, Phi)]),
+        "TG": ca.Function("cond_TG", [T, Gb], [ca.mtimes(T, Gb)]),
+    }
+
+
+def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None) -> ca.Function:
+    """The preparation as one MX function (see the module docstring); compiled by :func:`rti_functions`."""
+    N, nx, nu = ocp.N, ocp.nx, ocp.nu
+    n_lin = N * nx * (nx + nu + 1)
+    w_prev = ca.MX.sym("w_prev", ocp.nw)
+    lin_prev = ca.MX.sym("lin_prev", n_lin)
+    dU = ca.MX.sym("dU", N * nu)
+    dx0 = ca.MX.sym("dx0", nx)
+    tail = ca.MX.sym("par_tail", ocp.np_ - nx)
+    K = ca.MX.sym("K", nu, nx)
+    lim = ca.MX.sym("lim", nu)
+    upd = ca.MX.sym("update")
+    shf = ca.MX.sym("shift")
+
+    model = tail[: ocp.n_model]
+    P = ca.reshape(tail[ocp.n_model: ocp.n_model + nx * nx], nx, nx)
+    wts = tail[ocp.n_model + nx * nx:]
+    stride = nx + nu
+
+    # 1. update the iterate with the last step (dX from the last linearisation), then shift it
+    Xp = ca.reshape(w_prev[: N * stride], stride, N)
+    Xs, Us = Xp[:nx, :], Xp[nx:, :]
+    xN = w_prev[N * stride:]
+    A_prev = ca.reshape(lin_prev[: N * nx * nx], nx, N * nx)
+    B_prev = ca.reshape(lin_prev[N * nx * nx: N * nx * (nx + nu)], nx, N * nu)
+    c_prev = ca.reshape(lin_prev[N * nx * (nx + nu):], nx, N)
+    dUm = ca.reshape(dU, nu, N)
+    dxs = [dx0]
+    for k in range(N):
+        dxs.append(ca.mtimes(A_prev[:, k * nx:(k + 1) * nx], dxs[k]) + ca.mtimes(B_prev[:, k * nu:(k + 1) * nu], dUm[:, k])
+                   + c_prev[:, k])
+    X1 = ca.horzcat(Xs, xN) + upd * ca.horzcat(*dxs)
+    U1 = Us + upd * dUm
+    x_last = X1[:, N]
+    u_last = ca.fmin(ca.fmax(-ca.mtimes(K, x_last), -lim), lim)
+    x_next = ocp.step(x_last, u_last, model)
+    Xb = ca.if_else(shf, ca.horzcat(X1[:, 1:], x_next), X1)
+    Ub = ca.if_else(shf, ca.horzcat(U1[:, 1:], u_last), U1)
+    w_bar = ca.vertcat(ca.vec(ca.vertcat(Xb[:, :N], Ub)), Xb[:, N])
+
+    # 2. linearise along the iterate (one small SX function mapped over the horizon)
+    xs, us, xn, ms = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("xn", nx), ca.SX.sym("m", ocp.n_model)
+    fk = ocp.step(xs, us, ms)
+    stage = ca.Function("mpc_lin_stage", [xs, us, xn, ms], [ca.jacobian(fk, xs), ca.jacobian(fk, us), fk - xn])
+    A_all, B_all, c_all = stage.map(N)(Xb[:, :N], Ub, Xb[:, 1:], model)
+    lin = ca.vertcat(ca.vec(A_all), ca.vec(B_all), ca.vec(c_all))
+
+    # 3. condense.  Every small product is an unrolled SX kernel (CasADi's generic sparse mtimes costs
+    # about 5 ns per multiply-add at these sizes; the kernels, mapped where a product repeats, ~10x less).
+    # Positions x and phi enter neither the dynamics nor the cost: the condensing runs on the other
+    # nr = 5 states (about half the work of all 7); their rows of dX are recovered in step 1.
+    red = list(REDUCED_STATES)
+    nr = len(red)
+    Q = _stage_hessian(ocp)(model, wts)[red, red]
+    P = P[red, red]
+    R = 2 * ocp.cfg.dt * ca.diag(wts[5:])
+    kern = _kernels(nr, nu)
+    A = [A_all[red, k * nx:(k + 1) * nx][:, red] for k in range(N)]
+    B = [B_all[red, k * nu:(k + 1) * nu] for k in range(N)]
+    c_all = c_all[red, :]
+    Xr = Xb[red, :]
+    # forward: Gamma block rows G_k (nx x k nu), Phi_k, propagated gaps d_k
+    G: list[Any] = [None, B[0]]
+    Phi = [ca.MX.eye(nr), A[0]]
+    d = [ca.MX.zeros(nr), c_all[:, 0]]
+    for k in range(1, N):
+        G.append(ca.horzcat(kern["AG"].map(k)(A[k], G[k]), B[k]))
+        Phi_k, d_k = kern["fwd"](A[k], Phi[k], d[k], c_all[:, k])
+        Phi.append(Phi_k)
+        d.append(d_k)
+    X0 = [Xr[:, k] + d[k] for k in range(N + 1)]
+    # backward: S_k, lambda_k
+    S: list[Any] = [None] * (N + 1)
+    lam: list[Any] = [None] * (N + 1)
+    S[N] = 2 * P
+    lam[N] = ca.mtimes(S[N], X0[N])
+    for k in range(N - 1, 0, -1):
+        S[k], lam[k] = kern["bwd"](A[k], S[k + 1], lam[k + 1], Q, X0[k])
+    rows, diag, gc, Fc = [], [], [], []
+    for i in range(N):
+        T, Di, gi, Fi = kern["row"](B[i], S[i + 1], lam[i + 1], Phi[i + 1], R, Ub[:, i])
+        diag.append(Di)
+        gc.append(gi)
+        Fc.append(Fi)
+        if i > 0:
+            rows.append(ca.horzcat(kern["TG"].map(i)(T, G[i + 1][:, : i * nu]), ca.MX.zeros(nu, (N - i) * nu)))
+        else:
+            rows.append(ca.MX.zeros(nu, N * nu))
+    Lstrict = ca.vertcat(*rows)
+    Hc = Lstrict + Lstrict.T + ca.diagcat(*diag)
+    Hc = ca.densify(Hc)
+    gc = ca.vertcat(*gc)
+    Fc = ca.vertcat(*Fc)
+    lbU = ca.vec(-ca.repmat(lim, 1, N) - Ub)
+    ubU = ca.vec(ca.repmat(lim, 1, N) - Ub)
+    outs = [w_bar, lin, Hc, gc, Fc, lbU, ubU, Xb[:, 0], Ub[:, 0]]
+    if _only is not None:  # profiling
+        return ca.Function("mpc_rti_prepare_part", [w_prev, lin_prev, dU, dx0, tail, K, lim, upd, shf],
+                           [outs[i] for i in _only])
+    return ca.Function(
+        "mpc_rti_prepare",
+        [w_prev, lin_prev, dU, dx0, tail, K, lim, upd, shf],
+        outs,
+        ["w_prev", "lin_prev", "dU", "dx0", "par_tail", "K", "lim", "update", "shift"],
+        ["w_bar", "lin", "H", "g", "F", "lbU", "ubU", "x0_bar", "u0_bar"],
+    )
+
+
+def _dense_qp(ocp: OCP, solver: str) -> ca.Function:
+    n = ocp.N * ocp.nu
+    sp = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity(0, n)}
+    opts: dict[str, Any] = {"error_on_fail": False}
+    if solver == "qpoases":
+        opts.update(printLevel="none", sparse=False, hessian_type="posdef")
+    elif solver == "qrqp":
+        opts.update(print_iter=False, print_header=False, print_info=False, max_iter=200)
+    elif solver != "daqp":
+        raise ValueError(f"unknown dense QP solver {solver!r}; use one of {DENSE_QP_SOLVERS}")
+    return ca.conic(f"mpc_dense_qp_{solver}", solver, sp, opts)
+
+
+def _feedback_graph(ocp: OCP, qp: ca.Function) -> ca.Function:
+    n, nx, nu = ocp.N * ocp.nu, ocp.nx, ocp.nu
+    z = ca.MX.sym("z", nx)
+    x0 = ca.MX.sym("x0_bar", nx)
+    u0 = ca.MX.sym("u0_bar", nu)
+    H = ca.MX.sym("H", n, n)
+    g = ca.MX.sym("g", n)
+    F = ca.MX.sym("F", n, len(REDUCED_STATES))
+    lb = ca.MX.sym("lbU", n)
+    ub = ca.MX.sym("ubU", n)
+    dx0 = z - x0
+    sol = qp(h=H, g=g + ca.mtimes(F, dx0[list(REDUCED_STATES)]), lbx=lb, ubx=ub)
+    dU = sol["x"]
+    return ca.Function("mpc_rti_feedback", [z, x0, u0, H, g, F, lb, ub], [u0 + dU[:nu], dU, dx0],
+                       ["z", "x0_bar", "u0_bar", "H", "g", "F", "lbU", "ubU"], ["u", "dU", "dx0"])
+
+
+@dataclass
+class RTIFunctions:
+    """The compiled preparation and the feedback of one problem and one dense QP solver."""
+
+    ocp: OCP
+    prepare: ca.Function
+    feedback: ca.Function
+    qp_solver: str
+
+    @property
+    def n_lin(self) -> int:
+        return self.ocp.N * self.ocp.nx * (self.ocp.nx + self.ocp.nu + 1)
+
+
+_CACHE: dict[tuple[int, str, bool], RTIFunctions] = {}
+
+
+def rti_functions(ocp: OCP, qp_solver: str = "daqp", *, compile: bool = True) -> RTIFunctions:
+    """The preparation (natively compiled, cached on disk) and the feedback of ``ocp`` (once per process)."""
+    key = (id(ocp), qp_solver, compile)
+    if key not in _CACHE:
+        prep_graph = _prepare_graph(ocp)
+        prep = compiled_many([prep_graph])[0] if compile else prep_graph
+        fb = _feedback_graph(ocp, _dense_qp(ocp, qp_solver))
+        _CACHE[key] = RTIFunctions(ocp, prep, fb, qp_solver)
+    return _CACHE[key]
+
+
+def zeros_like_lin(fns: RTIFunctions) -> ca.DM:
+    return ca.DM.zeros(fns.n_lin, 1)
+
+
+def as_array(v: Any) -> np.ndarray:
+    return np.asarray(v, dtype=float).ravel()
