@@ -1,12 +1,18 @@
-"""The NMPC study report (``reports/out/mpc_study.pdf``): figures, tables, text from the runs.
+"""The NMPC study report, rendered from its bundle (``reports/out/mpc_study/``) alone.
 
-Plotting and layout only; every number comes from :class:`study.mpc_study.MPCStudy`.
+``render(bundle_dir) -> Report`` reads ``metrics.json``, ``timings.json``,
+``basin.json``, ``session.json``, ``series.npz`` and ``timings.npz`` (written
+by ``study/mpc_study.py``); it imports nothing from ``study/``.  Names and
+colours come from :mod:`reports.style`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -14,524 +20,624 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from reports.bundle import read_json, read_series  # noqa: E402
 from reports.pdf import Report  # noqa: E402
-from study.runner import Run  # noqa: E402
+from reports.style import color, label, linestyle, surface_label  # noqa: E402
 
-if TYPE_CHECKING:
-    from study.mpc_study import MPCStudy
+__all__ = ["render", "TARGETS"]
 
-__all__ = ["build_report"]
-
-SURFACE_LABELS = {"no_slip": "no-slip", "ice": "ice-like (Eq. 2)", "frictionless": "frictionless"}
-LABELS = {"baseline": "Baseline LQR", "low_friction": "Low-friction LQR", "reaction_wheel": "Reaction-wheel LQR",
-          "robust": "Robust (LMI) state feedback",
-          "lqr_nmpc_cost": "LQR of the NMPC cost (clipped)",
-          "nmpc_ipopt": "NMPC, IPOPT (converged)", "nmpc_rti": "NMPC, RTI (HPIPM)"}
-COLORS = {"baseline": "#1f77b4", "low_friction": "#ff7f0e", "reaction_wheel": "#2ca02c", "robust": "#17becf",
-          "lqr_nmpc_cost": "#8c564b",
-          "nmpc_ipopt": "#d62728", "nmpc_rti": "#9467bd"}
-STYLES = {"nmpc_ipopt": "-", "nmpc_rti": "--"}
-BUDGET_MS = 20.0
+SURFACES = ("no_slip", "ice", "frictionless")
+TARGETS = {"feedback_median_ms": 0.3, "feedback_max_ms": 1.0, "step_median_ms": 1.0, "step_p99_ms": 3.0,
+           "tilt_vs_ipopt_deg": 0.1}
+"""Issue 9's targets for the RTI at N = 50 on ice (the benchmark checks them too, with repeats)."""
+PAPER_LQRS = ("baseline", "low_friction", "reaction_wheel")
 
 plt.rcParams.update({"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "legend.fontsize": 7.5, "figure.dpi": 100})
+
+
+# --------------------------------------------------------------------------- #
+# The bundle                                                                   #
+# --------------------------------------------------------------------------- #
+
+@dataclass
+class _Series:
+    ch: dict[str, np.ndarray]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.ch["t"]
+
+    @property
+    def theta_deg(self) -> np.ndarray:
+        return np.degrees(self.ch["theta"])
+
+    @property
+    def omega(self) -> np.ndarray:
+        return self.ch["omega"]
+
+    def __getitem__(self, k: str) -> np.ndarray:
+        return self.ch[k]
+
+
+@dataclass
+class RunView:
+    """One run of the bundle: its ``metrics.json`` record, timings and (lazily) time series."""
+
+    rec: dict[str, Any]
+    timing: dict[str, Any]
+    bundle: Bundle = field(repr=False)
+
+    @property
+    def controller(self) -> str:
+        return self.rec["controller"]
+
+    @property
+    def surface(self) -> str:
+        return self.rec["surface"]
+
+    @property
+    def part(self) -> str:
+        return self.rec["part"]
+
+    @property
+    def fell(self) -> bool:
+        return bool(self.rec["fell"])
+
+    @property
+    def series(self) -> _Series:
+        return _Series(self.bundle.series[self.rec["run"]])
+
+    def outcome(self) -> tuple[str, str]:
+        """``(overshoot, settling)`` as text at their resolution (0.01 deg; one control period)."""
+        r = self.rec
+        if r["fell"]:
+            return f"fell at {r['t_fall_s']:.2f} s", "-"
+        ts = r["settling_time_s"]
+        return _f(r["overshoot_deg"], 2), ("not settled" if ts is None else _f(ts, 2))
+
+
+class Bundle:
+    """The files of one ``mpc_study`` bundle."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.records: list[dict[str, Any]] = read_json(self.path, "metrics.json")
+        self.timings: dict[str, dict[str, Any]] = read_json(self.path, "timings.json")
+        self.basin: dict[str, Any] = read_json(self.path, "basin.json")
+        self.session: dict[str, Any] = read_json(self.path, "session.json")
+        self.runs = [RunView(r, self.timings.get(r["run"], {}), self) for r in self.records]
+
+    @cached_property
+    def series(self) -> dict[str, dict[str, np.ndarray]]:
+        return read_series(self.path / "series.npz")[0]
+
+    @cached_property
+    def step_times(self) -> dict[str, dict[str, np.ndarray]]:
+        return read_series(self.path / "timings.npz")[0]
+
+    def part(self, name: str) -> list[RunView]:
+        return [r for r in self.runs if r.part == name]
+
+    def get(self, part: str, controller: str, surface: str) -> RunView | None:
+        for r in self.runs:
+            if r.part == part and r.controller == controller and r.surface == surface:
+                return r
+        return None
 
 
 def _f(v: Any, nd: int = 2) -> str:
     if v is None:
         return "-"
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
     if isinstance(v, (int, np.integer)):
         return str(int(v))
     return f"{v:.{nd}f}"
 
 
-def _outcome(run: Run) -> tuple[str, str]:
-    m = run.metrics
-    if m.fell:
-        return f"fell at {m.t_fall_s:.2f} s", "-"
-    return _f(m.overshoot_deg), (_f(m.settling_time_s) if m.settling_time_s is not None else "not settled")
+def _cost(v: float | None) -> str:
+    return "-" if v is None else f"{v:.4g}"
 
 
-def _by(runs: Sequence[Run], controller: str, surface: str) -> Run | None:
-    for r in runs:
-        if r.controller == controller and r.surface == surface:
-            return r
-    return None
-
-
-def _falls_sentence(main: Sequence[Run]) -> str:
-    """Which of the paper's LQRs fall where, from the runs."""
-    fell = [f"{_label(r.controller)} on {SURFACE_LABELS.get(r.surface, r.surface)}" for r in main
-            if r.metrics.fell and r.controller in ("baseline", "low_friction", "reaction_wheel")]
-    return ("Falls among the paper's LQRs: " + ", ".join(fell) + ".") if fell else "None of the paper's LQRs falls."
-
-
-def _largest_rti_max(study: Any, horizon: int) -> float | None:
-    """The largest per-step solve time over every RTI run of the study at this horizon."""
-    vals = [r.extra.get("solve_ms_max") for part in study.runs.values() for r in part
-            if r.extra.get("method") == "rti" and r.extra.get("horizon", horizon) == horizon and r.extra.get("solve_ms_max") is not None]
-    return max(vals) if vals else None
-
-
-def _deg_in_amps(w: Any) -> float:
-    """Drive current (A) whose stage cost equals that of one degree of tilt."""
-    return float(np.sqrt(w.theta * np.radians(1.0) ** 2 / w.u_drive))
-
-
-def _rate_comparison(fast: Sequence[Run], main: Sequence[Run], surfaces: Sequence[str]) -> str:
-    """How the LQRs at 1 kHz compare with the same LQRs at 50 Hz, from the runs."""
-    diffs, flips = [], []
-    for n in ("baseline", "low_friction", "reaction_wheel"):
-        for s in surfaces:
-            a, b = _by(fast, n, s), _by(main, n, s)
-            if a is None or b is None:
-                continue
-            if a.metrics.fell != b.metrics.fell:
-                flips.append(f"{_label(n)} on {SURFACE_LABELS[s]}")
-            elif a.metrics.settling_time_s is not None and b.metrics.settling_time_s is not None:
-                diffs.append((abs(a.metrics.settling_time_s - b.metrics.settling_time_s), n, s))
-    out = []
-    if diffs:
-        d, n, s = max(diffs)
-        out.append(f"The largest change in settling time between 1 kHz and 50 Hz is {d:.2f} s ({_label(n)} on {SURFACE_LABELS[s]}).")
-    out.append("No controller changes between falling and recovering." if not flips
-               else "Outcome changes (fall vs recovery): " + ", ".join(flips) + ".")
-    return " ".join(out)
-
-
-def _label(name: str) -> str:
-    return LABELS.get(name, name)
+def _ms(v: float | None) -> str:
+    return "-" if v is None else (f"{v:.3f}" if v < 10 else f"{v:.1f}")
 
 
 # --------------------------------------------------------------------------- #
 # Figures                                                                      #
 # --------------------------------------------------------------------------- #
 
-def _tilt_figure(runs: Sequence[Run], surfaces: Sequence[str], t_max: float) -> plt.Figure:
-    fig, axes = plt.subplots(1, len(surfaces), figsize=(10.0, 3.2), sharey=True)
-    for ax, surface in zip(axes, surfaces, strict=True):
+def _tilt_figure(runs: Sequence[RunView], t_max: float) -> plt.Figure:
+    fig, axes = plt.subplots(1, len(SURFACES), figsize=(10.0, 3.2), sharey=True)
+    for ax, s in zip(axes, SURFACES, strict=True):
         for r in runs:
-            if r.surface != surface:
+            if r.surface != s:
                 continue
-            res = r.result
-            ax.plot(res.t, res.theta_deg, color=COLORS.get(r.controller), ls=STYLES.get(r.controller, "-"), lw=1.3,
-                    label=_label(r.controller) + (" (fell)" if res.fell else ""))
-            if res.fell:
-                ax.plot(res.t[-1], res.theta_deg[-1], "x", color=COLORS.get(r.controller), ms=7, mew=2)
+            sr = r.series
+            ax.plot(sr.t, sr.theta_deg, color=color(r.controller), ls=linestyle(r.controller), lw=1.3,
+                    label=label(r.controller) + (" (fell)" if r.fell else ""))
+            if r.fell:
+                ax.plot(sr.t[-1], sr.theta_deg[-1], "x", color=color(r.controller), ms=7, mew=2)
         ax.set_xlim(0, t_max)
-        ax.set_ylim(-6, 25)
-        ax.set_title(SURFACE_LABELS.get(surface, surface))
+        ax.set_ylim(-6, 14)
+        ax.set_title(surface_label(s))
         ax.set_xlabel("t (s)")
     axes[0].set_ylabel("tilt (deg)")
-    axes[0].legend(loc="upper right")
+    axes[-1].legend(loc="upper right", fontsize=6.5)
     fig.tight_layout()
     return fig
 
 
-def _inputs_figure(runs: Sequence[Run], surfaces: Sequence[str], t_max: float) -> plt.Figure:
-    names = ("reaction_wheel", "nmpc_rti")
-    fig, axes = plt.subplots(2, len(surfaces), figsize=(10.0, 5.0), sharex=True)
-    for j, surface in enumerate(surfaces):
-        for name in names:
-            r = _by(runs, name, surface)
+def _zoom_figure(runs: Sequence[RunView]) -> plt.Figure:
+    """RTI minus IPOPT tilt, and the clipped LQR of the same cost minus IPOPT (the curves would hide each other)."""
+    fig, axes = plt.subplots(1, len(SURFACES), figsize=(10.0, 2.8), sharey=False)
+    for ax, s in zip(axes, SURFACES, strict=True):
+        ref = next((r for r in runs if r.controller == "nmpc_ipopt" and r.surface == s), None)
+        if ref is None:
+            continue
+        for name in ("nmpc_rti", "lqr_nmpc_cost"):
+            r = next((x for x in runs if x.controller == name and x.surface == s), None)
             if r is None:
                 continue
-            res = r.result
-            c = COLORS[name]
-            axes[0, j].step(res.t, res.u[:, 0], where="post", color=c, lw=1.2, label=f"{_label(name)} drive")
-            axes[0, j].step(res.t, res.u[:, 1], where="post", color=c, lw=1.0, ls=":", label=f"{_label(name)} RW")
-            axes[1, j].plot(res.t, res.T_M, color=c, lw=1.2, label=f"{_label(name)} $T_M$")
-            axes[1, j].plot(res.t, res.T_R, color=c, lw=1.0, ls=":", label=f"{_label(name)} $T_R$")
-        axes[0, j].set_title(SURFACE_LABELS.get(surface, surface))
+            n = min(len(r.series.t), len(ref.series.t))
+            ax.plot(r.series.t[:n], r.series.theta_deg[:n] - ref.series.theta_deg[:n], color=color(name),
+                    ls=linestyle(name), lw=1.2, label=f"{label(name)} - IPOPT")
+        ax.set_title(surface_label(s))
+        ax.set_xlabel("t (s)")
+        ax.set_xlim(0, 1.0)
+    axes[0].set_ylabel("tilt difference (deg)")
+    axes[-1].legend(fontsize=6.5)
+    fig.tight_layout()
+    return fig
+
+
+def _inputs_figure(runs: Sequence[RunView], t_max: float) -> plt.Figure:
+    fig, axes = plt.subplots(2, len(SURFACES), figsize=(10.0, 4.6), sharex=True)
+    for j, s in enumerate(SURFACES):
+        for name in ("nmpc_rti", "reaction_wheel"):
+            r = next((x for x in runs if x.controller == name and x.surface == s), None)
+            if r is None:
+                continue
+            sr, c = r.series, color(name)
+            axes[0, j].step(sr.t, sr["u_drive"], where="post", color=c, lw=1.2, label=f"{label(name)} drive")
+            axes[0, j].step(sr.t, sr["u_rw"], where="post", color=c, lw=1.0, ls=":", label=f"{label(name)} RW")
+            axes[1, j].plot(sr.t, sr["T_M"], color=c, lw=1.2, label=f"{label(name)} $T_M$")
+            axes[1, j].plot(sr.t, sr["T_R"], color=c, lw=1.0, ls=":", label=f"{label(name)} $T_R$")
+        axes[0, j].set_title(surface_label(s))
         axes[1, j].set_xlabel("t (s)")
         axes[1, j].set_xlim(0, t_max)
     axes[0, 0].set_ylabel("demanded current (A)")
-    axes[1, 0].set_ylabel("output torque (N m)")
-    axes[0, 0].legend(loc="upper right", fontsize=6.5)
-    axes[1, 0].legend(loc="upper right", fontsize=6.5)
+    axes[1, 0].set_ylabel("torque (N m)")
+    axes[0, -1].legend(fontsize=6)
+    axes[1, -1].legend(fontsize=6)
     fig.tight_layout()
     return fig
 
 
-def _cdf_figure(series: dict[str, list[float]]) -> plt.Figure:
-    fig, ax = plt.subplots(figsize=(6.6, 3.4))
-    for i, (label, ms) in enumerate(series.items()):
-        x = np.sort(np.asarray(ms))
-        ax.step(x, np.arange(1, x.size + 1) / x.size, where="post", lw=1.3, color=f"C{i}", label=label)
-    ax.axvline(BUDGET_MS, color="k", lw=1.0, ls="--", label="20 ms budget (50 Hz)")
-    ax.axvline(1.0, color="0.5", lw=0.8, ls=":", label="1 ms target (RTI median)")
+def _cdf_figure(series: dict[str, np.ndarray], xlabel: str) -> plt.Figure:
+    fig, ax = plt.subplots(figsize=(6.5, 3.0))
+    for name, ms in series.items():
+        v = np.sort(np.asarray(ms))
+        ax.step(v, np.arange(1, v.size + 1) / v.size, where="post", lw=1.3, label=name)
     ax.set_xscale("log")
-    ax.set_xlabel("wall time per control step (ms), log scale")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("fraction of steps")
-    ax.legend(loc="lower right", fontsize=6.5)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
 
 
-def _horizon_figure(runs: Sequence[Run]) -> plt.Figure:
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9.0, 3.2))
-    variants = (("ipopt", "lqr", "o", "IPOPT, LQR terminal cost"), ("rti", "lqr", "s", "RTI, LQR terminal cost"),
-                ("rti", "none", "^", "RTI, no terminal cost"))
-    for method, terminal, marker, label in variants:
-        rs = sorted((r for r in runs if r.extra["method"] == method and r.extra.get("terminal", "lqr") == terminal),
-                    key=lambda r: r.extra["horizon"])
-        if not rs:
-            continue
-        N = [r.extra["horizon"] for r in rs]
-        cost = [np.nan if r.metrics.fell else r.extra["closed_loop_cost"] for r in rs]
-        ax1.plot(N, cost, marker=marker, label=label)
-        if terminal == "lqr":
-            ax2.plot(N, [r.extra["solve_ms_median"] for r in rs], marker=marker, label=f"{method.upper()} median")
-            ax2.plot(N, [r.extra["solve_ms_max"] for r in rs], marker=marker, ls=":", label=f"{method.upper()} max")
-    ax1.set_xlabel("horizon N (intervals of 20 ms)")
-    ax1.set_ylabel("closed-loop cost")
-    ax1.ticklabel_format(axis="y", useOffset=False)
-    ax1.legend(fontsize=6.5)
-    ax2.axhline(BUDGET_MS, color="k", ls="--", lw=1.0, label="20 ms budget")
-    ax2.set_yscale("log")
-    ax2.set_xlabel("horizon N")
-    ax2.set_ylabel("solve time per step (ms)")
-    ax2.legend(fontsize=6.5)
-    fig.tight_layout()
-    return fig
-
-
-def _mismatch_figure(runs: Sequence[Run], models: Sequence[str], surfaces: Sequence[str], t_max: float) -> plt.Figure:
-    fig, axes = plt.subplots(2, len(surfaces), figsize=(10.0, 5.0), sharex=True)
-    for j, surface in enumerate(surfaces):
+def _mismatch_figure(runs: Sequence[RunView], models: Sequence[str], t_max: float) -> plt.Figure:
+    fig, axes = plt.subplots(2, len(SURFACES), figsize=(10.0, 4.8), sharex=True)
+    for j, s in enumerate(SURFACES):
         for i, model in enumerate(models):
-            r = _by(runs, f"nmpc_rti[{model}]", surface)
+            r = next((x for x in runs if x.controller == f"nmpc_rti[{model}]" and x.surface == s), None)
             if r is None:
                 continue
-            res = r.result
-            label = f"model: {model}" + (f" (fell at {res.t[-1]:.2f} s)" if res.fell else "")
-            axes[0, j].plot(res.t, res.theta_deg, color=f"C{i}", lw=1.2, label=label)
-            axes[1, j].plot(res.t, res.z[:, 6], color=f"C{i}", lw=1.2, label=label)
-            if res.fell:
-                axes[0, j].plot(res.t[-1], np.clip(res.theta_deg[-1], -3, 12), "x", color=f"C{i}", ms=8, mew=2)
-        axes[0, j].set_title(f"runs on {SURFACE_LABELS.get(surface, surface)}")
+            sr = r.series
+            lab = f"model: {model}" + (f" (fell at {sr.t[-1]:.2f} s)" if r.fell else "")
+            axes[0, j].plot(sr.t, sr.theta_deg, color=f"C{i}", lw=1.2, ls=("-", "--", ":")[i % 3], label=lab)
+            axes[1, j].plot(sr.t, sr.omega, color=f"C{i}", lw=1.2, ls=("-", "--", ":")[i % 3], label=lab)
+        axes[0, j].set_title(f"surface: {surface_label(s)}")
         axes[0, j].set_ylim(-3, 12)
-        axes[1, j].set_xlim(0, t_max)
         axes[1, j].set_xlabel("t (s)")
+        axes[1, j].set_xlim(0, t_max)
     axes[0, 0].set_ylabel("tilt (deg)")
     axes[1, 0].set_ylabel("RW speed (rad/s)")
-    for j in range(len(surfaces)):
-        axes[0, j].legend(loc="upper right", fontsize=6.5)
+    axes[0, -1].legend(fontsize=6.5)
+    fig.tight_layout()
+    return fig
+
+
+def _basin_figure(basin: dict[str, Any]) -> plt.Figure:
+    surfaces = sorted({s for d in basin["tilt_deg"].values() for s in d}, key=lambda s: SURFACES.index(s)
+                      if s in SURFACES else 9)
+    fig, axes = plt.subplots(1, len(surfaces), figsize=(3.4 * len(surfaces), 3.0), squeeze=False)
+    rates = basin["rates_deg_s"]
+    for ax, s in zip(axes[0], surfaces, strict=True):
+        for name, by_s in basin["tilt_deg"].items():
+            if s not in by_s:
+                continue
+            v = [np.nan if x is None else x for x in by_s[s]]
+            ax.plot(rates, v, color=color(name), ls=linestyle(name), marker="o", ms=3, lw=1.2, label=label(name))
+        ax.set_title(surface_label(s))
+        ax.set_xlabel("initial tilt rate (deg/s)")
+    axes[0, 0].set_ylabel("largest recovered tilt (deg)")
+    axes[0, -1].legend(fontsize=6.5)
     fig.tight_layout()
     return fig
 
 
 # --------------------------------------------------------------------------- #
-# Report                                                                       #
+# Text helpers                                                                 #
 # --------------------------------------------------------------------------- #
 
-def _rti_vs_ipopt(main: Sequence[Run], surfaces: Sequence[str]) -> dict[str, float | None]:
+def _gap(main: Sequence[RunView]) -> dict[str, float | None]:
+    """Largest closed-loop tilt difference RTI vs IPOPT per surface (deg)."""
     out: dict[str, float | None] = {}
-    for s in surfaces:
-        a, b = _by(main, "nmpc_rti", s), _by(main, "nmpc_ipopt", s)
+    for s in SURFACES:
+        a = next((r for r in main if r.controller == "nmpc_rti" and r.surface == s), None)
+        b = next((r for r in main if r.controller == "nmpc_ipopt" and r.surface == s), None)
         if a is None or b is None:
             out[s] = None
             continue
-        n = min(len(a.result.t), len(b.result.t))
-        out[s] = float(np.max(np.abs(a.result.theta_deg[:n] - b.result.theta_deg[:n])))
+        n = min(len(a.series.t), len(b.series.t))
+        out[s] = float(np.max(np.abs(a.series.theta_deg[:n] - b.series.theta_deg[:n])))
     return out
 
 
-def build_report(study: MPCStudy, session: dict[str, Any]) -> Report:
-    """Assemble the PDF from the study's runs."""
-    st = study.settings
-    cfg = st.mpc
-    w = cfg.weights
-    main = study.runs.get("main", [])
-    mism = study.runs.get("mismatch", [])
-    hor = study.runs.get("horizon", [])
-    fail = study.runs.get("failures", [])
-    surfaces = ("no_slip", "ice", "frictionless")
-    t_show = min(3.0, st.duration_s)
-    gap = _rti_vs_ipopt(main, surfaces)
+def _falls(b: Bundle) -> list[str]:
+    return [f"{label(r.controller)} on {surface_label(r.surface)} ({r.part}, fell at {r.rec['t_fall_s']:.2f} s)"
+            for r in b.runs if r.fell]
 
-    rep = Report("Nonlinear MPC at 50 Hz on low-traction ground",
-                 f"Two-wheeled robot with reaction wheel, geared interpretation; {'QUICK run (CI)' if st.quick else 'full run'}; "
-                 f"commit {session['provenance'].get('git_commit', 'unknown')}")
 
-    # -- summary -------------------------------------------------------------
-    rep.heading("Summary")
-    rti = [r for r in main if r.controller == "nmpc_rti"]
-    lqr_rw = [r for r in main if r.controller == "reaction_wheel"]
-    bullets = []
-    if rti:
-        falls = [r.surface for r in rti if r.metrics.fell]
-        bullets.append("The NMPC (RTI) " + ("balances on all three surfaces" if not falls else f"falls on {', '.join(falls)}")
-                       + " at 50 Hz within the +-5 A current limits; settling times (2 %): "
-                       + ", ".join(f"{SURFACE_LABELS[r.surface]} {_outcome(r)[1]} s" for r in rti) + ".")
-    if lqr_rw:
-        bullets.append("The best LQR of the paper, the reaction-wheel controller, run at the same 50 Hz: "
-                       + ", ".join(f"{SURFACE_LABELS[r.surface]} overshoot {_outcome(r)[0]} deg, t_s {_outcome(r)[1]} s" for r in lqr_rw)
-                       + ". " + _falls_sentence(main))
-    if any(v is not None for v in gap.values()):
-        bullets.append("RTI vs converged IPOPT in closed loop, largest tilt difference: "
-                       + ", ".join(f"{SURFACE_LABELS[s]} {v:.1e} deg" for s, v in gap.items() if v is not None)
-                       + " (target: 0.1 deg).")
-    for r in rti:
-        if r.surface == "ice":
-            e = r.extra
-            bullets.append(f"RTI solve time on ice (N = {cfg.horizon}), whole step: median {e['solve_ms_median']:.2f} ms, "
-                           f"p95 {e['solve_ms_p95']:.2f} ms, max {e['solve_ms_max']:.2f} ms (first step {e['solve_ms_first']:.2f} ms); "
-                           f"targets: median < 1 ms, max < 5 ms; the largest step of any N = {cfg.horizon} RTI run of this "
-                           f"study (mismatch and sweep runs included) took {_f(_largest_rti_max(study, cfg.horizon))} ms. "
-                           "IPOPT on the same problem: median "
-                           f"{_f(_by(main, 'nmpc_ipopt', 'ice').extra['solve_ms_median']) if _by(main, 'nmpc_ipopt', 'ice') else '-'} ms. "
-                           "Wall times on a shared 2-core machine; see the benchmark section for the caveats.")
-    rep.bullets(bullets)
+def _targets(timing: dict[str, Any], gap_ice: float | None) -> list[tuple[str, float | None, float, str]]:
+    vals = {"feedback_median_ms": timing.get("feedback_ms_median"), "feedback_max_ms": timing.get("feedback_ms_max"),
+            "step_median_ms": timing.get("solve_ms_median"), "step_p99_ms": timing.get("solve_ms_p99"),
+            "tilt_vs_ipopt_deg": gap_ice}
+    out = []
+    for k, lim in TARGETS.items():
+        v = vals[k]
+        verdict = "not measured" if v is None else ("met" if v < lim else f"missed by {v - lim:.3g} ({v / lim:.1f}x)")
+        out.append((k, v, lim, verdict))
+    return out
 
-    # -- formulation -----------------------------------------------------------
-    rep.heading("The optimal control problem")
-    rep.paragraph(
-        "Multiple shooting over N intervals of the 20 ms control period. The prediction model is the plant model of "
-        "<i>twr.dynamics</i> (closed_form_rhs with the motor model of Eq. 3), integrated over each interval by CasADi's "
-        f"fixed-step RK4 integrator ({cfg.substeps} steps per interval; the simulated plant uses 4, so prediction and plant "
-        "differ only by discretisation), with the currents held. The slip-inclusive model with "
-        "the friction law of the design surface is used, the no-slip model for the no-slip surface. The problem is built once: "
-        "the measured state, the model's physical parameters, the terminal weight and the stage weights are parameters.")
-    rep.code(
-        "min   sum_k dt (y_k' W y_k + u_k' R u_k) + x_N' P x_N,   y = [theta, theta_dot, phi_dot, omega, v_r]\n"
-        "s.t.  x_0 = z(t),  x_{k+1} = F_RK4(x_k, u_k; model),  |u_drive| <= 5 A,  |u_rw| <= 5 A   (hard bounds)\n"
-        "P:    discrete-time LQR cost-to-go of the same stage cost on the model linearised upright, solved on the\n"
-        "      controllable part (x, phi dropped; zero-momentum subspace on the frictionless model)")
-    rep.table(["weight", "theta", "theta_dot", "phi_dot", "omega", "v_r (slip)", "u_drive", "u_rw", "N", "dt"],
-              [["value", _f(w.theta, 0), _f(w.theta_dot, 1), _f(w.phi_dot, 4), _f(w.omega, 6), _f(w.slip, 3),
-                _f(w.u_drive, 3), _f(w.u_rw, 3), str(cfg.horizon), f"{cfg.dt:g} s"]],
-              caption="Study weights (per rad^2, (rad/s)^2, (m/s)^2, A^2; the stage cost is multiplied by dt).")
-    rep.paragraph(
-        "<b>Why these weights.</b> The objective of the paper is the tilt response (overshoot and settling time from 10 deg). "
-        f"The tilt weight dominates: one degree of tilt costs as much as {_deg_in_amps(w):.0f} A of drive current, so the "
-        "controller uses the full "
-        "current until the robot is nearly upright, which is what a time-optimal recovery needs with hard limits. A tilt-rate weight "
-        "damps the approach; small weights on wheel speed, RW speed and slip bring them back to rest slowly without fighting the tilt "
-        "(larger ones, tried in a scan of about ten weight sets before this study, lengthened the frictionless settling time from "
-        "0.2 s to 0.7-2.5 s). <b>Why N = 50.</b> One second of prediction covers the tilt transient (~0.2 s) and much of the "
-        "slower recovery of wheel and RW speed; the horizon sweep shows that the tilt response hardly depends on N here, and "
-        "N = 50 is the size the speed target is stated for.")
-    rep.paragraph(
-        "<b>Solvers.</b> (a) IPOPT with the exact Hessian, tol 1e-8, warm-started with the shifted primal and dual solution; "
-        "its functions run in CasADi's virtual machine (not compiled), so the IPOPT/RTI time ratio is partly compiled against "
-        "interpreted code "
-        "(warm_start_init_point, mu_init 1e-3), print_level 0. (b) Real-time iteration: one Gauss-Newton SQP step per sample "
-        "(the cost is a sum of squares of linear functions of the variables, so its Hessian is exact and constant). Preparation "
-        "evaluates the constraint Jacobian along the shifted previous solution with one small compiled function mapped over the "
-        "horizon (CasADi C code generation + gcc, cached on disk); feedback solves the structured QP with HPIPM (CasADi's "
-        "interface, OCP structure detected, tolerances 1e-8). The first step starts from a rollout of the terminal LQR. "
-        "qrqp and OSQP are available as alternatives (see the benchmark). A solver that fails (status, non-finite result, "
-        "exception) triggers the fallback: the next input of the last good solution, then the terminal LQR; every command is "
-        "clipped to the limits.")
 
-    # -- main comparison -------------------------------------------------------
-    rep.heading("NMPC against the paper's LQR designs (50 Hz, 10 deg)")
-    rows, hl = [], {}
-    for name in ("baseline", "low_friction", "reaction_wheel", "robust", "lqr_nmpc_cost", "nmpc_ipopt", "nmpc_rti"):
-        for s in surfaces:
-            r = _by(main, name, s)
-            if r is None:
+def _rate_comparison(b: Bundle) -> str:
+    diffs, flips = [], []
+    for n in PAPER_LQRS:
+        for s in SURFACES:
+            a, c = b.get("lqr_1khz", n, s), b.get("main", n, s)
+            if a is None or c is None:
                 continue
-            over, ts = _outcome(r)
-            e = r.extra
-            rows.append([_label(name), SURFACE_LABELS[s], e.get("model_surface") or "-", over, ts,
-                         _f(e.get("solve_ms_median")), _f(e.get("solve_ms_p95")), _f(e.get("solve_ms_max")),
-                         _f(e.get("solver_failures")), _f(e.get("fallback_steps")) if e.get("steps") else "-"])
-            if r.metrics.fell:
-                hl[(len(rows) - 1, 3)] = "#f4cccc"
-    rep.table(["method", "surface", "model", "overshoot (deg)", "t_s 2 % (s)", "solve median (ms)", "p95 (ms)",
-               "max (ms)", "failures", "fallback steps"], rows, highlight=hl,
-              col_widths=[2.4, 1.6, 1.3, 1.3, 1.1, 1.1, 0.9, 0.9, 0.9, 0.9],
-              caption=f"Method x surface, {st.duration_s:g} s runs at 50 Hz from rest at 10 deg. Solve times are wall times of "
-                      "the whole control step (RTI: preparation + QP). The NMPC uses the model of the surface it runs on. "
-                      "The LQRs are the paper's designs with the stored tuned weights, sampled at 50 Hz.")
-    rep.figure(_tilt_figure(main, surfaces, t_show), "Tilt responses from 10 deg: the three LQRs of the paper, the LQR of the "
-               "NMPC's cost, and the two NMPC variants.")
-    own = [r for r in main if r.controller == "lqr_nmpc_cost"]
-    if own and rti:
-        rep.paragraph(
-            "<b>What the optimisation adds.</b> The discrete LQR of the NMPC's own stage cost (its terminal controller), simply "
-            "clipped to the limits, gives " + ", ".join(f"{SURFACE_LABELS[r.surface]} {'/'.join(_outcome(r))}" for r in own)
-            + " (overshoot deg / settling s), against " + ", ".join(f"{SURFACE_LABELS[r.surface]} {'/'.join(_outcome(r))}" for r in rti)
-            + " for the NMPC (RTI). In this scenario nearly all of the improvement over the paper's LQRs comes from the cost "
-              "(a tilt-dominated objective using both actuators at their limits), which the clipped LQR already exploits; the "
-              "optimisation itself changes the settling time by at most "
-            + f"{max(abs((a.metrics.settling_time_s or np.nan) - (b.metrics.settling_time_s or np.nan)) for a, b in zip(own, rti, strict=False)):.2f} s. "
-              "What the NMPC adds is planning with the limits and the nonlinear model rather than clipping a linear law "
-              "(and it could take state constraints, e.g. on RW speed, which this study does not use); from 10 deg that "
-              "benefit is small.")
-    rep.figure(_inputs_figure(main, surfaces, min(1.0, t_show)),
-               "Demanded currents (top) and output torques (bottom) of the NMPC (RTI) and the reaction-wheel LQR, first second.")
-    rep.paragraph("How close the real-time iteration stays to the converged solution: the largest tilt difference along the "
-                  "runs is " + ", ".join(f"{v:.1e} deg on {SURFACE_LABELS[s]}" for s, v in gap.items() if v is not None) + ".")
-
-    # -- solve times -------------------------------------------------------------
-    rep.heading("Solve times against the 20 ms budget")
-    series = {}
-    for name in ("nmpc_ipopt", "nmpc_rti"):
-        for s in ("ice",):
-            key = ("main", name, s)
-            if key in study.stats:
-                series[f"{_label(name)}, {s}"] = study.stats[key]
-    for key, ms in study.stats.items():
-        if key[0] == "horizon" and key[1] in ("nmpc_rti[N=10]", "nmpc_ipopt[N=10]"):
-            series[f"{key[1]}, ice"] = ms
-    if series:
-        rep.figure(_cdf_figure(series), "Distribution (CDF) of the wall time per control step on the ice surface; N = 50 unless noted.")
-    rep.paragraph(
-        "Times are measured inside the closed-loop simulation, in the same Python process, on a machine whose 2 cores are shared "
-        f"with other jobs (load average at the end of the run: {', '.join(f'{v:.1f}' for v in session.get('load_average', []))}). "
-        "The tails (p95, max) are dominated by preemption and are not reproducible; medians are. "
-        "<i>python -m study.bench_mpc</i> repeats the measurement for IPOPT and RTI in one process and prints their ratio.")
-
-    # -- horizon sweep -------------------------------------------------------------
-    if hor:
-        rep.heading("Horizon sweep (ice)")
-        rows = []
-        for r in sorted(hor, key=lambda r: (r.extra["method"], r.extra.get("terminal", "lqr"), r.extra["horizon"])):
-            over, ts = _outcome(r)
-            e = r.extra
-            rows.append([e["method"].upper(), e.get("terminal", "lqr"), str(e["horizon"]), over, ts,
-                         "-" if r.metrics.fell else _f(e["closed_loop_cost"], 4),
-                         _f(e["solve_ms_median"]), _f(e["solve_ms_p95"]), _f(e["solve_ms_max"]), _f(e["solver_failures"])])
-        rep.table(["method", "terminal cost", "N", "overshoot (deg)", "t_s (s)", "closed-loop cost", "median (ms)", "p95 (ms)",
-                   "max (ms)", "failures"], rows,
-                  caption="Horizon sweep on ice: closed-loop cost (the NMPC's stage cost summed along the simulated run) and "
-                          "solve time per step.")
-        costs = [r.extra["closed_loop_cost"] for r in hor if not r.metrics.fell]
-        n_fell = sum(r.metrics.fell for r in hor)
-        if costs:
-            spread = 100.0 * (max(costs) - min(costs)) / min(costs)
-            rep.paragraph(
-                f"Across the sweep the closed-loop cost varies by {spread:.3g} % ({n_fell} runs fell). From 10 deg the currents "
-                "are at their limits for most of the transient and the tilt settles in about 0.16 s, less than the shortest "
-                "horizon (N = 10, 0.2 s), so the horizon, and even the terminal cost, hardly change the closed loop here; "
-                "they matter for the slower wheel and RW speeds, which carry little weight. The solve time grows with N, "
-                "roughly linearly for the RTI (structured QP) and faster for IPOPT. N = 50 is kept as the study's horizon: "
-                "the cost of the extra length is small for the RTI, and it is the size the speed target is stated for.")
-        rep.figure(_horizon_figure(hor), "Closed-loop cost and solve time against the horizon N (ice).")
-
-    # -- mismatch -------------------------------------------------------------------
-    if mism:
-        rep.heading("Robustness to model error")
-        models = sorted({r.extra["model_surface"] for r in mism}, key=lambda m: ("ice", "frictionless", "ice_coulomb").index(m)
-                        if m in ("ice", "frictionless", "ice_coulomb") else 9)
-        rows, hl = [], {}
-        for m in models:
-            for s in surfaces:
-                r = _by(mism, f"nmpc_rti[{m}]", s)
-                if r is None:
-                    continue
-                over, ts = _outcome(r)
-                e = r.extra
-                rows.append([m, SURFACE_LABELS[s], over, ts, _f(float(r.result.z[-1, 6]), 1), _f(float(r.result.z[-1, 3]), 2),
-                             _f(e["solve_ms_median"]), _f(e["solve_ms_max"]), _f(e["solver_failures"])])
-                if r.metrics.fell:
-                    hl[(len(rows) - 1, 2)] = "#f4cccc"
-        rep.table(["model in the NMPC", "surface under the robot", "overshoot (deg)", "t_s (s)", "final RW speed (rad/s)",
-                   "final x_dot (m/s)", "median (ms)", "max (ms)", "failures"], rows, highlight=hl,
-                  caption="NMPC (RTI) designed with one friction model, run on each surface. ice_coulomb is the conservative "
-                          "low-traction model: smoothed Coulomb friction at the ice curve's sliding level (mu <= 0.03), "
-                          "never more traction than the ice curve beyond its peak.")
-        rep.figure(_mismatch_figure(mism, models, surfaces, st.duration_s), "Tilt under model mismatch (whole run).")
-        rep.paragraph(_recommendation(mism, models, surfaces))
-
-    # -- failures ---------------------------------------------------------------------
-    rep.heading("Failure handling")
-    all_nmpc = [r for part in study.runs.values() for r in part if r.extra.get("steps")]
-    forced = {r.controller for r in fail}
-    genuine = [r for r in all_nmpc if r.controller not in forced]
-    n_fail = sum(r.extra["solver_failures"] for r in genuine)
-    n_fb = sum(r.extra["fallback_steps"] for r in genuine)
-    n_late = sum(r.extra.get("late_discards", 0) for r in genuine)
-    rows = []
-    for r in fail:
-        e = r.extra
-        over, ts = _outcome(r)
-        rows.append([r.controller, SURFACE_LABELS[r.surface], over, ts, str(e["steps"]), str(e["solver_failures"]),
-                     str(e.get("late_discards", 0)), str(e["fallback_steps"] - e["fallback_lqr_steps"]),
-                     str(e["fallback_lqr_steps"])])
-    rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "steps", "failed solves", "late (discarded)",
-               "shifted-plan steps", "LQR steps"],
-              rows, caption="Forced failures. max_iter=0: IPOPT never converges. deadline=20ms: IPOPT held to the 50 Hz "
-                            "budget with enforce_deadline; a solution that arrives late is discarded (counted as late, not "
-                            "failed). On a failure or discard the controller flies the rest of its last good plan, then the "
-                            "terminal LQR; the columns show which was used. The deadline row depends on the machine's speed "
-                            "and load.")
-    rep.paragraph(f"The other {len(genuine)} NMPC runs of this study do not enforce the deadline (so that their results are "
-                  f"reproducible): in them {n_fail} solves failed, {n_late} late solutions were discarded and {n_fb} steps "
-                  "used a fallback. Deadline misses are counted either way (metrics.json: deadline_misses).")
-
-    if study.recovery:
-        rep.heading("Recovery from larger tilts")
-        from study.mpc_study import RECOVERY_TOL_DEG
-        from study.recovery import RECOVERED_WITHIN_DEG
-
-        res_deg = RECOVERY_TOL_DEG[st.quick]
-        rows = [[_label(n)] + [_f(study.recovery[n].get(s), 1) for s in surfaces] for n in study.recovery]
-        rep.table(["controller"] + [SURFACE_LABELS[s] for s in surfaces], rows,
-                  caption="Largest initial tilt (deg) recovered from rest (not fallen and within "
-                          f"{RECOVERED_WITHIN_DEG:g} deg of upright at the end, the criterion of every study; "
-                          f"bisection, {'3' if st.quick else '5'} s runs at 50 Hz, resolution {res_deg:.1f} deg).")
-        rec = study.recovery
-        if "nmpc_rti" in rec:
-            diffs = {n: max(rec["nmpc_rti"][s] - rec[n][s] for s in surfaces) for n in rec if n != "nmpc_rti"}
-            rep.paragraph(
-                "Near the edge of what 5 A can recover, planning with the limits is where an NMPC could beat a clipped "
-                "linear law. Here the NMPC recovers at most " + ", ".join(f"{d:.1f} deg more than the {_label(n)}" for n, d in diffs.items())
-                + f" (resolution {res_deg:.1f} deg): the recoverable tilt is set by the current limits, not by the controller.")
-
-    fast = study.runs.get("lqr_1khz", [])
-    if fast:
-        rep.paragraph("<b>Sample rate of the LQRs.</b> The paper's simulations ran far faster than 50 Hz. At 1 kHz the LQRs give "
-                      + "; ".join(f"{_label(n)}: " + ", ".join(
-                          f"{SURFACE_LABELS[s]} {' / '.join(_outcome(r)) if not r.metrics.fell else _outcome(r)[0]}"
-                          for s in surfaces if (r := _by(fast, n, s)) is not None)
-                          for n in ("baseline", "low_friction", "reaction_wheel"))
-                      + " (overshoot deg / settling s). " + _rate_comparison(fast, main, surfaces))
-
-    # -- limitations ------------------------------------------------------------------
-    rep.heading("Limitations")
-    rep.bullets([
-        "The NMPC, like the LQRs, measures the full state without noise or delay (paper Sec. 2.4).",
-        "The RW speed is not bounded: with small RW-speed weights the wheel may keep spinning after the tilt has settled "
-        "(final RW speed in the mismatch table).",
-        "Solve-time tails depend on the machine load; no timing is asserted in the tests.",
-        f"Study wall time (runs): {study.wall_s:.0f} s.",
-    ])
-    return rep
+            if a.fell != c.fell:
+                flips.append(f"{label(n)} on {surface_label(s)}")
+            elif a.rec["settling_time_s"] is not None and c.rec["settling_time_s"] is not None:
+                diffs.append((abs(a.rec["settling_time_s"] - c.rec["settling_time_s"]), n, s))
+    out = []
+    if diffs:
+        d, n, s = max(diffs)
+        out.append(f"The largest change in settling time between 1 kHz and 50 Hz is {d:.2f} s ({label(n)} on "
+                   f"{surface_label(s)}).")
+    out.append("No LQR changes between falling and recovering." if not flips
+               else "Outcome changes (fall vs recovery): " + ", ".join(flips) + ".")
+    return " ".join(out)
 
 
-def _rw_growing(run: Run) -> bool:
-    """``|omega|`` larger at the end than at 60 % of the run and above 10 rad/s."""
-    om = np.abs(run.result.z[:, 6])
+def _rw_growing(r: RunView) -> bool:
+    om = np.abs(r.series.omega)
     k = int(0.6 * (om.size - 1))
     return bool(om[-1] > 10.0 and om[-1] > 1.05 * om[k])
 
 
-def _recommendation(runs: Sequence[Run], models: Sequence[str], surfaces: Sequence[str]) -> str:
-    table = {m: [r for s in surfaces if (r := _by(runs, f"nmpc_rti[{m}]", s)) is not None] for m in models}
-    falls = {m: [SURFACE_LABELS[r.surface] for r in rs if r.metrics.fell] for m, rs in table.items()}
-    worst_ts = {m: max((r.metrics.settling_time_s if r.metrics.settling_time_s is not None else np.inf) for r in rs)
-                for m, rs in table.items() if rs and not falls[m]}
-    robust = list(worst_ts)
-    text = "Models that keep the robot up on every surface: " + (", ".join(robust) if robust else "none") + ". "
-    # a RW still spinning up at the end of the run is a drift that a longer run would expose
-    drifting = {m: [SURFACE_LABELS[r.surface] for r in rs if not r.metrics.fell and _rw_growing(r)] for m, rs in table.items()}
-    for m in list(robust):
-        if drifting[m]:
-            text += (f"With the {m} model the RW speed is still growing at the end of the run on {', '.join(drifting[m])}: "
-                     "balanced so far, but drifting. ")
-            worst_ts[m] = np.inf  # not a recommendation
-    robust = [m for m in robust if np.isfinite(worst_ts[m])] or robust
-    failing = [m for m in models if falls[m]]
-    if failing:
-        text += "Failing: " + "; ".join(f"{m} (falls on {', '.join(falls[m])})" for m in failing) + ". "
-    if robust and np.isfinite(min(worst_ts[m] for m in robust)):
-        best = min(robust, key=lambda m: worst_ts[m])
-        text += (f"<b>Recommendation:</b> the NMPC with the <b>{best}</b> model, which balances everywhere without drift, "
-                 f"with the shortest worst-case settling time ({worst_ts[best]:.2f} s). A model that assumes traction the ground may not "
-                 "give relies on friction to stop the wheel and the body drifting, and its prediction error accumulates on "
-                 "frictionless ground; a model that assumes little or no traction treats the traction it meets as a small "
-                 "disturbance.")
-    return text
+# --------------------------------------------------------------------------- #
+# The report                                                                   #
+# --------------------------------------------------------------------------- #
+
+def render(bundle_dir: Path) -> Report:
+    """The NMPC study report from the bundle in ``bundle_dir``."""
+    b = Bundle(Path(bundle_dir))
+    ses = b.session
+    st = ses["settings"]
+    mpc = st["mpc"]
+    w = mpc["weights"]
+    quick = st["quick"]
+    main = b.part("main")
+    gap = _gap(main)
+    prov = ses.get("provenance", {})
+    load = ses.get("load_average_after") or ses.get("load_average_before") or []
+    load_txt = ", ".join(f"{v:.1f}" for v in load)
+    rti_ice = b.get("main", "nmpc_rti", "ice")
+    ipopt_ice = b.get("main", "nmpc_ipopt", "ice")
+
+    rep = Report("Nonlinear MPC at 50 Hz on low-traction ground",
+                 f"Two-wheeled robot with reaction wheel, geared interpretation; "
+                 f"{'QUICK run (CI): short runs, coarse basin' if quick else 'full run'}; "
+                 f"commit {prov.get('git_commit', 'unknown')}")
+
+    # -- summary ---------------------------------------------------------------------------
+    rep.heading("Summary")
+    bullets = []
+    rti = [r for r in main if r.controller == "nmpc_rti"]
+    if rti:
+        falls = [surface_label(r.surface) for r in rti if r.fell]
+        bullets.append("The NMPC (real-time iteration) " + ("balances on all three surfaces" if not falls else
+                       f"falls on {', '.join(falls)}") + f" at 50 Hz from {st['initial_tilt_deg']:g} deg within the "
+                       "current limits.")
+    costs = {r.controller: r.rec["closed_loop_cost"] for r in main if r.surface == "ice" and not r.fell}
+    if "nmpc_rti" in costs:
+        others = sorted((v, k) for k, v in costs.items() if k != "nmpc_rti")
+        bullets.append("Closed-loop cost on ice (the NMPC's stage cost along the run; lower is better): NMPC (RTI) "
+                       f"{_cost(costs['nmpc_rti'])}; " + ", ".join(f"{label(k)} {_cost(v)}" for v, k in others) + ".")
+    fl = _falls(b)
+    bullets.append("Falls in this study: " + ("; ".join(fl) if fl else "none") + ".")
+    if any(v is not None for v in gap.values()):
+        bullets.append("RTI against converged IPOPT in closed loop, largest tilt difference: "
+                       + ", ".join(f"{surface_label(s)} {v:.1e} deg" for s, v in gap.items() if v is not None)
+                       + " (target 0.1 deg).")
+    if rti_ice is not None and rti_ice.timing.get("feedback_ms_median") is not None:
+        t = rti_ice.timing
+        bullets.append(f"RTI on ice, N = {mpc['horizon']}, this run (load average {load_txt} on "
+                       f"{ses.get('cpu_count')} cores): feedback (measurement to command) median "
+                       f"{_ms(t['feedback_ms_median'])} ms, max {_ms(t['feedback_ms_max'])} ms; full step median "
+                       f"{_ms(t['solve_ms_median'])} ms, p99 {_ms(t['solve_ms_p99'])} ms. Targets: "
+                       + "; ".join(f"{k} {v}" for k, _, _, v in _targets(t, gap.get("ice")))
+                       + ". The benchmark (nox -s bench_mpc) measures these with repeats and spread.")
+    fail = b.part("failures")
+    inj = [r for r in fail if r.rec.get("faults")]
+    if inj:
+        bullets.append("Injected faults (10 % failures, 10 % late, seeded): " + "; ".join(
+            f"{label(r.controller)}: {r.rec['injected_failures']} failures and {r.rec['injected_late']} late "
+            f"solutions, {r.rec['fallback_shift_steps']} shifted-plan and {r.rec['fallback_lqr_steps']} LQR steps, "
+            + ("fell" if r.fell else "balanced") for r in inj) + ".")
+    rep.bullets(bullets)
+
+    # -- introduction -------------------------------------------------------------------------
+    rep.heading("1. Introduction")
+    rep.paragraph(
+        "The paper balances a two-wheeled robot with a reaction wheel by LQR designs on three surfaces (no slip, an ice-like "
+        "friction curve, frictionless). This study asks whether one optimisation-based controller, a nonlinear model "
+        "predictive controller (NMPC) running at the robot's 50 Hz, does as well or better, what it costs in computation, "
+        "and where it wins: with the current limits active (large initial tilts and tilt rates), under faults of the "
+        "solver, with model error and with the sensor errors of Section 5.")
+
+    # -- method -------------------------------------------------------------------------------
+    rep.heading("2. Method")
+    rep.paragraph(
+        "<b>Problem.</b> Multiple shooting over N intervals of the 20 ms control period on the plant model of the study "
+        "(slip-inclusive with the friction law of the design surface; the no-slip model on the no-slip surface), "
+        f"integrated by CasADi's fixed-step RK4 ({mpc['substeps']} steps per interval) with the currents held. The "
+        "measured state, the model's parameters and the weights are parameters of one symbolic problem.")
+    rep.code(
+        "min   sum_k dt (y_k' W y_k + u_k' R u_k) + x_N' P x_N,   y = [theta, theta_dot, phi_dot, omega, v_r]\n"
+        "s.t.  x_0 = z(t),  x_{k+1} = F_RK4(x_k, u_k; model),  |u_drive| <= 5 A,  |u_rw| <= 5 A   (hard bounds)\n"
+        "P:    discrete-time LQR cost-to-go of the same stage cost on the model linearised upright")
+    rep.table(["weight", "theta", "theta_dot", "phi_dot", "omega", "v_r (slip)", "u_drive", "u_rw", "N", "dt"],
+              [["value", f"{w['theta']:g}", f"{w['theta_dot']:g}", f"{w['phi_dot']:g}", f"{w['omega']:g}",
+                f"{w['slip']:g}", f"{w['u_drive']:g}", f"{w['u_rw']:g}", str(mpc["horizon"]), f"{mpc['dt']:g} s"]],
+              caption="Stage weights (per rad^2, (rad/s)^2, (m/s)^2, A^2; the stage cost is multiplied by dt).")
+    rep.paragraph(
+        "<b>Solvers.</b> (a) IPOPT to convergence (exact Hessian, tol 1e-8, warm-started with the shifted primal and dual "
+        "solution): the reference. (b) The real-time iteration (one Gauss-Newton SQP step per sample), split into a "
+        "<i>feedback</i>, from the measurement to the command, and a <i>preparation</i>, after the command: the "
+        "preparation is one natively compiled CasADi function that updates the iterate with the last QP step, shifts it "
+        "one stage (the new last input is the clipped terminal LQR), linearises the dynamics along it and condenses the QP "
+        "onto the inputs (the positions x and phi enter neither dynamics nor cost, so the condensing runs on the other "
+        "five states); the feedback is one call: the condensed dense QP (N nu = 100 variables at N = 50, box constraints) "
+        "with the measured initial state, solved by DAQP through CasADi's QP interface. The first step prepares at the "
+        "measurement from a rollout of the terminal LQR; that time counts as feedback. Every step's preparation and "
+        "feedback times are recorded.")
+    rep.paragraph(
+        "<b>Fallback and faults.</b> A failed solve (solver status, non-finite result, exception) or a late solution "
+        "never reaches the motors: the controller flies the rest of its last good plan (shifted), then the terminal LQR; "
+        "every command is clipped to the limits. To exercise both levels, the failure runs inject seeded solver failures "
+        "and late solutions (10 % of steps each, seed in session.json). A measurement with NaN or infinite entries raises "
+        "an error naming the controller before anything is computed.")
+    rep.paragraph(
+        "<b>Basin of attraction.</b> For each initial tilt rate, the largest initial tilt from which a controller "
+        "recovers (not fallen, within "
+        f"{st['basin']['recovered_within_deg']:g} deg of upright after {st['basin']['duration_s']:g} s), by bisection to "
+        f"{st['basin']['tol_deg']:g} deg (assumes recovery is monotone in the tilt).")
+
+    # -- results ------------------------------------------------------------------------------
+    rep.heading("3. Results")
+    rep.heading("3.1 NMPC against the LQR designs (50 Hz, from rest)", level=2)
+    rows, hl = [], {}
+    for name in ("baseline", "low_friction", "reaction_wheel", "robust", "lqr_nmpc_cost", "nmpc_ipopt", "nmpc_rti"):
+        for s in SURFACES:
+            r = b.get("main", name, s)
+            if r is None:
+                continue
+            over, ts = r.outcome()
+            rows.append([label(name), surface_label(s), r.rec.get("model_surface") or "-", over, ts,
+                         "-" if r.fell else _cost(r.rec["closed_loop_cost"]),
+                         _f(r.rec.get("peak_rw_current_A"), 2), _f(r.rec.get("solver_failures")) if r.rec.get("steps")
+                         else "-"])
+            if r.fell:
+                hl[(len(rows) - 1, 3)] = "#f4cccc"
+    rep.table(["controller", "surface", "model", "overshoot (deg)", "t_s 2 % (s)", "closed-loop cost",
+               "peak RW current (A)", "failed solves"], rows, highlight=hl,
+              col_widths=[2.6, 1.7, 1.3, 1.4, 1.1, 1.3, 1.3, 1.0],
+              caption=f"Controller x surface, {st['duration_s']:g} s at 50 Hz from rest at {st['initial_tilt_deg']:g} deg. "
+                      "Settling time at the 50 Hz resolution (0.02 s). Closed-loop cost: the NMPC's stage cost summed "
+                      "over the run (same weights for every controller).")
+    t_show = min(3.0, st["duration_s"])
+    rep.figure(_tilt_figure(main, t_show), "Tilt from 10 deg: the paper's LQRs, the robust design, the clipped LQR of the "
+               "NMPC's cost and the two NMPC variants.")
+    rep.figure(_zoom_figure(main), "Tilt difference to the converged IPOPT NMPC (the curves of Fig. 1 lie on top of "
+               "each other): the RTI, and the clipped LQR of the same cost.")
+    rep.figure(_inputs_figure(main, min(1.0, t_show)),
+               "Demanded currents (top) and output torques (bottom) of the NMPC (RTI) and the reaction-wheel LQR.")
+
+    # timings
+    rep.heading("3.2 Computation time", level=2)
+    rows = []
+    for r in b.runs:
+        t = r.timing
+        if t.get("feedback_ms_median") is None or r.rec.get("method") not in ("rti", "ipopt"):
+            continue
+        if r.part not in ("main", "horizon"):
+            continue
+        rows.append([r.part, label(r.controller), surface_label(r.surface), _ms(t["feedback_ms_median"]),
+                     _ms(t["feedback_ms_max"]), _ms(t["preparation_ms_median"]), _ms(t["solve_ms_median"]),
+                     _ms(t["solve_ms_p99"]), _ms(t["solve_ms_max"]), _ms(t["solve_ms_first"])])
+    rep.table(["part", "controller", "surface", "feedback median", "feedback max", "prep. median", "step median",
+               "step p99", "step max", "first step"], rows,
+              col_widths=[1.1, 2.6, 1.5, 1.1, 1.1, 1.0, 1.0, 0.9, 0.9, 0.9],
+              caption=f"Wall time per control step (ms) in this run, one run each, in the simulation's process, on "
+                      f"{ses.get('cpu_count')} cores with load average {load_txt}. IPOPT: feedback = the solve, "
+                      "preparation = the shift of its warm start. The tails measure the machine's other jobs as much as "
+                      "the solver; the benchmark repeats the measurement and reports the spread.")
+    if rti_ice is not None and rti_ice.timing.get("feedback_ms_median") is not None:
+        rows = [[k, "-" if v is None else f"{v:.3g}", f"{lim:g}", verdict]
+                for k, v, lim, verdict in _targets(rti_ice.timing, gap.get("ice"))]
+        rep.table(["target (RTI, ice, N = 50)", "this run", "limit", "verdict"], rows,
+                  caption="Issue 9's targets, computed from this run (one run; see the benchmark for >= 5 runs).")
+    series = {}
+    for name, r in (("RTI feedback", rti_ice), ("RTI full step", rti_ice), ("IPOPT", ipopt_ice)):
+        if r is None or r.rec["run"] not in b.step_times:
+            continue
+        key = "info_feedback_ms" if name == "RTI feedback" else "info_solve_ms"
+        series[name + ", ice, N = 50"] = b.step_times[r.rec["run"]][key]
+    if series:
+        rep.figure(_cdf_figure(series, "wall time per step (ms)"), "Distribution of the wall time per control step, "
+                   "ice, N = 50, this run.")
+
+    # horizon
+    hor = b.part("horizon")
+    if hor:
+        rep.heading("3.3 Horizon", level=2)
+        rows = []
+        for r in sorted(hor, key=lambda r: (r.rec["method"], r.rec.get("terminal", "lqr"), r.rec["horizon"])):
+            over, ts = r.outcome()
+            rows.append([r.rec["method"].upper(), r.rec.get("terminal", "lqr"), str(r.rec["horizon"]), over, ts,
+                         "-" if r.fell else _cost(r.rec["closed_loop_cost"]), _ms(r.timing.get("feedback_ms_median")),
+                         _ms(r.timing.get("solve_ms_median"))])
+        rep.table(["method", "terminal cost", "N", "overshoot (deg)", "t_s (s)", "closed-loop cost",
+                   "feedback median (ms)", "step median (ms)"], rows,
+                  caption="Horizon sweep on ice (times: this run, wall clock).")
+        costs = [r.rec["closed_loop_cost"] for r in hor if not r.fell]
+        if costs:
+            spread = 100.0 * (max(costs) - min(costs)) / min(costs)
+            rep.paragraph(f"Across the sweep the closed-loop cost varies by {spread:.3g} % "
+                          f"({sum(r.fell for r in hor)} runs fell).")
+
+    # mismatch
+    mism = b.part("mismatch")
+    if mism:
+        rep.heading("3.4 Model error", level=2)
+        models = []
+        for r in mism:
+            if r.rec["model_surface"] not in models:
+                models.append(r.rec["model_surface"])
+        rows, hl = [], {}
+        for m in models:
+            for s in SURFACES:
+                r = b.get("mismatch", f"nmpc_rti[{m}]", s)
+                if r is None:
+                    continue
+                over, ts = r.outcome()
+                sr = r.series
+                rows.append([m, surface_label(s), over, ts, "-" if r.fell else _cost(r.rec["closed_loop_cost"]),
+                             _f(float(sr.omega[-1]), 1), _f(float(sr["x_dot"][-1]), 2),
+                             "yes" if (not r.fell and _rw_growing(r)) else "no"])
+                if r.fell:
+                    hl[(len(rows) - 1, 2)] = "#f4cccc"
+        rep.table(["model in the NMPC", "surface", "overshoot (deg)", "t_s (s)", "closed-loop cost",
+                   "final RW speed (rad/s)", "final x_dot (m/s)", "RW still growing"], rows, highlight=hl,
+                  caption="NMPC (RTI) designed with one friction model, run on each surface. ice_coulomb: smoothed "
+                          "Coulomb friction at the ice curve's sliding level, never more traction than the ice curve "
+                          "beyond its peak.")
+        rep.figure(_mismatch_figure(mism, models, st["duration_s"]), "Tilt and RW speed under model mismatch.")
+
+    # failures
+    if fail:
+        rep.heading("3.5 Solver failures and late solutions", level=2)
+        rows = []
+        for r in fail:
+            e = r.rec
+            over, ts = r.outcome()
+            rows.append([label(r.controller), over, ts, str(e["steps"]), str(e["solver_failures"]),
+                         str(e["late_discards"]), str(e["injected_failures"]), str(e["injected_late"]),
+                         str(e["fallback_shift_steps"]), str(e["fallback_lqr_steps"])])
+        rep.table(["controller", "overshoot (deg)", "t_s (s)", "steps", "failed", "late", "injected failures",
+                   "injected late", "shifted-plan steps", "LQR steps"], rows,
+                  col_widths=[2.8, 1.3, 1.0, 0.7, 0.8, 0.7, 1.1, 1.0, 1.2, 0.9],
+                  caption="Ice. max_iter=0: IPOPT never converges, every step is the terminal LQR. [faults]: 10 % of "
+                          "steps fail and 10 % are late (seeded; the solver runs, its result is discarded).")
+        genuine = [r for r in b.runs if r.rec.get("steps") and r.part != "failures"]
+        rep.paragraph(f"In the other {len(genuine)} NMPC runs {sum(r.rec['solver_failures'] for r in genuine)} solves "
+                      f"failed and {sum(r.rec['fallback_steps'] for r in genuine)} steps used a fallback.")
+
+    # sensor
+    sens = b.part("sensor")
+    if sens:
+        rep.heading("3.6 Section 5's sensor model", level=2)
+        rows = []
+        for r in sens:
+            over, ts = r.outcome()
+            rows.append([label(r.controller), surface_label(r.surface), over, ts,
+                         "-" if r.fell else _cost(r.rec["closed_loop_cost"]), _f(r.rec["final_tilt_deg"], 2)])
+        rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "closed-loop cost", "final tilt (deg)"], rows,
+                  caption="50 Hz with Section 5's sensor model (tilt bias, drift, white noise, one-period IMU delay; "
+                          f"seed {st.get('sensor_seed')}). The controllers see the measurement, not the state; the "
+                          "settling band is not reached with a 1 deg tilt bias, so the final tilt is shown.")
+
+    # basin
+    if b.basin.get("tilt_deg"):
+        rep.heading("3.7 Basin of attraction", level=2)
+        rates = b.basin["rates_deg_s"]
+        nd = 1 if b.basin["tol_deg"] >= 0.1 else 2
+        rows = []
+        for name, by_s in b.basin["tilt_deg"].items():
+            for s, vals in by_s.items():
+                rows.append([label(name), surface_label(s)] + ["-" if v is None else f"{v:.{nd}f}" for v in vals])
+        rep.table(["controller", "surface"] + [f"{r:g} deg/s" for r in rates], rows,
+                  caption=f"Largest recovered initial tilt (deg) per initial tilt rate; bisection resolution "
+                          f"{b.basin['tol_deg']:g} deg; '-': not even 0 deg recovered.")
+        rep.figure(_basin_figure(b.basin), "Basin of attraction: largest recovered tilt against the initial tilt rate.")
+        bt = b.basin["tilt_deg"]
+        if "nmpc_rti" in bt and "lqr_nmpc_cost" in bt:
+            d = []
+            for s, vals in bt["nmpc_rti"].items():
+                for v, u, r in zip(vals, bt["lqr_nmpc_cost"].get(s, []), rates, strict=False):
+                    if v is not None and u is not None:
+                        d.append((v - u, s, r))
+            if d:
+                best = max(d)
+                rep.paragraph(f"The largest margin of the RTI over the clipped LQR of the same cost is {best[0]:.{nd}f} deg "
+                              f"({surface_label(best[1])}, {best[2]:g} deg/s), at the resolution "
+                              f"{b.basin['tol_deg']:g} deg; a difference at or below it is no difference.")
+
+    fast = b.part("lqr_1khz")
+    if fast:
+        rep.paragraph("<b>Sample rate of the LQRs.</b> " + _rate_comparison(b))
+
+    # -- conclusions --------------------------------------------------------------------------
+    rep.heading("4. Conclusions")
+    concl = []
+    if rti:
+        concl.append("At 50 Hz the NMPC " + ("balances on every surface" if not any(r.fell for r in rti)
+                     else "does not balance on every surface") + " from 10 deg; its closed loop matches the converged "
+                     "IPOPT solution to " + ", ".join(f"{v:.0e} deg" for v in gap.values() if v is not None) + ".")
+    if "nmpc_rti" in costs and "lqr_nmpc_cost" in costs:
+        rel = 100 * (costs["lqr_nmpc_cost"] - costs["nmpc_rti"]) / costs["lqr_nmpc_cost"]
+        concl.append(f"On ice the optimisation lowers the closed-loop cost by {rel:.2g} % against the clipped LQR of "
+                     "the same cost; the paper's LQRs, designed for other costs, are further away.")
+    concl.append("Falls: " + ("; ".join(fl) if fl else "none") + ".")
+    concl.append("Timing figures of this report come from one run on a shared machine; the benchmark gives the "
+                 "repeated measurement.")
+    rep.bullets(concl)
+
+    # -- provenance ---------------------------------------------------------------------------
+    rep.heading("5. Provenance")
+    rep.bullets([
+        f"Commit {prov.get('git_commit', 'unknown')}; " + ", ".join(f"{k} {v}" for k, v in prov.items()
+                                                                   if k != "git_commit" and isinstance(v, str))[:400],
+        f"Machine: {ses.get('cpu_count')} cores, load average {', '.join(f'{v:.2f}' for v in ses.get('load_average_before', []))} "
+        f"(start), {load_txt} (end); study wall time {ses.get('wall_s', 0):.0f} s; finished {ses.get('utc_finished', '?')}.",
+        f"Seeds: faults {st['faults']['seed']}, sensor {st.get('sensor_seed')}.",
+        "Files: metrics.json (deterministic; its solve-time keys are null, the values are in timings.json), "
+        "timings.json, series.npz, timings.npz, basin.json, session.json.",
+    ])
+    return rep

@@ -1,31 +1,48 @@
-"""NMPC study: can one optimisation-based controller at 50 Hz balance on every surface?
+"""NMPC study: can one optimisation-based controller at 50 Hz balance on every surface, and where does it win?
 
-``python -m study.mpc_study [--quick]`` (or ``nox -s mpc_study``) writes,
-atomically (a failed run leaves the previous outputs untouched):
+``python -m study.mpc_study [--quick] [--out DIR]`` (or ``nox -s mpc_study``)
+publishes one bundle, atomically (:func:`study.io.publishing`), as
+``DIR/mpc_study/`` (default ``reports/out``) with the PDF rendered from it:
 
-- ``reports/out/mpc_study.pdf``: the report (:mod:`reports.mpc_report`);
-- ``reports/out/mpc_study/metrics.json``: one record per run, the format of
-  :func:`study.runner.metrics_record` plus ``solve_ms_median``, ``solve_ms_p95``,
-  ``solve_ms_max``, ``solver_failures`` (and fallback and deadline counts);
-- ``reports/out/mpc_study/session.json``: configuration, provenance, wall time.
+- ``metrics.json``: one record per run: the format of
+  :func:`study.runner.metrics_record` (without its wall time) plus the run's
+  part, method, model, ``closed_loop_cost`` and the deterministic solver
+  counts (failures, late discards, injected faults, fallback steps).  The
+  solve-time keys (``solve_ms_median``, ``solve_ms_p95``, ``solve_ms_max``,
+  ``feedback_ms_median``, ``feedback_ms_max``, ``preparation_ms_median``) are
+  present and ``null``: wall-clock figures live in ``timings.json`` under the
+  same run key, so that two identical runs give a byte-identical
+  ``metrics.json``;
+- ``timings.json``: per run the solve, feedback and preparation times
+  (median, p95, p99, max, first) and the run's wall time;
+- ``series.npz``: every run's time series (``run|channel``; states, currents,
+  torques, slip, the controller's per-step ``info_*`` record without the wall
+  times) and ``timings.npz``: the per-step wall times (``info_*_ms``);
+- ``basin.json``: the basin of attraction (largest recovered initial tilt per
+  initial tilt rate, by bisection) for the RTI, IPOPT, the clipped LQR of the
+  NMPC's cost and the reaction-wheel LQR;
+- ``session.json``: settings, provenance, the machine (cpu count, load before
+  and after), wall clock.
 
-Six parts, all on the geared plant from rest at 10 deg, at the robot's 50 Hz unless noted:
+Parts, all on the geared plant from rest at 10 deg at the robot's 50 Hz unless noted:
 
-1. **main**: the three LQRs of the paper, the NMPC (IPOPT reference and RTI)
-   with the model of the surface it runs on (no-slip model on the no-slip
-   surface), and that NMPC's own terminal LQR (clipped), on the three surfaces;
+1. **main**: the three LQRs of the paper, the robust LMI design, the clipped
+   LQR of the NMPC's cost and the NMPC (IPOPT and RTI) with the model of the
+   surface it runs on, on the three surfaces;
 2. **mismatch**: RTI NMPCs designed with the ice, frictionless and
    conservative low-traction (``ice_coulomb``) models, each on all three surfaces;
-3. **horizon**: N = 10, 25, 50 (and 100 in the full study) on ice, both methods
-   with the LQR terminal cost and the RTI without it, with the closed-loop cost
-   and the solve times;
-4. **failures**: a run with IPOPT starved of iterations and one with IPOPT held
-   to the 20 ms budget (late solutions discarded), to show the fallback;
-5. **lqr_1khz**: the LQRs at the paper's 1 kHz, for reference;
-6. **recovery**: the largest initial tilt each controller recovers from
-   (bisection; in ``session.json``).
+3. **horizon**: N = 10, 25, 50 (and 100 in the full study) on ice;
+4. **failures**: IPOPT starved of iterations (every step falls back to the
+   LQR), and the RTI and IPOPT with 10 % seeded solver failures and 10 % late
+   solutions injected (:class:`mpc.controller.FaultInjection`), which
+   exercise the shifted-plan fallback;
+5. **sensor**: Section 5's sensor model (bias, drift, noise, one-period IMU
+   delay, :data:`study.section5.SENSOR`) at 50 Hz for the RTI and the
+   reaction-wheel LQR;
+6. **lqr_1khz**: the LQRs at the paper's 1 kHz, for reference;
+7. **basin**: see ``basin.json`` above.
 
-``--quick`` shortens the runs (3 s instead of 10 s) and the sweep, for CI.
+``--quick`` shortens the runs (3 s instead of 10 s), the sweep and the basin, for CI.
 """
 
 from __future__ import annotations
@@ -41,32 +58,39 @@ from typing import Any
 
 import numpy as np
 
-from mpc import MPCConfig, MPCController, make_nmpc
-from mpc.controller import shared_ocp, summarize_stats
+from mpc import MPCConfig, make_nmpc
+from mpc.controller import TIMING_KEYS, FaultInjection, StepStats, shared_ocp, summarize_stats
 from mpc.problem import cost_outputs, terminal_lqr
 from study.extras import EXTRA_CONTROLLERS
-from study.io import staged_outputs, write_json
+from study.io import OutputError, check_output_dir, publishing, render_pdf, write_json, write_series
 from study.provenance import provenance
-from study.recovery import largest_recovered_tilt
+from study.recovery import RECOVERED_WITHIN_DEG
 from study.runner import Run, metrics_record
+from study.section5 import BASE_SEED, SENSOR
 from twr.controller import Controller, LinearStateFeedback
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import PAPER_CONTROLLERS, design, tuned_weights
 from twr.metrics import tilt_metrics
 from twr.params import PlantParams
+from twr.rig.sensors import SensorModel
 from twr.simulate import SimConfig, SimResult, simulate
-from twr.state import initial_state
+from twr.state import THETA_DOT, initial_state
 from twr.surfaces import PAPER_SURFACES, get_surface
 
-__all__ = ["StudySettings", "MPCStudy", "run_mpc_study", "main", "closed_loop_cost"]
+__all__ = ["StudySettings", "MPCStudy", "run_mpc_study", "main", "closed_loop_cost", "NAME", "FAULT_SEED"]
 
 log = logging.getLogger("study.mpc_study")
 
+NAME = "mpc_study"
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = ROOT / "reports" / "out"
 CONFIGURATION = "geared"
 MISMATCH_MODELS = ("ice", "frictionless", "ice_coulomb")
 MATCHED_MODEL = {"no_slip": "no_slip", "ice": "ice", "frictionless": "frictionless"}
+FAULT_SEED = 90210
+"""Seed of the injected solver failures and late solutions (part 4)."""
+FAULT_RATE = 0.1
+"""Probability of an injected failure, and of an injected late solution, per step (part 4)."""
 
 
 @dataclass(frozen=True)
@@ -90,11 +114,34 @@ class StudySettings:
     def sim(self) -> SimConfig:
         return SimConfig(duration_s=self.duration_s, control_rate_hz=self.control_rate_hz)
 
+    @property
+    def basin_rates_deg_s(self) -> tuple[float, ...]:
+        """Initial tilt rates of the basin map (deg/s; + is away from upright for a + tilt)."""
+        return (-60.0, 0.0, 60.0) if self.quick else (-120.0, -80.0, -40.0, 0.0, 40.0, 80.0, 120.0)
+
+    @property
+    def basin_tol_deg(self) -> float:
+        """Bisection resolution of the basin map (deg)."""
+        return 0.5 if self.quick else 0.1
+
+    @property
+    def basin_surfaces(self) -> tuple[str, ...]:
+        return ("ice",) if self.quick else tuple(PAPER_SURFACES)
+
+    @property
+    def basin_sim(self) -> SimConfig:
+        return SimConfig(duration_s=2.0 if self.quick else 4.0, control_rate_hz=self.control_rate_hz)
+
     def as_dict(self) -> dict[str, Any]:
         return {"quick": self.quick, "configuration": CONFIGURATION, "initial_tilt_deg": self.initial_tilt_deg,
                 "duration_s": self.duration_s, "control_rate_hz": self.control_rate_hz,
                 "horizons": list(self.horizons), "mpc": self.mpc.as_dict(),
-                "plant_integrator": self.sim.integrator_record()}
+                "plant_integrator": self.sim.integrator_record(),
+                "faults": FaultInjection(FAULT_RATE, FAULT_RATE, FAULT_SEED).as_dict(),
+                "sensor": SENSOR.record(), "sensor_seed": BASE_SEED,
+                "basin": {"rates_deg_s": list(self.basin_rates_deg_s), "tol_deg": self.basin_tol_deg,
+                          "surfaces": list(self.basin_surfaces), "duration_s": self.basin_sim.duration_s,
+                          "recovered_within_deg": RECOVERED_WITHIN_DEG, "max_tilt_deg": BASIN_MAX_DEG}}
 
 
 @dataclass
@@ -104,12 +151,23 @@ class MPCStudy:
     settings: StudySettings
     plant: PlantParams
     runs: dict[str, list[Run]] = field(default_factory=dict)
-    stats: dict[tuple[str, str, str], list[float]] = field(default_factory=dict)  # solve times per run
-    recovery: dict[str, dict[str, float]] = field(default_factory=dict)  # largest recovered tilt (deg)
+    timings: dict[str, dict[str, Any]] = field(default_factory=dict)  # wall-clock figures per run key
+    basin: dict[str, Any] = field(default_factory=dict)
     wall_s: float = 0.0
 
     def records(self) -> list[dict[str, Any]]:
-        return [metrics_record(r) for part in self.runs.values() for r in part]
+        out = []
+        for part in self.runs.values():
+            for r in part:
+                rec = metrics_record(r)
+                rec.pop("wall_s", None)  # wall clock: timings.json
+                out.append(rec)
+        return out
+
+
+def run_key(part: str, controller: str, surface: str) -> str:
+    """The key of a run in ``timings.json`` and ``series.npz`` (also in its ``metrics.json`` record as ``run``)."""
+    return f"{part}:{controller}:{surface}"
 
 
 def closed_loop_cost(res: SimResult, cfg: MPCConfig, p: PlantParams) -> float:
@@ -125,38 +183,59 @@ def closed_loop_cost(res: SimResult, cfg: MPCConfig, p: PlantParams) -> float:
     return float(res.config.dt * np.sum(stage))
 
 
+def step_stats(res: SimResult) -> list[StepStats]:
+    """The NMPC's per-step records from the run's ``info`` (empty for a controller without ``info()``)."""
+    info = res.info
+    if not info or "solve_ms" not in info:
+        return []
+    n = len(info["solve_ms"])
+    return [StepStats(float(res.t[k]), float(info["solve_ms"][k]), float(info["preparation_ms"][k]),
+                      float(info["feedback_ms"][k]), int(info["iterations"][k]), bool(info["success"][k]),
+                      str(info["fallback"][k]), str(info["status"][k]), str(info["injected"][k])) for k in range(n)]
+
+
 def _run(part: str, name: str, ctrl: Controller, p: PlantParams, surface: str, st: StudySettings,
-         extra: dict[str, Any], study: MPCStudy, total: int) -> Run:
+         extra: dict[str, Any], study: MPCStudy, total: int, *, sim: SimConfig | None = None,
+         sensor: SensorModel | None = None, seed: int | None = None) -> Run:
+    sim = sim or st.sim
     start = time.perf_counter()
-    res = simulate(p, get_surface(surface), ctrl, initial_state(st.initial_tilt_deg), st.sim,
+    res = simulate(p, get_surface(surface), ctrl, initial_state(st.initial_tilt_deg), sim, sensor=sensor, seed=seed,
                    meta={"configuration": CONFIGURATION, "part": part})
     wall = time.perf_counter() - start
     metrics = tilt_metrics(res)
-    rec = {"part": part, **extra, "closed_loop_cost": closed_loop_cost(res, st.mpc, p)}
-    if isinstance(ctrl, MPCController):
-        rec.update(summarize_stats(ctrl.stats, 1e3 / st.control_rate_hz))
-        study.stats[(part, name, surface)] = [s.solve_ms for s in ctrl.stats]
+    key = run_key(part, name, surface)
+    rec: dict[str, Any] = {"run": key, "part": part, **extra, "closed_loop_cost": closed_loop_cost(res, st.mpc, p)}
+    stats = step_stats(res)
+    summary = summarize_stats(stats, 1e3 / sim.control_rate_hz)
+    timing = {k: summary.pop(k) for k in TIMING_KEYS}
+    if stats:
+        rec.update(summary)
     else:
-        rec.update({"solve_ms_median": None, "solve_ms_p95": None, "solve_ms_max": None, "solver_failures": 0})
+        rec.update({"solver_failures": 0, "steps": None})
+    rec.update({k: None for k in ("solve_ms_median", "solve_ms_p95", "solve_ms_max", "feedback_ms_median",
+                                  "feedback_ms_max", "preparation_ms_median")})
+    study.timings[key] = {**timing, "run_wall_s": wall}
     run = Run(CONFIGURATION, name, surface, res, metrics, wall, rec)
     study.runs.setdefault(part, []).append(run)
     done = sum(len(v) for v in study.runs.values())
     m = metrics
     outcome = f"fell at {m.t_fall_s:.2f} s" if m.fell else (
-        f"overshoot {m.overshoot_deg:.2f} deg, t_s {m.settling_time_s:.2f} s" if m.settling_time_s is not None else "not settled")
-    timing = f", solve median {rec['solve_ms_median']:.2f} ms" if rec.get("solve_ms_median") is not None else ""
-    log.info("[%d/%d] %-9s %-22s %-13s %s%s (%.1f s)", done, total, part, name, surface, outcome, timing, wall)
+        f"overshoot {m.overshoot_deg:.2f} deg, t_s {m.settling_time_s:.2f} s" if m.settling_time_s is not None
+        else "not settled")
+    t_txt = f", feedback median {timing['feedback_ms_median']:.2f} ms" if timing.get("feedback_ms_median") else ""
+    log.info("[%d/%d] %-9s %-24s %-13s %s%s (%.1f s)", done, total, part, name, surface, outcome, t_txt, wall)
     return run
 
 
 def run_mpc_study(st: StudySettings) -> MPCStudy:
-    """Run the four parts of the study (see the module docstring)."""
+    """Run the parts of the study (see the module docstring)."""
     start = time.perf_counter()
     p = resolve(get_interpretation(CONFIGURATION))
     study = MPCStudy(st, p)
-    n_main = len(PAPER_SURFACES) * (len(PAPER_CONTROLLERS) + 4)
-    total = n_main + len(PAPER_CONTROLLERS) * len(PAPER_SURFACES) + len(MISMATCH_MODELS) * len(PAPER_SURFACES) + 3 * len(st.horizons) + 2
-    log.info("building the NMPC problems (first use compiles the QP data with gcc; cached on disk)")
+    n_s = len(PAPER_SURFACES)
+    total = (n_s * (len(PAPER_CONTROLLERS) + 4) + len(MISMATCH_MODELS) * n_s + 3 * len(st.horizons) + 3
+             + 2 * n_s + len(PAPER_CONTROLLERS) * n_s)
+    log.info("building the NMPC problems (first use compiles with gcc; cached on disk)")
     # 1. main comparison
     for name in PAPER_CONTROLLERS:
         lqr = design(name, p, tuned_weights(CONFIGURATION, name)).feedback()
@@ -194,80 +273,144 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
         ctrl = make_nmpc(f"nmpc_rti_noterminal[N={N}]", bare, p, "rti")
         _run("horizon", f"nmpc_rti_noterminal[N={N}]", ctrl, p, "ice", st,
              {"method": "rti", "model_surface": "ice", "horizon": N, "terminal": "none"}, study, total)
-    # 4. forced failures: IPOPT limited to 0 iterations must fall back, never crash
+    # 4. failures: IPOPT limited to 0 iterations (the LQR level), injected faults (the shifted-plan level)
     cfg = replace(st.mpc, model_surface="ice")
     ctrl = make_nmpc("nmpc_ipopt[max_iter=0]", cfg, p, "ipopt", ipopt_options={"max_iter": 0})
     _run("failures", "nmpc_ipopt[max_iter=0]", ctrl, p, "ice", st,
-         {"method": "ipopt", "model_surface": "ice", "horizon": cfg.horizon}, study, total)
-    # ... and IPOPT held to the 20 ms budget: late solutions are discarded (depends on the machine's speed and load)
-    ctrl = make_nmpc("nmpc_ipopt[deadline=20ms]", cfg, p, "ipopt", deadline_ms=1e3 / st.control_rate_hz, enforce_deadline=True)
-    _run("failures", "nmpc_ipopt[deadline=20ms]", ctrl, p, "ice", st,
-         {"method": "ipopt", "model_surface": "ice", "horizon": cfg.horizon}, study, total)
-    # the paper's LQRs at the paper's 1 kHz, for reference
+         {"method": "ipopt", "model_surface": "ice", "horizon": cfg.horizon, "faults": None}, study, total)
+    faults = FaultInjection(p_failure=FAULT_RATE, p_late=FAULT_RATE, seed=FAULT_SEED)
+    for method in ("rti", "ipopt"):
+        name = f"nmpc_{method}[faults]"
+        ctrl = make_nmpc(name, cfg, p, method, faults=faults)
+        _run("failures", name, ctrl, p, "ice", st,
+             {"method": method, "model_surface": "ice", "horizon": cfg.horizon, "faults": faults.as_dict()},
+             study, total)
+    # 5. Section 5's sensor model at 50 Hz
+    rw = design("reaction_wheel", p, tuned_weights(CONFIGURATION, "reaction_wheel")).feedback()
+    for surface in PAPER_SURFACES:
+        cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
+        for name, ctrl in (("nmpc_rti", make_nmpc("nmpc_rti", cfg, p, "rti")), ("reaction_wheel", rw)):
+            _run("sensor", name, ctrl, p, surface, st,
+                 {"method": "rti" if name == "nmpc_rti" else "lqr", "model_surface": cfg.model_surface
+                  if name == "nmpc_rti" else None, "sensor_seed": BASE_SEED}, study, total, sensor=SENSOR,
+                 seed=BASE_SEED)
+    # 6. the paper's LQRs at the paper's 1 kHz, for reference
     fast = replace(st, control_rate_hz=1000.0)
     for name in PAPER_CONTROLLERS:
         lqr = design(name, p, tuned_weights(CONFIGURATION, name)).feedback()
         for surface in PAPER_SURFACES:
             _run("lqr_1khz", name, lqr, p, surface, fast, {"method": "lqr", "model_surface": None}, study, total)
-    # 6. largest recoverable tilt (bisection), where planning with the limits should matter most
-    study.recovery = recovery_study(st, p)
+    # 7. basin of attraction
+    study.basin = basin_study(st, p)
     study.wall_s = time.perf_counter() - start
     return study
 
 
-RECOVERY_TOL_DEG = {True: 1.0, False: 0.5}
-"""Bisection tolerance of the largest recovered tilt (deg), quick and full."""
+BASIN_MAX_DEG = 44.0
+"""Largest initial tilt the basin search tries (deg; the fall threshold is 45 deg)."""
 
 
-def recovery_study(st: StudySettings, p: PlantParams) -> dict[str, dict[str, float]]:
-    """Largest initial tilt (deg) from which each controller brings the robot back upright.
+def _recovers(p: PlantParams, surface: str, ctrl: Controller, tilt_deg: float, rate_deg_s: float,
+              sim: SimConfig) -> bool:
+    """Not fallen and within :data:`study.recovery.RECOVERED_WITHIN_DEG` of upright at the end (every study's rule)."""
+    z0 = initial_state(tilt_deg)
+    z0[THETA_DOT] = np.radians(rate_deg_s)
+    res = simulate(p, get_surface(surface), ctrl, z0, sim)
+    return (not res.fell) and abs(float(res.theta_deg[-1])) < RECOVERED_WITHIN_DEG
 
-    Uses :func:`study.recovery.largest_recovered_tilt` (the criterion shared by every study).
+
+def largest_recovered(p: PlantParams, surface: str, ctrl: Controller, rate_deg_s: float, sim: SimConfig,
+                      tol_deg: float) -> float | None:
+    """Largest initial tilt (deg) recovered from at this initial tilt rate, by bisection to ``tol_deg``.
+
+    ``None`` if not even 0 deg is recovered (a large rate toward the wrong side);
+    :data:`BASIN_MAX_DEG` if that is.  Assumes recovery is monotone in the tilt.
     """
-    sim = SimConfig(duration_s=3.0 if st.quick else 5.0, control_rate_hz=st.control_rate_hz)
-    out: dict[str, dict[str, float]] = {}
-    for surface in PAPER_SURFACES:
+    if not _recovers(p, surface, ctrl, 0.0, rate_deg_s, sim):
+        return None
+    if _recovers(p, surface, ctrl, BASIN_MAX_DEG, rate_deg_s, sim):
+        return BASIN_MAX_DEG
+    lo, hi = 0.0, BASIN_MAX_DEG
+    while hi - lo > tol_deg:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _recovers(p, surface, ctrl, mid, rate_deg_s, sim) else (lo, mid)
+    return lo
+
+
+def basin_study(st: StudySettings, p: PlantParams) -> dict[str, Any]:
+    """Largest recovered initial tilt per initial tilt rate, controller and surface (``basin.json``)."""
+    out: dict[str, Any] = {"rates_deg_s": list(st.basin_rates_deg_s), "tol_deg": st.basin_tol_deg, "tilt_deg": {}}
+    for surface in st.basin_surfaces:
         cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
-        nmpc = make_nmpc("nmpc_rti", cfg, p, "rti")
+        rti = make_nmpc("nmpc_rti", cfg, p, "rti")
         candidates: dict[str, Controller] = {
             "reaction_wheel": design("reaction_wheel", p, tuned_weights(CONFIGURATION, "reaction_wheel")).feedback(),
-            "lqr_nmpc_cost": LinearStateFeedback("lqr_nmpc_cost", -nmpc.K),
-            "nmpc_rti": nmpc,
+            "lqr_nmpc_cost": LinearStateFeedback("lqr_nmpc_cost", -rti.K),
+            "nmpc_rti": rti,
         }
+        if not st.quick:
+            candidates["nmpc_ipopt"] = make_nmpc("nmpc_ipopt", cfg, p, "ipopt")
         for name, ctrl in candidates.items():
-            tilt = largest_recovered_tilt(p, get_surface(surface), ctrl, sim, tol_deg=RECOVERY_TOL_DEG[st.quick])
-            out.setdefault(name, {})[surface] = tilt
-            log.info("recovery  %-15s %-13s largest recovered tilt %.2f deg", name, surface, tilt)
+            row = [largest_recovered(p, surface, ctrl, r, st.basin_sim, st.basin_tol_deg) for r in st.basin_rates_deg_s]
+            out["tilt_deg"].setdefault(name, {})[surface] = row
+            log.info("basin  %-15s %-13s largest recovered tilt per rate %s", name, surface, row)
     return out
 
 
-def publish(study: MPCStudy, out_dir: Path, session: dict[str, Any]) -> tuple[Path, Path]:
-    """Write the PDF and the JSON to a staging directory, then rename them into place."""
-    from reports.mpc_report import build_report
+def _series(study: MPCStudy) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, np.ndarray]]]:
+    """Every run's time series without wall times, and the per-step wall times."""
+    series, timing = {}, {}
+    for part in study.runs.values():
+        for r in part:
+            key = r.extra["run"]
+            ch = r.result.series()
+            series[key] = {k: v for k, v in ch.items() if not k.endswith("_ms")}
+            t = {k: v for k, v in ch.items() if k.endswith("_ms")}
+            if t:
+                timing[key] = t
+    return series, timing
 
-    name = "mpc_study"
-    with staged_outputs(out_dir, name) as staging:
-        write_json(staging / "metrics.json", study.records())
-        write_json(staging / "session.json", session)
-        build_report(study, session).write(staging / f"{name}.pdf")
-    return out_dir / f"{name}.pdf", out_dir / name / "metrics.json"
+
+def write_bundle(study: MPCStudy, bundle: Path, session: dict[str, Any]) -> None:
+    """Write the study's files into ``bundle`` (see the module docstring)."""
+    write_json(bundle / "metrics.json", study.records())
+    write_json(bundle / "timings.json", study.timings)
+    write_json(bundle / "basin.json", study.basin)
+    series, timing = _series(study)
+    write_series(bundle / "series.npz", series, {"study": NAME})
+    write_series(bundle / "timings.npz", timing, {"study": NAME, "note": "wall-clock per-step times (ms)"})
+    write_json(bundle / "session.json", session)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="mpc_study", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="3 s runs and a shorter horizon sweep (CI)")
+    ap = argparse.ArgumentParser(prog="mpc_study", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="3 s runs, a shorter horizon sweep and a coarse basin (CI)")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        out = check_output_dir(args.out)
+    except OutputError as exc:
+        print(f"mpc_study: {exc}", file=sys.stderr)
+        return 2
     start = time.perf_counter()
+    load_before = list(os.getloadavg())
     st = StudySettings(quick=args.quick)
-    study = run_mpc_study(st)
-    session = {"settings": st.as_dict(), "provenance": provenance(), "runs_wall_s": study.wall_s,
-               "largest_recovered_tilt_deg": study.recovery,
-               "cpu_count": os.cpu_count(), "load_average": list(os.getloadavg())}
-    session["wall_s"] = time.perf_counter() - start
-    pdf, metrics = publish(study, args.out, session)
-    log.info("wrote %s and %s in %.1f s", pdf, metrics, time.perf_counter() - start)
+    try:
+        with publishing(out, NAME) as bundle:
+            study = run_mpc_study(st)
+            session = {"settings": st.as_dict(), "provenance": provenance(), "runs_wall_s": study.wall_s,
+                       "cpu_count": os.cpu_count(), "load_average_before": load_before,
+                       "load_average_after": list(os.getloadavg()),
+                       "utc_finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            session["wall_s"] = time.perf_counter() - start
+            write_bundle(study, bundle, session)
+            pdf = render_pdf(NAME, bundle)
+    except OutputError as exc:
+        print(f"mpc_study: {exc}", file=sys.stderr)
+        return 1
+    log.info("wrote %s (bundle %s) in %.1f s", out / f"{NAME}.pdf", pdf.parent, time.perf_counter() - start)
     return 0
 
 

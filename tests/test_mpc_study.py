@@ -19,7 +19,8 @@ P = resolve("geared")
 # reproduce_paper's metrics.json keys (issue 2) plus the solver fields (issue 3)
 KEYS = {"controller", "surface", "configuration", "fell", "overshoot_deg", "overshoot_pct", "settling_time_s",
         "settling_time_5pct_s", "final_tilt_deg", "peak_drive_torque_Nm", "peak_rw_torque_Nm",
-        "solve_ms_median", "solve_ms_p95", "solve_ms_max", "solver_failures"}
+        "solve_ms_median", "solve_ms_p95", "solve_ms_max", "solver_failures",
+        "feedback_ms_median", "feedback_ms_max", "preparation_ms_median"}
 
 
 def test_records_have_the_shared_format_plus_solver_fields() -> None:
@@ -33,9 +34,17 @@ def test_records_have_the_shared_format_plus_solver_fields() -> None:
     for rec, run in zip(recs, (a, b), strict=True):
         assert KEYS <= set(rec)
         assert rec["controller"] == run.controller and rec["fell"] == run.metrics.fell
-    assert recs[0]["solve_ms_median"] is None and recs[0]["solver_failures"] == 0
-    assert recs[1]["solve_ms_median"] > 0 and recs[1]["solver_failures"] == 0
-    assert recs[1]["steps"] == st.sim.n_steps
+    assert recs[0]["solver_failures"] == 0 and recs[0]["steps"] is None
+    assert recs[1]["solver_failures"] == 0 and recs[1]["steps"] == st.sim.n_steps
+    # wall-clock figures are not in the records (their keys are, as null), they are in the timings
+    for rec in recs:
+        assert all(rec[k] is None for k in KEYS if k.endswith("_ms_median") or k.endswith("_ms_max")
+                   or k.endswith("_ms_p95"))
+        assert "wall_s" not in rec
+    t = study.timings[recs[1]["run"]]
+    assert t["feedback_ms_median"] > 0 and t["preparation_ms_median"] > 0
+    assert t["feedback_ms_max"] >= t["feedback_ms_median"]
+    assert study.timings[recs[0]["run"]]["feedback_ms_median"] is None
     json.dumps(recs, allow_nan=False)  # strict JSON
 
 
@@ -53,3 +62,34 @@ def test_closed_loop_cost_is_the_stage_cost_along_the_run() -> None:
     assert closed_loop_cost(res, cfg, P) == pytest.approx(manual, rel=1e-12)
     upright = simulate(P, get_surface("ice"), lqr, np.zeros(7), sim)
     assert closed_loop_cost(upright, cfg, P) == 0.0
+
+
+def test_bundle_renders_from_files_alone_and_metrics_are_deterministic(tmp_path) -> None:
+    """Two identical small studies give byte-identical metrics.json; the report renders from the files."""
+    import subprocess
+    import sys
+
+    from study.mpc_study import basin_study, write_bundle
+
+    st = StudySettings(quick=True)
+    outs = []
+    for i in range(2):
+        study = MPCStudy(st, P)
+        lqr = design("reaction_wheel", P, tuned_weights("geared", "reaction_wheel")).feedback()
+        _run("main", "reaction_wheel", lqr, P, "ice", st, {"method": "lqr"}, study, 2)
+        _run("main", "nmpc_rti", make_nmpc("nmpc_rti", MPCConfig(horizon=10), P, "rti"), P, "ice", st,
+             {"method": "rti", "model_surface": "ice", "horizon": 10}, study, 2)
+        study.basin = {"rates_deg_s": [0.0], "tol_deg": 0.5, "tilt_deg": {"nmpc_rti": {"ice": [30.0]}}}
+        d = tmp_path / f"b{i}"
+        d.mkdir()
+        write_bundle(study, d, {"settings": st.as_dict(), "provenance": {"git_commit": "test"}, "cpu_count": 2,
+                                "load_average_before": [0.0], "load_average_after": [0.0]})
+        outs.append(d)
+    assert (outs[0] / "metrics.json").read_bytes() == (outs[1] / "metrics.json").read_bytes()
+    assert (outs[0] / "timings.json").read_bytes() != (outs[1] / "timings.json").read_bytes()  # wall clock lives there
+    assert callable(basin_study)
+    # the renderer reads the files only: a fresh interpreter that has not imported study/ renders the PDF
+    code = ("import sys; from reports import render; r = render('mpc_study', sys.argv[1]); r.write(sys.argv[2]); "
+            "assert not any(m == 'study' or m.startswith('study.') for m in sys.modules), 'imported study'")
+    subprocess.run([sys.executable, "-c", code, str(outs[0]), str(tmp_path / "r.pdf")], check=True)
+    assert (tmp_path / "r.pdf").stat().st_size > 10_000
