@@ -52,11 +52,11 @@ import numpy as np
 
 from mpc.build import compiled_many, compiled_nlpsol
 from mpc.problem import OCP, MPCConfig, MPCWeights, build_ocp, terminal_lqr
-from mpc.rti import DENSE_QP_SOLVERS, RTIFunctions, rti_functions
+from mpc.rti import BOUNDABLE, DENSE_QP_SOLVERS, RTIFunctions, rti_functions
 from twr.params import PlantParams
 from twr.state import STATE_NAMES
 
-__all__ = ["StepStats", "MPCController", "make_nmpc", "summarize_stats", "FaultInjection",
+__all__ = ["SoftBound", "StepStats", "MPCController", "make_nmpc", "summarize_stats", "FaultInjection",
            "NonFiniteMeasurementError", "TIMING_KEYS", "LATE"]
 
 log = logging.getLogger(__name__)
@@ -72,6 +72,27 @@ class NonFiniteMeasurementError(ValueError):
 
 
 @dataclass(frozen=True)
+class SoftBound:
+    """A soft bound ``|y_k| <= limit`` on an output over the prediction (``k = 1..N``), with an exact penalty.
+
+    One slack ``s >= 0`` per bounded output over the horizon (the largest
+    violation), penalised by ``l1 s + l2 s^2 / 2`` in the RTI's QP: the bound
+    holds whenever it can and ``l1`` exceeds its multiplier.  Units: rad/s for
+    ``"omega"`` (the RW speed), m/s for ``"slip"`` (``v_r = r phi_dot - x_dot``).
+    """
+
+    limit: float
+    l1: float = 1.0e3
+    l2: float = 1.0e2
+
+    def __post_init__(self) -> None:
+        for name in ("limit", "l1", "l2"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"SoftBound.{name} must be finite and > 0, got {v!r}")
+
+
+@dataclass(frozen=True)
 class StepStats:
     """What one control step cost and how it ended."""
 
@@ -84,6 +105,7 @@ class StepStats:
     fallback: str  # "none", "shift" or "lqr"
     status: str
     injected: str = "none"  # "none", "failure" or "late" (FaultInjection)
+    slack: float = 0.0  # RTI with soft bounds: the largest slack of the accepted QP (0 without soft bounds)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -214,6 +236,8 @@ class MPCController:
         Seeded solver failures and late solutions (:class:`FaultInjection`).
     compile
         Natively compile the RTI's functions and the first-step rollout (``False``: the CasADi VM).
+    soft_bounds
+        RTI: soft bounds on outputs over the prediction, ``{"omega": SoftBound(150.0), "slip": SoftBound(0.5)}``.
     compile_nlp
         IPOPT: evaluate the NLP's functions natively compiled (:func:`mpc.build.compiled_nlpsol`, the
         mapped formulation :attr:`~mpc.problem.OCP.nlp_mapped`) instead of the inlined SX NLP in the
@@ -237,11 +261,15 @@ class MPCController:
         faults: FaultInjection | None = None,
         compile: bool = True,
         compile_nlp: bool = False,
+        soft_bounds: Mapping[str, SoftBound] | None = None,
     ) -> None:
         if method not in ("ipopt", "rti"):
             raise ValueError(f"method must be 'ipopt' or 'rti', got {method!r}")
         if method == "rti" and qpsol not in DENSE_QP_SOLVERS:
             raise ValueError(f"qpsol must be one of {DENSE_QP_SOLVERS}, got {qpsol!r}")
+        soft_bounds = dict(soft_bounds or {})
+        if soft_bounds and method != "rti":
+            raise ValueError("soft_bounds are implemented for the RTI only")
         if model.friction_speed != ocp.friction_speed:
             raise ValueError("the model's friction_speed differs from the one the problem was built with")
         self.name = name
@@ -273,10 +301,18 @@ class MPCController:
                             else ca.nlpsol(solver_name, "ipopt", ocp.nlp, nlp_opts))
             self._lbg = np.zeros(ocp.nx + ocp.n_gaps)
         else:
-            self._rti: RTIFunctions = rti_functions(ocp, qpsol, compile=compile)
+            self.bounded = tuple(b for b in BOUNDABLE if b in soft_bounds)
+            unknown = set(soft_bounds) - set(BOUNDABLE)
+            if unknown:
+                raise ValueError(f"soft_bounds keys must be in {sorted(BOUNDABLE)}, got {sorted(unknown)}")
+            self.soft_bounds = soft_bounds
+            self._rti: RTIFunctions = rti_functions(ocp, qpsol, compile=compile, bounded=self.bounded)
             self._dm = {"tail": ca.DM(self._par_tail), "K": ca.DM(self.K), "lim": ca.DM(self.limits),
                         "one": ca.DM(1.0), "zero": ca.DM(0.0), "dU0": ca.DM.zeros(ocp.N * ocp.nu, 1),
-                        "dx00": ca.DM.zeros(ocp.nx, 1), "lin0": ca.DM.zeros(self._rti.n_lin, 1)}
+                        "dx00": ca.DM.zeros(ocp.nx, 1), "lin0": ca.DM.zeros(self._rti.n_lin, 1),
+                        "soft": [ca.DM([soft_bounds[b].limit for b in self.bounded]),
+                                 ca.DM([soft_bounds[b].l1 for b in self.bounded]),
+                                 ca.DM([soft_bounds[b].l2 for b in self.bounded])]}
         self._u_rows = ocp.u_idx.ravel().tolist()
         self.stats: list[StepStats] = []
         # allocate solver memory now, not in the first control step (errors here are bugs: not caught)
@@ -330,6 +366,7 @@ class MPCController:
 
     def _step(self, t: float, z: np.ndarray) -> np.ndarray:
         fault = self._draw_fault()
+        self._slack = 0.0
         start = time.perf_counter()
         try:
             if self.method == "rti":
@@ -360,7 +397,7 @@ class MPCController:
         self._prepare_next(ok, late)
         prep_ms = 1e3 * (time.perf_counter() - p0)
         self.stats.append(StepStats(t, fb_ms + prep_ms, prep_ms, fb_ms, int(iters), bool(ok), fallback, status,
-                                    fault))
+                                    fault, self._slack if ok else 0.0))
         return u
 
     def _fallback(self, z: np.ndarray) -> tuple[np.ndarray, str]:
@@ -397,7 +434,12 @@ class MPCController:
             self._prep = self._prepare(*self._pending)
         prep = self._prep
         # prepare outputs: w_bar, lin, H, g, F, lbU, ubU, x0_bar, u0_bar
-        u, dU, dx0 = self._rti.feedback.call([ca.DM(z), prep[7], prep[8], prep[2], prep[3], prep[4], prep[5], prep[6]])
+        args = [ca.DM(z), prep[7], prep[8], prep[2], prep[3], prep[4], prep[5], prep[6]]
+        if self.bounded:
+            u, dU, dx0, slack = self._rti.feedback.call(args + prep[9:12] + self._dm["soft"])
+            self._slack = float(ca.mmax(slack))
+        else:
+            u, dU, dx0 = self._rti.feedback.call(args)
         st = self._rti.feedback.stats()
         self._result = (dU, dx0)
         ok = bool(st["success"])

@@ -47,6 +47,18 @@ DenseQPSolver = Literal["daqp", "qpoases", "qrqp"]
 DENSE_QP_SOLVERS: tuple[str, ...] = ("daqp", "qpoases", "qrqp")
 
 
+BOUNDABLE: dict[str, int] = {"omega": 3, "slip": 4}
+"""Outputs that can carry a soft bound: their row in the cost outputs ``y = [theta, theta_dot, phi_dot, omega, v_r]``."""
+
+
+def _output_rows(ocp: OCP, bounded: tuple[str, ...]) -> ca.Function:
+    """``model -> C`` (nc x nx): the rows of ``dy/dz`` of the bounded outputs (the outputs are linear in the state)."""
+    z = ca.SX.sym("z", ocp.nx)
+    m = ca.SX.sym("m", ocp.n_model)
+    J = ca.jacobian(ocp._y(z, m), z)
+    return ca.Function("mpc_bound_rows", [m], [J[[BOUNDABLE[b] for b in bounded], :]])
+
+
 def _stage_hessian(ocp: OCP) -> ca.Function:
     """``(model, weights) -> Q``: the Gauss-Newton Hessian of one stage's state cost (``2 dt Cy' W Cy``)."""
     z = ca.SX.sym("z", ocp.nx)
@@ -57,7 +69,7 @@ def _stage_hessian(ocp: OCP) -> ca.Function:
     return ca.Function("mpc_stage_hessian", [m, wts], [ca.hessian(J, z)[0]])
 
 
-def _kernels(nx: int, nu: int) -> dict[str, ca.Function]:
+def _kernels(nx: int, nu: int, nc: int = 1) -> dict[str, ca.Function]:
     """The small dense products of the condensing as unrolled SX functions."""
     A, S, Phi = ca.SX.sym("A", nx, nx), ca.SX.sym("S", nx, nx), ca.SX.sym("Phi", nx, nx)
     Gb, B, T = ca.SX.sym("G", nx, nu), ca.SX.sym("B", nx, nu), ca.SX.sym("T", nu, nx)
@@ -73,10 +85,11 @@ def _kernels(nx: int, nu: int) -> dict[str, ca.Function]:
         "row": ca.Function("cond_row", [B, S, lam, Phi, R, u],
                            [Tr, 0.5 * (Di + Di.T), ca.mtimes(B.T, lam) + ca.mtimes(R, u), ca.mtimes(Tr, Phi)]),
         "TG": ca.Function("cond_TG", [T, Gb], [ca.mtimes(T, Gb)]),
+        "CG": ca.Function(f"cond_CG{nc}", [C := ca.SX.sym("C", nc, nx), Gb], [ca.mtimes(C, Gb)]),
     }
 
 
-def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None) -> ca.Function:
+def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tuple[str, ...] = ()) -> ca.Function:
     """The preparation as one MX function (see the module docstring); compiled by :func:`rti_functions`."""
     N, nx, nu = ocp.N, ocp.nx, ocp.nu
     n_lin = N * nx * (nx + nu + 1)
@@ -172,15 +185,24 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None) -> ca.Functio
     lbU = ca.vec(-ca.repmat(lim, 1, N) - Ub)
     ubU = ca.vec(ca.repmat(lim, 1, N) - Ub)
     outs = [w_bar, lin, Hc, gc, Fc, lbU, ubU, Xb[:, 0], Ub[:, 0]]
+    names = ["w_bar", "lin", "H", "g", "F", "lbU", "ubU", "x0_bar", "u0_bar"]
+    if bounded:
+        # soft output bounds |c_i' x_k| <= b_i (k = 1..N): rows c_i' Gamma_k, c_i' X0_k and c_i' Phi_k
+        C = _output_rows(ocp, bounded)(model)[:, red]  # nc x nr
+        kc = _kernels(nr, nu, len(bounded))
+        CG = [ca.horzcat(kc["CG"].map(k)(C, G[k]), ca.MX.zeros(len(bounded), (N - k) * nu)) for k in range(1, N + 1)]
+        outs += [ca.vertcat(*CG), ca.vertcat(*[ca.mtimes(C, X0[k]) for k in range(1, N + 1)]),
+                 ca.vertcat(*[ca.mtimes(C, Phi[k]) for k in range(1, N + 1)])]
+        names += ["CG", "CX0", "CPhi"]
     if _only is not None:  # profiling
         return ca.Function("mpc_rti_prepare_part", [w_prev, lin_prev, dU, dx0, tail, K, lim, upd, shf],
                            [outs[i] for i in _only])
     return ca.Function(
-        "mpc_rti_prepare",
+        "mpc_rti_prepare" + "".join(f"_{b}" for b in bounded),
         [w_prev, lin_prev, dU, dx0, tail, K, lim, upd, shf],
         outs,
         ["w_prev", "lin_prev", "dU", "dx0", "par_tail", "K", "lim", "update", "shift"],
-        ["w_bar", "lin", "H", "g", "F", "lbU", "ubU", "x0_bar", "u0_bar"],
+        names,
     )
 
 
@@ -195,6 +217,51 @@ def _dense_qp(ocp: OCP, solver: str) -> ca.Function:
     elif solver != "daqp":
         raise ValueError(f"unknown dense QP solver {solver!r}; use one of {DENSE_QP_SOLVERS}")
     return ca.conic(f"mpc_dense_qp_{solver}", solver, sp, opts)
+
+
+def _soft_qp(ocp: OCP, solver: str, nc: int) -> ca.Function:
+    n, N = ocp.N * ocp.nu, ocp.N
+    sp = {"h": ca.Sparsity.dense(n + nc, n + nc), "a": ca.Sparsity.dense(2 * N * nc, n + nc)}
+    opts: dict[str, Any] = {"error_on_fail": False}
+    if solver == "qpoases":
+        opts.update(printLevel="none", sparse=False, hessian_type="posdef")
+    elif solver == "qrqp":
+        opts.update(print_iter=False, print_header=False, print_info=False, max_iter=500)
+    return ca.conic(f"mpc_soft_qp_{solver}_{nc}", solver, sp, opts)
+
+
+def _soft_feedback_graph(ocp: OCP, qp: ca.Function, nc: int) -> ca.Function:
+    """Feedback with soft output bounds: variables ``[dU, s]`` (one slack per bounded output over the horizon).
+
+    ``min 1/2 dU' H dU + g' dU + l1' s + 1/2 s' diag(l2) s`` subject to
+    ``-b - s <= c' (X0_k + Phi_k dx0 + Gamma_k dU) <= b + s``, ``s >= 0``: an
+    exact penalty (L-infinity over the horizon) when ``l1`` exceeds the
+    multipliers of the hard bound.
+    """
+    n, nx, nu, N = ocp.N * ocp.nu, ocp.nx, ocp.nu, ocp.N
+    nr = len(REDUCED_STATES)
+    z, x0, u0 = ca.MX.sym("z", nx), ca.MX.sym("x0_bar", nx), ca.MX.sym("u0_bar", nu)
+    H, g, F = ca.MX.sym("H", n, n), ca.MX.sym("g", n), ca.MX.sym("F", n, nr)
+    lb, ub = ca.MX.sym("lbU", n), ca.MX.sym("ubU", n)
+    CG, CX0, CPhi = ca.MX.sym("CG", N * nc, n), ca.MX.sym("CX0", N * nc), ca.MX.sym("CPhi", N * nc, nr)
+    bnd, l1, l2 = ca.MX.sym("bound", nc), ca.MX.sym("l1", nc), ca.MX.sym("l2", nc)
+    dx0 = z - x0
+    dxr = dx0[list(REDUCED_STATES)]
+    chat = CX0 + ca.mtimes(CPhi, dxr)
+    E = ca.repmat(ca.MX.eye(nc), N, 1)  # N nc x nc: the slack of each row
+    A = ca.vertcat(ca.horzcat(CG, -E), ca.horzcat(CG, E))
+    b_rep = ca.repmat(bnd, N, 1)
+    inf = ca.DM.inf(N * nc, 1)
+    lba = ca.vertcat(-inf, -b_rep - chat)
+    uba = ca.vertcat(b_rep - chat, inf)
+    Hs = ca.diagcat(H, ca.diag(l2))
+    gs = ca.vertcat(g + ca.mtimes(F, dxr), l1)
+    sol = qp(h=Hs, g=gs, a=A, lba=lba, uba=uba, lbx=ca.vertcat(lb, ca.DM.zeros(nc, 1)),
+             ubx=ca.vertcat(ub, ca.DM.inf(nc, 1)))
+    dU = sol["x"][:n]
+    slack = sol["x"][n:]
+    return ca.Function("mpc_rti_feedback_soft", [z, x0, u0, H, g, F, lb, ub, CG, CX0, CPhi, bnd, l1, l2],
+                       [u0 + dU[:nu], dU, dx0, slack])
 
 
 def _feedback_graph(ocp: OCP, qp: ca.Function) -> ca.Function:
@@ -216,29 +283,40 @@ def _feedback_graph(ocp: OCP, qp: ca.Function) -> ca.Function:
 
 @dataclass
 class RTIFunctions:
-    """The compiled preparation and the feedback of one problem and one dense QP solver."""
+    """The compiled preparation and the feedback of one problem, one dense QP solver and its soft-bounded outputs."""
 
     ocp: OCP
     prepare: ca.Function
     feedback: ca.Function
     qp_solver: str
+    bounded: tuple[str, ...] = ()
 
     @property
     def n_lin(self) -> int:
         return self.ocp.N * self.ocp.nx * (self.ocp.nx + self.ocp.nu + 1)
 
 
-_CACHE: dict[tuple[int, str, bool], RTIFunctions] = {}
+_CACHE: dict[tuple[Any, ...], RTIFunctions] = {}
 
 
-def rti_functions(ocp: OCP, qp_solver: str = "daqp", *, compile: bool = True) -> RTIFunctions:
-    """The preparation (natively compiled, cached on disk) and the feedback of ``ocp`` (once per process)."""
-    key = (id(ocp), qp_solver, compile)
+def rti_functions(ocp: OCP, qp_solver: str = "daqp", *, compile: bool = True,
+                  bounded: tuple[str, ...] = ()) -> RTIFunctions:
+    """The preparation (natively compiled, cached on disk) and the feedback of ``ocp`` (once per process).
+
+    ``bounded``: outputs with a soft bound (names of :data:`BOUNDABLE`).
+    """
+    bad = [b for b in bounded if b not in BOUNDABLE]
+    if bad or len(set(bounded)) != len(bounded):
+        raise ValueError(f"bounded outputs must be distinct names of {sorted(BOUNDABLE)}, got {bounded!r}")
+    key = (id(ocp), qp_solver, compile, tuple(bounded))
     if key not in _CACHE:
-        prep_graph = _prepare_graph(ocp)
+        prep_graph = _prepare_graph(ocp, bounded=tuple(bounded))
         prep = compiled_many([prep_graph])[0] if compile else prep_graph
-        fb = _feedback_graph(ocp, _dense_qp(ocp, qp_solver))
-        _CACHE[key] = RTIFunctions(ocp, prep, fb, qp_solver)
+        if bounded:
+            fb = _soft_feedback_graph(ocp, _soft_qp(ocp, qp_solver, len(bounded)), len(bounded))
+        else:
+            fb = _feedback_graph(ocp, _dense_qp(ocp, qp_solver))
+        _CACHE[key] = RTIFunctions(ocp, prep, fb, qp_solver, tuple(bounded))
     return _CACHE[key]
 
 

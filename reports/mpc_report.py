@@ -569,10 +569,38 @@ def render(bundle_dir: Path) -> Report:
         rep.paragraph(f"In the other {len(genuine)} NMPC runs {sum(r.rec['solver_failures'] for r in genuine)} solves "
                       f"failed and {sum(r.rec['fallback_steps'] for r in genuine)} steps used a fallback.")
 
+    # constraints
+    cons = b.part("constraints")
+    if cons:
+        rep.heading("3.6 Constraints an LQR cannot respect", level=2)
+        rows = []
+        for r in [b.get("main", n, "ice") for n in ("reaction_wheel", "lqr_nmpc_cost", "nmpc_rti")] + cons:
+            if r is None:
+                continue
+            sr = r.series
+            bounds = r.rec.get("soft_bounds") or {}
+            rows.append([label(r.controller), ", ".join(f"{k} <= {v['limit']:g}" for k, v in bounds.items()) or "-",
+                         _f(float(np.max(np.abs(sr.omega))), 2), _f(float(np.max(np.abs(sr["v_r"]))), 3),
+                         r.outcome()[1], "-" if r.fell else _cost(r.rec["closed_loop_cost"]),
+                         _ms(r.timing.get("feedback_ms_median"))])
+        rep.table(["controller", "soft bounds", "max |RW speed| (rad/s)", "max |slip| (m/s)", "t_s (s)",
+                   "closed-loop cost", "feedback median (ms)"], rows,
+                  caption="Ice, 10 deg. Soft bounds on the predicted RW speed (rad/s) and slip velocity (m/s) over the "
+                          "horizon, one slack per bound (exact L1 + L2 penalty on the largest violation); maxima over "
+                          "the simulated run at the 50 Hz samples.")
+        rep.paragraph(
+            "The RW-speed bound holds on the simulated plant at every sample with the slack at zero: the optimisation "
+            "plans the tilt recovery with the wheel slower, at a small cost increase. An LQR cannot respect such a bound "
+            "except by retuning its weights for one initial condition. The slip bound is a weaker result: the slip of the "
+            "first interval is set by the first move, and with one slack for the whole horizon (the largest violation) "
+            "the QP has no reason to bring the later slip below that first violation; a slack per stage would, at the "
+            "price of a QP twice as large. The dense QP with these 200 general constraints is also much slower than the "
+            "box-constrained one (feedback column).")
+
     # sensor
     sens = b.part("sensor")
     if sens:
-        rep.heading("3.6 Section 5's sensor model", level=2)
+        rep.heading("3.7 Section 5's sensor model", level=2)
         rows = []
         for r in sens:
             over, ts = r.outcome()
@@ -585,7 +613,7 @@ def render(bundle_dir: Path) -> Report:
 
     # basin
     if b.basin.get("tilt_deg"):
-        rep.heading("3.7 Basin of attraction", level=2)
+        rep.heading("3.8 Basin of attraction", level=2)
         rates = b.basin["rates_deg_s"]
         nd = 1 if b.basin["tol_deg"] >= 0.1 else 2
         rows = []

@@ -32,10 +32,12 @@ Parts, all on the geared plant from rest at 10 deg at the robot's 50 Hz unless n
 2. **mismatch**: RTI NMPCs designed with the ice, frictionless and
    conservative low-traction (``ice_coulomb``) models, each on all three surfaces;
 3. **horizon**: N = 10, 25, 50 (and 100 in the full study) on ice;
-4. **failures**: IPOPT starved of iterations (every step falls back to the
+4. **failures** and **constraints**: IPOPT starved of iterations (every step falls back to the
    LQR), and the RTI and IPOPT with 10 % seeded solver failures and 10 % late
    solutions injected (:class:`mpc.controller.FaultInjection`), which
-   exercise the shifted-plan fallback;
+   exercise the shifted-plan fallback (IPOPT's only in the full study); the RTI
+   with a soft bound on the RW speed (20 rad/s), and on the RW speed and the
+   slip (0.1 m/s), on ice;
 5. **sensor**: Section 5's sensor model (bias, drift, noise, one-period IMU
    delay, :data:`study.section5.SENSOR`) at 50 Hz for the RTI and the
    reaction-wheel LQR;
@@ -48,6 +50,7 @@ Parts, all on the geared plant from rest at 10 deg at the robot's 50 Hz unless n
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import os
 import sys
@@ -59,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from mpc import MPCConfig, make_nmpc
-from mpc.controller import TIMING_KEYS, FaultInjection, StepStats, shared_ocp, summarize_stats
+from mpc.controller import TIMING_KEYS, FaultInjection, SoftBound, StepStats, shared_ocp, summarize_stats
 from mpc.problem import cost_outputs, terminal_lqr
 from study.extras import EXTRA_CONTROLLERS
 from study.io import OutputError, check_output_dir, publishing, render_pdf, write_json, write_series
@@ -91,6 +94,10 @@ FAULT_SEED = 90210
 """Seed of the injected solver failures and late solutions (part 4)."""
 FAULT_RATE = 0.1
 """Probability of an injected failure, and of an injected late solution, per step (part 4)."""
+RW_SPEED_BOUND = 20.0
+"""rad/s: soft bound on the RW speed (part 4b); the unconstrained NMPC reaches about 34 rad/s from 10 deg on ice."""
+SLIP_BOUND = 0.1
+"""m/s: soft bound on the slip velocity (part 4b); the unconstrained NMPC reaches about 0.2 m/s."""
 
 
 @dataclass(frozen=True)
@@ -233,8 +240,8 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     p = resolve(get_interpretation(CONFIGURATION))
     study = MPCStudy(st, p)
     n_s = len(PAPER_SURFACES)
-    total = (n_s * (len(PAPER_CONTROLLERS) + 4) + len(MISMATCH_MODELS) * n_s + 3 * len(st.horizons) + 3
-             + 2 * n_s + len(PAPER_CONTROLLERS) * n_s)
+    total = (n_s * (len(PAPER_CONTROLLERS) + 4) + len(MISMATCH_MODELS) * n_s + 3 * len(st.horizons)
+             + (2 if st.quick else 3) + 2 + 2 * n_s + len(PAPER_CONTROLLERS) * n_s - (1 if st.quick else 0))
     log.info("building the NMPC problems (first use compiles with gcc; cached on disk)")
     # 1. main comparison
     for name in PAPER_CONTROLLERS:
@@ -266,6 +273,8 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     for N in st.horizons:
         cfg = replace(st.mpc, horizon=N, model_surface="ice")
         for method in ("ipopt", "rti"):
+            if method == "ipopt" and st.quick and N > 25:
+                continue  # IPOPT in the VM at N = 50 is the main part's; quick runs skip the repeat
             ctrl = make_nmpc(f"nmpc_{method}[N={N}]", cfg, p, method)
             _run("horizon", f"nmpc_{method}[N={N}]", ctrl, p, "ice", st,
                  {"method": method, "model_surface": "ice", "horizon": N, "terminal": "lqr"}, study, total)
@@ -279,12 +288,21 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     _run("failures", "nmpc_ipopt[max_iter=0]", ctrl, p, "ice", st,
          {"method": "ipopt", "model_surface": "ice", "horizon": cfg.horizon, "faults": None}, study, total)
     faults = FaultInjection(p_failure=FAULT_RATE, p_late=FAULT_RATE, seed=FAULT_SEED)
-    for method in ("rti", "ipopt"):
+    for method in ("rti",) if st.quick else ("rti", "ipopt"):
         name = f"nmpc_{method}[faults]"
         ctrl = make_nmpc(name, cfg, p, method, faults=faults)
         _run("failures", name, ctrl, p, "ice", st,
              {"method": method, "model_surface": "ice", "horizon": cfg.horizon, "faults": faults.as_dict()},
              study, total)
+    # 4b. constraints an LQR cannot respect: a soft bound on the RW speed (and one on the slip as well)
+    cfg = replace(st.mpc, model_surface="ice")
+    for name, bounds in (("nmpc_rti[omega<=20]", {"omega": SoftBound(RW_SPEED_BOUND)}),
+                         ("nmpc_rti[omega<=20,slip<=0.1]", {"omega": SoftBound(RW_SPEED_BOUND),
+                                                            "slip": SoftBound(SLIP_BOUND, l1=1e4, l2=1e4)})):
+        ctrl = make_nmpc(name, cfg, p, "rti", soft_bounds=bounds)
+        _run("constraints", name, ctrl, p, "ice", st,
+             {"method": "rti", "model_surface": "ice", "horizon": cfg.horizon,
+              "soft_bounds": {k: dataclasses.asdict(v) for k, v in bounds.items()}}, study, total)
     # 5. Section 5's sensor model at 50 Hz
     rw = design("reaction_wheel", p, tuned_weights(CONFIGURATION, "reaction_wheel")).feedback()
     for surface in PAPER_SURFACES:

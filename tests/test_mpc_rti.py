@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mpc import MPCConfig, make_nmpc
-from mpc.controller import FaultInjection, NonFiniteMeasurementError, summarize_stats
+from mpc.controller import FaultInjection, NonFiniteMeasurementError, SoftBound, summarize_stats
 from twr.interpretation import resolve
 from twr.simulate import SimConfig, simulate
 from twr.state import initial_state
@@ -145,3 +145,29 @@ def test_info_reports_the_last_step() -> None:
                          "injected"}
     assert info["success"] is True and info["fallback"] == "none" and info["iterations"] == 1
     assert info["solve_ms"] == pytest.approx(info["preparation_ms"] + info["feedback_ms"])
+
+
+def test_soft_rw_speed_bound_holds_in_closed_loop_where_the_unconstrained_nmpc_exceeds_it() -> None:
+    """Ice, 10 deg: the unconstrained RTI spins the RW past 20 rad/s; with a soft 20 rad/s bound it stays below.
+
+    The bound is checked on the simulated plant (4 RK4 steps per period, not the
+    prediction's 2), at every sample, to 0.1 % of the bound.
+    """
+    sim = SimConfig(duration_s=3.0, control_rate_hz=50.0)
+    bound = 20.0
+    free = make_nmpc("nmpc_free", MPCConfig(), GEARED, "rti")
+    a = simulate(GEARED, get_surface("ice"), free, initial_state(10.0), sim)
+    assert np.max(np.abs(a.z[:, 6])) > 1.3 * bound  # the unconstrained NMPC violates it clearly
+    ctrl = make_nmpc("nmpc_rw_bound", MPCConfig(), GEARED, "rti", soft_bounds={"omega": SoftBound(bound)})
+    b = simulate(GEARED, get_surface("ice"), ctrl, initial_state(10.0), sim)
+    assert not b.fell and abs(b.theta_deg[-1]) < 1.0
+    assert np.max(np.abs(b.z[:, 6])) <= bound * 1.001
+    assert summarize_stats(ctrl.stats)["solver_failures"] == 0
+    assert max(s.slack for s in ctrl.stats) < 1e-6  # feasible: the slack stays at zero
+
+
+def test_soft_bounds_are_checked() -> None:
+    with pytest.raises(ValueError, match="RTI only"):
+        make_nmpc("x", MPCConfig(horizon=5), GEARED, "ipopt", soft_bounds={"omega": SoftBound(10.0)})
+    with pytest.raises(ValueError, match="SoftBound.limit"):
+        SoftBound(-1.0)
