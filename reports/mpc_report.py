@@ -588,14 +588,23 @@ def render(bundle_dir: Path) -> Report:
                   caption="Ice, 10 deg. Soft bounds on the predicted RW speed (rad/s) and slip velocity (m/s) over the "
                           "horizon, one slack per bound (exact L1 + L2 penalty on the largest violation); maxima over "
                           "the simulated run at the 50 Hz samples.")
+        verdicts = []
+        for r in cons:
+            sr = r.series
+            for k, v in (r.rec.get("soft_bounds") or {}).items():
+                peak = float(np.max(np.abs(sr.omega if k == "omega" else sr["v_r"])))
+                slack = float(np.max(sr["info_slack"])) if "info_slack" in sr.ch else None
+                holds = peak <= 1.001 * v["limit"]
+                verdicts.append(f"{label(r.controller)}: the {k} bound {v['limit']:g} "
+                                + ("holds" if holds else f"is exceeded (peak {peak:.3g})")
+                                + ("" if slack is None else f", largest slack {slack:.2g}"))
         rep.paragraph(
-            "The RW-speed bound holds on the simulated plant at every sample with the slack at zero: the optimisation "
-            "plans the tilt recovery with the wheel slower, at a small cost increase. An LQR cannot respect such a bound "
-            "except by retuning its weights for one initial condition. The slip bound is a weaker result: the slip of the "
-            "first interval is set by the first move, and with one slack for the whole horizon (the largest violation) "
-            "the QP has no reason to bring the later slip below that first violation; a slack per stage would, at the "
-            "price of a QP twice as large. The dense QP with these 200 general constraints is also much slower than the "
-            "box-constrained one (feedback column).")
+            "On the simulated plant, at every sample: " + "; ".join(verdicts) + ". An LQR cannot respect such a bound "
+            "except by retuning its weights for one initial condition. Where a slip bound is exceeded, the reason is "
+            "structural: the slip of the first interval is set by the first move, and with one slack for the whole "
+            "horizon (the largest violation) the QP has no reason to bring the later slip below that first violation; "
+            "a slack per stage would, at the price of a QP twice as large. The dense QP with these 2 N per bound general "
+            "constraints is also slower than the box-constrained one (feedback column).")
 
     # sensor
     sens = b.part("sensor")
