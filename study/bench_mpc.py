@@ -145,6 +145,50 @@ def first_build_seconds(horizon: int) -> dict[str, Any]:
     return out
 
 
+def _best_ms(fn: Any, n: int = 50, rounds: int = 7) -> dict[str, float]:
+    """Per-call wall time of ``fn``: the median over rounds of the mean of ``n`` calls, and the best round (ms)."""
+    fn()
+    per = []
+    for _ in range(rounds):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        per.append(1e3 * (time.perf_counter() - t) / n)
+    return {"median": float(np.median(per)), "best": float(min(per))}
+
+
+def profile_step(ctrl: Any, p: PlantParams, cfg: MPCConfig) -> dict[str, dict[str, float]]:
+    """Where a split RTI step's time goes, on the prepared data of a typical state (1 s into the 10 deg run).
+
+    ``feedback`` is the whole feedback call; ``qp`` the dense QP alone (the
+    same plugin called directly, same data); ``preparation`` the compiled
+    preparation; ``linearisation`` the same graph with only the
+    linearisation output (update, shift and Jacobians; no condensing).
+    """
+    from mpc.build import compiled_many
+    from mpc.rti import _dense_qp, _prepare_graph
+
+    sim = SimConfig(duration_s=1.0, control_rate_hz=50.0)
+    res = simulate(p, get_surface("ice"), ctrl, initial_state(10.0), sim)
+    z = ca.DM(res.z[-1])
+    prep = ctrl._prep
+    d = ctrl._dm
+    fb_args = [z, prep[7], prep[8], prep[2], prep[3], prep[4], prep[5], prep[6]]
+    dU, dx0 = ctrl._result
+    prep_args = [prep[0], prep[1], dU, dx0, d["tail"], d["K"], d["lim"], d["one"], d["one"]]
+    qp = _dense_qp(ctrl.ocp, ctrl.qpsol)
+    red = [1, 3, 4, 5, 6]
+    g = prep[3] + ca.mtimes(prep[4], (z - prep[7])[red])
+    e = ca.DM(0, 1)
+    lin_only = compiled_many([_prepare_graph(ctrl.ocp, (0, 1))])[0]
+    return {
+        "feedback": _best_ms(lambda: ctrl._rti.feedback.call(fb_args)),
+        "qp": _best_ms(lambda: qp.call([prep[2], g, e, e, e, prep[5], prep[6], e, e, e, e, e])),
+        "preparation": _best_ms(lambda: ctrl._rti.prepare.call(prep_args)),
+        "linearisation": _best_ms(lambda: lin_only.call(prep_args)),
+    }
+
+
 def _pool(values: list[np.ndarray]) -> dict[str, Any]:
     allv = np.concatenate(values)
     meds = [float(np.median(v)) for v in values]
@@ -215,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
             theta[name] = res.theta_deg
         log.info("run %d/%d done (load %.2f)", r + 1, args.repeats, os.getloadavg()[0])
     load_after = os.getloadavg()
+    prof = profile_step(ctrls["rti"], p, cfg)
 
     summary = {k: {"step": _pool(steps[k]), "feedback": _pool(fb[k]), "preparation": _pool(prep[k]),
                    "failures": failures[k], "build_s": build_s[k]} for k in ctrls}
@@ -248,6 +293,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ratio {k} / rti: full step median {ratio[k]:.1f}x, measurement-to-command median {ratio_fb[k]:.1f}x")
     for k, v in tilt.items():
         print(f"largest closed-loop tilt difference {k} vs ipopt: {v:.2e} deg")
+    print("where the split step's time goes (per call, median of 7 rounds of 50 calls [best round]): "
+          + ", ".join(f"{k} {v['median']:.3f} ms [{v['best']:.3f}]" for k, v in prof.items())
+          + f"; so the feedback is {100 * prof['qp']['median'] / prof['feedback']['median']:.0f} % QP solver, the "
+          f"preparation {100 * prof['linearisation']['median'] / prof['preparation']['median']:.0f} % linearisation "
+          "and the rest condensing")
     if build is not None:
         print(f"first build from an empty cache (fresh process): {json.dumps(build)}")
     print("\ntargets (issue 9) on this run:")
@@ -261,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
         data = {"run_id": run_id, "utc": stamp, "cpu_count": os.cpu_count(), "load_before": load_before,
                 "load_after": load_after, "horizon": args.horizon, "repeats": args.repeats,
                 "duration_s": args.duration, "summary": summary, "ratio_step_median": ratio,
-                "ratio_feedback_median": ratio_fb, "tilt_vs_ipopt_deg": tilt, "first_build": build,
+                "ratio_feedback_median": ratio_fb, "tilt_vs_ipopt_deg": tilt, "profile": prof, "first_build": build,
                 "targets": TARGETS, "values": checks, "met": verdict, "provenance": provenance()}
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(data, indent=2, default=str) + "\n")
