@@ -1,15 +1,25 @@
 """Nonlinear model predictive control of the two-wheeled robot (CasADi).
 
 - :mod:`mpc.problem`: the multiple-shooting optimal control problem, built once
-  with the measured state, the model parameters and the terminal weight as
+  with the measured state, the model parameters and the weights as
   parameters, on the plant model of :mod:`twr.dynamics`;
+- :mod:`mpc.rti`: the real-time iteration split into a compiled preparation
+  (update, shift, linearisation, condensing) and a one-call feedback (dense QP);
 - :mod:`mpc.controller`: controllers implementing :class:`twr.controller.Controller`
-  that re-solve it every sample: the IPOPT reference and the real-time
-  iteration (one Gauss-Newton SQP step, structured QP by HPIPM), with per-step
-  statistics and a fallback.
+  (with ``info()``): the IPOPT reference and the RTI, with per-step
+  statistics, a two-level fallback, seeded fault injection and soft output bounds;
+- :mod:`mpc.build`: parallel native builds of the CasADi functions, cached on disk.
 """
 
-from mpc.controller import MPCController, StepStats, make_nmpc
+from mpc.controller import (
+    FaultInjection,
+    MPCController,
+    NonFiniteMeasurementError,
+    SoftBound,
+    StepStats,
+    make_nmpc,
+)
 from mpc.problem import OCP, MPCConfig, MPCWeights, build_ocp
 
-__all__ = ["MPCConfig", "MPCWeights", "OCP", "build_ocp", "MPCController", "StepStats", "make_nmpc"]
+__all__ = ["MPCConfig", "MPCWeights", "OCP", "build_ocp", "MPCController", "StepStats", "make_nmpc",
+           "FaultInjection", "NonFiniteMeasurementError", "SoftBound"]

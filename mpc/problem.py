@@ -46,7 +46,6 @@ import numpy as np
 import scipy.linalg
 
 from twr import backend as bk
-from twr.codegen import compiled
 from twr.dynamics import closed_form_rhs, relative_velocity
 from twr.motor import motor_torques
 from twr.params import PlantParams
@@ -339,9 +338,12 @@ class OCP:
     def qp_data(self) -> ca.Function:
         """``(w, p) -> (H, g, A, b)``: QP of one Gauss-Newton step in ``dw``, natively compiled.
 
-        ``min 1/2 dw' H dw + g' dw  s.t.  A dw = -b`` and the bounds shifted by ``w``.
+        ``min 1/2 dw' H dw + g' dw  s.t.  A dw = -b`` and the bounds shifted by ``w``.  The uncondensed QP:
+        the benchmark's plain RTI and the tests' reference for :mod:`mpc.rti`'s condensing.
         """
-        return compiled(self._qp_data)
+        from mpc.build import compiled_many
+
+        return compiled_many([self._qp_data])[0]
 
     def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray, weights: MPCWeights) -> np.ndarray:
         """The parameter vector: measured state, model parameters, terminal weight (column-major), stage weights."""
