@@ -142,7 +142,7 @@ def test_info_reports_the_last_step() -> None:
     ctrl(0.0, initial_state(3.0))
     info = ctrl.info()
     assert set(info) == {"solve_ms", "preparation_ms", "feedback_ms", "iterations", "success", "fallback", "status",
-                         "injected"}
+                         "injected", "slack"}
     assert info["success"] is True and info["fallback"] == "none" and info["iterations"] == 1
     assert info["solve_ms"] == pytest.approx(info["preparation_ms"] + info["feedback_ms"])
 
