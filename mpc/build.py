@@ -8,10 +8,11 @@ does the same for an NLP's derivative functions (CasADi's
 IPOPT evaluates compiled code as the real-time iteration does.
 
 The cache is :func:`twr.codegen.cache_dir` (``$TWR_CACHE_DIR``); a library is
-keyed by its source, the flags and the CasADi version.  ``-O1`` is the default
-here: measured on this problem it builds in about half the time of ``-O2`` and
-the functions run at the same speed within the noise (``study/bench_mpc.py``
-prints the build times).
+keyed by its source, the flags and the CasADi version.  ``-O1`` is the default,
+chosen by measurement on the RTI's preparation at N = 50 (one build each, on
+the shared 2-core machine at load average 5-7, 2026-12-15): ``-O0`` builds in
+1.8 s and runs in 1.55 ms per call, ``-O1`` 7.4 s and 0.73 ms, ``-O2`` 13.6 s
+and 0.73 ms, ``-O3 -march=native`` 24.5 s and 0.71 ms.
 """
 
 from __future__ import annotations

@@ -69,23 +69,24 @@ def _stage_hessian(ocp: OCP) -> ca.Function:
     return ca.Function("mpc_stage_hessian", [m, wts], [ca.hessian(J, z)[0]])
 
 
-def _kernels(nx: int, nu: int, nc: int = 1) -> dict[str, ca.Function]:
-    """The small dense products of the condensing as unrolled SX functions."""
+def _kernels(nx: int, nu: int, nc: int = 1, N: int = 1) -> dict[str, ca.Function]:
+    """The dense products of the condensing as unrolled SX functions (``N``: horizon, for the full-width ones)."""
     A, S, Phi = ca.SX.sym("A", nx, nx), ca.SX.sym("S", nx, nx), ca.SX.sym("Phi", nx, nx)
-    Gb, B, T = ca.SX.sym("G", nx, nu), ca.SX.sym("B", nx, nu), ca.SX.sym("T", nu, nx)
+    B, T = ca.SX.sym("B", nx, nu), ca.SX.sym("T", nu, nx)
     d, c, lam, Q, x0 = ca.SX.sym("d", nx), ca.SX.sym("c", nx), ca.SX.sym("lam", nx), ca.SX.sym("Q", nx, nx), ca.SX.sym("x0", nx)
     R, u = ca.SX.sym("R", nu, nu), ca.SX.sym("u", nu)
     Tr = ca.mtimes(B.T, S)
     Di = ca.mtimes(Tr, B) + R
     return {
-        "AG": ca.Function("cond_AG", [A, Gb], [ca.mtimes(A, Gb)]),
         "fwd": ca.Function("cond_fwd", [A, Phi, d, c], [ca.mtimes(A, Phi), ca.mtimes(A, d) + c]),
         "bwd": ca.Function("cond_bwd", [A, S, lam, Q, x0],
                            [Q + ca.mtimes([A.T, S, A]), ca.mtimes(Q, x0) + ca.mtimes(A.T, lam)]),
         "row": ca.Function("cond_row", [B, S, lam, Phi, R, u],
                            [Tr, 0.5 * (Di + Di.T), ca.mtimes(B.T, lam) + ca.mtimes(R, u), ca.mtimes(Tr, Phi)]),
-        "TG": ca.Function("cond_TG", [T, Gb], [ca.mtimes(T, Gb)]),
-        "CG": ca.Function(f"cond_CG{nc}", [C := ca.SX.sym("C", nc, nx), Gb], [ca.mtimes(C, Gb)]),
+        "Gstep": ca.Function("cond_Gstep", [Gf := ca.SX.sym("G", nx, N * nu), A, B, e := ca.SX.sym("e", 1, N)],
+                             [ca.mtimes(A, Gf) + ca.kron(e, B)]),
+        "TGrow": ca.Function("cond_TGrow", [T, Gf], [ca.mtimes(T, Gf)]),
+        "CGrow": ca.Function(f"cond_CGrow{nc}", [C := ca.SX.sym("C", nc, nx), Gf], [ca.mtimes(C, Gf)]),
     }
 
 
@@ -145,17 +146,19 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tupl
     Q = _stage_hessian(ocp)(model, wts)[red, red]
     P = P[red, red]
     R = 2 * ocp.cfg.dt * ca.diag(wts[5:])
-    kern = _kernels(nr, nu)
+    kern = _kernels(nr, nu, N=N)
     A = [A_all[red, k * nx:(k + 1) * nx][:, red] for k in range(N)]
     B = [B_all[red, k * nu:(k + 1) * nu] for k in range(N)]
     c_all = c_all[red, :]
     Xr = Xb[red, :]
-    # forward: Gamma block rows G_k (nx x k nu), Phi_k, propagated gaps d_k
-    G: list[Any] = [None, B[0]]
+    # forward: Gamma block rows Gamma_k (nr x N nu, zero beyond block k-1; horizontally in Gall) in one mapaccum,
+    # Phi_k, propagated gaps d_k
+    n = N * nu
+    Gall = kern["Gstep"].mapaccum("cond_G", N)(ca.MX.zeros(nr, n), ca.horzcat(*A), ca.horzcat(*B),
+                                               ca.DM(np.eye(N).reshape(1, N * N)))
     Phi = [ca.MX.eye(nr), A[0]]
     d = [ca.MX.zeros(nr), c_all[:, 0]]
     for k in range(1, N):
-        G.append(ca.horzcat(kern["AG"].map(k)(A[k], G[k]), B[k]))
         Phi_k, d_k = kern["fwd"](A[k], Phi[k], d[k], c_all[:, k])
         Phi.append(Phi_k)
         d.append(d_k)
@@ -167,19 +170,18 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tupl
     lam[N] = ca.mtimes(S[N], X0[N])
     for k in range(N - 1, 0, -1):
         S[k], lam[k] = kern["bwd"](A[k], S[k + 1], lam[k + 1], Q, X0[k])
-    rows, diag, gc, Fc = [], [], [], []
+    Ts, diag, gc, Fc = [], [], [], []
     for i in range(N):
         T, Di, gi, Fi = kern["row"](B[i], S[i + 1], lam[i + 1], Phi[i + 1], R, Ub[:, i])
+        Ts.append(T)
         diag.append(Di)
         gc.append(gi)
         Fc.append(Fi)
-        if i > 0:
-            rows.append(ca.horzcat(kern["TG"].map(i)(T, G[i + 1][:, : i * nu]), ca.MX.zeros(nu, (N - i) * nu)))
-        else:
-            rows.append(ca.MX.zeros(nu, N * nu))
-    Lstrict = ca.vertcat(*rows)
-    Hc = Lstrict + Lstrict.T + ca.diagcat(*diag)
-    Hc = ca.densify(Hc)
+    # block row i of the lower triangle (diagonal block included): T_i Gamma_{i+1}, one mapped kernel
+    Lower = ca.vertcat(*ca.horzsplit(kern["TGrow"].map(N)(ca.horzcat(*Ts), Gall), n))
+    Rd = ca.diagcat(*([R] * N))
+    M = Lower + Lower.T - ca.diagcat(*diag) + 2 * Rd  # diagonal blocks: 2 T_i B_i - (T_i B_i + R) + 2 R
+    Hc = 0.5 * (M + M.T)
     gc = ca.vertcat(*gc)
     Fc = ca.vertcat(*Fc)
     lbU = ca.vec(-ca.repmat(lim, 1, N) - Ub)
@@ -189,9 +191,9 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tupl
     if bounded:
         # soft output bounds |c_i' x_k| <= b_i (k = 1..N): rows c_i' Gamma_k, c_i' X0_k and c_i' Phi_k
         C = _output_rows(ocp, bounded)(model)[:, red]  # nc x nr
-        kc = _kernels(nr, nu, len(bounded))
-        CG = [ca.horzcat(kc["CG"].map(k)(C, G[k]), ca.MX.zeros(len(bounded), (N - k) * nu)) for k in range(1, N + 1)]
-        outs += [ca.vertcat(*CG), ca.vertcat(*[ca.mtimes(C, X0[k]) for k in range(1, N + 1)]),
+        kc = _kernels(nr, nu, len(bounded), N)
+        CG = ca.vertcat(*ca.horzsplit(kc["CGrow"].map(N)(C, Gall), n))
+        outs += [CG, ca.vertcat(*[ca.mtimes(C, X0[k]) for k in range(1, N + 1)]),
                  ca.vertcat(*[ca.mtimes(C, Phi[k]) for k in range(1, N + 1)])]
         names += ["CG", "CX0", "CPhi"]
     if _only is not None:  # profiling

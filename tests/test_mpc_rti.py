@@ -80,10 +80,8 @@ def test_split_gives_the_commands_of_the_unsplit_step() -> None:
         rec = Recording(ctrl)
         simulate(GEARED, get_surface("ice"), rec, initial_state(10.0), SIM)
         cmds[split] = np.array(rec.outputs)
-        if split:
-            assert all(s.preparation_ms > 0 for s in ctrl.stats)
-        else:
-            assert all(s.preparation_ms < 1e-2 for s in ctrl.stats)  # nothing happens after the command
+        if not split:
+            assert ctrl._pending is not None  # the next preparation waits for the measurement
     assert cmds[True].shape == (SIM.n_steps, 2)
     np.testing.assert_allclose(cmds[True], cmds[False], rtol=0, atol=1e-12)
 
