@@ -526,7 +526,7 @@ class MPCController:
             self._ws = None  # restart from an LQR rollout rather than from a stale plan
 
     def _shift_guess(self, w: np.ndarray) -> np.ndarray:
-        """``w`` shifted one stage; the new last input is the clipped terminal LQR, the new last state its prediction."""
+        """``w`` shifted one stage; the new last input is the clipped terminal LQR, the last state its prediction."""
         ocp = self.ocp
         w = ocp.shift_w(w)
         x_last = w[ocp.x_idx[-1]]

@@ -48,7 +48,8 @@ DENSE_QP_SOLVERS: tuple[str, ...] = ("daqp", "qpoases", "qrqp")
 
 
 BOUNDABLE: dict[str, int] = {"omega": 3, "slip": 4}
-"""Outputs that can carry a soft bound: their row in the cost outputs ``y = [theta, theta_dot, phi_dot, omega, v_r]``."""
+"""Outputs that can carry a soft bound: their row in the cost outputs ``y = [theta, theta_dot, phi_dot, omega, v_r]``.
+"""
 
 
 def _output_rows(ocp: OCP, bounded: tuple[str, ...]) -> ca.Function:
@@ -73,7 +74,8 @@ def _kernels(nx: int, nu: int, nc: int = 1, N: int = 1) -> dict[str, ca.Function
     """The dense products of the condensing as unrolled SX functions (``N``: horizon, for the full-width ones)."""
     A, S, Phi = ca.SX.sym("A", nx, nx), ca.SX.sym("S", nx, nx), ca.SX.sym("Phi", nx, nx)
     B, T = ca.SX.sym("B", nx, nu), ca.SX.sym("T", nu, nx)
-    d, c, lam, Q, x0 = ca.SX.sym("d", nx), ca.SX.sym("c", nx), ca.SX.sym("lam", nx), ca.SX.sym("Q", nx, nx), ca.SX.sym("x0", nx)
+    d, c, lam = ca.SX.sym("d", nx), ca.SX.sym("c", nx), ca.SX.sym("lam", nx)
+    Q, x0 = ca.SX.sym("Q", nx, nx), ca.SX.sym("x0", nx)
     R, u = ca.SX.sym("R", nu, nu), ca.SX.sym("u", nu)
     Tr = ca.mtimes(B.T, S)
     Di = ca.mtimes(Tr, B) + R
@@ -119,7 +121,8 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tupl
     dUm = ca.reshape(dU, nu, N)
     dxs = [dx0]
     for k in range(N):
-        dxs.append(ca.mtimes(A_prev[:, k * nx:(k + 1) * nx], dxs[k]) + ca.mtimes(B_prev[:, k * nu:(k + 1) * nu], dUm[:, k])
+        dxs.append(ca.mtimes(A_prev[:, k * nx:(k + 1) * nx], dxs[k])
+                   + ca.mtimes(B_prev[:, k * nu:(k + 1) * nu], dUm[:, k])
                    + c_prev[:, k])
     X1 = ca.horzcat(Xs, xN) + upd * ca.horzcat(*dxs)
     U1 = Us + upd * dUm

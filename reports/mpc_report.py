@@ -395,16 +395,19 @@ def render(bundle_dir: Path) -> Report:
     # -- introduction -------------------------------------------------------------------------
     rep.heading("1. Introduction")
     rep.paragraph(
-        "The paper balances a two-wheeled robot with a reaction wheel by LQR designs on three surfaces (no slip, an ice-like "
+        "The paper balances a two-wheeled robot with a reaction wheel by LQR designs on three surfaces (no slip, an "
+        "ice-like "
         "friction curve, frictionless). This study asks whether one optimisation-based controller, a nonlinear model "
-        "predictive controller (NMPC) running at the robot's 50 Hz, does as well or better, what it costs in computation, "
+        "predictive controller (NMPC) running at the robot's 50 Hz, does as well or better, what it costs in "
+        "computation, "
         "and where it wins: with the current limits active (large initial tilts and tilt rates), under faults of the "
         "solver, with model error and with the sensor errors of Section 5.")
 
     # -- method -------------------------------------------------------------------------------
     rep.heading("2. Method")
     rep.paragraph(
-        "<b>Problem.</b> Multiple shooting over N intervals of the 20 ms control period on the plant model of the study "
+        "<b>Problem.</b> Multiple shooting over N intervals of the 20 ms control period on the plant model of the "
+        "study "
         "(slip-inclusive with the friction law of the design surface; the no-slip model on the no-slip surface), "
         f"integrated by CasADi's fixed-step RK4 ({mpc['substeps']} steps per interval) with the currents held. The "
         "measured state, the model's parameters and the weights are parameters of one symbolic problem.")
@@ -417,26 +420,34 @@ def render(bundle_dir: Path) -> Report:
                 f"{w['slip']:g}", f"{w['u_drive']:g}", f"{w['u_rw']:g}", str(mpc["horizon"]), f"{mpc['dt']:g} s"]],
               caption="Stage weights (per rad^2, (rad/s)^2, (m/s)^2, A^2; the stage cost is multiplied by dt).")
     rep.paragraph(
-        "<b>Solvers.</b> (a) IPOPT to convergence (exact Hessian, tol 1e-8, warm-started with the shifted primal and dual "
+        "<b>Solvers.</b> (a) IPOPT to convergence (exact Hessian, tol 1e-8, warm-started with the shifted primal and "
+        "dual "
         "solution): the reference. (b) The real-time iteration (one Gauss-Newton SQP step per sample), split into a "
         "<i>feedback</i>, from the measurement to the command, and a <i>preparation</i>, after the command: the "
-        "preparation is one natively compiled CasADi function that updates the iterate with the last QP step, shifts it "
-        "one stage (the new last input is the clipped terminal LQR), linearises the dynamics along it and condenses the QP "
+        "preparation is one natively compiled CasADi function that updates the iterate with the last QP step, shifts "
+        "it "
+        "one stage (the new last input is the clipped terminal LQR), linearises the dynamics along it and condenses "
+        "the QP "
         "onto the inputs (the positions x and phi enter neither dynamics nor cost, so the condensing runs on the other "
-        "five states); the feedback is one call: the condensed dense QP (N nu = 100 variables at N = 50, box constraints) "
+        "five states); the feedback is one call: the condensed dense QP (N nu = 100 variables at N = 50, box "
+        "constraints) "
         "with the measured initial state, solved by DAQP through CasADi's QP interface. The first step prepares at the "
         "measurement from a rollout of the terminal LQR; that time counts as feedback. Every step's preparation and "
         "feedback times are recorded.")
     rep.paragraph(
         "<b>Fallback and faults.</b> A failed solve (solver status, non-finite result, exception) or a late solution "
-        "never reaches the motors: the controller flies the rest of its last good plan (shifted), then the terminal LQR; "
-        "every command is clipped to the limits. To exercise both levels, the failure runs inject seeded solver failures "
-        "and late solutions (10 % of steps each, seed in session.json). A measurement with NaN or infinite entries raises "
+        "never reaches the motors: the controller flies the rest of its last good plan (shifted), then the terminal "
+        "LQR; "
+        "every command is clipped to the limits. To exercise both levels, the failure runs inject seeded solver "
+        "failures "
+        "and late solutions (10 % of steps each, seed in session.json). A measurement with NaN or infinite entries "
+        "raises "
         "an error naming the controller before anything is computed.")
     rep.paragraph(
         "<b>Basin of attraction.</b> For each initial tilt rate, the largest initial tilt from which a controller "
         "recovers (not fallen, within "
-        f"{st['basin']['recovered_within_deg']:g} deg of upright after {st['basin']['duration_s']:g} s), by bisection to "
+        f"{st['basin']['recovered_within_deg']:g} deg of upright after {st['basin']['duration_s']:g} s), by "
+        "bisection to "
         f"{st['basin']['tol_deg']:g} deg (assumes recovery is monotone in the tilt).")
 
     # -- results ------------------------------------------------------------------------------
@@ -458,11 +469,13 @@ def render(bundle_dir: Path) -> Report:
     rep.table(["controller", "surface", "model", "overshoot (deg)", "t_s 2 % (s)", "closed-loop cost",
                "peak RW current (A)", "failed solves"], rows, highlight=hl,
               col_widths=[2.6, 1.7, 1.3, 1.4, 1.1, 1.3, 1.3, 1.0],
-              caption=f"Controller x surface, {st['duration_s']:g} s at 50 Hz from rest at {st['initial_tilt_deg']:g} deg. "
+              caption=f"Controller x surface, {st['duration_s']:g} s at 50 Hz from rest at "
+                      f"{st['initial_tilt_deg']:g} deg. "
                       "Settling time at the 50 Hz resolution (0.02 s). Closed-loop cost: the NMPC's stage cost summed "
                       "over the run (same weights for every controller).")
     t_show = min(3.0, st["duration_s"])
-    rep.figure(_tilt_figure(main, t_show), "Tilt from 10 deg: the paper's LQRs, the robust design, the clipped LQR of the "
+    rep.figure(_tilt_figure(main, t_show), "Tilt from 10 deg: the paper's LQRs, the robust design, the clipped LQR "
+                                           "of the "
                "NMPC's cost and the two NMPC variants.")
     rep.figure(_zoom_figure(main), "Tilt difference to the converged IPOPT NMPC (the curves of Fig. 1 lie on top of "
                "each other): the RTI, and the clipped LQR of the same cost.")
@@ -486,7 +499,8 @@ def render(bundle_dir: Path) -> Report:
               col_widths=[1.1, 2.6, 1.5, 1.1, 1.1, 1.0, 1.0, 0.9, 0.9, 0.9],
               caption=f"Wall time per control step (ms) in this run, one run each, in the simulation's process, on "
                       f"{ses.get('cpu_count')} cores with load average {load_txt}. IPOPT: feedback = the solve, "
-                      "preparation = the shift of its warm start. The tails measure the machine's other jobs as much as "
+                      "preparation = the shift of its warm start. The tails measure the machine's other jobs as much "
+                      "as "
                       "the solver; the benchmark repeats the measurement and reports the spread.")
     if rti_ice is not None and rti_ice.timing.get("feedback_ms_median") is not None:
         rows = [[k, "-" if v is None else f"{v:.3g}", f"{lim:g}", verdict]
@@ -603,7 +617,8 @@ def render(bundle_dir: Path) -> Report:
             "except by retuning its weights for one initial condition. Where a slip bound is exceeded, the reason is "
             "structural: the slip of the first interval is set by the first move, and with one slack for the whole "
             "horizon (the largest violation) the QP has no reason to bring the later slip below that first violation; "
-            "a slack per stage would, at the price of a QP twice as large. The dense QP with these 2 N per bound general "
+            "a slack per stage would, at the price of a QP twice as large. The dense QP with these 2 N per bound "
+            "general "
             "constraints is also slower than the box-constrained one (feedback column).")
 
     # sensor
@@ -642,7 +657,8 @@ def render(bundle_dir: Path) -> Report:
                         d.append((v - u, s, r))
             if d:
                 best = max(d)
-                rep.paragraph(f"The largest margin of the RTI over the clipped LQR of the same cost is {best[0]:.{nd}f} deg "
+                rep.paragraph("The largest margin of the RTI over the clipped LQR of the same cost is "
+                              f"{best[0]:.{nd}f} deg "
                               f"({surface_label(best[1])}, {best[2]:g} deg/s), at the resolution "
                               f"{b.basin['tol_deg']:g} deg; a difference at or below it is no difference.")
 
@@ -671,8 +687,10 @@ def render(bundle_dir: Path) -> Report:
     rep.bullets([
         f"Commit {prov.get('git_commit', 'unknown')}; " + ", ".join(f"{k} {v}" for k, v in prov.items()
                                                                    if k != "git_commit" and isinstance(v, str))[:400],
-        f"Machine: {ses.get('cpu_count')} cores, load average {', '.join(f'{v:.2f}' for v in ses.get('load_average_before', []))} "
-        f"(start), {load_txt} (end); study wall time {ses.get('wall_s', 0):.0f} s; finished {ses.get('utc_finished', '?')}.",
+        f"Machine: {ses.get('cpu_count')} cores, load average "
+        f"{', '.join(f'{v:.2f}' for v in ses.get('load_average_before', []))} "
+        f"(start), {load_txt} (end); study wall time {ses.get('wall_s', 0):.0f} s; finished "
+        f"{ses.get('utc_finished', '?')}.",
         f"Seeds: faults {st['faults']['seed']}, sensor {st.get('sensor_seed')}.",
         "Files: metrics.json (deterministic; its solve-time keys are null, the values are in timings.json), "
         "timings.json, series.npz, timings.npz, basin.json, session.json.",

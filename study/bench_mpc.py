@@ -286,7 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     for k, s in summary.items():
         for part in ("step", "feedback", "preparation"):
             print(f"{k if part == 'step' else '':<12} {part:<12} {_fmt(s[part])}")
-    print("\nfirst step (max over runs): " + ", ".join(f"{k} {s['step']['first_max']:.2f} ms" for k, s in summary.items()))
+    print("\nfirst step (max over runs): "
+          + ", ".join(f"{k} {s['step']['first_max']:.2f} ms" for k, s in summary.items()))
     print("failed solves: " + ", ".join(f"{k} {v}" for k, v in failures.items()))
     print("construction in this process (warm cache): " + ", ".join(f"{k} {v:.1f} s" for k, v in build_s.items()))
     for k in ratio:
@@ -305,7 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     for key, limit in TARGETS.items():
         v = checks[key]
         verdict[key] = None if v is None else bool(v < limit)
-        state = "not measured" if v is None else ("met" if v < limit else f"missed by {v - limit:.3g} ({v / limit:.2f}x)")
+        state = ("not measured" if v is None
+                 else "met" if v < limit else f"missed by {v - limit:.3g} ({v / limit:.2f}x)")
         print(f"  {key:<22} {'-' if v is None else f'{v:.4g}':>10} < {limit:<6g} {state}")
     if args.json:
         data = {"run_id": run_id, "utc": stamp, "cpu_count": os.cpu_count(), "load_before": load_before,

@@ -104,7 +104,8 @@ def test_commands_always_within_current_limits(method: str, rng: np.random.Gener
     lim = np.array([GEARED.i_max_drive, GEARED.i_max_rw])
     # closed loop from a large tilt, where the limits are active
     rec = Recording(ctrl)
-    res = simulate(GEARED, get_surface("ice"), rec, initial_state(15.0), SimConfig(duration_s=1.0, control_rate_hz=50.0))
+    res = simulate(GEARED, get_surface("ice"), rec, initial_state(15.0),
+                   SimConfig(duration_s=1.0, control_rate_hz=50.0))
     out = np.array(rec.outputs)
     assert not res.fell
     assert all(s.success for s in ctrl.stats)

@@ -60,7 +60,8 @@ def test_condensed_feedback_solves_the_uncondensed_qp(surface: str) -> None:
     """
     cfg = MPCConfig(horizon=20, model_surface=surface)
     ctrl = make_nmpc("nmpc_cond", cfg, GEARED, "rti")
-    res = simulate(GEARED, get_surface(surface), ctrl, initial_state(12.0), SimConfig(duration_s=0.1, control_rate_hz=50.0))
+    res = simulate(GEARED, get_surface(surface), ctrl, initial_state(12.0),
+                   SimConfig(duration_s=0.1, control_rate_hz=50.0))
     w = ctrl.guess()
     z = res.z[-1] + np.array([0, 1e-3, 0, 2e-3, -3e-3, 1e-2, 0.5])  # not the predicted state
     dw = _sparse_qp_step(ctrl, z, w)

@@ -28,7 +28,8 @@ def test_records_have_the_shared_format_plus_solver_fields() -> None:
     study = MPCStudy(st, P)
     lqr = design("reaction_wheel", P, tuned_weights("geared", "reaction_wheel")).feedback()
     a = _run("main", "reaction_wheel", lqr, P, "ice", st, {"method": "lqr"}, study, 2)
-    b = _run("main", "nmpc_rti", make_nmpc("nmpc_rti", MPCConfig(), P, "rti"), P, "ice", st, {"method": "rti"}, study, 2)
+    b = _run("main", "nmpc_rti", make_nmpc("nmpc_rti", MPCConfig(), P, "rti"), P, "ice", st, {"method": "rti"},
+             study, 2)
     recs = study.records()
     assert len(recs) == 2
     for rec, run in zip(recs, (a, b), strict=True):
