@@ -635,6 +635,25 @@ def render(bundle_dir: Path) -> Report:
                           f"seed {st.get('sensor_seed')}). The controllers see the measurement, not the state; the "
                           "settling band is not reached with a 1 deg tilt bias, so the final tilt is shown.")
 
+        for r in sens:
+            st_arr = r.series.ch.get("info_status")
+            if st_arr is None:
+                continue
+            bad = [str(x) for x in st_arr if str(x) != "ok"]
+            if bad:
+                kinds = sorted(set(bad))
+                rep.paragraph(
+                    f"{label(r.controller)} on {surface_label(r.surface)}: {len(bad)} of {len(st_arr)} steps did not "
+                    f"give a usable solution ({', '.join(kinds)}) and used the fallback"
+                    + (f"; the robot fell at {r.rec['t_fall_s']:.2f} s" if r.fell else "") + ". Where the status is "
+                    "a non-finite solution, the prepared iterate had diverged (inspected by hand for the frictionless "
+                    "model with this seed, stages 40-50 reaching 1e3 to 1e204): the full Gauss-Newton step from a "
+                    "measurement "
+                    "far from the prediction (bias and delay) gives a linearised prediction with saturated inputs that "
+                    "grows without bound along the horizon, and the next linearisation along it overflows; the "
+                    "controller then restarts from an LQR rollout at the next measurement. A step-size safeguard "
+                    "(or re-simulating the shifted inputs instead of the linear update) is the remedy not yet tried.")
+
     # basin
     if b.basin.get("tilt_deg"):
         rep.heading("3.8 Basin of attraction", level=2)

@@ -19,8 +19,8 @@ publishes one bundle, atomically (:func:`study.io.publishing`), as
   torques, slip, the controller's per-step ``info_*`` record without the wall
   times) and ``timings.npz``: the per-step wall times (``info_*_ms``);
 - ``basin.json``: the basin of attraction (largest recovered initial tilt per
-  initial tilt rate, by bisection) for the RTI, IPOPT, the clipped LQR of the
-  NMPC's cost and the reaction-wheel LQR;
+  initial tilt rate, by bisection) for the RTI, the clipped LQR of the NMPC's
+  cost and the reaction-wheel LQR, and IPOPT on ice (full study only);
 - ``session.json``: settings, provenance, the machine (cpu count, load before
   and after), wall clock.
 
@@ -137,7 +137,7 @@ class StudySettings:
 
     @property
     def basin_sim(self) -> SimConfig:
-        return SimConfig(duration_s=2.0 if self.quick else 4.0, control_rate_hz=self.control_rate_hz)
+        return SimConfig(duration_s=2.0 if self.quick else 3.0, control_rate_hz=self.control_rate_hz)
 
     def as_dict(self) -> dict[str, Any]:
         return {"quick": self.quick, "configuration": CONFIGURATION, "initial_tilt_deg": self.initial_tilt_deg,
@@ -366,7 +366,7 @@ def basin_study(st: StudySettings, p: PlantParams) -> dict[str, Any]:
             "lqr_nmpc_cost": LinearStateFeedback("lqr_nmpc_cost", -rti.K),
             "nmpc_rti": rti,
         }
-        if not st.quick:
+        if not st.quick and surface == "ice":  # IPOPT in the VM: about 30 ms a step, ice only
             candidates["nmpc_ipopt"] = make_nmpc("nmpc_ipopt", cfg, p, "ipopt")
         for name, ctrl in candidates.items():
             row = [largest_recovered(p, surface, ctrl, r, st.basin_sim, st.basin_tol_deg) for r in st.basin_rates_deg_s]
