@@ -313,7 +313,6 @@ class MPCController:
                         "soft": [ca.DM([soft_bounds[b].limit for b in self.bounded]),
                                  ca.DM([soft_bounds[b].l1 for b in self.bounded]),
                                  ca.DM([soft_bounds[b].l2 for b in self.bounded])]}
-        self._u_rows = ocp.u_idx.ravel().tolist()
         self.stats: list[StepStats] = []
         # allocate solver memory now, not in the first control step (errors here are bugs: not caught)
         self.reset()
@@ -328,6 +327,7 @@ class MPCController:
         self._age = 0
         self._last_U: np.ndarray | None = None  # the last good plan's inputs (N, 2)
         self._plan_src: tuple[ca.DM, ca.DM] | None = None  # RTI: (u_bar, dU) of the last good plan, lazily converted
+        self._pending: tuple[Any, ...] | None = None  # RTI, split=False: the arguments of the next preparation
         self._new_run = True
         self.stats = []
         self._rng = np.random.default_rng(self.faults.seed) if self.faults else None
@@ -411,8 +411,8 @@ class MPCController:
     def _plan(self) -> np.ndarray | None:
         """The last good plan's inputs ``(N, 2)``, clipped (converted from the RTI's data when first needed)."""
         if self._last_U is None and self._plan_src is not None:
-            u_bar, dU = self._plan_src
-            U = (np.asarray(u_bar).ravel() + np.asarray(dU).ravel()).reshape(self.ocp.N, self.ocp.nu)
+            w_bar, dU = self._plan_src
+            U = np.asarray(w_bar).ravel()[self.ocp.u_idx] + np.asarray(dU).ravel().reshape(self.ocp.N, self.ocp.nu)
             self._last_U = np.clip(U, -self.limits, self.limits)
         return self._last_U
 
@@ -444,12 +444,12 @@ class MPCController:
         self._result = (dU, dx0)
         ok = bool(st["success"])
         status = "ok" if ok else f"QP: {st.get('return_status', 'failed')}"
-        return np.asarray(u).ravel(), 1, ok, status  # one SQP iteration
+        return np.array(u.elements()), 1, ok, status  # one SQP iteration
 
     def _accept(self) -> None:
         if self.method == "rti":
             dU, _ = self._result
-            self._plan_src = (self._prep[0][self._u_rows], dU)
+            self._plan_src = (self._prep[0], dU)  # indexed when needed, not in the feedback window
             self._last_U = None
         else:
             self._last_U = np.clip(np.asarray(self._sol["x"]).ravel()[self.ocp.u_idx], -self.limits, self.limits)
@@ -479,15 +479,15 @@ class MPCController:
         if self.method == "rti":
             if self._plan_src is None:
                 return None
-            u_bar, dU = self._plan_src
-            return (np.asarray(u_bar).ravel() + np.asarray(dU).ravel()).reshape(self.ocp.N, self.ocp.nu)
+            w_bar, dU = self._plan_src
+            return np.asarray(w_bar).ravel()[self.ocp.u_idx] + np.asarray(dU).ravel().reshape(self.ocp.N, self.ocp.nu)
         return None if self._ws is None or "solution" not in self._ws else self._ws["solution"][self.ocp.u_idx]
 
     def guess(self) -> np.ndarray | None:
         """RTI: the prepared iterate ``w_bar`` the next feedback linearises about (``None`` before a first step)."""
         if self.method != "rti":
             raise ValueError("guess() is the RTI's prepared iterate")
-        if not self.split:
+        if not self.split and self._pending is not None and self._prep is not None:
             return np.asarray(self._prepare(*self._pending)[0]).ravel()
         return None if self._prep is None else np.asarray(self._prep[0]).ravel()
 
