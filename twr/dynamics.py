@@ -42,7 +42,7 @@ from typing import Any
 from twr import backend as bk
 from twr.motor import motor_torques, saturate
 from twr.params import PlantParams
-from twr.state import OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT
+from twr.state import OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT, X
 from twr.surfaces import Surface
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "no_slip_accelerations",
     "rig_accelerations",
     "relative_velocity",
+    "traction",
     "state_derivative",
     "closed_form_rhs",
     "energy",
@@ -61,6 +62,19 @@ __all__ = [
 def relative_velocity(p: PlantParams, z: Any) -> Any:
     """``v_r = r phi_dot - x_dot`` (m/s), the argument of every friction law."""
     return p.r * z[PHI_DOT] - z[X_DOT]
+
+
+def traction(p: PlantParams, surface: Surface, z: Any) -> Any:
+    """Friction coefficient ``mu`` of a slip surface at state ``z``.
+
+    A constant law is ``mu(v_r)``; a position-dependent one (a course of
+    :mod:`twr.course`, which has ``at_position``) is ``mu(v_r, x)``.
+    """
+    law = surface.friction
+    at_position = getattr(law, "at_position", None)
+    if at_position is None:
+        return law(relative_velocity(p, z))  # type: ignore[misc]
+    return at_position(relative_velocity(p, z), z[X])
 
 
 def slip_accelerations(p: PlantParams, mu: Any, theta: Any, theta_dot: Any, T_M: Any, T_R: Any) -> tuple[Any, Any, Any, Any]:
@@ -112,7 +126,7 @@ def closed_form_rhs(p: PlantParams, surface: Surface, z: Any, T_M: Any, T_R: Any
     elif surface.model == "rig":
         x_dd, theta_dd, phi_dd = rig_accelerations(p, theta, theta_dot, T_M, T_R)
     else:
-        mu = surface.friction(relative_velocity(p, z))  # type: ignore[misc]
+        mu = traction(p, surface, z)
         x_dd, theta_dd, phi_dd, _ = slip_accelerations(p, mu, theta, theta_dot, T_M, T_R)
     return bk.vertcat(z[X_DOT], theta_dot, z[PHI_DOT], x_dd, theta_dd, phi_dd, T_R / p.I_R)
 
@@ -143,7 +157,7 @@ def contact_forces(p: PlantParams, surface: Surface, z: Any, T_M: Any, T_R: Any)
         N = p.m_T * p.g - p.a * (s * theta_dd + c * theta_dot * theta_dot)
         F = p.m_T * x_dd + p.a * (c * theta_dd - s * theta_dot * theta_dot)
         return F, N, F / N
-    mu = surface.friction(relative_velocity(p, z))  # type: ignore[misc]
+    mu = traction(p, surface, z)
     _, _, _, N = slip_accelerations(p, mu, theta, theta_dot, T_M, T_R)
     return mu * N, N, mu
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from twr.course import COURSES
 from twr.friction import ICE, FrictionLaw, Frictionless, LinearTraction, MagicFormula, SmoothCoulomb
 
 __all__ = ["Surface", "SURFACES", "PAPER_SURFACES", "get_surface", "UnknownSurfaceError"]
@@ -78,6 +79,8 @@ SURFACES: dict[str, Surface] = {
         RIG,
     )
 }
+SURFACES.update({name: Surface(name, "slip", course, f"course: {' / '.join(law.name for law in course.laws)}")
+                 for name, course in COURSES.items()})
 
 PAPER_SURFACES: tuple[str, ...] = ("no_slip", "ice", "frictionless")
 """The three surfaces of the paper's simulation study (Sec. 2.3)."""
