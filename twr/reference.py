@@ -39,7 +39,7 @@ import numpy as np
 from twr.params import PlantParams
 from twr.state import N_STATES, PHI, PHI_DOT, THETA, X_DOT, X
 
-__all__ = ["VelocityProfile", "Reference", "ReferenceTracking", "ProfileError"]
+__all__ = ["VelocityProfile", "Reference", "ReferenceTracking", "EstimatingTracking", "ProfileError"]
 
 
 class ProfileError(ValueError):
@@ -197,3 +197,36 @@ class ReferenceTracking:
     def info(self) -> Mapping[str, float]:
         """The reference at the last call."""
         return dict(self._last)
+
+
+@dataclass
+class EstimatingTracking:
+    """:class:`ReferenceTracking` that also runs a traction observer and reports its estimate in :meth:`info`.
+
+    The feedback is unchanged (the fixed gain on ``y``); the observer only
+    watches.  Used to measure the estimator under each fixed controller.
+    """
+
+    inner: ReferenceTracking
+    observer: object  # twr.estimation.TractionObserver (imported lazily: no cycle)
+    name: str = ""
+
+    history: list[dict[str, float]] = field(default_factory=list, repr=False)
+
+    def __post_init__(self) -> None:
+        self.name = self.name or self.inner.name
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.observer.reset()  # type: ignore[attr-defined]
+        self.history = []
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        self.observer.update(y)  # type: ignore[attr-defined]
+        u = self.inner(t, y)
+        self.observer.applied(u)  # type: ignore[attr-defined]
+        self.history.append(dict(self.info()))
+        return u
+
+    def info(self) -> Mapping[str, float]:
+        return {**self.inner.info(), **self.observer.estimate.record()}  # type: ignore[attr-defined]

@@ -1,0 +1,133 @@
+r"""Extended Kalman filter for the friction coefficient on the slip model.
+
+**Why this method.**  With ``mu`` as a state, the traction force ``mu N`` is an
+unknown input of the slip model (Eqs. 8-10), and the wheel equation ``I_W
+phi_dd = T_M - r mu N`` makes it observable from the wheel encoder and the
+known drive current within one sample; the body equation adds the tilt rate.
+No friction law is assumed, so the filter tracks any surface, including a
+course that changes under the wheels, and the slip model with ``mu`` as a
+state is not stiff (the stiff slip mode belongs to the traction law, which
+the filter does not contain), so a 50 Hz EKF with a few RK4 substeps is
+accurate.  The law's parameters (slope, peak) are identified from the
+filtered ``mu`` against the slip in :mod:`twr.estimation.slip_slope`.
+
+State ``xi = [theta, theta_dot, phi_dot, omega, mu]``; ``mu`` is a random
+walk.  Prediction: CasADi's RK4 integrator over one period with the applied
+currents held (as the plant); ``A = d xi+/d xi`` by CasADi AD.  Measurement
+``[theta, theta_dot, omega, phi_dot]`` (linear).  Joseph-form update.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from twr.dynamics import slip_accelerations
+from twr.motor import motor_torques
+from twr.params import PlantParams
+
+__all__ = ["FrictionEKF", "EKFTuning", "ekf_model"]
+
+N_XI = 5
+MU = 4
+H = np.zeros((4, N_XI))
+H[0, 0] = H[1, 1] = H[2, 3] = H[3, 2] = 1.0  # y = [theta, theta_dot, omega, phi_dot]
+
+
+@dataclass(frozen=True)
+class EKFTuning:
+    """Noise densities of the filter (SI units; per sample unless ``_per_sqrt_s``)."""
+
+    theta_dot_process: float = 0.02  # rad/s per sample: model error of the body
+    phi_dot_process: float = 0.05  # rad/s per sample: model error of the wheel
+    omega_process: float = 0.02  # rad/s per sample
+    mu_per_sqrt_s: float = 0.5  # random walk of mu: a course transition changes it within 0.5 s
+    tilt_std_deg: float = 1.0  # bias and noise of the tilt together (Sec. 5.1: errors up to +-1 deg)
+    rate_std_deg_s: float = 0.3
+    rw_std_rad_s: float = 0.05
+    wheel_std_rad_s: float = 0.05
+    mu0_std: float = 0.5
+
+    def Q(self, dt: float) -> np.ndarray:
+        return np.diag([1e-10, self.theta_dot_process**2, self.phi_dot_process**2, self.omega_process**2,
+                        self.mu_per_sqrt_s**2 * dt])
+
+    def R(self) -> np.ndarray:
+        return np.diag([math.radians(self.tilt_std_deg) ** 2, math.radians(self.rate_std_deg_s) ** 2,
+                        self.rw_std_rad_s**2, self.wheel_std_rad_s**2])
+
+
+@lru_cache(maxsize=16)
+def ekf_model(p: PlantParams, dt: float, substeps: int = 4) -> ca.Function:
+    """``(xi, u) -> (xi_next, A)``: RK4 over one period of the slip model with ``mu`` a state, and its Jacobian."""
+    xi = ca.SX.sym("xi", N_XI)
+    u = ca.SX.sym("u", 2)
+    theta, theta_dot, phi_dot, omega, mu = (xi[i] for i in range(N_XI))
+    z = ca.vertcat(0, theta, 0, 0, theta_dot, phi_dot, omega)  # motor model reads the speeds only
+    T_M, T_R = motor_torques(p, z, u[0], u[1])
+    _, theta_dd, phi_dd, _ = slip_accelerations(p, mu, theta, theta_dot, T_M, T_R)
+    ode = ca.vertcat(theta_dot, theta_dd, phi_dd, T_R / p.I_R, 0)
+    F = ca.integrator("ekf_rk4", "rk", {"x": xi, "u": u, "ode": ode}, 0.0, dt,
+                      {"number_of_finite_elements": substeps, "simplify": True, "expand": True})
+    xm, um = ca.MX.sym("xi", N_XI), ca.MX.sym("u", 2)
+    nxt = F(x0=xm, u=um)["xf"]
+    return ca.Function("ekf_model", [xm, um], [nxt, ca.jacobian(nxt, xm)], ["xi", "u"], ["xi_next", "A"]).expand()
+
+
+@dataclass
+class FrictionEKF:
+    """The filter; :meth:`step` takes the currents applied over the last period and the new measurement."""
+
+    p: PlantParams
+    dt: float
+    tuning: EKFTuning = EKFTuning()
+    mu0: float = 0.0
+    xi: np.ndarray = field(init=False)
+    P: np.ndarray = field(init=False)
+    _model: ca.Function = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._model = ekf_model(self.p, self.dt)
+        self._Q, self._R = self.tuning.Q(self.dt), self.tuning.R()
+        self.reset()
+
+    def reset(self, y0: np.ndarray | None = None) -> None:
+        """Start at rest (or at the first measurement ``y0``) with ``mu = mu0``."""
+        self.xi = np.zeros(N_XI)
+        self.xi[MU] = self.mu0
+        if y0 is not None:
+            self.xi[[0, 1, 3, 2]] = np.asarray(y0, float)
+        self.P = np.diag(np.diag(self._R)[[0, 1, 3, 2]].tolist() + [self.tuning.mu0_std**2])
+        self._started = y0 is not None
+
+    def step(self, u_applied: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Predict over the last period with ``u_applied`` (A, saturated), update with ``y``; returns ``xi``."""
+        y = np.asarray(y, float)
+        if not self._started:
+            self.reset(y)
+            return self.xi
+        nxt, A = self._model(self.xi, np.asarray(u_applied, float))
+        xi = np.asarray(nxt, float).ravel()
+        A = np.asarray(A, float)
+        P = A @ self.P @ A.T + self._Q
+        S = H @ P @ H.T + self._R
+        K = np.linalg.solve(S, H @ P).T
+        xi = xi + K @ (y - H @ xi)
+        IKH = np.eye(N_XI) - K @ H
+        self.P = IKH @ P @ IKH.T + K @ self._R @ K.T
+        self.xi = xi
+        return xi
+
+    @property
+    def mu(self) -> float:
+        """Estimated friction coefficient now."""
+        return float(self.xi[MU])
+
+    @property
+    def mu_std(self) -> float:
+        """Its standard deviation from the filter covariance."""
+        return float(math.sqrt(max(self.P[MU, MU], 0.0)))

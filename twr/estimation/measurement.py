@@ -1,0 +1,114 @@
+"""What the robot measures, with seeded Section 5 errors, sampled in the control loop.
+
+Channels: the IMU's tilt and tilt rate, the RW and wheel encoders (the
+Section 5 sensor model of :mod:`twr.sensors`: bias, drift, white noise and
+delays, drawn by :meth:`twr.sensors.SensorModel.errors` from a recorded seed),
+and an accelerometer read as an IMU velocity increment: ``dv_k = x_dot_k -
+x_dot_{k-1} + e_k`` (what an IMU's integrating accelerometer outputs over a
+sample period, along the ground; white noise ``accel_noise_mps2 * dt`` and a
+constant bias ``accel_bias_mps2 * dt``).  Modelling the accelerometer along
+the ground rather than in the tilted body frame is an idealisation (a real
+one needs the tilt to remove gravity; the tilt error then leaks in as a bias,
+which ``accel_bias_mps2`` stands for).
+
+The motor currents are the demanded currents after the known saturation
+(current control, Eq. 3): the controller knows what it commanded.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twr.sensors import MEASURED, N_MEASURED, SensorModel
+from twr.state import X_DOT
+
+__all__ = ["ESTIMATOR_SENSOR", "Measurement", "MeasurementModel"]
+
+ESTIMATOR_SENSOR = SensorModel(
+    tilt_bias_deg=1.0, tilt_drift_deg_per_sqrt_s=0.01, tilt_noise_deg=0.1, rate_noise_deg_s=0.3,
+    rw_noise_rad_s=0.05, wheel_noise_rad_s=0.05, delay_steps=(1, 1, 0, 0),
+)
+"""The Section 5 sensor model (the values of ``study.section5.SENSOR``: +1 deg tilt bias, drift, white noise,
+one period of IMU delay)."""
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One sample: ``y = [theta, theta_dot, omega, phi_dot]`` (measured) and the velocity increment ``dv``."""
+
+    y: np.ndarray
+    dv: float
+
+
+@dataclass
+class MeasurementModel:
+    """Turns the sampled plant state into what the sensors report (seeded, one run at a time).
+
+    Parameters
+    ----------
+    sensor
+        Errors and delays of the four Section 5 channels.
+    dt
+        Sample period (s).
+    n_steps
+        Length of the pre-drawn error sequence (longer runs repeat the last row's bias and drift).
+    seed
+        Seed of every draw (recorded by the study).
+    accel_noise_mps2, accel_bias_mps2
+        Accelerometer white noise (per sample) and constant bias.
+    """
+
+    sensor: SensorModel
+    dt: float
+    n_steps: int
+    seed: int
+    accel_noise_mps2: float = 0.05
+    accel_bias_mps2: float = 0.0
+    _e: np.ndarray = field(init=False, repr=False)
+    _ea: np.ndarray = field(init=False, repr=False)
+    _hist: list[np.ndarray] = field(init=False, repr=False)
+    _k: int = field(init=False, default=0)
+    _last_x_dot: float | None = field(init=False, default=None)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0) or self.n_steps < 1:
+            raise ValueError(f"MeasurementModel needs dt > 0 and n_steps >= 1, got {self.dt!r}, {self.n_steps!r}")
+        for name in ("accel_noise_mps2", "accel_bias_mps2"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"MeasurementModel.{name} must be finite")
+        self.reset()
+
+    def reset(self) -> None:
+        """Redraw the errors from the seed and empty the delay line."""
+        self._e = self.sensor.errors(self.n_steps, self.dt, self.seed)
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed).spawn(3)[2])
+        self._ea = self.accel_noise_mps2 * rng.standard_normal(self.n_steps)
+        self._hist = []
+        self._k = 0
+        self._last_x_dot = None
+
+    def __call__(self, z: np.ndarray) -> Measurement:
+        """The measurement at this sample from the sampled plant state ``z`` (7,)."""
+        z = np.asarray(z, dtype=float)
+        k = min(self._k, self.n_steps - 1)
+        self._hist.append(z[list(MEASURED)].copy())
+        n = len(self._hist)
+        y = np.array([self._hist[max(n - 1 - d, 0)][j] for j, d in enumerate(self.sensor.delay_steps)]) + self._e[k]
+        keep = self.sensor.max_delay + 1
+        if n > keep:
+            del self._hist[: n - keep]
+        x_dot = float(z[X_DOT])
+        dv = 0.0 if self._last_x_dot is None else x_dot - self._last_x_dot
+        dv += (self._ea[k] + self.accel_bias_mps2) * self.dt
+        self._last_x_dot = x_dot
+        self._k += 1
+        assert y.shape == (N_MEASURED,)
+        return Measurement(y=y, dv=dv)
+
+    def record(self) -> dict[str, object]:
+        """Plain data for metadata (the seed included)."""
+        return {"sensor": self.sensor.record(), "seed": self.seed, "accel_noise_mps2": self.accel_noise_mps2,
+                "accel_bias_mps2": self.accel_bias_mps2, "accelerometer": "velocity increment along the ground"}

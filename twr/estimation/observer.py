@@ -1,0 +1,83 @@
+"""The traction observer a controller owns: measurement, EKF, slip slope and peak, once per sample."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twr.estimation.ekf import EKFTuning, FrictionEKF
+from twr.estimation.measurement import MeasurementModel
+from twr.estimation.slip_slope import PeakMap, RecentMax, SlipSlopeRLS
+from twr.params import PlantParams
+
+__all__ = ["TractionEstimate", "TractionObserver"]
+
+
+@dataclass(frozen=True)
+class TractionEstimate:
+    """The traction state at one sample."""
+
+    mu: float  # friction coefficient now
+    mu_std: float
+    k: float  # slope of mu(v_r) near zero slip (s/m)
+    mu_peak: float  # predicted peak coefficient
+    v_r: float  # estimated slip r phi_dot - x_dot (m/s)
+    x_dot: float  # estimated forward speed (m/s)
+
+    def record(self) -> dict[str, float]:
+        return {"mu_hat": self.mu, "mu_std": self.mu_std, "k_hat": self.k, "mu_peak_hat": self.mu_peak,
+                "v_r_hat": self.v_r, "x_dot_hat": self.x_dot}
+
+
+@dataclass
+class TractionObserver:
+    """Runs every control period on the measurements only (the true state enters only through the sensors).
+
+    ``x_dot`` is dead-reckoned from the accelerometer's velocity increments from
+    rest (the runs start at rest); ``v_r = r phi_dot_hat - x_dot_hat``.
+    """
+
+    p: PlantParams
+    measurement: MeasurementModel
+    tuning: EKFTuning = EKFTuning()
+    slope: SlipSlopeRLS | None = None
+    peak_map: PeakMap = PeakMap()
+    peak_memory_s: float = 1.0
+    ekf: FrictionEKF = field(init=False)
+    estimate: TractionEstimate = field(init=False)
+
+    def __post_init__(self) -> None:
+        dt = self.measurement.dt
+        self.ekf = FrictionEKF(self.p, dt, self.tuning)
+        if self.slope is None:
+            self.slope = SlipSlopeRLS(dt)
+        self._recent = RecentMax(int(round(self.peak_memory_s / dt)))
+        self.reset()
+
+    def reset(self) -> None:
+        self.measurement.reset()
+        self.ekf.reset()
+        assert self.slope is not None
+        self.slope.reset()
+        self._recent.reset()
+        self._x_dot = 0.0
+        self._u = np.zeros(2)
+        self.estimate = TractionEstimate(0.0, self.ekf.mu_std, self.slope.k, self.peak_map(self.slope.k), 0.0, 0.0)
+
+    def update(self, z_sampled: np.ndarray) -> TractionEstimate:
+        """Measure the plant, update the estimate with the currents applied over the last period."""
+        assert self.slope is not None
+        m = self.measurement(z_sampled)
+        xi = self.ekf.step(self._u, m.y)
+        self._x_dot += m.dv
+        v_r = self.p.r * float(xi[2]) - self._x_dot
+        k = self.slope.update(v_r, self.ekf.mu)
+        peak = max(self.peak_map(k), self._recent.update(self.ekf.mu))
+        self.estimate = TractionEstimate(self.ekf.mu, self.ekf.mu_std, k, peak, v_r, self._x_dot)
+        return self.estimate
+
+    def applied(self, u: np.ndarray) -> None:
+        """Tell the observer the currents that go to the motors this period (after the limits)."""
+        p = self.p
+        self._u = np.clip(np.asarray(u, float), [-p.i_max_drive, -p.i_max_rw], [p.i_max_drive, p.i_max_rw])
