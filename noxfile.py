@@ -103,3 +103,13 @@ def bench_mpc(session: nox.Session) -> None:
     """
     _install(session)
     session.run("python", "-m", "study.bench_mpc", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def traction_study(session: nox.Session) -> None:
+    """Traction-aware balancing on a course (issue 11): reports/out/traction_study.pdf and its bundle.
+
+    ``-- --quick`` uses a coarser certificate grid (for CI).
+    """
+    _install(session)
+    session.run("python", "-m", "study.traction_study", *session.posargs, env=ENV)

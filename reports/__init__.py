@@ -22,6 +22,7 @@ RENDERERS: dict[str, str] = {
     "reproduce_paper": "reports.reproduce_report:render",
     "mpc_study": "reports.mpc_report:render",
     "robust_study": "reports.robust_report:render",
+    "traction_study": "reports.traction_report:render",
 }
 """Report name -> ``"module:function"`` of its renderer ``render(bundle_dir) -> Report``."""
 

@@ -29,11 +29,13 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from twr import backend as bk
 from twr.friction import FrictionLaw, Frictionless, PaperFriction
 from twr.params import ParameterError
 
-__all__ = ["Course", "DRY", "COURSES", "PAPER_COURSE_LAWS", "logistic"]
+__all__ = ["Course", "DRY", "COURSES", "PAPER_COURSE_LAWS", "logistic", "peak_along"]
 
 
 def logistic(x: Any) -> Any:
@@ -159,3 +161,20 @@ COURSES: dict[str, Course] = {
     )
 }
 """Registered courses; :mod:`twr.surfaces` registers each as a slip surface of the same name."""
+
+
+def peak_along(law: FrictionLaw, x: Any, v_max: float = 3.0, n: int = 601) -> tuple[Any, Any]:
+    """``(v_peak, mu_peak)`` of the law at positions ``x`` (numerical maximum over ``0 <= v_r <= v_max``).
+
+    For a constant law ``x`` only sets the shape of the output.  A law without a
+    peak below ``v_max`` (frictionless: 0) returns its largest value on the grid.
+    """
+    xs = np.atleast_1d(np.asarray(x, dtype=float))
+    v = np.linspace(0.0, v_max, n)
+    at = getattr(law, "at_position", None)
+    if at is not None:
+        mu = np.array([at(v, xi) for xi in xs])
+    else:
+        mu = np.tile(np.asarray(law(v), float) + 0 * v, (len(xs), 1))
+    i = np.argmax(mu, axis=1)
+    return v[i], mu[np.arange(len(xs)), i]

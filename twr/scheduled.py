@@ -112,6 +112,13 @@ class TractionScheduled:
     estimated slope, rate-limited; :meth:`info` reports the estimate and
     ``lambda``.  ``lambda_fixed`` pins the schedule (the ends reduce to the
     fixed designs; used by the tests and as a check in the study).
+
+    ``dither_A`` adds a probing current ``dither_A sin(2 pi dither_hz t)`` to the
+    drive: at constant speed the ground carries no force, so no estimator can
+    see the surface (``mu = 0``, ``v_r = 0`` on every surface); the dither makes
+    the wheel ask for a little traction all the time, so the slope stays
+    observable (on a frictionless strip the wheel then spins up, on dry ground
+    it does not).  Its price is a small tilt and speed ripple.
     """
 
     name: str
@@ -120,6 +127,8 @@ class TractionScheduled:
     observer: TractionObserver
     lambda0: float = 0.0
     lambda_fixed: float | None = None
+    dither_A: float = 0.0
+    dither_hz: float = 2.0
     history: list[dict[str, float]] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
@@ -142,6 +151,8 @@ class TractionScheduled:
             self._lam += min(step, max(-step, target - self._lam))
         z_ref = self.reference.state(t)
         u = self.reference.input(t) + self.schedule.gain(self._lam) @ (y - z_ref)
+        if self.dither_A:
+            u[0] += self.dither_A * math.sin(2.0 * math.pi * self.dither_hz * t)
         self.observer.applied(u)
         self._last = {"lambda": self._lam, "v_ref": float(z_ref[3]), "x_ref": float(z_ref[0]), **est.record()}
         self.history.append(dict(self._last))
@@ -213,7 +224,10 @@ def certify_schedule(p: PlantParams, schedule: Schedule, k: float, cond_max: flo
 
 
 def frozen_eigenvalues(p: PlantParams, schedule: Schedule, ks: np.ndarray, lams: np.ndarray) -> np.ndarray:
-    """Largest real part of the eigenvalues of the reduced loop at each frozen ``(k, lambda)`` (``len(ks) x len(lams)``)."""
+    """Largest real part of the eigenvalues of the reduced loop at each frozen ``(k, lambda)``.
+
+    Returns a ``len(ks) x len(lams)`` array.
+    """
     out = np.empty((len(ks), len(lams)))
     for i, k in enumerate(ks):
         W, A_rw, A_drive = reduced_loops(p, schedule, float(k))

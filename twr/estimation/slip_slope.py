@@ -19,8 +19,9 @@ correlates with the peak, so a slope measured at small slip predicts the peak
 before the wheel reaches it.  :class:`PeakMap` is that correlation, a power
 law ``mu_peak = a k^b`` through the ``(slope, peak)`` of reference surfaces (by
 default the ice law of Eq. 2 and :data:`twr.course.DRY`), with ``mu_peak = 0``
-at ``k = 0``.  It is a prior: for a surface off the map the prediction is off
-by as much.  Once the wheel has used more traction than predicted, the
+at ``k = 0`` and the stiffest reference's peak beyond its slope (no
+extrapolation).  It is a prior: for a surface off the map the prediction is
+off by as much.  Once the wheel has used more traction than predicted, the
 prediction is raised to the largest ``|mu_hat|`` seen in the last
 ``memory_s`` (the peak is at least that).
 """
@@ -62,8 +63,11 @@ class PeakMap:
         return float(math.exp(loga)), float(b)
 
     def __call__(self, k: float) -> float:
+        """Predicted peak; beyond the stiffest reference surface the map is not extrapolated (its peak holds)."""
         if k <= 0:
             return 0.0
+        if k >= max(self.slopes):
+            return float(self.peaks[int(np.argmax(self.slopes))])
         a, b = self.coefficients
         return a * k**b
 

@@ -1,0 +1,237 @@
+"""Traction study report (issue 11), rendered from the ``traction_study`` bundle alone.
+
+Reads ``metrics.json``, ``checks.json`` and ``series.npz`` (written by
+``python -m study.traction_study``); computes nothing but what it plots.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from reports import style  # noqa: E402
+from reports.bundle import read_json, read_series  # noqa: E402
+from reports.pdf import Report  # noqa: E402
+
+__all__ = ["render"]
+
+
+def _ls(name: str) -> str:
+    return "--" if name.endswith("[passive]") else style.linestyle(name)
+
+
+def _fmt(v: Any, nd: int = 2) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}f}"
+    return str(v)
+
+
+def _outcome(r: dict[str, Any]) -> str:
+    if r["fell"]:
+        return f"fell at {r['t_fall_s']:.1f} s"
+    return "completed" if r["completed"] else f"short ({r['distance_m']:.1f} of {r['commanded_distance_m']:.1f} m)"
+
+
+def _course_figure(series: dict, scenario: str, controllers: list[str]) -> plt.Figure:
+    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=False)
+    ref = series.get(f"traction_aware@{scenario}") or next(iter(series.values()))
+    order = np.argsort(ref["x"])
+    ax0.plot(ref["x"][order], ref["mu_peak_true"][order], color="k", label="peak mu of the ground")
+    ax0.set_ylabel("peak mu")
+    ax0b = ax0.twinx()
+    ax0b.semilogy(ref["x"][order], np.maximum(ref["k_true"][order], 1e-4), color="0.5", ls=":",
+                  label="slope k at zero slip")
+    ax0b.set_ylabel("k (s/m)")
+    ax0.set_xlabel("x (m)")
+    ax0.set_title(f"course of '{scenario}'")
+    ax0.legend(loc="upper center", fontsize=7)
+    for c in controllers:
+        s = series.get(f"{c}@{scenario}")
+        if s is None:
+            continue
+        ax1.plot(s["t"], s["x"], color=style.color(c), ls=_ls(c), label=style.label(c))
+    ax1.set_xlabel("t (s)")
+    ax1.set_ylabel("x (m)")
+    ax1.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def _tilt_velocity_figure(series: dict, scenario: str, controllers: list[str]) -> plt.Figure:
+    fig, (a, b) = plt.subplots(2, 1, figsize=(7.5, 5.0), sharex=True)
+    v_ref = None
+    for c in controllers:
+        s = series.get(f"{c}@{scenario}")
+        if s is None:
+            continue
+        a.plot(s["t"], s["theta_deg"], color=style.color(c), ls=_ls(c), lw=1, label=style.label(c))
+        b.plot(s["t"], s["x_dot"], color=style.color(c), ls=_ls(c), lw=1)
+        v_ref = s
+    if v_ref is not None:
+        b.plot(v_ref["t"], v_ref["v_ref"], color="k", lw=0.8, ls=":", label="command")
+        b.legend(fontsize=7)
+    a.set_ylabel("tilt (deg)")
+    a.set_ylim(-20, 20)
+    b.set_ylabel("x_dot (m/s)")
+    b.set_xlabel("t (s)")
+    a.legend(fontsize=7, ncol=3)
+    a.set_title(scenario)
+    fig.tight_layout()
+    return fig
+
+
+def _estimate_figure(series: dict, key: str) -> plt.Figure:
+    s = series[key]
+    fig, axs = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
+    axs[0].plot(s["t"], s["mu"], color="k", lw=1, label="true mu")
+    axs[0].plot(s["t"], s["mu_hat"], color="tab:red", lw=0.8, label="EKF mu_hat")
+    axs[0].set_ylabel("mu")
+    axs[0].legend(fontsize=7)
+    axs[1].semilogy(s["t"], np.maximum(s["k_true"], 1e-3), color="k", lw=1, label="true slope at x")
+    axs[1].semilogy(s["t"], np.maximum(s["k_hat"], 1e-3), color="tab:red", lw=0.8, label="k_hat")
+    axs[1].set_ylabel("k (s/m)")
+    axs[1].legend(fontsize=7)
+    axs[2].plot(s["t"], s["mu_peak_true"], color="k", lw=1, label="true peak at x")
+    axs[2].plot(s["t"], s["mu_peak_hat"], color="tab:red", lw=0.8, label="predicted peak")
+    axs[2].fill_between(s["t"], 0.8 * s["mu_peak_true"], 1.2 * s["mu_peak_true"], color="0.85", label="+-20 %")
+    axs[2].set_ylabel("peak mu")
+    axs[2].set_xlabel("t (s)")
+    axs[2].legend(fontsize=7)
+    axs[0].set_title(key)
+    fig.tight_layout()
+    return fig
+
+
+def _schedule_figure(series: dict, keys: list[str]) -> plt.Figure:
+    fig, axs = plt.subplots(len(keys), 1, figsize=(7.5, 2.4 * len(keys)), squeeze=False)
+    for ax, key in zip(axs[:, 0], keys, strict=True):
+        s = series[key]
+        ax.plot(s["x"], s["lambda"], color=style.color("traction_aware"), label="lambda (1 = drive design)")
+        ax.plot(s["x"], np.clip(s["mu_peak_true"] / 0.85, 0, 1), color="k", lw=0.8, ls=":",
+                label="true peak mu / 0.85")
+        ax.set_ylim(-0.05, 1.1)
+        ax.set_ylabel("lambda")
+        ax.set_title(key, fontsize=9)
+        ax.legend(fontsize=7, loc="lower left")
+    axs[-1, 0].set_xlabel("x (m)")
+    fig.tight_layout()
+    return fig
+
+
+def render(bundle_dir: Path) -> Report:
+    """The report from ``bundle_dir`` (``metrics.json``, ``checks.json``, ``series.npz``)."""
+    bundle_dir = Path(bundle_dir)
+    records = read_json(bundle_dir, "metrics.json")
+    checks = read_json(bundle_dir, "checks.json")
+    series, _meta = read_series(bundle_dir / "series.npz")
+    settings = checks["settings"]
+    controllers = list(dict.fromkeys(r["controller"] for r in records))
+    scenarios = list(dict.fromkeys(r["scenario"] for r in records))
+    by = {(r["controller"], r["scenario"]): r for r in records}
+    rep = Report("Traction-aware balancing on a changing surface",
+                 f"issue 11; configuration '{settings['configuration']}', {settings['control_rate_hz']:g} Hz loop"
+                 + (" (quick build)" if settings["quick"] else ""))
+
+    rep.heading("Summary")
+    ta = [by.get(("traction_aware", s)) for s in scenarios]
+    done = [s for s, r in zip(scenarios, ta, strict=True) if r and r["completed"]]
+    rep.paragraph(
+        f"{len(controllers)} controllers on {len(scenarios)} scenarios, every run in the robot's "
+        f"{settings['control_rate_hz']:g} Hz loop with a friction estimator on the Section 5 sensor errors. "
+        f"The traction-aware controller completes {len(done)} of {len(scenarios)} scenarios "
+        f"({', '.join(done) or 'none'}); 'completed' means not fallen and at least 90 % of the commanded distance.")
+    if checks.get("skipped"):
+        rep.paragraph("Not run: " + "; ".join(f"{s['scenario']} ({s['reason']})" for s in checks["skipped"]) + ".")
+    rows = [[style.label(c)] + [_outcome(by[(c, s)]) if (c, s) in by else "-" for s in scenarios]
+            for c in controllers]
+    hl = {(i, j + 1): ("#f4cccc" if by[(c, s)]["fell"] else "#d9ead3" if by[(c, s)]["completed"] else "#fff2cc")
+          for i, c in enumerate(controllers) for j, s in enumerate(scenarios) if (c, s) in by}
+    rep.table(["controller", *scenarios], rows, caption="Outcome of every run.", highlight=hl)
+
+    rep.heading("The course")
+    rep.bullets([f"<b>{sc['name']}</b>: {sc['description']} (surface {sc['surface']}, {sc['duration_s']:g} s"
+                 + (f", pushes {sc['pushes']}" if sc["pushes"] else "") + ")" for sc in checks["scenarios"]])
+    ic = checks["integrator"]
+    rep.paragraph(
+        f"Transitions are logistic blends of the segment laws over {ic['transition_m']:g} m (10-90 %). "
+        f"RK4 with a {ic['step_s'] * 1e3:g} ms step against a {ic['fine_step_s'] * 1e3:g} ms step, driving across "
+        f"the dry-to-ice transition ({ic['x_start_m']:.1f} to {ic['x_end_m']:.1f} m): largest state difference "
+        f"{ic['max_abs_error']['all_states']:.1e} (x {ic['max_abs_error']['x_m']:.1e} m, tilt "
+        f"{ic['max_abs_error']['theta_rad']:.1e} rad, wheel speed {ic['max_abs_error']['phi_dot_rad_s']:.1e} rad/s).")
+    main = "strip_drive_stop" if "strip_drive_stop" in scenarios else scenarios[0]
+    rep.figure(_course_figure(series, "strip_cruise" if "strip_cruise" in scenarios else main, controllers),
+               "Top: the course (peak coefficient and slope at zero slip along x). Bottom: position of every robot.")
+
+    rep.heading("Tilt and velocity")
+    for s in scenarios:
+        rep.figure(_tilt_velocity_figure(series, s, controllers), f"Tilt and forward speed, scenario {s}.")
+
+    rep.heading("Friction estimation")
+    rep.paragraph(
+        "EKF on the slip model with the friction coefficient as a random-walk state (CasADi RK4 prediction, AD "
+        "Jacobians) on tilt, tilt rate, RW and wheel encoders with the Section 5 errors; forward speed dead-reckoned "
+        "from an accelerometer's velocity increments; the slope at zero slip by a forgetting errors-in-variables fit "
+        "of high-passed (v_r, mu); the peak predicted by the slip-slope map "
+        f"mu_peak = {checks['schedule']['peak_map']['a']:.3f} k^{checks['schedule']['peak_map']['b']:.3f} through "
+        "the ice and dry laws. The traction-aware controller adds a "
+        f"{settings['dither']['amplitude_A']:g} A, {settings['dither']['frequency_hz']:g} Hz probing current to the "
+        "drive ('[passive]': without it).")
+    for key in ("traction_aware@strip_cruise", "traction_aware[passive]@strip_cruise", "traction_aware@ice_hard_start"):
+        if key in series:
+            rep.figure(_estimate_figure(series, key), f"Estimate against the truth, {key}.")
+    rows = []
+    for r in records:
+        e, k = r["mu_rms_error_by_surface"], r["k_hat_median_by_surface"]
+        rows.append([style.label(r["controller"]), r["scenario"], _fmt(e["dry"], 3), _fmt(e["ice"], 3),
+                     _fmt(e["frictionless"], 3), _fmt(k["dry"]), _fmt(k["ice"]), _fmt(k["frictionless"]),
+                     _fmt(r["mu_peak_estimate_error_pct"], 0), _fmt(r["mu_peak_lead_time_s"])])
+    rep.table(["controller", "scenario", "mu RMS err dry", "ice", "frictionless", "k_hat dry", "ice", "frictionless",
+               "peak err %", "lead s"], rows,
+              caption="Estimation error on each kind of ground (true slopes 12, 0.195 and 0 s/m); median relative "
+                      "error of the predicted peak; how long before the wheel first reaches the peak the prediction "
+                      "has been within 20 % ('-': the wheel never reached the peak; 0: not within 20 % when it did).")
+
+    rep.heading("Scheduling")
+    sch = checks["schedule"]["schedule"]
+    keys = [k for k in ("traction_aware@strip_cruise", "traction_aware@strip_drive_stop") if k in series]
+    if keys:
+        rep.figure(_schedule_figure(series, keys),
+                   f"Scheduling variable lambda along the course (0: {sch['rw_design']} design, "
+                   f"1: {sch['drive_design']}"
+                   f" design; k_lo = {sch['k_lo']:g}, k_hi = {sch['k_hi']:g} s/m, rate limit {sch['rate_per_s']:g}/s).")
+    certs = checks["schedule"]["certificates"]
+    rows = [[_fmt(c["k_min"], 3), _fmt(c["verified"]), _fmt(c["checks"].get("P_pd"), 2),
+             _fmt(min(v for kk, v in c["checks"].items() if kk.startswith("lyapunov")) if c["verified"] else None, 2),
+             _fmt(min(v for kk, v in c["checks"].items() if kk.startswith("hurwitz")), 3)] for c in certs]
+    rep.table(["slope k (s/m)", "CQLF over lambda in [0,1] verified", "P > 0 margin", "Lyapunov margin",
+               "decay of the slower end (1/s)"], rows, caption="Stability certificates of the schedule.")
+    fr = checks["schedule"]["frozen"]
+    rep.paragraph(
+        f"Certified (NumPy re-check of Clarabel's solution): at each slope of the table, one quadratic Lyapunov "
+        f"function for every time-varying lambda(t) in [0, 1], on the subspace a start from rest keeps "
+        f"(momentum less friction impulse zero, translation removed), so the certificate holds whatever the estimator "
+        f"and the rate limit do. Frozen check on {len(fr['k'])} x {len(fr['lambda'])} (k, lambda) points in "
+        f"[{fr['k'][0]:g}, {fr['k'][-1]:g}] x [0, 1]: largest real eigenvalue {fr['worst']:.3f} 1/s "
+        f"({'all stable' if fr['all_stable'] else 'NOT all stable'}). Not certified: slopes between the grid "
+        "points (the frozen check only), time-varying k (a change of surface), the 50 Hz sampling and sensor delay, "
+        "current saturation, large tilts, and the moving equilibrium of a velocity command.")
+
+    rep.heading("All metrics")
+    keys = ["max_tilt_deg", "velocity_rms_error_mps", "distance_m", "peak_drive_current_A", "peak_rw_current_A",
+            "rw_speed_max_rad_s", "drive_current_chatter_A"]
+    rows = [[style.label(r["controller"]), r["scenario"], _fmt(r["fell"])] + [_fmt(r[k]) for k in keys]
+            for r in records]
+    rep.table(["controller", "scenario", "fell", "max tilt deg", "v RMS err m/s", "distance m", "peak drive A",
+               "peak RW A", "RW speed rad/s", "drive chatter A"], rows,
+              caption="Every run ('drive chatter': RMS of the sample-to-sample change of the drive current).")
+    return rep

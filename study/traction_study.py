@@ -1,0 +1,389 @@
+"""Traction-aware balancing on a course that changes under the wheels (issue 11).
+
+``python -m study.traction_study [--quick] [--out DIR]`` runs every controller
+on the course scenarios (velocity commands and pushes) in the robot's 50 Hz
+loop, with a friction estimator in every run, and publishes
+``reports/out/traction_study/`` (``metrics.json``: one record per controller x
+scenario; ``checks.json``: integrator check across a transition, stability
+certificates of the schedule, estimator settings; ``series.npz``: every run's
+time series; ``session.json``: wall clock) and ``traction_study.pdf``.
+
+``--quick`` (CI) runs the same scenarios with a coarser certificate grid.
+Scenarios are checked before any run: a malformed one stops the session with
+exit code 2 and a message naming it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import logging
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twr.course import COURSES, peak_along
+from twr.estimation import ESTIMATOR_SENSOR, MeasurementModel, PeakMap, TractionObserver
+from twr.interpretation import resolve
+from twr.lqr import design, tuned_weights
+from twr.params import PlantParams
+from twr.reference import EstimatingTracking, ProfileError, Reference, ReferenceTracking, VelocityProfile
+from twr.scheduled import (
+    DRIVE_DESIGN,
+    RW_DESIGN,
+    TractionScheduled,
+    certify_schedule,
+    default_schedule,
+    frozen_eigenvalues,
+)
+from twr.simulate import SimConfig, simulate
+from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, X_DOT, X
+from twr.surfaces import UnknownSurfaceError, get_surface
+
+__all__ = ["Scenario", "ScenarioError", "SCENARIOS", "CONTROLLERS", "check_scenarios", "run_study", "main"]
+
+log = logging.getLogger("study.traction_study")
+
+NAME = "traction_study"
+CONFIGURATION = "geared"
+DEFAULT_OUT = Path(__file__).resolve().parents[1] / "reports" / "out"
+CONTROL_RATE_HZ = 50.0  # the robot's loop (Sec. 5)
+SUBSTEPS = 20  # RK4 step 1 ms: resolves the dry law's slip mode (about -1400 1/s) and the transitions
+BASE_SEED = 20261215
+PEAK_TOL = 0.20  # "within 20 % of the truth"
+CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "traction_aware",
+                                 "traction_aware[passive]")
+DITHER_A = 1.5  # probing drive current of the traction-aware controller (A); "[passive]" runs without it
+DITHER_HZ = 2.0
+
+
+class ScenarioError(ValueError):
+    """A malformed scenario; the message names it and the problem."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One course run: a surface, a velocity command, pushes, a start tilt and a duration."""
+
+    name: str
+    surface: str
+    profile: VelocityProfile
+    duration_s: float
+    pushes: tuple[tuple[float, float], ...] = ()  # (t_s, impulse_Ns)
+    tilt0_deg: float = 0.0
+    description: str = ""
+
+    def check(self) -> None:
+        """Raise :class:`ScenarioError` naming the problem (before any run)."""
+        where = f"scenario {self.name!r}"
+        try:
+            get_surface(self.surface)
+        except UnknownSurfaceError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+        if not (isinstance(self.duration_s, (int, float)) and math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ScenarioError(f"{where}: duration_s must be > 0, got {self.duration_s!r}")
+        if not isinstance(self.profile, VelocityProfile):
+            raise ScenarioError(f"{where}: profile must be a VelocityProfile, got {type(self.profile).__name__}")
+        if self.profile.v_max > 1.0:
+            raise ScenarioError(f"{where}: commanded speed {self.profile.v_max:g} m/s exceeds 1 m/s, which needs more "
+                                "than the 5 A drive limit against gear friction (b_drive v / r / k_drive)")
+        for push in self.pushes:
+            if len(push) != 2 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in push):
+                raise ScenarioError(f"{where}: a push is (t_s, impulse_Ns), got {push!r}")
+            if not 0 <= push[0] < self.duration_s:
+                raise ScenarioError(f"{where}: push at t={push[0]!r} s is outside the run (0, {self.duration_s:g})")
+        if not (math.isfinite(self.tilt0_deg) and abs(self.tilt0_deg) < 30):
+            raise ScenarioError(f"{where}: tilt0_deg must be a finite angle below 30 deg, got {self.tilt0_deg!r}")
+
+    def record(self) -> dict[str, Any]:
+        return {"name": self.name, "surface": self.surface, "profile": self.profile.record(),
+                "duration_s": self.duration_s, "pushes": [list(p) for p in self.pushes], "tilt0_deg": self.tilt0_deg,
+                "description": self.description}
+
+
+def _scenarios() -> tuple[Scenario, ...]:
+    dts = VelocityProfile.drive_then_stop
+    return (
+        Scenario("strip_drive_stop", "course_ice_strip", dts(0.4, 1.0, 2.0, 8.0, name="drive_stop"), 16.0,
+                 description="dry, ice (1-3 m), frictionless strip (3-4 m), dry; drive at 0.4 m/s, stop on the strip"),
+        Scenario("strip_cruise", "course_ice_strip", VelocityProfile.ramp(0.3, 1.0, 4.0, name="ramp_cruise"), 20.0,
+                 description="ramp to 0.3 m/s and cruise across the whole course"),
+        Scenario("patch_step", "course_ice_patch", VelocityProfile.step(0.3, 1.0, name="step"), 16.0,
+                 description="dry, ice patch (1-4 m), dry; a 0.3 m/s step command"),
+        Scenario("ice_hard_start", "ice", VelocityProfile.step(0.5, 0.5, name="step"), 8.0,
+                 description="constant ice; a 0.5 m/s step spins the wheel past the peak of the curve"),
+        Scenario("strip_push", "course_ice_strip", VelocityProfile.ramp(0.3, 1.0, 3.0, name="ramp_cruise"), 20.0,
+                 pushes=((13.5, -8.0),),
+                 description="cruise at 0.3 m/s; an 8 N s backward push on the frictionless strip (x = 3.5 m)"),
+        Scenario("ice_push", "ice", VelocityProfile.hold(), 6.0, pushes=((2.0, 10.0),),
+                 description="balance on ice; a 10 N s forward push"),
+    )
+
+
+SCENARIOS: tuple[Scenario, ...] = _scenarios()
+
+
+def check_scenarios(scenarios: Sequence[Scenario], controllers: Sequence[str] = CONTROLLERS) -> None:
+    """Every scenario and controller name checked before any run."""
+    names = [s.name for s in scenarios]
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"duplicate scenario names: {names}")
+    for s in scenarios:
+        if not isinstance(s, Scenario):
+            raise ScenarioError(f"not a Scenario: {s!r}")
+        s.check()
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown:
+        raise ScenarioError(f"unknown controllers {unknown}; known: {list(CONTROLLERS)}")
+
+
+def pushes_supported() -> bool:
+    """Whether :func:`twr.simulate.simulate` has the loop helper's ``pushes=`` option."""
+    return "pushes" in inspect.signature(simulate).parameters
+
+
+def _sim_config(duration_s: float) -> SimConfig:
+    return SimConfig(duration_s=duration_s, control_rate_hz=CONTROL_RATE_HZ, substeps=SUBSTEPS)
+
+
+def _fixed_gain(name: str, p: PlantParams) -> np.ndarray:
+    if name == "robust":
+        from study.extras import EXTRA_CONTROLLERS
+
+        return np.asarray(EXTRA_CONTROLLERS["robust"](CONFIGURATION, p).gain, float)  # type: ignore[attr-defined]
+    return design(name, p, tuned_weights(CONFIGURATION, name)).plant_gain
+
+
+def _observer(p: PlantParams, cfg: SimConfig, seed: int) -> TractionObserver:
+    return TractionObserver(p, MeasurementModel(ESTIMATOR_SENSOR, cfg.dt, cfg.n_steps + 1, seed=seed))
+
+
+def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
+                    gains: dict[str, np.ndarray]) -> Any:
+    """The controller ``name`` with the scenario's command and a traction observer (seeded)."""
+    cfg = _sim_config(scenario.duration_s)
+    ref = Reference(scenario.profile, p)
+    if name.startswith("traction_aware"):
+        dither = 0.0 if name.endswith("[passive]") else DITHER_A
+        return TractionScheduled(name, default_schedule(p, CONFIGURATION), ref, _observer(p, cfg, seed),
+                                 dither_A=dither, dither_hz=DITHER_HZ)
+    return EstimatingTracking(ReferenceTracking(name, gains[name], ref), _observer(p, cfg, seed))
+
+
+def _lead_time(t: np.ndarray, within: np.ndarray, at_peak: np.ndarray) -> float | None:
+    """How long before the wheel first reaches the peak the estimate has been within tolerance (s).
+
+    ``None`` if the wheel never reaches the peak; 0 if the estimate is not
+    within tolerance when it does.
+    """
+    hits = np.flatnonzero(at_peak)
+    if hits.size == 0:
+        return None
+    i = int(hits[0])
+    if not within[i]:
+        return 0.0
+    j = i
+    while j > 0 and within[j - 1]:
+        j -= 1
+    return float(t[i] - t[j])
+
+
+def run_metrics(p: PlantParams, scenario: Scenario, res: Any, hist: dict[str, np.ndarray]) -> tuple[dict, dict]:
+    """The metrics record and the saved series of one run."""
+    law = get_surface(scenario.surface).friction
+    n = min(len(res.t), len(hist["mu_hat"]))
+    t, z = res.t[:n], res.z[:n]
+    v_ref = np.array([scenario.profile.velocity(ti) for ti in t])
+    v_peak, mu_peak = peak_along(law, z[:, X])
+    slope = np.array([law.slope_at(xi) for xi in z[:, X]]) if hasattr(law, "slope_at") else \
+        np.full(n, law.slope_at_zero)
+    mu_peak_hat = hist["mu_peak_hat"][:n]
+    valid = mu_peak > 5e-3  # the relative error of a peak of zero (frictionless) is undefined
+    rel = np.full(n, np.nan)
+    rel[valid] = np.abs(mu_peak_hat[valid] - mu_peak[valid]) / mu_peak[valid]
+    within = np.where(valid, rel <= PEAK_TOL, False)
+    at_peak = valid & (np.abs(res.v_r[:n]) >= v_peak)
+    rec = {
+        "controller": res.controller, "scenario": scenario.name,
+        "fell": bool(res.fell), "t_fall_s": res.t_fall,
+        "max_tilt_deg": float(np.max(np.abs(np.rad2deg(res.z[:, THETA])))),
+        "velocity_rms_error_mps": float(np.sqrt(np.mean((z[:, X_DOT] - v_ref) ** 2))),
+        "distance_m": float(res.z[-1, X] - res.z[0, X]),
+        "commanded_distance_m": float(scenario.profile.position(scenario.duration_s)),
+        "peak_drive_current_A": float(np.max(np.abs(res.u[:, 0]))),
+        "peak_rw_current_A": float(np.max(np.abs(res.u[:, 1]))),
+        "rw_speed_max_rad_s": float(np.max(np.abs(res.z[:, OMEGA]))),
+        "mu_rms_error": float(np.sqrt(np.mean((hist["mu_hat"][:n] - res.mu[:n]) ** 2))),
+        "mu_peak_estimate_error_pct": float(100 * np.nanmedian(rel)) if valid.any() else None,
+        "mu_peak_lead_time_s": _lead_time(t, within, at_peak),
+        "peak_reached": bool(at_peak.any()),
+        "t_peak_reached_s": float(t[np.flatnonzero(at_peak)[0]]) if at_peak.any() else None,
+    }
+    rec["completed"] = bool(not res.fell and rec["distance_m"] >= 0.9 * rec["commanded_distance_m"] - 0.05)
+    du = np.diff(res.u[:n, 0])
+    rec["drive_current_chatter_A"] = float(np.sqrt(np.mean(du**2))) if du.size else 0.0
+    # estimation by kind of ground under the wheel (transitions left out)
+    kinds = {"dry": mu_peak > 0.5, "ice": (mu_peak > 0.03) & (mu_peak < 0.06), "frictionless": mu_peak < 1e-3}
+    err = hist["mu_hat"][:n] - res.mu[:n]
+    rec["mu_rms_error_by_surface"] = {k: (float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else None)
+                                      for k, m in kinds.items()}
+    rec["k_hat_median_by_surface"] = {k: (float(np.median(hist["k_hat"][:n][m])) if m.any() else None)
+                                      for k, m in kinds.items()}
+    series = {
+        "t": t, "x": z[:, X], "theta_deg": np.rad2deg(z[:, THETA]), "x_dot": z[:, X_DOT], "v_ref": v_ref,
+        "phi_dot": z[:, PHI_DOT], "omega": z[:, OMEGA], "u_drive": res.u[:n, 0], "u_rw": res.u[:n, 1],
+        "v_r": res.v_r[:n], "mu": res.mu[:n], "mu_peak_true": mu_peak, "k_true": slope,
+        **{k: np.asarray(v[:n], float) for k, v in hist.items()},
+    }
+    return rec, series
+
+
+@dataclass
+class StudyResult:
+    records: list[dict[str, Any]] = field(default_factory=list)
+    series: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    checks: dict[str, Any] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def integrator_check(p: PlantParams, quick: bool) -> dict[str, Any]:
+    """RK4 at the study's step against a 4x finer step, driving across the dry-to-ice transition at 0.5 m/s."""
+    z0 = np.zeros(N_STATES)
+    z0[X], z0[X_DOT], z0[PHI_DOT] = 0.6, 0.5, 0.5 / p.r
+    ctrl = design(DRIVE_DESIGN, p, tuned_weights(CONFIGURATION, DRIVE_DESIGN)).feedback()
+    surface = get_surface("course_ice_patch")
+    dur = 2.0
+    coarse = simulate(p, surface, ctrl, z0, _sim_config(dur))
+    fine = simulate(p, surface, ctrl, z0, SimConfig(duration_s=dur, control_rate_hz=CONTROL_RATE_HZ,
+                                                    substeps=4 * SUBSTEPS))
+    err = np.abs(coarse.z - fine.z).max(axis=0)
+    return {"surface": surface.name, "transition_m": COURSES[surface.name].transition_m,
+            "x_start_m": float(coarse.z[0, X]), "x_end_m": float(coarse.z[-1, X]),
+            "step_s": 1.0 / CONTROL_RATE_HZ / SUBSTEPS, "fine_step_s": 1.0 / CONTROL_RATE_HZ / SUBSTEPS / 4,
+            "max_abs_error": {"x_m": float(err[X]), "theta_rad": float(err[THETA]), "x_dot_mps": float(err[X_DOT]),
+                              "phi_dot_rad_s": float(err[PHI_DOT]), "all_states": float(err.max())},
+            "mu_range": [float(coarse.mu.min()), float(coarse.mu.max())]}
+
+
+def schedule_checks(p: PlantParams, quick: bool) -> tuple[dict[str, Any], float]:
+    sch = default_schedule(p, CONFIGURATION)
+    ks = [0.0, 0.195, 12.0] if quick else [0.0, 0.005, 0.02, 0.05, 0.1, 0.195, 0.5, 1.0, 3.0, 12.0, 50.0]
+    certs, wall = [], 0.0
+    for k in ks:
+        c = certify_schedule(p, sch, k)
+        rec = c.record()
+        wall += rec.pop("solve_time_s") or 0.0
+        certs.append(rec)
+    k_grid = np.geomspace(1e-3, 50.0, 15 if quick else 60)
+    lam_grid = np.linspace(0.0, 1.0, 5 if quick else 21)
+    eig = frozen_eigenvalues(p, sch, k_grid, lam_grid)
+    a, b = PeakMap().coefficients
+    return {"schedule": sch.record(), "certificates": certs,
+            "frozen": {"k": k_grid.tolist(), "lambda": lam_grid.tolist(), "max_real_eig": eig.tolist(),
+                       "all_stable": bool(np.all(eig < 0)), "worst": float(eig.max())},
+            "peak_map": {"a": a, "b": b, "form": "mu_peak = a k^b"}}, wall
+
+
+def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[str] = CONTROLLERS,
+              quick: bool = False, runner: Callable[..., Any] = simulate) -> StudyResult:
+    """Every controller on every scenario (checked first); the estimator runs in every loop."""
+    check_scenarios(scenarios, controllers)
+    p = resolve(CONFIGURATION)
+    out = StudyResult()
+    start = time.perf_counter()
+    gains = {c: _fixed_gain(c, p) for c in controllers if not c.startswith("traction_aware")}
+    out.timings["designs_s"] = time.perf_counter() - start
+    push_ok = pushes_supported()
+    skipped = []
+    for i, sc in enumerate(scenarios):
+        if sc.pushes and not push_ok:
+            skipped.append({"scenario": sc.name, "reason": "twr.simulate.simulate has no pushes= option yet"})
+            log.warning("skipping %s: simulate has no pushes= option in this tree", sc.name)
+            continue
+        seed = BASE_SEED + i
+        cfg = _sim_config(sc.duration_s)
+        z0 = np.zeros(N_STATES)
+        z0[THETA] = math.radians(sc.tilt0_deg)
+        for name in controllers:
+            ctrl = make_controller(name, p, sc, seed, gains)
+            kwargs: dict[str, Any] = {"meta": {"scenario": sc.name, "seed": seed}}
+            if sc.pushes:
+                from twr.disturbance import Push  # type: ignore[import-not-found]
+
+                kwargs["pushes"] = tuple(Push(t_s=t, impulse_Ns=j) for t, j in sc.pushes)
+            t0 = time.perf_counter()
+            res = runner(p, get_surface(sc.surface), ctrl, z0, cfg, **kwargs)
+            out.timings[f"{name}@{sc.name}"] = time.perf_counter() - t0
+            hist = {k: np.array([h[k] for h in ctrl.history]) for k in ctrl.history[0]}
+            rec, series = run_metrics(p, sc, res, hist)
+            rec["seed"] = seed
+            out.records.append(rec)
+            out.series[f"{name}@{sc.name}"] = series
+            log.info("%-15s %-17s fell=%-5s dist=%5.2f m  v_rms=%.3f  tilt=%5.1f deg  omega=%5.1f  peak err=%s",
+                     name, sc.name, rec["fell"], rec["distance_m"], rec["velocity_rms_error_mps"],
+                     rec["max_tilt_deg"], rec["rw_speed_max_rad_s"], rec["mu_peak_estimate_error_pct"])
+    t0 = time.perf_counter()
+    out.checks["integrator"] = integrator_check(p, quick)
+    sched, lmi_wall = schedule_checks(p, quick)
+    out.checks["schedule"] = sched
+    out.timings["checks_s"] = time.perf_counter() - t0
+    out.timings["lmi_solve_s"] = lmi_wall
+    out.checks["scenarios"] = [s.record() for s in scenarios]
+    out.checks["skipped"] = skipped
+    out.checks["settings"] = {
+        "configuration": CONFIGURATION, "control_rate_hz": CONTROL_RATE_HZ, "rk4_substeps": SUBSTEPS,
+        "quick": quick, "base_seed": BASE_SEED, "peak_tolerance": PEAK_TOL, "controllers": list(controllers),
+        "fixed_designs": {"drive": DRIVE_DESIGN, "rw": RW_DESIGN},
+        "dither": {"amplitude_A": DITHER_A, "frequency_hz": DITHER_HZ, "controllers": ["traction_aware"]},
+        "estimator_sensor": ESTIMATOR_SENSOR.record(), "pushes_supported": push_ok,
+        "estimator": "EKF (mu random walk) + errors-in-variables slip slope + slip-slope peak map",
+    }
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="traction_study", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="coarser certificate grid (CI)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output directory (default: reports/out)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    from study.io import OutputError, check_output_dir, publishing, render_pdf, write_json, write_series
+    from study.provenance import provenance
+
+    try:
+        check_scenarios(SCENARIOS)
+        out_dir = check_output_dir(args.out)
+    except (ScenarioError, ProfileError) as exc:
+        print(f"traction_study: bad input: {exc}", file=sys.stderr)
+        return 2
+    except OutputError as exc:
+        print(f"traction_study: {exc}", file=sys.stderr)
+        return 2
+    start = time.perf_counter()
+    try:
+        with publishing(out_dir, NAME) as bundle:
+            res = run_study(quick=args.quick)
+            write_json(bundle / "metrics.json", res.records)
+            write_json(bundle / "checks.json", res.checks)
+            write_series(bundle / "series.npz", res.series, meta={"runs": sorted(res.series)})
+            write_json(bundle / "session.json", {
+                "provenance": provenance(), "timings_s": res.timings, "wall_s": time.perf_counter() - start,
+                "cpu_count": os.cpu_count(), "load_average": list(os.getloadavg())})
+            render_pdf(NAME, bundle)
+    except OutputError as exc:
+        print(f"traction_study: {exc}", file=sys.stderr)
+        return 1
+    log.info("wrote %s in %.1f s", out_dir / f"{NAME}.pdf", time.perf_counter() - start)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""The traction study: scenario checks before any run, metrics, and a report from the bundle alone."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from reports import render
+from study.io import write_json, write_series
+from study.traction_study import SCENARIOS, Scenario, ScenarioError, _lead_time, check_scenarios, main, run_study
+from twr.reference import VelocityProfile
+
+GOOD = Scenario("short_strip", "course_ice_strip", VelocityProfile.ramp(0.3, 0.2, 1.0), 3.0)
+
+
+def _never(*args, **kwargs):
+    raise AssertionError("a run started before the scenarios were checked")
+
+
+@pytest.mark.parametrize("bad, match", [
+    (replace(GOOD, name="bad", surface="mud"), "unknown surface 'mud'"),
+    (replace(GOOD, name="bad", duration_s=-1.0), "duration_s must be > 0"),
+    (replace(GOOD, name="bad", pushes=((5.0, 3.0),)), "outside the run"),
+    (replace(GOOD, name="bad", pushes=((1.0,),)), r"a push is \(t_s, impulse_Ns\)"),
+    (replace(GOOD, name="bad", profile=VelocityProfile.step(3.0, 1.0)), "exceeds 1 m/s"),
+    (replace(GOOD, name="bad", tilt0_deg=float("nan")), "tilt0_deg"),
+])
+def test_malformed_scenario_is_rejected_before_any_run(bad, match):
+    with pytest.raises(ScenarioError, match=match) as exc:
+        run_study([GOOD, bad], runner=_never)
+    assert "scenario 'bad'" in str(exc.value)
+
+
+def test_unknown_controller_and_duplicate_names_are_rejected():
+    with pytest.raises(ScenarioError, match="unknown controllers"):
+        check_scenarios([GOOD], ["baseline", "pid"])
+    with pytest.raises(ScenarioError, match="duplicate"):
+        check_scenarios([GOOD, GOOD])
+
+
+def test_the_registered_scenarios_are_well_formed():
+    check_scenarios(SCENARIOS)
+
+
+def test_main_exits_2_on_a_bad_output_directory(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["--quick", "--out", str(blocker)]) == 2
+    assert "traction_study" in capsys.readouterr().err
+
+
+def test_lead_time_definition():
+    t = np.arange(6) * 0.1
+    within = np.array([False, True, True, True, False, True])
+    assert _lead_time(t, within, np.array([0, 0, 0, 1, 1, 0], bool)) == pytest.approx(0.2)
+    assert _lead_time(t, within, np.array([0, 0, 0, 0, 1, 0], bool)) == 0.0
+    assert _lead_time(t, within, np.zeros(6, bool)) is None
+
+
+def test_small_study_metrics_and_report(tmp_path):
+    res = run_study([GOOD], ["low_friction", "traction_aware"], quick=True)
+    assert len(res.records) == 2
+    keys = {"controller", "scenario", "fell", "t_fall_s", "max_tilt_deg", "velocity_rms_error_mps", "distance_m",
+            "peak_drive_current_A", "peak_rw_current_A", "rw_speed_max_rad_s", "mu_peak_estimate_error_pct",
+            "mu_peak_lead_time_s"}
+    for r in res.records:
+        assert keys <= set(r)
+        assert not r["fell"] and r["distance_m"] > 0
+    assert "lambda" in res.series["traction_aware@short_strip"]
+    assert all(c["verified"] for c in res.checks["schedule"]["certificates"])
+    assert res.checks["integrator"]["max_abs_error"]["all_states"] < 1e-6
+    write_json(tmp_path / "metrics.json", res.records)
+    write_json(tmp_path / "checks.json", res.checks)
+    write_series(tmp_path / "series.npz", res.series)
+    report = render("traction_study", tmp_path)
+    out = report.write(tmp_path / "traction_study.pdf")
+    assert out.stat().st_size > 10_000
+    # the same study gives the same result files (no wall clock in them)
+    again = run_study([GOOD], ["low_friction", "traction_aware"], quick=True)
+    assert json.dumps(again.records) == json.dumps(res.records)
