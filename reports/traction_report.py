@@ -42,6 +42,30 @@ def _outcome(r: dict[str, Any]) -> str:
     return "completed" if r["completed"] else f"short ({r['distance_m']:.1f} of {r['commanded_distance_m']:.1f} m)"
 
 
+def _why(r: dict[str, Any], sc: dict[str, Any], by: dict) -> str:
+    """The evidence in the records for a run that did not complete (rules on saved numbers only)."""
+    lim = 5.0
+    base = (f"{r['distance_m']:.2f} of {r['commanded_distance_m']:.2f} m, velocity RMS error "
+            f"{r['velocity_rms_error_mps']:.3f} m/s, peak drive current {r['peak_drive_current_A']:.1f} A, "
+            f"peak RW current {r['peak_rw_current_A']:.1f} A, RW speed up to {r['rw_speed_max_rad_s']:.1f} rad/s")
+    if r["fell"]:
+        return f"fell at {r['t_fall_s']:.1f} s ({base})."
+    others = [c for (c, s), o in by.items() if s == r["scenario"] and o["completed"]]
+    if sc["surface"].startswith("course") and abs(r["distance_m"]) < 0.1 and sc.get("x0_m", 0.0):
+        return (f"{base}. It starts on the frictionless strip, where no controller can move the robot: with mu = 0 the "
+                "horizontal momentum is conserved (Sec. 3.2: the forward velocity is uncontrollable), so it stays "
+                "where it is; the command is unreachable, and the run shows that it balances there on the RW "
+                f"(controllers that completed: {', '.join(others) or 'none'}).")
+    if r["peak_drive_current_A"] < 0.95 * lim:
+        return (f"{base}. The drive current stays below its 5 A limit and the wheel "
+                f"{'reaches' if r['peak_reached'] else 'never reaches'} the peak of the friction curve, so neither "
+                "traction nor the motor limits it: the velocity loops of the paper's slip designs (tuned weights, "
+                "which weight the wheel speed lightly) follow a step slowly "
+                f"(controllers that completed: {', '.join(others) or 'none'}).")
+    return (f"{base}. The drive current reaches its limit: the command asks for more than the drive gives "
+            f"(controllers that completed: {', '.join(others) or 'none'}).")
+
+
 def _course_figure(series: dict, scenario: str, controllers: list[str]) -> plt.Figure:
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=False)
     ref = series.get(f"traction_aware@{scenario}") or next(iter(series.values()))
@@ -98,7 +122,10 @@ def _estimate_figure(series: dict, key: str) -> plt.Figure:
     axs[0].set_ylabel("mu")
     axs[0].legend(fontsize=7)
     axs[1].semilogy(s["t"], np.maximum(s["k_true"], 1e-3), color="k", lw=1, label="true slope at x")
-    axs[1].semilogy(s["t"], np.maximum(s["k_hat"], 1e-3), color="tab:red", lw=0.8, label="k_hat")
+    axs[1].semilogy(s["t"], np.maximum(s["k_hat"], 1e-3), color="tab:red", lw=0.8, label="k_hat (near zero slip)")
+    if "k_secant_hat" in s:
+        axs[1].semilogy(s["t"], np.maximum(s["k_secant_hat"], 1e-3), color="tab:blue", lw=0.6, ls="--",
+                        label="secant fit (all slip)")
     axs[1].set_ylabel("k (s/m)")
     axs[1].legend(fontsize=7)
     axs[2].plot(s["t"], s["mu_peak_true"], color="k", lw=1, label="true peak at x")
@@ -157,6 +184,16 @@ def render(bundle_dir: Path) -> Report:
     hl = {(i, j + 1): ("#f4cccc" if by[(c, s)]["fell"] else "#d9ead3" if by[(c, s)]["completed"] else "#fff2cc")
           for i, c in enumerate(controllers) for j, s in enumerate(scenarios) if (c, s) in by}
     rep.table(["controller", *scenarios], rows, caption="Outcome of every run.", highlight=hl)
+
+    rep.heading("Where the traction-aware controller does not complete a scenario, and why")
+    scen = {sc["name"]: sc for sc in checks["scenarios"]}
+    items = []
+    for s in scenarios:
+        r = by.get(("traction_aware", s))
+        if r is None or r["completed"]:
+            continue
+        items.append(f"<b>{s}</b>: {_why(r, scen[s], by)}")
+    rep.bullets(items or ["It completes every scenario that was run."])
 
     rep.heading("The course")
     rep.bullets([f"<b>{sc['name']}</b>: {sc['description']} (surface {sc['surface']}, {sc['duration_s']:g} s"

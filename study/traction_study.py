@@ -44,7 +44,7 @@ from twr.scheduled import (
     frozen_eigenvalues,
 )
 from twr.simulate import SimConfig, simulate
-from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, X_DOT, X
+from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, X_DOT, X
 from twr.surfaces import UnknownSurfaceError, get_surface
 
 __all__ = ["Scenario", "ScenarioError", "SCENARIOS", "CONTROLLERS", "check_scenarios", "run_study", "main"]
@@ -78,6 +78,7 @@ class Scenario:
     duration_s: float
     pushes: tuple[tuple[float, float], ...] = ()  # (t_s, impulse_Ns)
     tilt0_deg: float = 0.0
+    x0_m: float = 0.0
     description: str = ""
 
     def check(self) -> None:
@@ -99,12 +100,14 @@ class Scenario:
                 raise ScenarioError(f"{where}: a push is (t_s, impulse_Ns), got {push!r}")
             if not 0 <= push[0] < self.duration_s:
                 raise ScenarioError(f"{where}: push at t={push[0]!r} s is outside the run (0, {self.duration_s:g})")
+        if not (isinstance(self.x0_m, (int, float)) and math.isfinite(self.x0_m)):
+            raise ScenarioError(f"{where}: x0_m must be a finite position, got {self.x0_m!r}")
         if not (math.isfinite(self.tilt0_deg) and abs(self.tilt0_deg) < 30):
             raise ScenarioError(f"{where}: tilt0_deg must be a finite angle below 30 deg, got {self.tilt0_deg!r}")
 
     def record(self) -> dict[str, Any]:
         return {"name": self.name, "surface": self.surface, "profile": self.profile.record(),
-                "duration_s": self.duration_s, "pushes": [list(p) for p in self.pushes], "tilt0_deg": self.tilt0_deg,
+                "duration_s": self.duration_s, "pushes": [list(p) for p in self.pushes], "tilt0_deg": self.tilt0_deg, "x0_m": self.x0_m,
                 "description": self.description}
 
 
@@ -122,6 +125,11 @@ def _scenarios() -> tuple[Scenario, ...]:
         Scenario("strip_push", "course_ice_strip", VelocityProfile.ramp(0.3, 1.0, 3.0, name="ramp_cruise"), 20.0,
                  pushes=((13.5, -8.0),),
                  description="cruise at 0.3 m/s; an 8 N s backward push on the frictionless strip (x = 3.5 m)"),
+        Scenario("strip_start", "course_ice_strip", VelocityProfile.ramp(0.3, 1.0, 3.0, name="ramp_cruise"), 10.0,
+                 tilt0_deg=5.0, x0_m=3.4,
+                 description="start at rest with a 5 deg tilt on the frictionless strip, then drive onto dry ground"),
+        Scenario("ice_brake", "ice", VelocityProfile("drive_brake", (0.5, 2.5, 5.0, 5.0), (0.0, 0.5, 0.5, 0.0)), 9.0,
+                 description="constant ice; ramp to 0.5 m/s, then a stop command at once (braking slip)"),
         Scenario("ice_push", "ice", VelocityProfile.hold(), 6.0, pushes=((2.0, 10.0),),
                  description="balance on ice; a 10 N s forward push"),
     )
@@ -169,7 +177,7 @@ def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
                     gains: dict[str, np.ndarray]) -> Any:
     """The controller ``name`` with the scenario's command and a traction observer (seeded)."""
     cfg = _sim_config(scenario.duration_s)
-    ref = Reference(scenario.profile, p)
+    ref = Reference(scenario.profile, p, x0=scenario.x0_m)
     if name.startswith("traction_aware"):
         dither = 0.0 if name.endswith("[passive]") else DITHER_A
         return TractionScheduled(name, default_schedule(p, CONFIGURATION), ref, _observer(p, cfg, seed),
@@ -311,6 +319,7 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
         cfg = _sim_config(sc.duration_s)
         z0 = np.zeros(N_STATES)
         z0[THETA] = math.radians(sc.tilt0_deg)
+        z0[X], z0[PHI] = sc.x0_m, sc.x0_m / p.r  # rolled there: the slip integral phi - x / r is zero
         for name in controllers:
             ctrl = make_controller(name, p, sc, seed, gains)
             kwargs: dict[str, Any] = {"meta": {"scenario": sc.name, "seed": seed}}

@@ -138,11 +138,12 @@ class Reference:
     profile: VelocityProfile
     p: PlantParams = field(repr=False)
     feedforward: bool = True
+    x0: float = 0.0  # start position (m): x_ref = x0 + int v_ref, phi_ref = x_ref / r
 
     def state(self, t: float) -> np.ndarray:
         """The reference plant state ``z_ref(t)`` (7,)."""
         p, pr = self.p, self.profile
-        v, a, x = pr.velocity(t), pr.acceleration(t), pr.position(t)
+        v, a, x = pr.velocity(t), pr.acceleration(t), self.x0 + pr.position(t)
         z = np.zeros(N_STATES)
         z[X], z[X_DOT], z[PHI], z[PHI_DOT] = x, v, x / p.r, v / p.r
         z[THETA] = math.asin(max(-1.0, min(1.0, (self._net_torque(a) + p.a * a) / (p.a * p.g))))

@@ -11,7 +11,8 @@ convex combination
 .. math::  G(\lambda) = (1 - \lambda) G_{RW} + \lambda G_{drive},\qquad
            \lambda = \mathrm{clip}\Big(\frac{\ln \hat k - \ln k_{lo}}{\ln k_{hi} - \ln k_{lo}}, 0, 1\Big)
 
-of the estimated traction slope ``k_hat`` (:mod:`twr.estimation`), with
+of the estimated traction slope ``k_hat = min(k, k_secant)``
+(:attr:`twr.estimation.TractionEstimate.k_schedule`), with
 ``lambda`` rate-limited to ``rate_per_s``: below ``k_lo`` ("little traction is
 predicted", Sec. 7) the RW design alone, above ``k_hi`` the drive design alone.
 The reference enters as in :mod:`twr.reference`.
@@ -146,7 +147,7 @@ class TractionScheduled:
         y = np.asarray(y, float)
         est = self.observer.update(y)
         if self.lambda_fixed is None:
-            target = self.schedule.weight(est.k)
+            target = self.schedule.weight(est.k_schedule)
             step = self.schedule.rate_per_s * self.observer.measurement.dt
             self._lam += min(step, max(-step, target - self._lam))
         z_ref = self.reference.state(t)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,10 +25,16 @@ class TractionEstimate:
     mu_peak: float  # predicted peak coefficient
     v_r: float  # estimated slip r phi_dot - x_dot (m/s)
     x_dot: float  # estimated forward speed (m/s)
+    k_secant: float = 0.0  # the same fit over every slip (no linear-range weight): mu / v_r at the slip in use
+
+    @property
+    def k_schedule(self) -> float:
+        """``min(k, k_secant)``: the traction a scheduler may count on (large slip on low grip lowers it)."""
+        return min(self.k, self.k_secant)
 
     def record(self) -> dict[str, float]:
-        return {"mu_hat": self.mu, "mu_std": self.mu_std, "k_hat": self.k, "mu_peak_hat": self.mu_peak,
-                "v_r_hat": self.v_r, "x_dot_hat": self.x_dot}
+        return {"mu_hat": self.mu, "mu_std": self.mu_std, "k_hat": self.k, "k_secant_hat": self.k_secant,
+                "mu_peak_hat": self.mu_peak, "v_r_hat": self.v_r, "x_dot_hat": self.x_dot}
 
 
 @dataclass
@@ -35,13 +42,17 @@ class TractionObserver:
     """Runs every control period on the measurements only (the true state enters only through the sensors).
 
     ``x_dot`` is dead-reckoned from the accelerometer's velocity increments from
-    rest (the runs start at rest); ``v_r = r phi_dot_hat - x_dot_hat``.
+    rest (the runs start at rest); ``v_r = r phi_dot_hat - x_dot_hat``.  Two
+    slope fits run side by side: ``slope`` near zero slip (for the peak
+    prediction) and ``secant`` over every slip (for a scheduler: a wheel that
+    spins without traction is evidence of low traction even far from zero slip).
     """
 
     p: PlantParams
     measurement: MeasurementModel
     tuning: EKFTuning = EKFTuning()
     slope: SlipSlopeRLS | None = None
+    secant: SlipSlopeRLS | None = None
     peak_map: PeakMap = PeakMap()
     peak_memory_s: float = 1.0
     ekf: FrictionEKF = field(init=False)
@@ -52,29 +63,34 @@ class TractionObserver:
         self.ekf = FrictionEKF(self.p, dt, self.tuning)
         if self.slope is None:
             self.slope = SlipSlopeRLS(dt)
+        if self.secant is None:
+            self.secant = SlipSlopeRLS(dt, v_lin=math.inf)
         self._recent = RecentMax(int(round(self.peak_memory_s / dt)))
         self.reset()
 
     def reset(self) -> None:
         self.measurement.reset()
         self.ekf.reset()
-        assert self.slope is not None
+        assert self.slope is not None and self.secant is not None
         self.slope.reset()
+        self.secant.reset()
         self._recent.reset()
         self._x_dot = 0.0
         self._u = np.zeros(2)
-        self.estimate = TractionEstimate(0.0, self.ekf.mu_std, self.slope.k, self.peak_map(self.slope.k), 0.0, 0.0)
+        self.estimate = TractionEstimate(0.0, self.ekf.mu_std, self.slope.k, self.peak_map(self.slope.k), 0.0, 0.0,
+                                         self.secant.k)
 
     def update(self, z_sampled: np.ndarray) -> TractionEstimate:
         """Measure the plant, update the estimate with the currents applied over the last period."""
-        assert self.slope is not None
+        assert self.slope is not None and self.secant is not None
         m = self.measurement(z_sampled)
         xi = self.ekf.step(self._u, m.y)
         self._x_dot += m.dv
         v_r = self.p.r * float(xi[2]) - self._x_dot
         k = self.slope.update(v_r, self.ekf.mu)
+        k_sec = self.secant.update(v_r, self.ekf.mu)
         peak = max(self.peak_map(k), self._recent.update(self.ekf.mu))
-        self.estimate = TractionEstimate(self.ekf.mu, self.ekf.mu_std, k, peak, v_r, self._x_dot)
+        self.estimate = TractionEstimate(self.ekf.mu, self.ekf.mu_std, k, peak, v_r, self._x_dot, k_sec)
         return self.estimate
 
     def applied(self, u: np.ndarray) -> None:

@@ -9,8 +9,12 @@ with the noise ratio ``delta = (sigma_mu / sigma_v)^2``, on sums with
 exponential forgetting (memory ``memory_s``) of high-passed data (a first-order
 high-pass of ``highpass_s`` removes the drift of the dead-reckoned speed):
 ``k = (S_mm - delta S_vv + sqrt((S_mm - delta S_vv)^2 + 4 delta S_vm^2)) / (2 |S_vm|)``,
-clipped to ``k_max``.  ``w = exp(-(v_r / v_lin)^2)`` keeps the fit to the linear
-range near zero slip.  Until the data stand out of the noise (the sums exceed
+clipped to ``k_max``.  ``w = exp(-(v_r / v_lin)^2)`` discounts large slip
+(``v_lin = 0.3`` m/s, half the ice peak slip of 0.69 m/s: towards the peak the
+secant ``mu / v_r`` is below the slope, so what large slip leaks in biases
+``k`` low, towards the RW design; and a wheel spinning on a frictionless strip
+must still count as evidence).  The first ``settle_s`` of a run (the EKF's
+start-up transient) are skipped.  Until the data stand out of the noise (the sums exceed
 twice what noise alone gives) the previous slope (initially ``k0``) holds.
 
 **Peak prediction.**  The slip-slope idea (Gustafsson, 1997; the paper's
@@ -78,7 +82,8 @@ class SlipSlopeRLS:
 
     dt: float
     memory_s: float = 1.0
-    v_lin: float = 0.1
+    v_lin: float = 0.3
+    settle_s: float = 0.5
     sigma_v: float = 0.01
     sigma_mu: float = 0.005
     s_min: float = 5e-4
@@ -100,12 +105,16 @@ class SlipSlopeRLS:
         self._Svv = self._Smm = self._Svm = 0.0
         self._v_avg: float | None = None
         self._mu_avg = 0.0
+        self._n = 0
         self.k = self.k0
 
     def update(self, v_r: float, mu: float) -> float:
         """Add one ``(v_r, mu)`` pair; returns the slope estimate (s/m)."""
         lam = self.forgetting
-        w = math.exp(-((v_r / self.v_lin) ** 2))  # the linear range near zero slip
+        self._n += 1
+        if self._n * self.dt <= self.settle_s:  # the filter's start-up transient is not data
+            return self.k
+        w = 1.0 if math.isinf(self.v_lin) else math.exp(-((v_r / self.v_lin) ** 2))  # the linear range
         if self.highpass_s is not None:
             # remove the slow drift of the dead-reckoned speed (and the matching part of mu) before the fit
             if self._v_avg is None:
