@@ -59,7 +59,12 @@ SUBSTEPS = 20  # RK4 step 1 ms: resolves the dry law's slip mode (about -1400 1/
 BASE_SEED = 20261215
 PEAK_TOL = 0.20  # "within 20 % of the truth"
 CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "traction_aware",
-                                 "traction_aware[passive]")
+                                 "traction_aware[passive]", "nmpc_rti[ice model]", "nmpc_rti[estimated model]")
+NMPC_HORIZON = 25  # 0.5 s at 50 Hz
+NMPC_MODELS: tuple[tuple[str, float], ...] = (("frictionless", 0.05), ("ice", math.sqrt(0.195 * 12.0)),
+                                              ("no_slip", math.inf))
+"""Prediction model of the estimated-model NMPC by estimated slope: below 0.05 s/m frictionless, below the
+geometric mean of the ice and dry slopes (1.53 s/m) the ice law, above it the no-slip model."""
 DITHER_A = 1.5  # probing drive current of the traction-aware controller (A); "[passive]" runs without it
 DITHER_HZ = 2.0
 
@@ -128,6 +133,10 @@ def _scenarios() -> tuple[Scenario, ...]:
         Scenario("strip_start", "course_ice_strip", VelocityProfile.ramp(0.3, 1.0, 3.0, name="ramp_cruise"), 10.0,
                  tilt0_deg=5.0, x0_m=3.4,
                  description="start at rest with a 5 deg tilt on the frictionless strip, then drive onto dry ground"),
+        Scenario("strip_hold", "course_ice_strip", VelocityProfile.hold(), 6.0, tilt0_deg=5.0, x0_m=3.4,
+                 description="balance from a 5 deg tilt on the frictionless strip (no command)"),
+        Scenario("patch_hold", "course_ice_patch", VelocityProfile.hold(), 6.0, tilt0_deg=8.0, x0_m=2.5,
+                 description="balance from an 8 deg tilt on the ice patch (no command)"),
         Scenario("ice_brake", "ice", VelocityProfile("drive_brake", (0.5, 2.5, 5.0, 5.0), (0.0, 0.5, 0.5, 0.0)), 9.0,
                  description="constant ice; ramp to 0.5 m/s, then a stop command at once (braking slip)"),
         Scenario("ice_push", "ice", VelocityProfile.hold(), 6.0, pushes=((2.0, 10.0),),
@@ -173,10 +182,70 @@ def _observer(p: PlantParams, cfg: SimConfig, seed: int) -> TractionObserver:
     return TractionObserver(p, MeasurementModel(ESTIMATOR_SENSOR, cfg.dt, cfg.n_steps + 1, seed=seed))
 
 
+@dataclass
+class ObservedNMPC:
+    """The NMPC (which regulates to zero) with a traction observer; with several models, the estimate picks one.
+
+    ``models`` maps a prediction-model surface to an :class:`mpc.controller.MPCController`
+    (the problems share nothing but the plant parameters).  With one model it
+    is the fixed-model NMPC; with :data:`NMPC_MODELS` the estimated slope
+    ``k_schedule`` selects the model each period and a newly selected
+    controller starts from a reset (cold) warm start.
+    """
+
+    name: str
+    models: dict[str, Any]
+    observer: TractionObserver
+    history: list[dict[str, float]] = field(default_factory=list, repr=False)
+
+    def reset(self) -> None:
+        for c in self.models.values():
+            c.reset()
+        self.observer.reset()
+        self._active = next(iter(self.models))
+        self.history = []
+
+    def _select(self, k: float) -> str:
+        if len(self.models) == 1:
+            return self._active
+        return next(m for m, k_max in NMPC_MODELS if k < k_max)
+
+    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
+        est = self.observer.update(y)
+        model = self._select(est.k_schedule)
+        if model != self._active:
+            self.models[model].reset()
+            self._active = model
+        u = np.asarray(self.models[model](t, y), float)
+        self.observer.applied(u)
+        self.history.append({"v_ref": 0.0, "model_index": float(list(self.models).index(model)), **est.record()})
+        return u
+
+    def info(self) -> dict[str, float]:
+        return dict(self.history[-1]) if self.history else {}
+
+
+def _nmpc(name: str, p: PlantParams, observer: TractionObserver) -> ObservedNMPC:
+    from mpc.controller import make_nmpc
+    from mpc.problem import MPCConfig
+
+    surfaces = ["ice"] if name == "nmpc_rti[ice model]" else [m for m, _ in NMPC_MODELS]
+    models = {s: make_nmpc(name, MPCConfig(horizon=NMPC_HORIZON, dt=1.0 / CONTROL_RATE_HZ, model_surface=s), p,
+                           "rti") for s in surfaces}
+    return ObservedNMPC(name, models, observer)
+
+
+def nmpc_applies(scenario: Scenario) -> bool:
+    """The NMPC regulates to zero (its problem has no reference): it runs on the scenarios without a command."""
+    return scenario.profile.v_max == 0.0
+
+
 def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
                     gains: dict[str, np.ndarray]) -> Any:
     """The controller ``name`` with the scenario's command and a traction observer (seeded)."""
     cfg = _sim_config(scenario.duration_s)
+    if name.startswith("nmpc"):
+        return _nmpc(name, p, _observer(p, cfg, seed))
     ref = Reference(scenario.profile, p, x0=scenario.x0_m)
     if name.startswith("traction_aware"):
         dither = 0.0 if name.endswith("[passive]") else DITHER_A
@@ -306,7 +375,7 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
     p = resolve(CONFIGURATION)
     out = StudyResult()
     start = time.perf_counter()
-    gains = {c: _fixed_gain(c, p) for c in controllers if not c.startswith("traction_aware")}
+    gains = {c: _fixed_gain(c, p) for c in controllers if not c.startswith(("traction_aware", "nmpc"))}
     out.timings["designs_s"] = time.perf_counter() - start
     push_ok = pushes_supported()
     skipped = []
@@ -321,6 +390,8 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
         z0[THETA] = math.radians(sc.tilt0_deg)
         z0[X], z0[PHI] = sc.x0_m, sc.x0_m / p.r  # rolled there: the slip integral phi - x / r is zero
         for name in controllers:
+            if name.startswith("nmpc") and not nmpc_applies(sc):
+                continue
             ctrl = make_controller(name, p, sc, seed, gains)
             kwargs: dict[str, Any] = {"meta": {"scenario": sc.name, "seed": seed}}
             if sc.pushes:
@@ -353,6 +424,8 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
         "dither": {"amplitude_A": DITHER_A, "frequency_hz": DITHER_HZ, "controllers": ["traction_aware"]},
         "estimator_sensor": ESTIMATOR_SENSOR.record(), "pushes_supported": push_ok,
         "estimator": "EKF (mu random walk) + errors-in-variables slip slope + slip-slope peak map",
+        "nmpc": {"horizon": NMPC_HORIZON, "method": "rti", "models_by_slope": [list(m) for m in NMPC_MODELS],
+                 "runs_on": "scenarios without a velocity command (the problem has no reference)"},
     }
     return out
 

@@ -81,3 +81,19 @@ def test_small_study_metrics_and_report(tmp_path):
     # the same study gives the same result files (no wall clock in them)
     again = run_study([GOOD], ["low_friction", "traction_aware"], quick=True)
     assert json.dumps(again.records) == json.dumps(res.records)
+
+
+def test_estimated_model_nmpc_picks_its_model_by_the_estimated_slope():
+    from study.traction_study import NMPC_MODELS, ObservedNMPC
+
+    class Dummy:
+        def reset(self):
+            pass
+
+    models = {m: Dummy() for m, _ in NMPC_MODELS}
+    c = ObservedNMPC("nmpc", models, observer=None)  # type: ignore[arg-type]
+    assert [c._select(k) for k in (0.0, 0.04, 0.195, 1.0, 12.0)] == \
+        ["frictionless", "frictionless", "ice", "ice", "no_slip"]
+    c1 = ObservedNMPC("nmpc", {"ice": Dummy()}, observer=None)  # type: ignore[arg-type]
+    c1._active = "ice"
+    assert c1._select(12.0) == "ice"  # the fixed-model NMPC never switches
