@@ -23,7 +23,12 @@ __all__ = ["render"]
 
 
 def _ls(name: str) -> str:
-    return "--" if name.endswith("[passive]") else style.linestyle(name)
+    """Variants share their base name's colour (reports.style); the line style tells them apart."""
+    if name.endswith("[passive]") or name.endswith("[ice model]"):
+        return "--"
+    if name.endswith("[estimated model]"):
+        return ":"
+    return style.linestyle(name)
 
 
 def _fmt(v: Any, nd: int = 2) -> str:
@@ -262,6 +267,20 @@ def render(bundle_dir: Path) -> Report:
         f"({'all stable' if fr['all_stable'] else 'NOT all stable'}). Not certified: slopes between the grid "
         "points (the frozen check only), time-varying k (a change of surface), the 50 Hz sampling and sensor delay, "
         "current saturation, large tilts, and the moving equilibrium of a velocity command.")
+
+    nmpc = [r for r in records if r["controller"].startswith("nmpc")]
+    if nmpc:
+        rep.heading("NMPC with a fixed and with an estimated prediction model")
+        nm = settings["nmpc"]
+        rep.paragraph(
+            f"RTI NMPC, horizon {nm['horizon']} at {settings['control_rate_hz']:g} Hz; it {nm['runs_on']}. "
+            "'[ice model]' predicts with the ice law throughout; '[estimated model]' switches its prediction model by "
+            "the estimated slope (frictionless below 0.05 s/m, ice below 1.53 s/m, no-slip above), each switch "
+            "starting the newly chosen problem cold.")
+        rows = [[style.label(r["controller"]), r["scenario"], _outcome(r), _fmt(r["max_tilt_deg"]),
+                 _fmt(r["peak_rw_current_A"]), _fmt(r["rw_speed_max_rad_s"])] for r in nmpc]
+        rep.table(["controller", "scenario", "outcome", "max tilt deg", "peak RW A", "RW speed rad/s"], rows,
+                  caption="NMPC runs.")
 
     rep.heading("All metrics")
     keys = ["max_tilt_deg", "velocity_rms_error_mps", "distance_m", "peak_drive_current_A", "peak_rw_current_A",
