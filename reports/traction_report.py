@@ -241,7 +241,8 @@ def render(bundle_dir: Path) -> Report:
                "peak err %", "lead s"], rows,
               caption="Estimation error on each kind of ground (true slopes 12, 0.195 and 0 s/m); median relative "
                       "error of the predicted peak; how long before the wheel first reaches the peak the prediction "
-                      "has been within 20 % ('-': the wheel never reached the peak; 0: not within 20 % when it did).")
+                      "has been within 20 % ('-': the wheel never reached the peak; 0: not within 20 % when it did); "
+                      "ground whose peak is below 0.01 (the strip and its edges) is left out of both.")
 
     rep.heading("Scheduling")
     sch = checks["schedule"]["schedule"]

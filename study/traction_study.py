@@ -282,7 +282,7 @@ def run_metrics(p: PlantParams, scenario: Scenario, res: Any, hist: dict[str, np
     slope = np.array([law.slope_at(xi) for xi in z[:, X]]) if hasattr(law, "slope_at") else \
         np.full(n, law.slope_at_zero)
     mu_peak_hat = hist["mu_peak_hat"][:n]
-    valid = mu_peak > 5e-3  # the relative error of a peak of zero (frictionless) is undefined
+    valid = mu_peak > 0.01  # peaks below 0.01 (the strip and its edges) are left out of the relative error
     rel = np.full(n, np.nan)
     rel[valid] = np.abs(mu_peak_hat[valid] - mu_peak[valid]) / mu_peak[valid]
     within = np.where(valid, rel <= PEAK_TOL, False)
