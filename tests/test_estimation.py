@@ -11,7 +11,7 @@ from twr.friction import ICE
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
 from twr.reference import EstimatingTracking, Reference, ReferenceTracking, VelocityProfile
-from twr.sensors import IDEAL
+from twr.rig.sensors import IDEAL
 from twr.simulate import SimConfig, simulate
 from twr.surfaces import get_surface, linear_traction_surface
 

@@ -10,8 +10,8 @@ from twr.friction import ICE
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
 from twr.reference import Reference, ReferenceTracking, VelocityProfile
+from twr.rig.sensors import IDEAL
 from twr.scheduled import Schedule, TractionScheduled, certify_schedule, default_schedule, frozen_eigenvalues
-from twr.sensors import IDEAL
 from twr.simulate import SimConfig, simulate
 from twr.surfaces import get_surface
 

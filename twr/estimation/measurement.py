@@ -1,8 +1,10 @@
 """What the robot measures, with seeded Section 5 errors, sampled in the control loop.
 
 Channels: the IMU's tilt and tilt rate, the RW and wheel encoders (the
-Section 5 sensor model of :mod:`twr.sensors`: bias, drift, white noise and
-delays, drawn by :meth:`twr.sensors.SensorModel.errors` from a recorded seed),
+Section 5 sensor model of :mod:`twr.rig.sensors`: bias, drift, white noise and
+delays, drawn by :meth:`twr.rig.sensors.SensorModel.errors` from a recorded
+seed; ``apply_errors=False`` when the simulator's ``sensor=`` option already
+applied them to the measurement the controller gets),
 and an accelerometer read as an IMU velocity increment: ``dv_k = x_dot_k -
 x_dot_{k-1} + e_k`` (what an IMU's integrating accelerometer outputs over a
 sample period, along the ground; white noise ``accel_noise_mps2 * dt`` and a
@@ -22,8 +24,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from twr.sensors import MEASURED, N_MEASURED, SensorModel
+from twr.rig.sensors import SEC5_CHANNELS, SensorModel
 from twr.state import X_DOT
+
+MEASURED = SEC5_CHANNELS  # theta, theta_dot, omega, phi_dot
+N_MEASURED = len(MEASURED)
 
 __all__ = ["ESTIMATOR_SENSOR", "Measurement", "MeasurementModel"]
 
@@ -67,6 +72,7 @@ class MeasurementModel:
     seed: int
     accel_noise_mps2: float = 0.05
     accel_bias_mps2: float = 0.0
+    apply_errors: bool = True
     _e: np.ndarray = field(init=False, repr=False)
     _ea: np.ndarray = field(init=False, repr=False)
     _hist: list[np.ndarray] = field(init=False, repr=False)
@@ -83,8 +89,11 @@ class MeasurementModel:
 
     def reset(self) -> None:
         """Redraw the errors from the seed and empty the delay line."""
-        self._e = self.sensor.errors(self.n_steps, self.dt, self.seed)
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed).spawn(3)[2])
+        e = self.sensor.errors(self.n_steps, self.dt, self.seed)[:, list(MEASURED)]
+        self._e = e if self.apply_errors else np.zeros_like(e)
+        self._delays = [self.sensor.state_delays[i] for i in MEASURED] if self.apply_errors else [0] * N_MEASURED
+        # the accelerometer's own stream: spawn(3) are the sensor model's
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed).spawn(4)[3])
         self._ea = self.accel_noise_mps2 * rng.standard_normal(self.n_steps)
         self._hist = []
         self._k = 0
@@ -96,8 +105,8 @@ class MeasurementModel:
         k = min(self._k, self.n_steps - 1)
         self._hist.append(z[list(MEASURED)].copy())
         n = len(self._hist)
-        y = np.array([self._hist[max(n - 1 - d, 0)][j] for j, d in enumerate(self.sensor.delay_steps)]) + self._e[k]
-        keep = self.sensor.max_delay + 1
+        y = np.array([self._hist[max(n - 1 - d, 0)][j] for j, d in enumerate(self._delays)]) + self._e[k]
+        keep = max(self._delays) + 1
         if n > keep:
             del self._hist[: n - keep]
         x_dot = float(z[X_DOT])
@@ -110,5 +119,6 @@ class MeasurementModel:
 
     def record(self) -> dict[str, object]:
         """Plain data for metadata (the seed included)."""
-        return {"sensor": self.sensor.record(), "seed": self.seed, "accel_noise_mps2": self.accel_noise_mps2,
+        return {"sensor": self.sensor.record(), "seed": self.seed, "applied_by_estimator": self.apply_errors,
+                "accel_noise_mps2": self.accel_noise_mps2,
                 "accel_bias_mps2": self.accel_bias_mps2, "accelerometer": "velocity increment along the ground"}
