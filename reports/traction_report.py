@@ -47,6 +47,12 @@ def _outcome(r: dict[str, Any]) -> str:
     return "completed" if r["completed"] else f"short ({r['distance_m']:.1f} of {r['commanded_distance_m']:.1f} m)"
 
 
+def _short(r: dict[str, Any]) -> str:
+    if r["fell"]:
+        return f"fell {r['t_fall_s']:.1f} s"
+    return "ok" if r["completed"] else f"{r['distance_m']:.1f}/{r['commanded_distance_m']:.1f} m"
+
+
 def _why(r: dict[str, Any], sc: dict[str, Any], by: dict) -> str:
     """The evidence in the records for a run that did not complete (rules on saved numbers only)."""
     lim = 5.0
@@ -56,6 +62,20 @@ def _why(r: dict[str, Any], sc: dict[str, Any], by: dict) -> str:
     if r["fell"]:
         return f"fell at {r['t_fall_s']:.1f} s ({base})."
     others = [c for (c, s), o in by.items() if s == r["scenario"] and o["completed"]]
+    if sc.get("sensor_in_loop"):
+        twin = next((o for (c, s), o in by.items() if c == r["controller"] and s != r["scenario"]
+                     and r["scenario"].startswith(s)), None)
+        twin_txt = "" if twin is None else (f"; the same command without the errors on the feedback: "
+                                            f"{_outcome(twin)}, {twin['distance_m']:.2f} m")
+        return (f"{base}{twin_txt}. With the Section 5 errors on the feedback (a constant +1 deg tilt bias among "
+                "them) the regulators hold the biased tilt, and holding a lean needs the robot to accelerate "
+                "under it: the controllers of the paper have no tilt-bias estimate, so the command is not "
+                f"followed (controllers that completed: {', '.join(others) or 'none'}).")
+    if sc.get("pushes") and sc["surface"].startswith("course"):
+        return (f"{base}. The push {sc['pushes']} lands on the frictionless strip, where the forward speed is "
+                "uncontrollable (mu = 0): the momentum it takes away is only restored on the dry ground beyond, and "
+                "the position lag it leaves is not made up by the end of the run (the designs weight position "
+                f"lightly) (controllers that completed: {', '.join(others) or 'none'}).")
     if sc["surface"].startswith("course") and abs(r["distance_m"]) < 0.1 and sc.get("x0_m", 0.0):
         return (f"{base}. It starts on the frictionless strip, where no controller can move the robot: with mu = 0 the "
                 "horizontal momentum is conserved (Sec. 3.2: the forward velocity is uncontrollable), so it stays "
@@ -184,11 +204,13 @@ def render(bundle_dir: Path) -> Report:
         f"({', '.join(done) or 'none'}); 'completed' means not fallen and at least 90 % of the commanded distance.")
     if checks.get("skipped"):
         rep.paragraph("Not run: " + "; ".join(f"{s['scenario']} ({s['reason']})" for s in checks["skipped"]) + ".")
-    rows = [[style.label(c)] + [_outcome(by[(c, s)]) if (c, s) in by else "-" for s in scenarios]
-            for c in controllers]
+    rows = [[s] + [_short(by[(c, s)]) if (c, s) in by else "-" for c in controllers] for s in scenarios]
     hl = {(i, j + 1): ("#f4cccc" if by[(c, s)]["fell"] else "#d9ead3" if by[(c, s)]["completed"] else "#fff2cc")
-          for i, c in enumerate(controllers) for j, s in enumerate(scenarios) if (c, s) in by}
-    rep.table(["controller", *scenarios], rows, caption="Outcome of every run.", highlight=hl)
+          for i, s in enumerate(scenarios) for j, c in enumerate(controllers) if (c, s) in by}
+    rep.table(["scenario", *[style.label(c) for c in controllers]], rows, highlight=hl,
+              col_widths=[1.6] + [1.0] * len(controllers),
+              caption="Outcome of every run: ok (completed), fell (time), or the distance covered of the commanded; "
+                      "'-': not run (the NMPC has no reference).")
 
     rep.heading("Where the traction-aware controller does not complete a scenario, and why")
     scen = {sc["name"]: sc for sc in checks["scenarios"]}

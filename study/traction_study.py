@@ -84,6 +84,7 @@ class Scenario:
     pushes: tuple[tuple[float, float], ...] = ()  # (t_s, impulse_Ns)
     tilt0_deg: float = 0.0
     x0_m: float = 0.0
+    sensor_in_loop: bool = False  # Section 5 errors on the feedback too (simulate's sensor=), not only the estimator
     description: str = ""
 
     def check(self) -> None:
@@ -112,7 +113,9 @@ class Scenario:
 
     def record(self) -> dict[str, Any]:
         return {"name": self.name, "surface": self.surface, "profile": self.profile.record(),
-                "duration_s": self.duration_s, "pushes": [list(p) for p in self.pushes], "tilt0_deg": self.tilt0_deg, "x0_m": self.x0_m,
+                "duration_s": self.duration_s, "pushes": [list(p) for p in self.pushes], "tilt0_deg": self.tilt0_deg,
+                "x0_m": self.x0_m,
+                "sensor_in_loop": self.sensor_in_loop,
                 "description": self.description}
 
 
@@ -121,6 +124,10 @@ def _scenarios() -> tuple[Scenario, ...]:
     return (
         Scenario("strip_drive_stop", "course_ice_strip", dts(0.4, 1.0, 2.0, 8.0, name="drive_stop"), 16.0,
                  description="dry, ice (1-3 m), frictionless strip (3-4 m), dry; drive at 0.4 m/s, stop on the strip"),
+        Scenario("strip_drive_stop_sensors", "course_ice_strip", dts(0.4, 1.0, 2.0, 8.0, name="drive_stop"), 16.0,
+                 sensor_in_loop=True,
+                 description="strip_drive_stop with the Section 5 sensor errors (1 deg tilt bias, drift, noise, "
+                             "IMU delay) on the feedback as well"),
         Scenario("strip_cruise", "course_ice_strip", VelocityProfile.ramp(0.3, 1.0, 4.0, name="ramp_cruise"), 20.0,
                  description="ramp to 0.3 m/s and cruise across the whole course"),
         Scenario("patch_step", "course_ice_patch", VelocityProfile.step(0.3, 1.0, name="step"), 16.0,
@@ -178,8 +185,10 @@ def _fixed_gain(name: str, p: PlantParams) -> np.ndarray:
     return design(name, p, tuned_weights(CONFIGURATION, name)).plant_gain
 
 
-def _observer(p: PlantParams, cfg: SimConfig, seed: int) -> TractionObserver:
-    return TractionObserver(p, MeasurementModel(ESTIMATOR_SENSOR, cfg.dt, cfg.n_steps + 1, seed=seed))
+def _observer(p: PlantParams, cfg: SimConfig, seed: int, errors_applied: bool = False) -> TractionObserver:
+    """The estimator on the Section 5 sensor; it adds the errors itself unless the simulator already did."""
+    return TractionObserver(p, MeasurementModel(ESTIMATOR_SENSOR, cfg.dt, cfg.n_steps + 1, seed=seed,
+                                                apply_errors=not errors_applied))
 
 
 @dataclass
@@ -244,14 +253,15 @@ def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
                     gains: dict[str, np.ndarray]) -> Any:
     """The controller ``name`` with the scenario's command and a traction observer (seeded)."""
     cfg = _sim_config(scenario.duration_s)
+    obs = _observer(p, cfg, seed, scenario.sensor_in_loop)
     if name.startswith("nmpc"):
-        return _nmpc(name, p, _observer(p, cfg, seed))
+        return _nmpc(name, p, obs)
     ref = Reference(scenario.profile, p, x0=scenario.x0_m)
     if name.startswith("traction_aware"):
         dither = 0.0 if name.endswith("[passive]") else DITHER_A
-        return TractionScheduled(name, default_schedule(p, CONFIGURATION), ref, _observer(p, cfg, seed),
+        return TractionScheduled(name, default_schedule(p, CONFIGURATION), ref, obs,
                                  dither_A=dither, dither_hz=DITHER_HZ)
-    return EstimatingTracking(ReferenceTracking(name, gains[name], ref), _observer(p, cfg, seed))
+    return EstimatingTracking(ReferenceTracking(name, gains[name], ref), obs)
 
 
 def _lead_time(t: np.ndarray, within: np.ndarray, at_peak: np.ndarray) -> float | None:
@@ -394,6 +404,8 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
                 continue
             ctrl = make_controller(name, p, sc, seed, gains)
             kwargs: dict[str, Any] = {"meta": {"scenario": sc.name, "seed": seed}}
+            if sc.sensor_in_loop:
+                kwargs.update(sensor=ESTIMATOR_SENSOR, seed=seed)
             if sc.pushes:
                 from twr.disturbance import Push  # type: ignore[import-not-found]
 
