@@ -146,6 +146,9 @@ def _scenarios() -> tuple[Scenario, ...]:
                  description="balance from an 8 deg tilt on the ice patch (no command)"),
         Scenario("ice_brake", "ice", VelocityProfile("drive_brake", (0.5, 2.5, 5.0, 5.0), (0.0, 0.5, 0.5, 0.0)), 9.0,
                  description="constant ice; ramp to 0.5 m/s, then a stop command at once (braking slip)"),
+        Scenario("ice_overdrive", "ice", VelocityProfile.ramp(1.0, 3.0, 3.5, name="overdrive"), 6.0,
+                 description="constant ice; after 3 s of balancing, a 2 m/s^2 ramp to 1 m/s: five times what the "
+                             "ice's peak (0.043 g) can give, so the wheel reaches the peak of the curve"),
         Scenario("ice_push", "ice", VelocityProfile.hold(), 6.0, pushes=((2.0, 10.0),),
                  description="balance on ice; a 10 N s forward push"),
     )
