@@ -88,3 +88,26 @@ def test_same_seed_same_estimates():
     _, b = _run(get_surface("ice"), ESTIMATOR_SENSOR, seed=11)
     _, c = _run(get_surface("ice"), ESTIMATOR_SENSOR, seed=12)
     assert np.array_equal(a["mu_hat"], b["mu_hat"]) and not np.array_equal(a["mu_hat"], c["mu_hat"])
+
+
+def test_ekf_models_the_imu_delay():
+    """With the Sec. 5 IMU delay, the delay-aware filter follows mu through a current step; a filter that ignores
+    the delay (the same measurements, delays assumed zero) makes a jump of mu out of the step."""
+    from twr.estimation.ekf import FrictionEKF
+
+    res, _ = _run(get_surface("ice"), ESTIMATOR_SENSOR)
+    sens = MeasurementModel(ESTIMATOR_SENSOR, CFG.dt, CFG.n_steps + 1, seed=3)
+    errs = {}
+    for delays in (sens.channel_delays, (0, 0, 0, 0)):
+        ekf = FrictionEKF(P, CFG.dt, delays=delays)
+        sens.reset()
+        mu_hat = []
+        for k in range(len(res.t) - 1):
+            y = sens(res.z[k]).y
+            ekf.step(res.u[k - 1] if k else np.zeros(2), y)
+            mu_hat.append(ekf.mu)
+        errs[delays] = float(np.sqrt(np.mean((np.array(mu_hat)[25:] - res.mu[25:len(mu_hat)]) ** 2)))
+    assert sens.channel_delays == (1, 1, 0, 0)
+    assert errs[(1, 1, 0, 0)] < 0.8 * errs[(0, 0, 0, 0)]  # at least a fifth less error (seeded: 0.006 vs 0.010)
+    with pytest.raises(ValueError, match="0 or 1 period"):
+        FrictionEKF(P, CFG.dt, delays=(2, 0, 0, 0))

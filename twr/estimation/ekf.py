@@ -15,6 +15,13 @@ State ``xi = [theta, theta_dot, phi_dot, omega, mu]``; ``mu`` is a random
 walk.  Prediction: CasADi's RK4 integrator over one period with the applied
 currents held (as the plant); ``A = d xi+/d xi`` by CasADi AD.  Measurement
 ``[theta, theta_dot, omega, phi_dot]`` (linear).  Joseph-form update.
+
+**Sensor delay.**  A channel delayed by one period (the IMU of Sec. 5) is
+measured against a copy of that quantity one period back, carried as four
+extra states ``[theta, theta_dot, omega, phi_dot]_{k-1}`` (the standard
+state augmentation for a known delay).  Unmodelled, the delay makes every
+current step look like a jump of ``mu``: the body model reacts at once and
+the delayed rate does not.
 """
 
 from __future__ import annotations
@@ -34,8 +41,11 @@ __all__ = ["FrictionEKF", "EKFTuning", "ekf_model"]
 
 N_XI = 5
 MU = 4
-H = np.zeros((4, N_XI))
-H[0, 0] = H[1, 1] = H[2, 3] = H[3, 2] = 1.0  # y = [theta, theta_dot, omega, phi_dot]
+N_AUG = N_XI + 4  # xi and its measured quantities one period back
+Y_OF_XI = (0, 1, 3, 2)  # y = [theta, theta_dot, omega, phi_dot] as entries of xi
+M = np.zeros((4, N_XI))
+M[0, 0] = M[1, 1] = M[2, 3] = M[3, 2] = 1.0
+H = M  # measurement matrix of xi without delays
 
 
 @dataclass(frozen=True)
@@ -86,23 +96,42 @@ class FrictionEKF:
     dt: float
     tuning: EKFTuning = EKFTuning()
     mu0: float = 0.0
+    delays: tuple[int, int, int, int] = (0, 0, 0, 0)  # periods of delay of [theta, theta_dot, omega, phi_dot]
     xi: np.ndarray = field(init=False)
     P: np.ndarray = field(init=False)
     _model: ca.Function = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        d = tuple(int(v) for v in self.delays)
+        if len(d) != 4 or any(v not in (0, 1) for v in d):
+            raise ValueError(f"FrictionEKF models channel delays of 0 or 1 period, got {self.delays!r}")
+        self.delays = d  # type: ignore[assignment]
         self._model = ekf_model(self.p, self.dt)
-        self._Q, self._R = self.tuning.Q(self.dt), self.tuning.R()
+        q = self.tuning.Q(self.dt)
+        self._Q = np.zeros((N_AUG, N_AUG))
+        self._Q[:N_XI, :N_XI] = q
+        self._Q[N_XI:, N_XI:] = 1e-12 * np.eye(4)  # the lagged copies are exact
+        self._R = self.tuning.R()
+        self._H = np.zeros((4, N_AUG))
+        for j, dj in enumerate(d):
+            if dj == 0:
+                self._H[j, Y_OF_XI[j]] = 1.0
+            else:
+                self._H[j, N_XI + j] = 1.0
         self.reset()
 
     def reset(self, y0: np.ndarray | None = None) -> None:
         """Start at rest (or at the first measurement ``y0``) with ``mu = mu0``."""
-        self.xi = np.zeros(N_XI)
-        self.xi[MU] = self.mu0
+        self.xa = np.zeros(N_AUG)
+        self.xa[MU] = self.mu0
         if y0 is not None:
-            self.xi[[0, 1, 3, 2]] = np.asarray(y0, float)
-        self.P = np.diag(np.diag(self._R)[[0, 1, 3, 2]].tolist() + [self.tuning.mu0_std**2])
+            y0 = np.asarray(y0, float)
+            self.xa[list(Y_OF_XI)] = y0
+            self.xa[N_XI:] = y0
+        r = np.diag(self._R)
+        self.P = np.diag([r[0], r[1], r[3], r[2], self.tuning.mu0_std**2, *r])
         self._started = y0 is not None
+        self.xi = self.xa[:N_XI]
 
     def step(self, u_applied: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Predict over the last period with ``u_applied`` (A, saturated), update with ``y``; returns ``xi``."""
@@ -110,17 +139,22 @@ class FrictionEKF:
         if not self._started:
             self.reset(y)
             return self.xi
-        nxt, A = self._model(self.xi, np.asarray(u_applied, float))
-        xi = np.asarray(nxt, float).ravel()
-        A = np.asarray(A, float)
-        P = A @ self.P @ A.T + self._Q
-        S = H @ P @ H.T + self._R
-        K = np.linalg.solve(S, H @ P).T
-        xi = xi + K @ (y - H @ xi)
-        IKH = np.eye(N_XI) - K @ H
+        xi0 = self.xa[:N_XI]
+        nxt, A = self._model(xi0, np.asarray(u_applied, float))
+        Aa = np.zeros((N_AUG, N_AUG))
+        Aa[:N_XI, :N_XI] = np.asarray(A, float)
+        Aa[N_XI:, :N_XI] = M  # the lagged copies take this period's measured quantities
+        xa = np.concatenate([np.asarray(nxt, float).ravel(), M @ xi0])
+        P = Aa @ self.P @ Aa.T + self._Q
+        H_ = self._H
+        S = H_ @ P @ H_.T + self._R
+        K = np.linalg.solve(S, H_ @ P).T
+        xa = xa + K @ (y - H_ @ xa)
+        IKH = np.eye(N_AUG) - K @ H_
         self.P = IKH @ P @ IKH.T + K @ self._R @ K.T
-        self.xi = xi
-        return xi
+        self.xa = xa
+        self.xi = xa[:N_XI]
+        return self.xi
 
     @property
     def mu(self) -> float:

@@ -117,6 +117,11 @@ class MeasurementModel:
         assert y.shape == (N_MEASURED,)
         return Measurement(y=y, dv=dv)
 
+    @property
+    def channel_delays(self) -> tuple[int, ...]:
+        """Delays (periods) of ``[theta, theta_dot, omega, phi_dot]`` as the estimator receives them."""
+        return tuple(self.sensor.state_delays[i] for i in MEASURED)
+
     def record(self) -> dict[str, object]:
         """Plain data for metadata (the seed included)."""
         return {"sensor": self.sensor.record(), "seed": self.seed, "applied_by_estimator": self.apply_errors,

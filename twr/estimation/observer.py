@@ -60,7 +60,8 @@ class TractionObserver:
 
     def __post_init__(self) -> None:
         dt = self.measurement.dt
-        self.ekf = FrictionEKF(self.p, dt, self.tuning)
+        delays = self.measurement.channel_delays
+        self.ekf = FrictionEKF(self.p, dt, self.tuning, delays=delays)  # type: ignore[arg-type]
         if self.slope is None:
             self.slope = SlipSlopeRLS(dt)
         if self.secant is None:
