@@ -120,3 +120,13 @@ def bench_campaign(session: nox.Session) -> None:
     """Campaign engine benchmark: LQR runs/s on 1 and 2 Dask workers, overhead, batching, a 10,000-run campaign."""
     _install(session)
     session.run("python", "-m", "study.bench_campaign", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def traction_study(session: nox.Session) -> None:
+    """Traction-aware balancing on a course (issue 11): reports/out/traction_study.pdf and its bundle.
+
+    ``-- --quick`` uses a coarser certificate grid (for CI).
+    """
+    _install(session)
+    session.run("python", "-m", "study.traction_study", *session.posargs, env=ENV)

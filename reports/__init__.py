@@ -23,6 +23,7 @@ RENDERERS: dict[str, str] = {
     "mpc_study": "reports.mpc_report:render",
     "robust_study": "reports.robust_report:render",
     "robustness": "reports.robustness_report:render",
+    "traction_study": "reports.traction_report:render",
 }
 """Report name -> ``"module:function"`` of its renderer ``render(bundle_dir) -> Report``."""
 
