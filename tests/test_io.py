@@ -205,3 +205,14 @@ def test_an_interrupted_adoption_of_the_old_layout_loses_nothing(tmp_path):
         raise ValueError("boom")
     assert read_json(tmp_path / "rep", "data.json")["value"] == "legacy"
 
+
+
+def test_every_registered_renderer_exists():
+    import importlib
+
+    for name in reports.RENDERERS:
+        module, func = reports.renderer_for(name).split(":")
+        assert callable(getattr(importlib.import_module(module), func)), name
+    assert reports.renderer_for("study_my_robot") == reports.RENDERERS["reproduce_paper"]
+    with pytest.raises(KeyError, match="no renderer"):
+        reports.renderer_for("nonsense")
