@@ -76,13 +76,12 @@ def bench(session: nox.Session) -> None:
 def robust_study(session: nox.Session) -> None:
     """Robust stability over friction uncertainty by LMIs: reports/out/robust_study.pdf and its bundle.
 
-    ``-- --quick`` uses coarser bisections and shorter simulations (for CI). Every saved certificate is
-    then re-checked from the files alone (``python -m twr.robust.verify reports/out/robust_study``).
+    ``-- --quick`` uses coarser bisections and shorter simulations (for CI). The study re-checks every saved
+    certificate from its files before publishing; ``python -m twr.robust.verify reports/out/robust_study``
+    does it again at any time.
     """
     _install(session)
     session.run("python", "-m", "study.robust_study", *session.posargs, env=ENV)
-    out = next((session.posargs[i + 1] for i, a in enumerate(session.posargs[:-1]) if a == "--out"), "reports/out")
-    session.run("python", "-m", "twr.robust.verify", f"{out}/robust_study", env=ENV)
 
 
 @nox.session(python=PYTHON, default=False)
@@ -121,3 +120,13 @@ def bench_campaign(session: nox.Session) -> None:
     """Campaign engine benchmark: LQR runs/s on 1 and 2 Dask workers, overhead, batching, a 10,000-run campaign."""
     _install(session)
     session.run("python", "-m", "study.bench_campaign", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def traction_study(session: nox.Session) -> None:
+    """Traction-aware balancing on a course (issue 11): reports/out/traction_study.pdf and its bundle.
+
+    ``-- --quick`` uses a coarser certificate grid (for CI).
+    """
+    _install(session)
+    session.run("python", "-m", "study.traction_study", *session.posargs, env=ENV)

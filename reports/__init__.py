@@ -23,12 +23,13 @@ RENDERERS: dict[str, str] = {
     "mpc_study": "reports.mpc_report:render",
     "robust_study": "reports.robust_report:render",
     "robustness": "reports.robustness_report:render",
+    "traction_study": "reports.traction_report:render",
 }
 """Report name -> ``"module:function"`` of its renderer ``render(bundle_dir) -> Report``."""
 
 
 PREFIXES: dict[str, str] = {"study_": "reproduce_paper", "robust_study_": "robust_study"}
-"""Bundles of other studies rendered by a registered report: ``study_NAME`` (a custom study file), ``robust_study_X``."""
+"""Bundles rendered by a registered report: ``study_NAME`` (a custom study file), ``robust_study_X``."""
 
 
 def renderer_for(name: str) -> str:
