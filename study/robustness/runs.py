@@ -247,25 +247,26 @@ def _record(spec: RunSpec, tr: Trajectory, plant: PlantParams) -> dict[str, Any]
     return rec
 
 
-def _nmpc_record(ctrl: Any) -> tuple[dict[str, Any], dict[str, Any]]:
-    stats = list(getattr(ctrl, "stats", []))
-    if not stats:
+def _nmpc_record(info: dict[str, np.ndarray] | None, rate_hz: float) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Solver counts (deterministic) and solve times (wall clock, apart) from the controller's per-step ``info()``."""
+    if not info or "iterations" not in info:
         return {}, {}
-    it = np.array([s.iterations for s in stats], float)
+    it = np.asarray(info["iterations"], float)
+    fallback = np.asarray(info["fallback"]).astype(str)
     fixed = {
-        "nmpc_steps": len(stats),
-        "nmpc_solver_failures": int(sum(not s.success for s in stats)),
-        "nmpc_fallback_steps": int(sum(s.fallback != "none" for s in stats)),
-        "nmpc_fallback_lqr_steps": int(sum(s.fallback == "lqr" for s in stats)),
+        "nmpc_steps": int(it.size),
+        "nmpc_solver_failures": int(np.sum(~np.asarray(info["success"], bool))),
+        "nmpc_fallback_steps": int(np.sum(fallback != "none")),
+        "nmpc_fallback_lqr_steps": int(np.sum(fallback == "lqr")),
         "nmpc_iterations_median": float(np.median(it)),
         "nmpc_iterations_max": float(np.max(it)),
     }
-    ms = np.array([s.solve_ms for s in stats])
+    ms = np.asarray(info["solve_ms"], float)
     timing = {
         "timing_solve_ms_median": float(np.median(ms)),
         "timing_solve_ms_p95": float(np.percentile(ms, 95)),
         "timing_solve_ms_max": float(np.max(ms)),
-        "timing_deadline_misses": int(np.sum(ms > 1e3 / 50.0)),
+        "timing_deadline_misses": int(np.sum(ms > 1e3 / rate_hz)),
     }
     return fixed, timing
 
@@ -282,7 +283,7 @@ def run_batch(specs: list[RunSpec], batch: int = 1) -> list[dict[str, Any]]:
         inp = _inputs(spec)
         tr = run_loop(spec.structure(), ctrl, inp, spec.n_steps)
         rec = _record(spec, tr, plant_for(spec.draw.values)[0])
-        fixed, timing = _nmpc_record(ctrl)
+        fixed, timing = _nmpc_record(tr.info, spec.control_rate_hz)
         rec.update(fixed)
         rec.update(timing)
         out[i] = rec
