@@ -51,6 +51,10 @@ def _on_engine(engine: Engine, specs: list[RunSpec], batch_size: int) -> float:
     return time.perf_counter() - start
 
 
+def _noop(batch: list[int]) -> list[int]:
+    return batch
+
+
 def _spread(xs: list[float]) -> str:
     if len(xs) == 1:
         return f"{xs[0]:.2f}"
@@ -119,6 +123,17 @@ def main(argv: list[str] | None = None) -> int:
             for _ in range(args.repeat):
                 rates[workers].append(args.runs / _on_engine(engine, specs, args.batch))
             print(f"engine, {workers} worker{'s' if workers > 1 else ''}: {_spread(rates[workers])} runs/s; {_load()}")
+            if workers == 2:
+                n_tasks = 200
+                t = time.perf_counter()
+                engine.map_batches(_noop, list(range(n_tasks)), [[i] for i in range(n_tasks)], name="noop")
+                per_task = (time.perf_counter() - t) / n_tasks * workers * 1e3
+                task_ms = args.batch * statistics.median(cpu_ms)
+                print(
+                    f"scheduling cost: {per_task:.1f} ms of worker time per task ({n_tasks} empty tasks on 2 workers) "
+                    f"against {task_ms:.0f} ms of work in a task of {args.batch} runs: "
+                    f"{100 * per_task / task_ms:.1f} % overhead; {_load()}"
+                )
     overhead = 1.0 - statistics.median(rates[1]) / statistics.median(bare)
     speedup = statistics.median(rates[2]) / statistics.median(rates[1])
     print(f"overhead of the engine against the bare loop (1 worker): {100 * overhead:.1f} % (target < 10 %)")
