@@ -9,9 +9,9 @@ import pytest
 
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
+from twr.robust.checks import check_lyapunov
 from twr.robust.ellipsoid import _saturated_loop, no_saturation_ellipsoid, saturation_aware
 from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
-from twr.robust.verify import check_lyapunov
 from twr.simulate import SimConfig, simulate
 from twr.state import initial_state
 from twr.surfaces import linear_traction_surface

@@ -49,9 +49,9 @@ from twr.lqr import design, tuned_weights
 from twr.params import PlantParams
 from twr.reference import Reference
 from twr.robust.certificate import Certificate
+from twr.robust.checks import check_lyapunov, check_positive_definite
 from twr.robust.lmi import solve, sym
 from twr.robust.uncertainty import plant_family
-from twr.robust.verify import check_lyapunov, check_positive_definite
 from twr.state import N_STATES
 
 __all__ = ["Schedule", "TractionScheduled", "default_schedule", "reduced_loops", "certify_schedule",

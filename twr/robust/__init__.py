@@ -6,7 +6,8 @@ One concept per module:
   its no-slip limit and the quotient that removes conserved modes;
 - :mod:`twr.robust.eigen`: eigenvalue sweep over ``k`` and exact stability boundaries;
 - :mod:`twr.robust.lmi`: the solver wrapper (Clarabel, tolerances, timing);
-- :mod:`twr.robust.verify`: NumPy re-checks of every certificate, with stated margins;
+- :mod:`twr.robust.checks`: NumPy re-checks of every certificate, with stated margins;
+- :mod:`twr.robust.verify`: re-checks every certificate of a saved bundle (``python -m twr.robust.verify DIR``);
 - :mod:`twr.robust.quadratic`: quadratic stability, circle criterion, decay rate;
 - :mod:`twr.robust.popov`: the Popov criterion (memoryless, time-invariant friction);
 - :mod:`twr.robust.pdlf`: affine parameter-dependent Lyapunov functions (constant friction);

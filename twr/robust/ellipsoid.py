@@ -211,7 +211,7 @@ def verify_saturation_aware(
     with the margins of :mod:`twr.robust.verify`; the tilt is recomputed from
     ``P`` and ``H`` (``|h_j z| <= i_max_j`` on the level set).
     """
-    from twr.robust.verify import check_lyapunov, check_positive_definite
+    from twr.robust.checks import check_lyapunov, check_positive_definite
 
     Ap, B, G, e = _saturated_loop(fam, k)
     P = 0.5 * (np.asarray(P, float) + np.asarray(P, float).T)

@@ -26,10 +26,10 @@ import cvxpy as cp
 import numpy as np
 
 from twr.robust.certificate import Certificate
+from twr.robust.checks import REL_MARGIN, check_positive_definite
 from twr.robust.lmi import SolveRecord, solve, sym
 from twr.robust.quadratic import COND_MAX, quadratic_stability
 from twr.robust.uncertainty import TractionFamily
-from twr.robust.verify import REL_MARGIN, check_positive_definite
 
 __all__ = ["pdlf", "verify_pdlf"]
 

@@ -25,10 +25,10 @@ import cvxpy as cp
 import numpy as np
 
 from twr.robust.certificate import Certificate
+from twr.robust.checks import check_negative, check_positive_definite
 from twr.robust.lmi import solve, sym
 from twr.robust.quadratic import COND_MAX
 from twr.robust.uncertainty import TractionFamily
-from twr.robust.verify import check_negative, check_positive_definite
 
 __all__ = ["popov", "popov_matrix", "to_plant_units", "verify_popov"]
 

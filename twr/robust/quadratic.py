@@ -32,9 +32,9 @@ import cvxpy as cp
 import numpy as np
 
 from twr.robust.certificate import Certificate
+from twr.robust.checks import check_lyapunov, check_no_slip_end, check_positive_definite
 from twr.robust.lmi import SolveRecord, solve, sym
 from twr.robust.uncertainty import TractionFamily
-from twr.robust.verify import check_lyapunov, check_no_slip_end, check_positive_definite
 
 __all__ = [
     "polish_no_slip",

@@ -272,7 +272,7 @@ def verify_design(
     ``K T^T + u* h^T`` at both ends is within the current limits (and the cost bound), and
     the tilt is ``sqrt(rho / e^T Q_bar^{-1} e)``.
     """
-    from twr.robust.verify import check_negative, check_no_slip_end, check_positive_definite
+    from twr.robust.checks import check_negative, check_no_slip_end, check_positive_definite
 
     checks: dict[str, float] = {}
     Qb = T @ Q @ T.T
