@@ -271,7 +271,12 @@ def _nmpc_record(info: dict[str, np.ndarray] | None, rate_hz: float) -> tuple[di
     return fixed, timing
 
 
-def run_batch(specs: list[RunSpec], batch: int = 1) -> list[dict[str, Any]]:
+LINEAR_BATCH = 8
+"""Linear runs per compiled call (a CasADi map over runs): 1.0-1.2x less CPU per run than one call per run in
+``python -m study.bench_campaign`` on the shared machine, with bit-identical results (tests/test_robustness.py)."""
+
+
+def run_batch(specs: list[RunSpec], batch: int = LINEAR_BATCH) -> list[dict[str, Any]]:
     """The records of a batch of runs (any mix; grouped runs share kernels and designs)."""
     out: list[dict[str, Any] | None] = [None] * len(specs)
     linear: dict[tuple[Structure, str, str, float], list[int]] = {}
