@@ -118,7 +118,7 @@ def test_integral_action_is_the_augmented_lqr(plant):
 
     from twr.rig.designs import DEFAULT_WEIGHTS, RIG_CONTROLLERS, RW_AUGMENTED
 
-    d = design(RW_AUGMENTED, plant, DEFAULT_WEIGHTS[RW_AUGMENTED])
+    d = design(RIG_CONTROLLERS[RW_AUGMENTED], plant, DEFAULT_WEIGHTS[RW_AUGMENTED])
     A, B, _ = design_model(RIG_CONTROLLERS[RW_AUGMENTED], plant)
     Aa = np.block([[A, np.zeros((3, 1))], [np.array([[0.0, 0.0, 1.0]]), np.zeros((1, 1))]])
     Ba = np.vstack([B, np.zeros((1, 1))])
@@ -159,13 +159,14 @@ def test_feedback_with_integral_action_is_a_forward_euler_linear_controller(plan
 
 def test_rig_specs_are_known_to_design_and_bad_integral_is_rejected(plant):
     from twr.lqr import ControllerSpec, get_controller_spec
+    from twr.rig.designs import RIG_CONTROLLERS
 
-    assert get_controller_spec("rw_augmented").integral_of == ("omega",)
-    with pytest.raises(KeyError, match="rw_augmented"):
+    assert get_controller_spec(RIG_CONTROLLERS["rw_augmented"]).integral_of == ("omega",)
+    with pytest.raises(KeyError, match="baseline"):
         get_controller_spec("nope")
     with pytest.raises(ValueError, match="integral_of"):
         ControllerSpec(
             "bad", "bad", ("a",), "rig", ("u",), lambda p: None, lambda p: None, np.eye(2)[:, :1], integral_of=("b",)
         )
     with pytest.raises(ValueError, match="needs 4 state weights"):
-        design("rw_augmented", plant, LQRWeights((1.0, 1.0, 1.0), (1.0,)))
+        design(RIG_CONTROLLERS["rw_augmented"], plant, LQRWeights((1.0, 1.0, 1.0), (1.0,)))

@@ -28,8 +28,7 @@ then augments the design model with ``d/dt int s = s`` (``integral_action``),
 and :meth:`LQRDesign.feedback` returns a :class:`~twr.controller.LinearController`
 that owns the integrators, advanced by forward Euler at the control period
 (``xi[k+1] = xi[k] + dt s[k]`` on the measured ``s``).  The reduced
-controllers of the test rig (Sec. 5) are specs of :mod:`twr.rig.designs`,
-designed by the same :func:`design`.
+controllers of the test rig (Sec. 5) are specs of :mod:`twr.rig.designs`, passed to the same :func:`design`.
 """
 
 from __future__ import annotations
@@ -207,15 +206,18 @@ CONTROLLERS: dict[str, ControllerSpec] = {
 PAPER_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel")
 
 
-def get_controller_spec(name: str) -> ControllerSpec:
-    """Look up a controller of Sec. 3 or of the test rig (:mod:`twr.rig.designs`); unknown: lists the known ones."""
-    from twr.rig.designs import RIG_CONTROLLERS
+def get_controller_spec(name: str | ControllerSpec) -> ControllerSpec:
+    """A spec itself, or a controller of Sec. 3 by name; an unknown name lists the known ones.
 
-    known = {**CONTROLLERS, **RIG_CONTROLLERS}
+    Other families of controllers (the test rig's, :mod:`twr.rig.designs`) pass their specs directly,
+    so this layer needs to know nothing about them.
+    """
+    if isinstance(name, ControllerSpec):
+        return name
     try:
-        return known[name]
+        return CONTROLLERS[name]
     except KeyError:
-        raise KeyError(f"unknown controller {name!r}; known: {sorted(known)}") from None
+        raise KeyError(f"unknown controller {name!r}; known: {sorted(CONTROLLERS)}") from None
 
 
 @dataclass(frozen=True)
@@ -310,8 +312,8 @@ def design_model(spec: ControllerSpec, p: PlantParams) -> tuple[np.ndarray, np.n
     return C @ lin.A @ V, C @ lin.B @ spec.input_map, C
 
 
-def design(name: str, p: PlantParams, weights: LQRWeights) -> LQRDesign:
-    """Design a controller of :data:`CONTROLLERS` or :data:`twr.rig.designs.RIG_CONTROLLERS` for plant ``p``.
+def design(name: str | ControllerSpec, p: PlantParams, weights: LQRWeights) -> LQRDesign:
+    """Design a controller (a name of :data:`CONTROLLERS`, or any :class:`ControllerSpec`) for plant ``p``.
 
     With integral action the weights cover the coordinates and then the integrals.
     """

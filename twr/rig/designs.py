@@ -88,7 +88,7 @@ RIG_CONTROLLERS: dict[str, ControllerSpec] = {
                                       integral_of=("omega",)),
     DRIVE_AS_RW: _DRIVE_BASE,
 }
-"""The reduced controllers of Sec. 5.1 by name (looked up by :func:`twr.lqr.get_controller_spec`)."""
+"""The reduced controllers of Sec. 5.1 by name (their specs are passed to :func:`twr.lqr.design`)."""
 
 # Bryson-style weights, 1/q = (acceptable excursion)^2, fixed before the Sec. 5
 # runs: theta 5 deg (the initial tilt of Fig. 11), theta_dot 2 rad/s, omega /
@@ -113,7 +113,7 @@ def design_rig_controller(name: str, p: PlantParams, weights: LQRWeights | None 
     """
     if name not in RIG_CONTROLLERS:
         raise KeyError(f"unknown rig controller {name!r}; known: {sorted(RIG_CONTROLLERS)}")
-    return design(name, p, DEFAULT_WEIGHTS[name] if weights is None else weights)
+    return design(RIG_CONTROLLERS[name], p, DEFAULT_WEIGHTS[name] if weights is None else weights)
 
 
 def rig_controller(name: str, p: PlantParams, dt: float,
