@@ -696,6 +696,30 @@ def render(bundle_dir: Path) -> Report:
         rel = 100 * (costs["lqr_nmpc_cost"] - costs["nmpc_rti"]) / costs["lqr_nmpc_cost"]
         concl.append(f"On ice the optimisation lowers the closed-loop cost by {rel:.2g} % against the clipped LQR of "
                      "the same cost; the paper's LQRs, designed for other costs, are further away.")
+    sens_runs = b.part("sensor")
+    if sens_runs:
+        by = {}
+        for r in sens_runs:
+            by.setdefault(r.controller, []).append(surface_label(r.surface) + (" (fell)" if r.fell else ""))
+        concl.append("With Section 5's sensor errors at 50 Hz: " + "; ".join(f"{label(k)}: {', '.join(v)}"
+                                                                          for k, v in by.items())
+                     + ". The NMPC as built here (no estimator, no delay compensation, full-step RTI) is less "
+                       "robust to them than the reaction-wheel LQR wherever it falls and the LQR does not.")
+    bt = b.basin.get("tilt_deg", {})
+    if "nmpc_rti" in bt and "lqr_nmpc_cost" in bt:
+        margins = [v - u for s_, vals in bt["nmpc_rti"].items()
+                   for v, u in zip(vals, bt["lqr_nmpc_cost"].get(s_, []), strict=False)
+                   if v is not None and u is not None]
+        if margins:
+            concl.append(f"Basin of attraction: the RTI recovers at most {max(margins):.2f} deg more (and at least "
+                         f"{min(margins):.2f} deg) than the clipped LQR of its own cost over the tilt rates and surfaces "
+                         f"mapped (bisection resolution {b.basin['tol_deg']:g} deg): the current limits, not the "
+                         "controller, set the recoverable tilt.")
+    for r in b.part("constraints"):
+        for k, v in (r.rec.get("soft_bounds") or {}).items():
+            peak = float(np.max(np.abs(r.series.omega if k == "omega" else r.series["v_r"])))
+            concl.append(f"{label(r.controller)}: peak {k} {peak:.3g} against the soft bound {v['limit']:g} "
+                         + ("(held)." if peak <= 1.001 * v["limit"] else "(exceeded)."))
     concl.append("Falls: " + ("; ".join(fl) if fl else "none") + ".")
     concl.append("Timing figures of this report come from one run on a shared machine; the benchmark gives the "
                  "repeated measurement.")
