@@ -713,7 +713,8 @@ def render(bundle_dir: Path) -> Report:
         if margins:
             concl.append(f"Basin of attraction: the RTI recovers at most {max(margins):.2f} deg more (and at least "
                          f"{min(margins):.2f} deg) than the clipped LQR of its own cost over the tilt rates and "
-                         f"surfaces mapped (bisection resolution {b.basin['tol_deg']:g} deg): the current limits, not the "
+                         f"surfaces mapped (bisection resolution {b.basin['tol_deg']:g} deg): the current limits, "
+                         "not the "
                          "controller, set the recoverable tilt.")
     for r in b.part("constraints"):
         for k, v in (r.rec.get("soft_bounds") or {}).items():
