@@ -629,8 +629,10 @@ def render(bundle_dir: Path) -> Report:
         for r in sens:
             over, ts = r.outcome()
             rows.append([label(r.controller), surface_label(r.surface), over, ts,
-                         "-" if r.fell else _cost(r.rec["closed_loop_cost"]), _f(r.rec["final_tilt_deg"], 2)])
-        rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "closed-loop cost", "final tilt (deg)"], rows,
+                         "-" if r.fell else _cost(r.rec["closed_loop_cost"]), _f(r.rec["final_tilt_deg"], 2),
+                         _f(float(np.max(np.abs(r.series.omega))), 1)])
+        rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "closed-loop cost", "final tilt (deg)",
+                   "max |RW speed| (rad/s)"], rows,
                   caption="50 Hz with Section 5's sensor model (tilt bias, drift, white noise, one-period IMU delay; "
                           f"seed {st.get('sensor_seed')}). The controllers see the measurement, not the state; the "
                           "settling band is not reached with a 1 deg tilt bias, so the final tilt is shown.")
@@ -651,8 +653,12 @@ def render(bundle_dir: Path) -> Report:
                     "measurement "
                     "far from the prediction (bias and delay) gives a linearised prediction with saturated inputs that "
                     "grows without bound along the horizon, and the next linearisation along it overflows; the "
-                    "controller then restarts from an LQR rollout at the next measurement. A step-size safeguard "
-                    "(or re-simulating the shifted inputs instead of the linear update) is the remedy not yet tried.")
+                    "controller then restarts from an LQR rollout at the next measurement. These restarts are not what "
+                    "makes it fall: a trial with the update re-simulated through the nonlinear model (no non-finite "
+                    "step left) fell on all three surfaces as well (the trial was by hand and is not part of this "
+                    "bundle). Why the NMPC falls where the LQR does not is not established here; a hypothesis to test "
+                    "is its small RW-speed weight under the 1 deg tilt bias (see the RW-speed column), and its lack "
+                    "of an estimator or delay compensation.")
 
     # basin
     if b.basin.get("tilt_deg"):
