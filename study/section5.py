@@ -447,7 +447,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with publishing(args.out, "section5") as bundle:  # locked before computing, published in one step
             res = run_section5(quick=args.quick, out_dir=bundle)
-            # provenance and wall time: the session's record, not a result (section5.json is the same for the same study)
+            # provenance and wall time: the session's record, not a result (section5.json is the same each run)
             write_json(bundle / "session.json", {"provenance": provenance(), "wall_s": time.perf_counter() - start})
     except OutputError as exc:
         log.error("%s", exc)

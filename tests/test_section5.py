@@ -171,14 +171,16 @@ def test_claims_are_computed_from_data():
     assert "benchmark" not in res and "wall_total_s" not in res  # wall-clock figures belong to study/bench.py
     assert not any("wall" in k for m in res["runs"].values() for k in m)
     claims = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
-    assert all(c["id"].startswith("s5-") and c["status"] in ("holds", "fails", "not_evaluated") for c in claims.values())
+    statuses = ("holds", "fails", "not_evaluated")
+    assert all(c["id"].startswith("s5-") and c["status"] in statuses for c in claims.values())
     assert all((c["holds"] is None) == (c["status"] == "not_evaluated") for c in claims.values())
     assert "s5-10min-run-seconds" not in {c["id"] for c in claims.values()}  # wall clock: the benchmark prints it
     assert len(claims) == len(section5_claims(res))  # (id, configuration) pairs are unique
     # quick runs are 60 s: the 10-minute claims are not evaluated (section5_claims decides, for PDF and claims.json)
     for cid in ("s5-augmented-balances-10min", "s5-augmented-outlasts-reduced"):
         c = claims[(cid, "geared/rw_friction_0.35")]
-        assert c["holds"] is None and c["status"] == "not_evaluated" and c["evidence"].startswith("not evaluated in --quick")
+        assert c["holds"] is None and c["status"] == "not_evaluated" and c["evidence"].startswith("not evaluated in "
+            "--quick")
     # Table 1's RW: the augmented controller falls on the rig, so Sec. 5.2 is not evaluated, and the reduced
     # controller's fall is no evidence (both fall equally fast)
     assert res["sec52"]["table1/rig"]["fell"]

@@ -70,7 +70,10 @@ class PaperFriction:
     def __post_init__(self) -> None:
         for f in ("C1", "C2", "A1", "A2"):
             v = getattr(self, f)
-            _require(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0, f"PaperFriction.{f} must be >= 0, got {v!r}")
+            _require(
+                isinstance(v, (int, float)) and math.isfinite(v) and v >= 0,
+                f"PaperFriction.{f} must be >= 0, got {v!r}",
+            )
 
     def _branch(self, v: Any) -> Any:
         return self.C1 * (1 - bk.exp(-self.A1 * v)) - self.C2 * (1 - bk.exp(-self.A2 * v))
@@ -124,7 +127,10 @@ class LinearTraction:
     name: str = "linear"
 
     def __post_init__(self) -> None:
-        _require(isinstance(self.k, (int, float)) and math.isfinite(self.k) and self.k >= 0, f"LinearTraction.k must be >= 0, got {self.k!r}")
+        _require(
+            isinstance(self.k, (int, float)) and math.isfinite(self.k) and self.k >= 0,
+            f"LinearTraction.k must be >= 0, got {self.k!r}",
+        )
 
     def __call__(self, v_r: Any) -> Any:
         return self.k * v_r
@@ -152,8 +158,13 @@ class MagicFormula:
     def __post_init__(self) -> None:
         for f in ("B", "C", "D"):
             v = getattr(self, f)
-            _require(isinstance(v, (int, float)) and math.isfinite(v) and v > 0, f"MagicFormula.{f} must be > 0, got {v!r}")
-        _require(isinstance(self.E, (int, float)) and math.isfinite(self.E) and self.E < 1, f"MagicFormula.E must be < 1, got {self.E!r}")
+            _require(
+                isinstance(v, (int, float)) and math.isfinite(v) and v > 0, f"MagicFormula.{f} must be > 0, got {v!r}"
+            )
+        _require(
+            isinstance(self.E, (int, float)) and math.isfinite(self.E) and self.E < 1,
+            f"MagicFormula.E must be < 1, got {self.E!r}",
+        )
 
     def __call__(self, v_r: Any) -> Any:
         bv = self.B * v_r
@@ -164,7 +175,9 @@ class MagicFormula:
         return self.B * self.C * self.D
 
     @classmethod
-    def fit(cls, slope: float, v_peak: float, mu_peak: float, mu_inf: float, name: str = "magic_formula") -> MagicFormula:
+    def fit(
+        cls, slope: float, v_peak: float, mu_peak: float, mu_inf: float, name: str = "magic_formula"
+    ) -> MagicFormula:
         """Closed-form fit to a slope at zero, a peak and a large-``v`` limit.
 
         ``D`` is the peak, ``sin(C pi/2) = mu_inf / D`` with ``1 < C < 2`` gives
@@ -193,8 +206,14 @@ class SmoothCoulomb:
     name: str = "smooth_coulomb"
 
     def __post_init__(self) -> None:
-        _require(isinstance(self.mu_k, (int, float)) and math.isfinite(self.mu_k) and self.mu_k >= 0, f"SmoothCoulomb.mu_k must be >= 0, got {self.mu_k!r}")
-        _require(isinstance(self.v_eps, (int, float)) and math.isfinite(self.v_eps) and self.v_eps > 0, f"SmoothCoulomb.v_eps must be > 0, got {self.v_eps!r}")
+        _require(
+            isinstance(self.mu_k, (int, float)) and math.isfinite(self.mu_k) and self.mu_k >= 0,
+            f"SmoothCoulomb.mu_k must be >= 0, got {self.mu_k!r}",
+        )
+        _require(
+            isinstance(self.v_eps, (int, float)) and math.isfinite(self.v_eps) and self.v_eps > 0,
+            f"SmoothCoulomb.v_eps must be > 0, got {self.v_eps!r}",
+        )
 
     def __call__(self, v_r: Any) -> Any:
         return self.mu_k * bk.tanh(v_r / self.v_eps)

@@ -105,7 +105,8 @@ class SensorModel:
         if len(d) not in (len(SEC5_CHANNELS), N_STATES) or not all(
                 isinstance(k, int) and not isinstance(k, bool) and 0 <= k <= MAX_DELAY_STEPS for k in d):
             raise ValueError(f"SensorModel.delay_steps must be {len(SEC5_CHANNELS)} integers in [0, {MAX_DELAY_STEPS}] "
-                             f"(theta, theta_dot, omega, phi_dot) or {N_STATES} (state order), got {self.delay_steps!r}")
+                             f"(theta, theta_dot, omega, phi_dot) or {N_STATES} (state order), "
+                             f"got {self.delay_steps!r}")
         object.__setattr__(self, "delay_steps", d)
 
     @property
