@@ -186,7 +186,8 @@ def tune(p: PlantParams, problem: TuningProblem, map: MapLike | None = None) -> 
         J = cost(xk)
         if J < best["J"]:
             best["J"] = J
-        log.info("%s on %s: best J = %.4f after %d evaluations", problem.controller, "+".join(problem.surfaces), best["J"], count)
+        log.info("%s on %s: best J = %.4f after %d evaluations", problem.controller, "+".join(problem.surfaces),
+                 best["J"], count)
 
     out = differential_evolution(
         fn if map is not None else cost,
