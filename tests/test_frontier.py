@@ -229,3 +229,29 @@ def test_bad_arguments_are_refused_before_computing():
         compute_frontier(quick=True, map_fn=map, controllers=("pid",))
     with pytest.raises(KeyError, match="unknown interpretation"):
         compute_frontier(quick=True, map_fn=map, main_configuration="optimistic")
+
+
+@pytest.mark.parametrize("surface,actuators", [("ice", "drive"), ("frictionless", "drive+rw")])
+def test_the_ocp_intervals_follow_the_simulator(surface, actuators):
+    """Replaying the optimiser's currents interval by interval in the project's simulator (1 kHz RK4, currents held)
+    from each of its own nodes lands on its next node: the NLP integrates twr.dynamics, not a model of its own.
+
+    What remains is the NLP's own RK4 error (12.5 ms steps, largest in the first interval's spin-up from rest):
+    below 1e-5 rad in tilt and 1e-4 relative + 2e-4 absolute in the rates; a wrong model misses by far more.
+    """
+    from twr.simulate import SimConfig, open_loop
+    from twr.surfaces import get_surface
+
+    p = grid_plant(GEARED, 30.0, 0.3)
+    ocp = frontier_ocp(surface, actuators)
+    sol = solve_frontier(ocp, p)
+    cfg = SimConfig(duration_s=ocp.settings.interval_s, control_rate_hz=1000.0)
+    for k in (0, 1, 3, 6, 10):
+        z = np.zeros(7)
+        z[[1, 3, 4, 5, 6]] = sol.X[k]
+        u = np.zeros(2)
+        u[: ocp.nu] = sol.U[k]
+        z_end = open_loop(p, get_surface(surface), z, u, cfg)[-1][[1, 3, 4, 5, 6]]
+        err = np.abs(z_end - sol.X[k + 1])
+        assert err[0] < 1e-5, (k, err)
+        assert np.all(err[1:] < 1e-4 * np.maximum(np.abs(sol.X[k + 1][1:]), 1.0) + 2e-4), (k, err)
