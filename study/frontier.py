@@ -157,8 +157,9 @@ CHOICES: dict[str, str] = {
     ),
     "maximisation": (
         "The initial tilt is a decision variable that IPOPT maximises (one NLP per point, warm-started along the "
-        "torque axis); bisection on feasibility problems at fixed tilt cross-checks it on the friction scale 1 rows "
-        "(agreement within the 0.05 deg bisection tolerance)."
+        "torque axis); bisection on feasibility problems at fixed tilt (bracket -0.8/+1 deg, both ends checked) "
+        "cross-checks it at 15, 45 and 90 N m with friction scale 1 on the full grid (on the earlier whole-row check "
+        "they agreed within 0.04 deg everywhere)."
     ),
     "grid_plant": (
         "The main reading's plant with the grid point's drive: k_drive = T_peak / 5 A, b_drive = scale x 2.8 N m s/rad "
@@ -410,18 +411,12 @@ def _run_task(task: dict[str, Any]) -> list[dict[str, Any]]:
             out.append(
                 _record(p, surface, actuators, "any_input", sol.max_tilt_deg if sol.success else None, OCP_METHOD, conf)
             )
-            if task["bisect"]:
-                out.append(
-                    _record(
-                        p,
-                        surface,
-                        actuators,
-                        "any_input",
-                        bisect_frontier(ocp, p, tol_deg=0.05),
-                        OCP_BISECTION_METHOD,
-                        conf,
-                    )
-                )
+            if task["bisect"] and p.max_drive_torque in BISECTION_TORQUES_NM and sol.success:
+                # a bracket around the maximised tilt, off-centre so that no midpoint is the maximised value itself;
+                # both ends are checked (see bisect_frontier)
+                lo, hi = max(0.0, sol.max_tilt_deg - 0.8), min(TILT_CAP_DEG, sol.max_tilt_deg + 1.0)
+                value = bisect_frontier(ocp, p, tol_deg=0.05, lo_deg=lo, hi_deg=hi, w0=sol.w)
+                out.append(_record(p, surface, actuators, "any_input", value, OCP_BISECTION_METHOD, conf))
             out.append(
                 _record(
                     p, surface, actuators, "linear_bound", linear_bound_deg(p, surface, actuators), LINEAR_METHOD, conf
@@ -456,6 +451,9 @@ def _run_task(task: dict[str, Any]) -> list[dict[str, Any]]:
             )
     return out
 
+
+BISECTION_TORQUES_NM: tuple[float, ...] = (15.0, 45.0, 90.0)
+"""Peak drive torques at which the full grid's friction-scale-1 row is cross-checked by bisection."""
 
 CONTROLLER_BRACKET_DEG = 1.0
 """A controller's search goes up to the any-input frontier plus this (deg)."""

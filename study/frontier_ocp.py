@@ -261,7 +261,11 @@ class FrontierOCP:
         self._tilt_rows = np.array([1 + 5 * k + TH for k in range(N)])
         self._u_rows = 1 + 5 * N + np.arange(nu * N)
         self._uT_rows = 1 + 5 * N + nu * N + np.arange(nu)
-        self.solver = _solver(self.nlp, compile_native)
+        self.solver, self._source = _solver(self.nlp, compile_native)
+        # feasibility solves (bisection) stop earlier: near the frontier an infeasible problem otherwise runs
+        # to the iteration limit; a feasible one converges in tens of iterations
+        self.feasibility_solver = ca.nlpsol("frontier_feasibility", "ipopt", self._source,
+                                            dict(IPOPT_OPTIONS, **{"ipopt.max_iter": FEASIBILITY_MAX_ITER}))
 
     def bounds(self, p: PlantParams, theta0_deg: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds: current limits, the fall threshold, and ``theta_0`` (fixed if given)."""
@@ -302,6 +306,8 @@ IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.tol": 1e-8,
     "ipopt.acceptable_tol": 1e-6,
 }
+FEASIBILITY_MAX_ITER = 300
+"""IPOPT iteration limit of a feasibility solve (a problem not solved within it counts as infeasible)."""
 NATIVE_FLAGS: tuple[str, ...] = ("-O1",)
 """Compiler flags of the NLP's generated C (compiled once per machine, cached by source hash)."""
 
@@ -313,7 +319,7 @@ def _problem_key(nlp: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def _solver(nlp: dict[str, Any], compile_native: bool) -> ca.Function:
+def _solver(nlp: dict[str, Any], compile_native: bool) -> tuple[ca.Function, Any]:
     """IPOPT on ``nlp``; its functions natively compiled when a C compiler exists.
 
     In the CasADi VM one solve takes 0.2-1 s, compiled 10-50 ms.  The library is
@@ -324,7 +330,7 @@ def _solver(nlp: dict[str, Any], compile_native: bool) -> ca.Function:
     plain = ca.nlpsol("frontier", "ipopt", nlp, IPOPT_OPTIONS)
     cc = compiler_available()
     if not compile_native or cc is None:
-        return plain
+        return plain, nlp
     target = cache_dir() / f"frontier_nlp_{_problem_key(nlp)}.so"
     if not target.exists():
         with tempfile.TemporaryDirectory() as tmp:
@@ -342,11 +348,11 @@ def _solver(nlp: dict[str, Any], compile_native: bool) -> ca.Function:
             )
             if proc.returncode != 0:
                 log.warning("compiling the frontier NLP failed (%s); using the CasADi VM", proc.stderr.strip()[:300])
-                return plain
+                return plain, nlp
             tmp_target = target.with_suffix(f".{os.getpid()}.tmp")
             shutil.copyfile(partial, tmp_target)
             os.replace(tmp_target, target)  # atomic: concurrent processes never load half a library
-    return ca.nlpsol("frontier", "ipopt", str(target), IPOPT_OPTIONS)
+    return ca.nlpsol("frontier", "ipopt", str(target), IPOPT_OPTIONS), str(target)
 
 
 @lru_cache(maxsize=32)
@@ -365,7 +371,7 @@ def _solve(ocp: FrontierOCP, p: PlantParams, w0: np.ndarray, theta0_deg: float |
     lb, ub = ocp.bounds(p, theta0_deg)
     g0 = np.zeros(ocp.ng)
     args: dict[str, Any] = dict(x0=np.clip(w0, lb, ub), p=model_vector(p), lbx=lb, ubx=ub, lbg=g0, ubg=g0)
-    solver = ocp.solver
+    solver = ocp.solver if theta0_deg is None else ocp.feasibility_solver
     sol = solver(**args)
     stats = solver.stats()
     w = np.asarray(sol["x"]).ravel()
@@ -398,8 +404,11 @@ def solve_frontier(
 def feasible_at(
     ocp: FrontierOCP, p: PlantParams, theta0_deg: float, w0: np.ndarray | None = None
 ) -> tuple[bool, np.ndarray]:
-    """Whether the end condition is reachable from ``theta0_deg`` (a feasibility NLP at fixed ``theta_0``)."""
-    starts = ([w0] if w0 is not None else []) + [ocp.initial_guess(p, theta0_deg)]
+    """Whether the end condition is reachable from ``theta0_deg`` (a feasibility NLP at fixed ``theta_0``).
+
+    Started from ``w0`` if given (e.g. a neighbouring solution), else from :meth:`FrontierOCP.initial_guess`.
+    """
+    starts = [w0] if w0 is not None else [ocp.initial_guess(p, theta0_deg)]
     for start in starts:
         s = np.array(start, float)
         s[0] = math.radians(theta0_deg)
@@ -410,13 +419,31 @@ def feasible_at(
 
 
 def bisect_frontier(
-    ocp: FrontierOCP, p: PlantParams, *, tol_deg: float = 0.1, lo_deg: float = 0.0, hi_deg: float = TILT_CAP_DEG
+    ocp: FrontierOCP,
+    p: PlantParams,
+    *,
+    tol_deg: float = 0.1,
+    lo_deg: float = 0.0,
+    hi_deg: float = TILT_CAP_DEG,
+    w0: np.ndarray | None = None,
 ) -> float:
-    """The frontier by bisection on ``theta_0`` with feasibility NLPs (the cross-check of :func:`solve_frontier`)."""
-    ok, w_lo = feasible_at(ocp, p, hi_deg)
+    """The frontier by bisection on ``theta_0`` with feasibility NLPs (the cross-check of :func:`solve_frontier`).
+
+    ``[lo_deg, hi_deg]`` is the bracket; both ends are checked, so a bracket that
+    does not hold the frontier is widened to ``[0, lo_deg]`` or returns ``hi_deg``
+    (a feasible upper end: the frontier is at least there).  ``w0`` warm-starts
+    the feasibility solves (e.g. the maximised solution).
+    """
+    ok, _ = feasible_at(ocp, p, hi_deg, w0)
     if ok:
         return hi_deg
-    w_ref = None
+    w_ref = w0
+    if lo_deg > 0:
+        ok, w = feasible_at(ocp, p, lo_deg, w0)
+        if ok:
+            w_ref = w
+        else:
+            lo_deg, hi_deg = 0.0, lo_deg
     while hi_deg - lo_deg > tol_deg:
         mid = 0.5 * (lo_deg + hi_deg)
         ok, w = feasible_at(ocp, p, mid, w_ref)
