@@ -406,9 +406,10 @@ def feasible_at(
 ) -> tuple[bool, np.ndarray]:
     """Whether the end condition is reachable from ``theta0_deg`` (a feasibility NLP at fixed ``theta_0``).
 
-    Started from ``w0`` if given (e.g. a neighbouring solution), else from :meth:`FrontierOCP.initial_guess`.
+    Started from ``w0`` if given (e.g. a neighbouring solution) and, if that fails, from
+    :meth:`FrontierOCP.initial_guess` (a feasible problem can fail to converge from one start).
     """
-    starts = [w0] if w0 is not None else [ocp.initial_guess(p, theta0_deg)]
+    starts = ([w0] if w0 is not None else []) + [ocp.initial_guess(p, theta0_deg)]
     for start in starts:
         s = np.array(start, float)
         s[0] = math.radians(theta0_deg)
