@@ -102,3 +102,31 @@ def bench_mpc(session: nox.Session) -> None:
     """
     _install(session)
     session.run("python", "-m", "study.bench_mpc", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def robustness(session: nox.Session) -> None:
+    """Robustness campaign on Dask: reports/out/robustness.pdf, runs.parquet and summary.json.
+
+    ``-- --quick`` runs a small campaign (for CI); ``-- --runs N`` sets the draws per controller x surface;
+    ``-- --scheduler tcp://HOST:8786`` runs on an existing Dask cluster instead of the local one.
+    """
+    _install(session)
+    session.run("python", "-m", "study.robustness", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def bench_campaign(session: nox.Session) -> None:
+    """Campaign engine benchmark: LQR runs/s on 1 and 2 Dask workers, overhead, batching, a 10,000-run campaign."""
+    _install(session)
+    session.run("python", "-m", "study.bench_campaign", *session.posargs, env=ENV)
+
+
+@nox.session(python=PYTHON, default=False)
+def traction_study(session: nox.Session) -> None:
+    """Traction-aware balancing on a course (issue 11): reports/out/traction_study.pdf and its bundle.
+
+    ``-- --quick`` uses a coarser certificate grid (for CI).
+    """
+    _install(session)
+    session.run("python", "-m", "study.traction_study", *session.posargs, env=ENV)
