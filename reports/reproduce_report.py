@@ -933,6 +933,25 @@ def _appendix(rep: Report, B: Bundle) -> None:
             + (" Quick build: shortened horizon." if st["quick"] else ""),
             col_widths=[1.2, 1.2, 0.9, 1.0, 1.0, 1.0, 0.8, 0.8],
         )
+    sc = st["sampling_check"]
+    if sc:
+        rows = [
+            [
+                label(c["controller"]),
+                surface_label(c["surface"]),
+                f"{c['rate_hz']:g}",
+                f"{c['max_abs_tilt_diff_deg']:.2g}",
+                "yes" if c["same_outcome"] else "NO",
+            ]
+            for c in sc
+        ]
+        rep.table(
+            ["controller", "surface", "fast rate (Hz)", "max |d theta| (deg)", "same outcome"],
+            rows,
+            f"The {B.main} runs with the controller sampled {sc[0]['rate_hz'] / st['sim']['control_rate_hz']:g} "
+            f"times faster than the study's {st['sim']['control_rate_hz']:g} Hz.",
+            col_widths=[1.4, 1.4, 1.0, 1.2, 1.0],
+        )
     rep.heading("Appendix C: modelling choices and deviations from the paper")
     rep.bullets(_deviations(B))
 
