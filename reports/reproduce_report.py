@@ -1033,7 +1033,7 @@ def _provenance(rep: Report, B: Bundle) -> None:
         f"compute     {B.session.get('compute_wall_s', 0.0):.1f} s wall" + (" (quick)" if st_quick(B) else ""),
     ]
     parts = [f"{k.removesuffix('_s')} {v:.1f} s" for k, v in tm.items()]
-    lines += [("phases      " if i == 0 else " " * 12) + ", ".join(parts[i : i + 5]) for i in range(0, len(parts), 5)]
+    lines += [("phases      " if i == 0 else " " * 12) + ", ".join(parts[i : i + 4]) for i in range(0, len(parts), 4)]
     lines += [
         f"data        {sp['output_name']}/: metrics.json, claims.json, study.json, session.json,",
         "            runs/*.npz, curves.npz"
