@@ -629,8 +629,10 @@ def render(bundle_dir: Path) -> Report:
         for r in sens:
             over, ts = r.outcome()
             rows.append([label(r.controller), surface_label(r.surface), over, ts,
-                         "-" if r.fell else _cost(r.rec["closed_loop_cost"]), _f(r.rec["final_tilt_deg"], 2)])
-        rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "closed-loop cost", "final tilt (deg)"], rows,
+                         "-" if r.fell else _cost(r.rec["closed_loop_cost"]), _f(r.rec["final_tilt_deg"], 2),
+                         _f(float(np.max(np.abs(r.series.omega))), 1)])
+        rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "closed-loop cost", "final tilt (deg)",
+                   "max |RW speed| (rad/s)"], rows,
                   caption="50 Hz with Section 5's sensor model (tilt bias, drift, white noise, one-period IMU delay; "
                           f"seed {st.get('sensor_seed')}). The controllers see the measurement, not the state; the "
                           "settling band is not reached with a 1 deg tilt bias, so the final tilt is shown.")
@@ -651,8 +653,12 @@ def render(bundle_dir: Path) -> Report:
                     "measurement "
                     "far from the prediction (bias and delay) gives a linearised prediction with saturated inputs that "
                     "grows without bound along the horizon, and the next linearisation along it overflows; the "
-                    "controller then restarts from an LQR rollout at the next measurement. A step-size safeguard "
-                    "(or re-simulating the shifted inputs instead of the linear update) is the remedy not yet tried.")
+                    "controller then restarts from an LQR rollout at the next measurement. These restarts are not what "
+                    "makes it fall: a trial with the update re-simulated through the nonlinear model (no non-finite "
+                    "step left) fell on all three surfaces as well (the trial was by hand and is not part of this "
+                    "bundle). Why the NMPC falls where the LQR does not is not established here; a hypothesis to test "
+                    "is its small RW-speed weight under the 1 deg tilt bias (see the RW-speed column), and its lack "
+                    "of an estimator or delay compensation.")
 
     # basin
     if b.basin.get("tilt_deg"):
@@ -696,6 +702,31 @@ def render(bundle_dir: Path) -> Report:
         rel = 100 * (costs["lqr_nmpc_cost"] - costs["nmpc_rti"]) / costs["lqr_nmpc_cost"]
         concl.append(f"On ice the optimisation lowers the closed-loop cost by {rel:.2g} % against the clipped LQR of "
                      "the same cost; the paper's LQRs, designed for other costs, are further away.")
+    sens_runs = b.part("sensor")
+    if sens_runs:
+        by = {}
+        for r in sens_runs:
+            by.setdefault(r.controller, []).append(surface_label(r.surface) + (" (fell)" if r.fell else ""))
+        concl.append("With Section 5's sensor errors at 50 Hz: " + "; ".join(f"{label(k)}: {', '.join(v)}"
+                                                                          for k, v in by.items())
+                     + ". The NMPC as built here (no estimator, no delay compensation, full-step RTI) is less "
+                       "robust to them than the reaction-wheel LQR wherever it falls and the LQR does not.")
+    bt = b.basin.get("tilt_deg", {})
+    if "nmpc_rti" in bt and "lqr_nmpc_cost" in bt:
+        margins = [v - u for s_, vals in bt["nmpc_rti"].items()
+                   for v, u in zip(vals, bt["lqr_nmpc_cost"].get(s_, []), strict=False)
+                   if v is not None and u is not None]
+        if margins:
+            concl.append(f"Basin of attraction: the RTI recovers at most {max(margins):.2f} deg more (and at least "
+                         f"{min(margins):.2f} deg) than the clipped LQR of its own cost over the tilt rates and "
+                         f"surfaces mapped (bisection resolution {b.basin['tol_deg']:g} deg): the current limits, "
+                         "not the "
+                         "controller, set the recoverable tilt.")
+    for r in b.part("constraints"):
+        for k, v in (r.rec.get("soft_bounds") or {}).items():
+            peak = float(np.max(np.abs(r.series.omega if k == "omega" else r.series["v_r"])))
+            concl.append(f"{label(r.controller)}: peak {k} {peak:.3g} against the soft bound {v['limit']:g} "
+                         + ("(held)." if peak <= 1.001 * v["limit"] else "(exceeded)."))
     concl.append("Falls: " + ("; ".join(fl) if fl else "none") + ".")
     concl.append("Timing figures of this report come from one run on a shared machine; the benchmark gives the "
                  "repeated measurement.")
