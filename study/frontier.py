@@ -64,7 +64,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from functools import lru_cache
 from typing import Any
 
@@ -582,9 +581,11 @@ def compute_frontier(
     quick
         The coarse grid (peak torques 15, 60, 180 N m x friction scales 0, 1) instead of the full one.
     map_fn
-        ``map``-like function that runs the independent tasks (e.g. a Dask
-        engine's map); the default is a two-process pool.  The result does not
-        depend on it: each task is deterministic and warm-starts only within itself.
+        ``map``-like function that runs the independent tasks; the default is the
+        project's campaign engine (:class:`study.campaign.Engine`, a local Dask
+        cluster with one worker per core; pass an engine on an existing cluster to
+        use that).  The result does not depend on it: each task is deterministic and
+        warm-starts only within itself.
     main_configuration
         The reading whose plant (RW, friction speed, body) and tuned weights the grid uses.
     named
@@ -619,9 +620,11 @@ def compute_frontier(
         bisect_scales=() if quick else (1.0,),
         grid_controllers=grid_controllers,
     )
-    if map_fn is None:
-        with ProcessPoolExecutor(2) as pool:
-            results = list(pool.map(_run_task, tasks))
+    if map_fn is None:  # the project's campaign engine: a local Dask cluster, one worker per core
+        from study.campaign import Engine
+
+        with Engine(progress=False) as engine:
+            results = engine.map(_run_task, tasks, batches_per_worker=max(1, len(tasks) // 2), name="frontier")
     else:
         results = list(map_fn(_run_task, tasks))
     records = [r for rows in results for r in rows]
