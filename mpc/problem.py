@@ -51,6 +51,7 @@ from twr.motor import motor_torques
 from twr.params import PlantParams
 from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT
 from twr.surfaces import Surface, get_surface
+from twr.symbolic import symbolic_plant, values
 
 __all__ = [
     "MPCWeights",
@@ -163,22 +164,12 @@ class MPCConfig:
 
 def model_vector(p: PlantParams) -> np.ndarray:
     """The numeric values of :data:`MODEL_FIELDS` (the model-parameter part of the problem's parameters)."""
-    return np.array([float(getattr(p, name)) for name in MODEL_FIELDS])
+    return values(p, MODEL_FIELDS)
 
 
 def _symbolic_plant(structure: PlantParams) -> tuple[PlantParams, ca.SX]:
-    """A :class:`PlantParams` whose :data:`MODEL_FIELDS` are CasADi symbols.
-
-    The dataclass's validation needs numbers, so the instance is assembled
-    field by field; every derived quantity (``a``, ``I_O``, ``m_T``, ...) is
-    still the property of :class:`PlantParams`, computed once, symbolically.
-    """
-    sym = ca.SX.sym("model", len(MODEL_FIELDS))
-    obj = object.__new__(PlantParams)
-    for f in fields(PlantParams):
-        value = sym[MODEL_FIELDS.index(f.name)] if f.name in MODEL_FIELDS else getattr(structure, f.name)
-        object.__setattr__(obj, f.name, value)
-    return obj, sym
+    """A :class:`PlantParams` whose :data:`MODEL_FIELDS` are CasADi symbols (:func:`twr.symbolic.symbolic_plant`)."""
+    return symbolic_plant(MODEL_FIELDS, structure)
 
 
 def cost_outputs(p: PlantParams, z: Any) -> Any:

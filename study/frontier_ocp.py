@@ -68,6 +68,7 @@ from twr.dynamics import closed_form_rhs, relative_velocity
 from twr.motor import motor_torques
 from twr.params import PlantParams
 from twr.surfaces import get_surface
+from twr.symbolic import symbolic_plant, values
 
 __all__ = [
     "Actuators",
@@ -145,19 +146,9 @@ class FrontierSolution:
     at_cap: bool
 
 
-def _symbolic_plant(structure: PlantParams) -> tuple[PlantParams, ca.SX]:
-    """A :class:`PlantParams` whose :data:`MODEL_FIELDS` are CasADi symbols (validation bypassed)."""
-    sym = ca.SX.sym("model", len(MODEL_FIELDS))
-    obj = object.__new__(PlantParams)
-    for f in fields(PlantParams):
-        value = sym[MODEL_FIELDS.index(f.name)] if f.name in MODEL_FIELDS else getattr(structure, f.name)
-        object.__setattr__(obj, f.name, value)
-    return obj, sym
-
-
 def model_vector(p: PlantParams) -> np.ndarray:
     """The numbers of :data:`MODEL_FIELDS` for plant ``p``."""
-    return np.array([float(getattr(p, name)) for name in MODEL_FIELDS])
+    return values(p, MODEL_FIELDS)
 
 
 def _full(r: Any) -> Any:
@@ -180,10 +171,7 @@ def interval_functions(
     stay the nonlinear model's, which are linear in ``r`` and ``u`` anyway).
     """
     surf = get_surface(surface)
-    structure = object.__new__(PlantParams)
-    object.__setattr__(structure, "friction_speed", friction_speed)
-    object.__setattr__(structure, "com_offset", 0.0)
-    psym, model = _symbolic_plant(structure)
+    psym, model = symbolic_plant(MODEL_FIELDS, {"friction_speed": friction_speed, "com_offset": 0.0})
     r = ca.SX.sym("r", 5)
     u = ca.SX.sym("u", nu)
     u_rw = u[1] if nu == 2 else 0

@@ -52,6 +52,7 @@ from twr.friction import PaperFriction
 from twr.params import PlantParams
 from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT
 from twr.surfaces import Surface
+from twr.symbolic import assemble
 
 __all__ = [
     "PLANT_FIELDS",
@@ -112,12 +113,9 @@ def param_vector(p: PlantParams, friction: PaperFriction | None) -> np.ndarray:
 
 
 def _symbolic(st: Structure) -> tuple[PlantParams, Surface, ca.SX]:
-    """Plant and surface whose numbers are the entries of one symbol (validation bypassed, as in mpc.problem)."""
+    """Plant and surface whose numbers are the entries of one symbol (:func:`twr.symbolic.assemble`)."""
     sym = ca.SX.sym("par", N_PAR)
-    p = object.__new__(PlantParams)
-    for f in fields(PlantParams):
-        value = st.friction_speed if f.name == "friction_speed" else sym[PLANT_FIELDS.index(f.name)]
-        object.__setattr__(p, f.name, value)
+    p = assemble(PlantParams, {"friction_speed": st.friction_speed, **{f: sym[i] for i, f in enumerate(PLANT_FIELDS)}})
     if st.contact == "no_slip":
         surface = Surface("no_slip", "no_slip")
     elif st.contact == "frictionless":
@@ -125,10 +123,8 @@ def _symbolic(st: Structure) -> tuple[PlantParams, Surface, ca.SX]:
 
         surface = Surface("frictionless", "slip", Frictionless())
     else:
-        law = object.__new__(PaperFriction)
-        for i, f in enumerate(FRICTION_FIELDS):
-            object.__setattr__(law, f, sym[len(PLANT_FIELDS) + i])
-        object.__setattr__(law, "name", "ice")
+        n = len(PLANT_FIELDS)
+        law = assemble(PaperFriction, {"name": "ice", **{f: sym[n + i] for i, f in enumerate(FRICTION_FIELDS)}})
         surface = Surface("ice", "slip", law)
     return p, surface, sym
 
