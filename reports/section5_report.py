@@ -16,6 +16,11 @@ from typing import Any
 import numpy as np
 
 from reports.bundle import read_json, read_series
+from reports.section5_text import f as _f
+from reports.section5_text import mode as _mode
+from reports.section5_text import modes_text as _modes_text
+from reports.section5_text import outcome as _outcome
+from reports.section5_text import paired as _paired
 from reports.style import color
 
 __all__ = ["add_section5", "load_section5", "PAPER"]
@@ -48,40 +53,6 @@ def load_section5(bundle_dir: str | Path) -> dict[str, Any] | None:
     results = read_json(path, "section5.json")
     results["series"] = read_series(path / "series.npz")[0]
     return results
-
-
-def _f(x: float | None, fmt: str = ".2f", none: str = "-") -> str:
-    return none if x is None else format(x, fmt)
-
-
-def _outcome(m: dict[str, Any]) -> str:
-    return f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else f"balanced {m['duration_s']:.0f} s"
-
-
-def _mode(results: dict[str, Any], variant: str, ctrl: str, delay: int, model: str = "imu") -> dict[str, Any]:
-    return next(
-        d
-        for d in results["delay_sweep"]
-        if d["variant"] == variant
-        and d["controller"] == ctrl
-        and d["delay_steps"] == delay
-        and d.get("delay_model", "imu") == model
-    )
-
-
-def _modes_text(modes: list[list[float]] | None) -> str:
-    """All complex pairs of a linearised loop, sorted by period: 'period s / damping, ...'."""
-    if not modes:
-        return "-"
-    return ", ".join(f"{p:.2f} s / {z:.2f}" for p, z in modes)
-
-
-def _paired(rig: list[list[float]], other: list[list[float]]) -> list[tuple[float, float, float, float]]:
-    """Pair the rig's modes with another loop's, like with like: the i-th shortest period with the i-th shortest.
-
-    Returns ``(rig period, rig damping, other period, other damping)`` for as many pairs as the rig has.
-    """
-    return [(r[0], r[1], o[0], o[1]) for r, o in zip(sorted(rig), sorted(other), strict=False)]
 
 
 def _nl_outcome(d: dict[str, Any]) -> str:

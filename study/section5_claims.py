@@ -12,6 +12,12 @@ from __future__ import annotations
 
 from typing import Any
 
+from reports.section5_text import f as _f
+from reports.section5_text import mode as _mode
+from reports.section5_text import modes_text as _modes_text
+from reports.section5_text import outcome as _outcome
+from reports.section5_text import paired as _paired
+
 __all__ = ["section5_claims", "PAPER", "PERIOD_TOLERANCE", "QUICK_UNEVALUATED"]
 
 PAPER = {
@@ -37,40 +43,6 @@ SEC52_IDS = {
 }
 CONF_NAMES = {"table1": "table1_rw", "reduced_friction_rw": "rw_friction_0.35", "sweep": "rw_friction_sweep"}
 """Names of the claims' cases: the plant interpretation (e.g. ``geared``) / the RW variant."""
-
-
-def _f(x: float | None, fmt: str = ".2f", none: str = "-") -> str:
-    return none if x is None else format(x, fmt)
-
-
-def _outcome(m: dict[str, Any]) -> str:
-    return f"fell at {m['t_fall_s']:.2f} s" if m["fell"] else f"balanced {m['duration_s']:.0f} s"
-
-
-def _mode(results: dict[str, Any], variant: str, ctrl: str, delay: int, model: str = "imu") -> dict[str, Any]:
-    return next(
-        d
-        for d in results["delay_sweep"]
-        if d["variant"] == variant
-        and d["controller"] == ctrl
-        and d["delay_steps"] == delay
-        and d.get("delay_model", "imu") == model
-    )
-
-
-def _modes_text(modes: list[list[float]] | None) -> str:
-    """All complex pairs of a linearised loop, sorted by period: 'period s / damping, ...'."""
-    if not modes:
-        return "-"
-    return ", ".join(f"{p:.2f} s / {z:.2f}" for p, z in modes)
-
-
-def _paired(rig: list[list[float]], other: list[list[float]]) -> list[tuple[float, float, float, float]]:
-    """Pair the rig's modes with another loop's, like with like: the i-th shortest period with the i-th shortest.
-
-    Returns ``(rig period, rig damping, other period, other damping)`` for as many pairs as the rig has.
-    """
-    return [(r[0], r[1], o[0], o[1]) for r, o in zip(sorted(rig), sorted(other), strict=False)]
 
 
 def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
