@@ -405,3 +405,33 @@ def test_a_controller_exception_names_the_controller():
     with pytest.raises(ZeroDivisionError) as info:
         simulate(resolve("geared"), get_surface("ice"), Broken(), initial_state(5.0), SimConfig(duration_s=0.1))
     assert any("broken" in note for note in getattr(info.value, "__notes__", []))
+
+
+def test_one_compiled_loop_serves_every_plant_of_a_structure(geared):
+    """The compiled chunk takes the plant's numbers (and an Eq. 2 law's coefficients) as inputs."""
+    import dataclasses
+    import math
+
+    from twr.friction import PaperFriction
+    from twr.simulate import _closed_loop_chunk, parameter_vector
+    from twr.surfaces import Surface
+
+    ctrl = design("baseline", geared, tuned_weights("geared", "baseline")).feedback()
+    other = dataclasses.replace(geared, m_P=geared.m_P * 1.08, I_P=geared.I_P * 0.85, k_drive=geared.k_drive * 0.9,
+                                com_offset=math.radians(2.5))
+    laws = [PaperFriction(C1=0.36, C2=0.30, A1=2.1, A2=1.7, name="ice"), PaperFriction(name="ice")]
+    cfg = SimConfig(duration_s=1.2)
+    runs = [(p, Surface("ice", "slip", law)) for p in (geared, other) for law in laws]
+    _closed_loop_chunk.cache_clear()
+    z0 = initial_state(8.0)
+    results = [simulate(p, s, ctrl, z0, cfg) for p, s in runs]
+    assert _closed_loop_chunk.cache_info().misses == 1  # one structure, four plants
+    assert len({tuple(parameter_vector(p, s)) for p, s in runs}) == 4
+    for (p, s), res in zip(runs, results, strict=True):
+        python = simulate(p, s, Wrapped(ctrl), z0, cfg)  # the Python loop builds its step for this plant
+        assert res.meta["loop"] == "compiled" and python.meta["loop"] == "python"
+        assert res.z.shape == python.z.shape
+        np.testing.assert_allclose(res.z, python.z, rtol=0, atol=1e-11)
+    # the plants differ, and so do the trajectories
+    assert np.max(np.abs(results[0].z[:300, THETA] - results[2].z[:300, THETA])) > 1e-3
+    assert np.max(np.abs(results[0].z[:300, THETA] - results[1].z[:300, THETA])) > 1e-6

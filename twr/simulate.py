@@ -50,15 +50,17 @@ from twr.codegen import compiled
 from twr.controller import Controller, LinearController, LinearStateFeedback
 from twr.disturbance import Push, check_pushes, period_forces
 from twr.dynamics import contact_forces, relative_velocity
+from twr.friction import PaperFriction
 from twr.motor import motor_torques
 from twr.params import PlantParams
 from twr.rig.sensors import SensorModel
 from twr.rig.voltage_motor import VoltageLimitedDrive, limited_currents, limited_state_derivative
 from twr.state import N_STATES, STATE_NAMES, THETA
 from twr.surfaces import Surface
+from twr.symbolic import assemble, values
 
 __all__ = ["SimConfig", "SimResult", "simulate", "plant_step", "closed_loop_step", "open_loop", "ControllerError",
-           "MAX_STEPS"]
+           "MAX_STEPS", "parameter_vector", "PLANT_FIELDS", "LAW_FIELDS"]
 
 IntegratorName = Literal["rk4", "cvodes"]
 
@@ -212,12 +214,56 @@ def _step_config(cfg: SimConfig) -> SimConfig:
     return dataclasses.replace(cfg, duration_s=1.0)
 
 
+PLANT_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(PlantParams) if f.name != "friction_speed")
+"""Numeric :class:`PlantParams` fields: the first entries of the compiled loop's parameter input ``par``."""
+LAW_FIELDS: tuple[str, ...] = ("C1", "C2", "A1", "A2")
+"""Coefficients of a :class:`~twr.friction.PaperFriction` law: the last entries of ``par`` on such a surface."""
+
+
+def _paper_law(surface: Surface) -> bool:
+    return type(surface.friction) is PaperFriction
+
+
+def _structure(p: PlantParams, surface: Surface) -> tuple[str, Surface]:
+    """What the compiled loop is specialised to: the gear-friction speed and the surface without its law's numbers.
+
+    A :class:`~twr.friction.PaperFriction` law's coefficients are inputs (``par``), so every such surface of one
+    name shares the compiled code; any other law (frictionless, courses, linear traction) stays a constant of it.
+    """
+    if _paper_law(surface):
+        surface = dataclasses.replace(surface, friction=PaperFriction(name=surface.friction.name))  # type: ignore
+    return p.friction_speed, surface
+
+
+def parameter_vector(p: PlantParams, surface: Surface) -> np.ndarray:
+    """The compiled loop's ``par`` for a plant and surface: :data:`PLANT_FIELDS`, then :data:`LAW_FIELDS` if any."""
+    par = values(p, PLANT_FIELDS)
+    if _paper_law(surface):
+        par = np.concatenate([par, values(surface.friction, LAW_FIELDS)])
+    return par
+
+
+def _symbolic(friction_speed: str, surface: Surface) -> tuple[PlantParams, Surface, ca.SX]:
+    """Plant and surface whose numbers are the entries of one symbol (:func:`twr.symbolic.assemble`)."""
+    n = len(PLANT_FIELDS)
+    par = ca.SX.sym("par", n + (len(LAW_FIELDS) if _paper_law(surface) else 0))
+    p = assemble(PlantParams, {"friction_speed": friction_speed, **{f: par[i] for i, f in enumerate(PLANT_FIELDS)}})
+    if _paper_law(surface):
+        law = assemble(PaperFriction, {"name": surface.friction.name,  # type: ignore[union-attr]
+                                       **{f: par[n + i] for i, f in enumerate(LAW_FIELDS)}})
+        entries = {f.name: getattr(surface, f.name) for f in dataclasses.fields(Surface)}
+        surface = assemble(Surface, dict(entries, friction=law))
+    return p, surface, par
+
+
 def _integrator(p: PlantParams, surface: Surface, cfg: SimConfig, drive: VoltageLimitedDrive | None,
-                push: bool) -> ca.Function:
+                push: bool, par: ca.SX | None = None) -> ca.Function:
     z = ca.SX.sym("z", N_STATES)
     u = ca.SX.sym("u", 3 if push else 2)
     ode = limited_state_derivative(p, surface, z, u[:2], drive, u[2] if push else None)
     dae = {"x": z, "u": u, "ode": ode}
+    if par is not None:
+        dae["p"] = par
     if cfg.integrator == "rk4":
         opts = {"number_of_finite_elements": cfg.substeps, "simplify": True, "expand": True}
         return ca.integrator("plant_rk4", "rk", dae, 0.0, cfg.dt, opts)
@@ -225,10 +271,10 @@ def _integrator(p: PlantParams, surface: Surface, cfg: SimConfig, drive: Voltage
     return ca.integrator("plant_cvodes", "cvodes", dae, 0.0, cfg.dt, opts)
 
 
-@lru_cache(maxsize=64)
-def _plant_step(p: PlantParams, surface: Surface, cfg: SimConfig, drive: VoltageLimitedDrive | None,
-                push: bool) -> ca.Function:
-    F = _integrator(p, surface, cfg, drive, push)
+def _step_function(p: PlantParams, surface: Surface, cfg: SimConfig, drive: VoltageLimitedDrive | None,
+                   push: bool, par: ca.SX | None = None) -> ca.Function:
+    """``(z, u, [f_push], [par]) -> z_next`` (``par``: the symbol of a symbolic plant, see :func:`_symbolic`)."""
+    F = _integrator(p, surface, cfg, drive, push, par)
     z = ca.MX.sym("z", N_STATES)
     u = ca.MX.sym("u", 2)
     ins, names = [z, u], ["z", "u"]
@@ -238,8 +284,20 @@ def _plant_step(p: PlantParams, surface: Surface, cfg: SimConfig, drive: Voltage
         ins.append(f)
         names.append("f_push")
         uf = ca.vertcat(u, f)
-    step = ca.Function("plant_step", ins, [F(x0=z, u=uf)["xf"]], names, ["z_next"])
+    args = {"x0": z, "u": uf}
+    if par is not None:
+        pm = ca.MX.sym("par", par.numel())
+        ins.append(pm)
+        names.append("par")
+        args["p"] = pm
+    step = ca.Function("plant_step", ins, [F(**args)["xf"]], names, ["z_next"])
     return step.expand() if cfg.integrator == "rk4" else step
+
+
+@lru_cache(maxsize=64)
+def _plant_step(p: PlantParams, surface: Surface, cfg: SimConfig, drive: VoltageLimitedDrive | None,
+                push: bool) -> ca.Function:
+    return _step_function(p, surface, cfg, drive, push)
 
 
 def plant_step(p: PlantParams, surface: Surface, cfg: SimConfig, *, drive: VoltageLimitedDrive | None = None,
@@ -267,10 +325,9 @@ def open_loop(p: PlantParams, surface: Surface, z0: np.ndarray, u: np.ndarray, c
     return np.array(zs)
 
 
-@lru_cache(maxsize=64)
-def _closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, delays: tuple[int, ...] | None, n_xc: int,
-                      push: bool, drive: VoltageLimitedDrive | None) -> ca.Function:
-    step = plant_step(p, surface, cfg, drive=drive, push=push)
+def _loop_step(step: ca.Function, cfg: SimConfig, delays: tuple[int, ...] | None, n_xc: int, push: bool,
+               n_par: int | None) -> ca.Function:
+    """One period around the plant step ``step`` (taking ``par`` last if ``n_par`` is not ``None``)."""
     n_buf = sum(delays) if delays is not None else 0
     X = ca.SX.sym("X", N_STATES + n_buf + n_xc)
     z = X[:N_STATES]
@@ -301,8 +358,14 @@ def _closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, delays: 
         ins += [A, B, C]
         names += ["A", "B", "C"]
         u = u + ca.mtimes(C, xc)
+    plant_args = [z, u] + ([f] if push else [])
+    if n_par is not None:
+        par = ca.SX.sym("par", n_par)
+        ins.append(par)
+        names.append("par")
+        plant_args.append(par)
     fallen = ca.fabs(z[THETA]) > math.radians(cfg.fall_angle_deg)
-    z_next = ca.if_else(fallen, z, step(z, u, f) if push else step(z, u))
+    z_next = ca.if_else(fallen, z, step(*plant_args))
     parts = [z_next]
     if delays is not None:
         offset = 0
@@ -314,6 +377,21 @@ def _closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, delays: 
         parts.append(ca.mtimes(A, xc) + ca.mtimes(B, y))
     out = ca.vertcat(y, u) if delays is not None else u
     return ca.Function("cl_step", ins, [ca.vertcat(*parts), out], names, ["X_next", "out"])
+
+
+@lru_cache(maxsize=64)
+def _closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, delays: tuple[int, ...] | None, n_xc: int,
+                      push: bool, drive: VoltageLimitedDrive | None) -> ca.Function:
+    return _loop_step(plant_step(p, surface, cfg, drive=drive, push=push), cfg, delays, n_xc, push, None)
+
+
+@lru_cache(maxsize=64)
+def _parametric_step(friction_speed: str, surface: Surface, cfg: SimConfig, delays: tuple[int, ...] | None,
+                     n_xc: int, push: bool, drive: VoltageLimitedDrive | None) -> ca.Function:
+    """:func:`closed_loop_step` with the plant's numbers as the last input ``par`` (:func:`parameter_vector`)."""
+    p, s, par = _symbolic(friction_speed, surface)
+    step = _step_function(p, s, cfg, drive, push, par)
+    return _loop_step(step, cfg, delays, n_xc, push, par.numel())
 
 
 def closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, *, delays: tuple[int, ...] | None = None,
@@ -336,16 +414,21 @@ def closed_loop_step(p: PlantParams, surface: Surface, cfg: SimConfig, *, delays
 
 
 @lru_cache(maxsize=64)
-def _closed_loop_chunk(p: PlantParams, surface: Surface, cfg: SimConfig, delays: tuple[int, ...] | None, n_xc: int,
-                       push: bool, drive: VoltageLimitedDrive | None) -> ca.Function:
-    """``_CHUNK`` periods: ``(X0, [E], [F], D, [A, B, C]) -> (X_1..N, out_0..N-1)``, the matrices given once.
+def _closed_loop_chunk(friction_speed: str, surface: Surface, cfg: SimConfig, delays: tuple[int, ...] | None,
+                       n_xc: int, push: bool, drive: VoltageLimitedDrive | None) -> ca.Function:
+    """``_CHUNK`` periods: ``(X0, [E], [F], D, [A, B, C], par) -> (X_1..N, out_0..N-1)``, the matrices given once.
+
+    The plant's numbers are the input ``par`` (:func:`parameter_vector`): one compiled function serves every plant
+    of a structure (:func:`_structure`: gear-friction speed, contact model and law type; then sensor delays,
+    drive, controller size, push input, period, substeps and fall angle), so a campaign over perturbed plants
+    compiles (or loads from the disk cache) once per structure.
 
     The controller matrices are repeated over the periods inside the function
     (``repmat`` in the generated code): passing them once per call instead of
     letting CasADi broadcast them to every period on each call makes a chunk
     of the Sec. 5 loop about 1.6 times faster.
     """
-    one = _closed_loop_step(p, surface, cfg, delays, n_xc, push, drive)
+    one = _parametric_step(friction_speed, surface, cfg, delays, n_xc, push, drive)
     acc = one.mapaccum("closed_loop_periods", _CHUNK)
     outer, inner = [], []
     for i in range(one.n_in()):
@@ -391,7 +474,8 @@ def _run_compiled(p: PlantParams, surface: Surface, cfg: SimConfig, controller: 
                   z0: np.ndarray, delays: tuple[int, ...] | None, errors: np.ndarray | None, forces: np.ndarray | None,
                   drive: VoltageLimitedDrive | None) -> _Trace:
     n_xc, mats = _linear_matrices(controller)
-    chunk = _closed_loop_chunk(p, surface, _step_config(cfg), delays, n_xc, forces is not None, drive)
+    chunk = _closed_loop_chunk(*_structure(p, surface), _step_config(cfg), delays, n_xc, forces is not None, drive)
+    par = parameter_vector(p, surface)
     n = cfg.n_steps
     fall = math.radians(cfg.fall_angle_deg)
     buf = [] if delays is None else [np.full(d, z0[j]) for j, d in enumerate(delays) if d]
@@ -410,7 +494,7 @@ def _run_compiled(p: PlantParams, surface: Surface, cfg: SimConfig, controller: 
             f = np.zeros((1, _CHUNK))
             f[0, :take] = forces[done:done + take]
             args.append(f)
-        Xs, Os = chunk(*args, *mats)
+        Xs, Os = chunk(*args, *mats, par)
         Xs, Os = np.asarray(Xs).T[:take], np.asarray(Os).T[:take]
         states.append(Xs)
         outs.append(Os)
