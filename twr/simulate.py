@@ -462,6 +462,31 @@ class _Trace:
     xc: np.ndarray | None = None  # controller state after each period (compiled LinearController only)
 
 
+@dataclass
+class _Buffers:
+    """A CasADi function called on preallocated (column-major) NumPy arrays, without DM conversions."""
+
+    args: list[np.ndarray]
+    res: list[np.ndarray]
+    trigger: Any
+    keep: Any
+
+    def __call__(self) -> None:
+        self.trigger()
+
+
+def _buffered(fn: ca.Function) -> _Buffers:
+    """:class:`_Buffers` for ``fn``: converting a chunk's outputs through ``DM`` costs as much as computing them."""
+    args = [np.zeros(fn.size_in(i), order="F") for i in range(fn.n_in())]
+    res = [np.zeros(fn.size_out(i), order="F") for i in range(fn.n_out())]
+    buf, trigger = fn.buffer()
+    for i, a in enumerate(args):
+        buf.set_arg(i, memoryview(a.reshape(-1, order="F")))  # a view: the array is F-contiguous
+    for i, r in enumerate(res):
+        buf.set_res(i, memoryview(r.reshape(-1, order="F")))
+    return _Buffers(args, res, trigger, buf)
+
+
 def _linear_matrices(controller: LinearStateFeedback | LinearController) -> tuple[int, list[np.ndarray]]:
     if isinstance(controller, LinearStateFeedback):
         return 0, [controller.gain]
@@ -481,21 +506,22 @@ def _run_compiled(p: PlantParams, surface: Surface, cfg: SimConfig, controller: 
     buf = [] if delays is None else [np.full(d, z0[j]) for j, d in enumerate(delays) if d]
     x0c = controller.x0 if n_xc else np.zeros(0)
     X = np.concatenate([z0, *buf, x0c])
+    call = _buffered(chunk)
+    arg_X, *per_period = call.args[:1 + (errors is not None) + (forces is not None)]
+    for a, m in zip(call.args[1 + len(per_period):], [*mats, par], strict=True):
+        a[...] = np.asarray(m, float).reshape(a.shape)
+    res_X, res_O = call.res
     states, outs = [X[None, :]], []
     done = 0
     while done < n:
         take = min(_CHUNK, n - done)
-        args: list[Any] = [X]
-        if errors is not None:
-            e = np.zeros((N_STATES, _CHUNK))
-            e[:, :take] = errors[done:done + take].T
-            args.append(e)
-        if forces is not None:
-            f = np.zeros((1, _CHUNK))
-            f[0, :take] = forces[done:done + take]
-            args.append(f)
-        Xs, Os = chunk(*args, *mats, par)
-        Xs, Os = np.asarray(Xs).T[:take], np.asarray(Os).T[:take]
+        arg_X[:, 0] = X
+        seqs = ([errors.T] if errors is not None else []) + ([forces[None, :]] if forces is not None else [])
+        for a, seq in zip(per_period, seqs, strict=True):
+            a[:, take:] = 0.0
+            a[:, :take] = seq[:, done:done + take]
+        call()
+        Xs, Os = res_X.T[:take].copy(), res_O.T[:take].copy()
         states.append(Xs)
         outs.append(Os)
         done += take
