@@ -1,19 +1,17 @@
 """Benchmark of the campaign engine (issue 10): prints figures, asserts nothing.
 
 ``python -m study.bench_campaign [--runs N] [--big N]`` measures, on 10 s runs
-at 1 kHz of the linear controllers through the compiled campaign kernel:
+at 1 kHz of the linear controllers through twr.simulate's compiled loop:
 
 1. cluster start time (a LocalCluster of 2 single-threaded workers);
 2. a bare loop in one process (:func:`study.robustness.runs.run_batch` on
    every run, no Dask) against the same runs on a 1-worker cluster: the
    engine's overhead;
 3. the same runs on 2 workers: sustained throughput and the 1 -> 2 speed-up;
-4. one compiled call per run against ``batch`` runs per call (CasADi ``map``
-   over runs);
 5. a campaign of ``--big`` (default 10,000) runs of the four linear
    controllers on the three surfaces, end to end.
 
-Throughput runs (2-4) are the reaction-wheel LQR on no-slip ground, where no
+Throughput runs (2-3) are the reaction-wheel LQR on no-slip ground, where no
 run falls, so every run is a full 10 s (the campaign mix is cheaper: falls end
 early).  Every figure is printed with the load average at the time; the
 machine may be shared, so repeat (``--repeat``) and read the spread.
@@ -76,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.batch} runs per task; {_load()}"
     )
 
-    # 1. bare loop in this process (after compiling / loading the kernel once)
+    # 1. bare loop in this process (after compiling / loading the loop once)
     run_batch(specs[:2])
     bare, cpu_ms = [], []
     for _ in range(args.repeat):
@@ -89,28 +87,6 @@ def main(argv: list[str] | None = None) -> int:
         f"(an idle core would give {1e3 / statistics.median(cpu_ms):.0f} runs/s); {_load()}"
     )
 
-    # 4. one compiled call per run against a CasADi map over runs
-    from study.robustness.kernel import run_linear_batch
-    from study.robustness.runs import _inputs, controller
-
-    st = specs[0].structure()
-    gain = controller("reaction_wheel", "no_slip", 1000.0).gain
-    inputs = [_inputs(s) for s in specs[:64]]
-    for b in (1, 8, 32):
-        run_linear_batch(st, [gain] * b, inputs[:b], 10_000, batch=b)  # compile / load
-    per_call: dict[int, list[float]] = {b: [] for b in (1, 8, 32)}
-    for _ in range(args.repeat):  # interleaved, CPU time: the shared machine's load moves between measurements
-        for b in per_call:
-            t = time.process_time()
-            run_linear_batch(st, [gain] * len(inputs), inputs, 10_000, batch=b)
-            per_call[b].append((time.process_time() - t) / len(inputs) * 1e3)
-    med = {b: statistics.median(v) for b, v in per_call.items()}
-    print(
-        "CPU time per run, one compiled call per run vs a CasADi map over runs: "
-        + ", ".join(f"batch {b}: {_spread(v)} ms" for b, v in per_call.items())
-        + f" (ratio batch 1 / best = {med[1] / min(med.values()):.2f}); {_load()}"
-    )
-
     # 2-3. engine with 1 and 2 workers
     rates: dict[int, list[float]] = {}
     for workers in (1, 2):
@@ -118,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         with Engine(workers=workers, progress=False) as engine:
             start_s = time.perf_counter() - t
             print(f"cluster start ({workers} worker{'s' if workers > 1 else ''}): {start_s:.2f} s; {_load()}")
-            _on_engine(engine, specs[: 4 * workers], batch_size=2)  # warm-up: every worker loads the kernel
+            _on_engine(engine, specs[: 4 * workers], batch_size=2)  # warm-up: every worker loads the compiled loop
             rates[workers] = []
             for _ in range(args.repeat):
                 rates[workers].append(args.runs / _on_engine(engine, specs, args.batch))

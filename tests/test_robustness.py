@@ -1,8 +1,8 @@
 """The robustness campaign's physics, draws, spreads and summaries (issue 10).
 
-The compiled campaign kernel takes the plant parameters as inputs; it is
-checked here against :func:`twr.simulate.simulate`, which builds its loop for
-one numeric plant, on perturbed plants and every surface.
+Every run goes through :func:`twr.simulate.simulate`, whose compiled loop takes
+the plant's numbers as inputs: a campaign run is checked here against a plain
+simulate run built independently, on perturbed plants and every surface.
 """
 
 from __future__ import annotations
@@ -17,16 +17,16 @@ import pytest
 from study.robustness import cli
 from study.robustness.analysis import sensitivity, summary_records
 from study.robustness.campaign import CampaignSettings, build_specs
-from study.robustness.kernel import RunInputs, Structure, param_vector, run_linear, run_linear_batch, run_loop
-from study.robustness.runs import _inputs, controller, plant_for, run_batch
-from study.robustness.spreads import DEFAULT_SPREADS, Spread, SpreadError, check_spreads, draw, parse_spread
-from twr.disturbance import Push, period_forces
+from study.robustness.runs import RunSpec, controller, plant_for, run_batch, simulate_run
+from study.robustness.spreads import DEFAULT_SPREADS, Draw, Spread, SpreadError, check_spreads, draw, parse_spread
+from twr.controller import LinearStateFeedback
+from twr.disturbance import Push
 from twr.friction import PaperFriction
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
-from twr.rig.sensors import SensorModel, measure
+from twr.rig.sensors import SensorModel
 from twr.simulate import SimConfig, simulate
-from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT, initial_state
+from twr.state import N_STATES, THETA, THETA_DOT, X_DOT, initial_state
 from twr.surfaces import Surface, get_surface
 
 P0 = resolve("geared")
@@ -49,124 +49,76 @@ SURFACES = {
 N = 1500  # 1.5 s at 1 kHz
 
 
-def _structure(contact: str, delay: int = 0, rate: float = 1000.0) -> Structure:
-    return Structure(contact, P0.friction_speed, rate, 4, 45.0, delay)
+RUN_VALUES = {
+    "m_P": 1.08, "I_P": 0.85, "K_t": 0.93, "K_f": 1.2, "com_offset_deg": 2.5, "ice_peak_scale": 1.2,
+    "ice_shape_scale": 0.85, "tilt0_deg": 6.0, "tilt_rate0_deg_s": 10.0, "tilt_bias_deg": 0.7, "imu_delay_ms": 4.0,
+    "push_impulse_Ns": -6.0, "push_time_s": 0.1037,
+}
+
+
+def _spec(name: str, surface: str, values: dict, rate: float = 1000.0, duration: float = 1.2) -> RunSpec:
+    return RunSpec(0, name, surface, Draw(0, dict(values), 123), duration, rate)
 
 
 @pytest.mark.parametrize("contact", list(SURFACES))
 @pytest.mark.parametrize("name", ["baseline", "reaction_wheel"])
-def test_kernel_matches_simulate_on_a_perturbed_plant(contact, name):
+def test_a_campaign_run_is_a_plain_simulate_run(contact, name):
+    """The campaign's record of a perturbed run (sensor errors, IMU delay, push) is that of twr.simulate's own run."""
+    spec = _spec(name, contact, RUN_VALUES)
     ctrl = design(name, P0, tuned_weights("geared", name)).feedback()
-    z0 = initial_state(8.0)
-    z0[THETA_DOT] = 0.1
-    ref = simulate(PERTURBED, SURFACES[contact], ctrl, z0, SimConfig(duration_s=N / 1000.0))
-    inp = RunInputs(param_vector(PERTURBED, LAW if contact == "ice" else None), z0, np.zeros((N, 4)), 0)
-    st = _structure(contact, delay=3)  # a delay line that is not used must change nothing
-    for tr in (run_linear(st, ctrl.gain, inp, N), run_loop(st, ctrl, inp, N)):
-        assert tr.fell == ref.fell
-        assert tr.z.shape == ref.z.shape
-        np.testing.assert_allclose(tr.z, ref.z, rtol=0, atol=1e-10)
-
-
-def test_kernel_uses_the_parameters_it_is_given():
-    """The same compiled kernel with another plant gives another (the right) trajectory."""
-    ctrl = design("baseline", P0, tuned_weights("geared", "baseline")).feedback()
-    st = _structure("no_slip")
-    z0 = initial_state(10.0)
-    nominal = run_linear(st, ctrl.gain, RunInputs(param_vector(P0, None), z0, np.zeros((N, 4)), 0), N)
-    heavy = run_linear(st, ctrl.gain, RunInputs(param_vector(PERTURBED, None), z0, np.zeros((N, 4)), 0), N)
-    assert np.max(np.abs(nominal.z[:, THETA] - heavy.z[:, THETA])) > 1e-3
-    ref = simulate(P0, get_surface("no_slip"), ctrl, z0, SimConfig(duration_s=N / 1000.0))
-    np.testing.assert_allclose(nominal.z, ref.z, rtol=0, atol=1e-10)
-
-
-class _Recorder:
-    """A linear controller that keeps what it was shown."""
-
-    def __init__(self, gain: np.ndarray) -> None:
-        self.name = "recorder"
-        self.gain = gain
-        self.seen: list[np.ndarray] = []
-
-    def reset(self) -> None:
-        self.seen = []
-
-    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
-        self.seen.append(np.array(y))
-        return self.gain @ y
-
-
-SENSOR = SensorModel(
-    tilt_bias_deg=0.7,
-    tilt_noise_deg=0.2,
-    rate_noise_deg_s=0.5,
-    rw_noise_rad_s=0.05,
-    wheel_noise_rad_s=0.05,
-    tilt_drift_deg_per_sqrt_s=0.01,
-    delay_steps=(4, 4, 0, 0),
-)
-SENSED = [THETA, THETA_DOT, OMEGA, PHI_DOT]
-
-
-@pytest.mark.parametrize("contact", list(SURFACES))
-def test_kernel_with_sensor_and_push_matches_simulate(contact):
-    """Sensor errors, the IMU delay and a push: the kernel against twr.simulate's own options, perturbed plant."""
-    ctrl = design("reaction_wheel", P0, tuned_weights("geared", "reaction_wheel")).feedback()
-    n, seed = 1200, 123
-    push = Push(t_s=0.3037, impulse_Ns=-6.0)  # starts inside a period: the force is the period mean
-    ref = simulate(
-        PERTURBED,
-        SURFACES[contact],
-        ctrl,
-        initial_state(6.0),
-        SimConfig(duration_s=n / 1000.0),
-        sensor=SENSOR,
-        seed=seed,
-        pushes=[push],
+    v = RUN_VALUES
+    plant = dataclasses.replace(
+        P0, m_P=P0.m_P * 1.08, I_P=P0.I_P * 0.85, k_drive=P0.k_drive * 0.93, k_rw=P0.k_rw * 0.93,
+        b_drive=P0.b_drive * 1.2, b_rw=P0.b_rw * 1.2, com_offset=math.radians(2.5),
     )
-    e = SENSOR.errors(n, 1e-3, seed)[:, SENSED]
-    forces = period_forces([push], n, 1e-3)
-    inp = RunInputs(param_vector(PERTURBED, LAW if contact == "ice" else None), initial_state(6.0), e, 4, forces)
-    st = _structure(contact, delay=6)
-    rec = _Recorder(ctrl.gain)
-    for tr in (run_linear(st, ctrl.gain, inp, n), run_loop(st, rec, inp, n)):
-        assert tr.fell == ref.fell and tr.z.shape == ref.z.shape
-        np.testing.assert_allclose(tr.z, ref.z, rtol=0, atol=1e-9)
-    # what the controller saw is twr.rig.sensors.measure of the true states
-    seen = np.array(rec.seen)
-    expected = measure(SENSOR, ref.z[:-1], SENSOR.errors(n, 1e-3, seed))
-    np.testing.assert_allclose(seen, expected[: len(seen)], rtol=0, atol=1e-12)
-    # the errors and the push matter
-    clean = run_linear(st, ctrl.gain, RunInputs(inp.par, inp.z0, np.zeros_like(e), 0), n)
-    assert np.max(np.abs(clean.z[:, THETA] - ref.z[:, THETA])) > 1e-4
+    law = PaperFriction(C1=0.3 * 1.2, C2=0.27 * 1.2, A1=2.45 * 0.85, A2=2.0 * 0.85, name="ice")
+    surface = {"no_slip": get_surface("no_slip"), "ice": Surface("ice", "slip", law),
+               "frictionless": get_surface("frictionless")}[contact]
+    scale = math.sqrt(1000.0 / 50.0)
+    sensor = SensorModel(tilt_bias_deg=0.7, tilt_drift_deg_per_sqrt_s=0.01, tilt_noise_deg=0.1 * scale,
+                         rate_noise_deg_s=0.3 * scale, rw_noise_rad_s=0.05 * scale, wheel_noise_rad_s=0.05 * scale,
+                         delay_steps=(4, 4, 0, 0))
+    z0 = initial_state(6.0)
+    z0[THETA_DOT] = math.radians(10.0)
+    push = Push(t_s=0.1037, impulse_Ns=-6.0, duration_s=0.02)
+    ref = simulate(plant, surface, ctrl, z0, SimConfig(duration_s=1.2), sensor=sensor, seed=123, pushes=[push])
+    res, p = simulate_run(spec)
+    assert p.m_P == pytest.approx(plant.m_P, rel=1e-15) and p.com_offset == pytest.approx(plant.com_offset)
+    assert res.fell == ref.fell and res.z.shape == ref.z.shape
+    np.testing.assert_allclose(res.z, ref.z, rtol=0, atol=1e-12)
+    assert res.meta["loop"] == "compiled" and res.meta["sensor"] == ref.meta["sensor"]
+    rec = run_batch([spec])[0]
+    assert rec["fell"] == ref.fell
+    assert rec["max_tilt_deg"] == pytest.approx(float(np.max(np.abs(ref.theta_deg))), rel=1e-12)
+    assert rec["peak_rw_current_A"] == pytest.approx(float(np.max(np.abs(ref.u[:, 1]))), rel=1e-12)
+    # the push matters (from 0.1037 s on)
+    quiet = simulate_run(_spec(name, contact, {k: x for k, x in v.items() if not k.startswith("push")}))[0]
+    m = min(len(quiet.z), len(res.z))
+    assert m > 130 and np.max(np.abs(quiet.z[:m, THETA] - res.z[:m, THETA])) > 1e-4
+
+
+def test_every_perturbed_plant_shares_one_compiled_loop():
+    """Runs of one structure (controller, surface, IMU delay) compile once, whatever their plants."""
+    from twr.simulate import _closed_loop_chunk
+
+    _closed_loop_chunk.cache_clear()
+    values = [dict(RUN_VALUES, m_P=1 + 0.05 * k, ice_peak_scale=1 + 0.1 * k, tilt0_deg=4.0 + k) for k in range(3)]
+    recs = run_batch([_spec("low_friction", "ice", v, duration=0.5) for v in values])
+    assert _closed_loop_chunk.cache_info().misses == 1
+    assert len({r["max_tilt_deg"] for r in recs}) == 3
 
 
 def test_push_changes_the_tilt_rate_by_the_impulse_balance():
     """A short push on the upright robot at rest: the jump in tilt rate of the linearised impulse balance."""
-    st = _structure("no_slip")
-    zero = np.zeros((2, N_STATES))
     n, J = 40, 8.0
-    forces = period_forces([Push(t_s=0.0, impulse_Ns=J, duration_s=0.002)], n, 1e-3)
-    tr = run_linear(st, zero, RunInputs(param_vector(P0, None), np.zeros(N_STATES), np.zeros((n, 4)), 0, forces), n)
+    zero = LinearStateFeedback("zero", np.zeros((2, N_STATES)))
+    push = Push(t_s=0.0, impulse_Ns=J, duration_s=0.002)
+    res = simulate(P0, get_surface("no_slip"), zero, np.zeros(N_STATES), SimConfig(duration_s=n / 1000.0),
+                   pushes=[push])
     M = np.array([[P0.m_O, P0.a], [P0.a, P0.I_O]])
     dx, dth = np.linalg.solve(M, [J, P0.c_P * J])
-    assert tr.z[2, THETA_DOT] == pytest.approx(dth, rel=0.02)  # 2 ms pulse: gravity adds well under 2 %
-    assert tr.z[2, X_DOT] == pytest.approx(dx, rel=0.02)
-
-
-def test_batched_compiled_call_equals_one_run_per_call():
-    ctrl = design("low_friction", P0, tuned_weights("geared", "low_friction")).feedback()
-    st = _structure("ice", delay=2)
-    rng = np.random.default_rng(5)
-    inputs = [
-        RunInputs(param_vector(PERTURBED, LAW), initial_state(float(t)), 1e-3 * rng.standard_normal((N, 4)), d)
-        for t, d in [(5, 0), (9, 1), (14, 2)]
-    ]
-    one = run_linear_batch(st, [ctrl.gain] * 3, inputs, N, batch=1)
-    many = run_linear_batch(st, [ctrl.gain] * 3, inputs, N, batch=2)  # 2 + 1 padded
-    for a, b in zip(one, many, strict=True):
-        assert a.fell == b.fell
-        np.testing.assert_array_equal(a.z, b.z)
+    assert res.z[2, THETA_DOT] == pytest.approx(dth, rel=0.02)  # 2 ms pulse: gravity adds well under 2 %
+    assert res.z[2, X_DOT] == pytest.approx(dx, rel=0.02)
 
 
 def test_nominal_draw_is_the_nominal_plant():
@@ -246,8 +198,8 @@ def test_a_run_is_a_pure_function_of_its_spec():
     together = run_batch(specs)
     alone = [run_batch([s])[0] for s in reversed(specs)][::-1]
     assert pd.DataFrame(together).equals(pd.DataFrame(alone))
-    again = _inputs(specs[3])
-    assert np.array_equal(again.errors, _inputs(specs[3]).errors)
+    again = simulate_run(specs[3])[0]
+    assert np.array_equal(again.y, simulate_run(specs[3])[0].y)
 
 
 def test_nmpc_run_is_deterministic_and_reports_solver_counts():

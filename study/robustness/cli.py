@@ -65,14 +65,14 @@ NOTES: dict[str, str] = {
     "encoders; x, phi and x_dot are fed back exactly.",
     "rates": "LQR and robust designs at the paper's 1 kHz; the NMPC at the robot's 50 Hz (real-time iteration).",
     "integration": "The plant of twr.dynamics with CasADi's RK4 at 4 steps per control period (the default of "
-    "twr.simulate), compiled with the plant parameters as inputs (study.robustness.kernel; checked "
-    "against twr.simulate in the tests).",
+    "twr.simulate); every run is a twr.simulate.simulate run, whose compiled loop takes the plant parameters as "
+    "inputs (one compiled function per structure).",
     "pushes": "One push per run (twr.disturbance.Push, 20 ms), its force held per control period as in "
     "twr.simulate (twr.disturbance.period_forces), entering the equations of motion as the generalised forces of "
     "twr.dynamics (Q_x = F, Q_theta = c_P cos(theta + beta) F).",
-    "simulator": "twr.simulate compiles its loop per plant, so a campaign of perturbed plants would compile once per "
-    "run; the campaign kernel (study.robustness.kernel) builds the same plant (twr.dynamics.state_derivative, the "
-    "same RK4) with the parameters as inputs and is checked against twr.simulate, sensor and pushes included.",
+    "simulator": "twr.simulate.simulate, the one closed loop (sensor model and pushes as its options); its compiled "
+    "loop takes the plant's numbers and the ice law's coefficients as inputs (twr.symbolic), so the perturbed plants "
+    "of one structure (controller, surface, IMU delay) share one compiled function.",
 }
 
 

@@ -2,7 +2,8 @@
 
 :func:`run_batch` is the campaign's batch function: it builds each run's
 plant, surface, initial state and sensor errors from its :class:`RunSpec`,
-simulates it with :mod:`study.robustness.kernel`, and returns one flat record.
+simulates it with :func:`twr.simulate.simulate` (whose compiled loop takes the plant's numbers as inputs, so
+every perturbed plant of a structure shares one compiled function), and returns one flat record.
 Controllers are designed once per worker process (:func:`controller`), from
 Table 1's nominal plant (the *geared* reading): the designer does not know
 the perturbation, so every controller meets the perturbed plant as it would
@@ -20,23 +21,17 @@ from typing import Any
 
 import numpy as np
 
-from study.robustness.kernel import (
-    RunInputs,
-    Structure,
-    Trajectory,
-    param_vector,
-    run_linear_batch,
-    run_loop,
-)
 from study.robustness.spreads import Draw
-from twr.controller import Controller, LinearStateFeedback
-from twr.disturbance import Push, period_forces
-from twr.friction import ICE, PaperFriction
+from twr.controller import Controller
+from twr.disturbance import Push
+from twr.friction import ICE, Frictionless, PaperFriction
 from twr.interpretation import resolve
 from twr.metrics import settling_time
 from twr.params import PlantParams
 from twr.rig.sensors import SensorModel
-from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT
+from twr.simulate import SimConfig, SimResult, simulate
+from twr.state import N_STATES, THETA, THETA_DOT
+from twr.surfaces import Surface
 
 __all__ = [
     "CONFIGURATION",
@@ -45,6 +40,9 @@ __all__ = [
     "SURFACES",
     "RunSpec",
     "run_batch",
+    "simulate_run",
+    "surface_for",
+    "sensor_for",
     "plant_for",
     "controller",
     "SECTION5_NOISE",
@@ -53,14 +51,12 @@ __all__ = [
 
 CONFIGURATION = "geared"
 LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
-"""Linear state feedback designs (compiled closed loop)."""
+"""Linear state feedback designs (the compiled closed loop of twr.simulate)."""
 CONTROLLERS: tuple[str, ...] = LQR_CONTROLLERS + ("nmpc_rti",)
 SURFACES: tuple[str, ...] = ("no_slip", "ice", "frictionless")
 RECOVERED_WITHIN_DEG = 1.0
 """A run *recovered* if it did not fall and ends within this tilt (deg) of its balance tilt (as study.recovery)."""
 
-SENSED = (THETA, THETA_DOT, OMEGA, PHI_DOT)
-"""The channels with sensor errors in the kernel (twr.rig.sensors errors are in state order)."""
 PUSH_DURATION_S = 0.02
 """Length of a push pulse (twr.disturbance.Push's default: a sharp shove)."""
 
@@ -94,18 +90,12 @@ class RunSpec:
 
     @property
     def group(self) -> tuple[str, str, float]:
-        """Runs that share a compiled kernel and a controller design."""
+        """Runs that share compiled loops and a controller design."""
         return (self.controller, self.surface, self.control_rate_hz)
 
-    def structure(self) -> Structure:
-        return Structure(
-            contact=self.surface,
-            friction_speed=_nominal().friction_speed,
-            control_rate_hz=self.control_rate_hz,
-            substeps=self.substeps,
-            fall_angle_deg=self.fall_angle_deg,
-            max_delay_steps=int(round(self.max_delay_ms * 1e-3 * self.control_rate_hz)),
-        )
+    def config(self) -> SimConfig:
+        return SimConfig(duration_s=self.duration_s, control_rate_hz=self.control_rate_hz, substeps=self.substeps,
+                         fall_angle_deg=self.fall_angle_deg)
 
     @property
     def n_steps(self) -> int:
@@ -160,36 +150,53 @@ def controller(name: str, surface: str, control_rate_hz: float) -> Controller:
     raise KeyError(f"unknown campaign controller {name!r}; known: {', '.join(CONTROLLERS)}")
 
 
-def _inputs(spec: RunSpec) -> RunInputs:
+def surface_for(name: str, law: PaperFriction) -> Surface:
+    """The run's ground: no-slip, the draw's ice law (Eq. 2) or frictionless."""
+    if name == "no_slip":
+        return Surface("no_slip", "no_slip")
+    if name == "ice":
+        return Surface("ice", "slip", law)
+    if name == "frictionless":
+        return Surface("frictionless", "slip", Frictionless())
+    raise KeyError(f"unknown campaign surface {name!r}; known: {', '.join(SURFACES)}")
+
+
+def sensor_for(spec: RunSpec) -> SensorModel:
+    """The run's sensor: Sec. 5's errors (if ``spec.sensor``) and the draw's IMU delay (tilt and tilt rate)."""
+    v = spec.draw.values
+    delay = int(round(v.get("imu_delay_ms", 0.0) * 1e-3 * spec.control_rate_hz))
+    if not spec.sensor:
+        return SensorModel(delay_steps=(delay, delay, 0, 0))
+    scale = math.sqrt(spec.control_rate_hz / 50.0)
+    return SensorModel(
+        tilt_bias_deg=v.get("tilt_bias_deg", 0.0),
+        tilt_drift_deg_per_sqrt_s=SECTION5_NOISE["tilt_drift_deg_per_sqrt_s"],
+        tilt_noise_deg=SECTION5_NOISE["tilt_noise_deg"] * scale,
+        rate_noise_deg_s=SECTION5_NOISE["rate_noise_deg_s"] * scale,
+        rw_noise_rad_s=SECTION5_NOISE["rw_noise_rad_s"] * scale,
+        wheel_noise_rad_s=SECTION5_NOISE["wheel_noise_rad_s"] * scale,
+        delay_steps=(delay, delay, 0, 0),
+    )
+
+
+def simulate_run(spec: RunSpec) -> tuple[SimResult, PlantParams]:
+    """The run of ``spec``: its perturbed plant, ground, sensor and push through :func:`twr.simulate.simulate`."""
     v = spec.draw.values
     plant, law = plant_for(v)
     z0 = np.zeros(N_STATES)
     z0[THETA] = math.radians(v.get("tilt0_deg", 10.0))
     z0[THETA_DOT] = math.radians(v.get("tilt_rate0_deg_s", 0.0))
-    n = spec.n_steps
-    if spec.sensor:
-        scale = math.sqrt(spec.control_rate_hz / 50.0)
-        sensor = SensorModel(
-            tilt_bias_deg=v.get("tilt_bias_deg", 0.0),
-            tilt_drift_deg_per_sqrt_s=SECTION5_NOISE["tilt_drift_deg_per_sqrt_s"],
-            tilt_noise_deg=SECTION5_NOISE["tilt_noise_deg"] * scale,
-            rate_noise_deg_s=SECTION5_NOISE["rate_noise_deg_s"] * scale,
-            rw_noise_rad_s=SECTION5_NOISE["rw_noise_rad_s"] * scale,
-            wheel_noise_rad_s=SECTION5_NOISE["wheel_noise_rad_s"] * scale,
-        )
-        errors = sensor.errors(n, 1.0 / spec.control_rate_hz, spec.draw.seed)[:, list(SENSED)]
-    else:
-        errors = np.zeros((n, 4))
-    delay = int(round(v.get("imu_delay_ms", 0.0) * 1e-3 * spec.control_rate_hz))
-    pushes = push_for(v, spec.duration_s)
-    forces = period_forces(pushes, n, 1.0 / spec.control_rate_hz) if pushes else None
-    return RunInputs(
-        par=param_vector(plant, law if spec.surface == "ice" else None),
-        z0=z0,
-        errors=errors,
-        delay_steps=delay,
-        forces=forces,
+    res = simulate(
+        plant,
+        surface_for(spec.surface, law),
+        controller(spec.controller, spec.surface, spec.control_rate_hz),
+        z0,
+        spec.config(),
+        sensor=sensor_for(spec),
+        seed=spec.draw.seed,
+        pushes=push_for(v, spec.duration_s),
     )
+    return res, plant
 
 
 def push_for(values: dict[str, float], duration_s: float) -> tuple[Push, ...]:
@@ -199,7 +206,7 @@ def push_for(values: dict[str, float], duration_s: float) -> tuple[Push, ...]:
     return (Push(t_s=values["push_time_s"], impulse_Ns=values["push_impulse_Ns"], duration_s=PUSH_DURATION_S),)
 
 
-def _record(spec: RunSpec, tr: Trajectory, plant: PlantParams) -> dict[str, Any]:
+def _record(spec: RunSpec, tr: SimResult, plant: PlantParams) -> dict[str, Any]:
     dt = 1.0 / spec.control_rate_hz
     theta = np.degrees(tr.z[:, THETA])
     balance = -math.degrees(plant.com_offset)  # the tilt at which the perturbed body balances
@@ -271,33 +278,14 @@ def _nmpc_record(info: dict[str, np.ndarray] | None, rate_hz: float) -> tuple[di
     return fixed, timing
 
 
-LINEAR_BATCH = 8
-"""Linear runs per compiled call (a CasADi map over runs): 1.0-1.2x less CPU per run than one call per run in
-``python -m study.bench_campaign`` on the shared machine, with bit-identical results (tests/test_robustness.py)."""
-
-
-def run_batch(specs: list[RunSpec], batch: int = LINEAR_BATCH) -> list[dict[str, Any]]:
-    """The records of a batch of runs (any mix; grouped runs share kernels and designs)."""
-    out: list[dict[str, Any] | None] = [None] * len(specs)
-    linear: dict[tuple[Structure, str, str, float], list[int]] = {}
-    for i, spec in enumerate(specs):
-        ctrl = controller(spec.controller, spec.surface, spec.control_rate_hz)
-        if isinstance(ctrl, LinearStateFeedback):
-            linear.setdefault((spec.structure(), spec.controller, spec.surface, spec.control_rate_hz), []).append(i)
-            continue
-        inp = _inputs(spec)
-        tr = run_loop(spec.structure(), ctrl, inp, spec.n_steps)
-        rec = _record(spec, tr, plant_for(spec.draw.values)[0])
-        fixed, timing = _nmpc_record(tr.info, spec.control_rate_hz)
+def run_batch(specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """The records of a batch of runs (any mix; runs of one structure share the compiled loop, and designs)."""
+    out = []
+    for spec in specs:
+        res, plant = simulate_run(spec)
+        rec = _record(spec, res, plant)
+        fixed, timing = _nmpc_record(res.info, spec.control_rate_hz)
         rec.update(fixed)
         rec.update(timing)
-        out[i] = rec
-    for (st, name, surface, rate), idx in linear.items():
-        ctrl = controller(name, surface, rate)
-        n = {specs[i].n_steps for i in idx}
-        if len(n) != 1:
-            raise ValueError("runs of one group must have the same duration")
-        trs = run_linear_batch(st, [ctrl.gain] * len(idx), [_inputs(specs[i]) for i in idx], n.pop(), batch=batch)
-        for i, tr in zip(idx, trs, strict=True):
-            out[i] = _record(specs[i], tr, plant_for(specs[i].draw.values)[0])
-    return [r for r in out if r is not None]
+        out.append(rec)
+    return out

@@ -5,7 +5,7 @@ source or reason.  Quantities of Table 1 are spread by a relative half-width
 around the nominal value (the *geared* reading of :mod:`twr.interpretation`);
 the others by an absolute range.  :func:`check_spreads` rejects an unknown
 name, an empty or inverted range, and a range that leaves its quantity's
-physical domain (a mass that could be negative, a delay beyond the kernel's
+physical domain (a mass that could be negative, a delay beyond the sensor model's
 line, ...) before anything is computed.
 
 Draws are Monte Carlo: draw ``i`` uses the generator of
