@@ -9,6 +9,9 @@ results are returned as plain data (dicts, lists, NumPy arrays) for
   with the sensor model, the COM imbalance and several seeds;
 - **drive wheels as reaction wheels**: Eq. 3 only, with the back-EMF limit of
   :mod:`twr.rig.voltage_motor`, and with the back-EMF limit but lossless gears;
+  the drive's back-EMF constant follows the reading of Table 1's torque
+  constant (:func:`twr.rig.voltage_motor.drive_for`: no-load wheel speed
+  48 rad/s under ``geared``, 2 rad/s under ``motor_side``);
 - **the oscillation**: the period of the least-damped mode of the linearised
   loop against the tilt-rate delay, and the period measured in the runs;
 - **sensitivity**: the RW gear friction (which sets the RW speed limit) and
@@ -16,7 +19,10 @@ results are returned as plain data (dicts, lists, NumPy arrays) for
 - **Sec. 5.2, Fig. 12**: the augmented controller, not retuned, on the
   no-slip surface, and on a finite-traction ("tire slip") contact.
 
-``python -m study.section5 [--quick]`` publishes the bundle ``reports/out/section5/``
+Every experiment runs on the plant of one reading of Table 1
+(:mod:`twr.interpretation`; ``interpretation=``, default :data:`MAIN_READING`,
+the main reading of ``study.reproduce_paper``'s criterion, which passes its
+choice).  ``python -m study.section5 [--quick] [--interpretation NAME]`` publishes the bundle ``reports/out/section5/``
 (``section5.json`` with the seeds, parameters, designs and metrics;
 ``series.npz`` with the time series of the figure runs; ``session.json`` with
 the provenance and the wall time, which the results do not contain).  ``--quick`` shortens
@@ -42,25 +48,27 @@ from typing import Any
 
 import numpy as np
 
-from twr.interpretation import get_interpretation, resolve
+from twr.interpretation import Interpretation, get_interpretation, resolve
 from twr.params import PlantParams
 from twr.rig.config import rig_config
 from twr.rig.designs import DRIVE_AS_RW, RW_AUGMENTED, RW_REDUCED, design_rig_controller, rig_controller
 from twr.rig.modes import loop_modes
 from twr.rig.sensors import SensorModel
-from twr.rig.voltage_motor import SEGWAY_CLASS_DRIVE
+from twr.rig.voltage_motor import VoltageLimitedDrive, drive_for
 from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import OMEGA, PHI_DOT, THETA, THETA_DOT, initial_state
 from twr.surfaces import get_surface, linear_traction_surface
 
 __all__ = [
-    "SENSOR", "BASE_SEED", "PEAK_PROMINENCE", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
+    "MAIN_READING", "SENSOR", "electrical_braking_rate", "BASE_SEED", "PEAK_PROMINENCE", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
     "run_metrics", "run_section5", "ten_minute_run", "write", "load", "main",
 ]
 
 log = logging.getLogger(__name__)
 
-CONFIGURATION = "geared"
+MAIN_READING = "motor_side"
+"""The default reading: the main one of ``study.reproduce_paper``'s criterion (``study/criterion.py``), which
+passes its computed choice explicitly; ``geared`` is the alternative reported beside it."""
 BASE_SEED = 20100501
 """Seed of the first run; run ``i`` of a seed sweep uses ``BASE_SEED + i`` (all recorded)."""
 BALANCE_TILT_DEG = 3.0
@@ -123,7 +131,9 @@ CHOICES: dict[str, str] = {
                           "the second half of the run, 'none' unless a peak's prominence within +-0.5 Hz is at least "
                           f"{PEAK_PROMINENCE:g} times the running median of the spectrum; and the complex modes of the "
                           "loop linearised at rest (twr.rig.modes.loop_modes), all pairs sorted by period.",
-    "voltage-limited drive": SEGWAY_CLASS_DRIVE.label + " (twr/rig/voltage_motor.py documents each value).",
+    "voltage-limited drive": "72 V, 0.3 ohm, gear ratio 24 (Sec. 5.1), and a back-EMF constant consistent with the "
+                             "reading's torque constant (SI: k_e = k_t, so k_e N = K_t,M x the reading's drive "
+                             "factor): twr.rig.voltage_motor.drive_for documents each value.",
 }
 
 
@@ -209,12 +219,37 @@ def run_metrics(R: SimResult, p: PlantParams) -> dict[str, Any]:
 # --------------------------------------------------------------------------- #
 
 
-def _plants(b_rw: float | None = None, balance_tilt_deg: float = BALANCE_TILT_DEG) -> tuple[PlantParams, PlantParams]:
-    """(nominal design plant, true plant with the imbalance)."""
-    p = resolve(CONFIGURATION)
+def _reading_plants(b_rw: float | None = None, balance_tilt_deg: float = BALANCE_TILT_DEG,
+                    interpretation: Interpretation | str = MAIN_READING) -> tuple[PlantParams, PlantParams]:
+    """(nominal design plant, true plant with the imbalance) of one reading."""
+    p = resolve(interpretation)
     if b_rw is not None:
         p = dataclasses.replace(p, b_rw=b_rw)
     return p, dataclasses.replace(p, com_offset=-math.radians(balance_tilt_deg))
+
+
+def electrical_braking_rate(p: PlantParams, drive: VoltageLimitedDrive) -> float:
+    """1/s: rate at which the back-EMF current brakes the wheels relative to the body, beyond the no-load speed.
+
+    Outside the current window the winding current is ``(+-V_s - k_e N w_rel) / R``, so the wheel torque changes
+    by ``k_drive k_e N / R`` per rad/s of relative speed (``k_drive`` counts both motors), against the wheel
+    section's inertia ``I_W``: ``geared`` 3 x 1.5 / (0.3 x 0.178) = 84 1/s, ``motor_side``
+    72 x 36 / (0.3 x 0.178) = 48,500 1/s (a 21 microsecond time constant).
+    """
+    return p.k_drive * drive.k_e_wheel / (drive.resistance_ohm * p.I_W)
+
+
+def _drive_config(cfg: SimConfig, p: PlantParams, drive: VoltageLimitedDrive | None) -> SimConfig:
+    """The rig's RK4 loop, or CVODES (BDF) where the back-EMF braking is too stiff for the RK4 step.
+
+    RK4 is stable and accurate for ``h lambda <= 1`` (its stability limit is 2.79); beyond it (``motor_side``:
+    h lambda = 2.5 ms x 48,500 1/s = 121) the runs use the stiff CVODES integrator, the project's reference
+    (same controller, sensor and drive semantics; it was checked against RK4 with 512 and 1024 steps per period:
+    the same fall time and peak wheel speed).
+    """
+    if drive is None or cfg.dt / cfg.substeps * electrical_braking_rate(p, drive) <= 1.0:
+        return cfg
+    return dataclasses.replace(cfg, integrator="cvodes", compile=False)
 
 
 def _series(R: SimResult, every: int = 1) -> dict[str, np.ndarray]:
@@ -237,7 +272,8 @@ def _one(name: str, design_p: PlantParams, true_p: PlantParams, surface: str, se
     return run, m
 
 
-def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict[str, Any]:
+def run_section5(quick: bool = False, out_dir: str | Path | None = None,
+                 interpretation: Interpretation | str = MAIN_READING) -> dict[str, Any]:
     """Run every Sec. 5 experiment; return plain data (and write it to ``out_dir`` if given).
 
     Parameters
@@ -246,18 +282,27 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
         60 s runs and 2 seeds instead of 600 s and 5 seeds (for CI).
     out_dir
         Directory for ``section5.json`` and ``series.npz``.
+    interpretation
+        The reading of Table 1 (or its name): the plant of every run, the rig
+        designs, and the voltage-limited drive (:func:`twr.rig.voltage_motor.drive_for`).
     """
+    interp = get_interpretation(interpretation) if isinstance(interpretation, str) else interpretation
+    vdrive: VoltageLimitedDrive = drive_for(interp)
+
+    def _plants(b_rw: float | None = None, balance_tilt_deg: float = BALANCE_TILT_DEG) -> tuple[PlantParams, PlantParams]:
+        return _reading_plants(b_rw, balance_tilt_deg, interp)
+
     duration = 60.0 if quick else 600.0
     n_seeds = 2 if quick else 5
     cfg = rig_config(duration)
     short = rig_config(60.0 if quick else 120.0)
     rig = "rig"
     out: dict[str, Any] = {"quick": quick, "duration_s": duration, "n_seeds": n_seeds, "base_seed": BASE_SEED,
-                           "configuration": CONFIGURATION, "choices": CHOICES, "sensor": SENSOR.record(),
+                           "configuration": interp.name, "choices": CHOICES, "sensor": SENSOR.record(),
                            "balance_tilt_deg": BALANCE_TILT_DEG, "initial_tilt_deg": INITIAL_TILT_DEG,
                            "peak_prominence": PEAK_PROMINENCE,
-                           "voltage_drive": SEGWAY_CLASS_DRIVE.record(),
-                           "interpretation": get_interpretation(CONFIGURATION).choices()}
+                           "voltage_drive": vdrive.record(),
+                           "interpretation": interp.choices()}
     series: dict[str, dict[str, np.ndarray]] = {}
     runs: dict[str, dict[str, Any]] = {}
 
@@ -293,12 +338,13 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
     lossless_true = dataclasses.replace(p_true, b_drive=0.0)
     for key, (pn, pt, drive) in {
         "drive/eq3": (p_nom, p_true, None),
-        "drive/eq3+backemf": (p_nom, p_true, SEGWAY_CLASS_DRIVE),
-        "drive/lossless+backemf": (lossless_nom, lossless_true, SEGWAY_CLASS_DRIVE),
-        "drive/lossless+backemf/no_imbalance": (lossless_nom, lossless_nom, SEGWAY_CLASS_DRIVE),
+        "drive/eq3+backemf": (p_nom, p_true, vdrive),
+        "drive/lossless+backemf": (lossless_nom, lossless_true, vdrive),
+        "drive/lossless+backemf/no_imbalance": (lossless_nom, lossless_nom, vdrive),
     }.items():
-        run, m = _one(DRIVE_AS_RW, pn, pt, rig, BASE_SEED, short, drive=drive)
-        m["no_load_wheel_speed_rad_s"] = SEGWAY_CLASS_DRIVE.no_load_speed() if drive is not None else None
+        run, m = _one(DRIVE_AS_RW, pn, pt, rig, BASE_SEED, _drive_config(short, pt, drive), drive=drive)
+        m["integrator"] = _drive_config(short, pt, drive).integrator
+        m["no_load_wheel_speed_rad_s"] = vdrive.no_load_speed() if drive is not None else None
         m["friction_wheel_speed_limit_rad_s"] = pt.max_drive_torque / pt.b_drive if pt.b_drive > 0 else None
         runs[key] = m
         series[key] = _series(run)
@@ -378,7 +424,7 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None) -> dict
                 series[f"sec52/{vname}/{surf_key}"] = _series(run)
     out["sec52"] = sec52
     # Effective inertia: about the axle (rig) and about the contact point (no slip, rolling).
-    p = resolve(CONFIGURATION)
+    p = resolve(interp)
     out["inertia"] = {
         "I_O_axle": p.I_O,
         "I_contact_locked": p.I_P + p.m_P * (p.c_P + p.r) ** 2 + p.m_W * p.r**2 + p.I_W,
@@ -420,13 +466,13 @@ def load(out_dir: str | Path) -> dict[str, Any]:
     return results
 
 
-def ten_minute_run(compile: bool = True) -> Callable[[], SimResult]:
+def ten_minute_run(compile: bool = True) -> Callable[[], SimResult]:  # the RW runs are the same in every reading
     """The 10-minute (30,000-period) run of the augmented controller on the rig (RW friction halved, first seed).
 
     Returned as a function of no arguments, with the controller designed
     once: ``study/bench.py`` times the run, not the design.
     """
-    p_nom, p_true = _plants(REDUCED_FRICTION_RW)
+    p_nom, p_true = _reading_plants(REDUCED_FRICTION_RW)
     cfg = rig_config(600.0, compile=compile)
     ctrl = rig_controller(RW_AUGMENTED, p_nom, cfg.dt)
     rig, z0 = get_surface("rig"), initial_state(INITIAL_TILT_DEG)
@@ -441,12 +487,18 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="60 s runs and 2 seeds (CI)")
     ap.add_argument("--out", default="reports/out", help="output directory (the bundle is DIR/section5/)")
+    ap.add_argument("--interpretation", default=MAIN_READING, help=f"reading of Table 1 (default {MAIN_READING})")
     args = ap.parse_args(argv)
+    try:
+        get_interpretation(args.interpretation)
+    except KeyError as exc:
+        log.error("%s", exc.args[0])
+        return 2
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     start = time.perf_counter()
     try:
         with publishing(args.out, "section5") as bundle:  # locked before computing, published in one step
-            res = run_section5(quick=args.quick, out_dir=bundle)
+            res = run_section5(quick=args.quick, out_dir=bundle, interpretation=args.interpretation)
             # provenance and wall time: the session's record, not a result (section5.json is the same each run)
             write_json(bundle / "session.json", {"provenance": provenance(), "wall_s": time.perf_counter() - start})
     except OutputError as exc:

@@ -167,7 +167,7 @@ def test_claims_are_computed_from_data():
     from study.section5 import run_section5
     from study.section5_claims import section5_claims
 
-    res = run_section5(quick=True)
+    res = run_section5(quick=True, interpretation="geared")
     assert "benchmark" not in res and "wall_total_s" not in res  # wall-clock figures belong to study/bench.py
     assert not any("wall" in k for m in res["runs"].values() for k in m)
     claims = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
@@ -241,3 +241,21 @@ def test_the_same_study_writes_the_same_bytes(tmp_path):
     for name in ("section5.json", "series.npz"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     assert "provenance" not in load(tmp_path / "a")
+
+
+def test_two_readings_give_different_drive_as_rw_no_load_speeds():
+    """The drive-as-RW runs follow the reading: the back-EMF caps the wheels at 72 V / (k_e N) of that reading."""
+    from study.section5 import run_section5
+
+    main, alt = (run_section5(quick=True, interpretation=n) for n in ("motor_side", "geared"))
+    assert main["configuration"] == "motor_side" and alt["configuration"] == "geared"
+    w_main = main["runs"]["drive/eq3+backemf"]["no_load_wheel_speed_rad_s"]
+    w_alt = alt["runs"]["drive/eq3+backemf"]["no_load_wheel_speed_rad_s"]
+    assert (w_main, w_alt) == pytest.approx((2.0, 48.0))
+    assert main["voltage_drive"]["k_e"] == pytest.approx(1.5) and alt["voltage_drive"]["k_e"] == pytest.approx(0.0625)
+    # the simulated wheels never exceed the reading's no-load speed (a few per cent of integration overshoot)
+    for res, w0 in ((main, w_main), (alt, w_alt)):
+        assert res["runs"]["drive/lossless+backemf"]["max_wheel_rel_speed_rad_s"] <= 1.02 * w0
+    # motor_side's back-EMF braking is too stiff for the rig's RK4 step: those runs use CVODES
+    assert main["runs"]["drive/eq3+backemf"]["integrator"] == "cvodes"
+    assert alt["runs"]["drive/eq3+backemf"]["integrator"] == "rk4"

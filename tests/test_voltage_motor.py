@@ -38,6 +38,25 @@ def test_segway_values():
     assert SEGWAY_CLASS_DRIVE.no_load_speed() == pytest.approx(48.0)
 
 
+@pytest.mark.parametrize("name, k_e, k_e_wheel, w0", [("geared", 1.5 / 24, 1.5, 48.0), ("literal", 1.5 / 24, 1.5, 48.0),
+                                                     ("motor_side", 1.5, 36.0, 2.0)])
+def test_drive_constants_follow_the_reading(name, k_e, k_e_wheel, w0):
+    """k_e N equals one motor's torque constant at the wheel under the reading (SI: k_e = k_t); 72 V / k_e N."""
+    from twr.interpretation import get_interpretation
+    from twr.params import TABLE_1
+    from twr.rig.voltage_motor import drive_for
+
+    interp = get_interpretation(name)
+    d = drive_for(interp)
+    p = resolve(interp)
+    assert d.gear_ratio == 24.0 and d.supply_V == 72.0
+    assert d.k_e_wheel == pytest.approx(p.k_drive / interp.n_drive_motors)  # the reading's per-motor wheel constant
+    assert d.k_e_wheel == pytest.approx(TABLE_1.K_tM * interp.drive_gear_ratio)
+    assert (d.k_e, d.k_e_wheel, d.no_load_speed()) == pytest.approx((k_e, k_e_wheel, w0))
+    assert set(d.reasons) == {"supply_V", "resistance_ohm", "k_e", "gear_ratio"}
+    assert drive_for(name) == d
+
+
 def test_currents_are_limited_by_speed_only_for_the_drive():
     p = resolve("geared")
     z = np.zeros(N_STATES)

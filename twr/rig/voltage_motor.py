@@ -15,6 +15,18 @@ matched the supply voltage ... The high gear ratio of 24 ... [is] the main
 contributing factor".  The paper gives no electrical values; the Segway-class
 values of :data:`SEGWAY_CLASS_DRIVE` are documented one by one below.
 
+The back-EMF constant follows the reading of Table 1's torque constant
+(:func:`drive_for`): in SI units ``k_e = k_t`` for the same motor, so the
+back-EMF per wheel speed ``k_e N`` equals one motor's torque constant at the
+wheel, ``K_t,M x`` the reading's drive factor.  With the 72 V supply:
+
+- ``geared`` (and ``literal``): ``K_t,M`` = 1.5 N m/A is already at the wheel,
+  so the motor's own constant is 1.5/24 = 0.0625 V s/rad, ``k_e N`` = 1.5 V s/rad
+  and the no-load wheel speed is 72 / 1.5 = 48 rad/s (9.4 m/s at r = 0.196 m);
+- ``motor_side``: ``K_t,M`` = 1.5 N m/A is the motor's own constant, so
+  ``k_e`` = 1.5 V s/rad at the motor, ``k_e N`` = 1.5 x 24 = 36 V s/rad at the
+  wheel and the no-load wheel speed is 72 / 36 = 2 rad/s (0.39 m/s).
+
 The demanded current is first clipped to Table 1's +-5 A, then to the window,
 then turned into torque by Eq. 3 (:func:`twr.motor.motor_torques`).
 """
@@ -22,7 +34,8 @@ then turned into torque by Eq. 3 (:func:`twr.motor.motor_torques`).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -30,13 +43,20 @@ import numpy as np
 
 from twr import backend as bk
 from twr.dynamics import closed_form_rhs
+from twr.interpretation import DRIVE_GEAR_RATIO, Interpretation, get_interpretation
 from twr.motor import motor_torques, saturate
-from twr.params import PlantParams
+from twr.params import TABLE_1, PlantParams, RobotParams
 from twr.state import PHI_DOT, THETA_DOT
 from twr.surfaces import Surface
 
-__all__ = ["VoltageLimitedDrive", "SEGWAY_CLASS_DRIVE", "current_window", "limited_currents",
-           "limited_state_derivative"]
+__all__ = ["VoltageLimitedDrive", "SEGWAY_CLASS_DRIVE", "SUPPLY_V", "RESISTANCE_OHM", "drive_for", "current_window",
+           "limited_currents", "limited_state_derivative"]
+
+SUPPLY_V = 72.0
+"""V: the Segway p133/i167 HT runs from a nominal 72 V battery pack (NiMH, later Li-ion)."""
+RESISTANCE_OHM = 0.3
+"""ohm: a low-voltage, high-current servo of ~1-2 kW has a few tenths of an ohm; at 5 A the resistive drop
+(1.5 V) is small beside the back-EMF, so the value matters little."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +74,10 @@ class VoltageLimitedDrive:
         equals the motor torque constant.
     gear_ratio
         Motor speed / wheel speed.
+    label
+        One line for tables and the report.
+    reasons
+        Why each value was chosen (one sentence per field), recorded with the drive.
     """
 
     supply_V: float
@@ -61,6 +85,7 @@ class VoltageLimitedDrive:
     k_e: float
     gear_ratio: float
     label: str = ""
+    reasons: Mapping[str, str] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("supply_V", "resistance_ohm", "k_e", "gear_ratio"):
@@ -83,24 +108,65 @@ class VoltageLimitedDrive:
 
     def record(self) -> dict[str, Any]:
         out = asdict(self)
-        out.update(no_load_wheel_speed_rad_s=self.no_load_speed())
+        out["reasons"] = dict(self.reasons)
+        out.update(k_e_wheel=self.k_e_wheel, no_load_wheel_speed_rad_s=self.no_load_speed())
         return out
 
 
-SEGWAY_CLASS_DRIVE = VoltageLimitedDrive(
-    # The Segway p133/i167 HT runs from a nominal 72 V battery pack (NiMH, later Li-ion).
-    supply_V=72.0,
-    # Low-voltage, high-current servo of ~1-2 kW: a few tenths of an ohm; at 5 A the
-    # resistive drop (1.5 V) is small beside the back-EMF, so the value matters little.
-    resistance_ohm=0.3,
-    # Table 1's K_t,M = 1.5 N m/A at the wheel divided by the gear ratio 24 of Sec. 5.1
-    # (the "geared" interpretation); in SI units k_e = k_t.
-    k_e=1.5 / 24.0,
-    # Sec. 5.1: "The high gear ratio of 24 in the drive wheels".
-    gear_ratio=24.0,
-    label="Segway-class: 72 V, 0.3 ohm, k_e = 0.0625 V s/rad, N = 24",
-)
-"""Plausible values for the paper's Segway p133 HT drive (no-load wheel speed 48 rad/s, 9.4 m/s)."""
+def drive_for(interpretation: Interpretation | str, robot: RobotParams = TABLE_1) -> VoltageLimitedDrive:
+    """The voltage-limited drive consistent with a reading of Table 1's drive torque constant.
+
+    The gearbox is the 24 of Sec. 5.1 in every reading (it is stated in the
+    text, independently of Table 1).  The reading decides where Table 1's
+    ``K_t,M`` sits: one motor's torque constant at the wheel is
+    ``k_t,wheel = K_t,M x drive_gear_ratio`` (1.5 N m/A for ``geared`` and
+    ``literal``, 36 N m/A for ``motor_side``).  In SI units the same motor's
+    back-EMF constant equals its torque constant, so
+
+        k_e N = k_t,wheel,    k_e = k_t,wheel / 24,    no-load speed = V_s / (k_e N).
+
+    ``geared``: k_e = 1.5 / 24 = 0.0625 V s/rad, k_e N = 1.5 V s/rad, no-load
+    speed 72 / 1.5 = 48 rad/s.  ``motor_side``: k_e = 36 / 24 = 1.5 V s/rad (the
+    printed K_t,M itself), k_e N = 36 V s/rad, no-load speed 72 / 36 = 2 rad/s.
+    The supply (:data:`SUPPLY_V`) and resistance (:data:`RESISTANCE_OHM`) are the
+    same in every reading: they are properties of the Segway base, not of Table 1.
+
+    Parameters
+    ----------
+    interpretation
+        A reading (or its name) of :mod:`twr.interpretation`.
+    robot
+        Table 1 values (``K_t,M``).
+    """
+    interp = get_interpretation(interpretation) if isinstance(interpretation, str) else interpretation
+    k_wheel = robot.K_tM * interp.drive_gear_ratio
+    n = DRIVE_GEAR_RATIO
+    k_e = k_wheel / n
+    where = ("at the wheel (the reading's drive factor is 1), so the motor's own constant is K_t,M / 24"
+             if interp.drive_gear_ratio == 1.0 else
+             f"the motor's own constant times the reading's drive factor {interp.drive_gear_ratio:g} at the wheel")
+    reasons = {
+        "supply_V": "Segway p133/i167 HT nominal 72 V battery pack (the rig is built on a Segway p133 base).",
+        "resistance_ohm": "A few tenths of an ohm for a ~1-2 kW low-voltage servo; the 1.5 V drop at 5 A is small.",
+        "k_e": (f"Reading '{interp.name}': Table 1's K_t,M = {robot.K_tM:g} N m/A is {where}: "
+                f"{k_wheel:g} N m/A at the wheel / {n:g} = {k_e:.4g} V s/rad (SI: k_e = k_t)."),
+        "gear_ratio": "Sec. 5.1: 'The high gear ratio of 24 in the drive wheels' (the same in every reading).",
+    }
+    w0 = SUPPLY_V / k_wheel
+    return VoltageLimitedDrive(
+        supply_V=SUPPLY_V,
+        resistance_ohm=RESISTANCE_OHM,
+        k_e=k_e,
+        gear_ratio=n,
+        label=(f"Segway-class ({interp.name}): {SUPPLY_V:g} V, {RESISTANCE_OHM:g} ohm, k_e = {k_e:.4g} V s/rad, "
+               f"N = {n:g} (k_e N = {k_wheel:g} V s/rad, no-load wheel speed {w0:.3g} rad/s)"),
+        reasons=reasons,
+    )
+
+
+SEGWAY_CLASS_DRIVE = drive_for("geared")
+"""The ``geared`` reading's drive: Table 1's K_t,M = 1.5 N m/A at the wheel, so k_e = 1.5/24 = 0.0625 V s/rad,
+N = 24 (no-load wheel speed 72 / 1.5 = 48 rad/s, 9.4 m/s)."""
 
 
 def current_window(drive: VoltageLimitedDrive, w_rel: Any) -> tuple[Any, Any]:
