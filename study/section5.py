@@ -60,7 +60,8 @@ from twr.state import OMEGA, PHI_DOT, THETA, THETA_DOT, initial_state
 from twr.surfaces import get_surface, linear_traction_surface
 
 __all__ = [
-    "MAIN_READING", "SENSOR", "electrical_braking_rate", "BASE_SEED", "PEAK_PROMINENCE", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG", "REDUCED_FRICTION_RW", "CHOICES",
+    "MAIN_READING", "SENSOR", "BASE_SEED", "PEAK_PROMINENCE", "BALANCE_TILT_DEG", "INITIAL_TILT_DEG",
+    "REDUCED_FRICTION_RW", "CHOICES", "electrical_braking_rate",
     "run_metrics", "run_section5", "ten_minute_run", "write", "load", "main",
 ]
 
@@ -289,7 +290,8 @@ def run_section5(quick: bool = False, out_dir: str | Path | None = None,
     interp = get_interpretation(interpretation) if isinstance(interpretation, str) else interpretation
     vdrive: VoltageLimitedDrive = drive_for(interp)
 
-    def _plants(b_rw: float | None = None, balance_tilt_deg: float = BALANCE_TILT_DEG) -> tuple[PlantParams, PlantParams]:
+    def _plants(b_rw: float | None = None,
+                balance_tilt_deg: float = BALANCE_TILT_DEG) -> tuple[PlantParams, PlantParams]:
         return _reading_plants(b_rw, balance_tilt_deg, interp)
 
     duration = 60.0 if quick else 600.0
