@@ -15,7 +15,7 @@ from typing import Any
 from reports import figures as fg
 from reports.bundle import read_json, read_series
 from reports.pdf import Report
-from reports.section5_report import add_section5, load_section5
+from reports.section5_report import add_section5, add_section5_comparison, load_section5, load_section5_alternatives
 from reports.style import label, surface_label
 
 __all__ = ["render"]
@@ -104,6 +104,7 @@ class Bundle:
         self.curves = read_series(self.dir / "curves.npz")[0]
         self.runs = [fg.load_run(p) for p in sorted((self.dir / "runs").glob("*.npz"))]
         self.section5 = load_section5(bundle_dir)
+        self.section5_alternatives = load_section5_alternatives(bundle_dir)
         spec = self.study["spec"]
         self.spec = spec
         self.tilt = f"{abs(spec['initial_tilt_deg']):g} deg"
@@ -1103,6 +1104,7 @@ def render(bundle_dir: str | Path) -> Report:
         rep.page_break()
         rep.heading("6 Section 5 replica: the test rig, 50 Hz control and sensor errors")
         add_section5(rep, B.section5, [c for c in B.claims if c["id"].startswith("s5-")])
+        add_section5_comparison(rep, B.section5, B.section5_alternatives)
     _appendix(rep, B)
     _provenance(rep, B)
     return rep

@@ -23,7 +23,7 @@ from reports.section5_text import outcome as _outcome
 from reports.section5_text import paired as _paired
 from reports.style import color
 
-__all__ = ["add_section5", "load_section5", "PAPER"]
+__all__ = ["add_section5", "add_section5_comparison", "load_section5", "load_section5_alternatives", "PAPER"]
 
 PAPER = {
     "reduced_fall_s": 38.0,  # Sec. 5.1: "falls after about 38 seconds"
@@ -53,6 +53,71 @@ def load_section5(bundle_dir: str | Path) -> dict[str, Any] | None:
     results = read_json(path, "section5.json")
     results["series"] = read_series(path / "series.npz")[0]
     return results
+
+
+def load_section5_alternatives(bundle_dir: str | Path) -> list[dict[str, Any]]:
+    """The Section 5 data under the alternative readings (``section5_<reading>/``), in name order (no series)."""
+    out = []
+    for path in sorted(Path(bundle_dir).glob("section5_*")):
+        if (path / "section5.json").is_file():
+            out.append(read_json(path, "section5.json"))
+    return out
+
+
+COMPARISON_RUNS = (
+    ("table1/rw_reduced", "reduced RW controller, Table 1 RW"),
+    ("table1/rw_augmented", "augmented RW controller, Table 1 RW"),
+    ("reduced_friction_rw/rw_reduced", "reduced RW controller, K_f,R halved"),
+    ("reduced_friction_rw/rw_augmented", "augmented RW controller, K_f,R halved"),
+    ("drive/eq3", "drive as RW: Eq. 3 only"),
+    ("drive/eq3+backemf", "drive as RW: + back-EMF"),
+    ("drive/lossless+backemf", "drive as RW: lossless gears + back-EMF"),
+    ("drive/lossless+backemf/no_imbalance", "drive as RW: lossless + back-EMF, no imbalance"),
+)
+"""The key outcomes compared across readings (run key, row label)."""
+
+
+def add_section5_comparison(report: Any, main: dict[str, Any], alternatives: list[dict[str, Any]]) -> None:
+    """A table of the key Section 5 outcomes under the main reading and each alternative (saved data only)."""
+    if not alternatives:
+        return
+    results = [main, *alternatives]
+    names = [r["configuration"] for r in results]
+    report.heading("6.5 Section 5 under the alternative reading", level=2)
+
+    def cell(r: dict[str, Any], key: str) -> str:
+        m = r["runs"].get(key)
+        if m is None:
+            return "-"
+        text = _outcome(m)
+        if key.startswith("drive/"):
+            text += f"; max wheel {m['max_wheel_rel_speed_rad_s']:.1f} rad/s"
+        return text
+
+    rows = [[label, *(cell(r, key) for r in results)] for key, label in COMPARISON_RUNS]
+    vd = [r["voltage_drive"] for r in results]
+    rows.append(["drive back-EMF k_e (motor) / k_e N (wheel)",
+                 *(f"{d['k_e']:.4g} / {d['k_e'] * d['gear_ratio']:.4g} V s/rad" for d in vd)])
+    rows.append(["no-load wheel speed V_s / (k_e N)", *(f"{d['no_load_wheel_speed_rad_s']:.3g} rad/s" for d in vd)])
+    rows.append(["drive peak torque at the wheels",
+                 *(f"{r['plants']['table1']['k_drive'] * r['plants']['table1']['i_max_drive']:.0f} N m"
+                   for r in results)])
+    report.table(["run", *(f"{n} (main)" if i == 0 else n for i, n in enumerate(names))], rows,
+                 caption="Key Section 5 outcomes under each reading (first seed; the same runs, seeds and sensor "
+                         "model). The RW runs are the same in every reading (the drive is idle and its gear friction "
+                         "is read alike); the drive-as-RW runs follow the reading's torque and back-EMF constants.")
+    m, a = main["runs"], alternatives[0]["runs"]
+    same = all(m[k]["fell"] == a[k]["fell"] and m[k]["t_fall_s"] == a[k]["t_fall_s"]
+               for k, _ in COMPARISON_RUNS if not k.startswith("drive/") and k in m and k in a)
+    report.paragraph(
+        f"Under '{names[0]}' the back-EMF constant follows Table 1's torque constant read at the motor "
+        f"(k_e N = {vd[0]['k_e'] * vd[0]['gear_ratio']:.4g} V s/rad, so the drive runs out of voltage at "
+        f"{vd[0]['no_load_wheel_speed_rad_s']:.3g} rad/s); under '{names[1]}' it is "
+        f"{vd[1]['k_e'] * vd[1]['gear_ratio']:.4g} V s/rad ({vd[1]['no_load_wheel_speed_rad_s']:.3g} rad/s). "
+        f"Drive as RW with the back-EMF: {_outcome(m['drive/eq3+backemf'])} under '{names[0]}', "
+        f"{_outcome(a['drive/eq3+backemf'])} under '{names[1]}'. The RW controllers' outcomes are "
+        + ("identical under both readings." if same else "different between the readings (see the table).")
+    )
 
 
 def _nl_outcome(d: dict[str, Any]) -> str:
@@ -470,7 +535,7 @@ def add_section5(report: Any, results: dict[str, Any], claims: list[dict[str, An
         m = runs[key]
         drows.append(
             [
-                key.split("/", 1)[1],
+                key.split("/", 1)[1] + (" (CVODES)" if m.get("integrator") == "cvodes" else ""),
                 _outcome(m),
                 f"{m['max_wheel_rel_speed_rad_s']:.1f}",
                 _f(m["friction_wheel_speed_limit_rad_s"], ".1f"),
@@ -482,27 +547,32 @@ def add_section5(report: Any, results: dict[str, Any], claims: list[dict[str, An
             "drive model",
             "outcome",
             "max wheel speed (rad/s)",
-            "friction limit 15 N m / K_f (rad/s)",
+            "friction limit T_max / K_f (rad/s)",
             "back-EMF limit V_s / (k_e N) (rad/s)",
         ],
         drows,
         caption="Drive wheels as reaction wheels.",
     )
-    e3, lb, nb = runs["drive/eq3"], runs["drive/lossless+backemf"], runs["drive/lossless+backemf/no_imbalance"]
+    e3, eb = runs["drive/eq3"], runs["drive/eq3+backemf"]
+    lb, nb = runs["drive/lossless+backemf"], runs["drive/lossless+backemf/no_imbalance"]
     vd = results["voltage_drive"]
+    w0, wf = vd["no_load_wheel_speed_rad_s"], e3["friction_wheel_speed_limit_rad_s"]
+    binds = "the back-EMF limit binds first" if w0 < wf else "the gear friction binds first"
     report.paragraph(
-        f"With Table 1's gear friction ({pl1['b_drive']:g} N m s/rad for the two motors), the full "
-        f"{pl1['k_drive'] * pl1['i_max_drive']:.0f} N m is gone at a relative wheel speed of "
-        f"{e3['friction_wheel_speed_limit_rad_s']:.1f} rad/s. The wheels reach {e3['max_wheel_rel_speed_rad_s']:.1f} "
-        "rad/s "
-        f"and the robot {_outcome(e3)}; the back-EMF limit ({vd['no_load_wheel_speed_rad_s']:.0f} rad/s) never comes "
-        f"into play. With lossless gears the back-EMF of the {vd['gear_ratio']:g}:1 drive is what stops them: the "
-        f"voltage runs out at {vd['no_load_wheel_speed_rad_s']:.0f} rad/s (k_e N = {vd['k_e'] * vd['gear_ratio']:.2f} "
-        f"V s/rad at {vd['supply_V']:g} V). The wheels reach {lb['max_wheel_rel_speed_rad_s']:.1f} rad/s and the robot "
-        f"{_outcome(lb)}. Without any imbalance, with the full sensor model (bias, drift, noise, delay): "
-        f"{_outcome(nb)}. The paper found the "
-        "drive wheels ineffective as reaction wheels. Its mechanism (back-EMF, because of the gear ratio of 24) is "
-        "the one that binds once the gear friction is small."
+        f"Reading '{results['configuration']}': the drive gives {pl1['k_drive'] * pl1['i_max_drive']:.0f} N m at the "
+        f"wheels; with Table 1's gear friction ({pl1['b_drive']:g} N m s/rad for the two motors) the full torque is "
+        f"gone at a relative wheel speed of {wf:.1f} rad/s, and the back-EMF of the {vd['gear_ratio']:g}:1 drive "
+        f"(k_e = {vd['k_e']:.4g} V s/rad at the motor, k_e N = {vd['k_e'] * vd['gear_ratio']:.4g} V s/rad at the "
+        f"wheel, from the reading's torque constant; SI: k_e = k_t) leaves no current at {w0:.3g} rad/s with "
+        f"{vd['supply_V']:g} V: {binds}. Eq. 3 alone: the wheels reach {e3['max_wheel_rel_speed_rad_s']:.1f} rad/s "
+        f"and the robot {_outcome(e3)}. With the back-EMF limit: {eb['max_wheel_rel_speed_rad_s']:.1f} rad/s, "
+        f"{_outcome(eb)}. With lossless gears and the back-EMF limit: {lb['max_wheel_rel_speed_rad_s']:.1f} rad/s, "
+        f"{_outcome(lb)}; without any imbalance, with the full sensor model (bias, drift, noise, delay): "
+        f"{_outcome(nb)}. The paper found the drive wheels ineffective as reaction wheels and blamed the back-EMF "
+        "(because of the gear ratio of 24)."
+        + (" Runs marked CVODES used the stiff integrator: the back-EMF braking (time constant below the "
+           "RK4 step) is too stiff for the rig's RK4." if any(runs[k].get("integrator") == "cvodes"
+                                                                 for k in runs if k.startswith("drive/")) else "")
     )
 
     # -- Sec. 5.2 -----------------------------------------------------------

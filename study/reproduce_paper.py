@@ -15,7 +15,8 @@ alone (:func:`study.io.render_pdf`):
 - ``session.json``: wall-clock timings, provenance, ``main_configuration`` and
   the criterion's outcome;
 - ``runs/*.npz``: the time series; ``curves.npz``: the friction curves;
-- ``section5/``: the Section 5 data (paper study only); ``frontier.json`` when
+- ``section5/``: the Section 5 data under the main reading, ``section5_<reading>/`` under the
+  alternative (paper study only); ``frontier.json`` when
   the frontier computation is available.
 
 The paper study writes ``reproduce_paper/`` and ``reproduce_paper.pdf``; any
@@ -240,12 +241,17 @@ def _frontier(spec: StudySpec, main: str, quick: bool) -> list[dict[str, Any]] |
 # --------------------------------------------------------------------------- #
 
 
-def _timed_section5(quick: bool) -> tuple[dict[str, Any], float]:
-    """:func:`study.section5.run_section5` and its wall time (runs in the second process)."""
+SECTION5_READINGS = ("motor_side", "geared")
+"""Readings under which Section 5 runs (in two more processes, while the study simulates): the main reading is one
+of them (the criterion's choice, known only after the study), the other is the alternative reported beside it."""
+
+
+def _timed_section5(quick: bool, interpretation: str) -> tuple[dict[str, Any], float]:
+    """:func:`study.section5.run_section5` under one reading and its wall time (runs in another process)."""
     from study.section5 import run_section5
 
     t0 = time.perf_counter()
-    return run_section5(quick=quick), time.perf_counter() - t0
+    return run_section5(quick=quick, interpretation=interpretation), time.perf_counter() - t0
 
 
 def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
@@ -257,14 +263,15 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         return time.perf_counter()
 
     t0 = time.perf_counter()
-    s5_job = None
+    s5_jobs: dict[str, Any] = {}
     pool = None
     if spec.includes_section5:
-        # Section 5 is independent of the rest: it runs in a second process while this one simulates the study
-        # (its results do not depend on where it runs)
-        log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s, in a second process", " - quick" if quick else "")
-        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-        s5_job = pool.submit(_timed_section5, quick)
+        # Section 5 is independent of the rest: it runs under both candidate readings in other processes while this
+        # one simulates the study (its results do not depend on where it runs)
+        log.info("Section 5 replica (rig, 50 Hz, sensor errors)%s under %s, in other processes",
+                 " - quick" if quick else "", " and ".join(SECTION5_READINGS))
+        pool = ProcessPoolExecutor(len(SECTION5_READINGS), mp_context=multiprocessing.get_context("spawn"))
+        s5_jobs = {n: pool.submit(_timed_section5, quick, n) for n in SECTION5_READINGS}
     try:
         log.info(
             "study %r: %d interpretations x %d controllers x %d surfaces",
@@ -296,16 +303,22 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
                 proc.terminate()
         raise
     section5 = None
-    if s5_job is not None and pool is not None:
+    section5_alt = None
+    if s5_jobs and pool is not None:
         from study.section5_claims import section5_claims
 
         try:
-            section5, s5_wall = s5_job.result()
+            done = {n: job.result() for n, job in s5_jobs.items()}
         finally:
             pool.shutdown()
-        claims += section5_claims(section5)
+        if main not in done:  # the criterion chose a reading outside SECTION5_READINGS: run it here
+            done[main] = _timed_section5(quick, main)
+        section5, timings["section5_s"] = done[main]  # its own wall time, in its process
+        alt = next((n for n in SECTION5_READINGS if n != main), None)
+        if alt is not None:
+            section5_alt, timings["section5_alternative_s"] = done[alt]
+        claims += section5_claims(section5)  # evaluated under the main reading; the alternative is shown beside
         t0 = lap("section5_wait_s", t0)
-        timings["section5_s"] = s5_wall  # its own wall time, in the second process
     frontier = _frontier(spec, main, quick)
     disagreements = None
     if frontier is not None:
@@ -346,6 +359,8 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         "min_normal_force_N": min(float(np.min(r.result.normal_force)) for r in runs),
         "table1": dataclasses.asdict(TABLE_1),
         "section5": section5 is not None,
+        "section5_configuration": section5["configuration"] if section5 is not None else None,
+        "section5_alternative": section5_alt["configuration"] if section5_alt is not None else None,
         "frontier": frontier is not None,
         "frontier_disagreements": disagreements,
     }
@@ -356,6 +371,7 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         "claims": claims,
         "study": study,
         "section5": section5,
+        "section5_alternative": section5_alt,
         "frontier": frontier,
         "timings": timings,
     }
@@ -376,6 +392,9 @@ def write_bundle(b: Path, results: dict[str, Any], quick: bool) -> None:
         from study.section5 import write as write_section5
 
         write_section5(results["section5"], b / "section5")
+        alt = results.get("section5_alternative")
+        if alt is not None:
+            write_section5(alt, b / f"section5_{alt['configuration']}")
     if results["frontier"] is not None:
         write_json(b / "frontier.json", results["frontier"])
 
