@@ -243,11 +243,16 @@ def test_the_same_study_writes_the_same_bytes(tmp_path):
     assert "provenance" not in load(tmp_path / "a")
 
 
-def test_two_readings_give_different_drive_as_rw_no_load_speeds():
-    """The drive-as-RW runs follow the reading: the back-EMF caps the wheels at 72 V / (k_e N) of that reading."""
+@pytest.fixture(scope="module")
+def two_readings():
     from study.section5 import run_section5
 
-    main, alt = (run_section5(quick=True, interpretation=n) for n in ("motor_side", "geared"))
+    return tuple(run_section5(quick=True, interpretation=n) for n in ("motor_side", "geared"))
+
+
+def test_two_readings_give_different_drive_as_rw_no_load_speeds(two_readings):
+    """The drive-as-RW runs follow the reading: the back-EMF caps the wheels at 72 V / (k_e N) of that reading."""
+    main, alt = two_readings
     assert main["configuration"] == "motor_side" and alt["configuration"] == "geared"
     w_main = main["runs"]["drive/eq3+backemf"]["no_load_wheel_speed_rad_s"]
     w_alt = alt["runs"]["drive/eq3+backemf"]["no_load_wheel_speed_rad_s"]
@@ -259,3 +264,26 @@ def test_two_readings_give_different_drive_as_rw_no_load_speeds():
     # motor_side's back-EMF braking is too stiff for the rig's RK4 step: those runs use CVODES
     assert main["runs"]["drive/eq3+backemf"]["integrator"] == "cvodes"
     assert alt["runs"]["drive/eq3+backemf"]["integrator"] == "rk4"
+
+
+def test_report_renders_both_readings_from_a_bundle(tmp_path, two_readings):
+    """section5/ (main) and section5_geared/ (alternative) of a bundle: the report reads both and builds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from reports.pdf import Report
+    from reports.section5_report import add_section5, add_section5_comparison, load_section5, load_section5_alternatives
+    from study.section5 import write
+    from study.section5_claims import section5_claims
+
+    main, alt = two_readings
+    write(main, tmp_path / "section5")
+    write(alt, tmp_path / "section5_geared")
+    saved, alts = load_section5(tmp_path), load_section5_alternatives(tmp_path)
+    assert saved["configuration"] == "motor_side" and [a["configuration"] for a in alts] == ["geared"]
+    rep = Report("s5")
+    add_section5(rep, saved, section5_claims(saved))
+    tables = rep._tables
+    add_section5_comparison(rep, saved, alts)
+    assert rep._tables == tables + 1  # the comparison table
+    assert rep.write(tmp_path / "s5.pdf").stat().st_size > 10_000

@@ -232,6 +232,10 @@ def test_reproduce_paper_quick_end_to_end_and_deterministic(tmp_path):
     s5 = [c for c in claims if c["id"].startswith("s5-")]
     assert s5 and all(c["status"] == "not_evaluated" for c in s5 if c["id"] == "s5-augmented-balances-10min")
     assert (bundle / "section5" / "section5.json").exists()
+    # Section 5 under the main reading (its claims) and under the alternative (saved beside it, shown in the report)
+    assert study["section5_configuration"] == main_name and study["section5_alternative"] not in (None, main_name)
+    assert all(c["configuration"].startswith(main_name + "/") for c in s5)
+    assert (bundle / f"section5_{study['section5_alternative']}" / "section5.json").exists()
     assert len(list((bundle / "runs").glob("*.npz"))) == len(metrics)
     versions = list((a / ".reproduce_paper.versions").iterdir())  # no staging leftovers: the published one only
     assert versions == [(a / "reproduce_paper").resolve()]
