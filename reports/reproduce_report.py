@@ -1104,7 +1104,8 @@ def render(bundle_dir: str | Path) -> Report:
         rep.page_break()
         rep.heading("6 Section 5 replica: the test rig, 50 Hz control and sensor errors")
         add_section5(rep, B.section5, [c for c in B.claims if c["id"].startswith("s5-")])
-        add_section5_comparison(rep, B.section5, B.section5_alternatives)
+        add_section5_comparison(rep, B.section5, B.section5_alternatives,
+                                [c for c in B.claims if c["id"].startswith("s5-")])
     _appendix(rep, B)
     _provenance(rep, B)
     return rep

@@ -77,8 +77,12 @@ COMPARISON_RUNS = (
 """The key outcomes compared across readings (run key, row label)."""
 
 
-def add_section5_comparison(report: Any, main: dict[str, Any], alternatives: list[dict[str, Any]]) -> None:
-    """A table of the key Section 5 outcomes under the main reading and each alternative (saved data only)."""
+def add_section5_comparison(report: Any, main: dict[str, Any], alternatives: list[dict[str, Any]],
+                            claims: list[dict[str, Any]] | None = None) -> None:
+    """A table of the key Section 5 outcomes under the main reading and each alternative (saved data only).
+
+    ``claims``: the main reading's Section 5 claims; those whose ``alternative`` status differs are listed.
+    """
     if not alternatives:
         return
     results = [main, *alternatives]
@@ -118,6 +122,16 @@ def add_section5_comparison(report: Any, main: dict[str, Any], alternatives: lis
         f"{_outcome(a['drive/eq3+backemf'])} under '{names[1]}'. The RW controllers' outcomes are "
         + ("identical under both readings." if same else "different between the readings (see the table).")
     )
+    differ = [c for c in claims or () if c.get("alternative") and c["alternative"]["status"] != c["status"]]
+    if claims:
+        report.paragraph(
+            "The Section 5 claims are evaluated under the main reading. "
+            + ("Claims whose verdict differs under the alternative: "
+               + "; ".join(f"{c['id']} ({c['configuration'].split('/', 1)[-1]}): {c['status']} under "
+                           f"'{names[0]}', {c['alternative']['status']} under '{c['alternative']['configuration']}'"
+                           for c in differ) + "."
+               if differ else "Every claim has the same verdict under the alternative.")
+        )
 
 
 def _nl_outcome(d: dict[str, Any]) -> str:

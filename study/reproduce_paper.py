@@ -305,7 +305,7 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
     section5 = None
     section5_alt = None
     if s5_jobs and pool is not None:
-        from study.section5_claims import section5_claims
+        from study.section5_claims import section5_claims, with_alternative
 
         try:
             done = {n: job.result() for n, job in s5_jobs.items()}
@@ -317,7 +317,10 @@ def compute(spec: StudySpec, quick: bool) -> dict[str, Any]:
         alt = next((n for n in SECTION5_READINGS if n != main), None)
         if alt is not None:
             section5_alt, timings["section5_alternative_s"] = done[alt]
-        claims += section5_claims(section5)  # evaluated under the main reading; the alternative is shown beside
+        s5_claims = section5_claims(section5)  # evaluated under the main reading; the alternative is shown beside
+        if section5_alt is not None:
+            with_alternative(s5_claims, section5_claims(section5_alt))
+        claims += s5_claims
         t0 = lap("section5_wait_s", t0)
     frontier = _frontier(spec, main, quick)
     disagreements = None

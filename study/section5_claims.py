@@ -18,7 +18,7 @@ from reports.section5_text import modes_text as _modes_text
 from reports.section5_text import outcome as _outcome
 from reports.section5_text import paired as _paired
 
-__all__ = ["section5_claims", "PAPER", "PERIOD_TOLERANCE", "QUICK_UNEVALUATED"]
+__all__ = ["section5_claims", "with_alternative", "PAPER", "PERIOD_TOLERANCE", "QUICK_UNEVALUATED"]
 
 PAPER = {
     "reduced_fall_s": 38.0,  # Sec. 5.1: "falls after about 38 seconds"
@@ -289,4 +289,21 @@ def section5_claims(results: dict[str, Any]) -> list[dict[str, Any]]:
         f"max relative wheel speed {m['max_wheel_rel_speed_rad_s']:.1f} rad/s, no-load speed "
         f"{m['no_load_wheel_speed_rad_s']:.1f} rad/s",
     )
+    return claims
+
+
+def with_alternative(claims: list[dict[str, Any]], alternative: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Attach to each main-reading claim the same claim's outcome under the alternative reading (in place).
+
+    The claims stay evaluated under the main reading (``status``, ``holds``); ``alternative`` only shows what the
+    other reading gives (``configuration``, ``status``, ``holds``, ``evidence``), matched by id and case.
+    """
+    def case(c: dict[str, Any]) -> str:
+        return c["configuration"].split("/", 1)[-1]
+
+    alt = {(c["id"], case(c)): c for c in alternative}
+    for c in claims:
+        a = alt.get((c["id"], case(c)))
+        if a is not None:
+            c["alternative"] = {k: a[k] for k in ("configuration", "status", "holds", "evidence")}
     return claims

@@ -283,7 +283,15 @@ def test_report_renders_both_readings_from_a_bundle(tmp_path, two_readings):
     assert saved["configuration"] == "motor_side" and [a["configuration"] for a in alts] == ["geared"]
     rep = Report("s5")
     add_section5(rep, saved, section5_claims(saved))
+    from study.section5_claims import with_alternative
+
+    claims = with_alternative(section5_claims(saved), section5_claims(alts[0]))
+    assert all(c["configuration"].startswith("motor_side/") for c in claims)
+    assert all(c["alternative"]["configuration"] == "geared/" + c["configuration"].split("/", 1)[1] for c in claims)
+    # Eq. 3 alone: the 360 N m drive balances as a RW under motor_side, the 15 N m one falls under geared
+    saturate = next(c for c in claims if c["id"] == "s5-drive-wheels-saturate")
+    assert saturate["holds"] is False and saturate["alternative"]["holds"] is True
     tables = rep._tables
-    add_section5_comparison(rep, saved, alts)
+    add_section5_comparison(rep, saved, alts, claims)
     assert rep._tables == tables + 1  # the comparison table
     assert rep.write(tmp_path / "s5.pdf").stat().st_size > 10_000
