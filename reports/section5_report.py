@@ -114,9 +114,9 @@ def add_section5_comparison(report: Any, main: dict[str, Any], alternatives: lis
     same = all(m[k]["fell"] == a[k]["fell"] and m[k]["t_fall_s"] == a[k]["t_fall_s"]
                for k, _ in COMPARISON_RUNS if not k.startswith("drive/") and k in m and k in a)
     report.paragraph(
-        f"Under '{names[0]}' the back-EMF constant follows Table 1's torque constant read at the motor "
-        f"(k_e N = {vd[0]['k_e'] * vd[0]['gear_ratio']:.4g} V s/rad, so the drive runs out of voltage at "
-        f"{vd[0]['no_load_wheel_speed_rad_s']:.3g} rad/s); under '{names[1]}' it is "
+        "Each reading's back-EMF constant follows its torque constant (SI: k_e N = one motor's K_t at the wheel). "
+        f"Under '{names[0]}' (k_e N = {vd[0]['k_e'] * vd[0]['gear_ratio']:.4g} V s/rad, so the drive runs out of "
+        f"voltage at {vd[0]['no_load_wheel_speed_rad_s']:.3g} rad/s); under '{names[1]}' it is "
         f"{vd[1]['k_e'] * vd[1]['gear_ratio']:.4g} V s/rad ({vd[1]['no_load_wheel_speed_rad_s']:.3g} rad/s). "
         f"Drive as RW with the back-EMF: {_outcome(m['drive/eq3+backemf'])} under '{names[0]}', "
         f"{_outcome(a['drive/eq3+backemf'])} under '{names[1]}'. The RW controllers' outcomes are "
