@@ -167,7 +167,7 @@ def test_claims_are_computed_from_data():
     from study.section5 import run_section5
     from study.section5_claims import section5_claims
 
-    res = run_section5(quick=True)
+    res = run_section5(quick=True, interpretation="geared")
     assert "benchmark" not in res and "wall_total_s" not in res  # wall-clock figures belong to study/bench.py
     assert not any("wall" in k for m in res["runs"].values() for k in m)
     claims = {(c["id"], c["configuration"]): c for c in section5_claims(res)}
@@ -241,3 +241,57 @@ def test_the_same_study_writes_the_same_bytes(tmp_path):
     for name in ("section5.json", "series.npz"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     assert "provenance" not in load(tmp_path / "a")
+
+
+@pytest.fixture(scope="module")
+def two_readings():
+    from study.section5 import run_section5
+
+    return tuple(run_section5(quick=True, interpretation=n) for n in ("motor_side", "geared"))
+
+
+def test_two_readings_give_different_drive_as_rw_no_load_speeds(two_readings):
+    """The drive-as-RW runs follow the reading: the back-EMF caps the wheels at 72 V / (k_e N) of that reading."""
+    main, alt = two_readings
+    assert main["configuration"] == "motor_side" and alt["configuration"] == "geared"
+    w_main = main["runs"]["drive/eq3+backemf"]["no_load_wheel_speed_rad_s"]
+    w_alt = alt["runs"]["drive/eq3+backemf"]["no_load_wheel_speed_rad_s"]
+    assert (w_main, w_alt) == pytest.approx((2.0, 48.0))
+    assert main["voltage_drive"]["k_e"] == pytest.approx(1.5) and alt["voltage_drive"]["k_e"] == pytest.approx(0.0625)
+    # the simulated wheels never exceed the reading's no-load speed (a few per cent of integration overshoot)
+    for res, w0 in ((main, w_main), (alt, w_alt)):
+        assert res["runs"]["drive/lossless+backemf"]["max_wheel_rel_speed_rad_s"] <= 1.02 * w0
+    # motor_side's back-EMF braking is too stiff for the rig's RK4 step: those runs use CVODES
+    assert main["runs"]["drive/eq3+backemf"]["integrator"] == "cvodes"
+    assert alt["runs"]["drive/eq3+backemf"]["integrator"] == "rk4"
+
+
+def test_report_renders_both_readings_from_a_bundle(tmp_path, two_readings):
+    """section5/ (main) and section5_geared/ (alternative) of a bundle: the report reads both and builds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from reports.pdf import Report
+    from reports.section5_report import add_section5, add_section5_comparison, load_section5, load_section5_alternatives
+    from study.section5 import write
+    from study.section5_claims import section5_claims
+
+    main, alt = two_readings
+    write(main, tmp_path / "section5")
+    write(alt, tmp_path / "section5_geared")
+    saved, alts = load_section5(tmp_path), load_section5_alternatives(tmp_path)
+    assert saved["configuration"] == "motor_side" and [a["configuration"] for a in alts] == ["geared"]
+    rep = Report("s5")
+    add_section5(rep, saved, section5_claims(saved))
+    from study.section5_claims import with_alternative
+
+    claims = with_alternative(section5_claims(saved), section5_claims(alts[0]))
+    assert all(c["configuration"].startswith("motor_side/") for c in claims)
+    assert all(c["alternative"]["configuration"] == "geared/" + c["configuration"].split("/", 1)[1] for c in claims)
+    # Eq. 3 alone: the 360 N m drive balances as a RW under motor_side, the 15 N m one falls under geared
+    saturate = next(c for c in claims if c["id"] == "s5-drive-wheels-saturate")
+    assert saturate["holds"] is False and saturate["alternative"]["holds"] is True
+    tables = rep._tables
+    add_section5_comparison(rep, saved, alts, claims)
+    assert rep._tables == tables + 1  # the comparison table
+    assert rep.write(tmp_path / "s5.pdf").stat().st_size > 10_000
