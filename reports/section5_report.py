@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from reports.bundle import read_json, read_series
+from reports.section5_text import PAPER, PERIOD_TOLERANCE
 from reports.section5_text import f as _f
 from reports.section5_text import mode as _mode
 from reports.section5_text import modes_text as _modes_text
@@ -25,20 +26,11 @@ from reports.style import color
 
 __all__ = ["add_section5", "add_section5_comparison", "load_section5", "load_section5_alternatives", "PAPER"]
 
-PAPER = {
-    "reduced_fall_s": 38.0,  # Sec. 5.1: "falls after about 38 seconds"
-    "augmented_balance_s": 600.0,  # "over 10 minutes"
-    "period_s": 0.4,  # "a period of about 0.4 seconds"
-    "no_slip_fail_s": 10.0,  # Sec. 5.2: "unable to keep the robot balanced for longer than 10 seconds"
-    "reduced_settle_s": 5.0,  # "reaching steady state within 5 and 15 seconds respectively"
-    "augmented_settle_s": 15.0,
-}
 VARIANTS = {
     "table1": "Table 1 RW (K_f,R = 0.7 N m s/rad)",
     "reduced_friction_rw": "RW friction halved (0.35 N m s/rad)",
 }
 CTRL = {"rw_reduced": "reduced [θ, dθ/dt, ω]", "rw_augmented": "augmented [+∫ω]"}
-PERIOD_TOLERANCE = 0.25  # "about 0.4 s": within +-25 % (the tolerance of study.section5_claims)
 
 
 STATUS_TEXT = {"holds": "holds", "fails": "fails", "not_evaluated": "not evaluated", "calibrated": "calibrated"}

@@ -7,7 +7,19 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["f", "outcome", "mode", "modes_text", "paired"]
+__all__ = ["PAPER", "PERIOD_TOLERANCE", "f", "outcome", "mode", "modes_text", "paired"]
+
+PAPER: dict[str, float] = {
+    "reduced_fall_s": 38.0,  # Sec. 5.1: "falls after about 38 seconds"
+    "augmented_balance_s": 600.0,  # "over 10 minutes"
+    "period_s": 0.4,  # "a period of about 0.4 seconds"
+    "no_slip_fail_s": 10.0,  # Sec. 5.2: "unable to keep the robot balanced for longer than 10 seconds"
+    "reduced_settle_s": 5.0,  # "reaching steady state within 5 and 15 seconds respectively"
+    "augmented_settle_s": 15.0,
+}
+"""The paper's Section 5 numbers that the claims test and the report draws (one definition for both)."""
+PERIOD_TOLERANCE = 0.25
+"""'About 0.4 s': a period within +-25 % of the paper's."""
 
 
 def f(x: float | None, fmt: str = ".2f", none: str = "-") -> str:

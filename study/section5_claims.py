@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from reports.section5_text import PAPER, PERIOD_TOLERANCE
 from reports.section5_text import f as _f
 from reports.section5_text import mode as _mode
 from reports.section5_text import modes_text as _modes_text
@@ -20,17 +21,7 @@ from reports.section5_text import paired as _paired
 
 __all__ = ["section5_claims", "with_alternative", "PAPER", "PERIOD_TOLERANCE", "QUICK_UNEVALUATED"]
 
-PAPER = {
-    "reduced_fall_s": 38.0,  # Sec. 5.1: "falls after about 38 seconds"
-    "augmented_balance_s": 600.0,  # "over 10 minutes"
-    "period_s": 0.4,  # "a period of about 0.4 seconds"
-    "no_slip_fail_s": 10.0,  # Sec. 5.2: "unable to keep the robot balanced for longer than 10 seconds"
-    "reduced_settle_s": 5.0,  # "reaching steady state within 5 and 15 seconds respectively"
-    "augmented_settle_s": 15.0,
-}
 VARIANTS = ("table1", "reduced_friction_rw")
-PERIOD_TOLERANCE = 0.25
-""""about 0.4 s": within +-25 %."""
 QUICK_UNEVALUATED = frozenset(
     {"s5-augmented-balances-10min", "s5-augmented-outlasts-reduced", "s5-reduced-falls-late-near-limit"}
 )
