@@ -169,10 +169,23 @@ def test_a_killed_worker_changes_nothing(reference):
     pd.testing.assert_frame_equal(runs, reference)
 
 
-def test_map_hook_is_an_ordered_map():
+def _worker_settings() -> tuple[str | None, bool]:
+    import dask
+
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_"), bool(dask.config.get("distributed.worker.profile.enabled"))
+
+
+def test_map_hook_is_an_ordered_map_and_workers_have_the_engine_settings(monkeypatch):
+    """The ordered map, and the local workers' settings: no malloc trim threshold (which would switch glibc's
+    dynamic mmap threshold off), no statistical profiler (study.campaign.engine's docstring says why)."""
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
     with Engine(workers=2, progress=False) as engine:
         assert engine(abs, range(-7, 5)) == [abs(x) for x in range(-7, 5)]
         assert engine.map(str, []) == []
+        settings = engine.client.run(_worker_settings)
+    assert len(settings) == 2
+    assert all(s == (None, False) for s in settings.values()), settings
+    assert "MALLOC_TRIM_THRESHOLD_" not in os.environ  # the nanny sets its pre-spawn variables in this process too
 
 
 def test_weight_search_through_the_engine_gives_the_serial_result():

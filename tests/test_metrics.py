@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from twr.metrics import settling_time, tilt_metrics
-from twr.simulate import SimConfig, SimResult
+from twr.simulate import Loads, SimConfig, SimResult
 from twr.state import N_STATES, THETA
 
 
@@ -15,8 +15,9 @@ def _result(t, theta_deg, fell=False):
     z = np.zeros((n, N_STATES))
     z[:, THETA] = np.deg2rad(theta_deg)
     zeros = np.zeros(n)
-    return SimResult(t=t, z=z, u=np.column_stack([np.full(n, 5.0), -2 * np.ones(n)]), T_M=np.linspace(0, 3, n),
-                     T_R=-np.linspace(0, 7, n), v_r=zeros, mu=zeros, normal_force=zeros, fell=fell,
+    return SimResult(t=t, z=z, u=np.column_stack([np.full(n, 5.0), -2 * np.ones(n)]), fell=fell,
+                     loads=Loads.given(T_M=np.linspace(0, 3, n), T_R=-np.linspace(0, 7, n), v_r=zeros, mu=zeros,
+                                       normal_force=zeros),
                      t_fall=float(t[-1]) if fell else None, controller="c", surface="s", config=SimConfig())
 
 

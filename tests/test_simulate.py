@@ -435,3 +435,26 @@ def test_one_compiled_loop_serves_every_plant_of_a_structure(geared):
     # the plants differ, and so do the trajectories
     assert np.max(np.abs(results[0].z[:300, THETA] - results[2].z[:300, THETA])) > 1e-3
     assert np.max(np.abs(results[0].z[:300, THETA] - results[1].z[:300, THETA])) > 1e-6
+
+
+@pytest.mark.parametrize("surface", ["ice", "no_slip"])
+def test_loads_are_computed_on_first_access_from_the_recorded_run(surface):
+    """Torques, slip and contact forces are not computed by simulate; on access they equal the plant's functions
+    evaluated on the recorded states and applied currents (with the push force where there is one)."""
+    from twr.dynamics import contact_forces, relative_velocity
+    from twr.motor import motor_torques
+
+    p = resolve("geared")
+    ctrl = design("reaction_wheel", p, tuned_weights("geared", "reaction_wheel")).feedback()
+    res = simulate(p, get_surface(surface), ctrl, initial_state(10.0), SimConfig(duration_s=1.0),
+                   pushes=(Push(t_s=0.3, impulse_Ns=0.5),))
+    assert "values" not in res.loads.__dict__
+    T_M, T_R = motor_torques(p, res.z.T, res.u[:, 0], res.u[:, 1])
+    _, N, mu = contact_forces(p, get_surface(surface), res.z.T, T_M, T_R, res.f_push)
+    np.testing.assert_array_equal(res.T_M, T_M)
+    np.testing.assert_array_equal(res.T_R, T_R)
+    np.testing.assert_array_equal(res.normal_force, N)
+    np.testing.assert_array_equal(res.mu, mu)
+    np.testing.assert_array_equal(res.v_r, relative_velocity(p, res.z.T))
+    assert "values" in res.loads.__dict__ and res.T_M.shape == res.t.shape
+    assert np.any(res.f_push != 0) and np.ptp(res.normal_force) > 0

@@ -40,7 +40,7 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Any, Literal
 
 import casadi as ca
@@ -59,8 +59,8 @@ from twr.state import N_STATES, STATE_NAMES, THETA
 from twr.surfaces import Surface
 from twr.symbolic import assemble, values
 
-__all__ = ["SimConfig", "SimResult", "simulate", "plant_step", "closed_loop_step", "open_loop", "ControllerError",
-           "MAX_STEPS", "parameter_vector", "PLANT_FIELDS", "LAW_FIELDS"]
+__all__ = ["SimConfig", "SimResult", "Loads", "simulate", "plant_step", "closed_loop_step", "open_loop",
+           "ControllerError", "MAX_STEPS", "parameter_vector", "PLANT_FIELDS", "LAW_FIELDS"]
 
 IntegratorName = Literal["rk4", "cvodes"]
 
@@ -143,6 +143,55 @@ class SimConfig:
         return {"method": "casadi cvodes (BDF, adaptive)", "rtol": self.rtol, "atol": self.atol}
 
 
+class Loads:
+    """Motor torques, slip velocity and contact forces of a run at its samples, computed on first access.
+
+    They are functions of the recorded states and applied currents (:func:`twr.motor.motor_torques`,
+    :func:`twr.dynamics.contact_forces`), so a result only stores what they are computed from: a campaign
+    that reads the tilt alone never pays for them (about 7 % of a 10 s compiled run).
+    :meth:`given` wraps values computed elsewhere.
+    """
+
+    _NAMES = ("T_M", "T_R", "v_r", "mu", "normal_force")
+
+    def __init__(self, p: PlantParams | None, surface: Surface | None, z: np.ndarray | None, u: np.ndarray | None,
+                 f_push: np.ndarray | None = None) -> None:
+        self._inputs = (p, surface, z, u, f_push)
+
+    @classmethod
+    def given(cls, **arrays: np.ndarray) -> Loads:
+        """Loads with the five series given (``T_M``, ``T_R``, ``v_r``, ``mu``, ``normal_force``)."""
+        missing = sorted(set(cls._NAMES) - set(arrays))
+        if missing or set(arrays) - set(cls._NAMES):
+            raise KeyError(f"Loads.given needs exactly {', '.join(cls._NAMES)}; missing {missing}")
+        out = cls(None, None, None, None)
+        out.__dict__["values"] = {k: np.asarray(arrays[k], float) for k in cls._NAMES}
+        return out
+
+    @cached_property
+    def values(self) -> dict[str, np.ndarray]:
+        """The five series by name (computed once)."""
+        p, surface, z, u, f_push = self._inputs
+        zT = z.T
+        T_M, T_R = motor_torques(p, zT, u[:, 0], u[:, 1])
+        _, N, mu = contact_forces(p, surface, zT, T_M, T_R, f_push)
+        self._inputs = (None,) * 5  # computed: keep only the results
+        return {"T_M": np.asarray(T_M, float), "T_R": np.asarray(T_R, float),
+                "v_r": np.asarray(relative_velocity(p, zT), float), "mu": np.asarray(mu, float),
+                "normal_force": np.asarray(N, float)}
+
+
+def _load(name: str) -> property:
+    def get(self: SimResult) -> np.ndarray:
+        return self.loads.values[name]
+
+    get.__doc__ = {"T_M": "Drive torque at the samples (N m).", "T_R": "Reaction-wheel torque at the samples (N m).",
+                   "v_r": "Slip velocity ``r phi_dot - x_dot`` at the samples (m/s).",
+                   "mu": "Traction coefficient at the samples.",
+                   "normal_force": "Normal force on the wheels at the samples (N)."}[name]
+    return property(get)
+
+
 @dataclass(frozen=True)
 class SimResult:
     """Time series and outcome of one run (plain arrays; see :meth:`series`).
@@ -153,8 +202,9 @@ class SimResult:
     the controller saw at ``t_k`` (``None`` without a sensor model: then it saw
     ``z`` itself); ``f_push`` the push force held on ``[t_k, t_k+1)`` (``None``
     without pushes).  The last sample starts no interval: it repeats the last
-    ``u``, ``y`` and ``f_push``.  Torques, slip velocity and traction are
-    evaluated at ``t_k``.  The controller is called exactly once per control
+    ``u``, ``y`` and ``f_push``.  Torques, slip velocity and traction
+    (``T_M``, ``T_R``, ``v_r``, ``mu``, ``normal_force``) are evaluated at
+    ``t_k``, on first access (:class:`Loads`).  The controller is called exactly once per control
     period; ``info`` holds its per-period record (one entry per call, the keys
     of the first call; empty if it has no ``info()``).
     """
@@ -162,11 +212,6 @@ class SimResult:
     t: np.ndarray
     z: np.ndarray
     u: np.ndarray
-    T_M: np.ndarray
-    T_R: np.ndarray
-    v_r: np.ndarray
-    mu: np.ndarray
-    normal_force: np.ndarray
     fell: bool
     t_fall: float | None
     controller: str
@@ -176,6 +221,13 @@ class SimResult:
     y: np.ndarray | None = None
     info: dict[str, np.ndarray] = field(default_factory=dict)
     f_push: np.ndarray | None = None
+    loads: Loads = field(kw_only=True, repr=False)
+
+    T_M = _load("T_M")
+    T_R = _load("T_R")
+    v_r = _load("v_r")
+    mu = _load("mu")
+    normal_force = _load("normal_force")
 
     @property
     def theta_deg(self) -> np.ndarray:
@@ -511,24 +563,24 @@ def _run_compiled(p: PlantParams, surface: Surface, cfg: SimConfig, controller: 
     for a, m in zip(call.args[1 + len(per_period):], [*mats, par], strict=True):
         a[...] = np.asarray(m, float).reshape(a.shape)
     res_X, res_O = call.res
-    states, outs = [X[None, :]], []
+    Xs = np.empty((n + 1, X.size))  # written chunk by chunk (no per-chunk copies to concatenate)
+    O = np.empty((n, res_O.shape[0]))
+    Xs[0] = X
+    seqs = ([errors.T] if errors is not None else []) + ([forces[None, :]] if forces is not None else [])
     done = 0
     while done < n:
         take = min(_CHUNK, n - done)
-        arg_X[:, 0] = X
-        seqs = ([errors.T] if errors is not None else []) + ([forces[None, :]] if forces is not None else [])
+        arg_X[:, 0] = Xs[done]
         for a, seq in zip(per_period, seqs, strict=True):
             a[:, take:] = 0.0
             a[:, :take] = seq[:, done:done + take]
         call()
-        Xs, Os = res_X.T[:take].copy(), res_O.T[:take].copy()
-        states.append(Xs)
-        outs.append(Os)
+        Xs[done + 1:done + 1 + take] = res_X.T[:take]
+        O[done:done + take] = res_O.T[:take]
         done += take
-        X = Xs[-1]
-        if abs(X[THETA]) > fall:
+        if abs(Xs[done, THETA]) > fall:
             break
-    Xs, O = np.concatenate(states), np.concatenate(outs)
+    Xs, O = Xs[:done + 1], O[:done]
     if delays is None:
         # The controller saw the state.  The demand is recorded as G z (+ C x_c) in NumPy from the recorded states,
         # as the paper study always recorded it: it equals the compiled loop's own value O to rounding (an ulp),
@@ -735,10 +787,8 @@ def simulate(
     info = _collect_info(controller, trace.info[:m - 1])
 
     t = np.arange(m) * cfg.dt
-    zT = zs.T
-    u_d, u_r = limited_currents(p, drive, zT, u_dem.T)
-    T_M, T_R = motor_torques(p, zT, u_d, u_r)
-    _, N, mu = contact_forces(p, surface, zT, T_M, T_R, f_s)
+    u_d, u_r = limited_currents(p, drive, zs.T, u_dem.T)
+    u = np.column_stack([u_d, u_r])
     record = dict(meta or {})
     record["loop"] = "compiled" if fast else "python"
     if sensor is not None:
@@ -748,8 +798,7 @@ def simulate(
     if pushes:
         record["pushes"] = [push.record() for push in pushes]
     return SimResult(
-        t=t, z=zs, u=np.column_stack([u_d, u_r]), T_M=np.asarray(T_M, float), T_R=np.asarray(T_R, float),
-        v_r=np.asarray(relative_velocity(p, zT), float), mu=np.asarray(mu, float),
-        normal_force=np.asarray(N, float), fell=bool(fell), t_fall=float(t[-1]) if fell else None,
+        t=t, z=zs, u=u, fell=bool(fell), t_fall=float(t[-1]) if fell else None,
         controller=controller.name, surface=surface.name, config=cfg, meta=record, y=y, info=info, f_push=f_s,
+        loads=Loads(p, surface, zs, u, f_s),
     )

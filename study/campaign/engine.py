@@ -18,6 +18,24 @@ engine
 
 A worker that dies mid-campaign loses nothing: Dask reschedules the tasks it
 held (their inputs are in the graph) and the results are the same.
+
+**Worker settings of the local cluster** (:data:`LOCAL_WORKER_CONFIG`).  Two
+Dask defaults cost a CPU-bound campaign more than its scheduling does, so the
+local cluster turns them off:
+
+- the nanny starts workers with ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand memory
+  back to the OS in data-heavy workloads).  Setting that variable at all also
+  switches off glibc's dynamic mmap threshold, so every array above 128 KiB
+  (a 10 s run's trajectory is several) is a fresh ``mmap`` whose pages fault
+  in again on every run: measured in a worker, about 1,400 minor page faults
+  per 10 s run instead of 250, and 25 instead of 19 ms of CPU per run.  Campaign
+  workers hold no data between tasks (each returns a few records), so there is
+  nothing to trim;
+- the worker's statistical profiler samples every thread's stack every 10 ms,
+  which is about 1 ms of CPU per 20 ms run here.
+
+A cluster given by ``scheduler`` keeps whatever its workers were started with;
+README shows how to start workers with the same settings.
 """
 
 from __future__ import annotations
@@ -30,9 +48,15 @@ from collections.abc import Callable, Hashable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-__all__ = ["Engine", "EngineInfo", "make_batches", "progress_enabled"]
+__all__ = ["Engine", "EngineInfo", "LOCAL_WORKER_CONFIG", "make_batches", "progress_enabled"]
 
 log = logging.getLogger(__name__)
+
+LOCAL_WORKER_CONFIG: dict[str, Any] = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,  # None: the nanny does not set it
+    "distributed.worker.profile.enabled": False,
+}
+"""Dask configuration of the local cluster's workers (see the module docstring for why and what it saves)."""
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -136,14 +160,17 @@ class Engine:
 
         start = time.perf_counter()
         if self.scheduler is None:
-            self._cluster = LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":0" if self.dashboard else None,
-                worker_dashboard_address=None,
-                silence_logs=logging.ERROR,
-            )
+            import dask
+
+            with dask.config.set(LOCAL_WORKER_CONFIG):
+                self._cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0" if self.dashboard else None,
+                    worker_dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
             self._client = Client(self._cluster)
             self._client.wait_for_workers(self.workers)
         else:
