@@ -180,6 +180,54 @@ def _schedule_figure(series: dict, keys: list[str]) -> plt.Figure:
     return fig
 
 
+def _time_varying_section(rep: Report, sc: dict[str, Any]) -> None:
+    """Interval and rate-bounded certificates (twr.scheduled_certificate), the course rates, what is certified."""
+    if "intervals" not in sc:
+        return
+    rate = sc["rate"]
+    nu = rate["value"] if rate["verified"] else None
+    rows = [[f"[{_fmt(c['k_min'], 3)}, {_fmt(c['k_max'], 3)}]", "any", _fmt(c["verified"])] for c in sc["intervals"]]
+    rows.append([f"[{_fmt(rate['k_min'], 3)}, {_fmt(rate['k_max'], 3)}] ({rate['n_intervals']} log-spaced pieces)",
+                 _fmt(nu, 4) if nu is not None else "none", _fmt(rate["verified"])])
+    rep.table(["k(t) in (s/m)", "certified |dk/dt| (s/m per s)", "verified"], rows,
+              caption="Time-varying slope: one quadratic Lyapunov function per interval (any rate of k and lambda), "
+                      "and a continuous piecewise-affine P(k) with a rate bound (largest verified rate found by "
+                      "bisection; tried: " + ", ".join(f"{t[0]:.3g}{'' if t[1] else ' (fails)'}" for t in rate["tried"])
+                      + ").")
+    cr = sc["course_rates"]
+    rows = [[r["scenario"], r["course"], _fmt(r["v_max_mps"]), _fmt(r["max_dk_dx_per_m"], 1),
+             _fmt(r["max_dk_dt_per_s"], 2)] for r in cr]
+    rep.table(["scenario", "course", "v max m/s", "max |dk/dx| (s/m per m)", "max |dk/dt| (s/m per s)"], rows,
+              caption="Rate of change of the traction slope on the courses' logistic transitions at the commanded "
+                      "top speed (dk/dt = dk/dx x_dot; the steepest transition is dry to ice).")
+    worst = max((r["max_dk_dt_per_s"] for r in cr), default=0.0)
+    covered = sc["course_covered"]
+    rep.paragraph(
+        "Coordinates: the quotient by the translation, on the subspace where the frozen loop conserves q = momentum "
+        "less friction impulse, in a basis that does not move with k (y = M z with M b = 0); there "
+        "dy/dt = F(k, lambda) y + g q exactly, F multi-affine in (k, lambda), and dq/dt = (dk/dt) h^T y. "
+        "Intervals: a common quadratic Lyapunov function fails on every interval of the table that is not a point "
+        "(Clarabel reports infeasibility; in a probe outside the study, ratios k2/k1 above about 1.09 failed from the "
+        "ice slope up and ratios down to 1.011 failed at k1 = 0.001, 0.01, 0.05 s/m), so arbitrarily fast changes "
+        "of the slope are not certified on any interval of the partition. "
+        f"Rate bound: on k in [{_fmt(rate['k_min'], 3)}, {_fmt(rate['k_max'], 3)}] s/m only, "
+        + (f"|dk/dt| <= {nu:.3g} s/m per s is certified (vertex LMIs with a slack for the term quadratic in k, "
+           "re-checked in NumPy at the vertices with a relative margin and on a dense (k, lambda) grid). "
+           if nu is not None else "no rate is certified. ")
+        + f"The courses impose up to {worst:.3g} s/m per s on the dry-to-ice transition: the certificate "
+        + ("covers" if covered else "does NOT cover") + " the courses (neither the rate nor the range: dry ground is "
+        "12 s/m). "
+        "What is certified: exponential stability of dy/dt = F(k(t), lambda(t)) y for every lambda(t) in [0, 1] "
+        "(any estimator error, any rate of lambda) and every k(t) in the stated range with the stated rate, "
+        "with k the true slope of the linearised friction (the sector mu(v_r)/v_r would need the interval "
+        "certificate: its rate is set by the slip dynamics, not by the course). What is not: the conserved "
+        "quantity q (zero from rest, changed only while k changes with a nonzero slip integral; y is only "
+        "input-to-state stable with respect to it, and the full loop has a zero eigenvalue at every frozen point), "
+        "slopes outside the range and faster changes, the 50 Hz sampling and the sensor delay (continuous-time "
+        "analysis), current saturation, large tilts (linearisation), the velocity reference (a moving equilibrium), "
+        "the dither, and the rate limit of lambda (not needed: any lambda(t) is covered).")
+
+
 def render(bundle_dir: Path) -> Report:
     """The report from ``bundle_dir`` (``metrics.json``, ``checks.json``, ``series.npz``)."""
     bundle_dir = Path(bundle_dir)
@@ -287,9 +335,8 @@ def render(bundle_dir: Path) -> Report:
         f"(momentum less friction impulse zero, translation removed), so the certificate holds whatever the estimator "
         f"and the rate limit do. Frozen check on {len(fr['k'])} x {len(fr['lambda'])} (k, lambda) points in "
         f"[{fr['k'][0]:g}, {fr['k'][-1]:g}] x [0, 1]: largest real eigenvalue {fr['worst']:.3f} 1/s "
-        f"({'all stable' if fr['all_stable'] else 'NOT all stable'}). Not certified: slopes between the grid "
-        "points (the frozen check only), time-varying k (a change of surface), the 50 Hz sampling and sensor delay, "
-        "current saturation, large tilts, and the moving equilibrium of a velocity command.")
+        f"({'all stable' if fr['all_stable'] else 'NOT all stable'}).")
+    _time_varying_section(rep, checks["schedule"])
 
     nmpc = [r for r in records if r["controller"].startswith("nmpc")]
     if nmpc:

@@ -4,7 +4,11 @@ Every certificate that ``certificates.json`` claims as verified is re-checked in
 NumPy with its matrices from ``certificates.npz`` (margins of
 :mod:`twr.robust.checks`, re-exported here), on the closed-loop family saved
 beside it, after checking that this family is the closed loop of the saved
-plant and gain.  One line per certificate; the exit status is 1 if any fails.
+plant and gain.  Certificates of the traction schedule (``schedule_interval``,
+``schedule_rate``: :mod:`twr.scheduled_certificate`) are re-checked on the saved
+``schedule_family.<controller>`` after checking that it is the one rebuilt from
+the saved plant and the two saved gains.  One line per certificate; the exit
+status is 1 if any fails.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from twr.robust.pdlf import verify_pdlf
 from twr.robust.popov import verify_popov
 from twr.robust.quadratic import verify_quadratic
 from twr.robust.uncertainty import TractionFamily, closed_loop_family
+from twr.scheduled_certificate import ScheduleFamily, verify_interval, verify_rate
 
 __all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "check_lyapunov", "check_negative",
            "check_no_slip_end", "Recheck", "recheck_record", "verify_bundle", "main"]
@@ -37,8 +42,11 @@ __all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "
 
 CERTIFICATES_JSON = "certificates.json"
 CERTIFICATES_NPZ = "certificates.npz"
-CERTIFICATE_ANALYSES = ("quadratic", "decay", "popov", "pdlf", "ellipsoid_no_saturation", "saturation_aware")
+CERTIFICATE_ANALYSES = ("quadratic", "decay", "popov", "pdlf", "ellipsoid_no_saturation", "saturation_aware",
+                        "schedule_interval", "schedule_rate")
 """Records of these analyses carry matrices that certify them."""
+SCHEDULE_ANALYSES = ("schedule_interval", "schedule_rate")
+"""Certificates of the traction schedule (:mod:`twr.scheduled_certificate`), checked on ``schedule_family.<name>``."""
 OTHER_ANALYSES = ("eigenvalues", "circle", "simulated_max_tilt")
 """Records without matrices: eigenvalue intervals are re-checked on a grid, the other two are not certificates."""
 FAMILY_RTOL = 1e-8
@@ -101,6 +109,18 @@ def recheck_record(rec: dict[str, Any], matrices: dict[str, np.ndarray], fam: An
         elif an == "pdlf":
             ok, _ = verify_pdlf(fam, k1, k2, matrices["P0"], matrices["P1"])
             detail = span
+        elif an == "schedule_interval":
+            ok, _ = verify_interval(fam, k1, k2, matrices["P"])
+            detail = f"{span} x lambda in [0, 1], any rate"
+        elif an == "schedule_rate":
+            nu = rec.get("value")
+            if nu is None:
+                return Recheck(cid, an, False, "a rate certificate without its rate")
+            nodes = np.asarray(matrices["nodes"], float)
+            if nodes[0] != k1 or nodes[-1] != k2:
+                return Recheck(cid, an, False, "the saved nodes do not span the recorded interval")
+            ok, _ = verify_rate(fam, nodes, matrices["P"], matrices["X"], float(nu))
+            detail = f"{span} x lambda in [0, 1], |dk/dt| <= {float(nu):.4g} s/m/s, {len(nodes) - 1} intervals"
         elif an in ("ellipsoid_no_saturation", "saturation_aware"):
             if an == "saturation_aware":
                 ok, _, tilt = verify_saturation_aware(fam, k1, matrices["P"], matrices["H"])
@@ -137,6 +157,18 @@ def _family_matches(saved: Any, rebuilt: Any) -> bool:
     return True
 
 
+def _schedule_family(plant: Any, arrays: dict[str, np.ndarray] | None) -> ScheduleFamily | None:
+    """The saved schedule family if it is the one rebuilt from the saved plant and its saved gains, else ``None``."""
+    if arrays is None:
+        return None
+    from twr.scheduled import Schedule
+    from twr.scheduled_certificate import schedule_family
+
+    saved = ScheduleFamily.from_arrays(arrays)
+    rebuilt = schedule_family(plant, Schedule(saved.G_rw, saved.G_drive))
+    return saved if saved.matches(rebuilt, FAMILY_RTOL) else None
+
+
 def verify_bundle(bundle_dir: Any) -> list[Recheck]:
     """Re-check every record that ``certificates.json`` claims as verified, from the files alone.
 
@@ -153,6 +185,7 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
     arrays = _load_npz(root / CERTIFICATES_NPZ)
     plant = _plant(doc["metadata"])
     families: dict[str, TractionFamily | None] = {}
+    schedules: dict[str, ScheduleFamily | None] = {}
     out: list[Recheck] = []
     for rec in doc["records"]:
         an = rec.get("analysis")
@@ -165,6 +198,19 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
             out.append(Recheck(rec["id"], str(an), False, f"unknown analysis {an!r} claims to be verified"))
             continue
         name = rec["controller"]
+        if an in SCHEDULE_ANALYSES:
+            key = f"schedule_family.{name}"
+            if key not in schedules:
+                schedules[key] = _schedule_family(plant, arrays.get(key))
+            fam = schedules[key]
+            if fam is None:
+                out.append(Recheck(rec["id"], an, False,
+                                   "the saved schedule family is not the one of the saved plant and gains"))
+            elif rec["id"] not in arrays:
+                out.append(Recheck(rec["id"], an, False, "its matrices are missing from the bundle"))
+            else:
+                out.append(recheck_record(rec, arrays[rec["id"]], fam))
+            continue
         if name not in families:
             saved = TractionFamily.from_arrays(name, arrays[f"family.{name}"])
             rebuilt = closed_loop_family(plant, saved.G, name)
