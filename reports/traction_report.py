@@ -199,7 +199,8 @@ def _time_varying_section(rep: Report, sc: dict[str, Any]) -> None:
              _fmt(r["max_dk_dt_per_s"], 2)] for r in cr]
     rep.table(["scenario", "course", "v max m/s", "max |dk/dx| (s/m per m)", "max |dk/dt| (s/m per s)"], rows,
               caption="Rate of change of the traction slope on the courses' logistic transitions at the commanded "
-                      "top speed (dk/dt = dk/dx x_dot; the steepest transition is dry to ice).")
+                      "top speed (dk/dt = dk/dx x_dot; the steepest transitions are those to or from dry "
+                      "ground, a change of about 12 s/m over 0.2 m).")
     worst = max((r["max_dk_dt_per_s"] for r in cr), default=0.0)
     covered = sc["course_covered"]
     rep.paragraph(
@@ -214,7 +215,7 @@ def _time_varying_section(rep: Report, sc: dict[str, Any]) -> None:
         + (f"|dk/dt| <= {nu:.3g} s/m per s is certified (vertex LMIs with a slack for the term quadratic in k, "
            "re-checked in NumPy at the vertices with a relative margin and on a dense (k, lambda) grid). "
            if nu is not None else "no rate is certified. ")
-        + f"The courses impose up to {worst:.3g} s/m per s on the dry-to-ice transition: the certificate "
+        + f"The courses impose up to {worst:.3g} s/m per s where dry ground begins or ends: the certificate "
         + ("covers" if covered else "does NOT cover") + " the courses (neither the rate nor the range: dry ground is "
         "12 s/m). "
         "What is certified: exponential stability of dy/dt = F(k(t), lambda(t)) y for every lambda(t) in [0, 1] "

@@ -19,17 +19,28 @@ The reference enters as in :mod:`twr.reference`.
 
 **Certificate** (:func:`certify_schedule`).  The closed loop is
 ``A(k, lambda) = A0 + k b c^T + B ((1 - lambda) G_RW + lambda G_drive)``,
-affine in ``(k, lambda)`` jointly (no product term), so one quadratic Lyapunov
-function at the four vertices of ``[k_min, k_max] x [0, 1]`` proves
-exponential stability for every *time-varying* ``k(t)`` and ``lambda(t)`` in
-that box: whatever the estimator does (any estimate, any rate), and whatever
-the surface does under the wheels, as long as ``mu(v_r) / v_r`` stays in
-``[k_min, k_max]`` (a sector: the courses' laws are in ``[0, 12]`` s/m).
-It is computed on the quotient by the modes every vertex conserves (as in
-:mod:`twr.robust.uncertainty`), solved with cvxpy + Clarabel and re-checked in
-NumPy (:mod:`twr.robust.verify`).
+affine in ``(k, lambda)``.  At a *frozen* slope ``k`` one quadratic Lyapunov
+function at ``lambda = 0, 1`` proves exponential stability for every
+time-varying ``lambda(t)`` in ``[0, 1]``: whatever the estimator does (any
+estimate, any rate).  It is computed on the subspace a start from rest keeps
+(quotient by the translation, conserved momentum less friction impulse zero;
+:func:`reduced_loops`), solved with cvxpy + Clarabel and re-checked in NumPy.
 
-Not certified: the 50 Hz sampling and the sensor delay (the analysis is in
+**Time-varying slope** (:mod:`twr.scheduled_certificate`).  The basis of
+:func:`reduced_loops` moves with ``k``; a fixed basis of the same subspace
+gives ``dy/dt = F(k, lambda) y + g q`` with ``F`` multi-affine and the
+conserved quantity ``q`` driven only by ``dk/dt``.  There, a common quadratic
+function per interval of ``k`` (any rate of ``k`` and ``lambda``) and a
+continuous piecewise-affine ``P(k)`` with ``|dk/dt| <= nu`` are attempted; the
+traction study saves both with their matrices (``certificates.npz``, re-checked
+by ``python -m twr.robust.verify``).  Found: the common quadratic fails on every
+non-degenerate interval of the study's partition, and the rate certificate
+covers ``k`` in ``[0.195, 0.5]`` s/m at rates below 0.1 s/m per s only, far
+below the courses' 20-26 s/m per s (see the study's report).
+
+Not certified: slopes between the frozen grid points outside the rate
+certificate's range and faster changes of ``k``; the drift of ``q`` while ``k``
+changes; the 50 Hz sampling and the sensor delay (the analysis is in
 continuous time), current saturation, large tilts (linearisation), the
 velocity reference (a moving equilibrium), and ``k`` above ``k_max``.
 """
