@@ -66,10 +66,12 @@ def tune(session: nox.Session) -> None:
 
 @nox.session(python=PYTHON, default=False)
 def bench(session: nox.Session) -> None:
-    """Benchmarks: one closed-loop run, a 10-minute Section 5 run, the reproduce_paper session, NMPC solve times."""
+    """Benchmarks: one closed-loop run, a 10-minute Section 5 run, the reproduce_paper session, NMPC solve times,
+    the campaign engine (its own session: ``bench_campaign``)."""
     _install(session)
     session.run("python", "-m", "study.bench", *session.posargs, env=ENV)
     session.run("python", "-m", "study.bench_mpc", env=ENV)
+    session.run("python", "-m", "study.bench_campaign", env=ENV)
 
 
 @nox.session(python=PYTHON, default=False)

@@ -65,8 +65,15 @@ def _wait_for(path: Path, timeout: float) -> None:
 
 
 def test_same_results_on_a_separately_started_scheduler(tmp_path, reference):
-    """`dask scheduler` and `dask worker` as subprocesses on 127.0.0.1; the campaign connects by address."""
+    """`dask scheduler` and `dask worker` as subprocesses on 127.0.0.1; the campaign connects by address.
+
+    The workers are started with the campaign's worker configuration as README says (``DASK_CONFIG``), and have
+    its settings."""
+    from study.campaign import WORKER_CONFIG_FILE
+
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
+    worker_env = dict(env, DASK_CONFIG=str(WORKER_CONFIG_FILE))
     sched_file = tmp_path / "scheduler.json"
     procs: list[subprocess.Popen] = []
     try:
@@ -107,7 +114,7 @@ def test_same_results_on_a_separately_started_scheduler(tmp_path, reference):
                     "127.0.0.1",
                     "--no-dashboard",
                 ],
-                env=env,
+                env=worker_env,
                 cwd=tmp_path,
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
@@ -119,6 +126,7 @@ def test_same_results_on_a_separately_started_scheduler(tmp_path, reference):
         with Engine(scheduler=address, progress=False) as engine:
             engine.client.wait_for_workers(2, timeout=60)
             assert not engine.info.local
+            assert all(v == (None, False) for v in engine.client.run(_worker_settings).values())
             runs, _, _ = run_campaign(SETTINGS, engine)
         pd.testing.assert_frame_equal(runs, reference)
     finally:

@@ -34,8 +34,9 @@ local cluster turns them off:
 - the worker's statistical profiler samples every thread's stack every 10 ms,
   which is about 1 ms of CPU per 20 ms run here.
 
-A cluster given by ``scheduler`` keeps whatever its workers were started with;
-README shows how to start workers with the same settings.
+Both settings are in :data:`WORKER_CONFIG_FILE`.  A cluster given by ``scheduler``
+keeps whatever its workers were started with: start them with
+``DASK_CONFIG=study/campaign/dask-worker.yaml dask worker ...`` for the same settings (README).
 """
 
 from __future__ import annotations
@@ -44,19 +45,34 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Callable, Hashable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
-__all__ = ["Engine", "EngineInfo", "LOCAL_WORKER_CONFIG", "make_batches", "progress_enabled"]
+import yaml
+
+__all__ = ["Engine", "EngineInfo", "LOCAL_WORKER_CONFIG", "WORKER_CONFIG_FILE", "make_batches", "progress_enabled"]
 
 log = logging.getLogger(__name__)
 
-LOCAL_WORKER_CONFIG: dict[str, Any] = {
-    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,  # None: the nanny does not set it
-    "distributed.worker.profile.enabled": False,
-}
-"""Dask configuration of the local cluster's workers (see the module docstring for why and what it saves)."""
+WORKER_CONFIG_FILE = Path(__file__).with_name("dask-worker.yaml")
+"""Dask configuration of campaign workers (``DASK_CONFIG=`` this file for ``dask worker`` on an existing cluster)."""
+
+
+def _dotted(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` -> ``{"a.b": 1}`` (``dask.config.set`` replaces whole subtrees given as dicts)."""
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping) and value:
+            out.update(_dotted(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+LOCAL_WORKER_CONFIG: dict[str, Any] = _dotted(yaml.safe_load(WORKER_CONFIG_FILE.read_text(encoding="utf-8")))
+""":data:`WORKER_CONFIG_FILE` as dotted keys: the local cluster's workers (the module docstring says why)."""
 
 T = TypeVar("T")
 R = TypeVar("R")
