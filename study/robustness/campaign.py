@@ -56,14 +56,14 @@ class CampaignSettings:
     """
 
     runs: int = 1000
-    nmpc_runs: int = 30
+    nmpc_runs: int = 200  # 0.17 s per 10 s NMPC run here (in Python): 600 runs cost about a minute on 2 workers
     duration_s: float = 10.0
     entropy: int = DEFAULT_ENTROPY
     spreads: tuple[Spread, ...] = DEFAULT_SPREADS
     controllers: tuple[str, ...] = CONTROLLERS
     surfaces: tuple[str, ...] = SURFACES
     lqr_batch_runs: int = 100
-    nmpc_batch_runs: int = 2
+    nmpc_batch_runs: int = 10
     quick: bool = False
     notes: dict[str, str] = field(default_factory=dict, compare=False)
 
