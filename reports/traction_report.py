@@ -186,7 +186,8 @@ def _time_varying_section(rep: Report, sc: dict[str, Any]) -> None:
         return
     rate = sc["rate"]
     nu = rate["value"] if rate["verified"] else None
-    rows = [[f"[{_fmt(c['k_min'], 3)}, {_fmt(c['k_max'], 3)}]", "any", _fmt(c["verified"])] for c in sc["intervals"]]
+    rows = [[f"[{_fmt(c['k_min'], 3)}, {_fmt(c['k_max'], 3)}]", "any" if c["verified"] else "none (infeasible)",
+             _fmt(c["verified"])] for c in sc["intervals"]]
     rows.append([f"[{_fmt(rate['k_min'], 3)}, {_fmt(rate['k_max'], 3)}] ({rate['n_intervals']} log-spaced pieces)",
                  _fmt(nu, 4) if nu is not None else "none", _fmt(rate["verified"])])
     rep.table(["k(t) in (s/m)", "certified |dk/dt| (s/m per s)", "verified"], rows,
