@@ -53,6 +53,7 @@ import numpy as np
 from mpc.build import compiled_many, compiled_nlpsol
 from mpc.problem import OCP, MPCConfig, MPCWeights, build_ocp, terminal_lqr
 from mpc.rti import BOUNDABLE, DENSE_QP_SOLVERS, RTIFunctions, rti_functions
+from twr.friction import PaperFriction
 from twr.params import PlantParams
 from twr.state import STATE_NAMES
 
@@ -243,6 +244,9 @@ class MPCController:
         mapped formulation :attr:`~mpc.problem.OCP.nlp_mapped`) instead of the inlined SX NLP in the
         CasADi VM.  Off by default: at N = 50 the generated derivatives take a minute or more to compile
         (once per machine: cached), which the benchmark pays and CI should not.
+    friction
+        The prediction's traction law (default: the model surface's); only where the law's coefficients are
+        parameters of the problem (``ocp.law_fields``).  :meth:`set_friction` changes it between steps.
     """
 
     def __init__(
@@ -262,6 +266,7 @@ class MPCController:
         compile: bool = True,
         compile_nlp: bool = False,
         soft_bounds: Mapping[str, SoftBound] | None = None,
+        friction: PaperFriction | None = None,
     ) -> None:
         if method not in ("ipopt", "rti"):
             raise ValueError(f"method must be 'ipopt' or 'rti', got {method!r}")
@@ -282,12 +287,11 @@ class MPCController:
         self.enforce_deadline = enforce_deadline
         self.faults = faults
         self.weights = weights or ocp.cfg.weights
-        self.P, self.K = terminal_lqr(ocp, model, self.weights)
-        if self.weights.terminal == "none":
-            self.P = np.zeros_like(self.P)
+        self.friction = friction
+        self.P, self.K = self._terminal(friction)
         self.limits = np.array([model.i_max_drive, model.i_max_rw])
         self.lbw, self.ubw = ocp.input_bounds(model)
-        self._par_tail = ocp.parameters(np.zeros(ocp.nx), model, self.P, self.weights)[ocp.nx:]
+        self._par_tail = ocp.parameters(np.zeros(ocp.nx), model, self.P, self.weights, friction)[ocp.nx:]
         self._model_vec = self._par_tail[: ocp.n_model]
         self._rollout = _rollout_function(ocp, compile)
         if method == "ipopt":
@@ -318,6 +322,43 @@ class MPCController:
         self.reset()
         self(0.0, np.zeros(ocp.nx))
         self.reset()
+
+    def _terminal(self, friction: PaperFriction | None) -> tuple[np.ndarray, np.ndarray]:
+        P, K = terminal_lqr(self.ocp, self.model, self.weights, friction)
+        return (np.zeros_like(P) if self.weights.terminal == "none" else P), K
+
+    def set_friction(self, friction: PaperFriction, *, terminal: bool = True) -> None:
+        """Predict with the traction law ``friction`` from the next preparation on; nothing is rebuilt.
+
+        The law's coefficients are parameters of the problem (``ocp.law_fields``): the compiled functions
+        and the warm start are kept.  The RTI's feedback uses the QP prepared after the previous command, so
+        a new law acts on the command one period later (the preparation runs after the command is out).
+
+        Parameters
+        ----------
+        friction
+            A :class:`~twr.friction.PaperFriction` law.
+        terminal
+            Also recompute the terminal weight ``P`` and the LQR gain ``K`` (the shift's last input and the
+            fallback) on the new model; ``False`` keeps them.
+
+        Raises
+        ------
+        ValueError
+            If the problem's law is structural (:meth:`mpc.problem.OCP.model_vector`).
+        """
+        ocp = self.ocp
+        tail = self._par_tail.copy()
+        tail[: ocp.n_model] = ocp.model_vector(self.model, friction)
+        if terminal:
+            self.P, self.K = self._terminal(friction)
+            tail[ocp.n_model: ocp.n_model + ocp.nx * ocp.nx] = self.P.ravel(order="F")
+        self.friction = friction
+        self._par_tail = tail
+        self._model_vec = tail[: ocp.n_model]
+        if self.method == "rti":
+            self._dm["tail"] = ca.DM(tail)
+            self._dm["K"] = ca.DM(self.K)
 
     # -- Controller protocol -------------------------------------------------
     def reset(self) -> None:

@@ -23,11 +23,21 @@ The measured state, the model's physical parameters (every numeric
 bounds), the terminal weight ``P`` and the stage weights are **parameters** of
 one symbolic problem: changing the plant or the weights rebuilds and recompiles
 nothing (``MPCConfig.weights`` only supplies the defaults).
-The friction law and the ``friction_speed`` choice are structural.
+When the model surface's traction law is the paper's Eq. 2
+(:class:`~twr.friction.PaperFriction`, e.g. ``"ice"``), its coefficients
+``C1, C2, A1, A2`` (:data:`twr.symbolic.LAW_FIELDS`) are parameters too, the
+last entries of the model part: one compiled problem serves every such law (a
+friction estimate, :mod:`mpc.friction_model`).  The contact model (no-slip,
+slip), any other law (frictionless, courses, Magic Formula) and the
+``friction_speed`` choice are structural.
 
 The default terminal weight is the cost-to-go of the discrete-time LQR of the
 same stage cost on the same model, linearised upright (:func:`terminal_lqr`),
 so that for small tilts the NMPC is the infinite-horizon LQR, whatever ``N``.
+
+The model part of the parameters is :meth:`OCP.model_vector`: the
+:data:`MODEL_FIELDS` of the plant, then the law's coefficients where they are
+parameters (``OCP.law_fields``).
 
 Variables are ordered ``[x_0, u_0, x_1, u_1, ..., x_N]`` and the dynamics
 constraints ``[gap_0, ..., gap_{N-1}]``: the layout that HPIPM's OCP interface
@@ -47,11 +57,12 @@ import scipy.linalg
 
 from twr import backend as bk
 from twr.dynamics import closed_form_rhs, relative_velocity
+from twr.friction import PaperFriction
 from twr.motor import motor_torques
 from twr.params import PlantParams
 from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT
 from twr.surfaces import Surface, get_surface
-from twr.symbolic import symbolic_plant, values
+from twr.symbolic import LAW_FIELDS, parametric_law, symbolic_plant, symbolic_surface, values
 
 __all__ = [
     "MPCWeights",
@@ -163,7 +174,8 @@ class MPCConfig:
 
 
 def model_vector(p: PlantParams) -> np.ndarray:
-    """The numeric values of :data:`MODEL_FIELDS` (the model-parameter part of the problem's parameters)."""
+    """The numeric values of :data:`MODEL_FIELDS`: the plant's part of the model parameters (:meth:`OCP.model_vector`).
+    """
     return values(p, MODEL_FIELDS)
 
 
@@ -181,30 +193,56 @@ def cost_outputs(p: PlantParams, z: Any) -> Any:
 class OCP:
     """The symbolic problem and the functions built from it (see the module docstring).
 
+    Parameters
+    ----------
+    cfg
+        Structure of the problem.
+    structure
+        Supplies ``friction_speed`` (its numbers are parameters).
+    surface
+        The prediction model's surface; default ``get_surface(cfg.model_surface)``.  Another surface (e.g. an
+        unregistered :class:`~twr.friction.PaperFriction` law) must be of the same kind: it is for tests.
+    friction_parameters
+        ``True``: a :class:`~twr.friction.PaperFriction` law's coefficients are parameters (the default);
+        ``False``: they are constants of the built problem (the structure before they became parameters; for
+        the tests that compare the two).
+
     Attributes
     ----------
     nlp
         ``{"x", "p", "f", "g"}`` for :func:`casadi.nlpsol`; ``g = [x_0 - z, gaps]``.
     step
         ``F(z, u, model) -> z_next``: the prediction model over one interval.
+    law_fields
+        The law's coefficients in the model parameters (:data:`twr.symbolic.LAW_FIELDS`, or ``()``).
+    n_plant, n_model
+        Lengths of the plant's part and of the whole model part of the parameters.
     """
 
-    def __init__(self, cfg: MPCConfig, structure: PlantParams) -> None:
+    def __init__(self, cfg: MPCConfig, structure: PlantParams, *, surface: Surface | None = None,
+                 friction_parameters: bool = True) -> None:
         self.cfg = cfg
-        self.surface: Surface = get_surface(cfg.model_surface)
+        self.surface: Surface = get_surface(cfg.model_surface) if surface is None else surface
         self.friction_speed = structure.friction_speed
         N, nx, nu = cfg.horizon, N_STATES, N_INPUTS
         self.N, self.nx, self.nu = N, nx, nu
         self.nw = N * (nx + nu) + nx
-        self.n_model = len(MODEL_FIELDS)
+        self.law_fields: tuple[str, ...] = LAW_FIELDS if friction_parameters and parametric_law(self.surface) else ()
+        self.n_plant = len(MODEL_FIELDS)
+        self.n_model = self.n_plant + len(self.law_fields)
         self.n_weights = 7
         self.np_ = nx + self.n_model + nx * nx + self.n_weights
 
         psym, model = _symbolic_plant(structure)
+        model_surface = self.surface
+        if self.law_fields:
+            law = ca.SX.sym("law", len(self.law_fields))
+            model_surface = symbolic_surface(self.surface, law)
+            model = ca.vertcat(model, law)
         z = ca.SX.sym("z", nx)
         u = ca.SX.sym("u", nu)
         T_M, T_R = motor_torques(psym, z, u[0], u[1])
-        ode = closed_form_rhs(psym, self.surface, z, T_M, T_R)
+        ode = closed_form_rhs(psym, model_surface, z, T_M, T_R)
         dae = {"x": z, "u": u, "p": model, "ode": ode}
         opts = {"number_of_finite_elements": cfg.substeps, "simplify": True, "expand": True}
         integ = ca.integrator("mpc_rk4", "rk", dae, 0.0, cfg.dt, opts)
@@ -336,10 +374,40 @@ class OCP:
 
         return compiled_many([self._qp_data])[0]
 
-    def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray, weights: MPCWeights) -> np.ndarray:
-        """The parameter vector: measured state, model parameters, terminal weight (column-major), stage weights."""
-        return np.concatenate([np.asarray(z0, float).ravel(), model_vector(p), np.asarray(P, float).ravel(order="F"),
-                               np.diag(weights.W), np.diag(weights.R)])
+    def model_vector(self, p: PlantParams, friction: PaperFriction | None = None) -> np.ndarray:
+        """The model part of the parameters: :data:`MODEL_FIELDS` of ``p``, then the law's coefficients if any.
+
+        Parameters
+        ----------
+        p
+            The plant.
+        friction
+            The traction law of the prediction (default: the model surface's).  Only a problem whose law's
+            coefficients are parameters (``law_fields``) takes another law, and only a
+            :class:`~twr.friction.PaperFriction`.
+
+        Raises
+        ------
+        ValueError
+            If ``friction`` cannot be a value of this problem's parameters.
+        """
+        if friction is not None and friction != self.surface.friction:
+            if not self.law_fields:
+                raise ValueError(f"the traction law of model {self.surface.name!r} is structural in this problem; "
+                                 "it cannot be changed by parameters")
+            if type(friction) is not PaperFriction:
+                raise ValueError(f"the problem's law is a PaperFriction; got {type(friction).__name__}")
+        plant = model_vector(p)
+        if not self.law_fields:
+            return plant
+        return np.concatenate([plant, values(friction or self.surface.friction, self.law_fields)])
+
+    def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray, weights: MPCWeights,
+                   friction: PaperFriction | None = None) -> np.ndarray:
+        """The parameter vector: measured state, model parameters (:meth:`model_vector`), terminal weight
+        (column-major), stage weights."""
+        return np.concatenate([np.asarray(z0, float).ravel(), self.model_vector(p, friction),
+                               np.asarray(P, float).ravel(order="F"), np.diag(weights.W), np.diag(weights.R)])
 
     def input_bounds(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on ``w``: the current limits on every ``u_k``, free states."""
@@ -362,25 +430,34 @@ class OCP:
         w[self.u_idx] = U
         return w
 
-    def linear_model(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
-        """``(A_d, B_d)``: the Jacobians of the interval map ``F`` upright and at rest (by AD)."""
+    @cached_property
+    def _step_jacobian(self) -> ca.Function:
         z, u = ca.SX.sym("z", self.nx), ca.SX.sym("u", self.nu)
         m = ca.SX.sym("m", self.n_model)
         f = self.step(z, u, m)
-        jac = ca.Function("mpc_step_jac", [z, u, m], [ca.jacobian(f, z), ca.jacobian(f, u)])
-        A, B = jac(np.zeros(self.nx), np.zeros(self.nu), model_vector(p))
-        return np.asarray(A), np.asarray(B)
+        return ca.Function("mpc_step_jac", [z, u, m], [ca.jacobian(f, z), ca.jacobian(f, u)])
 
-    def output_matrix(self, p: PlantParams) -> np.ndarray:
-        """``C_y`` with ``y = C_y z`` (the cost outputs are linear in the state)."""
+    @cached_property
+    def _output_jacobian(self) -> ca.Function:
         z = ca.SX.sym("z", self.nx)
         m = ca.SX.sym("m", self.n_model)
-        Cy = ca.Function("Cy", [z, m], [ca.jacobian(self._y(z, m), z)])
-        return np.asarray(Cy(np.zeros(self.nx), model_vector(p)))
+        return ca.Function("Cy", [z, m], [ca.jacobian(self._y(z, m), z)])
+
+    def linear_model(self, p: PlantParams, friction: PaperFriction | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(A_d, B_d)``: the Jacobians of the interval map ``F`` upright and at rest (by AD)."""
+        A, B = self._step_jacobian(np.zeros(self.nx), np.zeros(self.nu), self.model_vector(p, friction))
+        return np.asarray(A), np.asarray(B)
+
+    def output_matrix(self, p: PlantParams, friction: PaperFriction | None = None) -> np.ndarray:
+        """``C_y`` with ``y = C_y z`` (the cost outputs are linear in the state)."""
+        return np.asarray(self._output_jacobian(np.zeros(self.nx), self.model_vector(p, friction)))
 
 
-def terminal_lqr(ocp: OCP, p: PlantParams, weights: MPCWeights | None = None) -> tuple[np.ndarray, np.ndarray]:
+def terminal_lqr(ocp: OCP, p: PlantParams, weights: MPCWeights | None = None,
+                 friction: PaperFriction | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Terminal weight ``P`` (7 x 7) and gain ``K`` (2 x 7, ``u = -K z``) of the discrete LQR.
+
+    ``friction``: the prediction's traction law where it is a parameter (:meth:`OCP.model_vector`).
 
     The LQR has the NMPC's stage cost (``dt W``, ``dt R``) and the NMPC's own
     discrete model linearised upright.  It is solved on the part of the state
@@ -389,8 +466,8 @@ def terminal_lqr(ocp: OCP, p: PlantParams, weights: MPCWeights | None = None) ->
     directions that remain are projected out (on the frictionless model the
     horizontal momentum; on the no-slip model ``phi_dot - x_dot / r``).
     """
-    A, B = ocp.linear_model(p)
-    Cy = ocp.output_matrix(p)
+    A, B = ocp.linear_model(p, friction)
+    Cy = ocp.output_matrix(p, friction)
     dt = ocp.cfg.dt
     weights = weights or ocp.cfg.weights
     Q = dt * Cy.T @ weights.W @ Cy

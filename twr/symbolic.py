@@ -9,6 +9,10 @@ chosen fields set to entries of one CasADi symbol.  The dataclasses' validation
 needs numbers, so the instance is assembled field by field; every derived
 quantity (``a``, ``I_O``, ``m_T``, ...) is still the dataclass's property,
 computed once, symbolically.
+
+A surface whose traction law is a :class:`~twr.friction.PaperFriction` (the
+paper's Eq. 2) can have the law's coefficients :data:`LAW_FIELDS` as symbols
+too (:func:`symbolic_surface`); any other law stays a constant of the model.
 """
 
 from __future__ import annotations
@@ -20,9 +24,13 @@ from typing import Any, TypeVar
 import casadi as ca
 import numpy as np
 
+from twr.friction import PaperFriction
 from twr.params import PlantParams
 
-__all__ = ["assemble", "symbolic_plant", "values"]
+__all__ = ["LAW_FIELDS", "assemble", "parametric_law", "symbolic_plant", "symbolic_surface", "values"]
+
+LAW_FIELDS: tuple[str, ...] = ("C1", "C2", "A1", "A2")
+"""The coefficients of a :class:`~twr.friction.PaperFriction` law that :func:`symbolic_surface` makes symbols."""
 
 T = TypeVar("T")
 
@@ -55,6 +63,37 @@ def symbolic_plant(names: Sequence[str], fixed: PlantParams | Mapping[str, Any],
     entries = dict(base)
     entries.update({name: sym[i] for i, name in enumerate(names)})
     return assemble(PlantParams, entries), sym
+
+
+def parametric_law(surface: Any) -> bool:
+    """Whether the surface's traction law is a :class:`~twr.friction.PaperFriction` (its coefficients can be symbols).
+
+    Exactly that class: a subclass or another law (frictionless, courses, Magic Formula) is structural.
+    """
+    return type(getattr(surface, "friction", None)) is PaperFriction
+
+
+def symbolic_surface(surface: Any, coefficients: Any) -> Any:
+    """``surface`` with its :class:`~twr.friction.PaperFriction` law's :data:`LAW_FIELDS` set to ``coefficients``.
+
+    Parameters
+    ----------
+    surface
+        A :class:`~twr.surfaces.Surface` with :func:`parametric_law`.
+    coefficients
+        Four entries (a CasADi symbol of length 4, or a sequence of symbols) in the order of :data:`LAW_FIELDS`.
+
+    Raises
+    ------
+    TypeError
+        If the surface's law is not a :class:`~twr.friction.PaperFriction`.
+    """
+    if not parametric_law(surface):
+        raise TypeError(f"surface {getattr(surface, 'name', surface)!r} has no PaperFriction law")
+    law = assemble(PaperFriction, {"name": surface.friction.name,
+                                   **{f: coefficients[i] for i, f in enumerate(LAW_FIELDS)}})
+    entries = {f.name: getattr(surface, f.name) for f in fields(type(surface))}
+    return assemble(type(surface), dict(entries, friction=law))
 
 
 def values(obj: Any, names: Sequence[str]) -> np.ndarray:
