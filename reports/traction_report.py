@@ -28,6 +28,8 @@ def _ls(name: str) -> str:
         return "--"
     if name.endswith("[estimated model]"):
         return ":"
+    if name.endswith("[switched model]"):
+        return "-."
     return style.linestyle(name)
 
 
@@ -164,6 +166,93 @@ def _estimate_figure(series: dict, key: str) -> plt.Figure:
     return fig
 
 
+def _nmpc_model_figure(series: dict, keys: list[str]) -> plt.Figure:
+    """The estimated-model NMPC's prediction law (slope and peak) against the truth under the wheel."""
+    fig, axs = plt.subplots(len(keys), 2, figsize=(7.5, 2.2 * len(keys)), squeeze=False)
+    for row, key in zip(axs, keys, strict=True):
+        s = series[key]
+        row[0].semilogy(s["t"], np.maximum(s["k_true"], 1e-3), color="k", lw=1, label="true slope at x")
+        row[0].semilogy(s["t"], np.maximum(s["k_hat"], 1e-3), color="tab:red", lw=0.6, label="k_hat")
+        row[0].semilogy(s["t"], np.maximum(s["model_slope"], 1e-3), color="tab:blue", lw=1, ls="--",
+                        label="model slope")
+        row[0].set_ylabel("k (s/m)")
+        row[0].set_title(key.split("@")[1], fontsize=8)
+        row[1].plot(s["t"], s["mu_peak_true"], color="k", lw=1, label="true peak at x")
+        row[1].plot(s["t"], s["model_peak"], color="tab:blue", lw=1, ls="--", label="model peak")
+        row[1].set_ylabel("peak mu")
+    axs[0, 0].legend(fontsize=6)
+    axs[0, 1].legend(fontsize=6)
+    axs[-1, 0].set_xlabel("t (s)")
+    axs[-1, 1].set_xlabel("t (s)")
+    fig.tight_layout()
+    return fig
+
+
+def _nmpc_section(rep: Report, nmpc: list[dict[str, Any]], settings: dict[str, Any], series: dict) -> None:
+    """The NMPC variants: what each predicts with, the runs, and the fixed against the estimated model."""
+    rep.heading("NMPC with a fixed, an estimated and a switched prediction model")
+    nm = settings["nmpc"]
+    text = (f"RTI NMPC, horizon {nm['horizon']} at {settings['control_rate_hz']:g} Hz; it {nm['runs_on']}. "
+            "'[ice model]' predicts with the ice law throughout (the fixed model). ")
+    em = nm.get("estimated_model")
+    if em:
+        at, dry = em["slip_mode_at_cap"], em["slip_mode_dry"]
+        text += (
+            "'[estimated model]' has the friction estimate in its model: one problem on the ice law whose "
+            "coefficients C1, C2, A1, A2 are parameters, set every period to the ice law scaled in amplitude s and "
+            f"slip speed a, {em['law']}, so that the model's slope at zero slip is the estimated one "
+            f"({em['slope']}) and its peak the predicted peak; a zero slope gives mu = 0 at every slip (the "
+            f"frictionless model). The warm start is kept and nothing is rebuilt; the terminal LQR is recomputed on "
+            f"the model when its slope or peak has moved by more than {100 * em['terminal_update_rel']:.0f} %. "
+            f"The model's slope is capped at {em['max_slope']:.2f} s/m: the NMPC integrates with "
+            f"{em['rk4_substeps']} RK4 steps per {1e3 / settings['control_rate_hz']:.0f} ms interval, and at the cap "
+            f"the slip mode (eigenvalue {at['lambda']:.0f} 1/s) decays by {at['discrete']:.3f} per interval in the "
+            f"problem's discrete model against {at['exact']:.3f} exactly ({100 * at['rel_error']:.0f} % error in the "
+            f"decay); on the dry law (eigenvalue {dry['lambda']:.0f} 1/s) the discrete mode would grow by a factor "
+            f"{dry['discrete']:.1e} per interval. Above the cap the slip decays within one interval in the model "
+            "as on the ground, so the capped model is a nearly no-slip model the integrator resolves. ")
+    if "nmpc_rti[switched model]" in nm.get("variants", []):
+        names = ", ".join(f"{m} below {k:g} s/m" if k is not None else f"{m} above"  # inf is saved as null
+                          for m, k in nm["switched_models_by_slope"])
+        text += ("'[switched model]' is the earlier version kept for comparison: three separately built problems "
+                 f"selected by the estimated slope ({names}), each switch starting the chosen problem cold.")
+    rep.paragraph(text)
+    rows = []
+    for r in nmpc:
+        m = r.get("nmpc_model", {})
+        model = (f"k {m['slope_median']:.2f} (max {m['slope_max']:.2f}), peak {m['peak_median']:.3f}, "
+                 f"{m['terminal_updates']} LQR updates" if "slope_median" in m
+                 else f"{m['switches']} switches" if m.get("switches") else "ice law")
+        rows.append([style.label(r["controller"]), r["scenario"], _outcome(r), _fmt(r["tilt_rms_deg"], 3),
+                     _fmt(r["late_tilt_max_deg"], 3), _fmt(r["distance_m"], 3), _fmt(r["peak_drive_current_A"]),
+                     _fmt(r["drive_current_chatter_A"], 3), _fmt(r["rw_speed_max_rad_s"], 1), model])
+    rep.table(["controller", "scenario", "outcome", "tilt RMS deg", "last 1 s max tilt deg", "drift m",
+               "peak drive A", "drive chatter A", "RW speed rad/s", "prediction model (median)"], rows,
+              col_widths=[1.5, 0.9, 0.8, 0.6, 0.7, 0.5, 0.6, 0.6, 0.6, 1.9],
+              caption="NMPC runs. Drift: distance travelled (the command is to stay). Model: the estimated "
+                      "model's slope (s/m) and peak, or the number of model switches.")
+    by = {(r["controller"], r["scenario"]): r for r in nmpc}
+    items = []
+    for (c, sc), r in by.items():
+        f = by.get(("nmpc_rti[ice model]", sc))
+        if c != "nmpc_rti[estimated model]" or f is None:
+            continue
+        items.append(
+            f"<b>{sc}</b>: tilt RMS {r['tilt_rms_deg']:.3f} deg with the estimated model against "
+            f"{f['tilt_rms_deg']:.3f} with the fixed one, drift {r['distance_m']:.3f} against {f['distance_m']:.3f} m, "
+            f"peak drive current {r['peak_drive_current_A']:.2f} against {f['peak_drive_current_A']:.2f} A, drive "
+            f"chatter {r['drive_current_chatter_A']:.3f} against {f['drive_current_chatter_A']:.3f} A; the model's "
+            f"median slope {r['nmpc_model']['slope_median']:.2f} s/m (truth under the wheel: see the figure).")
+    if items:
+        rep.paragraph("The estimated against the fixed model, scenario by scenario (from the records):")
+        rep.bullets(items)
+    keys = [k for k in series if k.startswith("nmpc_rti[estimated model]@") and "model_slope" in series[k]]
+    if keys:
+        rep.figure(_nmpc_model_figure(series, keys),
+                   "The estimated-model NMPC's prediction law against the truth under the wheel (slope at zero slip, "
+                   "peak). Where the estimate is zero the model is frictionless.")
+
+
 def _schedule_figure(series: dict, keys: list[str]) -> plt.Figure:
     fig, axs = plt.subplots(len(keys), 1, figsize=(7.5, 2.4 * len(keys)), squeeze=False)
     for ax, key in zip(axs[:, 0], keys, strict=True):
@@ -293,17 +382,7 @@ def render(bundle_dir: Path) -> Report:
 
     nmpc = [r for r in records if r["controller"].startswith("nmpc")]
     if nmpc:
-        rep.heading("NMPC with a fixed and with an estimated prediction model")
-        nm = settings["nmpc"]
-        rep.paragraph(
-            f"RTI NMPC, horizon {nm['horizon']} at {settings['control_rate_hz']:g} Hz; it {nm['runs_on']}. "
-            "'[ice model]' predicts with the ice law throughout; '[estimated model]' switches its prediction model by "
-            "the estimated slope (frictionless below 0.05 s/m, ice below 1.53 s/m, no-slip above), each switch "
-            "starting the newly chosen problem cold.")
-        rows = [[style.label(r["controller"]), r["scenario"], _outcome(r), _fmt(r["max_tilt_deg"]),
-                 _fmt(r["peak_rw_current_A"]), _fmt(r["rw_speed_max_rad_s"])] for r in nmpc]
-        rep.table(["controller", "scenario", "outcome", "max tilt deg", "peak RW A", "RW speed rad/s"], rows,
-                  caption="NMPC runs.")
+        _nmpc_section(rep, nmpc, settings, series)
 
     rep.heading("All metrics")
     keys = ["max_tilt_deg", "velocity_rms_error_mps", "distance_m", "peak_drive_current_A", "peak_rw_current_A",

@@ -29,6 +29,13 @@ from typing import Any
 
 import numpy as np
 
+from study.traction_nmpc import (
+    NMPC_CONTROLLERS,
+    NMPC_HORIZON,
+    SWITCHED_MODELS,
+    TERMINAL_UPDATE_REL,
+    make_observed_nmpc,
+)
 from twr.course import COURSES, peak_along
 from twr.estimation import ESTIMATOR_SENSOR, MeasurementModel, PeakMap, TractionObserver
 from twr.interpretation import resolve
@@ -59,12 +66,7 @@ SUBSTEPS = 20  # RK4 step 1 ms: resolves the dry law's slip mode (about -1400 1/
 BASE_SEED = 20261215
 PEAK_TOL = 0.20  # "within 20 % of the truth"
 CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "traction_aware",
-                                 "traction_aware[passive]", "nmpc_rti[ice model]", "nmpc_rti[estimated model]")
-NMPC_HORIZON = 25  # 0.5 s at 50 Hz
-NMPC_MODELS: tuple[tuple[str, float], ...] = (("frictionless", 0.05), ("ice", math.sqrt(0.195 * 12.0)),
-                                              ("no_slip", math.inf))
-"""Prediction model of the estimated-model NMPC by estimated slope: below 0.05 s/m frictionless, below the
-geometric mean of the ice and dry slopes (1.53 s/m) the ice law, above it the no-slip model."""
+                                 "traction_aware[passive]", *NMPC_CONTROLLERS)
 DITHER_A = 1.5  # probing drive current of the traction-aware controller (A); "[passive]" runs without it
 DITHER_HZ = 2.0
 
@@ -194,59 +196,6 @@ def _observer(p: PlantParams, cfg: SimConfig, seed: int, errors_applied: bool = 
                                                 apply_errors=not errors_applied))
 
 
-@dataclass
-class ObservedNMPC:
-    """The NMPC (which regulates to zero) with a traction observer; with several models, the estimate picks one.
-
-    ``models`` maps a prediction-model surface to an :class:`mpc.controller.MPCController`
-    (the problems share nothing but the plant parameters).  With one model it
-    is the fixed-model NMPC; with :data:`NMPC_MODELS` the estimated slope
-    ``k_schedule`` selects the model each period and a newly selected
-    controller starts from a reset (cold) warm start.
-    """
-
-    name: str
-    models: dict[str, Any]
-    observer: TractionObserver
-    history: list[dict[str, float]] = field(default_factory=list, repr=False)
-
-    def reset(self) -> None:
-        for c in self.models.values():
-            c.reset()
-        self.observer.reset()
-        self._active = next(iter(self.models))
-        self.history = []
-
-    def _select(self, k: float) -> str:
-        if len(self.models) == 1:
-            return self._active
-        return next(m for m, k_max in NMPC_MODELS if k < k_max)
-
-    def __call__(self, t: float, y: np.ndarray) -> np.ndarray:
-        est = self.observer.update(y)
-        model = self._select(est.k_schedule)
-        if model != self._active:
-            self.models[model].reset()
-            self._active = model
-        u = np.asarray(self.models[model](t, y), float)
-        self.observer.applied(u)
-        self.history.append({"v_ref": 0.0, "model_index": float(list(self.models).index(model)), **est.record()})
-        return u
-
-    def info(self) -> dict[str, float]:
-        return dict(self.history[-1]) if self.history else {}
-
-
-def _nmpc(name: str, p: PlantParams, observer: TractionObserver) -> ObservedNMPC:
-    from mpc.controller import make_nmpc
-    from mpc.problem import MPCConfig
-
-    surfaces = ["ice"] if name == "nmpc_rti[ice model]" else [m for m, _ in NMPC_MODELS]
-    models = {s: make_nmpc(name, MPCConfig(horizon=NMPC_HORIZON, dt=1.0 / CONTROL_RATE_HZ, model_surface=s), p,
-                           "rti") for s in surfaces}
-    return ObservedNMPC(name, models, observer)
-
-
 def nmpc_applies(scenario: Scenario) -> bool:
     """The NMPC regulates to zero (its problem has no reference): it runs on the scenarios without a command."""
     return scenario.profile.v_max == 0.0
@@ -258,7 +207,7 @@ def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
     cfg = _sim_config(scenario.duration_s)
     obs = _observer(p, cfg, seed, scenario.sensor_in_loop)
     if name.startswith("nmpc"):
-        return _nmpc(name, p, obs)
+        return make_observed_nmpc(name, p, obs, CONTROL_RATE_HZ)
     ref = Reference(scenario.profile, p, x0=scenario.x0_m)
     if name.startswith("traction_aware"):
         dither = 0.0 if name.endswith("[passive]") else DITHER_A
@@ -283,6 +232,20 @@ def _lead_time(t: np.ndarray, within: np.ndarray, at_peak: np.ndarray) -> float 
     while j > 0 and within[j - 1]:
         j -= 1
     return float(t[i] - t[j])
+
+
+def _nmpc_model_record(hist: dict[str, np.ndarray], n: int) -> dict[str, Any]:
+    """The NMPC's prediction model over the run: the estimated law's slope and peak, or the switched model."""
+    if "model_slope" in hist:
+        k, pk = hist["model_slope"][:n], hist["model_peak"][:n]
+        return {"nmpc_model": {"slope_median": float(np.median(k)), "slope_max": float(np.max(k)),
+                               "peak_median": float(np.median(pk)), "peak_max": float(np.max(pk)),
+                               "terminal_updates": int(hist["terminal_updates"][n - 1])}}
+    if "model_index" in hist:
+        idx = hist["model_index"][:n]
+        return {"nmpc_model": {"switches": int(np.count_nonzero(np.diff(idx))),
+                               "fraction_by_model": [float(np.mean(idx == i)) for i in range(int(idx.max()) + 1)]}}
+    return {}
 
 
 def run_metrics(p: PlantParams, scenario: Scenario, res: Any, hist: dict[str, np.ndarray]) -> tuple[dict, dict]:
@@ -319,6 +282,10 @@ def run_metrics(p: PlantParams, scenario: Scenario, res: Any, hist: dict[str, np
     rec["completed"] = bool(not res.fell and rec["distance_m"] >= 0.9 * rec["commanded_distance_m"] - 0.05)
     du = np.diff(res.u[:n, 0])
     rec["drive_current_chatter_A"] = float(np.sqrt(np.mean(du**2))) if du.size else 0.0
+    tilt = np.rad2deg(z[:, THETA])
+    rec["tilt_rms_deg"] = float(np.sqrt(np.mean(tilt**2)))
+    rec["late_tilt_max_deg"] = float(np.max(np.abs(tilt[t >= t[-1] - 1.0])))  # the last second
+    rec.update(_nmpc_model_record(hist, n))
     # estimation by kind of ground under the wheel (transitions left out)
     kinds = {"dry": mu_peak > 0.5, "ice": (mu_peak > 0.03) & (mu_peak < 0.06), "frictionless": mu_peak < 1e-3}
     err = hist["mu_hat"][:n] - res.mu[:n]
@@ -381,6 +348,37 @@ def schedule_checks(p: PlantParams, quick: bool) -> tuple[dict[str, Any], float]
             "peak_map": {"a": a, "b": b, "form": "mu_peak = a k^b"}}, wall
 
 
+def _nmpc_settings(p: PlantParams, controllers: Sequence[str]) -> dict[str, Any]:
+    """What the NMPC variants were: horizon, the estimated model's mapping and cap, the switched thresholds."""
+    rec: dict[str, Any] = {"horizon": NMPC_HORIZON, "method": "rti", "variants": [c for c in controllers
+                                                                                 if c in NMPC_CONTROLLERS],
+                           "runs_on": "scenarios without a velocity command (the problem has no reference)",
+                           "switched_models_by_slope": [list(m) for m in SWITCHED_MODELS]}
+    if "nmpc_rti[estimated model]" in controllers:
+        from mpc.controller import shared_ocp
+        from mpc.friction_model import (
+            ICE_PEAK,
+            ICE_SLOPE,
+            RESOLUTION_TOL,
+            resolved_slope,
+            scaled_ice,
+            slip_resolution,
+        )
+        from mpc.problem import MPCConfig
+        from twr.course import DRY
+
+        ocp = shared_ocp(MPCConfig(horizon=NMPC_HORIZON, dt=1.0 / CONTROL_RATE_HZ), p)
+        cap = resolved_slope(ocp, p)
+        dry = slip_resolution(ocp, p, DRY)
+        rec["estimated_model"] = {
+            "law": "mu(v_r) = s mu_ice(a v_r), s = mu_peak_hat / mu_peak_ice, a = k_hat / (s k_ice)",
+            "slope": "k_schedule = min(k, k_secant)", "ice_slope": ICE_SLOPE, "ice_peak": ICE_PEAK,
+            "max_slope": cap, "resolution_tol": RESOLUTION_TOL, "rk4_substeps": ocp.cfg.substeps,
+            "slip_mode_at_cap": slip_resolution(ocp, p, scaled_ice(1.0, cap / ICE_SLOPE)),
+            "slip_mode_dry": dry, "terminal_update_rel": TERMINAL_UPDATE_REL}
+    return rec
+
+
 def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[str] = CONTROLLERS,
               quick: bool = False, runner: Callable[..., Any] = simulate) -> StudyResult:
     """Every controller on every scenario (checked first); the estimator runs in every loop."""
@@ -439,8 +437,7 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
         "dither": {"amplitude_A": DITHER_A, "frequency_hz": DITHER_HZ, "controllers": ["traction_aware"]},
         "estimator_sensor": ESTIMATOR_SENSOR.record(), "pushes_supported": push_ok,
         "estimator": "EKF (mu random walk) + errors-in-variables slip slope + slip-slope peak map",
-        "nmpc": {"horizon": NMPC_HORIZON, "method": "rti", "models_by_slope": [list(m) for m in NMPC_MODELS],
-                 "runs_on": "scenarios without a velocity command (the problem has no reference)"},
+        "nmpc": _nmpc_settings(p, controllers),
     }
     return out
 

@@ -11,6 +11,7 @@ import pytest
 from reports import render
 from study.io import write_json, write_series
 from study.traction_study import SCENARIOS, Scenario, ScenarioError, _lead_time, check_scenarios, main, run_study
+from twr.interpretation import resolve
 from twr.reference import VelocityProfile
 
 GOOD = Scenario("short_strip", "course_ice_strip", VelocityProfile.ramp(0.3, 0.2, 1.0), 3.0)
@@ -83,17 +84,70 @@ def test_small_study_metrics_and_report(tmp_path):
     assert json.dumps(again.records) == json.dumps(res.records)
 
 
-def test_estimated_model_nmpc_picks_its_model_by_the_estimated_slope():
-    from study.traction_study import NMPC_MODELS, ObservedNMPC
+def test_switched_model_nmpc_picks_its_model_by_the_estimated_slope():
+    from study.traction_nmpc import SWITCHED_MODELS, ObservedNMPC
 
     class Dummy:
         def reset(self):
             pass
 
-    models = {m: Dummy() for m, _ in NMPC_MODELS}
+    models = {m: Dummy() for m, _ in SWITCHED_MODELS}
     c = ObservedNMPC("nmpc", models, observer=None)  # type: ignore[arg-type]
     assert [c._select(k) for k in (0.0, 0.04, 0.195, 1.0, 12.0)] == \
         ["frictionless", "frictionless", "ice", "ice", "no_slip"]
     c1 = ObservedNMPC("nmpc", {"ice": Dummy()}, observer=None)  # type: ignore[arg-type]
     c1._active = "ice"
     assert c1._select(12.0) == "ice"  # the fixed-model NMPC never switches
+
+
+PUSHED = Scenario("short_push", "ice", VelocityProfile.hold(), 3.0, pushes=((1.0, 10.0),))
+
+
+def test_estimated_model_nmpc_updates_its_model_without_rebuilding():
+    """One problem and one compiled preparation for the whole run; the model's law follows the estimate."""
+    from mpc.controller import _OCP_CACHE
+    from mpc.rti import _CACHE
+    from study.traction_study import make_controller, pushes_supported
+
+    if not pushes_supported():
+        pytest.skip("twr.simulate has no pushes= option")
+    run_study([PUSHED], ["nmpc_rti[estimated model]"], quick=True)  # builds (or loads) what the run needs
+    n_ocp, n_rti = len(_OCP_CACHE), len(_CACHE)
+    res = run_study([PUSHED], ["nmpc_rti[estimated model]"], quick=True)
+    assert (len(_OCP_CACHE), len(_CACHE)) == (n_ocp, n_rti)
+    s = res.series["nmpc_rti[estimated model]@short_push"]
+    assert np.unique(s["model_slope"]).size > 10  # the law changed during the run
+    ctrl = make_controller("nmpc_rti[estimated model]", resolve("geared"), PUSHED, 0, {})
+    assert ctrl.controller.ocp.law_fields == ("C1", "C2", "A1", "A2")
+    assert np.all(s["model_slope"] <= ctrl.max_slope)
+    np.testing.assert_allclose(s["model_slope"], np.minimum(np.minimum(s["k_hat"], s["k_secant_hat"]).clip(0),
+                                                            ctrl.max_slope), rtol=1e-12, atol=1e-15)
+    rec = res.records[0]
+    assert rec["nmpc_model"]["terminal_updates"] >= 1
+
+
+def test_estimated_model_nmpc_run_is_finite_and_deterministic():
+    from study.traction_study import pushes_supported
+
+    sc = PUSHED if pushes_supported() else Scenario("short_hold", "ice", VelocityProfile.hold(), 2.0, tilt0_deg=4.0)
+    a = run_study([sc], ["nmpc_rti[ice model]", "nmpc_rti[estimated model]"], quick=True)
+    b = run_study([sc], ["nmpc_rti[ice model]", "nmpc_rti[estimated model]"], quick=True)
+    assert json.dumps(a.records) == json.dumps(b.records)
+    for key, s in a.series.items():
+        for name in ("theta_deg", "u_drive", "u_rw", "x"):
+            assert np.all(np.isfinite(s[name])), (key, name)
+    assert not any(r["fell"] for r in a.records)
+
+
+def test_report_with_every_nmpc_variant(tmp_path):
+    from study.traction_nmpc import NMPC_CONTROLLERS
+
+    sc = Scenario("short_hold", "course_ice_patch", VelocityProfile.hold(), 1.5, tilt0_deg=4.0, x0_m=2.5)
+    res = run_study([sc], list(NMPC_CONTROLLERS), quick=True)
+    assert [r["controller"] for r in res.records] == list(NMPC_CONTROLLERS)
+    assert res.checks["settings"]["nmpc"]["estimated_model"]["max_slope"] > 0.195
+    write_json(tmp_path / "metrics.json", res.records)
+    write_json(tmp_path / "checks.json", res.checks)
+    write_series(tmp_path / "series.npz", res.series)
+    out = render("traction_study", tmp_path).write(tmp_path / "traction_study.pdf")
+    assert out.stat().st_size > 10_000
