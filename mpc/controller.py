@@ -45,7 +45,7 @@ import logging
 import time
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import casadi as ca
 import numpy as np
@@ -57,8 +57,8 @@ from twr.friction import PaperFriction
 from twr.params import PlantParams
 from twr.state import STATE_NAMES
 
-__all__ = ["SoftBound", "StepStats", "MPCController", "make_nmpc", "summarize_stats", "FaultInjection",
-           "NonFiniteMeasurementError", "TIMING_KEYS", "LATE"]
+__all__ = ["ReferenceSource", "SoftBound", "StepStats", "MPCController", "make_nmpc", "summarize_stats",
+           "FaultInjection", "NonFiniteMeasurementError", "TIMING_KEYS", "LATE"]
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +66,14 @@ Method = Literal["ipopt", "rti"]
 QPSolver = Literal["daqp", "qpoases", "qrqp"]
 
 _OCP_CACHE: dict[tuple[MPCConfig, str], OCP] = {}
+
+
+class ReferenceSource(Protocol):
+    """A reference to track: the state and the input at time ``t`` (:class:`twr.reference.Reference`)."""
+
+    def state(self, t: float) -> np.ndarray: ...
+
+    def input(self, t: float) -> np.ndarray: ...
 
 
 class NonFiniteMeasurementError(ValueError):
@@ -247,6 +255,11 @@ class MPCController:
     friction
         The prediction's traction law (default: the model surface's); only where the law's coefficients are
         parameters of the problem (``ocp.law_fields``).  :meth:`set_friction` changes it between steps.
+    reference
+        RTI on a tracking problem (``MPCConfig.tracking``): the reference to track, any object with
+        ``state(t) -> z_ref`` and ``input(t) -> u_ref`` (:class:`twr.reference.Reference`); its stages
+        ``t, t + dt, ..., t + N dt`` become the problem's reference parameters every step, and the fallback
+        LQR is ``u_ref - K (z - z_ref)``.  ``None``: regulate to zero.
     """
 
     def __init__(
@@ -267,6 +280,7 @@ class MPCController:
         compile_nlp: bool = False,
         soft_bounds: Mapping[str, SoftBound] | None = None,
         friction: PaperFriction | None = None,
+        reference: ReferenceSource | None = None,
     ) -> None:
         if method not in ("ipopt", "rti"):
             raise ValueError(f"method must be 'ipopt' or 'rti', got {method!r}")
@@ -277,6 +291,9 @@ class MPCController:
             raise ValueError("soft_bounds are implemented for the RTI only")
         if model.friction_speed != ocp.friction_speed:
             raise ValueError("the model's friction_speed differs from the one the problem was built with")
+        if reference is not None and not (ocp.tracking and method == "rti"):
+            raise ValueError("a reference needs the RTI on a tracking problem (MPCConfig(tracking=True))")
+        self.reference = reference
         self.name = name
         self.ocp = ocp
         self.model = model
@@ -405,7 +422,20 @@ class MPCController:
             return "late"
         return "none"
 
+    def _set_reference(self, t0: float) -> None:
+        """The reference of the stages ``t0 + k dt`` (k = 0..N) as the problem's reference parameters."""
+        ref, ocp = self.reference, self.ocp
+        assert ref is not None
+        ts = t0 + ocp.cfg.dt * np.arange(ocp.N + 1)
+        Z = np.array([ref.state(float(ti)) for ti in ts])
+        U = np.array([ref.input(float(ti)) for ti in ts[:-1]])
+        self._par_tail[ocp.np_ - ocp.nx - ocp.n_ref:] = ocp.reference_vector(Z, U)
+        self._dm["tail"] = ca.DM(self._par_tail)
+
     def _step(self, t: float, z: np.ndarray) -> np.ndarray:
+        self._t = t
+        if self.reference is not None and (self._prep is None or not self.split):
+            self._set_reference(t)  # this step prepares at the measurement
         fault = self._draw_fault()
         self._slack = 0.0
         start = time.perf_counter()
@@ -447,6 +477,8 @@ class MPCController:
         plan = self._plan()
         if plan is not None and self._age < plan.shape[0]:
             return plan[self._age].copy(), "shift"
+        if self.reference is not None:
+            return self.reference.input(self._t) - self.K @ (z - self.reference.state(self._t)), "lqr"
         return -self.K @ z, "lqr"
 
     def _plan(self) -> np.ndarray | None:
@@ -464,7 +496,11 @@ class MPCController:
                                        d["one"] if update else d["zero"], d["one"] if shift else d["zero"]])
 
     def _prepare_from_rollout(self, z: np.ndarray) -> list[ca.DM]:
-        w0 = self._rollout.call([ca.DM(z), self._dm["K"], self._dm["lim"], ca.DM(self._model_vec)])[0]
+        args = [ca.DM(z), self._dm["K"], self._dm["lim"], ca.DM(self._model_vec)]
+        if self.ocp.tracking:
+            _, _, _, Zr, Ur = self.ocp._split_tail(self._par_tail)
+            args += [ca.DM(Zr[:, : self.ocp.N]), ca.DM(Ur)]
+        w0 = self._rollout.call(args)[0]
         d = self._dm
         return self._prepare(w0, d["lin0"], d["dU0"], d["dx00"], False, False)
 
@@ -509,6 +545,8 @@ class MPCController:
             self._prep = None
             return
         if self.split:
+            if self.reference is not None:
+                self._set_reference(self._t + self.ocp.cfg.dt)  # the stages of the next sample
             self._prep = self._prepare(*args)
         else:
             self._pending = args
@@ -597,6 +635,16 @@ def _rollout_function(ocp: OCP, compile: bool) -> ca.Function:
     K = ca.MX.sym("K", ocp.nu, ocp.nx)
     lim = ca.MX.sym("lim", ocp.nu)
     m = ca.MX.sym("m", ocp.n_model)
+    if ocp.tracking:  # (z, K, limits, model, Z_ref (nx, N), U_ref (nu, N)): u = clip(u_ref - K (x - z_ref))
+        zr, ur = ca.MX.sym("zr", ocp.nx), ca.MX.sym("ur", ocp.nu)
+        u = ca.fmin(ca.fmax(ur - ca.mtimes(K, x - zr), -lim), lim)
+        one = ca.Function("lqr_step", [x, K, lim, m, zr, ur], [ocp.step(x, u, m), ca.vertcat(x, u)])
+        Zr, Ur = ca.MX.sym("Zr", ocp.nx, ocp.N), ca.MX.sym("Ur", ocp.nu, ocp.N)
+        xs, stages = one.mapaccum("lqr_steps", ocp.N, [0], [0])(x, K, lim, m, Zr, Ur)
+        w = ca.vertcat(ca.vec(stages), xs[:, -1])
+        fn = ca.Function(f"mpc_lqr_rollout_ref_{ocp.N}", [x, K, lim, m, Zr, Ur], [w])
+        _ROLLOUTS[key] = compiled_many([fn])[0] if compile else fn
+        return _ROLLOUTS[key]
     u = ca.fmin(ca.fmax(-ca.mtimes(K, x), -lim), lim)
     xn = ocp.step(x, u, m)
     one = ca.Function("lqr_step", [x, K, lim, m], [xn, ca.vertcat(x, u)])

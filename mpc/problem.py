@@ -31,6 +31,18 @@ friction estimate, :mod:`mpc.friction_model`).  The contact model (no-slip,
 slip), any other law (frictionless, courses, Magic Formula) and the
 ``friction_speed`` choice are structural.
 
+With ``MPCConfig.tracking`` the problem tracks a reference trajectory
+``(z_ref_k, u_ref_k)`` over the horizon, the last parameters of the problem
+(:meth:`OCP.reference_vector`): ``y_k`` is ``y(x_k - z_ref_k)`` (the outputs
+are linear in the state, so this is ``y(x_k) - y(z_ref_k)``), ``u_k`` is
+``u_k - u_ref_k`` in the stage cost and the terminal cost is
+``(x_N - z_ref_N)' P (x_N - z_ref_N)``.  The references of
+:class:`twr.reference.Reference` (rolling without slip at the commanded
+speed, the current that holds it against gear friction) are equilibria of
+the plant at constant speed; positions do not enter the cost.  Without
+``tracking`` (the default) the problem regulates to zero and has no such
+parameters (the structure and its compiled code are the regulator's).
+
 The default terminal weight is the cost-to-go of the discrete-time LQR of the
 same stage cost on the same model, linearised upright (:func:`terminal_lqr`),
 so that for small tilts the NMPC is the infinite-horizon LQR, whatever ``N``.
@@ -150,6 +162,8 @@ class MPCConfig:
         Stage and terminal cost.
     model_surface
         Surface of the prediction model (a name of :mod:`twr.surfaces`).
+    tracking
+        Track a reference trajectory (its stages are parameters) instead of regulating to zero.
     """
 
     horizon: int = 50
@@ -157,6 +171,7 @@ class MPCConfig:
     substeps: int = 2
     weights: MPCWeights = field(default_factory=MPCWeights)
     model_surface: str = "ice"
+    tracking: bool = False
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon, int) and self.horizon >= 1):
@@ -169,7 +184,7 @@ class MPCConfig:
 
     def as_dict(self) -> dict[str, object]:
         return {"horizon": self.horizon, "dt": self.dt, "substeps": self.substeps,
-                "model_surface": self.model_surface, "weights": self.weights.as_dict(),
+                "model_surface": self.model_surface, "weights": self.weights.as_dict(), "tracking": self.tracking,
                 "integrator": f"casadi rk (classical RK4), {self.substeps} steps per interval"}
 
 
@@ -231,7 +246,9 @@ class OCP:
         self.n_plant = len(MODEL_FIELDS)
         self.n_model = self.n_plant + len(self.law_fields)
         self.n_weights = 7
-        self.np_ = nx + self.n_model + nx * nx + self.n_weights
+        self.tracking = bool(cfg.tracking)
+        self.n_ref = (N + 1) * nx + N * nu if self.tracking else 0
+        self.np_ = nx + self.n_model + nx * nx + self.n_weights + self.n_ref
 
         psym, model = _symbolic_plant(structure)
         model_surface = self.surface
@@ -260,17 +277,23 @@ class OCP:
         par = ca.SX.sym("par", self.np_)
         z0, mvec = par[:nx], par[nx:nx + self.n_model]
         P = ca.reshape(par[nx + self.n_model:nx + self.n_model + nx * nx], nx, nx)
-        wts = par[nx + self.n_model + nx * nx:]
+        wts = self._split_tail(par[nx:])[2]
         Wc, Rc = ca.diag(wts[:5]), ca.diag(wts[5:])
         X = [w[self.x_idx[k].tolist()] for k in range(N + 1)]
         U = [w[self.u_idx[k].tolist()] for k in range(N)]
+        if self.tracking:
+            Zr, Ur = self._split_tail(par[nx:])[3:]
+            dX = [X[k] - Zr[:, k] for k in range(N + 1)]
+            dU = [U[k] - Ur[:, k] for k in range(N)]
+        else:
+            dX, dU = X, U
         J = 0
         gaps = []
         for k in range(N):
-            yk = self._y(X[k], mvec)
-            J += cfg.dt * (ca.bilin(Wc, yk, yk) + ca.bilin(Rc, U[k], U[k]))
+            yk = self._y(dX[k], mvec)
+            J += cfg.dt * (ca.bilin(Wc, yk, yk) + ca.bilin(Rc, dU[k], dU[k]))
             gaps.append(self.step(X[k], U[k], mvec) - X[k + 1])
-        J += ca.bilin(P, X[N], X[N])
+        J += ca.bilin(P, dX[N], dX[N])
         gaps = ca.vertcat(*gaps)
         self.nlp = {"x": w, "p": par, "f": J, "g": ca.vertcat(X[0] - z0, gaps)}
         self.n_gaps = N * nx
@@ -280,8 +303,11 @@ class OCP:
         # on the parameters only.  The constraint Jacobian is assembled from the
         # per-interval Jacobians [A_k B_k], computed by one small function mapped
         # over the horizon (short generated code, fast to compile).
-        H = ca.hessian(J, w)[0]
+        H, grad = ca.hessian(J, w)
         self._hessian = ca.Function("mpc_hessian", [par], [H])
+        # with a reference the cost has terms linear in w: its gradient is H w + (gradient at w = 0)
+        self._cost_gradient0 = (ca.Function("mpc_cost_gradient0", [par], [ca.substitute(grad, w, ca.DM.zeros(w.shape))])
+                                if self.tracking else None)
         xs, us, xn = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("xn", nx)
         fk = self.step(xs, us, model)
         stage = ca.Function("mpc_stage", [xs, us, xn, model],
@@ -296,9 +322,10 @@ class OCP:
         Xn = ca.horzcat(Xm[:nx, 1:], wm[N * (nx + nu):])
         gaps_m, jac_m = stage.map(N)(Xm[:nx, :], Xm[nx:, :], Xn, pm[nx:nx + self.n_model])
         Hm = self._hessian(pm)
+        gm = ca.mtimes(Hm, wm) if self._cost_gradient0 is None else ca.mtimes(Hm, wm) + self._cost_gradient0(pm)
         self._qp_data = ca.Function(
             "mpc_qp_data", [wm, pm],
-            [Hm, ca.mtimes(Hm, wm), assemble(jac_m), ca.vec(gaps_m)],
+            [Hm, gm, assemble(jac_m), ca.vec(gaps_m)],
             ["w", "p"], ["H", "g", "A", "b"],
         )
         self.H_sparsity = H.sparsity()
@@ -318,19 +345,58 @@ class OCP:
         par = ca.MX.sym("par", self.np_)
         z0, mvec = par[:nx], par[nx:nx + self.n_model]
         P = ca.reshape(par[nx + self.n_model:nx + self.n_model + nx * nx], nx, nx)
-        wts = par[nx + self.n_model + nx * nx:]
+        tail = self._split_tail(par[nx:])
+        wts = tail[2]
         xs, us = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
         ms, ws = ca.SX.sym("m", self.n_model), ca.SX.sym("wts", self.n_weights)
-        y = self._y(xs, ms)
-        lk = self.cfg.dt * (ca.bilin(ca.diag(ws[:5]), y, y) + ca.bilin(ca.diag(ws[5:]), us, us))
-        stage = ca.Function("mpc_nlp_stage", [xs, us, ms, ws], [self.step(xs, us, ms), lk])
         Xm = ca.reshape(w[: N * stride], stride, N)
         X, U = Xm[:nx, :], Xm[nx:, :]
         xN = w[N * stride:]
-        Fk, Lk = stage.map(N)(X, U, mvec, wts)
-        J = ca.sum2(Lk) + ca.bilin(P, xN, xN)
+        if self.tracking:
+            xr, ur = ca.SX.sym("xr", nx), ca.SX.sym("ur", nu)
+            y = self._y(xs - xr, ms)
+            lk = self.cfg.dt * (ca.bilin(ca.diag(ws[:5]), y, y) + ca.bilin(ca.diag(ws[5:]), us - ur, us - ur))
+            stage = ca.Function("mpc_nlp_stage", [xs, us, ms, ws, xr, ur], [self.step(xs, us, ms), lk])
+            Zr, Ur = tail[3:]
+            Fk, Lk = stage.map(N)(X, U, mvec, wts, Zr[:, :N], Ur)
+            eN = xN - Zr[:, N]
+        else:
+            y = self._y(xs, ms)
+            lk = self.cfg.dt * (ca.bilin(ca.diag(ws[:5]), y, y) + ca.bilin(ca.diag(ws[5:]), us, us))
+            stage = ca.Function("mpc_nlp_stage", [xs, us, ms, ws], [self.step(xs, us, ms), lk])
+            Fk, Lk = stage.map(N)(X, U, mvec, wts)
+            eN = xN
+        J = ca.sum2(Lk) + ca.bilin(P, eN, eN)
         gaps = Fk - ca.horzcat(X[:, 1:], xN)
         return {"x": w, "p": par, "f": J, "g": ca.vertcat(X[:, 0] - z0, ca.vec(gaps))}
+
+    def _split_tail(self, tail: Any) -> tuple[Any, ...]:
+        """``(model, P, weights[, Z_ref (nx, N+1), U_ref (nu, N)])`` of the parameters after the state.
+
+        Works on CasADi symbols (the problem's own graphs, :mod:`mpc.rti`) and NumPy vectors.
+        """
+        nx, nm, nr = self.nx, self.n_model, self.n_ref
+        a, b = nm + nx * nx, nm + nx * nx + self.n_weights
+        P = tail[nm:a]
+        P = ca.reshape(P, nx, nx) if isinstance(P, (ca.SX, ca.MX)) else np.reshape(P, (nx, nx), order="F")
+        if not nr:
+            return tail[:nm], P, tail[a:]
+        ref = tail[b:b + nr]
+        nz = (self.N + 1) * nx
+        if isinstance(ref, (ca.SX, ca.MX)):
+            return tail[:nm], P, tail[a:b], ca.reshape(ref[:nz], nx, self.N + 1), ca.reshape(ref[nz:], self.nu, self.N)
+        return (tail[:nm], P, tail[a:b], np.reshape(ref[:nz], (nx, self.N + 1), order="F"),
+                np.reshape(ref[nz:], (self.nu, self.N), order="F"))
+
+    def reference_vector(self, Z_ref: np.ndarray, U_ref: np.ndarray) -> np.ndarray:
+        """The reference part of the parameters from ``Z_ref`` (N+1, 7) and ``U_ref`` (N, 2), stage by stage."""
+        if not self.tracking:
+            raise ValueError("this problem regulates to zero (MPCConfig.tracking is off): it takes no reference")
+        Z, U = np.asarray(Z_ref, float), np.asarray(U_ref, float)
+        if Z.shape != (self.N + 1, self.nx) or U.shape != (self.N, self.nu):
+            raise ValueError(f"reference shapes must be {(self.N + 1, self.nx)} and {(self.N, self.nu)}, "
+                             f"got {Z.shape} and {U.shape}")
+        return np.concatenate([Z.ravel(), U.ravel()])
 
     # -- shifting warm starts by one stage --------------------------------------
     @cached_property
@@ -403,11 +469,20 @@ class OCP:
         return np.concatenate([plant, values(friction or self.surface.friction, self.law_fields)])
 
     def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray, weights: MPCWeights,
-                   friction: PaperFriction | None = None) -> np.ndarray:
+                   friction: PaperFriction | None = None,
+                   reference: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """The parameter vector: measured state, model parameters (:meth:`model_vector`), terminal weight
-        (column-major), stage weights."""
-        return np.concatenate([np.asarray(z0, float).ravel(), self.model_vector(p, friction),
-                               np.asarray(P, float).ravel(order="F"), np.diag(weights.W), np.diag(weights.R)])
+        (column-major), stage weights, and with ``tracking`` the reference ``(Z_ref, U_ref)`` (default: zero,
+        :meth:`reference_vector`)."""
+        parts = [np.asarray(z0, float).ravel(), self.model_vector(p, friction), np.asarray(P, float).ravel(order="F"),
+                 np.diag(weights.W), np.diag(weights.R)]
+        if self.tracking:
+            Z, U = reference if reference is not None else (np.zeros((self.N + 1, self.nx)),
+                                                            np.zeros((self.N, self.nu)))
+            parts.append(self.reference_vector(Z, U))
+        elif reference is not None:
+            raise ValueError("this problem regulates to zero (MPCConfig.tracking is off): it takes no reference")
+        return np.concatenate(parts)
 
     def input_bounds(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on ``w``: the current limits on every ``u_k``, free states."""

@@ -18,7 +18,9 @@ LQR, the new last state its prediction), linearise the interval map along it
 Gamma``: with ``S_N = 2P``, ``S_k = Q + A_k' S_{k+1} A_k`` (a backward
 Lyapunov recursion), block ``(i, j <= i)`` is ``B_i' S_{i+1} Gamma_{i+1, j}``;
 ``gc`` and ``Fc`` come from the same recursion (``lambda_k = Q X0_k + A_k'
-lambda_{k+1}``).  Cost ``O(N^2 nx nu + N nx^3)``, about 0.2 Mflop at N = 50.
+lambda_{k+1}``; on a tracking problem ``X0_k - z_ref_k`` and ``u_k - u_ref_k``
+in the gradient, and the shift's new last input is the LQR about the reference).
+Cost ``O(N^2 nx nu + N nx^3)``, about 0.2 Mflop at N = 50.
 
 **Feedback** (:meth:`RTIFunctions.feedback`, one CasADi function call): ``g =
 gc + Fc (z - xbar_0)``, the dense box-constrained QP (``N nu`` = 100 variables
@@ -108,7 +110,10 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tupl
 
     model = tail[: ocp.n_model]
     P = ca.reshape(tail[ocp.n_model: ocp.n_model + nx * nx], nx, nx)
-    wts = tail[ocp.n_model + nx * nx:]
+    if ocp.tracking:  # the reference (z_ref_k, u_ref_k) of the stages being prepared: the last parameters
+        wts, Zr, Ur = ocp._split_tail(tail)[2:]
+    else:
+        wts = tail[ocp.n_model + nx * nx:]
     stride = nx + nu
 
     # 1. update the iterate with the last step (dX from the last linearisation), then shift it
@@ -127,7 +132,10 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tupl
     X1 = ca.horzcat(Xs, xN) + upd * ca.horzcat(*dxs)
     U1 = Us + upd * dUm
     x_last = X1[:, N]
-    u_last = ca.fmin(ca.fmax(-ca.mtimes(K, x_last), -lim), lim)
+    if ocp.tracking:  # the new last stage is stage N-1 of the prepared horizon
+        u_last = ca.fmin(ca.fmax(Ur[:, N - 1] - ca.mtimes(K, x_last - Zr[:, N - 1]), -lim), lim)
+    else:
+        u_last = ca.fmin(ca.fmax(-ca.mtimes(K, x_last), -lim), lim)
     x_next = ocp.step(x_last, u_last, model)
     Xb = ca.if_else(shf, ca.horzcat(X1[:, 1:], x_next), X1)
     Ub = ca.if_else(shf, ca.horzcat(U1[:, 1:], u_last), U1)
@@ -166,16 +174,19 @@ def _prepare_graph(ocp: OCP, _only: tuple[int, ...] | None = None, bounded: tupl
         Phi.append(Phi_k)
         d.append(d_k)
     X0 = [Xr[:, k] + d[k] for k in range(N + 1)]
+    # the cost's gradient is taken about the reference: Q (X0_k - z_ref_k), R (u_k - u_ref_k), S_N (X0_N - z_ref_N)
+    E0 = [X0[k] - Zr[red, k] for k in range(N + 1)] if ocp.tracking else X0
+    Ue = Ub - Ur if ocp.tracking else Ub
     # backward: S_k, lambda_k
     S: list[Any] = [None] * (N + 1)
     lam: list[Any] = [None] * (N + 1)
     S[N] = 2 * P
-    lam[N] = ca.mtimes(S[N], X0[N])
+    lam[N] = ca.mtimes(S[N], E0[N])
     for k in range(N - 1, 0, -1):
-        S[k], lam[k] = kern["bwd"](A[k], S[k + 1], lam[k + 1], Q, X0[k])
+        S[k], lam[k] = kern["bwd"](A[k], S[k + 1], lam[k + 1], Q, E0[k])
     Ts, diag, gc, Fc = [], [], [], []
     for i in range(N):
-        T, Di, gi, Fi = kern["row"](B[i], S[i + 1], lam[i + 1], Phi[i + 1], R, Ub[:, i])
+        T, Di, gi, Fi = kern["row"](B[i], S[i + 1], lam[i + 1], Phi[i + 1], R, Ue[:, i])
         Ts.append(T)
         diag.append(Di)
         gc.append(gi)

@@ -192,8 +192,9 @@ def _nmpc_section(rep: Report, nmpc: list[dict[str, Any]], settings: dict[str, A
     """The NMPC variants: what each predicts with, the runs, and the fixed against the estimated model."""
     rep.heading("NMPC with a fixed, an estimated and a switched prediction model")
     nm = settings["nmpc"]
-    text = (f"RTI NMPC, horizon {nm['horizon']} at {settings['control_rate_hz']:g} Hz; it {nm['runs_on']}. "
-            "'[ice model]' predicts with the ice law throughout (the fixed model). ")
+    text = (f"RTI NMPC, horizon {nm['horizon']} at {settings['control_rate_hz']:g} Hz; runs on: {nm['runs_on']}: "
+            "the stage cost is on the outputs' and the currents' deviations from the reference, the terminal cost "
+            "on the state's. '[ice model]' predicts with the ice law throughout (the fixed model). ")
     em = nm.get("estimated_model")
     if em:
         at, dry = em["slip_mode_at_cap"], em["slip_mode_dry"]
@@ -226,10 +227,10 @@ def _nmpc_section(rep: Report, nmpc: list[dict[str, Any]], settings: dict[str, A
         rows.append([style.label(r["controller"]), r["scenario"], _outcome(r), _fmt(r["tilt_rms_deg"], 3),
                      _fmt(r["late_tilt_max_deg"], 3), _fmt(r["distance_m"], 3), _fmt(r["peak_drive_current_A"]),
                      _fmt(r["drive_current_chatter_A"], 3), _fmt(r["rw_speed_max_rad_s"], 1), model])
-    rep.table(["controller", "scenario", "outcome", "tilt RMS deg", "last 1 s max tilt deg", "drift m",
+    rep.table(["controller", "scenario", "outcome", "tilt RMS deg", "last 1 s max tilt deg", "distance m",
                "peak drive A", "drive chatter A", "RW speed rad/s", "prediction model (median)"], rows,
               col_widths=[1.5, 0.9, 0.8, 0.6, 0.7, 0.5, 0.6, 0.6, 0.6, 1.9],
-              caption="NMPC runs. Drift: distance travelled (the command is to stay). Model: the estimated "
+              caption="NMPC runs. Distance: travelled (on a hold, the drift). Model: the estimated "
                       "model's slope (s/m) and peak, or the number of model switches.")
     by = {(r["controller"], r["scenario"]): r for r in nmpc}
     items = []
@@ -239,7 +240,9 @@ def _nmpc_section(rep: Report, nmpc: list[dict[str, Any]], settings: dict[str, A
             continue
         items.append(
             f"<b>{sc}</b>: tilt RMS {r['tilt_rms_deg']:.3f} deg with the estimated model against "
-            f"{f['tilt_rms_deg']:.3f} with the fixed one, drift {r['distance_m']:.3f} against {f['distance_m']:.3f} m, "
+            f"{f['tilt_rms_deg']:.3f} with the fixed one, velocity RMS error {r['velocity_rms_error_mps']:.3f} against "
+            f"{f['velocity_rms_error_mps']:.3f} m/s, distance {r['distance_m']:.2f} against {f['distance_m']:.2f} m "
+            f"({_short(r)} / {_short(f)}), "
             f"peak drive current {r['peak_drive_current_A']:.2f} against {f['peak_drive_current_A']:.2f} A, drive "
             f"chatter {r['drive_current_chatter_A']:.3f} against {f['drive_current_chatter_A']:.3f} A; the model's "
             f"median slope {r['nmpc_model']['slope_median']:.2f} s/m (truth under the wheel: see the figure).")
@@ -247,8 +250,8 @@ def _nmpc_section(rep: Report, nmpc: list[dict[str, Any]], settings: dict[str, A
         rep.paragraph("The estimated against the fixed model, scenario by scenario (from the records):")
         rep.bullets(items)
     keys = [k for k in series if k.startswith("nmpc_rti[estimated model]@") and "model_slope" in series[k]]
-    if keys:
-        rep.figure(_nmpc_model_figure(series, keys),
+    for i in range(0, len(keys), 4):  # four scenarios a figure
+        rep.figure(_nmpc_model_figure(series, keys[i:i + 4]),
                    "The estimated-model NMPC's prediction law against the truth under the wheel (slope at zero slip, "
                    "peak). Where the estimate is zero the model is frictionless.")
 
@@ -299,7 +302,7 @@ def render(bundle_dir: Path) -> Report:
     rep.table(["scenario", *[style.label(c) for c in controllers]], rows, highlight=hl,
               col_widths=[1.6] + [1.0] * len(controllers),
               caption="Outcome of every run: ok (completed), fell (time), or the distance covered of the commanded; "
-                      "'-': not run (the NMPC has no reference).")
+                      "'-': not run.")
 
     rep.heading("Where the traction-aware controller does not complete a scenario, and why")
     scen = {sc["name"]: sc for sc in checks["scenarios"]}

@@ -1,6 +1,10 @@
 """The NMPC variants of the traction study (issue 11): fixed, estimated and switched prediction models.
 
-All three are the RTI NMPC of :mod:`mpc` (it regulates to zero) with the study's traction observer:
+All three are the RTI NMPC of :mod:`mpc` with the study's traction observer, on tracking problems
+(``MPCConfig(tracking=True)``): the scenario's exact plant reference (:class:`twr.reference.Reference`:
+rolling without slip at the commanded speed, the quasi-static lean of the commanded acceleration, the current
+that holds the speed against gear friction) over the horizon is a parameter of the problem, so they run on
+every scenario (a hold is the zero reference).
 
 ``nmpc_rti[ice model]``
     Predicts with the ice law of Sec. 2.3 throughout (the fixed model).
@@ -34,10 +38,12 @@ from typing import Any
 
 import numpy as np
 
+from mpc.controller import ReferenceSource
 from mpc.friction_model import estimated_law, resolved_slope
 from twr.estimation import TractionObserver
 from twr.friction import PaperFriction
 from twr.params import PlantParams
+from twr.state import X_DOT
 
 __all__ = ["NMPC_CONTROLLERS", "NMPC_HORIZON", "SWITCHED_MODELS", "TERMINAL_UPDATE_REL", "ObservedNMPC",
            "EstimatedModelNMPC", "make_observed_nmpc"]
@@ -86,13 +92,20 @@ class ObservedNMPC:
         if model != self._active:
             self.models[model].reset()
             self._active = model
-        u = np.asarray(self.models[model](t, y), float)
+        ctrl = self.models[model]
+        u = np.asarray(ctrl(t, y), float)
         self.observer.applied(u)
-        self.history.append({"v_ref": 0.0, "model_index": float(list(self.models).index(model)), **est.record()})
+        self.history.append({"v_ref": _v_ref(ctrl, t), "model_index": float(list(self.models).index(model)),
+                             **est.record()})
         return u
 
     def info(self) -> dict[str, float]:
         return dict(self.history[-1]) if self.history else {}
+
+
+def _v_ref(ctrl: Any, t: float) -> float:
+    """The commanded speed the controller tracks at ``t`` (0 without a reference)."""
+    return 0.0 if ctrl.reference is None else float(ctrl.reference.state(t)[X_DOT])
 
 
 def _peak(law: PaperFriction) -> float:
@@ -152,7 +165,7 @@ class EstimatedModelNMPC:
         self.controller.set_friction(law, terminal=self._terminal_due(law))
         u = np.asarray(self.controller(t, y), float)
         self.observer.applied(u)
-        self.history.append({"v_ref": 0.0, "model_slope": law.slope_at_zero,
+        self.history.append({"v_ref": _v_ref(self.controller, t), "model_slope": law.slope_at_zero,
                              "model_peak": _peak(law),
                              "terminal_updates": float(self.terminal_updates), **est.record()})
         return u
@@ -161,19 +174,23 @@ class EstimatedModelNMPC:
         return dict(self.history[-1]) if self.history else {}
 
 
-def make_observed_nmpc(name: str, p: PlantParams, observer: TractionObserver, control_rate_hz: float) -> Any:
-    """The NMPC variant ``name`` (one of :data:`NMPC_CONTROLLERS`) with its observer."""
+def make_observed_nmpc(name: str, p: PlantParams, observer: TractionObserver, control_rate_hz: float,
+                       reference: ReferenceSource | None = None) -> Any:
+    """The NMPC variant ``name`` (one of :data:`NMPC_CONTROLLERS`) with its observer, tracking ``reference``."""
     from mpc.controller import make_nmpc
     from mpc.problem import MPCConfig
 
     def cfg(surface: str) -> MPCConfig:
-        return MPCConfig(horizon=NMPC_HORIZON, dt=1.0 / control_rate_hz, model_surface=surface)
+        return MPCConfig(horizon=NMPC_HORIZON, dt=1.0 / control_rate_hz, model_surface=surface, tracking=True)
+
+    def one(surface: str) -> Any:
+        return make_nmpc(name, cfg(surface), p, "rti", reference=reference)
 
     if name == "nmpc_rti[ice model]":
-        return ObservedNMPC(name, {"ice": make_nmpc(name, cfg("ice"), p, "rti")}, observer)
+        return ObservedNMPC(name, {"ice": one("ice")}, observer)
     if name == "nmpc_rti[switched model]":
-        return ObservedNMPC(name, {s: make_nmpc(name, cfg(s), p, "rti") for s, _ in SWITCHED_MODELS}, observer)
+        return ObservedNMPC(name, {s: one(s) for s, _ in SWITCHED_MODELS}, observer)
     if name == "nmpc_rti[estimated model]":
-        ctrl = make_nmpc(name, cfg("ice"), p, "rti")
+        ctrl = one("ice")
         return EstimatedModelNMPC(name, ctrl, observer, resolved_slope(ctrl.ocp, p))
     raise ValueError(f"unknown NMPC variant {name!r}; known: {list(NMPC_CONTROLLERS)}")

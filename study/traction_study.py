@@ -7,6 +7,8 @@ loop, with a friction estimator in every run, and publishes
 scenario; ``checks.json``: integrator check across a transition, stability
 certificates of the schedule, estimator settings; ``series.npz``: every run's
 time series; ``session.json``: wall clock) and ``traction_study.pdf``.
+The NMPC variants (fixed, estimated and switched prediction models) are in
+:mod:`study.traction_nmpc`; they track each scenario's reference.
 
 ``--quick`` (CI) runs the same scenarios with a coarser certificate grid.
 Scenarios are checked before any run: a malformed one stops the session with
@@ -196,19 +198,14 @@ def _observer(p: PlantParams, cfg: SimConfig, seed: int, errors_applied: bool = 
                                                 apply_errors=not errors_applied))
 
 
-def nmpc_applies(scenario: Scenario) -> bool:
-    """The NMPC regulates to zero (its problem has no reference): it runs on the scenarios without a command."""
-    return scenario.profile.v_max == 0.0
-
-
 def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
                     gains: dict[str, np.ndarray]) -> Any:
     """The controller ``name`` with the scenario's command and a traction observer (seeded)."""
     cfg = _sim_config(scenario.duration_s)
     obs = _observer(p, cfg, seed, scenario.sensor_in_loop)
-    if name.startswith("nmpc"):
-        return make_observed_nmpc(name, p, obs, CONTROL_RATE_HZ)
     ref = Reference(scenario.profile, p, x0=scenario.x0_m)
+    if name.startswith("nmpc"):
+        return make_observed_nmpc(name, p, obs, CONTROL_RATE_HZ, ref)
     if name.startswith("traction_aware"):
         dither = 0.0 if name.endswith("[passive]") else DITHER_A
         return TractionScheduled(name, default_schedule(p, CONFIGURATION), ref, obs,
@@ -352,7 +349,8 @@ def _nmpc_settings(p: PlantParams, controllers: Sequence[str]) -> dict[str, Any]
     """What the NMPC variants were: horizon, the estimated model's mapping and cap, the switched thresholds."""
     rec: dict[str, Any] = {"horizon": NMPC_HORIZON, "method": "rti", "variants": [c for c in controllers
                                                                                  if c in NMPC_CONTROLLERS],
-                           "runs_on": "scenarios without a velocity command (the problem has no reference)",
+                           "runs_on": "every scenario, tracking the scenario's plant reference (a parameter of "
+                                      "the problem over the horizon)",
                            "switched_models_by_slope": [list(m) for m in SWITCHED_MODELS]}
     if "nmpc_rti[estimated model]" in controllers:
         from mpc.controller import shared_ocp
@@ -401,8 +399,6 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
         z0[THETA] = math.radians(sc.tilt0_deg)
         z0[X], z0[PHI] = sc.x0_m, sc.x0_m / p.r  # rolled there: the slip integral phi - x / r is zero
         for name in controllers:
-            if name.startswith("nmpc") and not nmpc_applies(sc):
-                continue
             ctrl = make_controller(name, p, sc, seed, gains)
             kwargs: dict[str, Any] = {"meta": {"scenario": sc.name, "seed": seed}}
             if sc.sensor_in_loop:

@@ -142,9 +142,13 @@ def test_estimated_model_nmpc_run_is_finite_and_deterministic():
 def test_report_with_every_nmpc_variant(tmp_path):
     from study.traction_nmpc import NMPC_CONTROLLERS
 
-    sc = Scenario("short_hold", "course_ice_patch", VelocityProfile.hold(), 1.5, tilt0_deg=4.0, x0_m=2.5)
+    sc = Scenario("short_ramp", "course_ice_patch", VelocityProfile.ramp(0.2, 0.2, 1.0), 2.5, x0_m=2.5)
     res = run_study([sc], list(NMPC_CONTROLLERS), quick=True)
-    assert [r["controller"] for r in res.records] == list(NMPC_CONTROLLERS)
+    assert [r["controller"] for r in res.records] == list(NMPC_CONTROLLERS)  # the NMPC runs with a command
+    for c in NMPC_CONTROLLERS:
+        s = res.series[f"{c}@short_ramp"]
+        np.testing.assert_array_equal(s["v_ref"], [sc.profile.velocity(t) for t in s["t"]])
+        assert abs(s["x_dot"][-1] - 0.2) < 0.05  # it tracks the command
     assert res.checks["settings"]["nmpc"]["estimated_model"]["max_slope"] > 0.195
     write_json(tmp_path / "metrics.json", res.records)
     write_json(tmp_path / "checks.json", res.checks)
