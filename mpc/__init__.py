@@ -1,8 +1,12 @@
 """Nonlinear model predictive control of the two-wheeled robot (CasADi).
 
 - :mod:`mpc.problem`: the multiple-shooting optimal control problem, built once
-  with the measured state, the model parameters and the weights as
+  with the measured state, the model parameters (a PaperFriction law's
+  coefficients among them), the weights and, when it tracks, the reference as
   parameters, on the plant model of :mod:`twr.dynamics`;
+- :mod:`mpc.friction_model`: the prediction's traction law from a friction
+  estimate (the ice law scaled to the estimated slope and peak, the slope
+  capped where the RK4 prediction resolves the slip mode);
 - :mod:`mpc.rti`: the real-time iteration split into a compiled preparation
   (update, shift, linearisation, condensing) and a one-call feedback (dense QP);
 - :mod:`mpc.controller`: controllers implementing :class:`twr.controller.Controller`
