@@ -23,11 +23,33 @@ The measured state, the model's physical parameters (every numeric
 bounds), the terminal weight ``P`` and the stage weights are **parameters** of
 one symbolic problem: changing the plant or the weights rebuilds and recompiles
 nothing (``MPCConfig.weights`` only supplies the defaults).
-The friction law and the ``friction_speed`` choice are structural.
+When the model surface's traction law is the paper's Eq. 2
+(:class:`~twr.friction.PaperFriction`, e.g. ``"ice"``), its coefficients
+``C1, C2, A1, A2`` (:data:`twr.symbolic.LAW_FIELDS`) are parameters too, the
+last entries of the model part: one compiled problem serves every such law (a
+friction estimate, :mod:`mpc.friction_model`).  The contact model (no-slip,
+slip), any other law (frictionless, courses, Magic Formula) and the
+``friction_speed`` choice are structural.
+
+With ``MPCConfig.tracking`` the problem tracks a reference trajectory
+``(z_ref_k, u_ref_k)`` over the horizon, the last parameters of the problem
+(:meth:`OCP.reference_vector`): ``y_k`` is ``y(x_k - z_ref_k)`` (the outputs
+are linear in the state, so this is ``y(x_k) - y(z_ref_k)``), ``u_k`` is
+``u_k - u_ref_k`` in the stage cost and the terminal cost is
+``(x_N - z_ref_N)' P (x_N - z_ref_N)``.  The references of
+:class:`twr.reference.Reference` (rolling without slip at the commanded
+speed, the current that holds it against gear friction) are equilibria of
+the plant at constant speed; positions do not enter the cost.  Without
+``tracking`` (the default) the problem regulates to zero and has no such
+parameters (the structure and its compiled code are the regulator's).
 
 The default terminal weight is the cost-to-go of the discrete-time LQR of the
 same stage cost on the same model, linearised upright (:func:`terminal_lqr`),
 so that for small tilts the NMPC is the infinite-horizon LQR, whatever ``N``.
+
+The model part of the parameters is :meth:`OCP.model_vector`: the
+:data:`MODEL_FIELDS` of the plant, then the law's coefficients where they are
+parameters (``OCP.law_fields``).
 
 Variables are ordered ``[x_0, u_0, x_1, u_1, ..., x_N]`` and the dynamics
 constraints ``[gap_0, ..., gap_{N-1}]``: the layout that HPIPM's OCP interface
@@ -47,11 +69,12 @@ import scipy.linalg
 
 from twr import backend as bk
 from twr.dynamics import closed_form_rhs, relative_velocity
+from twr.friction import PaperFriction
 from twr.motor import motor_torques
 from twr.params import PlantParams
 from twr.state import N_STATES, OMEGA, PHI_DOT, THETA, THETA_DOT, X_DOT
 from twr.surfaces import Surface, get_surface
-from twr.symbolic import symbolic_plant, values
+from twr.symbolic import LAW_FIELDS, parametric_law, symbolic_plant, symbolic_surface, values
 
 __all__ = [
     "MPCWeights",
@@ -139,6 +162,8 @@ class MPCConfig:
         Stage and terminal cost.
     model_surface
         Surface of the prediction model (a name of :mod:`twr.surfaces`).
+    tracking
+        Track a reference trajectory (its stages are parameters) instead of regulating to zero.
     """
 
     horizon: int = 50
@@ -146,6 +171,7 @@ class MPCConfig:
     substeps: int = 2
     weights: MPCWeights = field(default_factory=MPCWeights)
     model_surface: str = "ice"
+    tracking: bool = False
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon, int) and self.horizon >= 1):
@@ -158,12 +184,13 @@ class MPCConfig:
 
     def as_dict(self) -> dict[str, object]:
         return {"horizon": self.horizon, "dt": self.dt, "substeps": self.substeps,
-                "model_surface": self.model_surface, "weights": self.weights.as_dict(),
+                "model_surface": self.model_surface, "weights": self.weights.as_dict(), "tracking": self.tracking,
                 "integrator": f"casadi rk (classical RK4), {self.substeps} steps per interval"}
 
 
 def model_vector(p: PlantParams) -> np.ndarray:
-    """The numeric values of :data:`MODEL_FIELDS` (the model-parameter part of the problem's parameters)."""
+    """The numeric values of :data:`MODEL_FIELDS`: the plant's part of the model parameters (:meth:`OCP.model_vector`).
+    """
     return values(p, MODEL_FIELDS)
 
 
@@ -181,30 +208,58 @@ def cost_outputs(p: PlantParams, z: Any) -> Any:
 class OCP:
     """The symbolic problem and the functions built from it (see the module docstring).
 
+    Parameters
+    ----------
+    cfg
+        Structure of the problem.
+    structure
+        Supplies ``friction_speed`` (its numbers are parameters).
+    surface
+        The prediction model's surface; default ``get_surface(cfg.model_surface)``.  Another surface (e.g. an
+        unregistered :class:`~twr.friction.PaperFriction` law) must be of the same kind: it is for tests.
+    friction_parameters
+        ``True``: a :class:`~twr.friction.PaperFriction` law's coefficients are parameters (the default);
+        ``False``: they are constants of the built problem (the structure before they became parameters; for
+        the tests that compare the two).
+
     Attributes
     ----------
     nlp
         ``{"x", "p", "f", "g"}`` for :func:`casadi.nlpsol`; ``g = [x_0 - z, gaps]``.
     step
         ``F(z, u, model) -> z_next``: the prediction model over one interval.
+    law_fields
+        The law's coefficients in the model parameters (:data:`twr.symbolic.LAW_FIELDS`, or ``()``).
+    n_plant, n_model
+        Lengths of the plant's part and of the whole model part of the parameters.
     """
 
-    def __init__(self, cfg: MPCConfig, structure: PlantParams) -> None:
+    def __init__(self, cfg: MPCConfig, structure: PlantParams, *, surface: Surface | None = None,
+                 friction_parameters: bool = True) -> None:
         self.cfg = cfg
-        self.surface: Surface = get_surface(cfg.model_surface)
+        self.surface: Surface = get_surface(cfg.model_surface) if surface is None else surface
         self.friction_speed = structure.friction_speed
         N, nx, nu = cfg.horizon, N_STATES, N_INPUTS
         self.N, self.nx, self.nu = N, nx, nu
         self.nw = N * (nx + nu) + nx
-        self.n_model = len(MODEL_FIELDS)
+        self.law_fields: tuple[str, ...] = LAW_FIELDS if friction_parameters and parametric_law(self.surface) else ()
+        self.n_plant = len(MODEL_FIELDS)
+        self.n_model = self.n_plant + len(self.law_fields)
         self.n_weights = 7
-        self.np_ = nx + self.n_model + nx * nx + self.n_weights
+        self.tracking = bool(cfg.tracking)
+        self.n_ref = (N + 1) * nx + N * nu if self.tracking else 0
+        self.np_ = nx + self.n_model + nx * nx + self.n_weights + self.n_ref
 
         psym, model = _symbolic_plant(structure)
+        model_surface = self.surface
+        if self.law_fields:
+            law = ca.SX.sym("law", len(self.law_fields))
+            model_surface = symbolic_surface(self.surface, law)
+            model = ca.vertcat(model, law)
         z = ca.SX.sym("z", nx)
         u = ca.SX.sym("u", nu)
         T_M, T_R = motor_torques(psym, z, u[0], u[1])
-        ode = closed_form_rhs(psym, self.surface, z, T_M, T_R)
+        ode = closed_form_rhs(psym, model_surface, z, T_M, T_R)
         dae = {"x": z, "u": u, "p": model, "ode": ode}
         opts = {"number_of_finite_elements": cfg.substeps, "simplify": True, "expand": True}
         integ = ca.integrator("mpc_rk4", "rk", dae, 0.0, cfg.dt, opts)
@@ -222,17 +277,23 @@ class OCP:
         par = ca.SX.sym("par", self.np_)
         z0, mvec = par[:nx], par[nx:nx + self.n_model]
         P = ca.reshape(par[nx + self.n_model:nx + self.n_model + nx * nx], nx, nx)
-        wts = par[nx + self.n_model + nx * nx:]
+        wts = self._split_tail(par[nx:])[2]
         Wc, Rc = ca.diag(wts[:5]), ca.diag(wts[5:])
         X = [w[self.x_idx[k].tolist()] for k in range(N + 1)]
         U = [w[self.u_idx[k].tolist()] for k in range(N)]
+        if self.tracking:
+            Zr, Ur = self._split_tail(par[nx:])[3:]
+            dX = [X[k] - Zr[:, k] for k in range(N + 1)]
+            dU = [U[k] - Ur[:, k] for k in range(N)]
+        else:
+            dX, dU = X, U
         J = 0
         gaps = []
         for k in range(N):
-            yk = self._y(X[k], mvec)
-            J += cfg.dt * (ca.bilin(Wc, yk, yk) + ca.bilin(Rc, U[k], U[k]))
+            yk = self._y(dX[k], mvec)
+            J += cfg.dt * (ca.bilin(Wc, yk, yk) + ca.bilin(Rc, dU[k], dU[k]))
             gaps.append(self.step(X[k], U[k], mvec) - X[k + 1])
-        J += ca.bilin(P, X[N], X[N])
+        J += ca.bilin(P, dX[N], dX[N])
         gaps = ca.vertcat(*gaps)
         self.nlp = {"x": w, "p": par, "f": J, "g": ca.vertcat(X[0] - z0, gaps)}
         self.n_gaps = N * nx
@@ -242,8 +303,11 @@ class OCP:
         # on the parameters only.  The constraint Jacobian is assembled from the
         # per-interval Jacobians [A_k B_k], computed by one small function mapped
         # over the horizon (short generated code, fast to compile).
-        H = ca.hessian(J, w)[0]
+        H, grad = ca.hessian(J, w)
         self._hessian = ca.Function("mpc_hessian", [par], [H])
+        # with a reference the cost has terms linear in w: its gradient is H w + (gradient at w = 0)
+        self._cost_gradient0 = (ca.Function("mpc_cost_gradient0", [par], [ca.substitute(grad, w, ca.DM.zeros(w.shape))])
+                                if self.tracking else None)
         xs, us, xn = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("xn", nx)
         fk = self.step(xs, us, model)
         stage = ca.Function("mpc_stage", [xs, us, xn, model],
@@ -258,9 +322,10 @@ class OCP:
         Xn = ca.horzcat(Xm[:nx, 1:], wm[N * (nx + nu):])
         gaps_m, jac_m = stage.map(N)(Xm[:nx, :], Xm[nx:, :], Xn, pm[nx:nx + self.n_model])
         Hm = self._hessian(pm)
+        gm = ca.mtimes(Hm, wm) if self._cost_gradient0 is None else ca.mtimes(Hm, wm) + self._cost_gradient0(pm)
         self._qp_data = ca.Function(
             "mpc_qp_data", [wm, pm],
-            [Hm, ca.mtimes(Hm, wm), assemble(jac_m), ca.vec(gaps_m)],
+            [Hm, gm, assemble(jac_m), ca.vec(gaps_m)],
             ["w", "p"], ["H", "g", "A", "b"],
         )
         self.H_sparsity = H.sparsity()
@@ -280,19 +345,58 @@ class OCP:
         par = ca.MX.sym("par", self.np_)
         z0, mvec = par[:nx], par[nx:nx + self.n_model]
         P = ca.reshape(par[nx + self.n_model:nx + self.n_model + nx * nx], nx, nx)
-        wts = par[nx + self.n_model + nx * nx:]
+        tail = self._split_tail(par[nx:])
+        wts = tail[2]
         xs, us = ca.SX.sym("x", nx), ca.SX.sym("u", nu)
         ms, ws = ca.SX.sym("m", self.n_model), ca.SX.sym("wts", self.n_weights)
-        y = self._y(xs, ms)
-        lk = self.cfg.dt * (ca.bilin(ca.diag(ws[:5]), y, y) + ca.bilin(ca.diag(ws[5:]), us, us))
-        stage = ca.Function("mpc_nlp_stage", [xs, us, ms, ws], [self.step(xs, us, ms), lk])
         Xm = ca.reshape(w[: N * stride], stride, N)
         X, U = Xm[:nx, :], Xm[nx:, :]
         xN = w[N * stride:]
-        Fk, Lk = stage.map(N)(X, U, mvec, wts)
-        J = ca.sum2(Lk) + ca.bilin(P, xN, xN)
+        if self.tracking:
+            xr, ur = ca.SX.sym("xr", nx), ca.SX.sym("ur", nu)
+            y = self._y(xs - xr, ms)
+            lk = self.cfg.dt * (ca.bilin(ca.diag(ws[:5]), y, y) + ca.bilin(ca.diag(ws[5:]), us - ur, us - ur))
+            stage = ca.Function("mpc_nlp_stage", [xs, us, ms, ws, xr, ur], [self.step(xs, us, ms), lk])
+            Zr, Ur = tail[3:]
+            Fk, Lk = stage.map(N)(X, U, mvec, wts, Zr[:, :N], Ur)
+            eN = xN - Zr[:, N]
+        else:
+            y = self._y(xs, ms)
+            lk = self.cfg.dt * (ca.bilin(ca.diag(ws[:5]), y, y) + ca.bilin(ca.diag(ws[5:]), us, us))
+            stage = ca.Function("mpc_nlp_stage", [xs, us, ms, ws], [self.step(xs, us, ms), lk])
+            Fk, Lk = stage.map(N)(X, U, mvec, wts)
+            eN = xN
+        J = ca.sum2(Lk) + ca.bilin(P, eN, eN)
         gaps = Fk - ca.horzcat(X[:, 1:], xN)
         return {"x": w, "p": par, "f": J, "g": ca.vertcat(X[:, 0] - z0, ca.vec(gaps))}
+
+    def _split_tail(self, tail: Any) -> tuple[Any, ...]:
+        """``(model, P, weights[, Z_ref (nx, N+1), U_ref (nu, N)])`` of the parameters after the state.
+
+        Works on CasADi symbols (the problem's own graphs, :mod:`mpc.rti`) and NumPy vectors.
+        """
+        nx, nm, nr = self.nx, self.n_model, self.n_ref
+        a, b = nm + nx * nx, nm + nx * nx + self.n_weights
+        P = tail[nm:a]
+        P = ca.reshape(P, nx, nx) if isinstance(P, (ca.SX, ca.MX)) else np.reshape(P, (nx, nx), order="F")
+        if not nr:
+            return tail[:nm], P, tail[a:]
+        ref = tail[b:b + nr]
+        nz = (self.N + 1) * nx
+        if isinstance(ref, (ca.SX, ca.MX)):
+            return tail[:nm], P, tail[a:b], ca.reshape(ref[:nz], nx, self.N + 1), ca.reshape(ref[nz:], self.nu, self.N)
+        return (tail[:nm], P, tail[a:b], np.reshape(ref[:nz], (nx, self.N + 1), order="F"),
+                np.reshape(ref[nz:], (self.nu, self.N), order="F"))
+
+    def reference_vector(self, Z_ref: np.ndarray, U_ref: np.ndarray) -> np.ndarray:
+        """The reference part of the parameters from ``Z_ref`` (N+1, 7) and ``U_ref`` (N, 2), stage by stage."""
+        if not self.tracking:
+            raise ValueError("this problem regulates to zero (MPCConfig.tracking is off): it takes no reference")
+        Z, U = np.asarray(Z_ref, float), np.asarray(U_ref, float)
+        if Z.shape != (self.N + 1, self.nx) or U.shape != (self.N, self.nu):
+            raise ValueError(f"reference shapes must be {(self.N + 1, self.nx)} and {(self.N, self.nu)}, "
+                             f"got {Z.shape} and {U.shape}")
+        return np.concatenate([Z.ravel(), U.ravel()])
 
     # -- shifting warm starts by one stage --------------------------------------
     @cached_property
@@ -336,10 +440,49 @@ class OCP:
 
         return compiled_many([self._qp_data])[0]
 
-    def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray, weights: MPCWeights) -> np.ndarray:
-        """The parameter vector: measured state, model parameters, terminal weight (column-major), stage weights."""
-        return np.concatenate([np.asarray(z0, float).ravel(), model_vector(p), np.asarray(P, float).ravel(order="F"),
-                               np.diag(weights.W), np.diag(weights.R)])
+    def model_vector(self, p: PlantParams, friction: PaperFriction | None = None) -> np.ndarray:
+        """The model part of the parameters: :data:`MODEL_FIELDS` of ``p``, then the law's coefficients if any.
+
+        Parameters
+        ----------
+        p
+            The plant.
+        friction
+            The traction law of the prediction (default: the model surface's).  Only a problem whose law's
+            coefficients are parameters (``law_fields``) takes another law, and only a
+            :class:`~twr.friction.PaperFriction`.
+
+        Raises
+        ------
+        ValueError
+            If ``friction`` cannot be a value of this problem's parameters.
+        """
+        if friction is not None and friction != self.surface.friction:
+            if not self.law_fields:
+                raise ValueError(f"the traction law of model {self.surface.name!r} is structural in this problem; "
+                                 "it cannot be changed by parameters")
+            if type(friction) is not PaperFriction:
+                raise ValueError(f"the problem's law is a PaperFriction; got {type(friction).__name__}")
+        plant = model_vector(p)
+        if not self.law_fields:
+            return plant
+        return np.concatenate([plant, values(friction or self.surface.friction, self.law_fields)])
+
+    def parameters(self, z0: np.ndarray, p: PlantParams, P: np.ndarray, weights: MPCWeights,
+                   friction: PaperFriction | None = None,
+                   reference: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """The parameter vector: measured state, model parameters (:meth:`model_vector`), terminal weight
+        (column-major), stage weights, and with ``tracking`` the reference ``(Z_ref, U_ref)`` (default: zero,
+        :meth:`reference_vector`)."""
+        parts = [np.asarray(z0, float).ravel(), self.model_vector(p, friction), np.asarray(P, float).ravel(order="F"),
+                 np.diag(weights.W), np.diag(weights.R)]
+        if self.tracking:
+            Z, U = reference if reference is not None else (np.zeros((self.N + 1, self.nx)),
+                                                            np.zeros((self.N, self.nu)))
+            parts.append(self.reference_vector(Z, U))
+        elif reference is not None:
+            raise ValueError("this problem regulates to zero (MPCConfig.tracking is off): it takes no reference")
+        return np.concatenate(parts)
 
     def input_bounds(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
         """Bounds on ``w``: the current limits on every ``u_k``, free states."""
@@ -362,25 +505,34 @@ class OCP:
         w[self.u_idx] = U
         return w
 
-    def linear_model(self, p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
-        """``(A_d, B_d)``: the Jacobians of the interval map ``F`` upright and at rest (by AD)."""
+    @cached_property
+    def _step_jacobian(self) -> ca.Function:
         z, u = ca.SX.sym("z", self.nx), ca.SX.sym("u", self.nu)
         m = ca.SX.sym("m", self.n_model)
         f = self.step(z, u, m)
-        jac = ca.Function("mpc_step_jac", [z, u, m], [ca.jacobian(f, z), ca.jacobian(f, u)])
-        A, B = jac(np.zeros(self.nx), np.zeros(self.nu), model_vector(p))
-        return np.asarray(A), np.asarray(B)
+        return ca.Function("mpc_step_jac", [z, u, m], [ca.jacobian(f, z), ca.jacobian(f, u)])
 
-    def output_matrix(self, p: PlantParams) -> np.ndarray:
-        """``C_y`` with ``y = C_y z`` (the cost outputs are linear in the state)."""
+    @cached_property
+    def _output_jacobian(self) -> ca.Function:
         z = ca.SX.sym("z", self.nx)
         m = ca.SX.sym("m", self.n_model)
-        Cy = ca.Function("Cy", [z, m], [ca.jacobian(self._y(z, m), z)])
-        return np.asarray(Cy(np.zeros(self.nx), model_vector(p)))
+        return ca.Function("Cy", [z, m], [ca.jacobian(self._y(z, m), z)])
+
+    def linear_model(self, p: PlantParams, friction: PaperFriction | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(A_d, B_d)``: the Jacobians of the interval map ``F`` upright and at rest (by AD)."""
+        A, B = self._step_jacobian(np.zeros(self.nx), np.zeros(self.nu), self.model_vector(p, friction))
+        return np.asarray(A), np.asarray(B)
+
+    def output_matrix(self, p: PlantParams, friction: PaperFriction | None = None) -> np.ndarray:
+        """``C_y`` with ``y = C_y z`` (the cost outputs are linear in the state)."""
+        return np.asarray(self._output_jacobian(np.zeros(self.nx), self.model_vector(p, friction)))
 
 
-def terminal_lqr(ocp: OCP, p: PlantParams, weights: MPCWeights | None = None) -> tuple[np.ndarray, np.ndarray]:
+def terminal_lqr(ocp: OCP, p: PlantParams, weights: MPCWeights | None = None,
+                 friction: PaperFriction | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Terminal weight ``P`` (7 x 7) and gain ``K`` (2 x 7, ``u = -K z``) of the discrete LQR.
+
+    ``friction``: the prediction's traction law where it is a parameter (:meth:`OCP.model_vector`).
 
     The LQR has the NMPC's stage cost (``dt W``, ``dt R``) and the NMPC's own
     discrete model linearised upright.  It is solved on the part of the state
@@ -389,8 +541,8 @@ def terminal_lqr(ocp: OCP, p: PlantParams, weights: MPCWeights | None = None) ->
     directions that remain are projected out (on the frictionless model the
     horizontal momentum; on the no-slip model ``phi_dot - x_dot / r``).
     """
-    A, B = ocp.linear_model(p)
-    Cy = ocp.output_matrix(p)
+    A, B = ocp.linear_model(p, friction)
+    Cy = ocp.output_matrix(p, friction)
     dt = ocp.cfg.dt
     weights = weights or ocp.cfg.weights
     Q = dt * Cy.T @ weights.W @ Cy
