@@ -57,7 +57,7 @@ from twr.rig.sensors import SensorModel
 from twr.rig.voltage_motor import VoltageLimitedDrive, limited_currents, limited_state_derivative
 from twr.state import N_STATES, STATE_NAMES, THETA
 from twr.surfaces import Surface
-from twr.symbolic import assemble, values
+from twr.symbolic import LAW_FIELDS, assemble, parametric_law, symbolic_surface, values
 
 __all__ = ["SimConfig", "SimResult", "Loads", "simulate", "plant_step", "closed_loop_step", "open_loop",
            "ControllerError", "MAX_STEPS", "parameter_vector", "PLANT_FIELDS", "LAW_FIELDS"]
@@ -268,12 +268,6 @@ def _step_config(cfg: SimConfig) -> SimConfig:
 
 PLANT_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(PlantParams) if f.name != "friction_speed")
 """Numeric :class:`PlantParams` fields: the first entries of the compiled loop's parameter input ``par``."""
-LAW_FIELDS: tuple[str, ...] = ("C1", "C2", "A1", "A2")
-"""Coefficients of a :class:`~twr.friction.PaperFriction` law: the last entries of ``par`` on such a surface."""
-
-
-def _paper_law(surface: Surface) -> bool:
-    return type(surface.friction) is PaperFriction
 
 
 def _structure(p: PlantParams, surface: Surface) -> tuple[str, Surface]:
@@ -282,7 +276,7 @@ def _structure(p: PlantParams, surface: Surface) -> tuple[str, Surface]:
     A :class:`~twr.friction.PaperFriction` law's coefficients are inputs (``par``), so every such surface of one
     name shares the compiled code; any other law (frictionless, courses, linear traction) stays a constant of it.
     """
-    if _paper_law(surface):
+    if parametric_law(surface):
         surface = dataclasses.replace(surface, friction=PaperFriction(name=surface.friction.name))  # type: ignore
     return p.friction_speed, surface
 
@@ -290,7 +284,7 @@ def _structure(p: PlantParams, surface: Surface) -> tuple[str, Surface]:
 def parameter_vector(p: PlantParams, surface: Surface) -> np.ndarray:
     """The compiled loop's ``par`` for a plant and surface: :data:`PLANT_FIELDS`, then :data:`LAW_FIELDS` if any."""
     par = values(p, PLANT_FIELDS)
-    if _paper_law(surface):
+    if parametric_law(surface):
         par = np.concatenate([par, values(surface.friction, LAW_FIELDS)])
     return par
 
@@ -298,13 +292,10 @@ def parameter_vector(p: PlantParams, surface: Surface) -> np.ndarray:
 def _symbolic(friction_speed: str, surface: Surface) -> tuple[PlantParams, Surface, ca.SX]:
     """Plant and surface whose numbers are the entries of one symbol (:func:`twr.symbolic.assemble`)."""
     n = len(PLANT_FIELDS)
-    par = ca.SX.sym("par", n + (len(LAW_FIELDS) if _paper_law(surface) else 0))
+    par = ca.SX.sym("par", n + (len(LAW_FIELDS) if parametric_law(surface) else 0))
     p = assemble(PlantParams, {"friction_speed": friction_speed, **{f: par[i] for i, f in enumerate(PLANT_FIELDS)}})
-    if _paper_law(surface):
-        law = assemble(PaperFriction, {"name": surface.friction.name,  # type: ignore[union-attr]
-                                       **{f: par[n + i] for i, f in enumerate(LAW_FIELDS)}})
-        entries = {f.name: getattr(surface, f.name) for f in dataclasses.fields(Surface)}
-        surface = assemble(Surface, dict(entries, friction=law))
+    if parametric_law(surface):
+        surface = symbolic_surface(surface, par[n:])
     return p, surface, par
 
 
