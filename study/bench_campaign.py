@@ -220,6 +220,12 @@ def main(argv: list[str] | None = None) -> int:
             f"({stats['runs_per_s']:.0f} runs/s, {stats['tasks']} tasks; target < 120 s); "
             f"{int(runs['fell'].sum())} falls; {_load()}"
         )
+        # A map over a batch of runs runs every run for the whole duration (a fallen run's state is frozen, but its
+        # periods are still computed) unless every run of the batch has fallen: the periods a run really needs,
+        # against the periods such a batch computes.
+        needed = runs["t_fall_s"].fillna(runs["duration_s"]).clip(upper=runs["duration_s"]).sum()
+        print(f"periods a run needs / periods a batched map computes (at most): {needed / runs['duration_s'].sum():.2f}"
+              " (the map pays only if its speed-up per period exceeds the inverse)")
     return 0
 
 
