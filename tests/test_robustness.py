@@ -252,7 +252,7 @@ def test_logistic_sensitivity_finds_the_parameter_that_drives_the_falls():
     fell = rng.random(n) < 1 / (1 + np.exp(-eta))
     df = pd.DataFrame({"controller": "c", "surface": "s", "fell": fell, "p_m_P": x, "p_com_offset_deg": w})
     rec = sensitivity(df, {"p_m_P": (0.9, 1.1), "p_com_offset_deg": (-3.0, 3.0)})[0]
-    assert rec["fitted"]
+    assert rec["fitted"] and rec["converged"]
     top, *others = rec["coefficients"]
     assert top["parameter"] == "m_P" and top["coef"] == pytest.approx(4.0, abs=4 * top["se"])
     assert {c["parameter"] for c in others} == {"com_offset_deg", "|com_offset_deg|"}
@@ -269,6 +269,7 @@ def test_logistic_sensitivity_sees_an_offset_of_either_sign():
     fell = rng.random(n) < 1 / (1 + np.exp(-eta))
     df = pd.DataFrame({"controller": "c", "surface": "s", "fell": fell, "p_com_offset_deg": w})
     rec = sensitivity(df, {"p_com_offset_deg": (-3.0, 3.0)})[0]
+    assert rec["converged"]
     by = {c["parameter"]: c for c in rec["coefficients"]}
     assert rec["coefficients"][0]["parameter"] == "|com_offset_deg|"
     assert by["|com_offset_deg|"]["coef"] == pytest.approx(3.0, abs=4 * by["|com_offset_deg|"]["se"])

@@ -77,20 +77,31 @@ def parameter_columns(df: pd.DataFrame) -> list[str]:
 
 
 def _fit(X: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Ridge-penalised logistic regression by Newton's method with a trust region (SciPy's ``trust-exact``).
+
+    The penalised negative log-likelihood is smooth and strictly convex, and its Hessian ``A' W A + diag(pen)``
+    is cheap in closed form, so Newton steps converge quadratically; ``converged`` is SciPy's verdict with the
+    gradient tolerance ``gtol`` relative to the number of runs (the likelihood is a sum over runs).
+    """
     n, k = X.shape
     A = np.column_stack([np.ones(n), X])
     pen = np.r_[0.0, np.full(k, RIDGE)]
 
+    def prob(b: np.ndarray) -> np.ndarray:
+        return 0.5 * (1.0 + np.tanh(0.5 * (A @ b)))
+
     def f(b: np.ndarray) -> tuple[float, np.ndarray]:
         eta = A @ b
         nll = float(np.sum(np.logaddexp(0.0, eta) - y * eta) + 0.5 * np.sum(pen * b * b))
-        mu = 0.5 * (1.0 + np.tanh(0.5 * eta))
-        return nll, A.T @ (mu - y) + pen * b
+        return nll, A.T @ (prob(b) - y) + pen * b
 
-    res = minimize(f, np.zeros(k + 1), jac=True, method="BFGS", options={"gtol": 1e-8, "maxiter": 2000})
-    mu = 0.5 * (1.0 + np.tanh(0.5 * (A @ res.x)))
-    H = A.T @ (A * (mu * (1 - mu))[:, None]) + np.diag(pen)
-    se = np.sqrt(np.clip(np.diag(np.linalg.inv(H)), 0.0, None))
+    def hess(b: np.ndarray) -> np.ndarray:
+        mu = prob(b)
+        return A.T @ (A * (mu * (1 - mu))[:, None]) + np.diag(pen)
+
+    res = minimize(f, np.zeros(k + 1), jac=True, hess=hess, method="trust-exact",
+                   options={"gtol": 1e-9 * n, "maxiter": 200})
+    se = np.sqrt(np.clip(np.diag(np.linalg.inv(hess(res.x))), 0.0, None))
     return res.x, se, bool(res.success)
 
 
