@@ -1,7 +1,7 @@
 """The NMPC study report, rendered from its bundle (``reports/out/mpc_study/``) alone.
 
 ``render(bundle_dir) -> Report`` reads ``metrics.json``, ``timings.json``,
-``basin.json``, ``session.json``, ``series.npz`` and ``timings.npz`` (written
+``basin.json``, ``sensor_ablation.json``, ``session.json``, ``series.npz`` and ``timings.npz`` (written
 by ``study/mpc_study.py``); it imports nothing from ``study/``.  Names and
 colours come from :mod:`reports.style`.
 """
@@ -105,6 +105,8 @@ class Bundle:
         self.timings: dict[str, dict[str, Any]] = read_json(self.path, "timings.json")
         self.basin: dict[str, Any] = read_json(self.path, "basin.json")
         self.session: dict[str, Any] = read_json(self.path, "session.json")
+        abl = self.path / "sensor_ablation.json"  # written since the delay/offset estimator; older bundles lack it
+        self.ablation: dict[str, Any] = read_json(self.path, abl.name) if abl.exists() else {}
         self.runs = [RunView(r, self.timings.get(r["run"], {}), self) for r in self.records]
 
     @cached_property
@@ -333,6 +335,97 @@ def _rw_growing(r: RunView) -> bool:
 # --------------------------------------------------------------------------- #
 # The report                                                                   #
 # --------------------------------------------------------------------------- #
+
+def _saturated(r: RunView, b: Bundle) -> float:
+    """Share of control periods with either applied current at its Table 1 limit (5 A)."""
+    lim = b.ablation.get("current_limits_a") or (5.0, 5.0)  # Table 1 (bundles before the ablation lack the key)
+    u = np.column_stack([r.series["u_drive"], r.series["u_rw"]])[:-1]
+    if u.shape[0] == 0:
+        return 0.0
+    return float(np.mean(np.any(np.abs(u) >= np.asarray(lim, float) * (1 - 1e-9), axis=1)))
+
+
+_CASE_LABEL = {"ideal": "ideal", "noise": "noise only", "bias": "1 deg bias only", "delay": "delay only",
+               "full": "full sensor"}
+
+
+def _cell(r: dict[str, Any]) -> str:
+    if r["fell"]:
+        return f"fell {r['t_fall_s']:.2f} s"
+    return f"up, {100 * r['saturated_fraction']:.0f} %"
+
+
+def _sensor_cause(rep: Report, b: Bundle) -> None:
+    """The ablation table, the delayed-loop radii and a sentence per mechanism, from ``sensor_ablation.json``."""
+    ab = b.ablation
+    if not ab.get("runs"):
+        return
+    runs, cases = ab["runs"], list(ab["cases"])
+    rows = []
+    keys = sorted({(r["controller"], r["estimator"], r["surface"]) for r in runs},
+                  key=lambda k: (k[1], k[0], SURFACES.index(k[2]) if k[2] in SURFACES else 9))
+    for c, est, s in keys:
+        cells = {r["case"]: r for r in runs if (r["controller"], r["estimator"], r["surface"]) == (c, est, s)}
+        rows.append([label(c + ("[est]" if est else "")), surface_label(s)]
+                    + [_cell(cells[k]) if k in cells else "-" for k in cases])
+    rep.paragraph("<b>Why the loop fails with this sensor: an ablation.</b> Each error of Section 5's sensor alone, "
+                  f"same seed ({ab['seed']}), {ab['duration_s']:g} s from {ab['initial_tilt_deg']:g} deg; 'up, X %': "
+                  "stayed up with X % of the control periods at a current limit (the 10 deg start alone saturates a "
+                  "few).")
+    rep.table(["controller", "surface"] + [_CASE_LABEL.get(k, k) for k in cases], rows,
+              caption="Sensor ablation (sensor_ablation.json). Noise: white noise of every channel; bias: the "
+                      "constant 1 deg tilt error; delay: one control period on tilt and tilt rate; full: all of "
+                      "them and the drift. [est]: behind the delay/offset estimator built for that case's sensor.")
+    rad = ab.get("spectral_radius", {})
+    rrows = []
+    for s, by in rad.items():
+        for g, v in by.items():
+            rrows.append([label(g), surface_label(s), f"{v['ideal']:.4f}", f"{v['delay']:.3f}",
+                          f"{v['delay_estimator']:.4f}", f"{v['estimator_error']:.3f}"])
+    if rrows:
+        rep.table(["gain", "surface", "no delay", "IMU delay", "delay + estimator", "estimator error"], rrows,
+                  caption="Spectral radius of the linear 50 Hz loop upright (no current limit): the NMPC is "
+                          "represented by its terminal LQR (the NMPC near upright with no constraint active). Constant "
+                          "modes (positions without feedback, conserved momentum) are left out: a delay does not "
+                          "change them. 'estimator error': radius of the estimator's error dynamics.")
+    sentences = []
+    bare = [r for r in runs if not r["estimator"]]
+    comp = [r for r in runs if r["estimator"]]
+
+    def by(rs: list[dict[str, Any]], case: str) -> list[dict[str, Any]]:
+        return [r for r in rs if r["case"] == case]
+
+    def sat(rs: list[dict[str, Any]]) -> str:
+        v = [100 * r["saturated_fraction"] for r in rs]
+        return f"{min(v):.0f}-{max(v):.0f} %" if v else "-"
+
+    def falls(rs: list[dict[str, Any]]) -> str:
+        f = [f"{label(r['controller'])} on {surface_label(r['surface'])}" for r in rs if r["fell"]]
+        return ", ".join(f) if f else "none"
+
+    sentences.append(f"White noise alone changes nothing that matters: falls {falls(by(bare, 'noise'))}, at a "
+                     f"current limit {sat(by(bare, 'noise'))} of the periods against {sat(by(bare, 'ideal'))} "
+                     "with the ideal sensor.")
+    if rad:
+        d = [v["delay"] for by_s in rad.values() for v in by_s.values()]
+        i = [v["ideal"] for by_s in rad.values() for v in by_s.values()]
+        e = [v["delay_estimator"] for by_s in rad.values() for v in by_s.values()]
+        sentences.append(f"The one-period delay alone makes the linear loop unstable (radius {min(d):.2f}-"
+                         f"{max(d):.2f} against at most {max(i):.4f} without it, for both gains; {max(e):.4f} with the "
+                         "estimator); the current limits turn the "
+                         f"growing oscillation into a saturated limit cycle: at a current limit "
+                         f"{sat(by(bare, 'delay'))} of the periods, falls {falls(by(bare, 'delay'))}. Where the "
+                         "reaction-wheel LQR 'balances' under Section 5's sensor, it is in this limit cycle.")
+    sentences.append(f"The 1 deg bias alone: falls {falls(by(bare, 'bias'))}. The NMPC has no offset-free action "
+                     "and its small wheel-speed weights put the steady state of a tilt offset (bias, or a COM offset) "
+                     "at wheel and RW speeds and a drive current that the limits do not allow (per degree: about "
+                     "27 and 29 rad/s and 25 A for its terminal LQR, against 1.5, 4.6 rad/s and 1.4 A for the "
+                     "reaction-wheel LQR; computed by hand, not in this bundle).")
+    sentences.append(f"Together (full sensor): falls {falls(by(bare, 'full'))}. Behind the estimator: falls "
+                     f"{falls(comp)} over all cases; at a current limit {sat(by(comp, 'full'))} of the periods with "
+                     f"the full sensor (ideal sensor, bare: {sat(by(bare, 'ideal'))}).")
+    rep.bullets(sentences)
+
 
 def render(bundle_dir: Path) -> Report:
     """The NMPC study report from the bundle in ``bundle_dir``."""
@@ -630,12 +723,16 @@ def render(bundle_dir: Path) -> Report:
             over, ts = r.outcome()
             rows.append([label(r.controller), surface_label(r.surface), over, ts,
                          "-" if r.fell else _cost(r.rec["closed_loop_cost"]), _f(r.rec["final_tilt_deg"], 2),
-                         _f(float(np.max(np.abs(r.series.omega))), 1)])
+                         _f(float(np.max(np.abs(r.series.omega))), 1), f"{100 * _saturated(r, b):.0f}"])
         rep.table(["controller", "surface", "overshoot (deg)", "t_s (s)", "closed-loop cost", "final tilt (deg)",
-                   "max |RW speed| (rad/s)"], rows,
+                   "max |RW speed| (rad/s)", "at a current limit (%)"], rows,
                   caption="50 Hz with Section 5's sensor model (tilt bias, drift, white noise, one-period IMU delay; "
-                          f"seed {st.get('sensor_seed')}). The controllers see the measurement, not the state; the "
-                          "settling band is not reached with a 1 deg tilt bias, so the final tilt is shown.")
+                          f"seed {st.get('sensor_seed')}). The controllers see the measurement, not the state; "
+                          "[est]: behind the delay/offset estimator (twr.estimation.delay_offset) on the model of the "
+                          "surface the NMPC is designed with. Without it the settling band is not reached with a "
+                          "1 deg tilt bias, so the final (true) tilt is shown; the last column is the share of control "
+                          "periods with either current at its 5 A limit.")
+        _sensor_cause(rep, b)
 
         for r in sens:
             st_arr = r.series.ch.get("info_status")
@@ -653,12 +750,8 @@ def render(bundle_dir: Path) -> Report:
                     "measurement "
                     "far from the prediction (bias and delay) gives a linearised prediction with saturated inputs that "
                     "grows without bound along the horizon, and the next linearisation along it overflows; the "
-                    "controller then restarts from an LQR rollout at the next measurement. These restarts are not what "
-                    "makes it fall: a trial with the update re-simulated through the nonlinear model (no non-finite "
-                    "step left) fell on all three surfaces as well (the trial was by hand and is not part of this "
-                    "bundle). Why the NMPC falls where the LQR does not is not established here; a hypothesis to test "
-                    "is its small RW-speed weight under the 1 deg tilt bias (see the RW-speed column), and its lack "
-                    "of an estimator or delay compensation.")
+                    "controller then restarts from an LQR rollout at the next measurement. These restarts are "
+                    "consequences, not the cause: the cause is the delay and the offset (the ablation above).")
 
     # basin
     if b.basin.get("tilt_deg"):
@@ -709,8 +802,9 @@ def render(bundle_dir: Path) -> Report:
             by.setdefault(r.controller, []).append(surface_label(r.surface) + (" (fell)" if r.fell else ""))
         concl.append("With Section 5's sensor errors at 50 Hz: " + "; ".join(f"{label(k)}: {', '.join(v)}"
                                                                           for k, v in by.items())
-                     + ". The NMPC as built here (no estimator, no delay compensation, full-step RTI) is less "
-                       "robust to them than the reaction-wheel LQR wherever it falls and the LQR does not.")
+                     + ". The one-period IMU delay makes the 50 Hz loop of both the NMPC and the reaction-wheel LQR "
+                       "unstable near upright (a saturated limit cycle where they stay up); the tilt offset adds a "
+                       "steady state the NMPC cannot reach. The delay/offset estimator removes both.")
     bt = b.basin.get("tilt_deg", {})
     if "nmpc_rti" in bt and "lqr_nmpc_cost" in bt:
         margins = [v - u for s_, vals in bt["nmpc_rti"].items()

@@ -21,6 +21,7 @@ publishes one bundle, atomically (:func:`study.io.publishing`), as
 - ``basin.json``: the basin of attraction (largest recovered initial tilt per
   initial tilt rate, by bisection) for the RTI, the clipped LQR of the NMPC's
   cost and the reaction-wheel LQR, and IPOPT on ice (full study only);
+- ``sensor_ablation.json``: see part 5 below;
 - ``session.json``: settings, provenance, the machine (cpu count, load before
   and after), wall clock.
 
@@ -40,7 +41,10 @@ Parts, all on the geared plant from rest at 10 deg at the robot's 50 Hz unless n
    slip (0.1 m/s), on ice;
 5. **sensor**: Section 5's sensor model (bias, drift, noise, one-period IMU
    delay, :data:`study.section5.SENSOR`) at 50 Hz for the RTI and the
-   reaction-wheel LQR;
+   reaction-wheel LQR, each bare and behind the delay/offset estimator
+   (:mod:`twr.estimation.delay_offset`, run name suffix ``[est]``), and the
+   ablation of :mod:`study.sensor_ablation` (``sensor_ablation.json``: each
+   error alone, and the delayed-loop spectral radii);
 6. **lqr_1khz**: the LQRs at the paper's 1 kHz, for reference;
 7. **basin**: see ``basin.json`` above.
 
@@ -70,7 +74,9 @@ from study.provenance import provenance
 from study.recovery import RECOVERED_WITHIN_DEG
 from study.runner import Run, metrics_record
 from study.section5 import BASE_SEED, SENSOR
+from study.sensor_ablation import CASES, case_sensor, run_ablation, spectral_radii
 from twr.controller import Controller, LinearStateFeedback
+from twr.estimation.delay_offset import compensate
 from twr.interpretation import get_interpretation, resolve
 from twr.lqr import PAPER_CONTROLLERS, design, tuned_weights
 from twr.metrics import tilt_metrics
@@ -96,6 +102,8 @@ FAULT_RATE = 0.1
 """Probability of an injected failure, and of an injected late solution, per step (part 4)."""
 RW_SPEED_BOUND = 20.0
 """rad/s: soft bound on the RW speed (part 4b); the unconstrained NMPC reaches about 34 rad/s from 10 deg on ice."""
+ESTIMATED = "[est]"
+"""Qualifier of a controller behind the delay/offset estimator (:mod:`twr.estimation.delay_offset`)."""
 SLIP_BOUND = 0.1
 """m/s: soft bound on the slip velocity (part 4b); the unconstrained NMPC reaches about 0.2 m/s."""
 
@@ -160,6 +168,7 @@ class MPCStudy:
     runs: dict[str, list[Run]] = field(default_factory=dict)
     timings: dict[str, dict[str, Any]] = field(default_factory=dict)  # wall-clock figures per run key
     basin: dict[str, Any] = field(default_factory=dict)
+    ablation: dict[str, Any] = field(default_factory=dict)  # sensor_ablation.json
     wall_s: float = 0.0
 
     def records(self) -> list[dict[str, Any]]:
@@ -241,7 +250,7 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     study = MPCStudy(st, p)
     n_s = len(PAPER_SURFACES)
     total = (n_s * (len(PAPER_CONTROLLERS) + 4) + len(MISMATCH_MODELS) * n_s + 3 * len(st.horizons)
-             + (2 if st.quick else 3) + 2 + 2 * n_s + len(PAPER_CONTROLLERS) * n_s - (1 if st.quick else 0))
+             + (2 if st.quick else 3) + 2 + 4 * n_s + len(PAPER_CONTROLLERS) * n_s - (1 if st.quick else 0))
     log.info("building the NMPC problems (first use compiles with gcc; cached on disk)")
     # 1. main comparison
     for name in PAPER_CONTROLLERS:
@@ -303,15 +312,23 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
         _run("constraints", name, ctrl, p, "ice", st,
              {"method": "rti", "model_surface": "ice", "horizon": cfg.horizon,
               "soft_bounds": {k: dataclasses.asdict(v) for k, v in bounds.items()}}, study, total)
-    # 5. Section 5's sensor model at 50 Hz
+    # 5. Section 5's sensor model at 50 Hz: bare, and behind the delay/offset estimator (same model as the NMPC)
     rw = design("reaction_wheel", p, tuned_weights(CONFIGURATION, "reaction_wheel")).feedback()
     for surface in PAPER_SURFACES:
         cfg = replace(st.mpc, model_surface=MATCHED_MODEL[surface])
-        for name, ctrl in (("nmpc_rti", make_nmpc("nmpc_rti", cfg, p, "rti")), ("reaction_wheel", rw)):
+        rti = make_nmpc("nmpc_rti", cfg, p, "rti")
+        model = get_surface(cfg.model_surface)
+        wrapped = {f"{n}{ESTIMATED}": compensate(c, p, model, SENSOR, st.sim, name=f"{n}{ESTIMATED}")
+                   for n, c in (("nmpc_rti", rti), ("reaction_wheel", rw))}
+        for name, ctrl in (("nmpc_rti", rti), ("reaction_wheel", rw), *wrapped.items()):
+            nmpc = name.startswith("nmpc_rti")
             _run("sensor", name, ctrl, p, surface, st,
-                 {"method": "rti" if name == "nmpc_rti" else "lqr", "model_surface": cfg.model_surface
-                  if name == "nmpc_rti" else None, "sensor_seed": BASE_SEED}, study, total, sensor=SENSOR,
-                 seed=BASE_SEED)
+                 {"method": "rti" if nmpc else "lqr", "model_surface": cfg.model_surface if nmpc else None,
+                  "sensor_seed": BASE_SEED, "estimator": name.endswith(ESTIMATED),
+                  "estimator_model": cfg.model_surface if name.endswith(ESTIMATED) else None},
+                 study, total, sensor=SENSOR, seed=BASE_SEED)
+    study.ablation = sensor_ablation(st, p, rw)
+    log.info("sensor ablation: %d runs", len(study.ablation["runs"]))
     # 6. the paper's LQRs at the paper's 1 kHz, for reference
     fast = replace(st, control_rate_hz=1000.0)
     for name in PAPER_CONTROLLERS:
@@ -322,6 +339,24 @@ def run_mpc_study(st: StudySettings) -> MPCStudy:
     study.basin = basin_study(st, p)
     study.wall_s = time.perf_counter() - start
     return study
+
+
+def sensor_ablation(st: StudySettings, p: PlantParams, rw: Controller) -> dict[str, Any]:
+    """``sensor_ablation.json``: the sensor cases per controller and surface, and the delayed-loop radii.
+
+    See :mod:`study.sensor_ablation`.  The NMPCs are the matched RTI of part 5;
+    the NMPC's linear stand-in for the radii is its terminal LQR.
+    """
+    surfaces = tuple(PAPER_SURFACES)
+    nmpcs = {s: make_nmpc("nmpc_rti", replace(st.mpc, model_surface=MATCHED_MODEL[s]), p, "rti") for s in surfaces}
+    runs = run_ablation(p, st.sim, surfaces, st.initial_tilt_deg,
+                        lambda s: {"nmpc_rti": nmpcs[s], "reaction_wheel": rw}, MATCHED_MODEL.__getitem__)
+    gains = {s: {"lqr_nmpc_cost": (nmpcs[s], -nmpcs[s].K), "reaction_wheel": (rw, rw.gain)} for s in surfaces}
+    radii = spectral_radii(p, st.sim, surfaces, gains.__getitem__, MATCHED_MODEL.__getitem__)
+    return {"cases": {c: case_sensor(c).record() for c in CASES}, "seed": BASE_SEED,
+            "duration_s": st.sim.duration_s, "initial_tilt_deg": st.initial_tilt_deg,
+            "estimator_model": dict(MATCHED_MODEL), "current_limits_a": [p.i_max_drive, p.i_max_rw], "runs": runs,
+            "spectral_radius": radii}
 
 
 BASIN_MAX_DEG = 44.0
@@ -394,6 +429,7 @@ def write_bundle(study: MPCStudy, bundle: Path, session: dict[str, Any]) -> None
     write_json(bundle / "metrics.json", study.records())
     write_json(bundle / "timings.json", study.timings)
     write_json(bundle / "basin.json", study.basin)
+    write_json(bundle / "sensor_ablation.json", study.ablation)
     series, timing = _series(study)
     write_series(bundle / "series.npz", series, {"study": NAME})
     write_series(bundle / "timings.npz", timing, {"study": NAME, "note": "wall-clock per-step times (ms)"})

@@ -1,0 +1,114 @@
+"""Why the 50 Hz loop fails with Section 5's sensor: an ablation and the delayed-loop spectral radii.
+
+Written by :mod:`study.mpc_study` (part 5) as ``sensor_ablation.json``:
+
+- ``runs``: per controller (the RTI NMPC and the reaction-wheel LQR, each bare
+  and behind the delay/offset estimator of :mod:`twr.estimation.delay_offset`),
+  surface and sensor case (:data:`CASES`: ideal, white noise only, the 1 deg
+  tilt bias only, the one-period IMU delay only, Section 5's full sensor): fell,
+  fall time, largest tilt, the fraction of control periods with a current at
+  Table 1's limit, and the final offset estimate;
+- ``spectral_radius``: per surface, for the NMPC's terminal LQR (the NMPC near
+  upright with no constraint active) and the reaction-wheel LQR, the spectral
+  radius of the linear 50 Hz loop without delay, with the sensor's delay, and
+  with the delay and the estimator (:func:`twr.estimation.delay_offset.loop_spectral_radius`;
+  constant modes left out).
+
+The estimator of each case is built for that case's sensor (its delays and
+noise), on the model of the surface the NMPC is designed with.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from study.section5 import BASE_SEED, SENSOR
+from twr.controller import Controller
+from twr.estimation.delay_offset import compensate, loop_spectral_radius
+from twr.params import PlantParams
+from twr.rig.sensors import SensorModel
+from twr.simulate import SimConfig, SimResult, simulate
+from twr.state import initial_state
+from twr.surfaces import get_surface
+
+__all__ = ["CASES", "case_sensor", "saturated_fraction", "run_ablation", "spectral_radii"]
+
+CASES: tuple[str, ...] = ("ideal", "noise", "bias", "delay", "full")
+"""Sensor cases: exact; white noise only; the 1 deg tilt bias only; the IMU delay only; Section 5's sensor."""
+
+
+def case_sensor(case: str) -> SensorModel:
+    """The sensor model of an ablation case (parts of :data:`study.section5.SENSOR`)."""
+    s = SENSOR
+    quiet = SensorModel()
+    cases = {
+        "ideal": quiet,
+        "noise": replace(quiet, tilt_noise_deg=s.tilt_noise_deg, rate_noise_deg_s=s.rate_noise_deg_s,
+                         rw_noise_rad_s=s.rw_noise_rad_s, wheel_noise_rad_s=s.wheel_noise_rad_s),
+        "bias": replace(quiet, tilt_bias_deg=s.tilt_bias_deg),
+        "delay": replace(quiet, delay_steps=s.delay_steps),
+        "full": s,
+    }
+    if case not in cases:
+        raise ValueError(f"unknown sensor case {case!r}; one of {CASES}")
+    return cases[case]
+
+
+def saturated_fraction(res: SimResult, p: PlantParams) -> float:
+    """Fraction of control periods with either applied current at its Table 1 limit."""
+    u = res.u[:-1] if res.u.shape[0] > 1 else res.u
+    lim = np.array([p.i_max_drive, p.i_max_rw]) * (1 - 1e-9)
+    return float(np.mean(np.any(np.abs(u) >= lim, axis=1)))
+
+
+def _summary(res: SimResult, p: PlantParams) -> dict[str, Any]:
+    off = res.info.get("offset_hat") if res.info else None
+    return {"fell": res.fell, "t_fall_s": res.t_fall, "max_tilt_deg": float(np.max(np.abs(res.theta_deg))),
+            "saturated_fraction": saturated_fraction(res, p),
+            "offset_hat_deg": None if off is None or len(off) == 0 else math.degrees(float(off[-1]))}
+
+
+def run_ablation(p: PlantParams, sim: SimConfig, surfaces: tuple[str, ...], initial_tilt_deg: float,
+                 controllers: Callable[[str], dict[str, Controller]],
+                 model_surface: Callable[[str], str]) -> list[dict[str, Any]]:
+    """One record per (controller, bare or estimated, surface, case); see the module docstring.
+
+    ``controllers(surface)`` gives the bare controllers by name; ``model_surface(surface)``
+    the surface of the estimator's model.
+    """
+    out = []
+    for surface in surfaces:
+        s = get_surface(surface)
+        model = get_surface(model_surface(surface))
+        for name, ctrl in controllers(surface).items():
+            for case in CASES:
+                sensor = case_sensor(case)
+                for est in (False, True):
+                    c = compensate(ctrl, p, model, sensor, sim) if est else ctrl
+                    res = simulate(p, s, c, initial_state(initial_tilt_deg), sim, sensor=sensor, seed=BASE_SEED)
+                    out.append({"controller": name, "estimator": est, "surface": surface, "case": case,
+                                **_summary(res, p)})
+    return out
+
+
+def spectral_radii(p: PlantParams, sim: SimConfig, surfaces: tuple[str, ...], gains: Callable[[str], dict[str, Any]],
+                   model_surface: Callable[[str], str]) -> dict[str, dict[str, dict[str, float]]]:
+    """Per surface and gain: radius without delay, with Section 5's delay, and with the delay and the estimator."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for surface in surfaces:
+        model = get_surface(model_surface(surface))
+        for name, (inner, G) in gains(surface).items():
+            est = compensate(inner, p, model, SENSOR, sim).estimator
+            d = SENSOR.state_delays
+            out.setdefault(surface, {})[name] = {
+                "ideal": loop_spectral_radius(est.A, est.B, G, (0,) * len(d)),
+                "delay": loop_spectral_radius(est.A, est.B, G, d),
+                "delay_estimator": loop_spectral_radius(est.A, est.B, G, d, est),
+                "estimator_error": est.error_radius,
+            }
+    return out
