@@ -94,3 +94,23 @@ def test_bundle_renders_from_files_alone_and_metrics_are_deterministic(tmp_path)
             "assert not any(m == 'study' or m.startswith('study.') for m in sys.modules), 'imported study'")
     subprocess.run([sys.executable, "-c", code, str(outs[0]), str(tmp_path / "r.pdf")], check=True)
     assert (tmp_path / "r.pdf").stat().st_size > 10_000
+
+
+def test_sensor_ablation_cases_and_records() -> None:
+    """Each case is one part of Section 5's sensor; a record per controller, estimator flag and case."""
+    from study.section5 import SENSOR
+    from study.sensor_ablation import CASES, case_sensor, run_ablation
+
+    assert case_sensor("full") == SENSOR and case_sensor("ideal").max_delay == 0
+    assert case_sensor("delay").delay_steps == SENSOR.delay_steps and not case_sensor("delay").random
+    assert case_sensor("bias").tilt_bias_deg == SENSOR.tilt_bias_deg and case_sensor("bias").max_delay == 0
+    assert case_sensor("noise").tilt_bias_deg == 0 and case_sensor("noise").random
+    with pytest.raises(ValueError, match="unknown sensor case"):
+        case_sensor("drift")
+    lqr = design("reaction_wheel", P, tuned_weights("geared", "reaction_wheel")).feedback()
+    recs = run_ablation(P, SimConfig(duration_s=2.0, control_rate_hz=50.0), ("no_slip",), 10.0,
+                        lambda s: {"reaction_wheel": lqr}, lambda s: s)
+    assert len(recs) == 2 * len(CASES)
+    by = {(r["case"], r["estimator"]): r for r in recs}
+    assert by[("delay", False)]["saturated_fraction"] > 0.5  # the delayed loop's limit cycle
+    assert by[("delay", True)]["saturated_fraction"] < 0.1
