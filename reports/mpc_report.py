@@ -417,14 +417,24 @@ def _sensor_cause(rep: Report, b: Bundle) -> None:
                          f"{sat(by(bare, 'delay'))} of the periods, falls {falls(by(bare, 'delay'))}. Where the "
                          "reaction-wheel LQR 'balances' under Section 5's sensor, it is in this limit cycle.")
     sentences.append(f"The 1 deg bias alone: falls {falls(by(bare, 'bias'))}. The NMPC has no offset-free action "
-                     "and its small wheel-speed weights put the steady state of a tilt offset (bias, or a COM offset) "
-                     "at wheel and RW speeds and a drive current that the limits do not allow (per degree: about "
-                     "27 and 29 rad/s and 25 A for its terminal LQR, against 1.5, 4.6 rad/s and 1.4 A for the "
-                     "reaction-wheel LQR; computed by hand, not in this bundle).")
+                     "and its small wheel-speed weights give a tilt offset (bias, or a COM offset) a steady state at "
+                     "wheel and RW speeds and a drive current beyond the limits, so it drifts towards them"
+                     + _heading(by(bare, "bias")) + ".")
     sentences.append(f"Together (full sensor): falls {falls(by(bare, 'full'))}. Behind the estimator: falls "
                      f"{falls(comp)} over all cases; at a current limit {sat(by(comp, 'full'))} of the periods with "
                      f"the full sensor (ideal sensor, bare: {sat(by(bare, 'ideal'))}).")
     rep.bullets(sentences)
+
+
+def _heading(runs: list[dict[str, Any]]) -> str:
+    """Where the bias-only runs on no-slip ground end (wheel and RW speed, drive current over the last second)."""
+    rows = [r for r in runs if r["surface"] == "no_slip" and "final_phi_dot_rad_s" in r]
+    if not rows:
+        return ""
+    parts = [f"{label(r['controller'])}: {'fell, ' if r['fell'] else ''}wheel "
+             f"{r['final_phi_dot_rad_s']:.1f} rad/s, RW {r['final_omega_rad_s']:.1f} rad/s, drive current "
+             f"{r['drive_current_last_s_A']:.2f} A" for r in rows]
+    return " (on no-slip ground at the end of the run: " + "; ".join(parts) + ")"
 
 
 def render(bundle_dir: Path) -> Report:

@@ -7,7 +7,8 @@ Written by :mod:`study.mpc_study` (part 5) as ``sensor_ablation.json``:
   surface and sensor case (:data:`CASES`: ideal, white noise only, the 1 deg
   tilt bias only, the one-period IMU delay only, Section 5's full sensor): fell,
   fall time, largest tilt, the fraction of control periods with a current at
-  Table 1's limit, and the final offset estimate;
+  Table 1's limit, the final offset estimate, and where the run is heading
+  (wheel and RW speeds at the end, mean drive current over the last second);
 - ``spectral_radius``: per surface, for the NMPC's terminal LQR (the NMPC near
   upright with no constraint active) and the reaction-wheel LQR, the spectral
   radius of the linear 50 Hz loop without delay, with the sensor's delay, and
@@ -33,7 +34,7 @@ from twr.estimation.delay_offset import compensate, loop_spectral_radius
 from twr.params import PlantParams
 from twr.rig.sensors import SensorModel
 from twr.simulate import SimConfig, SimResult, simulate
-from twr.state import initial_state
+from twr.state import OMEGA, PHI_DOT, initial_state
 from twr.surfaces import get_surface
 
 __all__ = ["CASES", "case_sensor", "saturated_fraction", "run_ablation", "spectral_radii"]
@@ -67,10 +68,14 @@ def saturated_fraction(res: SimResult, p: PlantParams) -> float:
 
 
 def _summary(res: SimResult, p: PlantParams) -> dict[str, Any]:
+    """Outcome of one run, and where it is heading: wheel and RW speed at the end, drive current over the last 1 s."""
     off = res.info.get("offset_hat") if res.info else None
+    last = res.t >= res.t[-1] - 1.0
     return {"fell": res.fell, "t_fall_s": res.t_fall, "max_tilt_deg": float(np.max(np.abs(res.theta_deg))),
             "saturated_fraction": saturated_fraction(res, p),
-            "offset_hat_deg": None if off is None or len(off) == 0 else math.degrees(float(off[-1]))}
+            "offset_hat_deg": None if off is None or len(off) == 0 else math.degrees(float(off[-1])),
+            "final_phi_dot_rad_s": float(res.z[-1, PHI_DOT]), "final_omega_rad_s": float(res.z[-1, OMEGA]),
+            "drive_current_last_s_A": float(np.mean(res.u[last, 0]))}
 
 
 def run_ablation(p: PlantParams, sim: SimConfig, surfaces: tuple[str, ...], initial_tilt_deg: float,
