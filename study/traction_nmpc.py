@@ -28,6 +28,10 @@ every scenario (a hold is the zero reference).
     problems (frictionless, ice, no-slip) selected by thresholds on the
     estimated slope (:data:`SWITCHED_MODELS`), a newly selected one starting
     cold.
+
+Each takes ``estimated_feedback=True`` (the study's ``[offset]`` variants): the NMPC's initial state is then
+:meth:`twr.estimation.TractionObserver.feedback` (the observer's current-time, tilt-offset-free tilt and
+rate, the encoders as measured) instead of the measurement, for a loop with a delayed, biased IMU.
 """
 
 from __future__ import annotations
@@ -72,6 +76,7 @@ class ObservedNMPC:
     name: str
     models: dict[str, Any]
     observer: TractionObserver
+    estimated_feedback: bool = False
     history: list[dict[str, float]] = field(default_factory=list, repr=False)
 
     def reset(self) -> None:
@@ -93,7 +98,7 @@ class ObservedNMPC:
             self.models[model].reset()
             self._active = model
         ctrl = self.models[model]
-        u = np.asarray(ctrl(t, y), float)
+        u = np.asarray(ctrl(t, _fed_back(self.observer, y, self.estimated_feedback)), float)
         self.observer.applied(u)
         self.history.append({"v_ref": _v_ref(ctrl, t), "model_index": float(list(self.models).index(model)),
                              **est.record()})
@@ -101,6 +106,11 @@ class ObservedNMPC:
 
     def info(self) -> dict[str, float]:
         return dict(self.history[-1]) if self.history else {}
+
+
+def _fed_back(observer: TractionObserver, y: np.ndarray, estimated: bool) -> np.ndarray:
+    """What the NMPC starts its prediction from: ``y``, or the observer's estimate (after its update)."""
+    return observer.feedback(y) if estimated else y
 
 
 def _v_ref(ctrl: Any, t: float) -> float:
@@ -127,12 +137,15 @@ class EstimatedModelNMPC:
         The traction observer (runs on the measurements).
     max_slope
         The cap of the model's slope (s/m).
+    estimated_feedback
+        Start the prediction from the observer's estimate (:meth:`TractionObserver.feedback`), not from ``y``.
     """
 
     name: str
     controller: Any
     observer: TractionObserver
     max_slope: float
+    estimated_feedback: bool = False
     history: list[dict[str, float]] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
@@ -163,7 +176,7 @@ class EstimatedModelNMPC:
         est = self.observer.update(y)
         law = self._law(est.k_schedule, est.mu_peak)
         self.controller.set_friction(law, terminal=self._terminal_due(law))
-        u = np.asarray(self.controller(t, y), float)
+        u = np.asarray(self.controller(t, _fed_back(self.observer, y, self.estimated_feedback)), float)
         self.observer.applied(u)
         self.history.append({"v_ref": _v_ref(self.controller, t), "model_slope": law.slope_at_zero,
                              "model_peak": _peak(law),
@@ -175,8 +188,11 @@ class EstimatedModelNMPC:
 
 
 def make_observed_nmpc(name: str, p: PlantParams, observer: TractionObserver, control_rate_hz: float,
-                       reference: ReferenceSource | None = None) -> Any:
-    """The NMPC variant ``name`` (one of :data:`NMPC_CONTROLLERS`) with its observer, tracking ``reference``."""
+                       reference: ReferenceSource | None = None, estimated_feedback: bool = False) -> Any:
+    """The NMPC variant ``name`` (one of :data:`NMPC_CONTROLLERS`) with its observer, tracking ``reference``.
+
+    ``estimated_feedback``: the prediction starts from the observer's estimate (see the module docstring).
+    """
     from mpc.controller import make_nmpc
     from mpc.problem import MPCConfig
 
@@ -187,10 +203,10 @@ def make_observed_nmpc(name: str, p: PlantParams, observer: TractionObserver, co
         return make_nmpc(name, cfg(surface), p, "rti", reference=reference)
 
     if name == "nmpc_rti[ice model]":
-        return ObservedNMPC(name, {"ice": one("ice")}, observer)
+        return ObservedNMPC(name, {"ice": one("ice")}, observer, estimated_feedback)
     if name == "nmpc_rti[switched model]":
-        return ObservedNMPC(name, {s: one(s) for s, _ in SWITCHED_MODELS}, observer)
+        return ObservedNMPC(name, {s: one(s) for s, _ in SWITCHED_MODELS}, observer, estimated_feedback)
     if name == "nmpc_rti[estimated model]":
         ctrl = one("ice")
-        return EstimatedModelNMPC(name, ctrl, observer, resolved_slope(ctrl.ocp, p))
+        return EstimatedModelNMPC(name, ctrl, observer, resolved_slope(ctrl.ocp, p), estimated_feedback)
     raise ValueError(f"unknown NMPC variant {name!r}; known: {list(NMPC_CONTROLLERS)}")

@@ -13,6 +13,15 @@ The NMPC variants (fixed, estimated and switched prediction models) are in
 ``--quick`` (CI) runs the same scenarios with a coarser certificate grid.
 Scenarios are checked before any run: a malformed one stops the session with
 exit code 2 and a message naming it.
+
+The ``[offset]`` variants (:data:`OFFSET_CONTROLLERS`: the traction-aware
+controller and each NMPC variant) run only where the Section 5 sensor is in
+the loop (:func:`runs_on`): their observer's EKF carries a tilt-offset state
+beside the IMU's one-period delay (:mod:`twr.estimation.ekf`) and they feed
+back its current-time, offset-free tilt and tilt rate
+(:meth:`twr.estimation.TractionObserver.feedback`) instead of the measured
+ones.  Where the feedback is exact there is nothing to correct, and the
+existing controllers are unchanged everywhere.
 """
 
 from __future__ import annotations
@@ -40,6 +49,7 @@ from study.traction_nmpc import (
 )
 from twr.course import COURSES, peak_along
 from twr.estimation import ESTIMATOR_SENSOR, MeasurementModel, PeakMap, TractionObserver
+from twr.estimation.ekf import EKFTuning
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
 from twr.params import PlantParams
@@ -57,7 +67,8 @@ from twr.simulate import SimConfig, simulate
 from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, X_DOT, X
 from twr.surfaces import UnknownSurfaceError, get_surface
 
-__all__ = ["Scenario", "ScenarioError", "SCENARIOS", "CONTROLLERS", "check_scenarios", "run_study", "main"]
+__all__ = ["Scenario", "ScenarioError", "SCENARIOS", "CONTROLLERS", "OFFSET", "OFFSET_CONTROLLERS", "runs_on",
+           "check_scenarios", "run_study", "main"]
 
 log = logging.getLogger("study.traction_study")
 
@@ -68,8 +79,11 @@ CONTROL_RATE_HZ = 50.0  # the robot's loop (Sec. 5)
 SUBSTEPS = 20  # RK4 step 1 ms: resolves the dry law's slip mode (about -1400 1/s) and the transitions
 BASE_SEED = 20261215
 PEAK_TOL = 0.20  # "within 20 % of the truth"
+OFFSET = "[offset]"
+"""Suffix of a variant that feeds back the observer's current-time, tilt-offset-free state (module docstring)."""
+OFFSET_CONTROLLERS: tuple[str, ...] = tuple(f"{c}{OFFSET}" for c in ("traction_aware", *NMPC_CONTROLLERS))
 CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "traction_aware",
-                                 "traction_aware[passive]", *NMPC_CONTROLLERS)
+                                 "traction_aware[passive]", *NMPC_CONTROLLERS, *OFFSET_CONTROLLERS)
 DITHER_A = 1.5  # probing drive current of the traction-aware controller (A); "[passive]" runs without it
 DITHER_HZ = 2.0
 
@@ -176,6 +190,11 @@ def check_scenarios(scenarios: Sequence[Scenario], controllers: Sequence[str] = 
         raise ScenarioError(f"unknown controllers {unknown}; known: {list(CONTROLLERS)}")
 
 
+def runs_on(controller: str, scenario: Scenario) -> bool:
+    """Whether the study runs ``controller`` on ``scenario``: ``[offset]`` variants need the sensor in the loop."""
+    return scenario.sensor_in_loop or not controller.endswith(OFFSET)
+
+
 def pushes_supported() -> bool:
     """Whether :func:`twr.simulate.simulate` has the loop helper's ``pushes=`` option."""
     return "pushes" in inspect.signature(simulate).parameters
@@ -193,24 +212,39 @@ def _fixed_gain(name: str, p: PlantParams) -> np.ndarray:
     return design(name, p, tuned_weights(CONFIGURATION, name)).plant_gain
 
 
-def _observer(p: PlantParams, cfg: SimConfig, seed: int, errors_applied: bool = False) -> TractionObserver:
-    """The estimator on the Section 5 sensor; it adds the errors itself unless the simulator already did."""
+def _observer(p: PlantParams, cfg: SimConfig, seed: int, errors_applied: bool = False,
+              tilt_offset: bool = False) -> TractionObserver:
+    """The estimator on the Section 5 sensor; it adds the errors itself unless the simulator already did.
+
+    ``tilt_offset``: the EKF with a tilt-offset state (the ``[offset]`` variants).
+    """
     return TractionObserver(p, MeasurementModel(ESTIMATOR_SENSOR, cfg.dt, cfg.n_steps + 1, seed=seed,
-                                                apply_errors=not errors_applied))
+                                                apply_errors=not errors_applied), tilt_offset=tilt_offset)
 
 
 def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
                     gains: dict[str, np.ndarray]) -> Any:
-    """The controller ``name`` with the scenario's command and a traction observer (seeded)."""
+    """The controller ``name`` with the scenario's command and a traction observer (seeded).
+
+    An ``[offset]`` variant needs the sensor in the loop (:func:`runs_on`); it raises :class:`ScenarioError`
+    otherwise.
+    """
     cfg = _sim_config(scenario.duration_s)
-    obs = _observer(p, cfg, seed, scenario.sensor_in_loop)
+    offset = name.endswith(OFFSET)
+    if offset and not scenario.sensor_in_loop:
+        raise ScenarioError(f"{name!r} feeds back the estimate of a sensor in the loop; scenario {scenario.name!r} "
+                            "has exact feedback")
+    base = name.removesuffix(OFFSET)
+    obs = _observer(p, cfg, seed, scenario.sensor_in_loop, tilt_offset=offset)
     ref = Reference(scenario.profile, p, x0=scenario.x0_m)
-    if name.startswith("nmpc"):
-        return make_observed_nmpc(name, p, obs, CONTROL_RATE_HZ, ref)
-    if name.startswith("traction_aware"):
-        dither = 0.0 if name.endswith("[passive]") else DITHER_A
+    if base.startswith("nmpc"):
+        ctrl = make_observed_nmpc(base, p, obs, CONTROL_RATE_HZ, ref, estimated_feedback=offset)
+        ctrl.name = name
+        return ctrl
+    if base.startswith("traction_aware"):
+        dither = 0.0 if base.endswith("[passive]") else DITHER_A
         return TractionScheduled(name, default_schedule(p, CONFIGURATION), ref, obs,
-                                 dither_A=dither, dither_hz=DITHER_HZ)
+                                 dither_A=dither, dither_hz=DITHER_HZ, estimated_feedback=offset)
     return EstimatingTracking(ReferenceTracking(name, gains[name], ref), obs)
 
 
@@ -244,6 +278,22 @@ def _nmpc_model_record(hist: dict[str, np.ndarray], n: int) -> dict[str, Any]:
         return {"nmpc_model": {"switches": int(np.count_nonzero(np.diff(idx))),
                                "fraction_by_model": [float(np.mean(idx == i)) for i in range(int(idx.max()) + 1)]}}
     return {}
+
+
+def _offset_record(res: Any, hist: dict[str, np.ndarray], n: int) -> dict[str, Any]:
+    """The EKF's final tilt-offset estimate against the sensor's tilt error (``[offset]`` variants only).
+
+    The sensor's tilt error at sample ``k`` is ``y_theta[k] - theta[k - d]`` (``d`` the tilt's delay); its mean
+    over the last second is the bias plus drift there (the white noise averages to about 0.014 deg).
+    """
+    if "tilt_offset_hat" not in hist or res.y is None:
+        return {}
+    d = int(res.meta["sensor"]["state_delays"][THETA])
+    y, z = res.y[:n, THETA], res.z[:n, THETA]
+    err = y[d:] - z[:n - d] if d else y - z
+    last = int(round(1.0 / (res.t[1] - res.t[0]))) if n > 1 else 1
+    return {"tilt_offset_hat_final_deg": float(np.rad2deg(hist["tilt_offset_hat"][n - 1])),
+            "tilt_error_final_deg": float(np.rad2deg(np.mean(err[-last:])))}
 
 
 def run_metrics(p: PlantParams, scenario: Scenario, res: Any, hist: dict[str, np.ndarray]) -> tuple[dict, dict]:
@@ -284,6 +334,9 @@ def run_metrics(p: PlantParams, scenario: Scenario, res: Any, hist: dict[str, np
     rec["tilt_rms_deg"] = float(np.sqrt(np.mean(tilt**2)))
     rec["late_tilt_max_deg"] = float(np.max(np.abs(tilt[t >= t[-1] - 1.0])))  # the last second
     rec.update(_nmpc_model_record(hist, n))
+    lim = np.array([p.i_max_drive, p.i_max_rw]) * (1 - 1e-9)
+    rec["saturated_fraction"] = float(np.mean(np.any(np.abs(res.u[:max(n - 1, 1)]) >= lim, axis=1)))
+    rec.update(_offset_record(res, hist, n))
     # estimation by kind of ground under the wheel (transitions left out)
     kinds = {"dry": mu_peak > 0.5, "ice": (mu_peak > 0.03) & (mu_peak < 0.06), "frictionless": mu_peak < 1e-3}
     err = hist["mu_hat"][:n] - res.mu[:n]
@@ -465,6 +518,8 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
         z0[THETA] = math.radians(sc.tilt0_deg)
         z0[X], z0[PHI] = sc.x0_m, sc.x0_m / p.r  # rolled there: the slip integral phi - x / r is zero
         for name in controllers:
+            if not runs_on(name, sc):
+                continue
             ctrl = make_controller(name, p, sc, seed, gains)
             kwargs: dict[str, Any] = {"meta": {"scenario": sc.name, "seed": seed}}
             if sc.sensor_in_loop:
@@ -499,6 +554,15 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
         "dither": {"amplitude_A": DITHER_A, "frequency_hz": DITHER_HZ, "controllers": ["traction_aware"]},
         "estimator_sensor": ESTIMATOR_SENSOR.record(), "pushes_supported": push_ok,
         "estimator": "EKF (mu random walk) + errors-in-variables slip slope + slip-slope peak map",
+        "offset_variants": {
+            "controllers": [c for c in controllers if c.endswith(OFFSET)],
+            "runs_on": [s.name for s in scenarios if s.sensor_in_loop],
+            "feedback": "the EKF's current-time tilt and tilt rate less the estimated tilt offset; the encoders "
+                        "and odometry as measured",
+            "ekf": {"tilt_noise_deg": EKFTuning().tilt_noise_deg,
+                    "offset_per_sqrt_s_deg": EKFTuning().offset_per_sqrt_s_deg,
+                    "offset0_std_deg": EKFTuning().offset0_std_deg,
+                    "delays_modelled": list(MeasurementModel(ESTIMATOR_SENSOR, 0.02, 1, 0).channel_delays)}},
         "nmpc": _nmpc_settings(p, controllers),
     }
     return out

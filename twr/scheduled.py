@@ -131,6 +131,12 @@ class TractionScheduled:
     the wheel ask for a little traction all the time, so the slope stays
     observable (on a frictionless strip the wheel then spins up, on dry ground
     it does not).  Its price is a small tilt and speed ripple.
+
+    ``estimated_feedback=True`` feeds back :meth:`TractionObserver.feedback`
+    (the EKF's current-time, tilt-offset-free tilt and rate, the other
+    channels as measured) instead of ``y``: for a loop whose sensor is
+    delayed and biased (the observer needs ``tilt_offset=True`` and the loop's
+    own measurement).
     """
 
     name: str
@@ -141,6 +147,7 @@ class TractionScheduled:
     lambda_fixed: float | None = None
     dither_A: float = 0.0
     dither_hz: float = 2.0
+    estimated_feedback: bool = False
     history: list[dict[str, float]] = field(default_factory=list, repr=False)
 
     def __post_init__(self) -> None:
@@ -162,7 +169,8 @@ class TractionScheduled:
             step = self.schedule.rate_per_s * self.observer.measurement.dt
             self._lam += min(step, max(-step, target - self._lam))
         z_ref = self.reference.state(t)
-        u = self.reference.input(t) + self.schedule.gain(self._lam) @ (y - z_ref)
+        z = self.observer.feedback(y) if self.estimated_feedback else y
+        u = self.reference.input(t) + self.schedule.gain(self._lam) @ (z - z_ref)
         if self.dither_A:
             u[0] += self.dither_A * math.sin(2.0 * math.pi * self.dither_hz * t)
         self.observer.applied(u)

@@ -22,6 +22,20 @@ extra states ``[theta, theta_dot, omega, phi_dot]_{k-1}`` (the standard
 state augmentation for a known delay).  Unmodelled, the delay makes every
 current step look like a jump of ``mu``: the body model reacts at once and
 the delayed rate does not.
+
+**Tilt offset** (``tilt_offset=True``).  A constant error ``o`` of the
+measured tilt (the IMU's bias; a COM offset looks the same through the
+nominal model, see :mod:`twr.estimation.delay_offset`) is one more state, a
+slow random walk (:attr:`EKFTuning.offset_per_sqrt_s_deg`), added to the tilt
+row of the measurement: ``y_theta = theta[k - d] + o``.  It is observable
+through the dynamics: the tilt sets the gravity torque on the body, which the
+tilt rate and, through the wheel equation, the encoder see, while ``mu`` is
+pinned by the wheel equation.  The tilt's measurement noise is then the
+sensor's white noise only (:attr:`EKFTuning.tilt_noise_deg`), no longer the
+bias and noise lumped together.  With the delay states, ``xi`` is then the
+current-time, offset-free estimate of tilt and tilt rate that a controller can
+feed back (:meth:`twr.estimation.TractionObserver.feedback`).  Without it
+(the default) the filter is exactly the one above.
 """
 
 from __future__ import annotations
@@ -61,13 +75,18 @@ class EKFTuning:
     rw_std_rad_s: float = 0.05
     wheel_std_rad_s: float = 0.05
     mu0_std: float = 0.5
+    tilt_noise_deg: float = 0.1  # with the offset state: the tilt's white noise only (Sec. 5: 0.1 deg)
+    offset_per_sqrt_s_deg: float = 0.08  # random walk of the offset: 8x the drift density, 1 deg learned in ~2 s
+    offset0_std_deg: float = 2.0  # prior of the offset (Sec. 5.1: errors up to +-1 deg)
 
     def Q(self, dt: float) -> np.ndarray:
         return np.diag([1e-10, self.theta_dot_process**2, self.phi_dot_process**2, self.omega_process**2,
                         self.mu_per_sqrt_s**2 * dt])
 
-    def R(self) -> np.ndarray:
-        return np.diag([math.radians(self.tilt_std_deg) ** 2, math.radians(self.rate_std_deg_s) ** 2,
+    def R(self, tilt_offset: bool = False) -> np.ndarray:
+        """Noise of ``[theta, theta_dot, omega, phi_dot]``; the tilt's is noise only with an offset state."""
+        tilt = self.tilt_noise_deg if tilt_offset else self.tilt_std_deg
+        return np.diag([math.radians(tilt) ** 2, math.radians(self.rate_std_deg_s) ** 2,
                         self.rw_std_rad_s**2, self.wheel_std_rad_s**2])
 
 
@@ -97,6 +116,7 @@ class FrictionEKF:
     tuning: EKFTuning = EKFTuning()
     mu0: float = 0.0
     delays: tuple[int, int, int, int] = (0, 0, 0, 0)  # periods of delay of [theta, theta_dot, omega, phi_dot]
+    tilt_offset: bool = False  # estimate a constant tilt offset (module docstring)
     xi: np.ndarray = field(init=False)
     P: np.ndarray = field(init=False)
     _model: ca.Function = field(init=False, repr=False)
@@ -107,29 +127,44 @@ class FrictionEKF:
             raise ValueError(f"FrictionEKF models channel delays of 0 or 1 period, got {self.delays!r}")
         self.delays = d  # type: ignore[assignment]
         self._model = ekf_model(self.p, self.dt)
+        self._n = N_AUG + (1 if self.tilt_offset else 0)  # the offset, if any, is the last entry
         q = self.tuning.Q(self.dt)
-        self._Q = np.zeros((N_AUG, N_AUG))
+        self._Q = np.zeros((self._n, self._n))
         self._Q[:N_XI, :N_XI] = q
-        self._Q[N_XI:, N_XI:] = 1e-12 * np.eye(4)  # the lagged copies are exact
-        self._R = self.tuning.R()
-        self._H = np.zeros((4, N_AUG))
+        self._Q[N_XI:N_AUG, N_XI:N_AUG] = 1e-12 * np.eye(4)  # the lagged copies are exact
+        self._R = self.tuning.R(self.tilt_offset)
+        self._H = np.zeros((4, self._n))
         for j, dj in enumerate(d):
             if dj == 0:
                 self._H[j, Y_OF_XI[j]] = 1.0
             else:
                 self._H[j, N_XI + j] = 1.0
+        if self.tilt_offset:
+            self._Q[N_AUG, N_AUG] = math.radians(self.tuning.offset_per_sqrt_s_deg) ** 2 * self.dt
+            self._H[0, N_AUG] = 1.0  # y_theta = theta[k - d] + o
         self.reset()
 
     def reset(self, y0: np.ndarray | None = None) -> None:
         """Start at rest (or at the first measurement ``y0``) with ``mu = mu0``."""
-        self.xa = np.zeros(N_AUG)
+        self.xa = np.zeros(self._n)
         self.xa[MU] = self.mu0
         if y0 is not None:
             y0 = np.asarray(y0, float)
             self.xa[list(Y_OF_XI)] = y0
-            self.xa[N_XI:] = y0
+            self.xa[N_XI:N_AUG] = y0
         r = np.diag(self._R)
-        self.P = np.diag([r[0], r[1], r[3], r[2], self.tuning.mu0_std**2, *r])
+        if self.tilt_offset:  # the first tilt is the tilt plus an unknown offset: its prior spread on both
+            r = r.copy()
+            r[0] += math.radians(self.tuning.offset0_std_deg) ** 2
+        p0 = [r[0], r[1], r[3], r[2], self.tuning.mu0_std**2, *r]
+        if self.tilt_offset:
+            p0.append(math.radians(self.tuning.offset0_std_deg) ** 2)
+        self.P = np.diag(p0)
+        if self.tilt_offset and y0 is not None:  # theta and the offset share the first tilt: anti-correlated
+            c = -math.radians(self.tuning.offset0_std_deg) ** 2
+            for i in (0, N_XI):
+                self.P[i, N_AUG] = self.P[N_AUG, i] = c
+            self.P[0, N_XI] = self.P[N_XI, 0] = r[0]
         self._started = y0 is not None
         self.xi = self.xa[:N_XI]
 
@@ -141,16 +176,19 @@ class FrictionEKF:
             return self.xi
         xi0 = self.xa[:N_XI]
         nxt, A = self._model(xi0, np.asarray(u_applied, float))
-        Aa = np.zeros((N_AUG, N_AUG))
+        Aa = np.zeros((self._n, self._n))
         Aa[:N_XI, :N_XI] = np.asarray(A, float)
-        Aa[N_XI:, :N_XI] = M  # the lagged copies take this period's measured quantities
+        Aa[N_XI:N_AUG, :N_XI] = M  # the lagged copies take this period's measured quantities
         xa = np.concatenate([np.asarray(nxt, float).ravel(), M @ xi0])
+        if self.tilt_offset:
+            Aa[N_AUG, N_AUG] = 1.0  # the offset is kept
+            xa = np.append(xa, self.xa[N_AUG])
         P = Aa @ self.P @ Aa.T + self._Q
         H_ = self._H
         S = H_ @ P @ H_.T + self._R
         K = np.linalg.solve(S, H_ @ P).T
         xa = xa + K @ (y - H_ @ xa)
-        IKH = np.eye(N_AUG) - K @ H_
+        IKH = np.eye(self._n) - K @ H_
         self.P = IKH @ P @ IKH.T + K @ self._R @ K.T
         self.xa = xa
         self.xi = xa[:N_XI]
@@ -160,6 +198,16 @@ class FrictionEKF:
     def mu(self) -> float:
         """Estimated friction coefficient now."""
         return float(self.xi[MU])
+
+    @property
+    def offset(self) -> float:
+        """Estimated tilt offset (rad; 0 without the offset state)."""
+        return float(self.xa[N_AUG]) if self.tilt_offset else 0.0
+
+    @property
+    def offset_std(self) -> float:
+        """Its standard deviation from the filter covariance (0 without the offset state)."""
+        return float(math.sqrt(max(self.P[N_AUG, N_AUG], 0.0))) if self.tilt_offset else 0.0
 
     @property
     def mu_std(self) -> float:

@@ -11,6 +11,7 @@ from twr.estimation.ekf import EKFTuning, FrictionEKF
 from twr.estimation.measurement import MeasurementModel
 from twr.estimation.slip_slope import PeakMap, RecentMax, SlipSlopeRLS
 from twr.params import PlantParams
+from twr.state import THETA, THETA_DOT
 
 __all__ = ["TractionEstimate", "TractionObserver"]
 
@@ -26,6 +27,7 @@ class TractionEstimate:
     v_r: float  # estimated slip r phi_dot - x_dot (m/s)
     x_dot: float  # estimated forward speed (m/s)
     k_secant: float = 0.0  # the same fit over every slip (no linear-range weight): mu / v_r at the slip in use
+    tilt_offset: float | None = None  # estimated tilt offset (rad); None without the offset state
 
     @property
     def k_schedule(self) -> float:
@@ -33,8 +35,11 @@ class TractionEstimate:
         return min(self.k, self.k_secant)
 
     def record(self) -> dict[str, float]:
-        return {"mu_hat": self.mu, "mu_std": self.mu_std, "k_hat": self.k, "k_secant_hat": self.k_secant,
-                "mu_peak_hat": self.mu_peak, "v_r_hat": self.v_r, "x_dot_hat": self.x_dot}
+        rec = {"mu_hat": self.mu, "mu_std": self.mu_std, "k_hat": self.k, "k_secant_hat": self.k_secant,
+               "mu_peak_hat": self.mu_peak, "v_r_hat": self.v_r, "x_dot_hat": self.x_dot}
+        if self.tilt_offset is not None:
+            rec["tilt_offset_hat"] = self.tilt_offset
+        return rec
 
 
 @dataclass
@@ -46,6 +51,13 @@ class TractionObserver:
     slope fits run side by side: ``slope`` near zero slip (for the peak
     prediction) and ``secant`` over every slip (for a scheduler: a wheel that
     spins without traction is evidence of low traction even far from zero slip).
+
+    ``tilt_offset=True`` gives the EKF a tilt-offset state
+    (:mod:`twr.estimation.ekf`); :meth:`feedback` then turns the loop's
+    measurement into the current-time, offset-free state a controller feeds
+    back.  That needs the observer to read the loop's own measurement
+    (``measurement.apply_errors=False``: the simulator applied the sensor
+    errors, so the estimate and the feedback come from the same samples).
     """
 
     p: PlantParams
@@ -55,13 +67,15 @@ class TractionObserver:
     secant: SlipSlopeRLS | None = None
     peak_map: PeakMap = PeakMap()
     peak_memory_s: float = 1.0
+    tilt_offset: bool = False
     ekf: FrictionEKF = field(init=False)
     estimate: TractionEstimate = field(init=False)
 
     def __post_init__(self) -> None:
         dt = self.measurement.dt
         delays = self.measurement.channel_delays
-        self.ekf = FrictionEKF(self.p, dt, self.tuning, delays=delays)  # type: ignore[arg-type]
+        self.ekf = FrictionEKF(self.p, dt, self.tuning, delays=delays,  # type: ignore[arg-type]
+                               tilt_offset=self.tilt_offset)
         if self.slope is None:
             self.slope = SlipSlopeRLS(dt)
         if self.secant is None:
@@ -91,8 +105,38 @@ class TractionObserver:
         k = self.slope.update(v_r, self.ekf.mu)
         k_sec = self.secant.update(v_r, self.ekf.mu)
         peak = max(self.peak_map(k), self._recent.update(self.ekf.mu))
-        self.estimate = TractionEstimate(self.ekf.mu, self.ekf.mu_std, k, peak, v_r, self._x_dot, k_sec)
+        self.estimate = TractionEstimate(self.ekf.mu, self.ekf.mu_std, k, peak, v_r, self._x_dot, k_sec,
+                                         self.ekf.offset if self.tilt_offset else None)
         return self.estimate
+
+    def feedback(self, y: np.ndarray) -> np.ndarray:
+        """The loop's measured state ``y`` (7,) with tilt and tilt rate replaced by the EKF's current estimate.
+
+        Call after :meth:`update` with the same sample.  The EKF's ``theta``
+        and ``theta_dot`` are at the current time (the IMU's delay is in its
+        model) with the estimated tilt offset removed; the other channels of
+        ``y`` (encoders, odometry) are undelayed and unbiased in Section 5's
+        sensor and are passed through.
+
+        Raises
+        ------
+        ValueError
+            Without the offset state, if the observer adds the sensor errors
+            itself (then ``y`` is not what it measured), or if the wheel
+            channels are delayed (``x``, ``phi`` and ``x_dot`` would be too, and
+            the EKF does not carry them).
+        """
+        if not self.tilt_offset:
+            raise ValueError("TractionObserver.feedback needs tilt_offset=True")
+        if self.measurement.apply_errors:
+            raise ValueError("TractionObserver.feedback needs the loop's measurement (apply_errors=False): "
+                             "this observer adds its own sensor errors, so its estimate is not of y")
+        theta_d, rate_d, omega_d, wheel_d = self.measurement.channel_delays
+        if omega_d or wheel_d:
+            raise ValueError(f"TractionObserver.feedback: encoder delays {omega_d, wheel_d} are not compensated")
+        z = np.array(y, dtype=float)
+        z[THETA], z[THETA_DOT] = self.ekf.xi[0], self.ekf.xi[1]
+        return z
 
     def applied(self, u: np.ndarray) -> None:
         """Tell the observer the currents that go to the motors this period (after the limits)."""
