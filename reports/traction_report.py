@@ -22,8 +22,12 @@ from reports.pdf import Report  # noqa: E402
 __all__ = ["render"]
 
 
+OFFSET = "[offset]"  # suffix of the variants that feed back the estimator's offset-free state (the study's)
+
+
 def _ls(name: str) -> str:
     """Variants share their base name's colour (reports.style); the line style tells them apart."""
+    name = name.removesuffix(OFFSET)
     if name.endswith("[passive]") or name.endswith("[ice model]"):
         return "--"
     if name.endswith("[estimated model]"):
@@ -31,6 +35,11 @@ def _ls(name: str) -> str:
     if name.endswith("[switched model]"):
         return "-."
     return style.linestyle(name)
+
+
+def _lw(name: str) -> float:
+    """The ``[offset]`` variants are drawn thicker than their base controller."""
+    return 2.0 if name.endswith(OFFSET) else 1.0
 
 
 def _fmt(v: Any, nd: int = 2) -> str:
@@ -55,7 +64,7 @@ def _short(r: dict[str, Any]) -> str:
     return "ok" if r["completed"] else f"{r['distance_m']:.1f}/{r['commanded_distance_m']:.1f} m"
 
 
-def _why(r: dict[str, Any], sc: dict[str, Any], by: dict) -> str:
+def _why(r: dict[str, Any], sc: dict[str, Any], by: dict, ablation: list[dict[str, Any]] | None = None) -> str:
     """The evidence in the records for a run that did not complete (rules on saved numbers only)."""
     lim = 5.0
     base = (f"{r['distance_m']:.2f} of {r['commanded_distance_m']:.2f} m, velocity RMS error "
@@ -65,14 +74,7 @@ def _why(r: dict[str, Any], sc: dict[str, Any], by: dict) -> str:
         return f"fell at {r['t_fall_s']:.1f} s ({base})."
     others = [c for (c, s), o in by.items() if s == r["scenario"] and o["completed"]]
     if sc.get("sensor_in_loop"):
-        twin = next((o for (c, s), o in by.items() if c == r["controller"] and s != r["scenario"]
-                     and r["scenario"].startswith(s)), None)
-        twin_txt = "" if twin is None else (f"; the same command without the errors on the feedback: "
-                                            f"{_outcome(twin)}, {twin['distance_m']:.2f} m")
-        return (f"{base}{twin_txt}. With the Section 5 errors on the feedback (a constant +1 deg tilt bias among "
-                "them) the regulators hold the biased tilt, and holding a lean needs the robot to accelerate "
-                "under it: the controllers of the paper have no tilt-bias estimate, so the command is not "
-                f"followed (controllers that completed: {', '.join(others) or 'none'}).")
+        return _why_sensor(r, base, by, others, ablation or [])
     if sc.get("pushes") and sc["surface"].startswith("course"):
         return (f"{base}. The push {sc['pushes']} lands on the frictionless strip, where the forward speed is "
                 "uncontrollable (mu = 0): the momentum it takes away is only restored on the dry ground beyond, and "
@@ -93,6 +95,72 @@ def _why(r: dict[str, Any], sc: dict[str, Any], by: dict) -> str:
             f"(controllers that completed: {', '.join(others) or 'none'}).")
 
 
+_CASE_TEXT = {"bias": "the 1 deg tilt bias alone", "delay": "the one-period IMU delay alone",
+              "no_bias": "the full sensor less its bias and drift"}
+
+
+def _why_sensor(r: dict[str, Any], base: str, by: dict, others: list[str], ablation: list[dict[str, Any]]) -> str:
+    """Why a run with the Section 5 errors on the feedback does not complete, from the records.
+
+    The evidence: the same command with exact feedback (the scenario it extends), the fraction of periods at a
+    current limit, the sensor ablation (``checks.json``: one part of the sensor at a time), and the
+    controller's ``[offset]`` variant (the EKF's current-time, offset-free tilt and rate fed back).
+    """
+    scenario, name = r["scenario"], r["controller"]
+    twin = next((o for (c, s), o in by.items() if c == name and s != scenario and scenario.startswith(s)), None)
+    twin_txt = "" if twin is None else (f"; the same command with exact feedback: {_outcome(twin)}, "
+                                        f"{twin['distance_m']:.2f} m")
+    sat = r.get("saturated_fraction")
+    sat_txt = "" if sat is None else f"; a current is at its limit in {100 * sat:.0f} % of the periods"
+    parts = [f"{_CASE_TEXT.get(a['case'], a['case'])}: {_outcome(a)}, {a['distance_m']:.2f} m, a current at its "
+             f"limit in {100 * a['saturated_fraction']:.0f} % of the periods"
+             for a in ablation if a["scenario"] == scenario and a["controller"] == name]
+    abl_txt = (" One part of the sensor at a time on the feedback: " + "; ".join(parts) + ".") if parts else ""
+    fix = by.get((name + OFFSET, scenario))
+    fix_txt = ""
+    if fix is not None:
+        fs = fix.get("saturated_fraction")
+        fix_txt = (f" Its '{OFFSET}' variant, which feeds back the EKF's current-time tilt and tilt rate less "
+                   f"the estimated tilt offset (the EKF models the IMU's one-period delay and carries the offset "
+                   f"as a state), {_outcome(fix)}: {fix['distance_m']:.2f} m, velocity RMS error "
+                   f"{fix['velocity_rms_error_mps']:.3f} m/s"
+                   + ("" if fs is None else f", a current at its limit in {100 * fs:.1f} % of the periods")
+                   + ("" if fix.get("tilt_offset_hat_final_deg") is None else
+                      f", offset estimate {fix['tilt_offset_hat_final_deg']:.2f} deg at the end against the "
+                      f"sensor's {fix['tilt_error_final_deg']:.2f} deg (bias plus drift)") + ".")
+    return (f"{base}{twin_txt}{sat_txt}. The controller feeds back the measurement itself: the tilt and tilt "
+            "rate one period late (its traction EKF models that delay, but only to estimate the friction) and "
+            "the tilt with its bias. A delay that destabilises the 50 Hz loop upright ends, with the current "
+            "limits, in a saturated limit cycle; a constant tilt bias, without saturation, is held as a lean "
+            f"the robot must accelerate under, so it drives off its command.{abl_txt}{fix_txt} "
+            f"(Controllers that completed: {', '.join(others) or 'none'}.)")
+
+
+def _offset_table(rep: Report, records: list[dict[str, Any]], by: dict, settings: dict[str, Any]) -> None:
+    """Each controller with an ``[offset]`` variant against it, on the scenarios where the variants ran."""
+    pairs = [(r, by.get((r["controller"].removesuffix(OFFSET), r["scenario"]))) for r in records
+             if r["controller"].endswith(OFFSET)]
+    rows = []
+    for fix, bare in pairs:
+        for tag, x in (("measured", bare), ("estimated", fix)):
+            if x is None:
+                continue
+            rows.append([style.label(x["controller"]), x["scenario"], tag, _outcome(x), _fmt(x["distance_m"]),
+                         _fmt(x["velocity_rms_error_mps"], 3), _fmt(x.get("saturated_fraction"), 3),
+                         _fmt(x["late_tilt_max_deg"]), _fmt(x.get("tilt_offset_hat_final_deg"), 3),
+                         _fmt(x.get("tilt_error_final_deg"), 3)])
+    if not rows:
+        return
+    ov = settings.get("offset_variants", {})
+    rep.table(["controller", "scenario", "tilt fed back", "outcome", "distance m", "v RMS err m/s",
+               "saturated fraction", "last 1 s max tilt deg", "offset estimate deg", "sensor tilt error deg"],
+              rows, col_widths=[1.7, 1.2, 0.7, 1.0, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6],
+              caption="With the sensor in the loop: each controller feeding back the measured tilt and rate, and "
+                      f"its '{OFFSET}' variant ({ov.get('feedback', 'the estimate')}). Saturated fraction: control "
+                      "periods with a current at its limit. Offset estimate: the EKF's at the end; sensor tilt "
+                      "error: the sensor's tilt error (bias plus drift) averaged over the last second.")
+
+
 def _course_figure(series: dict, scenario: str, controllers: list[str]) -> plt.Figure:
     fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=False)
     ref = series.get(f"traction_aware@{scenario}") or next(iter(series.values()))
@@ -110,7 +178,7 @@ def _course_figure(series: dict, scenario: str, controllers: list[str]) -> plt.F
         s = series.get(f"{c}@{scenario}")
         if s is None:
             continue
-        ax1.plot(s["t"], s["x"], color=style.color(c), ls=_ls(c), label=style.label(c))
+        ax1.plot(s["t"], s["x"], color=style.color(c), ls=_ls(c), lw=_lw(c), label=style.label(c))
     ax1.set_xlabel("t (s)")
     ax1.set_ylabel("x (m)")
     ax1.legend(fontsize=7, ncol=2)
@@ -125,8 +193,8 @@ def _tilt_velocity_figure(series: dict, scenario: str, controllers: list[str]) -
         s = series.get(f"{c}@{scenario}")
         if s is None:
             continue
-        a.plot(s["t"], s["theta_deg"], color=style.color(c), ls=_ls(c), lw=1, label=style.label(c))
-        b.plot(s["t"], s["x_dot"], color=style.color(c), ls=_ls(c), lw=1)
+        a.plot(s["t"], s["theta_deg"], color=style.color(c), ls=_ls(c), lw=_lw(c), label=style.label(c))
+        b.plot(s["t"], s["x_dot"], color=style.color(c), ls=_ls(c), lw=_lw(c))
         v_ref = s
     if v_ref is not None:
         b.plot(v_ref["t"], v_ref["v_ref"], color="k", lw=0.8, ls=":", label="command")
@@ -343,7 +411,11 @@ def render(bundle_dir: Path) -> Report:
         f"{len(controllers)} controllers on {len(scenarios)} scenarios, every run in the robot's "
         f"{settings['control_rate_hz']:g} Hz loop with a friction estimator on the Section 5 sensor errors. "
         f"The traction-aware controller completes {len(done)} of {len(scenarios)} scenarios "
-        f"({', '.join(done) or 'none'}); 'completed' means not fallen and at least 90 % of the commanded distance.")
+        f"({', '.join(done) or 'none'}); 'completed' means not fallen and at least 90 % of the commanded distance."
+        + (f" The '{OFFSET}' variants ({', '.join(settings['offset_variants']['controllers'])}) run only where "
+           f"the sensor is in the loop ({', '.join(settings['offset_variants']['runs_on'])}): they feed back "
+           f"{settings['offset_variants']['feedback']}." if settings.get("offset_variants", {}).get("controllers")
+           else ""))
     if checks.get("skipped"):
         rep.paragraph("Not run: " + "; ".join(f"{s['scenario']} ({s['reason']})" for s in checks["skipped"]) + ".")
     rows = [[s] + [_short(by[(c, s)]) if (c, s) in by else "-" for c in controllers] for s in scenarios]
@@ -361,8 +433,9 @@ def render(bundle_dir: Path) -> Report:
         r = by.get(("traction_aware", s))
         if r is None or r["completed"]:
             continue
-        items.append(f"<b>{s}</b>: {_why(r, scen[s], by)}")
+        items.append(f"<b>{s}</b>: {_why(r, scen[s], by, checks.get('sensor_ablation'))}")
     rep.bullets(items or ["It completes every scenario that was run."])
+    _offset_table(rep, records, by, settings)
 
     rep.heading("The course")
     rep.bullets([f"<b>{sc['name']}</b>: {sc['description']} (surface {sc['surface']}, {sc['duration_s']:g} s"

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from study.traction_ablation import ABLATION_CONTROLLERS, sensor_ablation
 from study.traction_nmpc import (
     NMPC_CONTROLLERS,
     NMPC_HORIZON,
@@ -54,6 +55,7 @@ from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
 from twr.params import PlantParams
 from twr.reference import EstimatingTracking, ProfileError, Reference, ReferenceTracking, VelocityProfile
+from twr.rig.sensors import SensorModel
 from twr.scheduled import (
     DRIVE_DESIGN,
     RW_DESIGN,
@@ -213,21 +215,22 @@ def _fixed_gain(name: str, p: PlantParams) -> np.ndarray:
 
 
 def _observer(p: PlantParams, cfg: SimConfig, seed: int, errors_applied: bool = False,
-              tilt_offset: bool = False) -> TractionObserver:
+              tilt_offset: bool = False, sensor: SensorModel = ESTIMATOR_SENSOR) -> TractionObserver:
     """The estimator on the Section 5 sensor; it adds the errors itself unless the simulator already did.
 
-    ``tilt_offset``: the EKF with a tilt-offset state (the ``[offset]`` variants).
+    ``tilt_offset``: the EKF with a tilt-offset state (the ``[offset]`` variants); ``sensor``: another sensor
+    model (the sensor ablation's parts of Section 5's).
     """
-    return TractionObserver(p, MeasurementModel(ESTIMATOR_SENSOR, cfg.dt, cfg.n_steps + 1, seed=seed,
+    return TractionObserver(p, MeasurementModel(sensor, cfg.dt, cfg.n_steps + 1, seed=seed,
                                                 apply_errors=not errors_applied), tilt_offset=tilt_offset)
 
 
 def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
-                    gains: dict[str, np.ndarray]) -> Any:
+                    gains: dict[str, np.ndarray], sensor: SensorModel = ESTIMATOR_SENSOR) -> Any:
     """The controller ``name`` with the scenario's command and a traction observer (seeded).
 
     An ``[offset]`` variant needs the sensor in the loop (:func:`runs_on`); it raises :class:`ScenarioError`
-    otherwise.
+    otherwise.  ``sensor``: the sensor model the observer reads (the loop's, if the scenario has it in the loop).
     """
     cfg = _sim_config(scenario.duration_s)
     offset = name.endswith(OFFSET)
@@ -235,7 +238,7 @@ def make_controller(name: str, p: PlantParams, scenario: Scenario, seed: int,
         raise ScenarioError(f"{name!r} feeds back the estimate of a sensor in the loop; scenario {scenario.name!r} "
                             "has exact feedback")
     base = name.removesuffix(OFFSET)
-    obs = _observer(p, cfg, seed, scenario.sensor_in_loop, tilt_offset=offset)
+    obs = _observer(p, cfg, seed, scenario.sensor_in_loop, tilt_offset=offset, sensor=sensor)
     ref = Reference(scenario.profile, p, x0=scenario.x0_m)
     if base.startswith("nmpc"):
         ctrl = make_observed_nmpc(base, p, obs, CONTROL_RATE_HZ, ref, estimated_feedback=offset)
@@ -539,6 +542,11 @@ def run_study(scenarios: Sequence[Scenario] = SCENARIOS, controllers: Sequence[s
             log.info("%-15s %-17s fell=%-5s dist=%5.2f m  v_rms=%.3f  tilt=%5.1f deg  omega=%5.1f  peak err=%s",
                      name, sc.name, rec["fell"], rec["distance_m"], rec["velocity_rms_error_mps"],
                      rec["max_tilt_deg"], rec["rw_speed_max_rad_s"], rec["mu_peak_estimate_error_pct"])
+    t0 = time.perf_counter()
+    out.checks["sensor_ablation"] = sensor_ablation(
+        p, [(s, BASE_SEED + i) for i, s in enumerate(scenarios) if s.sensor_in_loop],
+        [c for c in ABLATION_CONTROLLERS if c in controllers])
+    out.timings["sensor_ablation_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     out.checks["integrator"] = integrator_check(p, quick)
     sched, lmi_wall, out.certificates = schedule_checks(p, quick)
