@@ -2,8 +2,10 @@
 
 Reads ``campaign.json`` (settings, spreads and their sources, notes),
 ``summary.json`` (success rates with Wilson intervals), ``sensitivity.json``
-(logistic fits), ``session.json`` (cluster, wall time) and ``runs.parquet``
-(the distributions).  Every sentence with a number is computed from those files.
+(logistic fits), ``estimator.json`` (the ``[est]`` entries against the bare
+controllers, paired; optional, older bundles lack it), ``session.json``
+(cluster, wall time) and ``runs.parquet`` (the distributions).  Every sentence
+with a number is computed from those files.
 """
 
 from __future__ import annotations
@@ -150,6 +152,60 @@ def _sensitivity_section(rep: Report, sens: list[dict[str, Any]]) -> list[str]:
     return findings
 
 
+def _estimator_section(rep: Report, est: list[dict[str, Any]]) -> None:
+    rep.heading("Behind the delay/offset estimator")
+    rep.paragraph(
+        "Each [est] entry is its controller behind the delay/offset estimator (twr.estimation.delay_offset: delay "
+        "lines and a tilt-offset state, constant Kalman gain), designed like the controller before any draw: from "
+        "Table 1's nominal plant on the nominal surface, for Section 5's datasheet IMU delay of one 50 Hz period, "
+        "with the noise tuning of Section 5's sensor noise (DelayOffsetTuning.for_sensor). The draw's IMU delay is "
+        "spread from 0 to 20 ms and rounded to 50 Hz periods, so it is 0 or 1 period: in the draws with 0 the "
+        "estimator assumes a delay that is not there. The table pairs each [est] entry with its bare controller on "
+        "the same draws (same plant, sensor errors, start, push and seed) and splits them by the draw's delay."
+    )
+    rows, highlight = [], {}
+    for r in est:
+        d = r["delay"]
+        rows.append(
+            [
+                label(r["controller"]),
+                surface_label(r["surface"]),
+                "all" if d == "all" else f"{d} ({'as assumed' if d == 1 else 'assumed 1'})",
+                r["pairs"],
+                f"{label(r['bare'])} {r['bare_rate_hz']:g} Hz",
+                f"{_pct(r['bare_success_rate'])} ({_pct(r['bare_ci_low'])} - {_pct(r['bare_ci_high'])})",
+                f"{_pct(r['est_success_rate'])} ({_pct(r['est_ci_low'])} - {_pct(r['est_ci_high'])})",
+                f"{r['only_bare_fell']} / {r['only_est_fell']}",
+                "-" if r["mcnemar_p"] is None else f"{r['mcnemar_p']:.2g}",
+            ]
+        )
+        if d == "all":
+            for col in (5, 6):
+                highlight[(len(rows) - 1, col)] = "#eeeeee"
+    rep.table(
+        ["entry", "surface", "IMU delay (periods)", "pairs", "bare controller", "bare success (95 %)",
+         "[est] success (95 %)", "only bare / only [est] fell", "McNemar p"],
+        rows,
+        caption="Success (not fallen) of each [est] entry and of its bare controller on the same draws, with 95 % "
+        "Wilson intervals, over all draws and by the draw's IMU delay in 50 Hz periods (the estimator assumes 1). "
+        "The discordant pairs and the exact McNemar p-value test whether the estimator changes the fall rate on "
+        "the same draws. The bare reaction-wheel LQR runs at 1 kHz, its [est] entry at 50 Hz: a different loop.",
+        col_widths=[1.5, 1.1, 1.0, 0.6, 1.5, 1.6, 1.6, 1.0, 0.7],
+        highlight=highlight,
+    )
+    alls = [r for r in est if r["delay"] == "all"]
+    if alls:
+        rep.paragraph(
+            "Over all draws: "
+            + "; ".join(
+                f"{label(r['controller'])} on {surface_label(r['surface'])} {_pct(r['est_success_rate'])} against "
+                f"{_pct(r['bare_success_rate'])} bare"
+                for r in alls
+            )
+            + "."
+        )
+
+
 def render(bundle_dir: Path) -> Report:
     """The report from the files of ``bundle_dir``."""
     bundle_dir = Path(bundle_dir)
@@ -206,6 +262,10 @@ def render(bundle_dir: Path) -> Report:
         )
         + "."
     )
+
+    est = read_json(bundle_dir, "estimator.json") if (bundle_dir / "estimator.json").exists() else []
+    if est:
+        _estimator_section(rep, est)
 
     rep.heading("Distributions")
     rep.figure(

@@ -14,6 +14,11 @@ Saltelli's design would not give them), and with 10^3 runs per cell a
 a size, and a Wald standard error per coefficient.  A small ridge penalty
 (``RIDGE``) keeps the fit finite when the falls are (nearly) separable; cells
 with fewer than ``MIN_EVENTS`` falls or successes are not fitted (reported as such).
+
+Estimator entries (:func:`estimator_records`): each ``NAME[est]`` beside its bare
+``NAME`` on the same draws (paired by draw index), over all its draws and split by
+the draw's IMU delay in 50 Hz periods (the estimator always assumes one), with the
+discordant pairs and an exact McNemar test.
 """
 
 from __future__ import annotations
@@ -26,12 +31,91 @@ import pandas as pd
 from scipy.optimize import minimize
 from scipy.stats import binomtest
 
-__all__ = ["summary_records", "sensitivity", "RIDGE", "MIN_EVENTS", "parameter_columns"]
+__all__ = ["summary_records", "sensitivity", "estimator_records", "wilson", "RIDGE", "MIN_EVENTS",
+           "parameter_columns"]
 
 RIDGE = 1e-2
 """L2 penalty on the standardised coefficients (not on the intercept)."""
 MIN_EVENTS = 5
 """A cell is fitted only with at least this many falls and this many non-falls."""
+
+
+def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of a success rate (``(nan, nan)`` for ``n = 0``)."""
+    if n == 0:
+        return math.nan, math.nan
+    ci = binomtest(successes, n).proportion_ci(confidence_level=confidence, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+ESTIMATED = "[est]"
+
+
+def _rate(g: pd.DataFrame, confidence: float) -> dict[str, Any]:
+    n, falls = len(g), int(g["fell"].sum())
+    low, high = wilson(n - falls, n, confidence)
+    return {"runs": n, "falls": falls, "success_rate": (n - falls) / n if n else math.nan, "ci_low": low,
+            "ci_high": high}
+
+
+def estimator_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str, Any]]:
+    """Each ``NAME[est]`` against the bare ``NAME`` on the same draws, per surface and by the draw's IMU delay.
+
+    Parameters
+    ----------
+    df
+        The runs (columns ``controller``, ``surface``, ``draw``, ``fell``, ``imu_delay_steps``,
+        ``control_rate_hz``).
+    confidence
+        Of the Wilson intervals.
+
+    Returns
+    -------
+    list of dict
+        Per estimator entry, surface and ``delay`` (``"all"``, or the draw's IMU delay in the
+        estimator entry's control periods): ``bare`` and ``est`` (runs, falls, success rate and
+        Wilson interval, control rate), the pairs in which both fell, only the bare one fell,
+        only the estimated one fell, and the exact McNemar p-value of the discordant pairs
+        (two-sided binomial test, ``None`` without discordant pairs).  Only draws run with
+        both controllers count.
+    """
+    out: list[dict[str, Any]] = []
+    names = list(dict.fromkeys(df["controller"]))
+    for est in [c for c in names if c.endswith(ESTIMATED)]:
+        bare = est[: -len(ESTIMATED)]
+        if bare not in names:
+            continue
+        for surf in dict.fromkeys(df.loc[df["controller"] == est, "surface"]):
+            e = df[(df["controller"] == est) & (df["surface"] == surf)]
+            b = df[(df["controller"] == bare) & (df["surface"] == surf)]
+            m = e.merge(b, on="draw", suffixes=("_est", "_bare"))
+            if m.empty:
+                continue
+            groups: list[tuple[Any, pd.DataFrame]] = [("all", m)]
+            groups += [(int(k), g) for k, g in m.groupby("imu_delay_steps_est", sort=True)]
+            for delay, g in groups:
+                fe, fb = g["fell_est"].astype(bool), g["fell_bare"].astype(bool)
+                only_bare, only_est = int((fb & ~fe).sum()), int((fe & ~fb).sum())
+                disc = only_bare + only_est
+                rec: dict[str, Any] = {
+                    "controller": est,
+                    "bare": bare,
+                    "surface": surf,
+                    "delay": delay,
+                    "pairs": len(g),
+                    "bare_rate_hz": float(g["control_rate_hz_bare"].iloc[0]),
+                    "est_rate_hz": float(g["control_rate_hz_est"].iloc[0]),
+                    "both_fell": int((fb & fe).sum()),
+                    "only_bare_fell": only_bare,
+                    "only_est_fell": only_est,
+                    "mcnemar_p": float(binomtest(only_bare, disc).pvalue) if disc else None,
+                    "confidence": confidence,
+                }
+                for side, fell in (("bare", fb), ("est", fe)):
+                    r = _rate(pd.DataFrame({"fell": fell}), confidence)
+                    rec.update({f"{side}_{k}": v for k, v in r.items()})
+                out.append(rec)
+    return out
 
 
 def summary_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str, Any]]:

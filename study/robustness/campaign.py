@@ -6,6 +6,14 @@ over them with the Dask :class:`~study.campaign.Engine` and returns one row
 per run.  The draws come from one ``numpy.random.SeedSequence(entropy)``
 (recorded), draw ``i`` from its child ``spawn_key=(i,)``, and the same draw is
 used for every controller and surface.
+
+Rates: the linear designs (:data:`~study.robustness.runs.LQR_CONTROLLERS`) run
+at the paper's 1 kHz on ``runs`` draws; the 50 Hz controllers
+(:data:`~study.robustness.runs.FIFTY_HZ_CONTROLLERS`: the NMPC and the
+estimator entries ``NAME[est]``) at the robot's 50 Hz in the Python loop, on
+the first ``nmpc_runs`` draws, so ``nmpc_rti`` and ``nmpc_rti[est]`` (and
+``reaction_wheel[est]``) meet the same plants, sensors, starts, pushes and
+seeds (a paired comparison).
 """
 
 from __future__ import annotations
@@ -21,7 +29,8 @@ from study.campaign import Engine, make_batches
 from study.robustness.runs import CONTROLLERS, LQR_CONTROLLERS, SURFACES, RunSpec, run_batch
 from study.robustness.spreads import DEFAULT_SPREADS, Spread, check_spreads, draw
 
-__all__ = ["CampaignSettings", "build_specs", "run_campaign", "spread_ranges", "DEFAULT_ENTROPY"]
+__all__ = ["CampaignSettings", "build_specs", "run_campaign", "spread_ranges", "rate_for", "runs_for",
+           "DEFAULT_ENTROPY"]
 
 log = logging.getLogger(__name__)
 
@@ -42,7 +51,8 @@ class CampaignSettings:
     runs
         Draws per controller x surface for the linear controllers.
     nmpc_runs
-        Draws per surface for the NMPC (the first ``nmpc_runs`` draws: paired with the others).
+        Draws per surface for each 50 Hz controller (the NMPC and the ``[est]`` entries): the first
+        ``nmpc_runs`` draws, paired with each other and with the linear controllers' runs.
     duration_s
         Simulated time of every run.
     entropy
@@ -56,7 +66,7 @@ class CampaignSettings:
     """
 
     runs: int = 1000
-    nmpc_runs: int = 200  # 0.17 s per 10 s NMPC run here (in Python): 600 runs cost about a minute on 2 workers
+    nmpc_runs: int = 200  # per 50 Hz controller; 10 s in Python: NMPC 0.2-0.5 s, NMPC[est] 0.6 s, RW[est] 0.15 s
     duration_s: float = 10.0
     entropy: int = DEFAULT_ENTROPY
     spreads: tuple[Spread, ...] = DEFAULT_SPREADS
@@ -102,15 +112,24 @@ def spread_ranges(settings: CampaignSettings) -> dict[str, tuple[float, float]]:
     return {f"p_{s.name}": ((1 + s.low, 1 + s.high) if s.relative else (s.low, s.high)) for s in settings.spreads}
 
 
+def rate_for(controller: str) -> float:
+    """Control rate of a campaign controller: :data:`LQR_RATE_HZ` for the linear designs, else :data:`NMPC_RATE_HZ`."""
+    return LQR_RATE_HZ if controller in LQR_CONTROLLERS else NMPC_RATE_HZ
+
+
+def runs_for(settings: CampaignSettings, controller: str) -> int:
+    """Draws per surface of a controller: ``runs`` for the linear designs, ``nmpc_runs`` for the 50 Hz ones."""
+    return settings.runs if controller in LQR_CONTROLLERS else settings.nmpc_runs
+
+
 def build_specs(settings: CampaignSettings) -> list[RunSpec]:
     """Every run of the campaign, in a fixed order (controller, surface, draw)."""
-    n_draws = max(settings.runs, settings.nmpc_runs if "nmpc_rti" in settings.controllers else 0)
+    n_draws = max([runs_for(settings, c) for c in settings.controllers], default=0)
     draws = [draw(settings.spreads, settings.entropy, i) for i in range(n_draws)]
     specs: list[RunSpec] = []
     for ctrl in settings.controllers:
-        linear = ctrl in LQR_CONTROLLERS
-        n = settings.runs if linear else settings.nmpc_runs
-        rate = LQR_RATE_HZ if linear else NMPC_RATE_HZ
+        n = runs_for(settings, ctrl)
+        rate = rate_for(ctrl)
         for surf in settings.surfaces:
             for i in range(n):
                 specs.append(

@@ -11,6 +11,10 @@ Writes ``OUT/robustness/`` (published atomically, with ``OUT/robustness.pdf``):
 - ``summary.json``: per controller x surface: runs, falls, success rate and
   its 95 % Wilson interval, medians and 95th percentiles of the outcomes;
 - ``sensitivity.json``: logistic fits of the falls on the drawn quantities;
+- ``estimator.json``: each controller behind the delay/offset estimator
+  (``NAME[est]``) against the bare one on the same draws, per surface, over
+  all draws and split by the draw's IMU delay
+  (:func:`study.robustness.analysis.estimator_records`);
 - ``campaign.json``: settings, spreads with their sources, the root entropy
   of the SeedSequence, notes; ``session.json``: cluster, wall times, load.
 
@@ -36,7 +40,7 @@ from typing import Any
 from study.campaign import Engine
 from study.io import OutputError, check_output_dir, publishing, render_pdf, write_json
 from study.provenance import provenance
-from study.robustness.analysis import sensitivity, summary_records
+from study.robustness.analysis import estimator_records, sensitivity, summary_records
 from study.robustness.campaign import DEFAULT_ENTROPY, CampaignSettings, run_campaign, spread_ranges
 from study.robustness.spreads import DEFAULT_SPREADS, SpreadError, check_spreads, parse_spread
 
@@ -58,12 +62,20 @@ NOTES: dict[str, str] = {
     "deviation); 'recovered' = not fallen and within 1 deg of the balance tilt at the end.",
     "sampling": "Plain Monte Carlo, uniform in every spread; draw i from SeedSequence(entropy, spawn_key=(i,)); the "
     "same draw for every controller and surface (paired comparison). The NMPC uses the first "
-    "nmpc_runs draws.",
+    "nmpc_runs draws, and so do the estimator entries (NAME[est]), on the same draws and seeds as the NMPC.",
     "sensor": "Section 5 sensor model (twr.rig.sensors.SensorModel): tilt bias as drawn, tilt drift 0.01 deg/sqrt(s), "
     "white noise 0.1 deg, 0.3 deg/s, 0.05 rad/s, 0.05 rad/s per 50 Hz sample (scaled by sqrt(rate/50 Hz) at "
     "1 kHz: the same noise density), the drawn delay on the IMU channels (tilt, tilt rate), none on the "
     "encoders; x, phi and x_dot are fed back exactly.",
-    "rates": "LQR and robust designs at the paper's 1 kHz; the NMPC at the robot's 50 Hz (real-time iteration).",
+    "rates": "LQR and robust designs at the paper's 1 kHz; the NMPC at the robot's 50 Hz (real-time iteration); the "
+    "estimator entries at 50 Hz too (the Python loop: the wrapper is not a linear controller), so reaction_wheel[est] "
+    "is a different loop from the 1 kHz reaction_wheel, not the same loop with an estimator added.",
+    "estimator": "NAME[est] is NAME behind the delay/offset estimator of twr.estimation.delay_offset (delay lines and "
+    "a tilt-offset state, constant Kalman gain), designed like the controller before any draw: on Table 1's nominal "
+    "plant and the nominal surface, for Section 5's datasheet IMU delay of one 50 Hz period (not the draw's delay, "
+    "which is 0 or 1 period), with the noise tuning DelayOffsetTuning.for_sensor of Section 5's sensor noise. In the "
+    "draws whose IMU delay rounds to 0 periods the delay assumption is wrong; the estimator section splits the "
+    "outcome by the draw's delay. The offset state learns tilt bias minus COM offset.",
     "integration": "The plant of twr.dynamics with CasADi's RK4 at 4 steps per control period (the default of "
     "twr.simulate); every run is a twr.simulate.simulate run, whose compiled loop takes the plant parameters as "
     "inputs (one compiled function per structure).",
@@ -100,6 +112,7 @@ def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: A
     timings.to_parquet(bundle / "timings.parquet", index=False)
     write_json(bundle / "summary.json", summary_records(runs))
     write_json(bundle / "sensitivity.json", sensitivity(runs, spread_ranges(settings)))
+    write_json(bundle / "estimator.json", estimator_records(runs))
     campaign = settings.as_dict()
     campaign["seed_sequence"] = {"entropy": settings.entropy, "child": "SeedSequence(entropy, spawn_key=(draw,))"}
     campaign["counts"] = (
@@ -115,7 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--quick", action="store_true", help="CI: 5 s runs, 40 draws per cell, 3 NMPC draws per surface")
     ap.add_argument("--runs", type=int, help="draws per controller x surface (linear controllers; default 1000)")
-    ap.add_argument("--nmpc-runs", type=int, help="draws per surface for the NMPC (default 30)")
+    ap.add_argument(
+        "--nmpc-runs", type=int, help="draws per surface for each 50 Hz controller (NMPC, NAME[est]; default 200)"
+    )
     ap.add_argument("--duration", type=float, help="simulated seconds per run (default 10; quick 5)")
     ap.add_argument("--seed", type=int, default=DEFAULT_ENTROPY, help="root entropy of the SeedSequence")
     ap.add_argument("--spread", action="append", metavar="NAME=PCT%|NAME=LOW:HIGH", help="change one spread")

@@ -10,6 +10,35 @@ the perturbation, so every controller meets the perturbed plant as it would
 meet a real robot.  Wall-clock figures (NMPC solve times) are returned apart
 (keys starting with ``timing_``), so the run records are identical on every
 machine, cluster and worker count.
+
+**The estimator entries** (``NAME[est]``, :data:`ESTIMATED_CONTROLLERS`): the
+controller ``NAME`` behind the delay/offset estimator of
+:mod:`twr.estimation.delay_offset` (:func:`~twr.estimation.delay_offset.compensate`),
+run at the robot's 50 Hz.  The estimator is designed like the controller,
+before any draw, from what the designer knows:
+
+- the model: Table 1's nominal plant on the nominal surface the run's ground is
+  named after (the nominal ice law on ice, as the NMPC's model), discretised
+  as the simulated plant (:data:`SUBSTEPS` RK4 steps per period);
+- the IMU delay: Section 5's datasheet value, :data:`NOMINAL_IMU_DELAY_MS`
+  (one 50 Hz period on tilt and tilt rate, as :data:`study.section5.SENSOR`),
+  *not* the draw's delay.  The draw's delay is spread from 0 to 20 ms and
+  rounded to control periods (0 or 1 at 50 Hz), so in about half of the draws
+  the estimator's delay assumption is wrong (it assumes one period where
+  there is none); that mismatch is part of what a robustness campaign should
+  reveal, and the analysis reports the outcome split by the draw's delay
+  (:func:`study.robustness.analysis.estimator_records`).  A designer who had
+  measured each robot's delay would do better than this; the campaign does
+  not assume that measurement;
+- the noise tuning: :meth:`~twr.estimation.delay_offset.DelayOffsetTuning.for_sensor`
+  of that nominal sensor (Section 5's white noise, :data:`SECTION5_NOISE`,
+  which every draw shares; the tilt bias is not noise but what the offset
+  state learns, together with the COM offset).
+
+The wrapper is cached with the other designs (:func:`controller`) and reset
+by :func:`twr.simulate.simulate` at the start of every run (the estimate and
+the inner controller's warm start), so a run stays a pure function of its spec.
+Its inner controller is its own instance, not the cached bare one.
 """
 
 from __future__ import annotations
@@ -37,6 +66,14 @@ __all__ = [
     "CONFIGURATION",
     "LQR_CONTROLLERS",
     "CONTROLLERS",
+    "ESTIMATED",
+    "ESTIMATED_CONTROLLERS",
+    "FIFTY_HZ_CONTROLLERS",
+    "NOMINAL_IMU_DELAY_MS",
+    "SUBSTEPS",
+    "base_controller",
+    "nominal_sensor",
+    "imu_delay_steps",
     "SURFACES",
     "RunSpec",
     "run_batch",
@@ -52,7 +89,17 @@ __all__ = [
 CONFIGURATION = "geared"
 LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
 """Linear state feedback designs (the compiled closed loop of twr.simulate)."""
-CONTROLLERS: tuple[str, ...] = LQR_CONTROLLERS + ("nmpc_rti",)
+ESTIMATED = "[est]"
+"""Suffix of a controller behind the delay/offset estimator (as study.mpc_study)."""
+ESTIMATED_CONTROLLERS: tuple[str, ...] = ("nmpc_rti[est]", "reaction_wheel[est]")
+"""The estimator entries (module docstring); 50 Hz, the Python loop (the wrapper is not a linear controller)."""
+FIFTY_HZ_CONTROLLERS: tuple[str, ...] = ("nmpc_rti",) + ESTIMATED_CONTROLLERS
+"""Run at the robot's 50 Hz in the Python loop, on the campaign's first ``nmpc_runs`` draws."""
+CONTROLLERS: tuple[str, ...] = LQR_CONTROLLERS + FIFTY_HZ_CONTROLLERS
+NOMINAL_IMU_DELAY_MS = 20.0
+"""The IMU delay the estimator is designed for: Section 5's one 50 Hz period (study.section5.SENSOR)."""
+SUBSTEPS = 4
+"""RK4 steps per control period of every run (RunSpec's default) and of the estimator's model."""
 SURFACES: tuple[str, ...] = ("no_slip", "ice", "frictionless")
 RECOVERED_WITHIN_DEG = 1.0
 """A run *recovered* if it did not fall and ends within this tilt (deg) of its balance tilt (as study.recovery)."""
@@ -85,7 +132,7 @@ class RunSpec:
     control_rate_hz: float
     max_delay_ms: float = 20.0
     sensor: bool = True
-    substeps: int = 4
+    substeps: int = SUBSTEPS
     fall_angle_deg: float = 45.0
 
     @property
@@ -130,9 +177,40 @@ def plant_for(values: dict[str, float]) -> tuple[PlantParams, PaperFriction]:
     return plant, law
 
 
-@lru_cache(maxsize=16)
+def base_controller(name: str) -> str:
+    """The design behind a campaign controller name (``nmpc_rti[est]`` -> ``nmpc_rti``).
+
+    Raises
+    ------
+    KeyError
+        An unknown name (the message lists the known ones).
+    """
+    if name not in CONTROLLERS:
+        raise KeyError(f"unknown campaign controller {name!r}; known: {', '.join(CONTROLLERS)}")
+    return name[: -len(ESTIMATED)] if name.endswith(ESTIMATED) else name
+
+
+@lru_cache(maxsize=32)
 def controller(name: str, surface: str, control_rate_hz: float) -> Controller:
-    """The controller, designed once per process from the nominal plant."""
+    """The controller, designed once per process from the nominal plant (and, for ``[est]``, the nominal sensor).
+
+    Raises
+    ------
+    KeyError
+        An unknown controller or surface name.
+    """
+    base = base_controller(name)
+    if name in ESTIMATED_CONTROLLERS:
+        from twr.estimation.delay_offset import compensate
+
+        inner = _design(base, surface, control_rate_hz)  # its own instance: the cached bare one is not shared
+        model = surface_for(surface, plant_for({})[1])  # the nominal ground (nominal ice law)
+        cfg = SimConfig(control_rate_hz=control_rate_hz, substeps=SUBSTEPS)
+        return compensate(inner, _nominal(), model, nominal_sensor(control_rate_hz), cfg, name=name)
+    return _design(base, surface, control_rate_hz)
+
+
+def _design(name: str, surface: str, control_rate_hz: float) -> Controller:
     p = _nominal()
     if name in ("baseline", "low_friction", "reaction_wheel"):
         from twr.lqr import design, tuned_weights
@@ -161,15 +239,18 @@ def surface_for(name: str, law: PaperFriction) -> Surface:
     raise KeyError(f"unknown campaign surface {name!r}; known: {', '.join(SURFACES)}")
 
 
-def sensor_for(spec: RunSpec) -> SensorModel:
-    """The run's sensor: Sec. 5's errors (if ``spec.sensor``) and the draw's IMU delay (tilt and tilt rate)."""
-    v = spec.draw.values
-    delay = int(round(v.get("imu_delay_ms", 0.0) * 1e-3 * spec.control_rate_hz))
-    if not spec.sensor:
+def imu_delay_steps(values: dict[str, float], control_rate_hz: float) -> int:
+    """The draw's IMU delay in whole control periods (0 or 1 at 50 Hz for delays up to 20 ms)."""
+    return int(round(values.get("imu_delay_ms", 0.0) * 1e-3 * control_rate_hz))
+
+
+def _sensor(values: dict[str, float], control_rate_hz: float, errors: bool) -> SensorModel:
+    delay = imu_delay_steps(values, control_rate_hz)
+    if not errors:
         return SensorModel(delay_steps=(delay, delay, 0, 0))
-    scale = math.sqrt(spec.control_rate_hz / 50.0)
+    scale = math.sqrt(control_rate_hz / 50.0)
     return SensorModel(
-        tilt_bias_deg=v.get("tilt_bias_deg", 0.0),
+        tilt_bias_deg=values.get("tilt_bias_deg", 0.0),
         tilt_drift_deg_per_sqrt_s=SECTION5_NOISE["tilt_drift_deg_per_sqrt_s"],
         tilt_noise_deg=SECTION5_NOISE["tilt_noise_deg"] * scale,
         rate_noise_deg_s=SECTION5_NOISE["rate_noise_deg_s"] * scale,
@@ -177,6 +258,19 @@ def sensor_for(spec: RunSpec) -> SensorModel:
         wheel_noise_rad_s=SECTION5_NOISE["wheel_noise_rad_s"] * scale,
         delay_steps=(delay, delay, 0, 0),
     )
+
+
+def sensor_for(spec: RunSpec) -> SensorModel:
+    """The run's sensor: Sec. 5's errors (if ``spec.sensor``) and the draw's IMU delay (tilt and tilt rate)."""
+    return _sensor(spec.draw.values, spec.control_rate_hz, spec.sensor)
+
+
+def nominal_sensor(control_rate_hz: float) -> SensorModel:
+    """The sensor the estimator entries are designed for: Sec. 5's noise and its delay :data:`NOMINAL_IMU_DELAY_MS`.
+
+    No tilt bias (the estimator's offset state learns it; it is not part of the tuning).
+    """
+    return _sensor({"imu_delay_ms": NOMINAL_IMU_DELAY_MS}, control_rate_hz, True)
 
 
 def simulate_run(spec: RunSpec) -> tuple[SimResult, PlantParams]:
@@ -226,6 +320,7 @@ def _record(spec: RunSpec, tr: SimResult, plant: PlantParams) -> dict[str, Any]:
         "seed": spec.draw.seed,
         "duration_s": spec.duration_s,
         "control_rate_hz": spec.control_rate_hz,
+        "imu_delay_steps": imu_delay_steps(spec.draw.values, spec.control_rate_hz),
         "fell": bool(tr.fell),
         "t_fall_s": float(t[-1]) if tr.fell else math.nan,
         "max_tilt_deg": float(np.max(np.abs(theta))),
@@ -278,6 +373,21 @@ def _nmpc_record(info: dict[str, np.ndarray] | None, rate_hz: float) -> tuple[di
     return fixed, timing
 
 
+def _estimator_record(spec: RunSpec, info: dict[str, np.ndarray] | None) -> dict[str, Any]:
+    """The estimator's last tilt-offset estimate and the offset it should find (deg; ``[est]`` runs only).
+
+    The offset the estimator sees through the nominal model is the tilt bias minus the COM offset
+    (:mod:`twr.estimation.delay_offset`); the tilt's drift adds to it during the run.
+    """
+    if not info or "offset_hat" not in info or not len(info["offset_hat"]):
+        return {}
+    v = spec.draw.values
+    return {
+        "est_offset_hat_final_deg": math.degrees(float(info["offset_hat"][-1])),
+        "est_offset_drawn_deg": v.get("tilt_bias_deg", 0.0) - v.get("com_offset_deg", 0.0),
+    }
+
+
 def run_batch(specs: list[RunSpec]) -> list[dict[str, Any]]:
     """The records of a batch of runs (any mix; runs of one structure share the compiled loop, and designs)."""
     out = []
@@ -286,6 +396,7 @@ def run_batch(specs: list[RunSpec]) -> list[dict[str, Any]]:
         rec = _record(spec, res, plant)
         fixed, timing = _nmpc_record(res.info, spec.control_rate_hz)
         rec.update(fixed)
+        rec.update(_estimator_record(spec, res.info))
         rec.update(timing)
         out.append(rec)
     return out
