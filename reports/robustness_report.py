@@ -183,14 +183,14 @@ def _estimator_section(rep: Report, est: list[dict[str, Any]]) -> None:
             for col in (5, 6):
                 highlight[(len(rows) - 1, col)] = "#eeeeee"
     rep.table(
-        ["entry", "surface", "IMU delay (periods)", "pairs", "bare controller", "bare success (95 %)",
-         "[est] success (95 %)", "only bare / only [est] fell", "McNemar p"],
+        ["entry", "surface", "IMU delay (periods)", "pairs", "bare controller", "bare success",
+         "[est] success (50 Hz)", "only bare / only [est] fell", "McNemar p"],
         rows,
         caption="Success (not fallen) of each [est] entry and of its bare controller on the same draws, with 95 % "
         "Wilson intervals, over all draws and by the draw's IMU delay in 50 Hz periods (the estimator assumes 1). "
         "The discordant pairs and the exact McNemar p-value test whether the estimator changes the fall rate on "
         "the same draws. The bare reaction-wheel LQR runs at 1 kHz, its [est] entry at 50 Hz: a different loop.",
-        col_widths=[1.5, 1.1, 1.0, 0.6, 1.5, 1.6, 1.6, 1.0, 0.7],
+        col_widths=[1.4, 1.1, 1.0, 0.5, 1.4, 1.6, 1.6, 1.0, 0.9],
         highlight=highlight,
     )
     alls = [r for r in est if r["delay"] == "all"]
@@ -204,6 +204,19 @@ def _estimator_section(rep: Report, est: list[dict[str, Any]]) -> None:
             )
             + "."
         )
+    by = {(r["controller"], r["surface"], r["delay"]): r for r in est}
+    split = []
+    for r in alls:
+        right, wrong = by.get((r["controller"], r["surface"], 1)), by.get((r["controller"], r["surface"], 0))
+        if right and wrong:
+            split.append(
+                f"{label(r['controller'])} on {surface_label(r['surface'])}: {_pct(right['est_success_rate'])} "
+                f"(bare {_pct(right['bare_success_rate'])}) with the assumed one-period delay, "
+                f"{_pct(wrong['est_success_rate'])} (bare {_pct(wrong['bare_success_rate'])}) without a delay"
+            )
+    if split:
+        rep.paragraph("By the draw's IMU delay:")
+        rep.bullets(split)
 
 
 def render(bundle_dir: Path) -> Report:

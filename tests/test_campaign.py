@@ -24,8 +24,23 @@ from study.robustness.runs import run_batch
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = CampaignSettings(
-    runs=4, nmpc_runs=0, duration_s=1.0, controllers=("baseline", "reaction_wheel"), lqr_batch_runs=2
+    runs=4,
+    nmpc_runs=1,
+    duration_s=1.0,
+    controllers=("baseline", "reaction_wheel", "nmpc_rti[est]"),
+    lqr_batch_runs=2,
+    nmpc_batch_runs=1,
 )
+"""12 LQR tasks of 2 runs and 3 tasks of one run of the NMPC behind the delay/offset estimator (a cached wrapper with
+state: it must be reset by every run for the records to be the same on any worker)."""
+
+
+def _records(records: list[dict]) -> pd.DataFrame:
+    """The run table without the wall-clock columns (``timing_*``, as run_campaign leaves them out)."""
+    df = pd.DataFrame.from_records(records)
+    return df.drop(columns=[c for c in df.columns if c.startswith("timing_")]).sort_values("run_id").reset_index(
+        drop=True
+    )
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers need not import this test module
 
@@ -33,8 +48,7 @@ cloudpickle.register_pickle_by_value(sys.modules[__name__])  # workers need not 
 @pytest.fixture(scope="module")
 def reference() -> pd.DataFrame:
     """The campaign computed serially in this process, without Dask."""
-    specs = build_specs(SETTINGS)
-    return pd.DataFrame.from_records(run_batch(specs)).sort_values("run_id").reset_index(drop=True)
+    return _records(run_batch(build_specs(SETTINGS)))
 
 
 def test_make_batches_keeps_groups_together_and_covers_every_item():
@@ -52,7 +66,8 @@ def test_same_results_for_one_and_two_workers(workers, reference):
     with Engine(workers=workers, progress=False) as engine:
         assert engine.info.workers == workers
         runs, _, stats = run_campaign(SETTINGS, engine)
-    assert stats["tasks"] == 12
+    assert stats["tasks"] == 15
+    assert set(runs["controller"]) == {"baseline", "reaction_wheel", "nmpc_rti[est]"}
     pd.testing.assert_frame_equal(runs, reference)
 
 
@@ -163,7 +178,7 @@ def test_a_killed_worker_changes_nothing(reference):
             os.kill(victim, signal.SIGKILL)
             killed.set()
 
-        timer = threading.Timer(1.0, kill)  # 12 tasks of >= 0.4 s on 2 workers: the campaign is mid-way
+        timer = threading.Timer(1.0, kill)  # 15 tasks of >= 0.4 s on 2 workers: the campaign is mid-way
         start = time.perf_counter()
         timer.start()
         try:
@@ -173,8 +188,7 @@ def test_a_killed_worker_changes_nothing(reference):
         wall = time.perf_counter() - start
         assert killed.is_set() and wall > 1.0, "the worker was not killed during the campaign"
         assert victim not in engine.client.run(os.getpid).values()
-    runs = pd.DataFrame.from_records(records).sort_values("run_id").reset_index(drop=True)
-    pd.testing.assert_frame_equal(runs, reference)
+    pd.testing.assert_frame_equal(_records(records), reference)
 
 
 def _worker_settings() -> tuple[str | None, bool]:

@@ -213,6 +213,92 @@ def test_nmpc_run_is_deterministic_and_reports_solver_counts():
     assert controller("nmpc_rti", "ice", 50.0).ocp.cfg.model_surface == "ice"
 
 
+def _fixed(rec: dict) -> dict:
+    return {k: v for k, v in rec.items() if not k.startswith("timing_")}
+
+
+def test_estimator_entries_run_on_the_nmpc_draws_deterministically():
+    """nmpc_rti[est] meets exactly the draws and seeds of nmpc_rti at 50 Hz, and its record is a function of its spec
+    (alone, twice, or after other runs in the same process: the cached wrapper is reset by every run)."""
+    settings = CampaignSettings(runs=3, nmpc_runs=2, duration_s=1.0, surfaces=("no_slip", "ice"),
+                                controllers=("reaction_wheel", "nmpc_rti", "nmpc_rti[est]", "reaction_wheel[est]"))
+    specs = build_specs(settings)
+    by = {}
+    for sp in specs:
+        by.setdefault(sp.controller, []).append(sp)
+    assert [len(by[c]) for c in settings.controllers] == [6, 4, 4, 4]
+    assert {sp.control_rate_hz for c in ("nmpc_rti", "nmpc_rti[est]", "reaction_wheel[est]") for sp in by[c]} == {50.0}
+    assert {sp.control_rate_hz for sp in by["reaction_wheel"]} == {1000.0}
+    for c in ("nmpc_rti[est]", "reaction_wheel[est]"):
+        assert [(sp.surface, sp.draw) for sp in by[c]] == [(sp.surface, sp.draw) for sp in by["nmpc_rti"]]
+    est = by["nmpc_rti[est]"]
+    alone = [_fixed(run_batch([sp])[0]) for sp in est]
+    mixed = run_batch(by["nmpc_rti"][::-1] + est[::-1] + by["reaction_wheel[est]"])
+    again = [_fixed(r) for r in mixed if r["controller"] == "nmpc_rti[est]"][::-1]
+    assert again == alone
+    bare = [r for r in mixed if r["controller"] == "nmpc_rti"][::-1]
+    for a, b in zip(alone, bare, strict=True):
+        assert {k: v for k, v in a.items() if k.startswith("p_")} == {k: v for k, v in b.items() if k.startswith("p_")}
+        assert (a["seed"], a["draw"], a["surface"], a["imu_delay_steps"]) == (b["seed"], b["draw"], b["surface"],
+                                                                              b["imu_delay_steps"])
+        assert "est_offset_hat_final_deg" in a and "est_offset_hat_final_deg" not in b
+        assert a["nmpc_steps"] > 0  # the inner NMPC's solver record comes through the wrapper
+    assert {r["imu_delay_steps"] for r in alone} <= {0, 1}
+
+
+def test_estimator_entry_is_designed_for_the_nominal_sensor_not_the_draw():
+    """The wrapper's delays are Section 5's one period whatever the draw's delay; its noise tuning is Section 5's."""
+    from study.robustness.runs import NOMINAL_IMU_DELAY_MS, nominal_sensor, sensor_for
+    from study.section5 import SENSOR
+    from twr.estimation.delay_offset import DelayOffsetCompensated, DelayOffsetTuning
+
+    c = controller("nmpc_rti[est]", "ice", 50.0)
+    assert isinstance(c, DelayOffsetCompensated) and c.name == "nmpc_rti[est]"
+    assert c.inner is not controller("nmpc_rti", "ice", 50.0)  # its own NMPC, not the cached bare one
+    assert c.inner.ocp.cfg.model_surface == "ice"
+    assert NOMINAL_IMU_DELAY_MS == 1e3 / 50.0
+    assert c.estimator.delays == SENSOR.state_delays == nominal_sensor(50.0).state_delays
+    assert c.estimator.tuning == DelayOffsetTuning.for_sensor(SENSOR)
+    for delay_ms in (0.0, 20.0):
+        spec = _spec("nmpc_rti[est]", "ice", {"imu_delay_ms": delay_ms}, rate=50.0)
+        assert sensor_for(spec).state_delays[THETA] == (0 if delay_ms == 0 else 1)
+        assert controller(spec.controller, spec.surface, spec.control_rate_hz).estimator.delays[THETA] == 1
+    rw = controller("reaction_wheel[est]", "frictionless", 50.0)
+    assert rw.estimator.delays == SENSOR.state_delays and rw.inner.name == "reaction_wheel"
+
+
+@pytest.mark.parametrize("name", ["nmpc_rti[bogus]", "robust[est]", "nmpc"])
+def test_an_unknown_controller_is_rejected_clearly(name):
+    with pytest.raises(KeyError, match=r"unknown campaign controller .*known: baseline"):
+        run_batch([_spec(name, "ice", {}, rate=50.0, duration=0.1)])
+    with pytest.raises(ValueError, match="unknown campaign controller"):
+        CampaignSettings(controllers=(name,))
+
+
+def test_estimator_records_pair_the_draws_and_split_by_delay():
+    rows = []
+    for d in range(8):
+        delay = d % 2
+        rows.append({"controller": "c", "surface": "ice", "draw": d, "fell": d < 6, "imu_delay_steps": delay,
+                     "control_rate_hz": 50.0})
+        rows.append({"controller": "c[est]", "surface": "ice", "draw": d, "fell": d in (1, 7),
+                     "imu_delay_steps": delay, "control_rate_hz": 50.0})
+    rows.append({"controller": "c", "surface": "ice", "draw": 9, "fell": True, "imu_delay_steps": 0,
+                 "control_rate_hz": 50.0})  # no partner: not counted
+    from study.robustness.analysis import estimator_records
+
+    recs = {r["delay"]: r for r in estimator_records(pd.DataFrame(rows))}
+    assert set(recs) == {"all", 0, 1}
+    a = recs["all"]
+    assert (a["pairs"], a["bare_falls"], a["est_falls"]) == (8, 6, 2)
+    assert (a["both_fell"], a["only_bare_fell"], a["only_est_fell"]) == (1, 5, 1)
+    assert a["mcnemar_p"] == pytest.approx(0.21875)  # two-sided binomial, 5 of 6 discordant
+    assert a["est_ci_low"] < a["est_success_rate"] == 0.75 < a["est_ci_high"]
+    assert (recs[0]["pairs"], recs[0]["bare_falls"], recs[0]["est_falls"]) == (4, 3, 0)
+    assert (recs[1]["pairs"], recs[1]["bare_falls"], recs[1]["est_falls"]) == (4, 3, 2)
+    assert recs[0]["mcnemar_p"] == pytest.approx(0.25)
+
+
 # -- summaries -------------------------------------------------------------------------------------
 
 
@@ -302,6 +388,7 @@ def test_session_writes_the_bundle_and_the_report(tmp_path):
         "timings.parquet",
         "summary.json",
         "sensitivity.json",
+        "estimator.json",
         "campaign.json",
         "session.json",
         "robustness.pdf",
@@ -309,15 +396,20 @@ def test_session_writes_the_bundle_and_the_report(tmp_path):
         assert (bundle / name).is_file(), name
     assert (tmp_path / "robustness.pdf").is_file()
     runs = pd.read_parquet(bundle / "runs.parquet")
-    assert len(runs) == 4 * 3 * 3 + 1 * 3 and runs["run_id"].is_unique
+    assert len(runs) == 4 * 3 * 3 + 3 * 1 * 3 and runs["run_id"].is_unique
     assert not any(c.startswith("timing_") for c in runs.columns)
     import json
 
     summary = json.loads((bundle / "summary.json").read_text())
-    assert len(summary) == 15
+    assert len(summary) == 7 * 3
+    assert {r["controller"] for r in summary} >= {"nmpc_rti", "nmpc_rti[est]", "reaction_wheel[est]"}
     for rec in summary:
         assert {"controller", "surface", "runs", "falls", "success_rate", "ci_low", "ci_high"} <= set(rec)
         assert rec["ci_low"] <= rec["success_rate"] <= rec["ci_high"]
+    est = json.loads((bundle / "estimator.json").read_text())
+    assert {(r["controller"], r["surface"]) for r in est if r["delay"] == "all"} == {
+        (c, s) for c in ("nmpc_rti[est]", "reaction_wheel[est]") for s in ("no_slip", "ice", "frictionless")
+    }
     campaign = json.loads((bundle / "campaign.json").read_text())
     assert campaign["seed_sequence"]["entropy"] == cli.DEFAULT_ENTROPY
     assert {s["name"] for s in campaign["spreads"]} == {s.name for s in DEFAULT_SPREADS}
