@@ -126,7 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m study.robustness", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--quick", action="store_true", help="CI: 5 s runs, 40 draws per cell, 3 NMPC draws per surface")
+    ap.add_argument(
+        "--quick", action="store_true", help="CI: 5 s runs, 40 draws per cell, 3 per surface per 50 Hz controller"
+    )
     ap.add_argument("--runs", type=int, help="draws per controller x surface (linear controllers; default 1000)")
     ap.add_argument(
         "--nmpc-runs", type=int, help="draws per surface for each 50 Hz controller (NMPC, NAME[est]; default 200)"
