@@ -31,13 +31,14 @@ import numpy as np
 from study.section5 import BASE_SEED, SENSOR
 from twr.controller import Controller
 from twr.estimation.delay_offset import compensate, loop_spectral_radius
+from twr.metrics import saturated_fraction
 from twr.params import PlantParams
 from twr.rig.sensors import SensorModel
 from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import OMEGA, PHI_DOT, initial_state
 from twr.surfaces import get_surface
 
-__all__ = ["CASES", "case_sensor", "saturated_fraction", "run_ablation", "spectral_radii"]
+__all__ = ["CASES", "case_sensor", "run_ablation", "spectral_radii"]
 
 CASES: tuple[str, ...] = ("ideal", "noise", "bias", "delay", "full")
 """Sensor cases: exact; white noise only; the 1 deg tilt bias only; the IMU delay only; Section 5's sensor."""
@@ -60,19 +61,12 @@ def case_sensor(case: str) -> SensorModel:
     return cases[case]
 
 
-def saturated_fraction(res: SimResult, p: PlantParams) -> float:
-    """Fraction of control periods with either applied current at its Table 1 limit."""
-    u = res.u[:-1] if res.u.shape[0] > 1 else res.u
-    lim = np.array([p.i_max_drive, p.i_max_rw]) * (1 - 1e-9)
-    return float(np.mean(np.any(np.abs(u) >= lim, axis=1)))
-
-
 def _summary(res: SimResult, p: PlantParams) -> dict[str, Any]:
     """Outcome of one run, and where it is heading: wheel and RW speed at the end, drive current over the last 1 s."""
     off = res.info.get("offset_hat") if res.info else None
     last = res.t >= res.t[-1] - 1.0
     return {"fell": res.fell, "t_fall_s": res.t_fall, "max_tilt_deg": float(np.max(np.abs(res.theta_deg))),
-            "saturated_fraction": saturated_fraction(res, p),
+            "saturated_fraction": saturated_fraction(res.u, p),
             "offset_hat_deg": None if off is None or len(off) == 0 else math.degrees(float(off[-1])),
             "final_phi_dot_rad_s": float(res.z[-1, PHI_DOT]), "final_omega_rad_s": float(res.z[-1, OMEGA]),
             "drive_current_last_s_A": float(np.mean(res.u[last, 0]))}

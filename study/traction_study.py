@@ -53,6 +53,7 @@ from twr.estimation import ESTIMATOR_SENSOR, MeasurementModel, PeakMap, Traction
 from twr.estimation.ekf import EKFTuning
 from twr.interpretation import resolve
 from twr.lqr import design, tuned_weights
+from twr.metrics import saturated_fraction
 from twr.params import PlantParams
 from twr.reference import EstimatingTracking, ProfileError, Reference, ReferenceTracking, VelocityProfile
 from twr.rig.sensors import SensorModel
@@ -337,8 +338,7 @@ def run_metrics(p: PlantParams, scenario: Scenario, res: Any, hist: dict[str, np
     rec["tilt_rms_deg"] = float(np.sqrt(np.mean(tilt**2)))
     rec["late_tilt_max_deg"] = float(np.max(np.abs(tilt[t >= t[-1] - 1.0])))  # the last second
     rec.update(_nmpc_model_record(hist, n))
-    lim = np.array([p.i_max_drive, p.i_max_rw]) * (1 - 1e-9)
-    rec["saturated_fraction"] = float(np.mean(np.any(np.abs(res.u[:max(n - 1, 1)]) >= lim, axis=1)))
+    rec["saturated_fraction"] = saturated_fraction(res.u, p, n)
     rec.update(_offset_record(res, hist, n))
     # estimation by kind of ground under the wheel (transitions left out)
     kinds = {"dry": mu_peak > 0.5, "ice": (mu_peak > 0.03) & (mu_peak < 0.06), "frictionless": mu_peak < 1e-3}

@@ -49,20 +49,25 @@ def _random_point(ocp: OCP, law: PaperFriction | None, seed: int) -> tuple[np.nd
     return w, par
 
 
-def _compare(fixed: OCP, param: OCP, law: PaperFriction | None, seed: int) -> None:
+def _compare(fixed: OCP, param: OCP, law: PaperFriction | None, seed: int) -> float:
+    """Largest ``|a - b| / (1e-12 + 1e-12 |b|)`` over the step, the NLP and the Gauss-Newton QP data at a random
+    point: at most 1 means the two problems agree to 1e-12 (``assert_allclose``'s test)."""
     w, par = _random_point(param, law, seed)
     w_f, par_f = w, np.delete(par, np.arange(param.nx + param.n_plant, param.nx + param.n_model))
     assert par_f.size == fixed.np_
-    for a, b in zip(param._qp_data(w, par), fixed._qp_data(w_f, par_f), strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-12)
+    pairs = list(zip(param._qp_data(w, par), fixed._qp_data(w_f, par_f), strict=True))
     z, u = w[param.x_idx[1]], w[param.u_idx[1]]
-    np.testing.assert_allclose(np.asarray(param.step(z, u, par[param.nx:param.nx + param.n_model])),
-                               np.asarray(fixed.step(z, u, par_f[fixed.nx:fixed.nx + fixed.n_model])),
-                               rtol=1e-12, atol=1e-12)
+    pairs.append((param.step(z, u, par[param.nx:param.nx + param.n_model]),
+                  fixed.step(z, u, par_f[fixed.nx:fixed.nx + fixed.n_model])))
     nlp_p = ca.Function("p", [param.nlp["x"], param.nlp["p"]], [param.nlp["f"], param.nlp["g"]])
     nlp_f = ca.Function("f", [fixed.nlp["x"], fixed.nlp["p"]], [fixed.nlp["f"], fixed.nlp["g"]])
-    for a, b in zip(nlp_p(w, par), nlp_f(w_f, par_f), strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-12)
+    pairs.extend(zip(nlp_p(w, par), nlp_f(w_f, par_f), strict=True))
+    worst = 0.0
+    for a, b in pairs:
+        a, b = np.asarray(ca.DM(a)), np.asarray(ca.DM(b))
+        assert a.shape == b.shape
+        worst = max(worst, float(np.max(np.abs(a - b) / (1e-12 + 1e-12 * np.abs(b)), initial=0.0)))
+    return worst
 
 
 def test_ice_coefficients_as_parameters_give_the_fixed_law_problem() -> None:
@@ -71,7 +76,7 @@ def test_ice_coefficients_as_parameters_give_the_fixed_law_problem() -> None:
     assert param.law_fields == ("C1", "C2", "A1", "A2") and fixed.law_fields == ()
     assert param.n_model == fixed.n_model + 4
     for seed in range(3):
-        _compare(fixed, param, None, seed)
+        assert _compare(fixed, param, None, seed) <= 1.0
 
 
 @pytest.mark.parametrize("law", [OTHER, DRY, scaled_ice(0.3, 2.0)], ids=lambda law: law.name)
@@ -79,7 +84,8 @@ def test_other_coefficients_give_the_problem_built_with_that_law(law: PaperFrict
     """One parametrised ice problem with another law's numbers = the problem built on that law."""
     param = OCP(CFG, GEARED)
     fixed = OCP(CFG, GEARED, surface=Surface("built", "slip", law), friction_parameters=False)
-    _compare(fixed, param, law, 7)
+    assert _compare(fixed, param, law, 7) <= 1.0
+    assert _compare(fixed, param, None, 7) > 1e3  # with the ice numbers the two problems differ: the check can fail
 
 
 def test_terminal_lqr_follows_the_parametrised_law() -> None:

@@ -5,9 +5,9 @@ No timing is asserted anywhere: wall times on a shared machine are not a test.
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
+from mpc_reference import sparse_qp_step
 
 from mpc import MPCConfig, make_nmpc
 from mpc.controller import FaultInjection, NonFiniteMeasurementError, SoftBound, summarize_stats
@@ -35,22 +35,6 @@ class Recording:
         return u
 
 
-def _sparse_qp_step(ctrl, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """The uncondensed Gauss-Newton QP at ``w`` with ``x_0 = z`` (OCP.qp_data, qrqp on the sparse KKT system)."""
-    ocp = ctrl.ocp
-    par = np.concatenate([z, ctrl._par_tail])
-    H, g, A, b = ocp.qp_data(w, par)
-    qp = ca.conic("ref_qp", "qrqp", {"h": ocp.H_sparsity, "a": ocp.A_sparsity},
-                  {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
-                   "max_iter": 500, "constr_viol_tol": 1e-12, "dual_inf_tol": 1e-12})
-    lbx, ubx = ctrl.lbw - w, ctrl.ubw - w
-    x0 = ocp.x_idx[0]
-    lbx[x0] = ubx[x0] = z - w[x0]
-    sol = qp(h=H, g=g, a=A, lba=-b, uba=-b, lbx=lbx, ubx=ubx)
-    assert qp.stats()["success"]
-    return np.asarray(sol["x"]).ravel()
-
-
 @pytest.mark.parametrize("surface", ["ice", "no_slip"])
 def test_condensed_feedback_solves_the_uncondensed_qp(surface: str) -> None:
     """Mid-run (bounds active, gaps non-zero), the condensed QP's first move equals the sparse QP's.
@@ -64,7 +48,7 @@ def test_condensed_feedback_solves_the_uncondensed_qp(surface: str) -> None:
                    SimConfig(duration_s=0.1, control_rate_hz=50.0))
     w = ctrl.guess()
     z = res.z[-1] + np.array([0, 1e-3, 0, 2e-3, -3e-3, 1e-2, 0.5])  # not the predicted state
-    dw = _sparse_qp_step(ctrl, z, w)
+    dw = sparse_qp_step(ctrl, z, w)
     U_ref = (w + dw)[ctrl.ocp.u_idx]
     assert np.any(np.isclose(np.abs(U_ref), ctrl.limits, atol=1e-6))  # a bound is active: the test bites
     u = ctrl(0.1, z)

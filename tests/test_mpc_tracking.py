@@ -5,9 +5,9 @@ No timing is asserted.
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
+from mpc_reference import sparse_qp_step
 
 from mpc import MPCConfig, make_nmpc
 from twr.interpretation import resolve
@@ -20,21 +20,6 @@ GEARED = resolve("geared")
 RAMP = VelocityProfile.ramp(0.3, 0.2, 1.2)
 
 
-def _sparse_qp_step(ctrl, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """The uncondensed Gauss-Newton QP at ``w`` with ``x_0 = z`` (as in tests/test_mpc_rti.py)."""
-    ocp = ctrl.ocp
-    H, g, A, b = ocp.qp_data(w, np.concatenate([z, ctrl._par_tail]))
-    qp = ca.conic("ref_qp", "qrqp", {"h": ocp.H_sparsity, "a": ocp.A_sparsity},
-                  {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
-                   "max_iter": 500, "constr_viol_tol": 1e-12, "dual_inf_tol": 1e-12})
-    lbx, ubx = ctrl.lbw - w, ctrl.ubw - w
-    x0 = ocp.x_idx[0]
-    lbx[x0] = ubx[x0] = z - w[x0]
-    sol = qp(h=H, g=g, a=A, lba=-b, uba=-b, lbx=lbx, ubx=ubx)
-    assert qp.stats()["success"]
-    return np.asarray(sol["x"]).ravel()
-
-
 def test_condensed_feedback_solves_the_uncondensed_qp_with_a_reference() -> None:
     """Mid-ramp, from a perturbed state: the condensed QP's plan equals the sparse QP's (whose gradient has the
     reference's linear terms)."""
@@ -44,7 +29,7 @@ def test_condensed_feedback_solves_the_uncondensed_qp_with_a_reference() -> None
                    SimConfig(duration_s=0.5, control_rate_hz=50.0))
     w = ctrl.guess()
     z = res.z[-1] + np.array([0, 1e-3, 0, 2e-3, -3e-3, 1e-2, 0.5])
-    dw = _sparse_qp_step(ctrl, z, w)
+    dw = sparse_qp_step(ctrl, z, w)
     U_ref = (w + dw)[ctrl.ocp.u_idx]
     assert np.abs(ctrl._par_tail[-ctrl.ocp.n_ref:]).max() > 0.1  # the reference is in the parameters
     ctrl(0.5, z)

@@ -25,9 +25,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from twr.params import PlantParams
 from twr.simulate import SimResult
 
-__all__ = ["TiltMetrics", "tilt_metrics", "settling_time"]
+__all__ = ["TiltMetrics", "tilt_metrics", "settling_time", "saturated_fraction"]
 
 
 @dataclass(frozen=True)
@@ -86,3 +87,14 @@ def tilt_metrics(result: SimResult) -> TiltMetrics:
         final_tilt_deg=float(theta[-1]),
         **peaks,
     )
+
+
+def saturated_fraction(u: np.ndarray, p: PlantParams, n_samples: int | None = None) -> float:
+    """Fraction of control periods with either applied current at its Table 1 limit.
+
+    ``u`` are a run's applied currents per sample (:attr:`twr.simulate.SimResult.u`); the periods are the first
+    ``n_samples - 1`` samples (default: all samples; the last sample repeats the last period).
+    """
+    m = len(u) if n_samples is None else n_samples
+    lim = np.array([p.i_max_drive, p.i_max_rw]) * (1 - 1e-9)
+    return float(np.mean(np.any(np.abs(u[:max(m - 1, 1)]) >= lim, axis=1)))
