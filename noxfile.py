@@ -21,11 +21,19 @@ def _install(session: nox.Session, extras: str = "") -> None:
     session.install("-e", f".[{extras}]" if extras else ".")
 
 
+PARALLEL = ("-n", "auto", "--dist", "loadfile")
+"""pytest-xdist: one worker per core, a test file's tests on one worker (its module fixtures built once)."""
+
+
 @nox.session(python=PYTHON)
 def tests(session: nox.Session) -> None:
-    """Run the test suite (pass pytest options after ``--``)."""
+    """Run the test suite on every core (pass pytest options after ``--``; ``-- -n 0`` runs it in one process).
+
+    ``$TWR_REPORT_BUNDLES`` (a directory of ``--quick`` bundles, e.g. ``reports/out`` after ``reports_quick``)
+    lets the report-text checks read those bundles instead of building their own.
+    """
     _install(session, "test")
-    session.run("pytest", *session.posargs, env=ENV)
+    session.run("pytest", *PARALLEL, *session.posargs, env=ENV)
 
 
 OTHER_NUMERICS = {
@@ -45,7 +53,7 @@ def tests_other_numerics(session: nox.Session) -> None:
     bitwise with a number this machine wrote.  CI runs it on the tests that are not ``slow``.
     """
     _install(session, "test")
-    session.run("pytest", *session.posargs, env=ENV | OTHER_NUMERICS)
+    session.run("pytest", *PARALLEL, *session.posargs, env=ENV | OTHER_NUMERICS)
 
 
 STUDIES = ("reproduce_paper", "lmi_study", "mpc_study", "robustness", "traction_study")

@@ -913,8 +913,8 @@ def render(bundle_dir: Path) -> Report:
     # -- 5 real-time figures, apart from the results ---------------------------------------------
     rep.section("Real-time figures (one run, a shared machine)")
     rep.paragraph(
-        "These are wall-clock times of this session: each timed run was run again alone in the session's own "
-        f"process after the simulations (the last column says where each was measured), on {_load_text(machine)}. "
+        "These are wall-clock times of this session: each timed run ran alone in the session's own process "
+        f"after the other simulations (the last column says where each was measured), on {_load_text(machine)}. "
         "Other jobs on the machine lengthen them, the tails "
         "most; the benchmark of the NMPC repeats the measurement on a quiet machine and reports the spread. They "
         "are no result of the study.")

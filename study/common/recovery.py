@@ -23,7 +23,8 @@ from twr.state import THETA_DOT, initial_state
 from twr.surfaces import Surface
 from twr.validity import ValidityLimits
 
-__all__ = ["RECOVERED_WITHIN_DEG", "recovered", "run_recovered", "valid_recovery", "recovers", "largest_recovered_tilt"]
+__all__ = ["RECOVERED_WITHIN_DEG", "recovered", "run_recovered", "valid_recovery", "recovers", "bisection_width",
+           "largest_recovered_tilt"]
 
 RECOVERED_WITHIN_DEG = 1.0
 """A run recovers if it does not fall and ends within this tilt (deg) of its balance tilt."""
@@ -56,9 +57,18 @@ def recovers(p: PlantParams, surface: Surface, ctrl: Controller, tilt_deg: float
     return run_recovered(res) if limits is None else valid_recovery(res)
 
 
+def bisection_width(lo: float, hi: float, tol_deg: float) -> float:
+    """Width of the bracket the bisection of :func:`largest_recovered_tilt` ends with on ``[lo, hi]``."""
+    w = hi - lo
+    while w > tol_deg:
+        w *= 0.5
+    return w
+
+
 def largest_recovered_tilt(p: PlantParams, surface: Surface, ctrl: Controller, sim: SimConfig, *,
                            tol_deg: float = 0.1, max_deg: float = 44.0, min_deg: float | None = None,
-                           rate_deg_s: float = 0.0, limits: ValidityLimits | None = None) -> float | None:
+                           rate_deg_s: float = 0.0, limits: ValidityLimits | None = None,
+                           guess: float | None = None) -> float | None:
     """Largest initial tilt (deg, up to ``max_deg``) recovered from, to within ``tol_deg``, by bisection.
 
     ``min_deg`` is the lower end of the search (default ``tol_deg``): if the
@@ -66,8 +76,20 @@ def largest_recovered_tilt(p: PlantParams, surface: Surface, ctrl: Controller, s
     ``None`` when ``min_deg`` is given (e.g. ``min_deg=0`` with a large initial
     rate toward the wrong side: not even upright is recovered).  With
     ``limits``, a run outside them is not a recovery (:func:`valid_recovery`).
+
+    ``guess`` is a candidate result, e.g. the same search's result for a cheaper controller expected to behave
+    alike: if it lies on the bisection's final grid (``lo + k w``, ``w`` from :func:`bisection_width`), the loop
+    recovers from it and not from ``guess + w``, then it is the result the bisection would find (recovery being
+    monotone in the tilt, as the bisection assumes), decided by two runs instead of about ten; otherwise the full
+    bisection runs.  The result does not depend on the guess.
     """
     lo = tol_deg if min_deg is None else min_deg
+    w = bisection_width(lo, max_deg, tol_deg)
+    if guess is not None and lo <= guess and guess + w <= max_deg:
+        k = (guess - lo) / w
+        if abs(k - round(k)) < 1e-9 and recovers(p, surface, ctrl, guess, sim, rate_deg_s, limits) \
+                and not recovers(p, surface, ctrl, guess + w, sim, rate_deg_s, limits):
+            return guess
     at_lo, at_max = (recovers(p, surface, ctrl, x, sim, rate_deg_s, limits) for x in (lo, max_deg))
     if min_deg is None and at_max:
         return max_deg

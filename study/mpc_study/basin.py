@@ -1,8 +1,9 @@
 """Basins of attraction: the largest recovered initial tilt per initial tilt rate, controller and surface.
 
 Each (surface, controller, rate) is one bisection (:func:`study.common.recovery.largest_recovered_tilt`), one
-task of the campaign engine; ``basin.json`` gathers them.  A run outside the reference reading's contact and motor
-limits (:func:`twr.validity.limits_for`) is no recovery.
+task of the campaign engine (IPOPT's starts from the RTI's result, checked by two runs: the result is the
+bisection's, at a fifth of its IPOPT runs where the two boundaries agree); ``basin.json`` gathers them.  A run
+outside the reference reading's contact and motor limits (:func:`twr.validity.limits_for`) is no recovery.
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ BASIN_MAX_DEG = 44.0
 
 _BUILDS = {"reaction_wheel": ("lqr", None), "lqr_nmpc_cost": ("lqr_nmpc_cost", None), "nmpc_rti": ("nmpc", "rti"),
            "nmpc_ipopt": ("nmpc", "ipopt")}
+_GUIDED_BY = {"nmpc_ipopt": "nmpc_rti"}
+"""A controller whose bisection starts from another's result (:func:`study.common.recovery.largest_recovered_tilt`'s
+``guess``: the same result, two IPOPT runs instead of about ten where the RTI's boundary is IPOPT's)."""
 
 
 @dataclass(frozen=True)
@@ -40,12 +44,15 @@ class BasinTask:
 
     def run(self) -> float | None:
         """The largest recovered tilt (deg), ``None`` if not even upright is recovered at this rate."""
+        guess = None
+        if self.controller in _GUIDED_BY:  # the cheap controller's result, confirmed by two runs if it holds
+            guess = replace(self, controller=_GUIDED_BY[self.controller]).run()
         kind, method = _BUILDS[self.controller]
         cfg = replace(self.mpc, model_surface=MATCHED_MODEL[self.surface])
         ctrl = build_controller(Build(kind, self.controller, cfg, method), self.sim)
         return largest_recovered_tilt(plant(), get_surface(self.surface), ctrl, self.sim, tol_deg=self.tol_deg,
                                       max_deg=BASIN_MAX_DEG, min_deg=0.0, rate_deg_s=self.rate_deg_s,
-                                      limits=limits_for(MAIN))
+                                      limits=limits_for(MAIN), guess=guess)
 
 
 def basin_tasks(st: Any) -> list[BasinTask]:

@@ -96,7 +96,7 @@ class RunSpec:
     sim: SimConfig
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
     sensor: bool = False
-    timing: bool = False  # its wall-clock figures are measured again in a quiet process
+    timing: bool = False  # run alone in the session's quiet process, for its wall-clock figures
 
     @property
     def key(self) -> str:

@@ -3,8 +3,9 @@
 ``python -m study.mpc_study [--quick] [--out DIR]`` (or ``nox -s mpc_study``) publishes one bundle
 (:mod:`study.common.session`) as ``DIR/mpc_study/`` (default ``reports/out``) with the PDF rendered from it.
 Every run, ablation run and basin bisection is one task of the campaign engine (all cores; a run's results do not
-depend on where it ran); the runs whose real-time figures the report states (the NMPCs of part 1) are then run
-again, one at a time, in the session's own quiet process, and their timings are those of that run.
+depend on where it ran), except the runs whose real-time figures the report states (the NMPCs of part 1): these
+run once, after the engine's work, one at a time in the session's own quiet process (a run is deterministic, so
+their records are the ones the engine would give).
 
 - ``metrics.json``: one record per run: the format of
   :func:`study.common.records.metrics_record` (without its wall time) plus the run's
@@ -179,8 +180,8 @@ def _execute(batch: list[Task]) -> list[Any]:
 
 def _cost(t: Task) -> float:
     """A rough cost (an IPOPT step about 30 RTI steps, a bisection about ten runs): long tasks start first."""
-    if isinstance(t, BasinTask):
-        return 10.0 * (30.0 if t.controller == "nmpc_ipopt" else 1.0 if t.controller == "nmpc_rti" else 0.05)
+    if isinstance(t, BasinTask):  # IPOPT's: the RTI's bisection and two IPOPT runs (basin.py)
+        return 2 * 30.0 + 10.0 if t.controller == "nmpc_ipopt" else 10.0 * (1.0 if t.controller == "nmpc_rti" else 0.05)
     build = t.build if isinstance(t, RunSpec) else Build("nmpc" if t.controller == "nmpc_rti" else "lqr", "")
     return 30.0 if build.method == "ipopt" else 1.0 if build.kind == "nmpc" else 0.05
 
@@ -189,27 +190,32 @@ def run_mpc_study(st: StudySettings, ctx: Context) -> MPCStudy:
     """Run the study (the module docstring): every task on the campaign engine, then the quiet timing runs."""
     start = time.perf_counter()
     specs = study_specs(st)
+    parallel = [s for s in specs if not s.timing]
+    quiet = [s for s in specs if s.timing]
     ablation = ablation_tasks(st.mpc, st.sim, tuple(PAPER_SURFACES), st.initial_tilt_deg)
     basin = basin_tasks(st)
-    tasks: list[Task] = [*specs, *ablation, *basin]
+    tasks: list[Task] = [*parallel, *ablation, *basin]
     order = sorted(range(len(tasks)), key=lambda i: -_cost(tasks[i]))  # longest first: the workers finish together
     engine = ctx.engine()
     with ctx.phase("runs, ablation and basin on the engine", unit="task"):
         results = engine.map_batches(_execute, tasks, [[i] for i in order], name="mpc_study",
                                      desc="mpc_study tasks")
-    study = MPCStudy(st)
-    for spec, out in zip(specs, results[:len(specs)], strict=True):
-        study.add(spec, out, "parallel")
-    quiet = [s for s in specs if s.timing]
+    outcomes: dict[str, tuple[RunOutcome, str]] = {
+        spec.key: (out, "parallel") for spec, out in zip(parallel, results[:len(parallel)], strict=True)}
+    # the runs whose real-time figures are reported run once, alone in this process after the engine's work (no
+    # parallel work can disturb their wall-clock figures); a run is deterministic, so its record is the one the
+    # engine would give
     with ctx.phase("real-time figures (one run at a time, this process)", total=len(quiet)) as bar:
         for spec in quiet:
-            out = run_spec(spec)  # the same run again, alone: only its wall-clock figures are taken
-            study.timings[spec.key] = {**out.timing, "measured": "quiet"}
-            if out.timing_series:
-                study.timing_series[spec.key] = out.timing_series
+            outcomes[spec.key] = (run_spec(spec), "quiet")
             bar.update()
-    study.ablation = sensor_ablation_record(st, results[len(specs):len(specs) + len(ablation)])
-    study.basin = basin_record(st, basin, results[len(specs) + len(ablation):])
+    study = MPCStudy(st)
+    for spec in specs:  # in the order of the study's specs (metrics.json)
+        out, measured = outcomes[spec.key]
+        study.add(spec, out, measured)
+    rest = results[len(parallel):]
+    study.ablation = sensor_ablation_record(st, rest[:len(ablation)])
+    study.basin = basin_record(st, basin, rest[len(ablation):])
     study.wall_s = time.perf_counter() - start
     return study
 
