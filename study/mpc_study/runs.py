@@ -248,8 +248,8 @@ def study_specs(st: Any) -> list[RunSpec]:
     for N in st.horizons:
         cfg = replace(st.mpc, horizon=N, model_surface="ice")
         for method in ("ipopt", "rti"):
-            if method == "ipopt" and st.quick and N > 25:
-                continue  # IPOPT at N = 50 is the main part's; quick runs skip the repeat
+            if method == "ipopt" and st.quick:
+                continue  # quick (CI): IPOPT only in the main part (N = 50), the sweep by the RTI alone
             name = f"nmpc_{method}[N={N}]"
             add("horizon", name, "ice", Build("nmpc", name, cfg, method),
                 {"method": method, "model_surface": "ice", "horizon": N, "terminal": "lqr"})

@@ -52,7 +52,8 @@ Parts, all on the geared plant from rest at 10 deg at the robot's 50 Hz unless n
 6. **lqr_1khz**: the LQRs at the paper's 1 kHz, for reference;
 7. **basin**: see ``basin.json`` above.
 
-``--quick`` shortens the runs (3 s instead of 10 s), the sweep and the basin, for CI.
+``--quick`` shortens the runs (3 s instead of 10 s), the sweep (horizons 10-50, by the RTI alone) and the basin, for
+CI.
 """
 
 from __future__ import annotations
