@@ -114,6 +114,20 @@ limit above, not the box: the box is wide enough to hold every weight the pole
 limit admits on the tilt (the tuned tilt weights lie at 10^6-10^7), and its
 lower edge is far enough down that a weight there leaves its state effectively
 unweighted (the cost is flat toward it).
+
+**The geared designs are still the earlier search's.**  Every other reading's
+stored designs come from this search; ``geared``, the reference plant of the
+studies beyond the paper, keeps the earlier box's designs (its records say so).
+The current search re-run on it (2026-12-21, commit 02d1e56, 701 s) finds valid
+designs with no weight at an edge and costs 0.21 / 61.3 / 0.42 (baseline, low
+friction, RW; settling in 0.12-0.21 s, fastest poles 106-134 rad/s), but with
+them the loops of the later studies that were designed around the earlier
+gains no longer hold: the delay compensation of the Section 5 sensor model no
+longer stabilises the RW loop (spectral radius 5.3 on no-slip ground), the
+full-sensor RW loop saturates its current 79 % of the time, and the LMI
+certificates built on these gains fail (36 tests of those studies fail).  The
+faster designs win on the paper's idealised runs and lose under the sensor;
+adopting them means re-designing those studies, which is not done yet.
 """
 
 from __future__ import annotations
