@@ -121,13 +121,14 @@ studies beyond the paper, keeps the earlier box's designs (its records say so).
 The current search re-run on it (2026-12-21, commit 02d1e56, 701 s) finds valid
 designs with no weight at an edge and costs 0.21 / 61.3 / 0.42 (baseline, low
 friction, RW; settling in 0.12-0.21 s, fastest poles 106-134 rad/s), but with
-them the loops of the later studies that were designed around the earlier
-gains no longer hold: the delay compensation of the Section 5 sensor model no
-longer stabilises the RW loop (spectral radius 5.3 on no-slip ground), the
-full-sensor RW loop saturates its current 79 % of the time, and the LMI
+them the loops of the later studies that run the same gains at 50 Hz behind
+the Section 5 sensor no longer hold (the poles are tuned for 1 kHz): with the
+delay compensation the RW loop's spectral radius is 5.3 on no-slip ground
+(unstable; below 1 with the earlier gains), the compensated full-sensor RW
+loop saturates its current 79 % of the time (under 5 % before), and the LMI
 certificates built on these gains fail (36 tests of those studies fail).  The
-faster designs win on the paper's idealised runs and lose under the sensor;
-adopting them means re-designing those studies, which is not done yet.
+faster designs win on the paper's idealised 1 kHz runs and lose at the rig's
+rate; adopting them means re-designing those studies, which is not done yet.
 """
 
 from __future__ import annotations
