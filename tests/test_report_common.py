@@ -151,6 +151,30 @@ def test_base_controllers_have_distinct_colours_and_variants_their_base_hue():
         assert len({(style.color(n), style.marker(n)) for n in group}) == len(group), group
 
 
+ROBUSTNESS_NAMES = (
+    "baseline", "low_friction", "reaction_wheel", "robust", "robust_spread", "nmpc_rti", "nmpc_rti[est]",
+    "reaction_wheel[est]", "nmpc_rti[offset-free]", "nmpc_rti[offset-free][delay=1]",
+    "nmpc_rti[offset-free][delay=0]", "baseline[ideal]", "low_friction[ideal]", "reaction_wheel[ideal]",
+    "robust[ideal]", "nmpc_rti[ideal]", "nmpc_rti[ideal][est]", "reaction_wheel[ideal][est]",
+)
+"""The robustness campaign's controller names (its quick bundle's ``summary.json``, and the robust spread design)."""
+
+
+def test_robustness_campaign_names_read_as_words_and_the_nmpc_variants_differ():
+    for name in ROBUSTNESS_NAMES:
+        text = style.label(name)
+        assert "_" not in text and "[" not in text and "=" not in text and "delay = " not in text, (name, text)
+    assert style.label("nmpc_rti[offset-free][delay=0]") == "NMPC (RTI), robot version (offset-free), no IMU delay " \
+        "assumed"
+    assert style.label("reaction_wheel[ideal]") == "reaction-wheel LQR, measured ground speed"
+    # the NMPC variants the report draws in one panel, and each robot entry beside its ideal one
+    for group in (["nmpc_rti", "nmpc_rti[est]", "nmpc_rti[offset-free]", "nmpc_rti[offset-free][delay=1]",
+                   "nmpc_rti[offset-free][delay=0]", "nmpc_rti[ideal]"],
+                  ["reaction_wheel", "reaction_wheel[ideal]", "reaction_wheel[est]", "reaction_wheel[ideal][est]"]):
+        assert len({(style.color(n), style.marker(n)) for n in group}) == len(group), group
+    assert style.color("robust_spread") not in {style.color(n) for n in style.CONTROLLERS if n != "robust_spread"}
+
+
 def test_unknown_names_get_a_stable_colour_in_any_process():
     code = "from reports.common.style import color; print(color('some_new_controller'), color('x[y]'))"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}

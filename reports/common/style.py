@@ -65,6 +65,7 @@ CONTROLLERS: dict[str, Style] = {
     "nmpc_ipopt": Style("NMPC (IPOPT)", "#56B4E9"),
     "lqr_nmpc_cost": Style("clipped LQR of the NMPC cost", "#999933"),
     "traction_aware": Style("traction-aware controller", "#882255"),
+    "robust_spread": Style("robust design certified over the spread", "#44AA99"),
     # Section 5 (the test rig)
     "rw_reduced": Style("reduced RW controller (tilt, tilt rate, RW speed)", "#AA4499"),
     "rw_augmented": Style("augmented RW controller (plus the integral of the RW speed)", "#332288"),
@@ -131,6 +132,10 @@ _QUALIFIERS: dict[str, str] = {
     "max_iter=0": "with no solver iteration (its fallback every step)",
     "estimated": "estimated friction",
     "switched": "switched friction models",
+    "offset-free": "robot version (offset-free)",
+    "delay=1": "IMU delay assumed one period",
+    "delay=0": "no IMU delay assumed",
+    "ideal": "measured ground speed",
 }
 """Option qualifiers in words (the others: ``N=25`` -> ``horizon N = 25``, bounds, surfaces)."""
 
@@ -141,6 +146,8 @@ _VARIANT_STEP: dict[str, int] = {
     "[N=10]": 2, "[N=25]": 3, "[N=50]": 1, "[faults]": 4, "[max_iter=0]": 4, "[omega<=20]": 2,
     "[omega<=20,slip<=0.1]": 3, "[no_slip]": 1, "[ice]": 2, "[frictionless]": 3, "[ice_coulomb]": 4,
     "[ice model][offset]": 5, "[estimated model][offset]": 6, "[switched model][offset]": 1,
+    "[offset-free]": 2, "[offset-free][delay=1]": 5, "[offset-free][delay=0]": 6,
+    "[ideal]": 3, "[ideal][est]": 4,
 }
 """Qualifiers -> shade step of :data:`_SHADES`; chosen so that the variants a study draws together differ."""
 
