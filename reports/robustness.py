@@ -1,390 +1,878 @@
-"""The robustness report (issue 10), rendered from the bundle ``reports/out/robustness/`` alone.
+"""The robustness report (``reports/out/robustness.pdf``), rendered from its bundle alone, as a paper.
 
-Reads ``campaign.json`` (settings, spreads and their sources, notes),
-``summary.json`` (success rates with Wilson intervals), ``sensitivity.json``
-(logistic fits), ``estimator.json`` (the ``[est]`` entries against the bare
-controllers, paired; optional, older bundles lack it), ``session.json``
-(cluster, wall time) and ``runs.parquet`` (the distributions).  Every sentence
-with a number is computed from those files.
+The bundle (written by ``nox -s robustness``): ``summary.json`` (per controller and surface: runs, falls, success
+rate and its Wilson interval, over all draws and over the recoverable ones), ``sensitivity.json`` (logistic fits of
+the falls on the drawn quantities), ``estimator.json`` (each controller behind the delay/offset estimator against
+the bare one on the same draws), ``delay.json`` (success split by the draw's IMU delay), ``feedback.json`` (the
+robot's sensor set against the measured ground speed, paired), ``campaign.json`` (settings, spreads with their
+sources, the recoverability counts), ``session.json`` (cluster, wall clock, provenance) and ``runs.parquet`` (one
+row per run: only its columns are read, to say whether the runs carry their physical validity).  Every number a
+sentence or figure states is read from those files; the report computes no statistic of its own.
+
+Page 1 holds the abstract (question, method, findings with numbers, the caveat) and the comparison of the paper's
+reaction-wheel LQR with the NMPC variants and the robust design, over all draws and over the recoverable ones,
+with intervals; then method, results, discussion (causes) and conclusion; the appendices hold the full tables,
+the per-factor fits, the spreads with their sources, the computation and provenance, and how to reproduce.
 """
 
 from __future__ import annotations
 
+import math
+import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import pandas as pd
+import matplotlib
 
-from reports.common.bundle import read_json
-from reports.common.pdf import Report
-from reports.common.style import color, label, surface_label
-from reports.common.text import num
-from reports.common.text import pct as _pct
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
-__all__ = ["render"]
+from reports.common import style  # noqa: E402
+from reports.common.bundle import read_json  # noqa: E402
+from reports.common.figures import apply_rc  # noqa: E402
+from reports.common.pdf import Report  # noqa: E402
+from reports.common.text import and_list, num, pct  # noqa: E402
+
+__all__ = ["render", "Campaign", "load", "verdict", "success_figure", "falls_figure", "factor_figure",
+           "FACTOR_WORDS", "RW", "ROBOT_NMPC"]
+
+SURFACES = ("no_slip", "ice", "frictionless")
+"""The campaign's surfaces, in the order of every table and panel."""
+RW = "reaction_wheel"
+"""The paper's reaction-wheel LQR: the baseline every design beyond the paper is measured against."""
+ROBOT_NMPC = "nmpc_rti[offset-free]"
+"""The NMPC for the real robot (offset-free, its own estimator, the IMU delay identified)."""
+ROBUST = "robust"
+"""The robust LMI gain (designed for every traction on the nominal plant)."""
+ROBUST_SPREAD = "robust_spread"
+"""The robust design certified over (part of) the campaign's spread, where the bundle has it."""
+NMPC_VARIANTS = ("nmpc_rti", "nmpc_rti[est]", ROBOT_NMPC, "nmpc_rti[offset-free][delay=1]",
+                 "nmpc_rti[offset-free][delay=0]")
+"""The NMPC variants, from the bare one to the robot's."""
+MAIN = ("baseline", "low_friction", RW, ROBUST, ROBUST_SPREAD, "reaction_wheel[est]") + NMPC_VARIANTS
+"""The controllers of the main figures, in their order (those the bundle lacks are left out)."""
+IDEAL = "[ideal]"
+"""Option of an entry that feeds back the measured ground position and speed (a comparison, not a robot)."""
+
+FACTOR_WORDS: dict[str, str] = {
+    "m_P": "body mass",
+    "I_P": "body inertia",
+    "c_P": "COM height",
+    "m_W": "wheel mass",
+    "I_W": "wheel inertia",
+    "r": "wheel radius",
+    "K_t": "motor torque constants",
+    "K_f": "gear friction",
+    "com_offset_deg": "COM offset",
+    "ice_peak_scale": "ice friction peak",
+    "ice_shape_scale": "ice slip-speed scale",
+    "tilt0_deg": "initial tilt",
+    "tilt_rate0_deg_s": "initial tilt rate",
+    "tilt_bias_deg": "tilt-sensor bias",
+    "imu_delay_ms": "IMU delay",
+    "push_impulse_Ns": "push impulse",
+    "push_time_s": "push time",
+}
+"""A drawn quantity of the campaign in words (the logistic fit's ``|x|`` terms read "size of the ...")."""
+
+_METHOD_WORDS = {"ocp": "the exact OCP", "linear_surrogate": "screened by the linear model",
+                 "ocp_failed": "left unclassified (solver failed)", "none": "unclassified"}
+"""How a draw's recoverability was decided (``recoverability_method``), in words."""
 
 
-def _success_table(rep: Report, summary: list[dict[str, Any]]) -> None:
-    rows = []
-    highlight = {}
-    for k, r in enumerate(summary):
-        rows.append(
-            [
-                label(r["controller"]),
-                surface_label(r["surface"]),
-                r["runs"],
-                r["falls"],
-                _pct(r["success_rate"]),
-                f"{_pct(r['ci_low'])} - {_pct(r['ci_high'])}",
-                r.get("recoverable_runs", "-"),
-                _recoverable_cell(r),
-                r.get("recovered", "-"),
-                num(r.get("max_tilt_deg_median")),
-                num(r.get("settling_time_s_median"), missing="none settled"),
-                num(r.get("peak_drive_current_A_p95")),
-                num(r.get("peak_rw_current_A_p95")),
-            ]
-        )
-        if r["ci_high"] < 0.5:
-            highlight[(k, 4)] = "#f4c7c3"
-        elif r["ci_low"] > 0.95:
-            highlight[(k, 4)] = "#d9ead3"
-    rep.table(
-        [
-            "controller",
-            "surface",
-            "runs",
-            "falls",
-            "success",
-            "95 % Wilson",
-            "runs on recoverable draws",
-            "success there (95 % Wilson)",
-            "recovered",
-            "max tilt median (deg)",
-            "t_s median (s)",
-            "drive A p95",
-            "RW A p95",
-        ],
-        rows,
-        caption="Success (not fallen) per controller and surface with 95 % Wilson intervals, over all runs and over "
-        "the runs whose draw some admissible input can recover (the physical limit, see below); the outcome "
-        "columns are over the runs that did not fall (t_s: 2 % settling time about the balance tilt, "
-        "over the runs that settled).",
-        col_widths=[1.4, 1.1, 0.5, 0.5, 0.7, 1.6, 0.9, 1.5, 0.8, 0.8, 0.8, 0.7, 0.6],
-        highlight=highlight,
+def factor_words(name: str) -> str:
+    """A drawn quantity (or its magnitude ``|x|``) in words: ``|com_offset_deg|`` -> ``size of the COM offset``."""
+    if name.startswith("|") and name.endswith("|"):
+        return "size of the " + factor_words(name[1:-1])
+    return FACTOR_WORDS.get(name, name.replace("_", " "))
+
+
+def _source_words(text: str) -> str:
+    """A spread's source as the study wrote it, without references to the code (``(PlantParams.com_offset)``)."""
+    text = re.sub(r"\s*\((?:[A-Z]\w*\.\w+|(?:twr|study|mpc)\.[\w.]+)\)", "", text)
+    return text.replace("+-", "\u00b1")
+
+
+# --------------------------------------------------------------------------- #
+# the bundle                                                                  #
+# --------------------------------------------------------------------------- #
+
+@dataclass(frozen=True)
+class Rate:
+    """A success rate with its interval (fractions), over ``n`` runs."""
+
+    rate: float
+    low: float
+    high: float
+    n: int
+
+    def text(self, digits: int = 0) -> str:
+        """``88 % (76-95 %)``; ``no run`` without runs."""
+        if not self.n or math.isnan(self.rate):
+            return "no run"
+        return f"{pct(self.rate, digits)} ({num(100 * self.low, digits)}-{pct(self.high, digits)})"
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """What the report reads from a robustness bundle."""
+
+    summary: dict[tuple[str, str], dict[str, Any]]
+    controllers: tuple[str, ...]
+    campaign: dict[str, Any]
+    session: dict[str, Any]
+    sensitivity: list[dict[str, Any]]
+    estimator: list[dict[str, Any]]
+    delay: list[dict[str, Any]]
+    feedback: list[dict[str, Any]]
+    run_columns: tuple[str, ...]
+
+    def has(self, controller: str) -> bool:
+        return controller in self.controllers
+
+    def raw(self, controller: str, surface: str) -> Rate:
+        r = self.summary[(controller, surface)]
+        return Rate(r["success_rate"], r["ci_low"], r["ci_high"], r["runs"])
+
+    def recoverable(self, controller: str, surface: str) -> Rate:
+        r = self.summary[(controller, surface)]
+        n = r.get("recoverable_runs") or 0
+        if not n:
+            return Rate(math.nan, math.nan, math.nan, 0)
+        return Rate(r["recoverable_success_rate"], r["recoverable_ci_low"], r["recoverable_ci_high"], n)
+
+    @property
+    def classified(self) -> bool:
+        """Whether the draws were classified as recoverable or not (the bundle has the counts)."""
+        return bool(self.campaign.get("recoverability", {}).get("by_surface"))
+
+    @property
+    def validity_recorded(self) -> bool:
+        """Whether each run carries its physical validity (contact, friction, motor speed)."""
+        return "physically_valid" in self.run_columns
+
+    @property
+    def surfaces(self) -> tuple[str, ...]:
+        present = {s for _, s in self.summary}
+        return tuple(s for s in SURFACES if s in present) + tuple(sorted(present - set(SURFACES)))
+
+
+def load(bundle_dir: Path) -> Campaign:
+    """The report's view of a robustness bundle (missing optional files read as empty)."""
+    bundle_dir = Path(bundle_dir)
+    summary = read_json(bundle_dir, "summary.json")
+
+    def optional(name: str) -> list[dict[str, Any]]:
+        return read_json(bundle_dir, name) if (bundle_dir / name).exists() else []
+
+    return Campaign(
+        summary={(r["controller"], r["surface"]): r for r in summary},
+        controllers=tuple(dict.fromkeys(r["controller"] for r in summary)),
+        campaign=read_json(bundle_dir, "campaign.json"),
+        session=read_json(bundle_dir, "session.json"),
+        sensitivity=optional("sensitivity.json"),
+        estimator=optional("estimator.json"),
+        delay=optional("delay.json"),
+        feedback=optional("feedback.json"),
+        run_columns=tuple(pq.read_schema(bundle_dir / "runs.parquet").names),
     )
 
 
-def _recoverable_cell(r: dict[str, Any]) -> str:
-    n = r.get("recoverable_runs")
-    if not n:
-        return "-"
-    return (f"{_pct(r['recoverable_success_rate'])} ({num(100 * r['recoverable_ci_low'], 1)} - "
-            f"{num(100 * r['recoverable_ci_high'], 1)})")
+# --------------------------------------------------------------------------- #
+# comparisons                                                                 #
+# --------------------------------------------------------------------------- #
+
+def verdict(new: Rate, ref: Rate) -> str:
+    """How ``new`` compares with ``ref``: ``"below"`` / ``"above"`` (the 95 % intervals do not overlap),
+    ``"below, within the intervals"`` / ``"above, within the intervals"`` (they overlap), ``"level"`` (the same rate
+    to half a percentage point), or ``"not run"``."""
+    if not new.n or not ref.n:
+        return "not run"
+    if new.high < ref.low:
+        return "below"
+    if new.low > ref.high:
+        return "above"
+    if abs(new.rate - ref.rate) < 0.005:
+        return "level"
+    return ("below" if new.rate < ref.rate else "above") + ", within the intervals"
 
 
-_METHOD_WORDS = {"ocp": "exact", "linear_surrogate": "screened by the linear model",
-                 "ocp_failed": "solver failed (unclassified)"}
-"""The verdicts' methods (recoverability.parquet) in words."""
+VERDICTS = ("below", "below, within the intervals", "level", "above, within the intervals", "above", "not run")
+"""The outcomes of :func:`verdict`, from the worst to the best (and no comparison)."""
 
 
-def _recoverable_paragraph(rep: Report, campaign: dict[str, Any], summary: list[dict[str, Any]]) -> None:
-    """What share of the draws any admissible input can recover, and each controller's rate over them."""
-    info = campaign.get("recoverability")
-    if not info:
-        return
-    shares = [
-        f"{surface_label(c['surface'])} {c['recoverable']} of {c['draws']}"
-        + (f" ({c['unclassified']} unclassified)" if c["unclassified"] else "")
-        for c in info["by_surface"]
+def _surf(s: str) -> str:
+    return style.surface_label(s) if s != "ice" else "ice"
+
+
+def _lbl(name: str) -> str:
+    return style.label(name)
+
+
+def _get(c: Campaign, over: str) -> Any:
+    return c.recoverable if over == "recoverable" else c.raw
+
+
+def _comparison(c: Campaign, name: str, over: str = "recoverable") -> str:
+    """How ``name`` does against the RW LQR on every surface, in words (``below the RW LQR on ice; level ...``)."""
+    get = _get(c, over)
+    by: dict[str, list[str]] = {v: [] for v in VERDICTS}
+    for s in c.surfaces:
+        by[verdict(get(name, s), get(RW, s))].append(s)
+    parts = []
+    for v in VERDICTS:
+        if not by[v]:
+            continue
+        where = "every surface" if len(by[v]) == len(c.surfaces) > 1 else and_list([_surf(s) for s in by[v]])
+        ref = "it" if parts else "the RW LQR"
+        if v == "level":
+            parts.append(f"level with {ref} on {where}")
+        elif v == "not run":
+            parts.append(f"not run on {where}")
+        else:
+            head, _, tail = v.partition(", ")
+            parts.append(f"{head} {ref} on {where}" + (f" ({tail})" if tail else " (intervals apart)"))
+    return "; ".join(parts)
+
+
+def _rates(c: Campaign, name: str, over: str = "recoverable", digits: int = 0) -> str:
+    """``100, 88 and 68 %``: the rates on the campaign's surfaces, in their order."""
+    get = _get(c, over)
+    vals = [get(name, s) for s in c.surfaces]
+    if any(not v.n for v in vals):
+        return and_list([pct(v.rate, digits, missing="no run") if v.n else "no run" for v in vals])
+    return and_list([num(100 * v.rate, digits) for v in vals]) + " %"
+
+
+def _share_recoverable(c: Campaign) -> str:
+    parts = []
+    for r in c.campaign.get("recoverability", {}).get("by_surface", []):
+        parts.append(f"{r['recoverable']} of {r['draws']} on {_surf(r['surface'])}")
+    return and_list(parts)
+
+
+def _recoverable_counts(c: Campaign) -> str:
+    """``40, 35 and 27 of 40`` (or ``40 of 40, 35 of 41 ...`` where the surfaces have different draws)."""
+    rows = {r["surface"]: r for r in c.campaign.get("recoverability", {}).get("by_surface", [])}
+    rows_in_order = [rows[s] for s in c.surfaces if s in rows]
+    draws = {r["draws"] for r in rows_in_order}
+    if len(draws) == 1:
+        return and_list([str(r["recoverable"]) for r in rows_in_order]) + f" of {draws.pop()}"
+    return and_list([f"{r['recoverable']} of {r['draws']}" for r in rows_in_order])
+
+
+def _nmpc_runs(c: Campaign) -> int:
+    return int(c.campaign.get("nmpc_runs", 0))
+
+
+ABSTRACT_NAMES: dict[str, str] = {
+    ROBOT_NMPC: "The NMPC for the real robot (offset-free, with its own estimator)",
+    ROBUST: "The robust LMI gain",
+    ROBUST_SPREAD: "The robust design certified over the spread",
+}
+"""The designs beyond the paper that page 1 compares with the RW LQR, as the abstract names them."""
+
+
+def _abstract(c: Campaign) -> str:
+    s_words = and_list([_surf(s) for s in c.surfaces])
+    n_spreads = len(c.campaign.get("spreads", []))
+    parts = [
+        "How often does each balancing controller stay up when the robot's masses, motors, sensors, start and a "
+        "push differ from its design, and how many falls could no controller prevent? On the reference plant (the "
+        f"geared reading of Table 1) a Monte Carlo campaign draws {n_spreads} quantities from sourced spreads "
+        f"({c.campaign['runs']} draws per controller and surface, {_nmpc_runs(c)} for the 50 Hz NMPC variants) on "
+        f"{s_words} ground, in that order below.",
     ]
-    methods = "; ".join(
-        f"{surface_label(c['surface'])}: " + ", ".join(f"{_METHOD_WORDS.get(m, m)} {k}"
-                                                     for m, k in c["by_method"].items())
-        for c in info["by_surface"]
-    )
-    best: dict[str, dict[str, Any]] = {}
-    for r in summary:
-        if r.get("recoverable_runs") and (r["surface"] not in best or r["recoverable_success_rate"]
-                                          > best[r["surface"]]["recoverable_success_rate"]):
-            best[r["surface"]] = r
-    rates = [
-        f"on {surface_label(s)} {label(r['controller'])} stays up in {_pct(r['recoverable_success_rate'])} "
-        f"({_pct(r['recoverable_ci_low'])} - {_pct(r['recoverable_ci_high'])}) of its runs on recoverable draws, "
-        f"against {_pct(r['success_rate'])} of all its runs"
-        for s, r in best.items()
-    ]
-    bad = [r for r in summary if r.get("unrecoverable_successes")]
-    rep.paragraph(
-        "<b>Against the physical limit.</b> A draw is recoverable if some admissible input (both actuators within "
-        "their current limits, the push known in advance) brings its plant from its start to an upright equilibrium "
-        "while the wheels keep contact, the no-slip floor's friction and the drive's no-load speed are respected "
-        f"(the frontier optimal control problem on the draw). Recoverable draws: {'; '.join(shares)} "
-        f"(by method: {methods}). "
-        + ("Highest rate over recoverable draws: " + "; ".join(rates) + ". " if rates else "")
-        + (
-            "Runs that stayed up on a draw classified not recoverable: "
-            + "; ".join(f"{label(r['controller'])} on {surface_label(r['surface'])} {r['unrecoverable_successes']}"
-                        for r in bad)
-            + " (a fall slower than the run, or a verdict to check)."
-            if bad
-            else "No run stayed up on a draw classified not recoverable."
-        )
-    )
+    over = "recoverable" if c.classified else "raw"
+    if c.classified:
+        parts.append("An optimal control problem on each draw decides whether any input within the current, "
+                     f"contact, friction and speed limits recovers it: {_recoverable_counts(c)} do.")
+    if c.has(RW):
+        parts.append(("Over those draws (all draws in brackets) " if c.classified else "Over all draws ")
+                     + f"the paper's RW LQR stays up in {_rates(c, RW, over)}"
+                     + (f" ({_rates(c, RW, 'raw')})." if c.classified else "."))
+        for name, words in ABSTRACT_NAMES.items():
+            if c.has(name):
+                parts.append(f"{words}: {_rates(c, name, over)}" + (f" ({_rates(c, name, 'raw')})" if c.classified
+                                                                     else "")
+                             + f", {_comparison(c, name, over)}.")
+        best = _best_nmpc(c, over)
+        if best is not None and best != ROBOT_NMPC:
+            parts.append(f"The best NMPC variant ({_lbl(best)}): {_rates(c, best, over)}, "
+                         f"{_comparison(c, best, over)}.")
+    caveat = ("Caveat: the runs use the paper's rigid contact and record no physical validity (lift-off, friction, "
+              "motor speed)" if not c.validity_recorded else "Caveat: a run outside the model's validity counts as "
+              "a fall")
+    caveat += f"; {_nmpc_runs(c)} draws per surface give the NMPC variants wide intervals"
+    parts.append(caveat + ("; quick run." if c.campaign.get("quick") else "."))
+    return " ".join(parts)
 
 
-def _distribution_figure(runs: pd.DataFrame, column: str, xlabel: str, log: bool = False) -> Any:
-    import matplotlib.pyplot as plt
+def _best_nmpc(c: Campaign, over: str = "recoverable") -> str | None:
+    """The NMPC variant with the highest worst-surface rate (ties: the earlier in :data:`NMPC_VARIANTS`)."""
+    get = c.recoverable if over == "recoverable" else c.raw
+    best, score = None, -1.0
+    for name in NMPC_VARIANTS:
+        if not c.has(name):
+            continue
+        rates = [get(name, s).rate for s in c.surfaces if get(name, s).n]
+        if rates and min(rates) > score + 1e-12:
+            best, score = name, min(rates)
+    return best
 
-    surfaces = list(dict.fromkeys(runs["surface"]))
-    controllers = list(dict.fromkeys(runs["controller"]))
-    fig, axes = plt.subplots(1, len(surfaces), figsize=(10, 3.2), sharey=True)
+
+# --------------------------------------------------------------------------- #
+# figures                                                                     #
+# --------------------------------------------------------------------------- #
+
+def _shown(c: Campaign) -> list[str]:
+    return [n for n in MAIN if c.has(n)]
+
+
+def success_figure(c: Campaign) -> Any:
+    """Success rate per controller and surface with 95 % intervals: over recoverable draws (filled) and all (open)."""
+    names = _shown(c)
+    surfaces = c.surfaces
+    fig, axes = plt.subplots(1, len(surfaces), figsize=(9.5, 0.32 * len(names) + 1.6), sharey=True,
+                             layout="constrained")
     axes = np.atleast_1d(axes)
-    for ax, surf in zip(axes, surfaces, strict=True):
-        sub = runs[(runs["surface"] == surf) & (~runs["fell"])]
-        data, names = [], []
-        for c in controllers:
-            v = sub.loc[sub["controller"] == c, column].dropna().to_numpy()
-            data.append(v if v.size else np.array([np.nan]))
-            names.append(label(c))
-        parts = ax.boxplot(
-            [d[np.isfinite(d)] if np.isfinite(d).any() else [np.nan] for d in data],
-            orientation="horizontal",
-            patch_artist=True,
-            showfliers=True,
-            flierprops={"markersize": 2},
-        )
-        for patch, c in zip(parts["boxes"], controllers, strict=True):
-            patch.set_facecolor(color(c))
-            patch.set_alpha(0.6)
-        ax.set_yticks(range(1, len(names) + 1), names, fontsize=7)
-        ax.set_title(surface_label(surf), fontsize=9)
-        ax.set_xlabel(xlabel, fontsize=8)
-        if log:
-            ax.set_xscale("log")
-        ax.tick_params(labelsize=7)
-    fig.tight_layout()
+    y = np.arange(len(names))[::-1]
+    for ax, s in zip(axes, surfaces, strict=True):
+        for yi, name in zip(y, names, strict=True):
+            col = style.color(name)
+            for rate, dy, filled in ((c.recoverable(name, s), 0.15, True), (c.raw(name, s), -0.15, False)):
+                if not rate.n:
+                    continue
+                err = [[100 * (rate.rate - rate.low)], [100 * (rate.high - rate.rate)]]
+                ax.errorbar(100 * rate.rate, yi + dy, xerr=err, fmt="o", color=col, mfc=col if filled else "white", mec=col, ms=4.5, lw=1.1, capsize=2)
+        ax.set_xlim(-3, 103)
+        ax.set_title(style.surface_label(s), fontsize=9)
+        ax.set_xlabel("runs that stayed up (%)")
+        ax.grid(axis="y", alpha=0)
+    axes[0].set_yticks(y, [style.label(n, capitalise=True) for n in names], fontsize=7)
+    handles = [Line2D([], [], marker="o", color="0.2", mfc="0.2", ls="", label="over recoverable draws"),
+               Line2D([], [], marker="o", color="0.2", mfc="white", ls="", label="over all draws")]
+    if c.classified:
+        fig.legend(handles=handles, loc="outside lower center", ncol=2)
     return fig
 
 
-def _sensitivity_section(rep: Report, sens: list[dict[str, Any]]) -> list[str]:
-    findings: list[str] = []
-    fitted = [s for s in sens if s.get("fitted")]
+def _falls_split(r: dict[str, Any]) -> tuple[int, int, int]:
+    """A summary row's falls: on recoverable draws, on draws no input recovers, on unclassified draws."""
+    rec = int(r.get("recoverable_falls", 0) or 0)
+    unrec = int(r.get("unrecoverable_runs", 0) or 0) - int(r.get("unrecoverable_successes", 0) or 0)
+    return rec, unrec, int(r["falls"]) - rec - unrec
+
+
+def falls_figure(c: Campaign) -> Any:
+    """Share of runs that fell, split into falls on recoverable draws and on draws no input recovers."""
+    names = _shown(c)
+    surfaces = c.surfaces
+    fig, axes = plt.subplots(1, len(surfaces), figsize=(9.5, 0.3 * len(names) + 1.6), sharey=True,
+                             layout="constrained")
+    axes = np.atleast_1d(axes)
+    y = np.arange(len(names))[::-1]
+    for ax, s in zip(axes, surfaces, strict=True):
+        for yi, name in zip(y, names, strict=True):
+            r = c.summary[(name, s)]
+            n = r["runs"]
+            rec, unrec, other = _falls_split(r)
+            left = 0.0
+            for value, kw in ((rec, {"color": style.color(name)}),
+                              (unrec, {"color": "0.75", "hatch": "////", "edgecolor": "0.4"}),
+                              (other, {"color": "0.92", "edgecolor": "0.6"})):
+                w = 100.0 * value / n if n else 0.0
+                if w > 0:
+                    ax.barh(yi, w, left=left, height=0.6, lw=0.4, **kw)
+                left += w
+        ax.set_xlim(0, 100)
+        ax.set_title(style.surface_label(s), fontsize=9)
+        ax.set_xlabel("runs that fell (%)")
+        ax.grid(axis="y", alpha=0)
+    axes[0].set_yticks(y, [style.label(n, capitalise=True) for n in names], fontsize=7)
+    handles = [Patch(color="0.35", label="fell on a recoverable draw (the controller's colour)"),
+               Patch(facecolor="0.75", hatch="////", edgecolor="0.4", label="fell on a draw no input recovers"),
+               Patch(facecolor="0.92", edgecolor="0.6", label="fell on an unclassified draw")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3)
+    return fig
+
+
+def _fitted(c: Campaign, names: list[str]) -> list[dict[str, Any]]:
+    order = {n: i for i, n in enumerate(names)}
+    rows = [s for s in c.sensitivity if s.get("fitted") and s["controller"] in order]
+    return sorted(rows, key=lambda s: (order[s["controller"]], c.surfaces.index(s["surface"])
+                                       if s["surface"] in c.surfaces else 99))
+
+
+def factor_figure(c: Campaign, rows: list[dict[str, Any]]) -> Any:
+    """The logistic fit's coefficients (log-odds of a fall, low to high end of each spread) as a map."""
+    factors: list[str] = []
+    for s in rows:
+        for k in s["coefficients"]:
+            if k["parameter"] not in factors:
+                factors.append(k["parameter"])
+    base = [f for f in FACTOR_WORDS if f in factors] + [f for f in factors if f not in FACTOR_WORDS]
+    factors = [f for f in base if not f.startswith("|")] + [f for f in base if f.startswith("|")]
+    M = np.full((len(rows), len(factors)), np.nan)
+    Z = np.zeros_like(M)
+    for i, s in enumerate(rows):
+        for k in s["coefficients"]:
+            j = factors.index(k["parameter"])
+            M[i, j], Z[i, j] = k["coef"], (k["z"] if k["z"] is not None and not math.isnan(k["z"]) else 0.0)
+    lim = max(1.0, float(np.nanmax(np.abs(M)))) if M.size else 1.0
+    fig, ax = plt.subplots(figsize=(9.5, 0.27 * len(rows) + 2.6), layout="constrained")
+    im = ax.imshow(M, cmap="RdBu_r", vmin=-lim, vmax=lim, aspect="auto")
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            if abs(Z[i, j]) >= 3.0:
+                ax.text(j, i, "\u25cf", ha="center", va="center", fontsize=6, color="black")
+    ax.set_xticks(range(len(factors)), [factor_words(f) for f in factors], rotation=60, ha="right", fontsize=7)
+    ax.set_yticks(range(len(rows)), [f"{style.label(s['controller'], capitalise=True)}, "
+                                     f"{style.surface_label(s['surface'])}" for s in rows], fontsize=7)
+    ax.grid(False)
+    fig.colorbar(im, ax=ax, label="change of the log-odds of a fall (middle to top of the spread)", shrink=0.8)
+    return fig
+
+
+# --------------------------------------------------------------------------- #
+# text blocks                                                                 #
+# --------------------------------------------------------------------------- #
+
+def _headline_table(rep: Report, c: Campaign) -> None:
+    names = [n for n in (RW, ROBUST, ROBUST_SPREAD) + NMPC_VARIANTS if c.has(n)]
+
+    def cell(r: Rate) -> str:
+        return "no run" if not r.n else f"{num(100 * r.rate, 0)} ({num(100 * r.low, 0)}-{num(100 * r.high, 0)})"
+
     rows = []
-    for s in fitted:
-        top = [c for c in s["coefficients"] if abs(c["z"]) >= 3.0][:4]
-        desc = ", ".join(f"{c['parameter']} ({c['coef']:+.1f} +- {c['se']:.1f})" for c in top) or "none with |z| >= 3"
-        rows.append([label(s["controller"]), surface_label(s["surface"]), s["falls"], s["runs"], desc])
+    for n in names:
+        row = [style.label(n, capitalise=True)]
+        for s in c.surfaces:
+            row += ([cell(c.recoverable(n, s))] if c.classified else []) + [cell(c.raw(n, s))]
+        rows.append(row)
+    header = ["controller"]
+    for s in c.surfaces:
+        header += ([f"{_surf(s)}: recoverable (%)"] if c.classified else []) + [f"{_surf(s)}: all (%)"]
+    rep.table(header, rows,
+              caption="Runs that stayed up, in % with the 95 % Wilson interval, "
+              + ("over the draws some admissible input recovers and over all draws, " if c.classified else
+                 "over all draws, ")
+              + "against the paper's reaction-wheel LQR (first row). The LQR designs ran on "
+              f"{c.campaign['runs']} draws per surface, each NMPC variant on the first {_nmpc_runs(c)} of the same "
+              "draws.",
+              col_widths=[3.0] + [1.0] * (len(header) - 1))
+
+
+def _physics_paragraph(c: Campaign) -> str:
+    info = c.campaign.get("recoverability", {})
+    rows = info.get("by_surface", [])
+    if not rows:
+        return "The draws were not classified as recoverable or not: every rate is over all draws."
+    methods = "; ".join(
+        f"{_surf(r['surface'])}: " + and_list([f"{k} by {_METHOD_WORDS.get(m, m.replace('_', ' '))}"
+                                               for m, k in r["by_method"].items()])
+        for r in rows)
+    unclassified = sum(r["unclassified"] for r in rows)
+    return ("Recoverable draws: " + _share_recoverable(c) + f" (how each verdict was reached: {methods})"
+            + (f"; {unclassified} draws are unclassified and count in no recoverable rate." if unclassified else "."))
+
+
+def _falls_words(c: Campaign, name: str) -> str:
+    parts = []
+    for s in c.surfaces:
+        r = c.summary[(name, s)]
+        unrec = (r.get("unrecoverable_runs", 0) or 0) - (r.get("unrecoverable_successes", 0) or 0)
+        parts.append(f"{r['falls']} of {r['runs']} on {_surf(s)} ({r.get('recoverable_falls', 0)} on recoverable "
+                     f"draws, {unrec} on draws no input recovers)")
+    return and_list(parts)
+
+
+def _drivers(c: Campaign, name: str, k: int = 3) -> str:
+    """The largest well-determined drivers of ``name``'s falls per surface (|z| >= 3), in words."""
+    parts = []
+    for s in c.sensitivity:
+        if s["controller"] != name or not s.get("fitted"):
+            continue
+        top = [x for x in s["coefficients"] if x["z"] is not None and abs(x["z"]) >= 3.0][:k]
         if top:
-            findings.append(
-                f"{label(s['controller'])} on {surface_label(s['surface'])}: "
-                + ", ".join(
-                    f"{c['parameter']} ({'more' if c['coef'] > 0 else 'fewer'} falls at the high end)" for c in top[:2]
-                )
-            )
-    skipped = [s for s in sens if not s.get("fitted")]
-    if rows:
-        rep.table(
-            ["controller", "surface", "falls", "runs", "drivers of the falls: coefficient +- s.e. (|z| >= 3)"],
-            rows,
-            caption="Logistic fit of the falls on the drawn quantities, each scaled to [-1, 1] over its spread: a "
-            "coefficient is the change of the log-odds of a fall from the middle to the top of the range "
-            "(positive: the high end falls more); |x| is the magnitude of a quantity spread about zero. "
-            "At most four per cell, largest first.",
-            col_widths=[1.4, 1.2, 0.6, 0.6, 5.2],
-        )
-    if skipped:
-        rep.paragraph(
-            "Not fitted (fewer than 5 falls or fewer than 5 non-falls, so nothing to separate): "
-            + "; ".join(
-                f"{label(s['controller'])} on {surface_label(s['surface'])} ({s['falls']}/{s['runs']} falls)"
-                for s in skipped
-            )
-            + ".",
-            small=True,
-        )
-    return findings
+            parts.append(f"on {_surf(s['surface'])} " + and_list(
+                [f"the {'high' if x['coef'] > 0 else 'low'} end of the {factor_words(x['parameter'])}"
+                 for x in top]))
+    return "; ".join(parts)
 
 
-def _estimator_section(rep: Report, est: list[dict[str, Any]]) -> None:
-    rep.heading("Behind the delay/offset estimator")
-    rep.paragraph(
-        "Each [est] entry is its controller behind the delay/offset estimator (twr.estimation.delay_offset: delay "
-        "lines and a tilt-offset state, constant Kalman gain), designed like the controller before any draw: from "
-        "Table 1's nominal plant on the nominal surface, for Section 5's datasheet IMU delay of one 50 Hz period, "
-        "with the noise tuning of Section 5's sensor noise (DelayOffsetTuning.for_sensor). The draw's IMU delay is "
-        "spread from 0 to 20 ms and rounded to 50 Hz periods, so it is 0 or 1 period: in the draws with 0 the "
-        "estimator assumes a delay that is not there. The table pairs each [est] entry with its bare controller on "
-        "the same draws (same plant, sensor errors, start, push and seed) and splits them by the draw's delay."
-    )
-    rows, highlight = [], {}
-    for r in est:
-        d = r["delay"]
-        rows.append(
-            [
-                label(r["controller"]),
-                surface_label(r["surface"]),
-                "all" if d == "all" else f"{d} ({'as assumed' if d == 1 else 'assumed 1'})",
-                r["pairs"],
-                f"{label(r['bare'])} {r['bare_rate_hz']:g} Hz",
-                f"{_pct(r['bare_success_rate'])} ({_pct(r['bare_ci_low'])} - {_pct(r['bare_ci_high'])})",
-                f"{_pct(r['est_success_rate'])} ({_pct(r['est_ci_low'])} - {_pct(r['est_ci_high'])})",
-                f"{r['only_bare_fell']} / {r['only_est_fell']}",
-                "-" if r["mcnemar_p"] is None else f"{r['mcnemar_p']:.2g}",
-            ]
-        )
-        if d == "all":
-            for col in (5, 6):
-                highlight[(len(rows) - 1, col)] = "#eeeeee"
-    rep.table(
-        ["entry", "surface", "IMU delay (periods)", "pairs", "bare controller", "bare success",
-         "[est] success (50 Hz)", "only bare / only [est] fell", "McNemar p"],
-        rows,
-        caption="Success (not fallen) of each [est] entry and of its bare controller on the same draws, with 95 % "
-        "Wilson intervals, over all draws and by the draw's IMU delay in 50 Hz periods (the estimator assumes 1). "
-        "The discordant pairs and the exact McNemar p-value test whether the estimator changes the fall rate on "
-        "the same draws. The bare reaction-wheel LQR runs at 1 kHz, its [est] entry at 50 Hz: a different loop.",
-        col_widths=[1.4, 1.1, 1.0, 0.5, 1.4, 1.6, 1.6, 1.0, 0.9],
-        highlight=highlight,
-    )
-    alls = [r for r in est if r["delay"] == "all"]
-    if alls:
-        rep.paragraph(
-            "Over all draws: "
-            + "; ".join(
-                f"{label(r['controller'])} on {surface_label(r['surface'])} {_pct(r['est_success_rate'])} against "
-                f"{_pct(r['bare_success_rate'])} bare"
-                for r in alls
-            )
-            + "."
-        )
-    by = {(r["controller"], r["surface"], r["delay"]): r for r in est}
-    split = []
-    for r in alls:
-        right, wrong = by.get((r["controller"], r["surface"], 1)), by.get((r["controller"], r["surface"], 0))
-        if right and wrong:
-            split.append(
-                f"{label(r['controller'])} on {surface_label(r['surface'])}: {_pct(right['est_success_rate'])} "
-                f"(bare {_pct(right['bare_success_rate'])}) with the assumed one-period delay, "
-                f"{_pct(wrong['est_success_rate'])} (bare {_pct(wrong['bare_success_rate'])}) without a delay"
-            )
-    if split:
-        rep.paragraph("By the draw's IMU delay:")
-        rep.bullets(split)
+def _unrecoverable_successes(c: Campaign) -> list[str]:
+    return [f"{_lbl(n)} on {_surf(s)} ({r['unrecoverable_successes']})" for (n, s), r in c.summary.items()
+            if r.get("unrecoverable_successes")]
 
+
+# --------------------------------------------------------------------------- #
+# the report                                                                  #
+# --------------------------------------------------------------------------- #
 
 def render(bundle_dir: Path) -> Report:
-    """The report from the files of ``bundle_dir``."""
-    bundle_dir = Path(bundle_dir)
-    campaign = read_json(bundle_dir, "campaign.json")
-    summary = read_json(bundle_dir, "summary.json")
-    sens = read_json(bundle_dir, "sensitivity.json")
-    session = read_json(bundle_dir, "session.json")
-    runs = pd.read_parquet(bundle_dir / "runs.parquet")
-    n_total = len(runs)
-    quick = " (quick run for CI: short runs, few draws)" if campaign.get("quick") else ""
-    rep = Report("Robustness campaign", f"{n_total} closed-loop runs over parameter, sensor and start spreads{quick}")
+    """The robustness report from its bundle directory alone."""
+    apply_rc()
+    c = load(Path(bundle_dir))
+    quick = bool(c.campaign.get("quick"))
+    n_runs = sum(r["runs"] for r in c.summary.values())
+    rep = Report("How robust are the balancing controllers to the real robot's spreads?",
+                 f"Reference plant: the geared reading of Table 1; {n_runs} closed-loop runs; "
+                 + ("quick run (the continuous-integration setting)" if quick else "full run"))
+    rep.abstract(_abstract(c))
 
-    rep.heading("What was run")
-    counts = runs.groupby("controller", sort=False).size()
+    # -- 1 introduction --------------------------------------------------------------------------------------
+    rep.section("Introduction")
     rep.paragraph(
-        f"Each of {len(counts)} controllers on {runs['surface'].nunique()} surfaces: "
-        + ", ".join(f"{label(c)} {n} runs" for c, n in counts.items())
-        + f". Every run lasts {num(campaign['duration_s'], 1, 's')}; the linear designs run at "
-        f"{campaign['lqr_rate_hz']:g} Hz, the NMPC at {campaign['nmpc_rate_hz']:g} Hz (fewer NMPC runs: "
-        f"{campaign['nmpc_runs']} draws per surface, because each NMPC run solves a QP every period in Python)."
-    )
-    notes = campaign.get("notes", {})
-    rep.bullets([f"<b>{k}.</b> {v}" for k, v in notes.items()])
-    ss = campaign["seed_sequence"]
+        "The paper designs its LQRs for one plant, one surface and a start from rest. A real robot differs from "
+        "Table 1 by its payload, its motors and gears, its COM offset, its sensors' bias and delay, and it is let go "
+        "by hand and pushed. A success rate over such spreads mixes two things: how good the controller is, and "
+        "whether the draw could be recovered at all with 5 A per actuator. We separate them, and compare the "
+        "paper's RW LQR with the designs beyond the paper on the same draws. Table 1 is the comparison this report "
+        "is about.")
+    if c.has(RW):
+        _headline_table(rep, c)
+
+    # -- 2 method ----------------------------------------------------------------------------------------------
+    rep.section("Method")
+    rep.subsection("Plant, controllers and surfaces")
+    rates = f"{num(c.campaign['lqr_rate_hz'], 0)} Hz" if "lqr_rate_hz" in c.campaign else "the paper's rate"
     rep.paragraph(
-        f"Draws: numpy.random.SeedSequence(entropy={ss['entropy']}), draw i from {ss['child']}; the runs "
-        "are pure functions of (controller, surface, draw, seed), so the table is the same for any number "
-        "of workers, any scheduler and any task order.",
-        small=True,
-    )
-
-    rep.heading("Spreads")
-    rep.table(
-        ["quantity", "range", "source or reason"],
-        [[s["name"], s["range"], s["source"]] for s in campaign["spreads"]],
-        caption="Uniform spreads. Relative ranges are factors on Table 1's values (geared reading); K_t and "
-        "K_f scale the drive and the RW constants together.",
-        col_widths=[1.3, 1.4, 6.0],
-    )
-
-    rep.heading("Success rates")
-    _success_table(rep, summary)
-    _recoverable_paragraph(rep, campaign, summary)
-    best = {}
-    for r in summary:
-        cur = best.get(r["surface"])
-        if cur is None or r["success_rate"] > cur["success_rate"]:
-            best[r["surface"]] = r
+        "Every controller is designed once, on Table 1's nominal plant under the geared reading, and then run "
+        "unchanged on every perturbed plant: the designer does not know the draw. The linear designs (the paper's "
+        f"baseline, low-friction and RW LQRs and the robust LMI gain) run at {rates}; the NMPC variants at the "
+        f"robot's {num(c.campaign.get('nmpc_rate_hz'), 0)} Hz with one real-time iteration per period: the bare "
+        "NMPC, the NMPC behind the delay/offset estimator (delay lines and a tilt-offset state), and the robot NMPC "
+        "(offset-free: its own extended Kalman filters estimate the tilt offset that COM offset and sensor bias "
+        "produce together, and identify the IMU delay as none or one period; two variants assume a delay instead). "
+        "By default every controller sees only what a robot measures: tilt, tilt rate, wheel angle and speed and RW "
+        "speed; the ground position and speed are estimated by a steady-state Kalman filter. Entries with the "
+        "measured ground speed are a comparison (Appendix C). Surfaces: no-slip ground, the paper's ice law "
+        "(Eq. 2, with its peak and slip-speed scale drawn) and frictionless ground. Each run lasts "
+        f"{num(c.campaign['duration_s'], 0, 's')}.")
+    rep.subsection("Spreads")
+    names = [FACTOR_WORDS.get(s["name"], s["name"].replace("_", " ")) for s in c.campaign.get("spreads", [])]
     rep.paragraph(
-        "Highest success per surface: "
-        + "; ".join(
-            f"{surface_label(s)}: {label(r['controller'])} {_pct(r['success_rate'])} "
-            f"({_pct(r['ci_low'])} - {_pct(r['ci_high'])})"
-            for s, r in best.items()
-        )
-        + "."
-    )
+        f"Uniform spreads of {len(names)} quantities, each with its source (Appendix D): {and_list(names)}. One draw "
+        "gives the same plant, sensor errors, start, push and noise seed to every controller and surface, so the "
+        "comparisons are paired.")
+    rep.subsection("Outcome and the physical limit")
+    rep.paragraph(
+        "A run succeeds if the tilt stays below 45 deg for the whole run. A draw is recoverable on a surface if some "
+        "admissible input (drive and RW currents within 5 A, the push known in advance) brings the draw's plant "
+        "from its start to an upright equilibrium while the wheels keep contact, the no-slip floor's friction stays "
+        "within mu = 1 and the wheels within the drive's no-load speed: an OCP on the draw, the same problem as the "
+        "reproduction's recoverability frontier. It is exact on the first "
+        f"{c.campaign.get('recoverable_exact_draws')} draws of each surface; the others are screened by the linear "
+        "model's frontier, calibrated on the exact draws, and the OCP decides those near the boundary. The sensor "
+        "errors do not enter: a recoverable draw is one the best possible controller with perfect knowledge "
+        "recovers. " + _physics_paragraph(c))
+    rep.subsection("Statistics")
+    rep.paragraph(
+        "Rates carry 95 % Wilson intervals. A new design is called lower or higher than the RW LQR only where the "
+        "two intervals do not overlap; otherwise it is within the intervals. What drives the falls is a logistic "
+        "regression of the fall on the drawn quantities per controller and surface, each scaled to -1 to 1 over "
+        "its spread (a quantity spread about zero also enters by its size); it is first-order, so interactions are "
+        "not resolved, and a cell with fewer than five falls or five successes is not fitted.")
 
-    est = read_json(bundle_dir, "estimator.json") if (bundle_dir / "estimator.json").exists() else []
-    if est:
-        _estimator_section(rep, est)
-
-    rep.heading("Distributions")
-    rep.figure(
-        _distribution_figure(runs, "max_tilt_deg", "max |tilt| (deg), runs that did not fall"),
-        "Largest tilt of the runs that did not fall, per surface and controller.",
-    )
-    rep.figure(
-        _distribution_figure(runs, "settling_time_s", "2 % settling time (s), runs that settled"),
-        "Settling time (2 % band of the initial deviation, about the balance tilt) of the runs that settled.",
-    )
-    rep.figure(
-        _distribution_figure(runs, "settling_time_5pct_s", "5 % settling time (s), runs that settled"),
-        "Settling time with the 5 % band. The 2 % band is narrow against the slow approach of an offset body to its "
-        "balance tilt and the IMU drift, so many 2 % settling times sit near the end of the run.",
-    )
-    unsettled = sum(r.get("not_settled", 0) for r in summary)
-    upright = sum(r["runs"] - r["falls"] for r in summary)
-    if upright:
+    # -- 3 results ---------------------------------------------------------------------------------------------
+    rep.section("Results")
+    rep.subsection("Success against the physical limit")
+    rep.figure(success_figure(c), _success_caption(c))
+    if c.classified:
+        rep.figure(falls_figure(c), _falls_caption(c))
+        bad = _unrecoverable_successes(c)
         rep.paragraph(
-            f"Of the {upright} runs that did not fall, {unsettled} never settled into the 2 % band and "
-            f"{sum(r.get('not_settled_5pct', 0) for r in summary)} never into the 5 % band within the run.",
-            small=True,
-        )
+            "No run stayed up on a draw classified as not recoverable, as it must not."
+             if not bad else "Runs that stayed up on a draw classified as not recoverable: " + and_list(bad)
+             + ". Either the fall is slower than the run, or the verdict is wrong; they are not counted as "
+             "recoveries of unrecoverable draws.")
+    rep.subsection("The NMPC variants, the estimator and the IMU delay")
+    _nmpc_results(rep, c)
+    rep.subsection("What drives the falls")
+    rows = _fitted(c, _shown(c))
+    if rows:
+        rep.figure(factor_figure(c, rows),
+                   "Logistic fit of the falls on the drawn quantities, per controller and surface (rows): red, the "
+                   "high end of a spread falls more; blue, the low end; a dot marks a coefficient at least three "
+                   "standard errors from zero. What to see: which few quantities decide each controller's falls. "
+                   "Cells with fewer than five falls or successes are not fitted and not shown; the numbers are in "
+                   "Appendix B.")
+    else:
+        rep.paragraph("No controller and surface had five falls and five successes, so no fit was made.")
 
-    rep.heading("What drives the falls")
-    rep.paragraph(
-        "A logistic regression of the fall indicator on the drawn quantities, per controller and surface. "
-        "Chosen over Sobol indices because the outcome is binary, the draws are plain Monte Carlo (they "
-        "also give the success rates, which need independent draws), a logistic model is well determined "
-        "by 10^3 runs per cell and gives the direction of each effect as well as its size and a Wald "
-        "standard error. It is a first-order (additive log-odds) model: interactions are not resolved."
-    )
-    findings = _sensitivity_section(rep, sens)
-    if findings:
-        rep.bullets(findings)
+    # -- 4 discussion ------------------------------------------------------------------------------------------
+    rep.section("Discussion")
+    _discussion(rep, c)
 
-    rep.heading("Computation")
-    eng = session.get("engine") or {}
-    det = session["details"]
-    load = session["machine"]["load_average_after"]
-    untimed = "a time not recorded"
-    rep.paragraph(
-        f"Dask cluster {'(local)' if eng.get('local_cluster') else 'at ' + str(eng.get('scheduler'))}: "
-        f"{eng.get('workers')} workers, started in {num(eng.get('cluster_start_s'), 2, 's', missing=untimed)}; "
-        f"{det.get('runs')} runs in "
-        f"{det.get('tasks')} tasks took {num(det.get('campaign_wall_s'), 1, 's', missing=untimed)} "
-        f"({num(det.get('runs_per_s'), 1, 'runs/s', missing='rate not recorded')}, compile or cache load included)"
-        + (f"; load average {', '.join(f'{x:.2f}' for x in load)} on {session['machine']['cpu_count']} cores"
-           if load else "")
-        + ". Wall-clock figures are from this session only (session.json, timings.parquet).",
-        small=True,
-    )
+    # -- 5 conclusion ------------------------------------------------------------------------------------------
+    rep.section("Conclusion")
+    rep.paragraph(_conclusion(c))
+
+    rep.appendices()
+    _appendix_success(rep, c)
+    _appendix_factors(rep, c)
+    _appendix_pairs(rep, c)
+    _appendix_spreads(rep, c)
+    _appendix_computation(rep, c)
+    _appendix_reproduce(rep, c)
     return rep
+
+
+def _success_caption(c: Campaign) -> str:
+    rw = _lbl(RW)
+    text = ("Runs that stayed up per controller (rows, in its colour) and surface (panels), with 95 % Wilson "
+            "intervals" + (": filled, over the draws some admissible input recovers; open, over all draws. "
+                           if c.classified else ". "))
+    text += (f"What to see: the gap between open and filled marks is the physics (draws no input recovers), the gap "
+             f"to 100 % of the filled marks is the controller; compare each row with the {rw}. The NMPC variants "
+             f"ran on {_nmpc_runs(c)} draws per surface, hence their wide bars.")
+    return text
+
+
+def _falls_caption(c: Campaign) -> str:
+    text = ("Share of each controller's runs that fell, split by the draw: on a recoverable draw (the controller's "
+            "colour: a fall some input would have avoided), on a draw no admissible input recovers (hatched: a fall "
+            "no controller avoids), or on an unclassified draw (light).")
+    see = []
+    for name in (RW, ROBUST, ROBOT_NMPC, "nmpc_rti"):
+        if not c.has(name):
+            continue
+        parts = []
+        for s in c.surfaces:
+            rec, unrec, _ = _falls_split(c.summary[(name, s)])
+            if rec + unrec:
+                parts.append(f"{unrec} of {rec + unrec} hatched on {_surf(s)}")
+        if parts:
+            see.append(f"the {_lbl(name)}'s falls, {and_list(parts)}")
+    return text + (" What to see: " + "; ".join(see) + "." if see else "")
+
+
+def _nmpc_results(rep: Report, c: Campaign) -> None:
+    alls = [r for r in c.estimator if r["delay"] == "all" and IDEAL not in r["controller"]]
+    if alls:
+        rep.paragraph(
+            "Behind the delay/offset estimator, on the same draws as the bare controller (the draws on which only the "
+            "bare one fell / only the estimated one fell in brackets): "
+            + "; ".join(f"{_lbl(r['controller'])} on {_surf(r['surface'])} stays up in {pct(r['est_success_rate'], 0)} "
+                        f"against {pct(r['bare_success_rate'], 0)} bare ({r['only_bare_fell']} / {r['only_est_fell']})"
+                        for r in alls) + ". Appendix C splits them by the draw's IMU delay.")
+    rows = []
+    for name in [n for n in NMPC_VARIANTS + (RW,) if c.has(n)]:
+        recs = [r for r in c.delay if r["controller"] == name]
+        if not recs:
+            continue
+        row = [style.label(name, capitalise=True)]
+        for s in c.surfaces:
+            cells = [f"{r['delay']}: {pct(r['success_rate'], 0)} of {r['runs']}" for r in recs if r["surface"] == s]
+            row.append("; ".join(cells) or "not run")
+        rows.append(row)
+    if rows:
+        rep.table(["controller"] + [style.surface_label(s) for s in c.surfaces], rows,
+                  caption="Runs that stayed up, split by the draw's IMU delay in 50 Hz periods (0: none, 1: one "
+                          "period, 20 ms); the RW LQR on the same split for comparison. The robot NMPC identifies "
+                          "the delay; its two variants assume one period or none.",
+                  col_widths=[3.2, 2.0, 2.0, 2.0])
+
+
+def _discussion(rep: Report, c: Campaign) -> None:
+    rep.paragraph(
+        "The causes below are read from the campaign: which draws are recoverable (the physics), which falls happen "
+        "on recoverable draws (the controller), and which drawn quantities separate falls from successes (the "
+        "logistic fit). Each paragraph is one controller.")
+    if c.has(RW):
+        words = _drivers(c, RW)
+        rep.paragraph(
+            f"<b>The paper's reaction-wheel LQR</b> fell in {_falls_words(c, RW)}. "
+            + ("Where its recoverable rate is near 100 %, its falls are the physics: the draw starts beyond what 5 A "
+               "on the RW and the drive can catch (the initial tilt and rate, and the push, decide the frontier). "
+               if c.classified else "")
+            + (f"Its falls are driven by {words}." if words else "No drawn quantity separates its falls with three "
+               "standard errors (too few falls to fit, or none dominant)."))
+    for name, what in ((ROBUST, "The robust LMI gain is designed for every traction on the nominal plant; it does "
+                        "not know the parameter spreads, the offsets or the delay."),
+                       (ROBUST_SPREAD, "The robust design certified over the spread covers part of the campaign's "
+                        "plants by its certificate."),
+                       ("nmpc_rti", "The bare NMPC has no model of the COM offset, the sensor bias or the IMU delay: "
+                        "it predicts from the measured tilt as if it were true and current."),
+                       ("nmpc_rti[est]", "Behind the delay/offset estimator the NMPC receives a tilt corrected for "
+                        "the offset and predicted over one period of delay."),
+                       (ROBOT_NMPC, "The robot NMPC estimates the tilt offset and the IMU delay itself, and solves "
+                        "from that estimate.")):
+        if not c.has(name):
+            continue
+        words = _drivers(c, name)
+        rep.paragraph(
+            f"<b>{style.label(name, capitalise=True)}.</b> {what} It fell in {_falls_words(c, name)}. "
+            + (f"Against the RW LQR over recoverable draws: {_comparison(c, name)}. " if c.classified and c.has(RW)
+               else "")
+            + (f"Its falls are driven by {words}." if words else "No drawn quantity separates its falls with three "
+               "standard errors at this number of runs."))
+    cost = [r for r in c.feedback if r["surface"] in c.surfaces and abs(r.get("cost_success_rate", 0.0)) > 0]
+    rep.paragraph(
+        "<b>The robot's sensors.</b> "
+        + ("Feeding back the measured ground speed instead of the robot's estimate changes the rate of "
+           + and_list([f"{_lbl(r['controller'])} on {_surf(r['surface'])} by {num(100 * r['cost_success_rate'], 0)} "
+                       f"points" for r in cost[:6]]) + (" (all pairs in Appendix C)." if len(cost) > 6 else ".")
+           if cost else "Feeding back the measured ground speed instead of the robot's estimate changes no success "
+           "rate on the paired draws (Appendix C)."))
+    if not c.validity_recorded:
+        rep.paragraph(
+            "<b>What the rates do not check.</b> The runs use the paper's rigid contact model, without the motors' "
+            "back-EMF, and record no physical validity: a run that stays up might have needed the wheels to pull "
+            "on the ground, more friction than the floor gives, or a wheel speed beyond the drive's no-load speed. "
+            "The recoverability verdicts do respect those limits, so a controller can succeed on a draw counted as "
+            "recoverable in a way the physical model would not allow; the success rates are upper bounds in that "
+            "sense.")
+
+
+def _conclusion(c: Campaign) -> str:
+    if not c.has(RW):
+        return "The bundle holds no run of the paper's reaction-wheel LQR, so no comparison is drawn."
+    over = "recoverable" if c.classified else "raw"
+    parts = [f"The paper's RW LQR remains the controller to beat: {_rates(c, RW, over)} over "
+             f"{'recoverable' if c.classified else 'all'} draws on "
+             f"{and_list([_surf(s) for s in c.surfaces])} ground."]
+    for name in (ROBOT_NMPC, ROBUST, ROBUST_SPREAD):
+        if c.has(name):
+            parts.append(f"The {_lbl(name)} is {_comparison(c, name, over)}.")
+    if c.classified:
+        parts.append("A success rate over all draws understates every controller where the campaign draws starts "
+                     "no input recovers; the rate over recoverable draws is the one that measures the controller.")
+    parts.append(f"With {_nmpc_runs(c)} NMPC runs per surface the NMPC comparisons are decided only where the gap "
+                 "is large; a longer campaign narrows the intervals (Appendix F).")
+    return " ".join(parts)
+
+
+# --------------------------------------------------------------------------- #
+# appendices                                                                  #
+# --------------------------------------------------------------------------- #
+
+def _appendix_success(rep: Report, c: Campaign) -> None:
+    rep.section("Every controller and surface")
+    rows = []
+    for (name, s), r in c.summary.items():
+        rows.append([style.label(name, capitalise=True), style.surface_label(s), r["runs"], r["falls"],
+                     c.raw(name, s).text(1), r.get("recoverable_runs", "not classified"),
+                     c.recoverable(name, s).text(1) if c.classified else "not classified",
+                     num(r.get("max_tilt_deg_median"), 1, missing="every run fell"),
+                     num(r.get("settling_time_5pct_s_median"), 2, missing="none settled"),
+                     num(r.get("peak_drive_current_A_p95"), 1, missing="every run fell"),
+                     num(r.get("peak_rw_current_A_p95"), 1, missing="every run fell")])
+    rep.table(["controller", "surface", "runs", "falls", "stayed up (95 % interval)", "recoverable runs",
+               "stayed up there (95 % interval)", "largest tilt, median (deg)", "5 % settling time, median (s)",
+               "drive current, 95th percentile (A)", "RW current, 95th percentile (A)"], rows,
+              caption="Every entry of the campaign. The outcome columns are over the runs that stayed up (settling: "
+                      "into 5 % of the initial deviation about the perturbed body's balance tilt). Entries with "
+                      "the measured ground speed are comparisons, not robots.",
+              col_widths=[2.6, 1.2, 0.6, 0.6, 1.5, 1.0, 1.5, 0.9, 0.9, 0.9, 0.9])
+
+
+def _appendix_factors(rep: Report, c: Campaign) -> None:
+    rep.section("What drives the falls, per factor")
+    rows = []
+    for s in c.sensitivity:
+        if not s.get("fitted"):
+            continue
+        top = [x for x in s["coefficients"] if x["z"] is not None and abs(x["z"]) >= 3.0][:4]
+        rows.append([style.label(s["controller"], capitalise=True), style.surface_label(s["surface"]),
+                     f"{s['falls']} of {s['runs']}",
+                     "; ".join(f"{factor_words(x['parameter'])} {num(x['coef'], 1, signed=True)} \u00b1 "
+                               f"{num(x['se'], 1)}" for x in top) or "none at three standard errors"])
+    if rows:
+        rep.table(["controller", "surface", "falls", "largest well-determined drivers: coefficient \u00b1 standard "
+                   "error"], rows,
+                  caption="Logistic fit of the falls: a coefficient is the change of the log-odds of a fall from the "
+                          "middle to the top of the quantity's spread (positive: the high end falls more); at most "
+                          "four per row, those at least three standard errors from zero, largest first.",
+                  col_widths=[2.6, 1.3, 0.9, 5.0])
+    skipped = [s for s in c.sensitivity if not s.get("fitted")]
+    if skipped:
+        rep.paragraph("Not fitted (fewer than five falls or five successes): " + "; ".join(
+            f"{_lbl(s['controller'])} on {_surf(s['surface'])} ({s['falls']} of {s['runs']} fell)"
+            for s in skipped) + ".", small=True)
+
+
+def _appendix_pairs(rep: Report, c: Campaign) -> None:
+    rep.section("Paired comparisons: the estimator and the robot's sensors")
+    if c.estimator:
+        rows = []
+        for r in c.estimator:
+            d = r["delay"]
+            rows.append([style.label(r["controller"], capitalise=True), style.surface_label(r["surface"]),
+                         "all draws" if d == "all" else f"{d} period{'s' if d != 1 else ''}", r["pairs"],
+                         f"{pct(r['bare_success_rate'], 0)} at {num(r['bare_rate_hz'], 0)} Hz",
+                         f"{pct(r['est_success_rate'], 0)} at {num(r['est_rate_hz'], 0)} Hz",
+                         f"{r['only_bare_fell']} / {r['only_est_fell']}",
+                         num(r["mcnemar_p"], spec=".2g", missing="no discordant pair")])
+        rep.table(["entry", "surface", "IMU delay", "pairs", "bare: stayed up", "behind the estimator",
+                   "only bare / only estimated fell", "McNemar p"], rows,
+                  caption="Each controller behind the delay/offset estimator against the bare one on the same draws, "
+                          "over all draws and by the draw's IMU delay (the estimator assumes one period). The bare RW "
+                          "LQR runs at its own rate, its estimated entry at 50 Hz: a different loop.",
+                  col_widths=[2.8, 1.2, 1.0, 0.6, 1.3, 1.3, 1.2, 1.1])
+    if c.feedback:
+        rows = [[style.label(r["controller"], capitalise=True), style.surface_label(r["surface"]), r["pairs"],
+                 Rate(r["robot_success_rate"], r["robot_ci_low"], r["robot_ci_high"], r["pairs"]).text(),
+                 Rate(r["ideal_success_rate"], r["ideal_ci_low"], r["ideal_ci_high"], r["pairs"]).text(),
+                 num(100 * r["cost_success_rate"], 0, signed=True),
+                 num(r["mcnemar_p"], spec=".2g", missing="no discordant pair")] for r in c.feedback]
+        rep.table(["controller", "surface", "pairs", "robot's sensors: stayed up", "measured ground speed",
+                   "cost (points)", "McNemar p"], rows,
+                  caption="What the robot's sensor set costs: each controller with the estimated ground position and "
+                          "speed (its default entry) and with the measured ones, on the same draws.",
+                  col_widths=[2.8, 1.2, 0.6, 1.8, 1.8, 0.9, 1.1])
+
+
+def _appendix_spreads(rep: Report, c: Campaign) -> None:
+    rep.section("The spreads and their sources")
+    rows = [[FACTOR_WORDS.get(s["name"], s["name"].replace("_", " ")), s["range"].replace("+-", "\u00b1"),
+             _source_words(s["source"])] for s in c.campaign.get("spreads", [])]
+    rep.table(["quantity", "range", "source or reason"], rows,
+              caption="Uniform spreads. Relative ranges are factors on Table 1's values under the geared reading; the "
+                      "motor torque and gear friction factors scale the drive's and the RW's constants together.",
+              col_widths=[1.5, 1.4, 6.0])
+    ss = c.campaign.get("seed_sequence", {})
+    rep.paragraph(
+        f"Draws: a seed sequence with root entropy {ss.get('entropy')}, draw i from its child i, the same draw for "
+        "every controller and surface; a run is a pure function of its controller, surface, draw and seed, so the "
+        "results do not depend on the number of workers or the order of the tasks.", small=True)
+
+
+def _appendix_computation(rep: Report, c: Campaign) -> None:
+    rep.section("Computation and provenance")
+    s = c.session
+    eng = s.get("engine") or {}
+    det = s.get("details") or {}
+    machine = s.get("machine") or {}
+    load = machine.get("load_average_after") or []
+    rep.paragraph(
+        f"Dask cluster {'(local)' if eng.get('local_cluster') else 'at a given scheduler'} with "
+        f"{num(eng.get('workers'), missing='an unrecorded number of')} workers: {num(det.get('runs'))} runs in "
+        f"{num(det.get('tasks'))} tasks took {num(det.get('campaign_wall_s'), 1, 's', missing='a time not recorded')}"
+        f" ({num(det.get('runs_per_s'), 1, 'runs/s', missing='rate not recorded')}, compilation included) on "
+        f"{num(machine.get('cpu_count'), missing='an unknown number of')} cores with load average "
+        f"{num(load[0] if load else None, 1, missing='not recorded')} (1 min) at the end. Wall-clock figures are of "
+        "this run on a shared machine, not results; the result files hold none.", small=True)
+    prov = s.get("provenance") or {}
+    rep.paragraph(
+        f"Provenance: commit {prov.get('git_commit', 'not recorded')}, Python {prov.get('python', 'not recorded')}"
+        + "".join(f", {k} {v}" for k, v in (prov.get("versions") or {}).items() if v)
+        + f". Whole session {num(s.get('wall_s'), 0, 's', missing='time not recorded')} of wall clock.", small=True)
+
+
+def _appendix_reproduce(rep: Report, c: Campaign) -> None:
+    rep.section("How to reproduce")
+    rep.paragraph(
+        "nox -s robustness runs the campaign (1000 draws per controller and surface, 200 for each 50 Hz entry), "
+        "writes the bundle (summary.json, sensitivity.json, estimator.json, delay.json, feedback.json, "
+        "campaign.json, runs.parquet, recoverability.parquet, timings.parquet, session.json) and renders this "
+        "report from it. python -m study.robustness --quick --out DIR is the continuous-integration setting; "
+        "--runs N and --nmpc-runs N set the draws, --spread NAME=LOW:HIGH changes one spread. nox -s report -- "
+        "robustness renders the report again from the saved bundle without simulating. The same settings on the "
+        "same machine give the same result files byte for byte.")
