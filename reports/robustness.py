@@ -349,7 +349,8 @@ def success_figure(c: Campaign) -> Any:
                 if not rate.n:
                     continue
                 err = [[100 * (rate.rate - rate.low)], [100 * (rate.high - rate.rate)]]
-                ax.errorbar(100 * rate.rate, yi + dy, xerr=err, fmt="o", color=col, mfc=col if filled else "white", mec=col, ms=4.5, lw=1.1, capsize=2)
+                ax.errorbar(100 * rate.rate, yi + dy, xerr=err, fmt="o", color=col, mfc=col if filled else "white",
+                            mec=col, ms=4.5, lw=1.1, capsize=2)
         ax.set_xlim(-3, 103)
         ax.set_title(style.surface_label(s), fontsize=9)
         ax.set_xlabel("runs that stayed up (%)")
