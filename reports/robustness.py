@@ -484,13 +484,28 @@ def _physics_paragraph(c: Campaign) -> str:
 
 
 def _falls_words(c: Campaign, name: str) -> str:
+    """``none of 40 runs on no-slip, 5 of 40 on ice (all on draws no input recovers)``, per surface."""
     parts = []
     for s in c.surfaces:
         r = c.summary[(name, s)]
-        unrec = (r.get("unrecoverable_runs", 0) or 0) - (r.get("unrecoverable_successes", 0) or 0)
-        parts.append(f"{r['falls']} of {r['runs']} on {_surf(s)} ({r.get('recoverable_falls', 0)} on recoverable "
-                     f"draws, {unrec} on draws no input recovers)")
+        rec, unrec, other = _falls_split(r)
+        if not r["falls"]:
+            parts.append(f"none of {r['runs']} on {_surf(s)}")
+            continue
+        if not c.classified:
+            parts.append(f"{r['falls']} of {r['runs']} on {_surf(s)}")
+            continue
+        split = ("all on draws no input recovers" if rec == other == 0 else "all on recoverable draws"
+                 if unrec == other == 0 else f"{rec} on recoverable draws, {unrec} on draws no input recovers"
+                 + (f", {other} unclassified" if other else ""))
+        parts.append(f"{r['falls']} of {r['runs']} on {_surf(s)} ({split})")
     return and_list(parts)
+
+
+def _physics_only(c: Campaign, name: str) -> bool:
+    """Whether every fall of ``name`` is on a draw no admissible input recovers (and it fell at least once)."""
+    splits = [_falls_split(c.summary[(name, s)]) for s in c.surfaces]
+    return c.classified and any(u for _, u, _ in splits) and all(r == 0 and o == 0 for r, _, o in splits)
 
 
 def _drivers(c: Campaign, name: str, k: int = 3) -> str:
@@ -690,9 +705,9 @@ def _discussion(rep: Report, c: Campaign) -> None:
         words = _drivers(c, RW)
         rep.paragraph(
             f"<b>The paper's reaction-wheel LQR</b> fell in {_falls_words(c, RW)}. "
-            + ("Where its recoverable rate is near 100 %, its falls are the physics: the draw starts beyond what 5 A "
-               "on the RW and the drive can catch (the initial tilt and rate, and the push, decide the frontier). "
-               if c.classified else "")
+            + ("Every one of its falls is on a draw no admissible input recovers: they are the physics (the start "
+               "and the push beyond what 5 A on the RW and the drive can catch), not the controller. "
+               if _physics_only(c, RW) else "")
             + (f"Its falls are driven by {words}." if words else "No drawn quantity separates its falls with three "
                "standard errors (too few falls to fit, or none dominant)."))
     for name, what in ((ROBUST, "The robust LMI gain is designed for every traction on the nominal plant; it does "
@@ -710,6 +725,7 @@ def _discussion(rep: Report, c: Campaign) -> None:
         words = _drivers(c, name)
         rep.paragraph(
             f"<b>{style.label(name, capitalise=True)}.</b> {what} It fell in {_falls_words(c, name)}. "
+            + ("Every one of its falls is on a draw no admissible input recovers. " if _physics_only(c, name) else "")
             + (f"Against the RW LQR over recoverable draws: {_comparison(c, name)}. " if c.classified and c.has(RW)
                else "")
             + (f"Its falls are driven by {words}." if words else "No drawn quantity separates its falls with three "

@@ -158,7 +158,7 @@ def report_problems(name: str, bundle: Path, tmp_path: Path) -> list[str]:
     return text_problems(pages) + header_problems(rep.tables) + rep.problems
 
 
-REWRITTEN = ("reproduce_paper", "lmi_study", "mpc_study")
+REWRITTEN = ("reproduce_paper", "lmi_study", "mpc_study", "robustness")
 """The reports already rewritten to read well; the others' checks are strict expected failures until theirs is."""
 
 
@@ -264,3 +264,54 @@ def test_reproduce_page_one_states_the_main_reading_and_the_frontier_as_saved(qu
         r["max_recovered_tilt_deg"] = tilt + 5.0 if below else tilt - 5.0
     (copy / "frontier.json").write_text(json.dumps(frontier), encoding="utf-8")
     assert (sentence in _page1("reproduce_paper", copy, tmp_path / "tampered")) == (not below)
+
+
+@pytest.mark.slow
+def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_saved(quick_bundle, tmp_path):
+    """The abstract states the RW LQR's rates over recoverable and all draws as saved, and says the robot NMPC is
+    below or above it (intervals apart) exactly when the saved Wilson intervals say so (flipped on tampered copies)."""
+    bundle = quick_bundle("robustness")
+    summary = json.loads((bundle / "summary.json").read_text(encoding="utf-8"))
+    surfaces = ("no_slip", "ice", "frictionless")
+    rw, robot = "reaction_wheel", "nmpc_rti[offset-free]"
+    robot_words = "The NMPC for the real robot (offset-free, with its own estimator): "
+
+    def rates(rows, name, key):
+        by = {(r["controller"], r["surface"]): r for r in rows}
+        v = [f"{100 * by[(name, s)][key]:.0f}" for s in surfaces]
+        return f"{v[0]}, {v[1]} and {v[2]} %"
+
+    def robot_sentence(text):
+        assert robot_words in text
+        return text.split(robot_words, 1)[1].split(". ", 1)[0]
+
+    def apart(rows, below):
+        by = {(r["controller"], r["surface"]): r for r in rows}
+        a, b = (robot, rw) if below else (rw, robot)
+        return [s for s in surfaces if by[(a, s)]["recoverable_ci_high"] < by[(b, s)]["recoverable_ci_low"]]
+
+    text = _page1("robustness", bundle, tmp_path)
+    assert "geared reading" in text  # the reference plant is named on page 1
+    assert f"stays up in {rates(summary, rw, 'recoverable_success_rate')} ({rates(summary, rw, 'success_rate')})" \
+        in text
+    sentence = robot_sentence(text)
+    assert sentence.startswith(rates(summary, robot, "recoverable_success_rate"))
+    assert ("below the RW LQR" in sentence and "(intervals apart)" in sentence) == bool(apart(summary, True))
+    assert ("above the RW LQR" in sentence and "(intervals apart)" in sentence) == bool(apart(summary, False))
+
+    def tampered(name, rw_rate, robot_rate):
+        copy = _copy(bundle, tmp_path / name)
+        rows = json.loads((copy / "summary.json").read_text(encoding="utf-8"))
+        for r in rows:
+            for who, (rate, lo, hi) in ((rw, rw_rate), (robot, robot_rate)):
+                if r["controller"] == who:
+                    r.update(recoverable_success_rate=rate, recoverable_ci_low=lo, recoverable_ci_high=hi)
+        (copy / "summary.json").write_text(json.dumps(rows), encoding="utf-8")
+        return rows, _page1("robustness", copy, tmp_path / name)
+
+    rows, worse = tampered("worse", (0.9, 0.85, 0.95), (0.1, 0.0, 0.2))
+    assert f"stays up in {rates(rows, rw, 'recoverable_success_rate')}" in worse  # 90, 90 and 90 %
+    assert robot_sentence(worse).endswith("below the RW LQR on every surface (intervals apart)")
+    rows, better = tampered("better", (0.5, 0.4, 0.6), (0.95, 0.9, 1.0))
+    assert robot_sentence(better).endswith("above the RW LQR on every surface (intervals apart)")
+    assert "below the RW LQR" not in robot_sentence(better)
