@@ -131,6 +131,8 @@ class Campaign:
     delay: list[dict[str, Any]]
     feedback: list[dict[str, Any]]
     run_columns: tuple[str, ...]
+    invalid_upright: int = 0
+    """Runs that stayed up but left the model's validity (0 where the runs do not record it)."""
 
     def has(self, controller: str) -> bool:
         return controller in self.controllers
@@ -166,6 +168,7 @@ def load(bundle_dir: Path) -> Campaign:
     """The report's view of a robustness bundle (missing optional files read as empty)."""
     bundle_dir = Path(bundle_dir)
     summary = read_json(bundle_dir, "summary.json")
+    columns = tuple(pq.read_schema(bundle_dir / "runs.parquet").names)
 
     def optional(name: str) -> list[dict[str, Any]]:
         return read_json(bundle_dir, name) if (bundle_dir / name).exists() else []
@@ -179,8 +182,17 @@ def load(bundle_dir: Path) -> Campaign:
         estimator=optional("estimator.json"),
         delay=optional("delay.json"),
         feedback=optional("feedback.json"),
-        run_columns=tuple(pq.read_schema(bundle_dir / "runs.parquet").names),
+        run_columns=columns,
+        invalid_upright=_invalid_upright(bundle_dir / "runs.parquet", columns),
     )
+
+
+def _invalid_upright(path: Path, columns: tuple[str, ...]) -> int:
+    """How many runs stayed up outside the model's validity (the runs' own flags; 0 if they record none)."""
+    if "physically_valid" not in columns:
+        return 0
+    t = pq.read_table(path, columns=["fell", "physically_valid"]).to_pydict()
+    return sum(1 for fell, ok in zip(t["fell"], t["physically_valid"], strict=True) if not fell and ok is False)
 
 
 # --------------------------------------------------------------------------- #
@@ -306,8 +318,8 @@ def _abstract(c: Campaign) -> str:
             parts.append(f"The best NMPC variant ({_lbl(best)}): {_rates(c, best, over)}, "
                          f"{_comparison(c, best, over)}.")
     caveat = ("Caveat: the runs use the paper's rigid contact and record no physical validity (lift-off, friction, "
-              "motor speed)" if not c.validity_recorded else "Caveat: a run outside the model's validity counts as "
-              "a fall")
+              "motor speed)" if not c.validity_recorded else
+              f"Caveat: {c.invalid_upright} runs that stayed up left the model's validity and are not results")
     caveat += f"; {_nmpc_runs(c)} draws per surface give the NMPC variants wide intervals"
     parts.append(caveat + ("; quick run." if c.campaign.get("quick") else "."))
     return " ".join(parts)
@@ -730,14 +742,17 @@ def _discussion(rep: Report, c: Campaign) -> None:
                else "")
             + (f"Its falls are driven by {words}." if words else "No drawn quantity separates its falls with three "
                "standard errors at this number of runs."))
-    cost = [r for r in c.feedback if r["surface"] in c.surfaces and abs(r.get("cost_success_rate", 0.0)) > 0]
+    cost = sorted([r for r in c.feedback if r["surface"] in c.surfaces and abs(r.get("cost_success_rate", 0.0)) > 0],
+                  key=lambda r: -abs(r["cost_success_rate"]))
     rep.paragraph(
         "<b>The robot's sensors.</b> "
-        + ("Feeding back the measured ground speed instead of the robot's estimate changes the rate of "
-           + and_list([f"{_lbl(r['controller'])} on {_surf(r['surface'])} by {num(100 * r['cost_success_rate'], 0)} "
-                       f"points" for r in cost[:6]]) + (" (all pairs in Appendix C)." if len(cost) > 6 else ".")
-           if cost else "Feeding back the measured ground speed instead of the robot's estimate changes no success "
-           "rate on the paired draws (Appendix C)."))
+        + ("Feeding back the measured ground position and speed instead of the robot's estimate, on the same draws, "
+           + and_list([f"{'raises' if r['cost_success_rate'] > 0 else 'lowers'} the rate of the "
+                       f"{_lbl(r['controller'])} on {_surf(r['surface'])} by {num(abs(100 * r['cost_success_rate']), 0)} points"
+                       for r in cost[:6]])
+           + (" (the largest changes; every pair in Appendix C)." if len(cost) > 6 else " (Appendix C).")
+           if cost else "Feeding back the measured ground position and speed instead of the robot's estimate changes "
+           "no success rate on the paired draws (Appendix C)."))
     if not c.validity_recorded:
         rep.paragraph(
             "<b>What the rates do not check.</b> The runs use the paper's rigid contact model, without the motors' "
