@@ -748,7 +748,8 @@ def _discussion(rep: Report, c: Campaign) -> None:
         "<b>The robot's sensors.</b> "
         + ("Feeding back the measured ground position and speed instead of the robot's estimate, on the same draws, "
            + and_list([f"{'raises' if r['cost_success_rate'] > 0 else 'lowers'} the rate of the "
-                       f"{_lbl(r['controller'])} on {_surf(r['surface'])} by {num(abs(100 * r['cost_success_rate']), 0)} points"
+                       f"{_lbl(r['controller'])} on {_surf(r['surface'])} by "
+                       f"{num(abs(100 * r['cost_success_rate']), 0)} points"
                        for r in cost[:6]])
            + (" (the largest changes; every pair in Appendix C)." if len(cost) > 6 else " (Appendix C).")
            if cost else "Feeding back the measured ground position and speed instead of the robot's estimate changes "
