@@ -201,8 +201,8 @@ def _invalid_upright(path: Path, columns: tuple[str, ...]) -> int:
 
 def verdict(new: Rate, ref: Rate) -> str:
     """How ``new`` compares with ``ref``: ``"below"`` / ``"above"`` (the 95 % intervals do not overlap),
-    ``"below, within the intervals"`` / ``"above, within the intervals"`` (they overlap), ``"level"`` (the same rate
-    to half a percentage point), or ``"not run"``."""
+    ``"below, within the intervals"`` / ``"above, within the intervals"`` (they overlap: not decided),
+    ``"level"`` (the same rate to half a percentage point), or ``"not run"``."""
     if not new.n or not ref.n:
         return "not run"
     if new.high < ref.low:
@@ -248,7 +248,8 @@ def _comparison(c: Campaign, name: str, over: str = "recoverable") -> str:
             parts.append(f"not run on {where}")
         else:
             head, _, tail = v.partition(", ")
-            parts.append(f"{head} {ref} on {where}" + (f" ({tail})" if tail else " (intervals apart)"))
+            parts.append(f"{head} {ref} on {where}"
+                         + (" (the intervals overlap)" if tail else " (the intervals do not overlap)"))
     return "; ".join(parts)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -269,7 +270,8 @@ def test_reproduce_page_one_states_the_main_reading_and_the_frontier_as_saved(qu
 @pytest.mark.slow
 def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_saved(quick_bundle, tmp_path):
     """The abstract states the RW LQR's rates over recoverable and all draws as saved, and says the robot NMPC is
-    below or above it (intervals apart) exactly when the saved Wilson intervals say so (flipped on tampered copies)."""
+    below or above it with intervals that do not overlap exactly when the saved Wilson intervals say so (flipped on
+    tampered copies)."""
     bundle = quick_bundle("robustness")
     summary = json.loads((bundle / "summary.json").read_text(encoding="utf-8"))
     surfaces = ("no_slip", "ice", "frictionless")
@@ -296,8 +298,9 @@ def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_
         in text
     sentence = robot_sentence(text)
     assert sentence.startswith(rates(summary, robot, "recoverable_success_rate"))
-    assert ("below the RW LQR" in sentence and "(intervals apart)" in sentence) == bool(apart(summary, True))
-    assert ("above the RW LQR" in sentence and "(intervals apart)" in sentence) == bool(apart(summary, False))
+    for word, below in (("below", True), ("above", False)):
+        decided = re.search(rf"{word} (?:the RW LQR|it) on [^;]*\(the intervals do not overlap\)", sentence)
+        assert (decided is not None) == bool(apart(summary, below)), (word, sentence)
 
     def tampered(name, rw_rate, robot_rate):
         copy = _copy(bundle, tmp_path / name)
@@ -311,7 +314,7 @@ def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_
 
     rows, worse = tampered("worse", (0.9, 0.85, 0.95), (0.1, 0.0, 0.2))
     assert f"stays up in {rates(rows, rw, 'recoverable_success_rate')}" in worse  # 90, 90 and 90 %
-    assert robot_sentence(worse).endswith("below the RW LQR on every surface (intervals apart)")
+    assert robot_sentence(worse).endswith("below the RW LQR on every surface (the intervals do not overlap)")
     rows, better = tampered("better", (0.5, 0.4, 0.6), (0.95, 0.9, 1.0))
-    assert robot_sentence(better).endswith("above the RW LQR on every surface (intervals apart)")
+    assert robot_sentence(better).endswith("above the RW LQR on every surface (the intervals do not overlap)")
     assert "below the RW LQR" not in robot_sentence(better)
