@@ -503,16 +503,30 @@ def _falls_words(c: Campaign, name: str) -> str:
         r = c.summary[(name, s)]
         rec, unrec, other = _falls_split(r)
         if not r["falls"]:
-            parts.append(f"none of {r['runs']} on {_surf(s)}")
+            parts.append(f"none of {r['runs']}{'' if parts else ' runs'} on {_surf(s)}")
             continue
         if not c.classified:
-            parts.append(f"{r['falls']} of {r['runs']} on {_surf(s)}")
+            parts.append(f"{r['falls']} of {r['runs']}{'' if parts else ' runs'} on {_surf(s)}")
             continue
         split = ("all on draws no input recovers" if rec == other == 0 else "all on recoverable draws"
                  if unrec == other == 0 else f"{rec} on recoverable draws, {unrec} on draws no input recovers"
                  + (f", {other} unclassified" if other else ""))
-        parts.append(f"{r['falls']} of {r['runs']} on {_surf(s)} ({split})")
+        parts.append(f"{r['falls']} of {r['runs']}{'' if parts else ' runs'} on {_surf(s)} ({split})")
     return and_list(parts)
+
+
+def _delay_words(c: Campaign, name: str) -> str:
+    """``75 % of 4 draws without delay and 100 % of 6 with one period on no-slip; ...`` (from the delay split)."""
+    parts = []
+    for s in c.surfaces:
+        recs = sorted((r for r in c.delay if r["controller"] == name and r["surface"] == s), key=lambda r: r["delay"])
+        if len(recs) < 2:
+            continue
+        words = [f"{pct(r['success_rate'], 0)} of {r['runs']} draws "
+                 + ("without delay" if r["delay"] == 0 else "with one period" if r["delay"] == 1 else
+                    f"with {r['delay']} periods") for r in recs]
+        parts.append(f"{and_list(words)} on {_surf(s)}")
+    return "; ".join(parts)
 
 
 def _physics_only(c: Campaign, name: str) -> bool:
@@ -529,7 +543,7 @@ def _drivers(c: Campaign, name: str, k: int = 3) -> str:
             continue
         top = [x for x in s["coefficients"] if x["z"] is not None and abs(x["z"]) >= 3.0][:k]
         if top:
-            parts.append(f"on {_surf(s['surface'])} " + and_list(
+            parts.append(f"on {_surf(s['surface'])} by " + and_list(
                 [f"the {'high' if x['coef'] > 0 else 'low'} end of the {factor_words(x['parameter'])}"
                  for x in top]))
     return "; ".join(parts)
@@ -721,7 +735,7 @@ def _discussion(rep: Report, c: Campaign) -> None:
             + ("Every one of its falls is on a draw no admissible input recovers: they are the physics (the start "
                "and the push beyond what 5 A on the RW and the drive can catch), not the controller. "
                if _physics_only(c, RW) else "")
-            + (f"Its falls are driven by {words}." if words else "No drawn quantity separates its falls with three "
+            + (f"Its falls are driven {words}." if words else "No drawn quantity separates its falls with three "
                "standard errors (too few falls to fit, or none dominant)."))
     for name, what in ((ROBUST, "The robust LMI gain is designed for every traction on the nominal plant; it does "
                         "not know the parameter spreads, the offsets or the delay."),
@@ -741,8 +755,10 @@ def _discussion(rep: Report, c: Campaign) -> None:
             + ("Every one of its falls is on a draw no admissible input recovers. " if _physics_only(c, name) else "")
             + (f"Against the RW LQR over recoverable draws: {_comparison(c, name)}. " if c.classified and c.has(RW)
                else "")
-            + (f"Its falls are driven by {words}." if words else "No drawn quantity separates its falls with three "
-               "standard errors at this number of runs."))
+            + (f"Its falls are driven {words}." if words else "No drawn quantity separates its falls with three "
+               "standard errors at this number of runs.")
+            + (f" By the draw's IMU delay it stays up in {_delay_words(c, name)}." if name in NMPC_VARIANTS
+               and _delay_words(c, name) else ""))
     cost = sorted([r for r in c.feedback if r["surface"] in c.surfaces and abs(r.get("cost_success_rate", 0.0)) > 0],
                   key=lambda r: -abs(r["cost_success_rate"]))
     rep.paragraph(
