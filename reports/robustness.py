@@ -737,16 +737,15 @@ def _discussion(rep: Report, c: Campaign) -> None:
                if _physics_only(c, RW) else "")
             + (f"Its falls are driven {words}." if words else "No drawn quantity separates its falls with three "
                "standard errors (too few falls to fit, or none dominant)."))
-    for name, what in ((ROBUST, "The robust LMI gain is designed for every traction on the nominal plant; it does "
-                        "not know the parameter spreads, the offsets or the delay."),
-                       (ROBUST_SPREAD, "The robust design certified over the spread covers part of the campaign's "
-                        "plants by its certificate."),
-                       ("nmpc_rti", "The bare NMPC has no model of the COM offset, the sensor bias or the IMU delay: "
-                        "it predicts from the measured tilt as if it were true and current."),
-                       ("nmpc_rti[est]", "Behind the delay/offset estimator the NMPC receives a tilt corrected for "
-                        "the offset and predicted over one period of delay."),
-                       (ROBOT_NMPC, "The robot NMPC estimates the tilt offset and the IMU delay itself, and solves "
-                        "from that estimate.")):
+    for name, what in ((ROBUST, "Designed for every traction on the nominal plant, it knows nothing of the "
+                        "parameter spreads, the offsets or the delay."),
+                       (ROBUST_SPREAD, "Its certificate covers part of the campaign's plants."),
+                       ("nmpc_rti", "It has no model of the COM offset, the sensor bias or the IMU delay: it "
+                        "predicts from the measured tilt as if it were true and current."),
+                       ("nmpc_rti[est]", "The NMPC receives a tilt corrected for the offset and predicted over one "
+                        "period of delay."),
+                       (ROBOT_NMPC, "It estimates the tilt offset and the IMU delay itself, and solves from that "
+                        "estimate.")):
         if not c.has(name):
             continue
         words = _drivers(c, name)
