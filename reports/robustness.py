@@ -672,10 +672,15 @@ def _success_caption(c: Campaign) -> str:
     text = ("Runs that stayed up per controller (rows, in its colour) and surface (panels), with 95 % Wilson "
             "intervals" + (": filled, over the draws some admissible input recovers; open, over all draws. "
                            if c.classified else ". "))
-    text += (f"What to see: the gap between open and filled marks is the physics (draws no input recovers), the gap "
-             f"to 100 % of the filled marks is the controller; compare each row with the {rw}. The NMPC variants "
-             f"ran on {_nmpc_runs(c)} draws per surface, hence their wide bars.")
-    return text
+    text += ("What to see: the gap between open and filled marks is the physics (draws no input recovers), the gap "
+             f"to 100 % of the filled marks is the controller; compare each row with the {rw}")
+    if c.classified and c.has(RW):
+        gaps = [(c.recoverable(RW, s).rate - c.raw(RW, s).rate, s) for s in c.surfaces if c.recoverable(RW, s).n]
+        if gaps:
+            gap, s = max(gaps)
+            text += (f" (it rises from {pct(c.raw(RW, s).rate, 0)} over all draws to "
+                     f"{pct(c.recoverable(RW, s).rate, 0)} over recoverable ones on {_surf(s)} ground)")
+    return text + f". The NMPC variants ran on {_nmpc_runs(c)} draws per surface, hence their wide bars."
 
 
 def _falls_caption(c: Campaign) -> str:
