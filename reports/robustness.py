@@ -133,6 +133,8 @@ class Campaign:
     run_columns: tuple[str, ...]
     invalid_upright: int = 0
     """Runs that stayed up but left the model's validity (0 where the runs do not record it)."""
+    certified: dict[str, Any] | None = None
+    """The robust design's certified share of the draws and the success there (``certified.json``, if saved)."""
 
     def has(self, controller: str) -> bool:
         return controller in self.controllers
@@ -184,6 +186,7 @@ def load(bundle_dir: Path) -> Campaign:
         feedback=optional("feedback.json"),
         run_columns=columns,
         invalid_upright=_invalid_upright(bundle_dir / "runs.parquet", columns),
+        certified=read_json(bundle_dir, "certified.json") if (bundle_dir / "certified.json").exists() else None,
     )
 
 
@@ -249,7 +252,7 @@ def _comparison(c: Campaign, name: str, over: str = "recoverable") -> str:
         else:
             head, _, tail = v.partition(", ")
             parts.append(f"{head} {ref} on {where}"
-                         + (" (the intervals overlap)" if tail else " (the intervals do not overlap)"))
+                         + (" (intervals overlap)" if tail else " (intervals disjoint)"))
     return "; ".join(parts)
 
 
@@ -315,13 +318,13 @@ def _abstract(c: Campaign) -> str:
                                                                      else "")
                              + f", {_comparison(c, name, over)}.")
         best = _best_nmpc(c, over)
-        if best is not None and best != ROBOT_NMPC:
+        if best is not None and not c.has(ROBOT_NMPC):
             parts.append(f"The best NMPC variant ({_lbl(best)}): {_rates(c, best, over)}, "
                          f"{_comparison(c, best, over)}.")
-    caveat = ("Caveat: the runs use the paper's rigid contact and record no physical validity (lift-off, friction, "
-              "motor speed)" if not c.validity_recorded else
+    caveat = ("Caveat: the runs assume the paper's rigid contact and record no physical validity" if not
+              c.validity_recorded else
               f"Caveat: {c.invalid_upright} runs that stayed up left the model's validity and are not results")
-    caveat += f"; {_nmpc_runs(c)} draws per surface give the NMPC variants wide intervals"
+    caveat += f"; {_nmpc_runs(c)} NMPC draws per surface give wide intervals"
     parts.append(caveat + ("; quick run." if c.campaign.get("quick") else "."))
     return " ".join(parts)
 
@@ -618,7 +621,8 @@ def render(bundle_dir: Path) -> Report:
     rep.subsection("Statistics")
     rep.paragraph(
         "Rates carry 95 % Wilson intervals. A new design is called lower or higher than the RW LQR only where the "
-        "two intervals do not overlap; otherwise it is within the intervals. What drives the falls is a logistic "
+        "two intervals are disjoint; otherwise the intervals overlap and the comparison is not decided. What drives "
+        "the falls is a logistic "
         "regression of the fall on the drawn quantities per controller and surface, each scaled to -1 to 1 over "
         "its spread (a quantity spread about zero also enters by its size); it is first-order, so interactions are "
         "not resolved, and a cell with fewer than five falls or five successes is not fitted.")
@@ -637,6 +641,8 @@ def render(bundle_dir: Path) -> Report:
              "recoveries of unrecoverable draws.")
     rep.subsection("The NMPC variants, the estimator and the IMU delay")
     _nmpc_results(rep, c)
+    if c.certified:
+        _certified_results(rep, c)
     rep.subsection("What drives the falls")
     rows = _fitted(c, _shown(c))
     if rows:
@@ -728,6 +734,46 @@ def _nmpc_results(rep: Report, c: Campaign) -> None:
                   col_widths=[3.2, 2.0, 2.0, 2.0])
 
 
+def _covered_words(c: Campaign) -> str:
+    """``12 of 40 draws on no-slip (30 %), ...``: the draws the robust design's certificate covers."""
+    shares = [x for x in (c.certified or {}).get("shares", []) if "covered" in x and "draws" in x]
+    return and_list([f"{x['covered']} of {x['draws']} draws on {_surf(x['surface'])} "
+                     f"({pct(x.get('covered_share'), 0)})" for x in shares])
+
+
+def _certified_results(rep: Report, c: Campaign) -> None:
+    cert = c.certified or {}
+    name = cert.get("controller", ROBUST_SPREAD)
+    rep.subsection("Where the robust design is certified")
+    falls = cert.get("robust_falls_without_push")
+    rep.paragraph(
+        f"The certificate of the {_lbl(name)} covers a draw when its plant lies in the certified polytope, its ice "
+        "law in the certified traction sector and its start in the certified set about its offset's steady state. "
+        f"It covers {_covered_words(c) or 'no draw'}. The covered runs still carry what the certificate does not "
+        "bound (sensor noise and drift, the IMU delay, the push and the terms the linear model leaves out), so a fall "
+        "there is not by itself a failure of the certificate"
+        + ("." if falls is None else
+           f"; on covered draws without a push the certified design fell {falls} times"
+           + (": each is a case against the certificate, to be examined." if falls else ", as the certificate says."))
+    )
+    rows = []
+    for r in cert.get("controllers", []):
+        if IDEAL in r["controller"] or r["surface"] not in c.surfaces:
+            continue
+        covered = Rate(r.get("covered_success_rate", math.nan), r.get("covered_ci_low", math.nan),
+                       r.get("covered_ci_high", math.nan), int(r.get("covered_runs", 0) or 0))
+        rows.append([style.label(r["controller"], capitalise=True), style.surface_label(r["surface"]),
+                     pct(r.get("success_rate"), 0), num(r.get("covered_runs")), covered.text(),
+                     num(r.get("covered_without_push_runs")),
+                     pct(r.get("covered_without_push_success_rate"), 0, missing="no run")])
+    if rows:
+        rep.table(["controller", "surface", "stayed up, all draws", "covered runs", "stayed up there (95 % interval)",
+                   "covered runs without a push", "stayed up there"], rows,
+                  caption="Success on the draws the robust design's certificate covers (the same draws for every "
+                          "controller), beside the rate on all draws.",
+                  col_widths=[2.8, 1.2, 1.0, 0.9, 1.6, 1.0, 1.0])
+
+
 def _discussion(rep: Report, c: Campaign) -> None:
     rep.paragraph(
         "The causes below are read from the campaign: which draws are recoverable (the physics), which falls happen "
@@ -744,7 +790,8 @@ def _discussion(rep: Report, c: Campaign) -> None:
                "standard errors (too few falls to fit, or none dominant)."))
     for name, what in ((ROBUST, "Designed for every traction on the nominal plant, it knows nothing of the "
                         "parameter spreads, the offsets or the delay."),
-                       (ROBUST_SPREAD, "Its certificate covers part of the campaign's plants."),
+                       (ROBUST_SPREAD, "Its certificate covers part of the campaign's draws"
+                        + (f": {_covered_words(c)}." if _covered_words(c) else ".")),
                        ("nmpc_rti", "It has no model of the COM offset, the sensor bias or the IMU delay: it "
                         "predicts from the measured tilt as if it were true and current."),
                        ("nmpc_rti[est]", "The NMPC receives a tilt corrected for the offset and predicted over one "

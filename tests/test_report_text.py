@@ -270,7 +270,7 @@ def test_reproduce_page_one_states_the_main_reading_and_the_frontier_as_saved(qu
 @pytest.mark.slow
 def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_saved(quick_bundle, tmp_path):
     """The abstract states the RW LQR's rates over recoverable and all draws as saved, and says the robot NMPC is
-    below or above it with intervals that do not overlap exactly when the saved Wilson intervals say so (flipped on
+    below or above it with disjoint intervals exactly when the saved Wilson intervals say so (flipped on
     tampered copies)."""
     bundle = quick_bundle("robustness")
     summary = json.loads((bundle / "summary.json").read_text(encoding="utf-8"))
@@ -299,7 +299,7 @@ def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_
     sentence = robot_sentence(text)
     assert sentence.startswith(rates(summary, robot, "recoverable_success_rate"))
     for word, below in (("below", True), ("above", False)):
-        decided = re.search(rf"{word} (?:the RW LQR|it) on [^;]*\(the intervals do not overlap\)", sentence)
+        decided = re.search(rf"{word} (?:the RW LQR|it) on [^;]*\(intervals disjoint\)", sentence)
         assert (decided is not None) == bool(apart(summary, below)), (word, sentence)
 
     def tampered(name, rw_rate, robot_rate):
@@ -314,7 +314,46 @@ def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_
 
     rows, worse = tampered("worse", (0.9, 0.85, 0.95), (0.1, 0.0, 0.2))
     assert f"stays up in {rates(rows, rw, 'recoverable_success_rate')}" in worse  # 90, 90 and 90 %
-    assert robot_sentence(worse).endswith("below the RW LQR on every surface (the intervals do not overlap)")
+    assert robot_sentence(worse).endswith("below the RW LQR on every surface (intervals disjoint)")
     rows, better = tampered("better", (0.5, 0.4, 0.6), (0.95, 0.9, 1.0))
-    assert robot_sentence(better).endswith("above the RW LQR on every surface (the intervals do not overlap)")
+    assert robot_sentence(better).endswith("above the RW LQR on every surface (intervals disjoint)")
     assert "below the RW LQR" not in robot_sentence(better)
+
+
+@pytest.mark.slow
+def test_robustness_report_renders_the_certified_share_when_the_bundle_has_it(quick_bundle, tmp_path):
+    """A bundle with the robust design certified over the spread (its rows and ``certified.json``) reads well, and
+    states the covered share and the design's rates against the RW LQR as saved; a bundle without it says nothing
+    of a certificate."""
+    from reports import render
+
+    bundle = quick_bundle("robustness")
+    assert "certified polytope" not in " ".join(extract_pages(str(render("robustness", bundle).write(
+        tmp_path / "plain.pdf"))))
+    copy = _copy(bundle, tmp_path / "certified")
+    summary = json.loads((copy / "summary.json").read_text(encoding="utf-8"))
+    if any(r["controller"] == "robust_spread" for r in summary):
+        pytest.skip("the bundle has the certified design already")
+    spread = [{**r, "controller": "robust_spread", "recoverable_success_rate": 0.25, "recoverable_ci_low": 0.1,
+               "recoverable_ci_high": 0.4} for r in summary if r["controller"] == "robust"]
+    (copy / "summary.json").write_text(json.dumps(summary + spread), encoding="utf-8")
+    shares = [{"surface": s, "draws": 40, "covered": k, "covered_share": k / 40, "plant_inside_share": 0.5}
+              for s, k in (("no_slip", 13), ("ice", 7), ("frictionless", 0))]
+    rows = [{"controller": c, "surface": s, "runs": 40, "success_rate": 0.9, "covered_runs": 13, "covered_falls": 1,
+             "covered_success_rate": 12 / 13, "covered_ci_low": 0.67, "covered_ci_high": 0.99,
+             "covered_without_push_runs": 0, "covered_without_push_falls": 0,
+             "covered_without_push_success_rate": float("nan")}
+            for c in ("reaction_wheel", "robust_spread", "reaction_wheel[ideal]") for s in ("no_slip", "ice")]
+    (copy / "certified.json").write_text(json.dumps({"controller": "robust_spread", "shares": shares,
+                                                     "controllers": rows, "robust_falls_without_push": 0,
+                                                     "note": "covered: see twr.robust.coverage"}), encoding="utf-8")
+    rep = render("robustness", copy)
+    pages = extract_pages(str(rep.write(tmp_path / "certified.pdf")))
+    assert text_problems(pages) + header_problems(rep.tables) + rep.problems == []
+    text = " ".join(" ".join(pages).split())
+    assert "13 of 40 draws on no-slip (32 %), 7 of 40 draws on ice (18 %) and 0 of 40 draws on frictionless (0 %)" \
+        in text
+    page1 = " ".join(pages[0].split())
+    assert "The robust design certified over the spread: 25, 25 and 25 %" in page1
+    assert "below the RW LQR on every surface (intervals disjoint)" in page1.split(
+        "The robust design certified over the spread: ", 1)[1].split(". ", 1)[0]
