@@ -584,4 +584,5 @@ def test_session_writes_the_bundle_and_the_report(tmp_path):
     # the report is a function of the files alone
     from reports import render
 
-    assert render("robustness", bundle).title == "Robustness campaign"
+    rep = render("robustness", bundle)
+    assert rep.title.startswith("How robust are the balancing controllers") and rep.abstract_words is not None
