@@ -970,10 +970,13 @@ def _appendix_computation(rep: Report, c: Campaign) -> None:
 def _appendix_reproduce(rep: Report, c: Campaign) -> None:
     rep.section("How to reproduce")
     rep.paragraph(
-        "nox -s robustness runs the campaign (1000 draws per controller and surface, 200 for each 50 Hz entry), "
-        "writes the bundle (summary.json, sensitivity.json, estimator.json, delay.json, feedback.json, "
-        "campaign.json, runs.parquet, recoverability.parquet, timings.parquet, session.json) and renders this "
-        "report from it. python -m study.robustness --quick --out DIR is the continuous-integration setting; "
-        "--runs N and --nmpc-runs N set the draws, --spread NAME=LOW:HIGH changes one spread. nox -s report -- "
-        "robustness renders the report again from the saved bundle without simulating. The same settings on the "
-        "same machine give the same result files byte for byte.")
+        "nox -s robustness runs the campaign with its default settings, writes the bundle (summary.json, "
+        "sensitivity.json, estimator.json, delay.json, feedback.json, campaign.json, runs.parquet, "
+        "recoverability.parquet, timings.parquet, session.json) into reports/out/robustness and renders this report "
+        "from it. nox -s robustness -- --quick is the continuous-integration setting; -- --runs N and --nmpc-runs N "
+        "set the draws, --spread NAME=LOW:HIGH changes one spread, --seed N the root entropy, --scheduler ADDRESS "
+        "runs on an existing Dask cluster. nox -s report -- robustness renders the report again from the saved "
+        "bundle without simulating. This report's settings: "
+        f"{c.campaign['runs']} draws per controller and surface, {_nmpc_runs(c)} for each 50 Hz entry, "
+        f"{num(c.campaign['duration_s'], 0, 's')} runs, root entropy {c.campaign.get('entropy')}. The same settings on "
+        "the same machine give the same result files byte for byte; the wall clock is in session.json only.")
