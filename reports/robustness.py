@@ -576,12 +576,12 @@ def render(bundle_dir: Path) -> Report:
     rep.section("Introduction")
     rep.paragraph(
         "The paper designs its LQRs for one plant, one surface and a start from rest. A real robot differs from "
-        "Table 1 by its payload, its motors and gears, its COM offset, the bias and delay of its inertial measurement "
-        "unit (IMU), and it is let go by hand and pushed. A success rate over such spreads mixes two things: how good "
-        "the controller is, and whether the draw could be recovered at all with 5 A per actuator. We separate them, and compare the "
-        "paper's RW LQR on the same draws with the designs beyond the paper: a robust LMI gain and NMPC variants "
-        "solved by one real-time iteration (RTI) per period. Table 1 is the comparison this report "
-        "is about.")
+        "Table 1 by its payload, its motors and gears, its COM offset, the bias and delay of its inertial "
+        "measurement unit (IMU), and it is let go by hand and pushed. A success rate over such spreads mixes two "
+        "things: how good the controller is, and whether the draw could be recovered at all with 5 A per actuator. "
+        "We separate them, and compare the paper's RW LQR on the same draws with the designs beyond the paper: a "
+        "robust LMI gain and NMPC variants solved by one real-time iteration (RTI) per period. Table 1 is the "
+        "comparison this report is about.")
     if c.has(RW):
         _headline_table(rep, c)
 
