@@ -704,7 +704,7 @@ def _falls_caption(c: Campaign) -> str:
             if rec + unrec:
                 parts.append(f"{unrec} of {rec + unrec} hatched on {_surf(s)}")
         if parts:
-            see.append(f"the {_lbl(name)}'s falls, {and_list(parts)}")
+            see.append(f"falls of the {_lbl(name)}: {and_list(parts)}")
     return text + (" What to see: " + "; ".join(see) + "." if see else "")
 
 
@@ -798,7 +798,12 @@ def _discussion(rep: Report, c: Campaign) -> None:
                        ("nmpc_rti[est]", "The NMPC receives a tilt corrected for the offset and predicted over one "
                         "period of delay."),
                        (ROBOT_NMPC, "It estimates the tilt offset and the IMU delay itself, and solves from that "
-                        "estimate.")):
+                        "estimate."),
+                       ("nmpc_rti[offset-free][delay=1]", "The robot NMPC with the IMU delay fixed at one period "
+                        "(the datasheet's 20 ms) instead of identified: it predicts over a delay that some draws do "
+                        "not have."),
+                       ("nmpc_rti[offset-free][delay=0]", "The robot NMPC with no IMU delay assumed: it ignores the "
+                        "delay the other draws have.")):
         if not c.has(name):
             continue
         words = _drivers(c, name)
@@ -837,9 +842,16 @@ def _conclusion(c: Campaign) -> str:
     if not c.has(RW):
         return "The bundle holds no run of the paper's reaction-wheel LQR, so no comparison is drawn."
     over = "recoverable" if c.classified else "raw"
-    parts = [f"The paper's RW LQR remains the controller to beat: {_rates(c, RW, over)} over "
-             f"{'recoverable' if c.classified else 'all'} draws on "
-             f"{and_list([_surf(s) for s in c.surfaces])} ground."]
+    get = _get(c, over)
+    beyond = [n for n in (ROBOT_NMPC, ROBUST, ROBUST_SPREAD) + NMPC_VARIANTS if c.has(n)]
+    beats = [n for n in beyond if any(verdict(get(n, s), get(RW, s)) == "above" for s in c.surfaces)]
+    parts = [f"Over {'recoverable' if c.classified else 'all'} draws the paper's RW LQR stays up in "
+             f"{_rates(c, RW, over)} on {and_list([_surf(s) for s in c.surfaces])} ground."]
+    if beats:
+        parts.append(f"Decidedly above it (disjoint intervals) on some surface: {and_list([_lbl(n) for n in beats])}.")
+    else:
+        parts.append("No design beyond the paper is decidedly above it (disjoint intervals) on any surface: the "
+                     "paper's controller remains the one to beat.")
     for name in (ROBOT_NMPC, ROBUST, ROBUST_SPREAD):
         if c.has(name):
             parts.append(f"The {_lbl(name)} is {_comparison(c, name, over)}.")
