@@ -676,7 +676,7 @@ def render(bundle_dir: Path) -> Report:
 
 def _success_caption(c: Campaign) -> str:
     rw = _lbl(RW)
-    text = ("Runs that stayed up per controller (rows, in its colour) and surface (panels), with 95 % Wilson "
+    text = ("Runs that stayed up per controller (rows, marks in its colour) and surface (panels), with 95 % Wilson "
             "intervals" + (": filled, over the draws some admissible input recovers; open, over all draws. "
                            if c.classified else ". "))
     text += ("What to see: the gap between open and filled marks is the physics (draws no input recovers), the gap "
