@@ -319,7 +319,7 @@ def _abstract(c: Campaign) -> str:
                              + f", {_comparison(c, name, over)}.")
         best = _best_nmpc(c, over)
         if best is not None and not c.has(ROBOT_NMPC):
-            parts.append(f"The best NMPC variant ({_lbl(best)}): {_rates(c, best, over)}, "
+            parts.append(f"The best NMPC variant, the {_lbl(best)}: {_rates(c, best, over)}, "
                          f"{_comparison(c, best, over)}.")
     caveat = ("Caveat: the runs assume the paper's rigid contact and record no physical validity" if not
               c.validity_recorded else
@@ -610,15 +610,16 @@ def render(bundle_dir: Path) -> Report:
         "comparisons are paired.")
     rep.subsection("Outcome and the physical limit")
     rep.paragraph(
-        "A run succeeds if the tilt stays below 45 deg for the whole run. A draw is recoverable on a surface if some "
-        "admissible input (drive and RW currents within 5 A, the push known in advance) brings the draw's plant "
-        "from its start to an upright equilibrium while the wheels keep contact, the no-slip floor's friction stays "
-        "within mu = 1 and the wheels within the drive's no-load speed: an OCP on the draw, the same problem as the "
-        "reproduction's recoverability frontier. It is exact on the first "
-        f"{c.campaign.get('recoverable_exact_draws')} draws of each surface; the others are screened by the linear "
-        "model's frontier, calibrated on the exact draws, and the OCP decides those near the boundary. The sensor "
-        "errors do not enter: a recoverable draw is one the best possible controller with perfect knowledge "
-        "recovers. " + _physics_paragraph(c))
+        "A run succeeds if the tilt stays below 45 deg for the whole run. "
+        + ("A draw is recoverable on a surface if some admissible input (drive and RW currents within 5 A, the push "
+           "known in advance) brings the draw's plant from its start to an upright equilibrium while the wheels keep "
+           "contact, the no-slip floor's friction stays within mu = 1 and the wheels within the drive's no-load "
+           "speed: an OCP on the draw, the same problem as the reproduction's recoverability frontier. It is exact "
+           f"on the first {num(c.campaign.get('recoverable_exact_draws'), missing='(not recorded)')} draws of each "
+           "surface; the others are screened by the linear model's frontier, calibrated on the exact draws, and the "
+           "OCP decides those near the boundary. The sensor errors do not enter: a recoverable draw is one the best "
+           "possible controller with perfect knowledge recovers. " if c.classified else "")
+        + _physics_paragraph(c))
     rep.subsection("Statistics")
     rep.paragraph(
         "Rates carry 95 % Wilson intervals. A new design is called lower or higher than the RW LQR only where the "
