@@ -287,7 +287,7 @@ def _nmpc_runs(c: Campaign) -> int:
 
 
 ABSTRACT_NAMES: dict[str, str] = {
-    ROBOT_NMPC: "The NMPC for the real robot (offset-free, with its own estimator)",
+    ROBOT_NMPC: "The robot NMPC (offset-free, own estimator)",
     ROBUST: "The robust LMI gain",
     ROBUST_SPREAD: "The robust design certified over the spread",
 }
@@ -306,8 +306,12 @@ def _abstract(c: Campaign) -> str:
     ]
     over = "recoverable" if c.classified else "raw"
     if c.classified:
-        parts.append("An optimal control problem on each draw decides whether any input within the current, "
-                     f"contact, friction and speed limits recovers it: {_recoverable_counts(c)} do.")
+        screened = any(r["by_method"].get("linear_surrogate") for r in c.campaign["recoverability"]["by_surface"])
+        parts.append("An optimal control problem on each draw"
+                     + (f" (exact on {c.campaign.get('recoverable_exact_draws')} draws per surface, screened "
+                        "linearly on the rest)" if screened else "")
+                     + " decides whether any input within the current, contact, friction and speed limits recovers "
+                     f"it: {_recoverable_counts(c)} do.")
     if c.has(RW):
         parts.append(("Over those draws (all draws in brackets) " if c.classified else "Over all draws ")
                      + f"the paper's RW LQR stays up in {_rates(c, RW, over)}"

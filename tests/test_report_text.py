@@ -276,7 +276,7 @@ def test_robustness_page_one_compares_with_the_rw_lqr_over_recoverable_draws_as_
     summary = json.loads((bundle / "summary.json").read_text(encoding="utf-8"))
     surfaces = ("no_slip", "ice", "frictionless")
     rw, robot = "reaction_wheel", "nmpc_rti[offset-free]"
-    robot_words = "The NMPC for the real robot (offset-free, with its own estimator): "
+    robot_words = "The robot NMPC (offset-free, own estimator): "
 
     def rates(rows, name, key):
         by = {(r["controller"], r["surface"]): r for r in rows}
