@@ -325,10 +325,14 @@ def _abstract(c: Campaign) -> str:
         if best is not None and not c.has(ROBOT_NMPC):
             parts.append(f"The best NMPC variant, the {_lbl(best)}: {_rates(c, best, over)}, "
                          f"{_comparison(c, best, over)}.")
-    caveat = ("Caveat: the runs assume the paper's rigid contact and record no physical validity" if not
-              c.validity_recorded else
-              f"Caveat: {c.invalid_upright} runs that stayed up left the model's validity and are not results")
-    caveat += f"; {_nmpc_runs(c)} NMPC draws per surface give wide intervals"
+    if not c.validity_recorded:
+        validity = "the runs assume the paper's rigid contact and record no physical validity"
+    elif c.invalid_upright:
+        validity = (f"{c.invalid_upright} upright runs broke the contact, friction or wheel-speed limits and count "
+                    "as failures")
+    else:
+        validity = "no upright run broke the contact, friction or wheel-speed limits"
+    caveat = f"Caveat: {_nmpc_runs(c)} NMPC draws per surface give wide intervals; {validity}"
     parts.append(caveat + ("; quick run." if c.campaign.get("quick") else "."))
     return " ".join(parts)
 
@@ -841,6 +845,13 @@ def _discussion(rep: Report, c: Campaign) -> None:
             "The recoverability verdicts do respect those limits, so a controller can succeed on a draw counted as "
             "recoverable in a way the physical model would not allow; the success rates are upper bounds in that "
             "sense.")
+    else:
+        rep.paragraph(
+            "<b>What the rates check.</b> The runs use the paper's rigid contact model, without the motors' "
+            "back-EMF, and each is checked against the physics that model assumes: the wheels keep contact, the "
+            "no-slip floor's friction stays within its coefficient, and the wheels turn slower than the drive's "
+            f"no-load speed. A run that stayed up outside these limits counts as a failure in every rate: "
+            f"{c.invalid_upright} such run{'' if c.invalid_upright == 1 else 's'} in this campaign.")
 
 
 def _conclusion(c: Campaign) -> str:

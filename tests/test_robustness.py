@@ -114,6 +114,15 @@ def test_a_campaign_run_is_a_plain_simulate_run(contact, name):
     assert res.meta["loop"] == "compiled" and res.meta["sensor"] == ref.meta["sensor"]
     rec = run_batch([spec])[0]
     assert rec["fell"] == ref.fell
+    # its validity is that of the same run checked against the draw's limits (K_t 0.93: no-load speed 48 / 0.93)
+    from study.robustness.runs import limits_for_draw
+    limits = limits_for_draw(v)
+    assert limits.no_load_wheel_speed_rad_s == pytest.approx(48.0 / 0.93, rel=1e-12)
+    checked = simulate(plant, surface, ctrl, z0, SimConfig(duration_s=1.2), sensor=sensor, seed=123, pushes=[push],
+                       limits=limits).validity
+    assert rec["physically_valid"] == checked.physically_valid
+    assert rec["min_normal_force_N"] == pytest.approx(checked.min_normal_force_N, rel=1e-9)
+    assert rec["validity_violations"] == ",".join(x.name for x in checked.validity_violations)
     assert rec["max_tilt_deg"] == pytest.approx(float(np.max(np.abs(ref.theta_deg))), rel=1e-12)
     assert rec["peak_rw_current_A"] == pytest.approx(float(np.max(np.abs(ref.u[:, 1]))), rel=1e-12)
     # the push matters (from 0.1037 s on)
@@ -586,3 +595,21 @@ def test_session_writes_the_bundle_and_the_report(tmp_path):
 
     rep = render("robustness", bundle)
     assert rep.title.startswith("How robust are the balancing controllers") and rep.abstract_words is not None
+
+
+def test_a_run_outside_the_models_validity_is_a_failure_in_every_rate():
+    """A run that stayed up but left the model's validity (lift-off, friction, wheel speed) is no success: the
+    summary counts it as invalid beside the falls and out of the success rate and its interval; a table without
+    the column (an older campaign) counts the falls only."""
+    df = pd.DataFrame({
+        "controller": ["rw"] * 4, "surface": ["ice"] * 4, "fell": [False, False, True, False],
+        "physically_valid": [True, False, True, False], "recovered": [True, True, False, True],
+        "max_tilt_deg": 1.0, "settling_time_s": 0.2, "settling_time_5pct_s": 0.1, "overshoot_deg": 0.0,
+        "peak_drive_current_A": 1.0, "peak_rw_current_A": 1.0,
+    })
+    rec = summary_records(df)[0]
+    assert (rec["runs"], rec["falls"], rec["invalid"]) == (4, 1, 2)
+    assert rec["success_rate"] == pytest.approx(0.25)
+    assert rec["ci_high"] < 0.8  # the interval of 1 in 4, not of 3 in 4
+    old = summary_records(df.drop(columns="physically_valid"))[0]
+    assert (old["invalid"], old["success_rate"]) == (0, pytest.approx(0.75))

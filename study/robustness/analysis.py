@@ -1,6 +1,13 @@
 """Summaries of a robustness campaign: success rates with Wilson intervals, and what drives the falls.
 
-Sensitivity: a logistic regression of ``fell`` on the drawn quantities, per
+**A run outside the model's validity is a failure.**  Each run records whether it fell and whether it stayed
+within the reference reading's contact and motor limits (``physically_valid``: wheels on the ground, friction
+within the floor's, wheels within the motor's no-load speed; :mod:`twr.validity`).  Every success rate here
+counts a run as a success only if it stayed up *and* stayed valid (:func:`failed`); ``falls`` counts the falls,
+``invalid`` the runs that stayed up outside the limits (a success of the rigid-contact model that the physics it
+assumes does not allow).
+
+Sensitivity: a logistic regression of a failure on the drawn quantities, per
 controller x surface, each quantity scaled to ``[-1, 1]`` over its spread, so
 a coefficient is the change of the log-odds of a fall from the middle to the
 top of the range (and its sign says which end falls).  A quantity spread
@@ -31,8 +38,19 @@ import pandas as pd
 from scipy.optimize import minimize
 from scipy.stats import binomtest
 
-__all__ = ["summary_records", "sensitivity", "estimator_records", "delay_records", "wilson", "RIDGE", "MIN_EVENTS",
-           "parameter_columns", "recoverable_summary"]
+__all__ = [
+    "failed",
+    "failed_side",
+    "summary_records",
+    "sensitivity",
+    "estimator_records",
+    "delay_records",
+    "wilson",
+    "RIDGE",
+    "MIN_EVENTS",
+    "parameter_columns",
+    "recoverable_summary",
+]
 
 RIDGE = 1e-2
 """L2 penalty on the standardised coefficients (not on the intercept)."""
@@ -51,11 +69,27 @@ def wilson(successes: int, n: int, confidence: float = 0.95) -> tuple[float, flo
 ESTIMATED = "[est]"
 
 
+def failed(g: pd.DataFrame) -> np.ndarray:
+    """Per run: fell, or left the model's validity (``physically_valid`` false; a table without the column, e.g.
+    of an older campaign, counts the falls only)."""
+    fell = g["fell"].to_numpy(bool)
+    if "physically_valid" not in g.columns:
+        return fell
+    return fell | ~g["physically_valid"].to_numpy(bool)
+
+
+def failed_side(m: pd.DataFrame, side: str) -> pd.Series:
+    """:func:`failed` for one side of a merge of two controllers' runs on the same draws (columns ``fell_SIDE``,
+    ``physically_valid_SIDE``)."""
+    cols = {f"fell_{side}": "fell", f"physically_valid_{side}": "physically_valid"}
+    return pd.Series(failed(m[[c for c in cols if c in m.columns]].rename(columns=cols)), index=m.index)
+
+
 def _rate(g: pd.DataFrame, confidence: float) -> dict[str, Any]:
-    n, falls = len(g), int(g["fell"].sum())
-    low, high = wilson(n - falls, n, confidence)
-    return {"runs": n, "falls": falls, "success_rate": (n - falls) / n if n else math.nan, "ci_low": low,
-            "ci_high": high}
+    n, falls, failures = len(g), int(g["fell"].sum()), int(failed(g).sum())
+    low, high = wilson(n - failures, n, confidence)
+    return {"runs": n, "falls": falls, "invalid": failures - falls,
+            "success_rate": (n - failures) / n if n else math.nan, "ci_low": low, "ci_high": high}
 
 
 def estimator_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str, Any]]:
@@ -94,7 +128,7 @@ def estimator_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[s
             groups: list[tuple[Any, pd.DataFrame]] = [("all", m)]
             groups += [(int(k), g) for k, g in m.groupby("imu_delay_steps_est", sort=True)]
             for delay, g in groups:
-                fe, fb = g["fell_est"].astype(bool), g["fell_bare"].astype(bool)
+                fe, fb = failed_side(g, "est"), failed_side(g, "bare")
                 only_bare, only_est = int((fb & ~fe).sum()), int((fe & ~fb).sum())
                 disc = only_bare + only_est
                 rec: dict[str, Any] = {
@@ -111,7 +145,7 @@ def estimator_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[s
                     "mcnemar_p": float(binomtest(only_bare, disc).pvalue) if disc else None,
                     "confidence": confidence,
                 }
-                for side, fell in (("bare", fb), ("est", fe)):
+                for side, fell in (("bare", fb), ("est", fe)):  # a failure (fall or invalid) as a fall
                     r = _rate(pd.DataFrame({"fell": fell}), confidence)
                     rec.update({f"{side}_{k}": v for k, v in r.items()})
                 out.append(rec)
@@ -154,18 +188,21 @@ def delay_records(df: pd.DataFrame, rate_hz: float = 50.0, confidence: float = 0
 
 
 def summary_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str, Any]]:
-    """Per controller x surface: runs, falls, success rate (not fallen) and its Wilson interval."""
+    """Per controller x surface: runs, falls, runs upright but invalid, success rate (upright and valid: :func:`failed`)
+    and its Wilson interval; the transient's statistics over the runs that stayed up."""
     out = []
     for (ctrl, surf), g in df.groupby(["controller", "surface"], sort=False):
         n = len(g)
-        falls = int(g["fell"].sum())
-        ci = binomtest(n - falls, n).proportion_ci(confidence_level=confidence, method="wilson")
+        falls, fail = int(g["fell"].sum()), failed(g)
+        failures = int(fail.sum())
+        ci = binomtest(n - failures, n).proportion_ci(confidence_level=confidence, method="wilson")
         rec = {
             "controller": ctrl,
             "surface": surf,
             "runs": n,
             "falls": falls,
-            "success_rate": (n - falls) / n,
+            "invalid": failures - falls,
+            "success_rate": (n - failures) / n,
             "ci_low": float(ci.low),
             "ci_high": float(ci.high),
             "confidence": confidence,
@@ -195,7 +232,8 @@ def summary_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[str
 def recoverable_summary(g: pd.DataFrame, confidence: float = 0.95) -> dict[str, Any]:
     """Success over the draws some admissible input can recover (:mod:`study.robustness.recoverable`).
 
-    ``recoverable_runs``, ``recoverable_falls``, ``recoverable_success_rate`` and its Wilson interval
+    ``recoverable_runs``, ``recoverable_falls`` (failures: falls and runs outside the validity limits),
+    ``recoverable_success_rate`` and its Wilson interval
     (``recoverable_ci_low``, ``recoverable_ci_high``) over the runs whose draw is recoverable on their surface;
     ``recoverability_method``: how those verdicts were reached, each method with its count of runs (``"ocp"``:
     the exact OCP; ``"linear_surrogate"``: the screened draws; ``"ocp_failed"``: left unclassified, in no rate);
@@ -206,7 +244,7 @@ def recoverable_summary(g: pd.DataFrame, confidence: float = 0.95) -> dict[str, 
     verdict = g["recoverable"]
     known = verdict.notna().to_numpy()
     rec_mask = (verdict == True).fillna(False).to_numpy(bool)  # noqa: E712 (a nullable boolean column)
-    fell = g["fell"].to_numpy(bool)
+    fell = failed(g)  # a fall, or a run outside the model's validity
     n, falls = int(rec_mask.sum()), int(fell[rec_mask].sum())
     low, high = wilson(n - falls, n, confidence)
     methods = g["recoverability_method"].fillna("none").value_counts().sort_index()
@@ -286,7 +324,7 @@ def sensitivity(df: pd.DataFrame, ranges: dict[str, tuple[float, float]]) -> lis
         # the ice law's coefficients act on the ice surface only
         cols = [c for c in parameter_columns(g) if c in ranges and (surf == "ice" or not c.startswith("p_ice_"))]
         X, names = _design(g, cols, ranges)
-        y = g["fell"].to_numpy(float)
+        y = failed(g).astype(float)
         falls = int(y.sum())
         rec: dict[str, Any] = {"controller": ctrl, "surface": surf, "runs": len(g), "falls": falls}
         if falls < MIN_EVENTS or len(g) - falls < MIN_EVENTS or not cols:

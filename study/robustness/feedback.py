@@ -14,6 +14,7 @@ from typing import Any
 import pandas as pd
 
 from study.common.intervals import sign_test, wilson
+from study.robustness.analysis import failed_side
 from study.robustness.runs import IDEAL
 from twr.controller_spec import ControllerSpec
 
@@ -42,7 +43,7 @@ def feedback_records(df: pd.DataFrame, confidence: float = 0.95) -> list[dict[st
             m = i.merge(r, on="draw", suffixes=("_ideal", "_robot"))
             if m.empty:
                 continue
-            up_i, up_r = ~m["fell_ideal"].astype(bool), ~m["fell_robot"].astype(bool)
+            up_i, up_r = ~failed_side(m, "ideal"), ~failed_side(m, "robot")  # upright and valid
             only_ideal, only_robot = int((up_i & ~up_r).sum()), int((up_r & ~up_i).sum())
             n = len(m)
             rec: dict[str, Any] = {"controller": robot, "ideal": ideal, "surface": surf, "pairs": n,

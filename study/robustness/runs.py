@@ -92,6 +92,7 @@ from twr.rig.sensors import SECTION5_SENSOR, SensorModel
 from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import N_STATES, THETA, THETA_DOT
 from twr.surfaces import Surface
+from twr.validity import ValidityLimits, limits_for
 
 __all__ = [
     "MAIN",
@@ -343,6 +344,14 @@ def nominal_sensor(control_rate_hz: float) -> SensorModel:
     return _sensor({"imu_delay_ms": NOMINAL_IMU_DELAY_MS}, control_rate_hz, True)
 
 
+def limits_for_draw(values: dict[str, float]) -> ValidityLimits:
+    """The contact and motor limits a draw's run is checked against: the reference reading's
+    (:func:`twr.validity.limits_for`), its motors' no-load speed scaled by the drawn torque constant (the back-EMF
+    constant is the same motor constant, so the no-load speed falls as ``K_t`` grows)."""
+    nominal = limits_for(MAIN)
+    return replace(nominal, no_load_wheel_speed_rad_s=nominal.no_load_wheel_speed_rad_s / values.get("K_t", 1.0))
+
+
 def simulate_run(spec: RunSpec) -> tuple[SimResult, PlantParams]:
     """The run of ``spec``: its perturbed plant, ground, sensor and push through :func:`twr.simulate.simulate`."""
     v = spec.draw.values
@@ -359,6 +368,7 @@ def simulate_run(spec: RunSpec) -> tuple[SimResult, PlantParams]:
         sensor=sensor_for(spec),
         seed=spec.draw.seed,
         pushes=push_for(v, spec.duration_s),
+        limits=limits_for_draw(v),
     )
     return res, plant
 
@@ -402,6 +412,12 @@ def _record(spec: RunSpec, tr: SimResult, plant: PlantParams) -> dict[str, Any]:
         "settling_time_5pct_s": math.nan,
         "final_tilt_deg": math.nan,
         "recovered": False,
+        # the physics the run assumes (limits_for_draw): a run outside it is a failure in every rate (analysis.py)
+        "physically_valid": bool(tr.validity.physically_valid),
+        "min_normal_force_N": float(tr.validity.min_normal_force_N),
+        "max_friction_utilisation": float(tr.validity.max_friction_utilisation),
+        "max_relative_wheel_speed_rad_s": float(tr.validity.max_relative_wheel_speed_rad_s),
+        "validity_violations": ",".join(v.name for v in tr.validity.validity_violations),
     }
     if not tr.fell:
         over = max(0.0, float(np.max(-np.sign(dev0) * dev))) if dev0 != 0 else float(np.max(np.abs(dev)))

@@ -5,7 +5,9 @@ Writes ``OUT/robustness/`` (published atomically, with ``OUT/robustness.pdf``):
 - ``runs.parquet``: one row per run: controller, surface, draw, seed, every
   drawn quantity (``p_*``: factors on Table 1 for relative spreads, values for
   absolute ones) and the outcome (fell, fall time, max tilt, overshoot,
-  settling time, peak currents, NMPC solver counts);
+  settling time, peak currents, NMPC solver counts) with the run's validity (``physically_valid``, the smallest
+  normal force, the largest friction utilisation and relative wheel speed, the violated limits): a run outside
+  the model's validity counts as a failure in every rate (:func:`study.robustness.analysis.failed`);
 - ``timings.parquet``: wall-clock NMPC solve times by ``run_id`` (apart, so
   that ``runs.parquet`` is the same on every machine);
 - ``summary.json``: per controller x surface: runs, falls, success rate and
@@ -115,6 +117,10 @@ NOTES: dict[str, str] = {
     "surface; the rest are screened by the linear model's frontier mapped by a line fitted on the exact draws, "
     "outside 1.5 x its largest leave-one-out residual, and the OCP decides the others. The recoverable success "
     "rate counts the runs on recoverable draws only.",
+    "validity": "Every run is checked against the physics the model assumes: the wheels keep contact (normal "
+    "force > 0), the no-slip floor's friction stays within mu = 1, and the wheels turn slower than the drive's "
+    "no-load speed (48 rad/s on Table 1's motor, scaled by 1/K_t for the draw's torque constant). A run that stayed "
+    "up outside these limits is a failure in every success rate and is counted as 'invalid' beside the falls.",
     "simulator": "twr.simulate.simulate, the one closed loop (sensor model and pushes as its options); its compiled "
     "loop takes the plant's numbers and the ice law's coefficients as inputs (twr.symbolic), so the perturbed plants "
     "of one structure (controller, surface, IMU delay) share one compiled function.",
