@@ -1,14 +1,23 @@
-"""Traction study report (issues 11 and 17), rendered from the ``traction_study`` bundle alone.
+"""The traction study report, rendered from its bundle (``reports/out/traction_study/``) alone, as a paper.
 
-Reads ``metrics.json``, ``checks.json`` and ``series.npz`` (written by
-``python -m study.traction_study.session``), and where present ``ideal_feedback.json``,
-``campaign.json`` and ``campaign_summary.json`` (the traction campaign); computes nothing
-but what it plots and the differences it prints.
+``render(bundle_dir) -> Report`` reads ``metrics.json``, ``checks.json``, ``series.npz``, ``session.json`` and,
+where present, ``ideal_feedback.json``, ``campaign.json`` and ``campaign_summary.json`` (written by
+``nox -s traction_study``); it imports nothing from ``study/``.  It computes nothing but what it plots and the
+comparisons it prints (counts, differences and a stopping distance from saved numbers).
+
+Page 1 holds the abstract (question, method, the findings with their numbers, the main caveat) and the
+comparison of the traction-aware controller with the paper's reaction-wheel LQR and the best fixed controller,
+per scenario kind; then the method (with the completion rule per kind), the results, a discussion of the causes
+and a conclusion.  The appendices hold every run, the campaign in full, the sensor in the loop, the friction
+estimate, the NMPC variants, the schedule's certificates, numerics and provenance, and how to reproduce.
 """
 
 from __future__ import annotations
 
-from functools import partial
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,691 +29,1257 @@ import numpy as np  # noqa: E402
 
 from reports.common import style  # noqa: E402
 from reports.common.bundle import read_json, read_series  # noqa: E402
+from reports.common.figures import Caption, Trace, apply_rc, draw_traces, legend_below, mark_invalid_patch  # noqa: E402
 from reports.common.pdf import Report  # noqa: E402
-from reports.common.text import and_list, num  # noqa: E402
+from reports.common.text import and_list, num, violation_text  # noqa: E402
 
-__all__ = ["render"]
+__all__ = ["render", "Bundle", "scenario_label", "KIND_WORDS", "FIXED", "AWARE"]
 
-
-OFFSET = "[offset]"  # suffix of the variants that feed back the estimator's offset-free state (the study's)
-
-
-def _ls(name: str) -> str:
-    """Variants share their base name's colour (reports.common.style); the line style tells them apart."""
-    name = name.removesuffix(OFFSET)
-    if name.endswith("[passive]") or name.endswith("[ice model]"):
-        return "--"
-    if name.endswith("[estimated model]"):
-        return ":"
-    if name.endswith("[switched model]"):
-        return "-."
-    return style.linestyle(name)
-
-
-def _lw(name: str) -> float:
-    """The ``[offset]`` variants are drawn thicker than their base controller."""
-    return 2.0 if name.endswith(OFFSET) else 1.0
-
-
-_fmt = partial(num, missing="-")
-"""A value in a table cell: ``num`` with the dash these tables use for a missing value."""
-
-
-def _outcome(r: dict[str, Any]) -> str:
-    if r["fell"]:
-        return f"fell at {r['t_fall_s']:.1f} s"
-    return "completed" if r["completed"] else f"short ({r['distance_m']:.1f} of {r['commanded_distance_m']:.1f} m)"
-
-
-def _short(r: dict[str, Any]) -> str:
-    if r["fell"]:
-        return f"fell {r['t_fall_s']:.1f} s"
-    return "ok" if r["completed"] else f"{r['distance_m']:.1f}/{r['commanded_distance_m']:.1f} m"
-
-
-def why_incomplete(r: dict[str, Any], sc: dict[str, Any], by: dict,
-                   ablation: list[dict[str, Any]] | None = None) -> str:
-    """The evidence in the records for a run that did not complete (rules on saved numbers only)."""
-    lim = 5.0
-    base = (f"{r['distance_m']:.2f} of {r['commanded_distance_m']:.2f} m, velocity RMS error "
-            f"{r['velocity_rms_error_mps']:.3f} m/s, peak drive current {r['peak_drive_current_A']:.1f} A, "
-            f"peak RW current {r['peak_rw_current_A']:.1f} A, RW speed up to {r['rw_speed_max_rad_s']:.1f} rad/s")
-    if r["fell"]:
-        return f"fell at {r['t_fall_s']:.1f} s ({base})."
-    others = [c for (c, s), o in by.items() if s == r["scenario"] and o["completed"]]
-    reason = r.get("not_completed_because")
-    if reason == "invalid":
-        return (f"{base}. The run leaves the model's validity ({', '.join(r.get('validity_violations', []))}), "
-                f"so it is not counted (controllers that completed: {', '.join(others) or 'none'}).")
-    if reason in ("position", "speed") and r["commanded_distance_m"] == 0:
-        return (f"{base}. It stays up but does not hold its place: it ends {r['drift_m']:.2f} m from the commanded "
-                f"position with an RMS speed error of {r['final_speed_error_mps']:.3f} m/s over the last second "
-                f"(controllers that completed: {', '.join(others) or 'none'}).")
-    if sc.get("sensor_in_loop"):
-        return _why_sensor(r, base, by, others, ablation or [])
-    if sc.get("pushes") and sc["surface"].startswith("course"):
-        return (f"{base}. The push {sc['pushes']} lands on the frictionless strip, where the forward speed is "
-                "uncontrollable (mu = 0): the momentum it takes away is only restored on the dry ground beyond, and "
-                "the position lag it leaves is not made up by the end of the run (the designs weight position "
-                f"lightly) (controllers that completed: {', '.join(others) or 'none'}).")
-    if sc["surface"].startswith("course") and abs(r["distance_m"]) < 0.1 and sc.get("x0_m", 0.0):
-        return (f"{base}. It starts on the frictionless strip, where no controller can move the robot: with mu = 0 the "
-                "horizontal momentum is conserved (Sec. 3.2: the forward velocity is uncontrollable), so it stays "
-                "where it is; the command is unreachable, and the run shows that it balances there on the RW "
-                f"(controllers that completed: {', '.join(others) or 'none'}).")
-    if r["peak_drive_current_A"] < 0.95 * lim:
-        return (f"{base}. The drive current stays below its 5 A limit and the wheel "
-                f"{'reaches' if r['peak_reached'] else 'never reaches'} the peak of the friction curve, so neither "
-                "traction nor the motor limits it: the velocity loops of the paper's slip designs (tuned weights, "
-                "which weight the wheel speed lightly) follow a step slowly "
-                f"(controllers that completed: {', '.join(others) or 'none'}).")
-    return (f"{base}. The drive current reaches its limit: the command asks for more than the drive gives "
-            f"(controllers that completed: {', '.join(others) or 'none'}).")
+FIXED: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
+"""The fixed controllers (one gain each); the best of them per kind and metric is the comparison."""
+AWARE = "traction_aware"
+RW = "reaction_wheel"
+NMPC_EST = "nmpc_rti[estimated model]"
+NMPC_ICE = "nmpc_rti[ice model]"
+KINDS: tuple[str, ...] = ("drive", "stop", "hold", "push")
+KIND_WORDS: dict[str, str] = {
+    "drive": "drive (a speed command that ends moving)",
+    "stop": "stop (drive, then stop at a commanded point)",
+    "hold": "hold (no command: stay where it starts)",
+    "push": "push (a push while holding or cruising)",
+}
+"""Each scenario kind in words (method section)."""
+SCENARIO_WORDS: dict[str, str] = {
+    "strip_drive_stop": "drive and stop on the strip course",
+    "strip_drive_stop_sensors": "drive and stop, sensor errors on the feedback",
+    "strip_cruise": "cruise across the strip course",
+    "patch_step": "speed step across the ice patch",
+    "ice_hard_start": "hard start on ice",
+    "strip_push": "push on the frictionless strip",
+    "strip_start": "start on the frictionless strip",
+    "strip_hold": "hold on the frictionless strip",
+    "patch_hold": "hold on the ice patch",
+    "ice_brake": "braking on ice",
+    "ice_overdrive": "overdrive on ice",
+    "ice_push": "push on ice",
+}
+"""The fixed scenarios in words (a scenario without an entry: its name in words)."""
+CLOSER_M = 0.1
+"""Two runs end at different distances from their command only if they differ by more than this (m)."""
+G = 9.81
+"""Standard gravity (m/s^2), for the stopping distance on ice."""
+SIGN_TEST_ALPHA = 0.05
 
 
-_CASE_TEXT = {"bias": "the 1 deg tilt bias alone", "delay": "the one-period IMU delay alone",
-              "no_bias": "the full sensor less its bias and drift"}
+def scenario_label(name: str) -> str:
+    """A scenario in words: ``ice_push`` -> ``push on ice``; a campaign draw ``hold_002`` -> ``hold course 2``."""
+    if name in SCENARIO_WORDS:
+        return SCENARIO_WORDS[name]
+    m = re.fullmatch(r"([a-z]+)_(\d+)", name)
+    if m:
+        return f"{m.group(1)} course {int(m.group(2))}"
+    return name.replace("_", " ")
 
 
-def _why_sensor(r: dict[str, Any], base: str, by: dict, others: list[str], ablation: list[dict[str, Any]]) -> str:
-    """Why a run with the Section 5 errors on the feedback does not complete, from the records.
-
-    The evidence: the same command with exact feedback (the scenario it extends), the fraction of periods at a
-    current limit, the sensor ablation (``checks.json``: one part of the sensor at a time), and the
-    controller's ``[offset]`` variant (the EKF's current-time, offset-free tilt and rate fed back).
-    """
-    scenario, name = r["scenario"], r["controller"]
-    twin = next((o for (c, s), o in by.items() if c == name and s != scenario and scenario.startswith(s)), None)
-    twin_txt = "" if twin is None else (f"; the same command with exact feedback: {_outcome(twin)}, "
-                                        f"{twin['distance_m']:.2f} m")
-    sat = r.get("saturated_fraction")
-    sat_txt = "" if sat is None else f"; a current is at its limit in {100 * sat:.0f} % of the periods"
-    parts = [f"{_CASE_TEXT.get(a['case'], a['case'])}: {_outcome(a)}, {a['distance_m']:.2f} m, a current at its "
-             f"limit in {100 * a['saturated_fraction']:.0f} % of the periods"
-             for a in ablation if a["scenario"] == scenario and a["controller"] == name]
-    abl_txt = (" One part of the sensor at a time on the feedback: " + "; ".join(parts) + ".") if parts else ""
-    fix = by.get((name + OFFSET, scenario))
-    fix_txt = ""
-    if fix is not None:
-        fs = fix.get("saturated_fraction")
-        fix_txt = (f" Its '{OFFSET}' variant, which feeds back the EKF's current-time tilt and tilt rate less "
-                   f"the estimated tilt offset (the EKF models the IMU's one-period delay and carries the offset "
-                   f"as a state), {_outcome(fix)}: {fix['distance_m']:.2f} m, velocity RMS error "
-                   f"{fix['velocity_rms_error_mps']:.3f} m/s"
-                   + ("" if fs is None else f", a current at its limit in {100 * fs:.1f} % of the periods")
-                   + ("" if fix.get("tilt_offset_hat_final_deg") is None else
-                      f", offset estimate {fix['tilt_offset_hat_final_deg']:.2f} deg at the end against the "
-                      f"sensor's {fix['tilt_error_final_deg']:.2f} deg (bias plus drift)") + ".")
-    return (f"{base}{twin_txt}{sat_txt}. The controller feeds back the measurement itself: the tilt and tilt "
-            "rate one period late (its traction EKF models that delay, but only to estimate the friction) and "
-            "the tilt with its bias. A delay that destabilises the 50 Hz loop upright ends, with the current "
-            "limits, in a saturated limit cycle; a constant tilt bias, without saturation, is held as a lean "
-            f"the robot must accelerate under, so it drives off its command.{abl_txt}{fix_txt} "
-            f"(Controllers that completed: {', '.join(others) or 'none'}.)")
+def _lbl(name: str, capitalise: bool = False) -> str:
+    return style.label(name, capitalise=capitalise)
 
 
-def _offset_table(rep: Report, records: list[dict[str, Any]], by: dict, settings: dict[str, Any]) -> None:
-    """Each controller with an ``[offset]`` variant against it, on the scenarios where the variants ran."""
-    pairs = [(r, by.get((r["controller"].removesuffix(OFFSET), r["scenario"]))) for r in records
-             if r["controller"].endswith(OFFSET)]
-    rows = []
-    for fix, bare in pairs:
-        for tag, x in (("measured", bare), ("estimated", fix)):
-            if x is None:
-                continue
-            rows.append([style.label(x["controller"]), x["scenario"], tag, _outcome(x), _fmt(x["distance_m"]),
-                         _fmt(x["velocity_rms_error_mps"], 3), _fmt(x.get("saturated_fraction"), 3),
-                         _fmt(x["late_tilt_max_deg"]), _fmt(x.get("tilt_offset_hat_final_deg"), 3),
-                         _fmt(x.get("tilt_error_final_deg"), 3)])
-    if not rows:
-        return
-    ov = settings.get("offset_variants", {})
-    rep.table(["controller", "scenario", "tilt fed back", "outcome", "distance m", "v RMS err m/s",
-               "saturated fraction", "last 1 s max tilt deg", "offset estimate deg", "sensor tilt error deg"],
-              rows, col_widths=[1.7, 1.2, 0.7, 1.0, 0.6, 0.6, 0.6, 0.6, 0.6, 0.6],
-              caption="With the sensor in the loop: each controller feeding back the measured tilt and rate, and "
-                      f"its '{OFFSET}' variant ({ov.get('feedback', 'the estimate')}). Saturated fraction: control "
-                      "periods with a current at its limit. Offset estimate: the EKF's at the end; sensor tilt "
-                      "error: the sensor's tilt error (bias plus drift) averaged over the last second.")
+def _cap(text: str) -> str:
+    return text[:1].upper() + text[1:]
 
 
-def _course_figure(series: dict, scenario: str, controllers: list[str]) -> plt.Figure:
-    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7.5, 5.2), sharex=False)
-    ref = series.get(f"traction_aware@{scenario}") or next(iter(series.values()))
-    order = np.argsort(ref["x"])
-    ax0.plot(ref["x"][order], ref["mu_peak_true"][order], color="k", label="peak mu of the ground")
-    ax0.set_ylabel("peak mu")
-    ax0b = ax0.twinx()
-    ax0b.semilogy(ref["x"][order], np.maximum(ref["k_true"][order], 1e-4), color="0.5", ls=":",
-                  label="slope k at zero slip")
-    ax0b.set_ylabel("k (s/m)")
-    ax0.set_xlabel("x (m)")
-    ax0.set_title(f"course of '{scenario}'")
-    ax0.legend(loc="upper center", fontsize=7)
-    for c in controllers:
-        s = series.get(f"{c}@{scenario}")
-        if s is None:
-            continue
-        ax1.plot(s["t"], s["x"], color=style.color(c), ls=_ls(c), lw=_lw(c), label=style.label(c))
-    ax1.set_xlabel("t (s)")
-    ax1.set_ylabel("x (m)")
-    ax1.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    return fig
-
-
-def _tilt_velocity_figure(series: dict, scenario: str, controllers: list[str]) -> plt.Figure:
-    fig, (a, b) = plt.subplots(2, 1, figsize=(7.5, 5.0), sharex=True)
-    v_ref = None
-    for c in controllers:
-        s = series.get(f"{c}@{scenario}")
-        if s is None:
-            continue
-        a.plot(s["t"], s["theta_deg"], color=style.color(c), ls=_ls(c), lw=_lw(c), label=style.label(c))
-        b.plot(s["t"], s["x_dot"], color=style.color(c), ls=_ls(c), lw=_lw(c))
-        v_ref = s
-    if v_ref is not None:
-        b.plot(v_ref["t"], v_ref["v_ref"], color="k", lw=0.8, ls=":", label="command")
-        b.legend(fontsize=7)
-    a.set_ylabel("tilt (deg)")
-    a.set_ylim(-20, 20)
-    b.set_ylabel("x_dot (m/s)")
-    b.set_xlabel("t (s)")
-    a.legend(fontsize=7, ncol=3)
-    a.set_title(scenario)
-    fig.tight_layout()
-    return fig
-
-
-def _estimate_figure(series: dict, key: str) -> plt.Figure:
-    s = series[key]
-    fig, axs = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
-    axs[0].plot(s["t"], s["mu"], color="k", lw=1, label="true mu")
-    axs[0].plot(s["t"], s["mu_hat"], color="tab:red", lw=0.8, label="EKF mu_hat")
-    axs[0].set_ylabel("mu")
-    axs[0].legend(fontsize=7)
-    axs[1].semilogy(s["t"], np.maximum(s["k_true"], 1e-3), color="k", lw=1, label="true slope at x")
-    axs[1].semilogy(s["t"], np.maximum(s["k_hat"], 1e-3), color="tab:red", lw=0.8, label="k_hat (near zero slip)")
-    if "k_secant_hat" in s:
-        axs[1].semilogy(s["t"], np.maximum(s["k_secant_hat"], 1e-3), color="tab:blue", lw=0.6, ls="--",
-                        label="secant fit (all slip)")
-    axs[1].set_ylabel("k (s/m)")
-    axs[1].legend(fontsize=7)
-    axs[2].plot(s["t"], s["mu_peak_true"], color="k", lw=1, label="true peak at x")
-    axs[2].plot(s["t"], s["mu_peak_hat"], color="tab:red", lw=0.8, label="predicted peak")
-    axs[2].fill_between(s["t"], 0.8 * s["mu_peak_true"], 1.2 * s["mu_peak_true"], color="0.85", label="+-20 %")
-    axs[2].set_ylabel("peak mu")
-    axs[2].set_xlabel("t (s)")
-    axs[2].legend(fontsize=7)
-    axs[0].set_title(key)
-    fig.tight_layout()
-    return fig
-
-
-def _nmpc_model_figure(series: dict, keys: list[str]) -> plt.Figure:
-    """The estimated-model NMPC's prediction law (slope and peak) against the truth under the wheel."""
-    fig, axs = plt.subplots(len(keys), 2, figsize=(7.5, 2.2 * len(keys)), squeeze=False)
-    for row, key in zip(axs, keys, strict=True):
-        s = series[key]
-        row[0].semilogy(s["t"], np.maximum(s["k_true"], 1e-3), color="k", lw=1, label="true slope at x")
-        row[0].semilogy(s["t"], np.maximum(s["k_hat"], 1e-3), color="tab:red", lw=0.6, label="k_hat")
-        row[0].semilogy(s["t"], np.maximum(s["model_slope"], 1e-3), color="tab:blue", lw=1, ls="--",
-                        label="model slope")
-        row[0].set_ylabel("k (s/m)")
-        row[0].set_title(key.split("@")[1], fontsize=8)
-        row[1].plot(s["t"], s["mu_peak_true"], color="k", lw=1, label="true peak at x")
-        row[1].plot(s["t"], s["model_peak"], color="tab:blue", lw=1, ls="--", label="model peak")
-        row[1].set_ylabel("peak mu")
-    axs[0, 0].legend(fontsize=6)
-    axs[0, 1].legend(fontsize=6)
-    axs[-1, 0].set_xlabel("t (s)")
-    axs[-1, 1].set_xlabel("t (s)")
-    fig.tight_layout()
-    return fig
-
-
-def _nmpc_section(rep: Report, nmpc: list[dict[str, Any]], settings: dict[str, Any], series: dict) -> None:
-    """The NMPC variants: what each predicts with, the runs, and the fixed against the estimated model."""
-    rep.heading("NMPC with a fixed, an estimated and a switched prediction model")
-    nm = settings["nmpc"]
-    text = (f"RTI NMPC, horizon {nm['horizon']} at {settings['control_rate_hz']:g} Hz; runs on: {nm['runs_on']}: "
-            "the stage cost is on the outputs' and the currents' deviations from the reference, the terminal cost "
-            "on the state's. '[ice model]' predicts with the ice law throughout (the fixed model). ")
-    em = nm.get("estimated_model")
-    if em:
-        at, dry = em["slip_mode_at_cap"], em["slip_mode_dry"]
-        text += (
-            "'[estimated model]' has the friction estimate in its model: one problem on the ice law whose "
-            "coefficients C1, C2, A1, A2 are parameters, set every period to the ice law scaled in amplitude s and "
-            f"slip speed a, {em['law']}, so that the model's slope at zero slip is the estimated one "
-            f"({em['slope']}) and its peak the predicted peak; a zero slope gives mu = 0 at every slip (the "
-            f"frictionless model). The warm start is kept and nothing is rebuilt; the terminal LQR is recomputed on "
-            f"the model when its slope or peak has moved by more than {100 * em['terminal_update_rel']:.0f} %. "
-            f"The model's slope is capped at {em['max_slope']:.2f} s/m: the NMPC integrates with "
-            f"{em['rk4_substeps']} RK4 steps per {1e3 / settings['control_rate_hz']:.0f} ms interval, and at the cap "
-            f"the slip mode (eigenvalue {at['lambda']:.0f} 1/s) decays by {at['discrete']:.3f} per interval in the "
-            f"problem's discrete model against {at['exact']:.3f} exactly ({100 * at['rel_error']:.0f} % error in the "
-            f"decay); on the dry law (eigenvalue {dry['lambda']:.0f} 1/s) the discrete mode would grow by a factor "
-            f"{dry['discrete']:.1e} per interval. Above the cap the slip decays within one interval in the model "
-            "as on the ground, so the capped model is a nearly no-slip model the integrator resolves. ")
-    if "nmpc_rti[switched model]" in nm.get("variants", []):
-        names = ", ".join(f"{m} below {k:g} s/m" if k is not None else f"{m} above"  # inf is saved as null
-                          for m, k in nm["switched_models_by_slope"])
-        text += ("'[switched model]' is the earlier version kept for comparison: three separately built problems "
-                 f"selected by the estimated slope ({names}), each switch starting the chosen problem cold.")
-    rep.paragraph(text)
-    rows = []
-    for r in nmpc:
-        m = r.get("nmpc_model", {})
-        model = (f"k {m['slope_median']:.2f} (max {m['slope_max']:.2f}), peak {m['peak_median']:.3f}, "
-                 f"{m['terminal_updates']} LQR updates" if "slope_median" in m
-                 else f"{m['switches']} switches" if m.get("switches") else "ice law")
-        rows.append([style.label(r["controller"]), r["scenario"], _outcome(r), _fmt(r["tilt_rms_deg"], 3),
-                     _fmt(r["late_tilt_max_deg"], 3), _fmt(r["distance_m"], 3), _fmt(r["peak_drive_current_A"]),
-                     _fmt(r["drive_current_chatter_A"], 3), _fmt(r["rw_speed_max_rad_s"], 1), model])
-    rep.table(["controller", "scenario", "outcome", "tilt RMS deg", "last 1 s max tilt deg", "distance m",
-               "peak drive A", "drive chatter A", "RW speed rad/s", "prediction model (median)"], rows,
-              col_widths=[1.5, 0.9, 0.8, 0.6, 0.7, 0.5, 0.6, 0.6, 0.6, 1.9],
-              caption="NMPC runs. Distance: travelled (on a hold, the drift). Model: the estimated "
-                      "model's slope (s/m) and peak, or the number of model switches.")
-    by = {(r["controller"], r["scenario"]): r for r in nmpc}
-    items = []
-    for (c, sc), r in by.items():
-        f = by.get(("nmpc_rti[ice model]", sc))
-        if c != "nmpc_rti[estimated model]" or f is None:
-            continue
-        items.append(
-            f"<b>{sc}</b>: tilt RMS {r['tilt_rms_deg']:.3f} deg with the estimated model against "
-            f"{f['tilt_rms_deg']:.3f} with the fixed one, velocity RMS error {r['velocity_rms_error_mps']:.3f} against "
-            f"{f['velocity_rms_error_mps']:.3f} m/s, distance {r['distance_m']:.2f} against {f['distance_m']:.2f} m "
-            f"({_short(r)} / {_short(f)}), "
-            f"peak drive current {r['peak_drive_current_A']:.2f} against {f['peak_drive_current_A']:.2f} A, drive "
-            f"chatter {r['drive_current_chatter_A']:.3f} against {f['drive_current_chatter_A']:.3f} A; the model's "
-            f"median slope {r['nmpc_model']['slope_median']:.2f} s/m (truth under the wheel: see the figure).")
-    if items:
-        rep.paragraph("The estimated against the fixed model, scenario by scenario (from the records):")
-        rep.bullets(items)
-    keys = [k for k in series if k.startswith("nmpc_rti[estimated model]@") and "model_slope" in series[k]]
-    for i in range(0, len(keys), 4):  # four scenarios a figure
-        rep.figure(_nmpc_model_figure(series, keys[i:i + 4]),
-                   "The estimated-model NMPC's prediction law against the truth under the wheel (slope at zero slip, "
-                   "peak). Where the estimate is zero the model is frictionless.")
-
-
-def _schedule_figure(series: dict, keys: list[str]) -> plt.Figure:
-    fig, axs = plt.subplots(len(keys), 1, figsize=(7.5, 2.4 * len(keys)), squeeze=False)
-    for ax, key in zip(axs[:, 0], keys, strict=True):
-        s = series[key]
-        ax.plot(s["x"], s["lambda"], color=style.color("traction_aware"), label="lambda (1 = drive design)")
-        ax.plot(s["x"], np.clip(s["mu_peak_true"] / 0.85, 0, 1), color="k", lw=0.8, ls=":",
-                label="true peak mu / 0.85")
-        ax.set_ylim(-0.05, 1.1)
-        ax.set_ylabel("lambda")
-        ax.set_title(key, fontsize=9)
-        ax.legend(fontsize=7, loc="lower left")
-    axs[-1, 0].set_xlabel("x (m)")
-    fig.tight_layout()
-    return fig
-
-
-def _time_varying_section(rep: Report, sc: dict[str, Any]) -> None:
-    """Interval and rate-bounded certificates (twr.scheduled_certificate), the course rates, what is certified."""
-    if "intervals" not in sc:
-        return
-    rate = sc["rate"]
-    nu = rate["value"] if rate["verified"] else None
-    rows = [[f"[{_fmt(c['k_min'], 3)}, {_fmt(c['k_max'], 3)}]", "any" if c["verified"] else "none (infeasible)",
-             _fmt(c["verified"])] for c in sc["intervals"]]
-    rows.append([f"[{_fmt(rate['k_min'], 3)}, {_fmt(rate['k_max'], 3)}] ({rate['n_intervals']} log-spaced pieces)",
-                 _fmt(nu, 4) if nu is not None else "none", _fmt(rate["verified"])])
-    rep.table(["k(t) in (s/m)", "certified |dk/dt| (s/m per s)", "verified"], rows,
-              caption="Time-varying slope: one quadratic Lyapunov function per interval (any rate of k and lambda), "
-                      "and a continuous piecewise-affine P(k) with a rate bound (largest verified rate found by "
-                      "bisection; tried: " + ", ".join(f"{t[0]:.3g}{'' if t[1] else ' (fails)'}" for t in rate["tried"])
-                      + ").")
-    cr = sc["course_rates"]
-    rows = [[r["scenario"], r["course"], _fmt(r["v_max_mps"]), _fmt(r["max_dk_dx_per_m"], 1),
-             _fmt(r["max_dk_dt_per_s"], 2)] for r in cr]
-    rep.table(["scenario", "course", "v max m/s", "max |dk/dx| (s/m per m)", "max |dk/dt| (s/m per s)"], rows,
-              caption="Rate of change of the traction slope on the courses' logistic transitions at the commanded "
-                      "top speed (dk/dt = dk/dx x_dot; the steepest transitions are those to or from dry "
-                      "ground, a change of about 12 s/m over 0.2 m).")
-    worst = max((r["max_dk_dt_per_s"] for r in cr), default=0.0)
-    covered = sc["course_covered"]
-    rep.paragraph(
-        "Coordinates: the quotient by the translation, on the subspace where the frozen loop conserves q = momentum "
-        "less friction impulse, in a basis that does not move with k (y = M z with M b = 0); there "
-        "dy/dt = F(k, lambda) y + g q exactly, F multi-affine in (k, lambda), and dq/dt = (dk/dt) h^T y. "
-        "Intervals: a common quadratic Lyapunov function fails on every interval of the table that is not a point "
-        "(Clarabel reports infeasibility; in a probe outside the study, ratios k2/k1 above about 1.09 failed from the "
-        "ice slope up and ratios down to 1.011 failed at k1 = 0.001, 0.01, 0.05 s/m), so arbitrarily fast changes "
-        "of the slope are not certified on any interval of the partition. "
-        f"Rate bound: on k in [{_fmt(rate['k_min'], 3)}, {_fmt(rate['k_max'], 3)}] s/m only, "
-        + (f"|dk/dt| <= {nu:.3g} s/m per s is certified (vertex LMIs with a slack for the term quadratic in k, "
-           "re-checked in NumPy at the vertices with a relative margin and on a dense (k, lambda) grid). "
-           if nu is not None else "no rate is certified. ")
-        + f"The courses impose up to {worst:.3g} s/m per s where dry ground begins or ends: the certificate "
-        + ("covers" if covered else "does NOT cover") + " the courses (neither the rate nor the range: dry ground is "
-        "12 s/m). "
-        "What is certified: exponential stability of dy/dt = F(k(t), lambda(t)) y for every lambda(t) in [0, 1] "
-        "(any estimator error, any rate of lambda) and every k(t) in the stated range with the stated rate, "
-        "with k the true slope of the linearised friction (the sector mu(v_r)/v_r would need the interval "
-        "certificate: its rate is set by the slip dynamics, not by the course). What is not: the conserved "
-        "quantity q (zero from rest, changed only while k changes with a nonzero slip integral; y is only "
-        "input-to-state stable with respect to it, and the full loop has a zero eigenvalue at every frozen point), "
-        "slopes outside the range and faster changes, the 50 Hz sampling and the sensor delay (continuous-time "
-        "analysis), current saturation, large tilts (linearisation), the velocity reference (a moving equilibrium), "
-        "the dither, and the rate limit of lambda (not needed: any lambda(t) is covered).")
-
+# --------------------------------------------------------------------------- #
+# the bundle                                                                  #
+# --------------------------------------------------------------------------- #
 
 def _optional(bundle_dir: Path, name: str) -> Any:
-    """A bundle file the older bundles lack (``None`` then)."""
     return read_json(bundle_dir, name) if (bundle_dir / name).is_file() else None
 
 
-def _rate(done: int, n: int) -> str:
-    return f"{done}/{n}" if n else "-"
+@dataclass
+class Bundle:
+    """What the report reads: the scenario runs, the checks, the series and the campaign (if run)."""
+
+    records: list[dict[str, Any]]
+    checks: dict[str, Any]
+    series: dict[str, dict[str, np.ndarray]]
+    session: dict[str, Any]
+    ideal: list[dict[str, Any]]
+    campaign: dict[str, Any] | None
+    summary: list[dict[str, Any]] | None
+
+    @classmethod
+    def load(cls, bundle_dir: Path) -> Bundle:
+        bundle_dir = Path(bundle_dir)
+        series, _meta = read_series(bundle_dir / "series.npz")
+        campaign, summary = _optional(bundle_dir, "campaign.json"), _optional(bundle_dir, "campaign_summary.json")
+        if (campaign is None) != (summary is None):
+            raise ValueError(f"bundle {bundle_dir} has only one of campaign.json and campaign_summary.json")
+        return cls(read_json(bundle_dir, "metrics.json"), read_json(bundle_dir, "checks.json"), series,
+                   _optional(bundle_dir, "session.json") or {}, _optional(bundle_dir, "ideal_feedback.json") or [],
+                   campaign, summary)
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        return self.checks["settings"]
+
+    @property
+    def scenarios(self) -> list[str]:
+        return list(dict.fromkeys(r["scenario"] for r in self.records))
+
+    @property
+    def controllers(self) -> list[str]:
+        return list(dict.fromkeys(r["controller"] for r in self.records))
+
+    @property
+    def scenario_specs(self) -> dict[str, dict[str, Any]]:
+        return {s["name"]: s for s in self.checks["scenarios"]}
+
+    def run(self, controller: str, scenario: str) -> dict[str, Any] | None:
+        return self._by.get((controller, scenario))
+
+    @property
+    def _by(self) -> dict[tuple[str, str], dict[str, Any]]:
+        return {(r["controller"], r["scenario"]): r for r in self.records}
+
+    def kind_of(self, scenario: str) -> str:
+        return self.scenario_specs[scenario]["kind"]
+
+    def scenarios_of(self, kind: str) -> list[str]:
+        return [s for s in self.scenarios if self.kind_of(s) == kind]
+
+    def completed(self, controller: str, scenarios: Sequence[str] | None = None) -> list[str]:
+        return [s for s in (self.scenarios if scenarios is None else scenarios)
+                if (r := self.run(controller, s)) is not None and r["completed"]]
+
+    def best_fixed(self, kind: str) -> str | None:
+        """The fixed controller that completes most scenarios of ``kind`` (ties: fewer falls, then less drift)."""
+        scs = self.scenarios_of(kind)
+        rows = []
+        for c in FIXED:
+            rs = [r for s in scs if (r := self.run(c, s)) is not None]
+            if rs:
+                rows.append((sum(r["completed"] for r in rs), -sum(r["fell"] for r in rs),
+                             -float(np.median([r["drift_m"] for r in rs])), -FIXED.index(c), c))
+        return max(rows)[-1] if rows else None
+
+    def finding(self, controller: str, kind: str, metric: str) -> dict[str, Any] | None:
+        return next((f for f in (self.campaign or {}).get("findings", []) if f["controller"] == controller
+                     and f["scenario_kind"] == kind and f["metric"] == metric), None)
+
+    def summary_row(self, controller: str, kind: str, feedback: str = "robot") -> dict[str, Any] | None:
+        return next((r for r in self.summary or [] if r["controller"] == controller and r["scenario_kind"] == kind
+                     and r["feedback"] == feedback), None)
 
 
-def _ci(lo: float | None, hi: float | None) -> str:
-    if lo is None or hi is None:
-        return "-"
-    return f"{100 * lo:.0f}-{100 * hi:.0f} %"
+# --------------------------------------------------------------------------- #
+# what the bundle says, in words                                               #
+# --------------------------------------------------------------------------- #
+
+def _outcome(r: dict[str, Any] | None) -> str:
+    """A run's outcome in a table cell."""
+    if r is None:
+        return "not run"
+    if r["fell"]:
+        return f"fell at {num(r['t_fall_s'], 1, 's')}"
+    if not r["physically_valid"]:
+        return "invalid (" + violation_text(r.get("validity_violations") or []) + ")"
+    if r["completed"]:
+        return "completed"
+    why = r.get("not_completed_because")
+    if why == "speed":
+        return f"speed off by {num(r['final_speed_error_mps'], 2, 'm/s')}"
+    return f"{num(r['drift_m'], 2, 'm')} off"
 
 
-def headline(findings: list[dict[str, Any]]) -> str:
-    """Whether traction awareness beats the best fixed controller on completion, kind by kind (from the findings)."""
-    done = [f for f in findings if f["metric"] == "completed"]
-    if not done:
-        return "The traction campaign was not run."
-    parts = []
-    for c in dict.fromkeys(f["controller"] for f in done):
-        fs = [f for f in done if f["controller"] == c]
-        wins = [f for f in fs if f["verdict"] == "wins"]
-        loses = [f for f in fs if f["verdict"] == "loses"]
-        same = [f for f in fs if f["verdict"] not in ("wins", "loses")]
-
-        def by(f: dict[str, Any]) -> str:
-            return (f"{f['scenario_kind']} ({100 * f['value']:.0f} % against {100 * f['best_fixed_value']:.0f} % "
-                    f"for {style.label(f['best_fixed'])}, {100 * (f['value'] - f['best_fixed_value']):+.0f} points)")
-        txt = f"{style.label(c)} beats the best fixed controller's completion on " + (
-            ", ".join(by(f) for f in wins) if wins else "no kind")
-        if loses:
-            txt += "; it loses on " + ", ".join(by(f) for f in loses)
-        if same:
-            txt += "; no difference is shown on " + ", ".join(by(f) for f in same)
-        parts.append(txt + ".")
-    return " ".join(parts)
+def _closer(b: Bundle, a: str, c: str) -> list[str]:
+    """Scenarios that neither ``a`` nor ``c`` completes on which ``a`` ends closer to its command by > CLOSER_M."""
+    out = []
+    for s in b.scenarios:
+        ra, rc = b.run(a, s), b.run(c, s)
+        if ra is None or rc is None or ra["fell"] or rc["fell"] or ra["completed"] or rc["completed"]:
+            continue
+        if ra["drift_m"] < rc["drift_m"] - CLOSER_M:
+            out.append(s)
+    return out
 
 
-def _metric_verdicts(findings: list[dict[str, Any]], controller: str) -> str:
-    """On which kinds ``controller`` wins or loses against the best fixed controller on speed error and drift."""
-    parts = []
-    for metric, what in (("speed_rms_error_mps", "speed error"), ("drift_m", "drift")):
-        fs = [f for f in findings if f["controller"] == controller and f["metric"] == metric]
-        wins = [f["scenario_kind"] for f in fs if f["verdict"] == "wins"]
-        loses = [f["scenario_kind"] for f in fs if f["verdict"] == "loses"]
-        if fs:
-            parts.append(f"on {what} it wins on {and_list(wins)} and loses on {and_list(loses)}")
-    return "; ".join(parts)
+def _lower_speed_error(b: Bundle, a: str, c: str) -> tuple[int, int]:
+    """On how many scenarios (both runs up) ``a``'s velocity RMS error is lower than ``c``'s at 1 mm/s; of how many."""
+    n = k = 0
+    for s in b.scenarios:
+        ra, rc = b.run(a, s), b.run(c, s)
+        if ra is None or rc is None or ra["fell"] or rc["fell"]:
+            continue
+        n += 1
+        k += round(ra["velocity_rms_error_mps"], 3) < round(rc["velocity_rms_error_mps"], 3)
+    return k, n
 
 
-def _compact(findings: list[dict[str, Any]]) -> str:
-    """Per aware controller: the kinds where it wins, loses, or shows no difference on completion (points)."""
-    done = [f for f in findings if f["metric"] == "completed"]
-    if not done:
-        return "the campaign has no findings."
-    parts = []
-    for c in dict.fromkeys(f["controller"] for f in done):
-        fs = [f for f in done if f["controller"] == c]
-
-        def kinds(verdicts: tuple[str, ...], fs: list[dict[str, Any]] = fs) -> str:
-            return and_list([f"{f['scenario_kind']} ({100 * (f['value'] - f['best_fixed_value']):+.0f} points)"
-                             for f in fs if f["verdict"] in verdicts])
-        parts.append(f"{style.label(c)} wins on {kinds(('wins',))}, loses on {kinds(('loses',))}, "
-                     f"no difference shown on {kinds(('no difference shown',))}")
-    return "; ".join(parts) + "."
+def _scen_list(names: Sequence[str]) -> str:
+    return and_list([scenario_label(s) for s in names])
 
 
-def abstract_text(campaign: dict[str, Any], summary: list[dict[str, Any]]) -> str:
-    """The abstract: the campaign, whether traction awareness beats the best fixed controller (on which kinds, by
-    how much), and what the robot's sensor set costs (all from the saved findings and feedback records)."""
-    st = campaign["settings"]
-    findings = campaign.get("findings", [])
-    text = (f"Every controller runs on the same {st['n_draws']} randomized low-traction courses "
-            f"({st['per_kind']} per kind: {and_list(st['kinds'])}) in the robot's 50 Hz loop, feeding back only what "
-            "the robot measures (x and x_dot estimated). A run completes if it stays up and physically valid and ends "
-            "near the commanded position at the commanded speed: a hold cannot pass by drifting. Completion against "
-            "the best fixed controller per kind (paired sign test, p < 0.05): " + _compact(findings))
-    extra = [f"{style.label(c)}: {v}" for c in dict.fromkeys(f["controller"] for f in findings)
-             if (v := _metric_verdicts(findings, c))]
-    if extra:
-        text += " Paired sign tests (p < 0.05) against the best fixed controller per metric: " + "; ".join(extra) + "."
-    cost: dict[str, int] = {}
-    for r in campaign.get("feedback", []):
-        cost[r["controller"]] = cost.get(r["controller"], 0) + r["cost_completed"]
-    if cost:
-        text += (" The robot's sensor set against the true x and x_dot costs (completed runs lost, all kinds): "
-                 + ", ".join(f"{style.label(c)} {n:+d}" for c, n in cost.items()) + ".")
+def _fixed_scenarios_sentence(b: Bundle) -> str:
+    """Page 1: the traction-aware controller against the paper's RW LQR on the fixed scenarios."""
+    ta, rw = b.completed(AWARE), b.completed(RW)
+    only_ta, only_rw = [s for s in ta if s not in rw], [s for s in rw if s not in ta]
+    text = f"It completes {len(ta)} of the {len(b.scenarios)} scenarios, the paper's RW LQR {len(rw)}"
+    if not only_ta and not only_rw:
+        text += " (the same ones)"
+    else:
+        parts = ([f"only the RW LQR: {_scen_list(only_rw)}"] if only_rw else []) + \
+            ([f"only the traction-aware: {_scen_list(only_ta)}"] if only_ta else [])
+        text += " (" + "; ".join(parts) + ")"
+    text += ": it is no better." if len(ta) <= len(rw) else "."
+    closer = _closer(b, RW, AWARE)
+    if closer:
+        gap = max(b.run(AWARE, s)["drift_m"] - b.run(RW, s)["drift_m"] for s in closer)
+        text += (f" Where neither completes, the RW LQR ends closer to its command on {len(closer)} (by up to "
+                 f"{num(gap, 1, 'm')})")
+    k, m = _lower_speed_error(b, RW, AWARE)
+    if m:
+        text += (" and its" if closer else " The RW LQR's") + f" velocity RMS error is lower on {k} of {m}"
+    text += "."
     return text
 
 
-def _campaign_section(rep: Report, campaign: dict[str, Any], summary: list[dict[str, Any]]) -> None:
-    """The traction campaign: its draws, the summary per controller x kind x feedback, the findings."""
-    st, rule = campaign["settings"], campaign["rule"]
-    rep.heading("The traction campaign: randomized courses")
-    kinds = st["kinds"]
-    rep.paragraph(
-        f"{st['n_draws']} randomized courses ({st['per_kind']} of each kind: {', '.join(kinds)}), drawn from "
-        f"SeedSequence({st['entropy']}) ({st['seed_sequence']}); every controller and both feedback sets on the "
-        "same courses with the same sensor seeds (paired draws). Each course is dry ground, an ice patch whose "
-        "peak and slip speed are scaled at random, on drive and hold courses a frictionless strip after it with "
-        "probability 1/2, then dry ground. Completed: " + rule["text"] + ". Medians are over the runs that did not "
-        "fall; drift is |x(T) - x_ref(T)|; RW momentum the largest I_R |omega|.")
-    ctrls = list(dict.fromkeys(r["controller"] for r in summary))
-    for fb in ("robot", "ideal"):
-        rows = []
-        for c in ctrls:
-            for k in kinds:
-                r = next((x for x in summary if x["controller"] == c and x["scenario_kind"] == k
-                          and x["feedback"] == fb), None)
-                if r is None:
-                    continue
-                why = ", ".join(f"{n} {w}" for w, n in r["not_completed_because"].items() if n)
-                rows.append([style.label(c), k, _rate(r["completed"], r["runs"]), _ci(r["ci_low"], r["ci_high"]),
-                             _fmt(r["speed_rms_error_mps"], 3), _fmt(r["drift_m"], 2), str(r["falls"]),
-                             str(r["invalid"]), _fmt(r["peak_drive_current_A"], 1), _fmt(r["peak_rw_current_A"], 1),
-                             _fmt(r["rw_momentum_Nms"], 2), why or "-"])
-        if not rows:
+def _campaign_sentence(b: Bundle) -> str:
+    """Page 1: completion on the campaign per kind, traction-aware against the best fixed controller."""
+    if b.campaign is None:
+        return "The randomized campaign was not run."
+    st = b.campaign["settings"]
+    fs = [(k, f) for k in KINDS if (f := b.finding(AWARE, k, "completed")) is not None]
+    text = ("On the randomized courses it completes " + and_list([num(100 * f["value"], 0) for _, f in fs])
+            + " % of the " + and_list([k for k, _ in fs]) + " courses")
+    if all(abs(f["value"] - f["best_fixed_value"]) < 1e-9 for _, f in fs):
+        text += ", as the best fixed controller of each kind does"
+    else:
+        text += (", the best fixed controller of each kind "
+                 + and_list([num(100 * f["best_fixed_value"], 0) for _, f in fs]) + " %")
+    wins = [k for k, f in fs if f["verdict"] == "wins"]
+    loses = [k for k, f in fs if f["verdict"] == "loses"]
+    if wins or loses:
+        text += f"; paired sign tests show it winning on {and_list(wins)} and losing on {and_list(loses)}."
+    else:
+        text += (f"; with {st['per_kind']} draw{'s' if st['per_kind'] != 1 else ''} per kind no difference could "
+                 "show." if _min_pairs() > st["per_kind"] else "; no kind shows a difference.")
+    return text
+
+
+def _min_pairs(alpha: float = SIGN_TEST_ALPHA) -> int:
+    """The fewest discordant pairs with which an exact two-sided sign test can reach p < alpha."""
+    n = 1
+    while 2.0 * 0.5 ** n >= alpha:
+        n += 1
+    return n
+
+
+GROUNDS: dict[str, tuple[float, float]] = {"dry": (0.5, math.inf), "ice": (0.03, 0.06), "frictionless": (-1.0, 1e-3)}
+"""Kinds of ground by the true peak friction coefficient under the wheel (transitions left out)."""
+
+
+def blend_by_ground(b: Bundle, controller: str = AWARE) -> dict[str, float]:
+    """Mean scheduling weight of the drive design (0: the RW design) over every sample on each kind of ground."""
+    acc: dict[str, list[np.ndarray]] = {g: [] for g in GROUNDS}
+    for key, s in b.series.items():
+        if not key.startswith(controller + "@") or "lambda" not in s or "mu_peak_true" not in s:
             continue
-        rep.table(["controller", "kind", "completed", "95 % interval", "speed RMS err m/s", "drift m", "falls",
-                   "invalid", "peak drive A", "peak RW A", "RW momentum N m s", "not completed because"], rows,
-                  col_widths=[1.5, 0.5, 0.6, 0.7, 0.6, 0.5, 0.4, 0.45, 0.55, 0.5, 0.6, 1.6],
-                  caption=("With the robot's sensor set (x and x_dot estimated)." if fb == "robot" else
-                           "With the ideal feedback (true x and x_dot), the comparison.")
-                  + " Wilson 95 % intervals of the completion rate.")
-    rep.heading("Where traction awareness wins and where it loses", level=2)
-    rep.paragraph(headline(campaign.get("findings", [])) + " Each finding compares the controller with the best "
-                  "fixed controller on that metric and kind (robot feedback), over the same draws: the draws on "
-                  "which it does better and worse, and the exact two-sided sign test (McNemar's for completion); "
-                  "a verdict needs p < 0.05.")
-    rep.bullets([f["text"] for f in campaign.get("findings", [])])
-    fb = campaign.get("feedback", [])
-    if fb:
-        rows = [[style.label(r["controller"]), r["scenario_kind"], str(r["draws"]),
-                 _rate(r["robot"]["completed"], r["draws"]), _rate(r["ideal"]["completed"], r["draws"]),
-                 f"{r['cost_completed']:+d}", _fmt(r["mcnemar_p"], 3), _fmt(r["robot"]["speed_rms_error_mps"], 3),
-                 _fmt(r["ideal"]["speed_rms_error_mps"], 3), _fmt(r["robot"]["drift_m"], 2),
-                 _fmt(r["ideal"]["drift_m"], 2)] for r in fb]
-        rep.table(["controller", "kind", "draws", "completed robot", "completed ideal", "cost (runs)", "McNemar p",
-                   "speed err robot", "speed err ideal", "drift robot", "drift ideal"], rows,
-                  col_widths=[1.5, 0.5, 0.45, 0.7, 0.7, 0.55, 0.6, 0.6, 0.6, 0.55, 0.55],
-                  caption="What the robot's sensor set costs each controller on the campaign: completion with the "
-                          "estimated and with the true x and x_dot on the same draws (cost: completed with the "
-                          "ideal feedback less with the robot's); medians of the speed RMS error (m/s) and drift (m).")
+        for g, (lo, hi) in GROUNDS.items():
+            w = (s["mu_peak_true"] > lo) & (s["mu_peak_true"] < hi)
+            acc[g].append(s["lambda"][w])
+    out = {}
+    for g, parts in acc.items():
+        v = np.concatenate(parts) if parts else np.zeros(0)
+        if v.size:
+            out[g] = float(np.mean(v))
+    return out
 
 
-def _ideal_table(rep: Report, records: list[dict[str, Any]], ideal: list[dict[str, Any]], by: dict) -> None:
-    """The scenarios with the true x and x_dot against the default (robot) feedback, run by run."""
-    rows = []
-    for r in ideal:
-        rob = by.get((r["controller"], r["scenario"]))
-        if rob is None:
+def _ice_scenarios(b: Bundle) -> list[str]:
+    return [s for s in b.scenarios if b.scenario_specs[s]["surface"] == "ice"]
+
+
+def _ice_compare(b: Bundle, a: str, c: str) -> tuple[list[str], list[str]]:
+    """Constant-ice scenarios where both stay up: those where ``a`` ends closer than ``c`` by > CLOSER_M, and all."""
+    both = [s for s in _ice_scenarios(b) if (ra := b.run(a, s)) is not None and (rc := b.run(c, s)) is not None
+            and not ra["fell"] and not rc["fell"]]
+    return [s for s in both if b.run(a, s)["drift_m"] < b.run(c, s)["drift_m"] - CLOSER_M], both
+
+
+def _cause_sentence(b: Bundle) -> str:
+    """Page 1: which design the schedule picks on ice, and how that design does there against the RW LQR."""
+    blend = blend_by_ground(b)
+    sch = b.checks["schedule"]["schedule"]
+    if "ice" not in blend:
+        return ""
+    drive = sch["drive_design"]
+    on = drive if blend["ice"] > 0.5 else sch["rw_design"]
+    weight = blend["ice"] if on == drive else 1.0 - blend["ice"]
+    text = f"The cause: on ice its blend leans to the {_lbl(on)} (weight {num(weight, 2)})"
+    if on != RW:
+        better, both = _ice_compare(b, RW, on)
+        if both:
+            text += (f", which ends farther from the command than the RW LQR on {len(better)} of {len(both)} ice "
+                     "scenarios")
+    return text + "."
+
+
+def _certificate_caveat(b: Bundle) -> str:
+    sc = b.checks["schedule"]
+    rate, cr = sc.get("rate"), sc.get("course_rates", [])
+    if rate is None or not cr:
+        return "The stability certificate of the schedule is not in this bundle."
+    worst = max(r["max_dk_dt_per_s"] for r in cr)
+    if sc.get("course_covered"):
+        return "Its stability certificate covers the courses' traction changes."
+    cert = (f"slopes {num(rate['k_min'], 3)} to {num(rate['k_max'], 2)} s/m changing by at most "
+            f"{num(rate['value'], spec='.2g')} s/m per s" if rate["verified"] else "no changing traction")
+    return (f"Caveat: its stability certificate covers {cert}; the courses change it at up to "
+            f"{num(worst, 0)} s/m per s.")
+
+
+def abstract_text(b: Bundle) -> str:
+    """The abstract (from the bundle's records)."""
+    st = b.settings
+    camp = b.campaign["settings"] if b.campaign else None
+    return " ".join(x for x in (
+        "Does knowing the traction under its wheels help a balancing robot with a reaction wheel (RW) on ice? "
+        f"On the {style.reading_label(st['interpretation'])} of Table 1 (the reference plant), in "
+        f"its {num(st['control_rate_hz'], 0)} Hz loop on its own measurements, a traction-aware controller, "
+        "which estimates the friction and blends two of the paper's linear-quadratic regulators (LQRs) by it, runs "
+        f"with the paper's LQRs, a robust gain and a predictive controller on {len(b.scenarios)} fixed scenarios"
+        + (f" and {camp['n_draws']} randomized courses" if camp else "")
+        + ". A run completes only if it stays up, physically valid, near the commanded position and speed: a hold "
+        "cannot pass by drifting.",
+        _fixed_scenarios_sentence(b), _campaign_sentence(b), _cause_sentence(b), _certificate_caveat(b)) if x)
+
+
+# --------------------------------------------------------------------------- #
+# figures                                                                     #
+# --------------------------------------------------------------------------- #
+
+BAR_CONTROLLERS: tuple[str, ...] = ("low_friction", "reaction_wheel", "robust", AWARE, NMPC_EST)
+"""The controllers of the per-kind bars (the baseline LQR and the ice-model NMPC are in the tables)."""
+
+
+def campaign_bars(b: Bundle, controllers: Sequence[str] = BAR_CONTROLLERS) -> tuple[plt.Figure, list[str]]:
+    """Per kind: completion (with its Wilson interval), median speed RMS error and median drift, per controller.
+
+    Returns the figure and the groups (controller, kind) with physically invalid runs (hatched).
+    """
+    apply_rc()
+    ctrls = [c for c in controllers if any(r["controller"] == c for r in b.summary or [])]
+    fig, axes = plt.subplots(1, 3, figsize=(7.6, 2.9), layout="constrained")
+    width = 0.8 / max(len(ctrls), 1)
+    invalid = []
+    for j, c in enumerate(ctrls):
+        for i, k in enumerate(KINDS):
+            r = b.summary_row(c, k)
+            if r is None:
+                continue
+            x = i - 0.4 + width * (j + 0.5)
+            rate = r["completed"] / r["runs"] if r["runs"] else 0.0
+            err = [[100 * (rate - r["ci_low"])], [100 * (r["ci_high"] - rate)]]
+            bars = [axes[0].bar(x, 100 * rate, width, color=style.color(c), label=_lbl(c, True) if i == 0 else None,
+                                yerr=err, error_kw={"lw": 0.7, "capsize": 1.5, "ecolor": "0.3"})]
+            for ax, key in ((axes[1], "speed_rms_error_mps"), (axes[2], "drift_m")):
+                if r[key] is not None:
+                    bars.append(ax.bar(x, r[key], width, color=style.color(c)))
+            if r["invalid"]:
+                invalid.append(f"{_lbl(c)} on {k}")
+                for bar in bars:
+                    for patch in bar.patches:
+                        mark_invalid_patch(patch)
+    for ax, title in zip(axes, ("completed (%)", "median speed RMS error (m/s)", "median drift (m)"), strict=True):
+        ax.set_xticks(range(len(KINDS)), KINDS)
+        ax.set_title(title, fontsize=8.5)
+    axes[0].set_ylim(0, 105)
+    axes[2].set_yscale("log")
+    legend_below(fig, [axes[0]], ncol=3)
+    return fig, invalid
+
+
+def scenario_figure(b: Bundle, controllers: Sequence[str] = (RW, "robust", AWARE, NMPC_EST)) -> plt.Figure:
+    """Where each run ends against its command, scenario by scenario (log scale), with the completion tolerance."""
+    apply_rc()
+    rule = b.settings["completion"]
+    scs = b.scenarios
+    fig, ax = plt.subplots(figsize=(7.4, 0.36 * len(scs) + 1.3), layout="constrained")
+    h = 0.8 / len(controllers)
+    lo = 5e-3
+    for j, c in enumerate(controllers):
+        for i, s in enumerate(scs):
+            r = b.run(c, s)
+            if r is None:
+                continue
+            y = i - 0.4 + h * (j + 0.5)
+            if r["fell"]:
+                ax.plot(lo * 1.3, y, "x", color=style.color(c), ms=5, mew=1.5)
+                continue
+            bar = ax.barh(y, max(r["drift_m"], lo), h, left=0, color=style.color(c))
+            if not r["physically_valid"]:
+                mark_invalid_patch(bar.patches[0])
+    for i, s in enumerate(scs):
+        r0 = next((b.run(c, s) for c in controllers if b.run(c, s) is not None), None)
+        if r0 is not None:
+            tol = rule["position_abs_m"] + rule["position_rel"] * abs(r0["commanded_distance_m"])
+            ax.plot([tol, tol], [i - 0.45, i + 0.45], color=style.REFERENCE_COLOR, lw=1.2)
+    ax.set_yticks(range(len(scs)), [f"{scenario_label(s)} ({b.kind_of(s)})" for s in scs], fontsize=7.5)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlim(lo, None)
+    ax.set_xlabel("distance from the commanded position at the end, |x(T) - x_ref(T)| (m)")
+    for c in controllers:
+        ax.barh([0], [lo], height=0, left=lo, color=style.color(c), label=_lbl(c, True))
+    ax.plot([], [], "x", color="0.3", label="fell (at the left edge)")
+    ax.plot([], [], color=style.REFERENCE_COLOR, lw=1.2, label="completion tolerance")
+    legend_below(fig, [ax], ncol=3)
+    return fig
+
+
+def _bands(s: dict[str, np.ndarray]) -> list[tuple[float, float, str]]:
+    """Stretches of x the run crossed that are ice or frictionless (from the true peak under the wheel)."""
+    order = np.argsort(s["x"])
+    x, pk = s["x"][order], s["mu_peak_true"][order]
+    cls = np.where(pk < 1e-3, 2, np.where(pk < 0.1, 1, 0))
+    out = []
+    i = 0
+    while i < len(x):
+        j = i
+        while j + 1 < len(x) and cls[j + 1] == cls[i]:
+            j += 1
+        if cls[i] and x[j] - x[i] > 0.02:
+            out.append((float(x[i]), float(x[j]), "ice" if cls[i] == 1 else "frictionless"))
+        i = j + 1
+    return out
+
+
+_BAND_COLOR = {"ice": "#cfe3f3", "frictionless": "#e6e6e6"}
+
+
+def course_trace_figure(b: Bundle, scenario: str, controllers: Sequence[str]) -> tuple[plt.Figure, list[Trace]]:
+    """Position (with the ice and the strip shaded) and speed against time, the command in black."""
+    apply_rc()
+    fig, (ax0, ax1) = plt.subplots(2, 1, figsize=(7.2, 4.6), sharex=True, layout="constrained",
+                                   gridspec_kw={"height_ratios": [1.4, 1]})
+    traces, speeds = [], []
+    for c in controllers:
+        s, r = b.series.get(f"{c}@{scenario}"), b.run(c, scenario)
+        if s is None or r is None:
             continue
-        rows.append([style.label(r["controller"]), r["scenario"], _short(rob), _short(r),
-                     _fmt(rob["velocity_rms_error_mps"], 3), _fmt(r["velocity_rms_error_mps"], 3),
-                     _fmt(rob["drift_m"], 2), _fmt(r["drift_m"], 2)])
-    if not rows:
-        return
-    diff = sum(1 for r in ideal if (c := by.get((r["controller"], r["scenario"]))) is not None
-               and c["completed"] != r["completed"])
-    rep.heading("What the robot's sensor set costs on the scenarios", level=2)
-    rep.paragraph(f"Every scenario run above feeds back the robot's estimate of x and x_dot. The same runs with the "
-                  f"true x and x_dot (same seeds): the outcome differs in {diff} of {len(rows)} runs.")
-    rep.table(["controller", "scenario", "robot", "ideal", "v RMS err robot", "ideal", "drift robot m", "ideal"],
-              rows, col_widths=[1.6, 1.3, 0.8, 0.8, 0.7, 0.6, 0.7, 0.6],
-              caption="Outcome (ok: completed), velocity RMS error (m/s) and final position error (m) with each "
-                      "feedback.")
+        traces.append(Trace.from_record(c, s["t"], s["x"], r))
+        speeds.append(Trace.from_record(c, s["t"], s["x_dot"], r))
+    if not traces:
+        raise ValueError(f"no series of {scenario!r} for {list(controllers)}")
+    ref = b.series[f"{traces[0].name}@{scenario}"]
+    for x0, x1, what in _bands(ref):
+        ax0.axhspan(x0, x1, color=_BAND_COLOR[what], lw=0, zorder=0)
+        ax0.text(ref["t"][0] + 0.1, 0.5 * (x0 + x1), what, fontsize=7, va="center", color="0.35")
+    draw_traces(ax0, traces)
+    draw_traces(ax1, speeds)
+    ax0.plot(ref["t"], ref["x_ref"], color=style.REFERENCE_COLOR, lw=0.9, ls=":", label="command")
+    ax1.plot(ref["t"], ref["v_ref"], color=style.REFERENCE_COLOR, lw=0.9, ls=":")
+    t_end = max(float(tr.t[-1]) for tr in traces)
+    ax0.set_xlim(float(ref["t"][0]), t_end)
+    ax0.set_ylabel("position x (m)")
+    ax1.set_ylabel("speed (m/s)")
+    ax1.set_xlabel("time (s)")
+    legend_below(fig, [ax0], ncol=3)
+    return fig, traces
 
+
+def schedule_figure(b: Bundle, scenario: str) -> plt.Figure:
+    """The scheduling variable of the traction-aware controller along the course, with the true peak."""
+    apply_rc()
+    s = b.series[f"{AWARE}@{scenario}"]
+    fig, ax = plt.subplots(figsize=(7.0, 2.4), layout="constrained")
+    for x0, x1, what in _bands(s):
+        ax.axvspan(x0, x1, color=_BAND_COLOR[what], lw=0, zorder=0)
+        ax.text(0.5 * (x0 + x1), 1.05, what, fontsize=7, ha="center", color="0.35")
+    ax.plot(s["x"], s["lambda"], color=style.color(AWARE), lw=1.4, label="scheduling variable (1: drive design)")
+    ax.plot(s["x"], np.clip(s["mu_peak_true"] / 0.85, 0, 1), color=style.REFERENCE_COLOR, lw=0.8, ls=":",
+            label="true peak friction coefficient / 0.85")
+    ax.set_ylim(-0.05, 1.15)
+    ax.set_xlabel("position x (m)")
+    ax.set_ylabel("weight of the drive design")
+    legend_below(fig, [ax], ncol=2)
+    return fig
+
+
+def estimate_figure(b: Bundle, key: str) -> plt.Figure:
+    """The friction estimate against the truth under the wheel (coefficient, slope at zero slip, peak)."""
+    apply_rc()
+    s = b.series[key]
+    fig, axs = plt.subplots(3, 1, figsize=(7.2, 5.4), sharex=True, layout="constrained")
+    truth, est = style.REFERENCE_COLOR, style.color(AWARE)
+    axs[0].plot(s["t"], s["mu"], color=truth, lw=1, label="truth under the wheel")
+    axs[0].plot(s["t"], s["mu_hat"], color=est, lw=0.8, label="estimate")
+    axs[0].set_ylabel("friction coefficient")
+    axs[1].semilogy(s["t"], np.maximum(s["k_true"], 1e-3), color=truth, lw=1)
+    axs[1].semilogy(s["t"], np.maximum(s["k_hat"], 1e-3), color=est, lw=0.8)
+    axs[1].set_ylabel("slope at zero slip (s/m)")
+    axs[2].fill_between(s["t"], 0.8 * s["mu_peak_true"], 1.2 * s["mu_peak_true"], color="0.88", lw=0,
+                        label="truth within 20 %")
+    axs[2].plot(s["t"], s["mu_peak_true"], color=truth, lw=1)
+    axs[2].plot(s["t"], s["mu_peak_hat"], color=est, lw=0.8)
+    axs[2].set_ylabel("peak coefficient")
+    axs[2].set_xlabel("time (s)")
+    axs[0].set_xlim(float(s["t"][0]), float(s["t"][-1]))
+    legend_below(fig, list(axs), ncol=3)
+    return fig
+
+
+# --------------------------------------------------------------------------- #
+# the report                                                                  #
+# --------------------------------------------------------------------------- #
 
 def render(bundle_dir: Path) -> Report:
-    """The report from ``bundle_dir`` (``metrics.json``, ``checks.json``, ``series.npz``)."""
-    bundle_dir = Path(bundle_dir)
-    records = read_json(bundle_dir, "metrics.json")
-    checks = read_json(bundle_dir, "checks.json")
-    series, _meta = read_series(bundle_dir / "series.npz")
-    settings = checks["settings"]
-    controllers = list(dict.fromkeys(r["controller"] for r in records))
-    scenarios = list(dict.fromkeys(r["scenario"] for r in records))
-    by = {(r["controller"], r["scenario"]): r for r in records}
-    rep = Report("Traction-aware balancing on a changing surface",
-                 f"issues 11 and 17; interpretation '{settings['interpretation']}', "
-                 f"{settings['control_rate_hz']:g} Hz loop"
-                 + (" (quick build)" if settings["quick"] else ""))
-
-    campaign = _optional(bundle_dir, "campaign.json")
-    camp_summary = _optional(bundle_dir, "campaign_summary.json")
-    ideal = _optional(bundle_dir, "ideal_feedback.json") or []
-    if campaign is not None and camp_summary is not None:
-        rep.abstract(abstract_text(campaign, camp_summary))
-    rep.heading("Summary")
-    ta = [by.get(("traction_aware", s)) for s in scenarios]
-    done = [s for s, r in zip(scenarios, ta, strict=True) if r and r["completed"]]
-    comp = settings.get("completion", {}).get("text", "not fallen and at least 90 % of the commanded distance")
-    fbk = settings.get("feedback")
-    rep.paragraph(
-        f"{len(controllers)} controllers on {len(scenarios)} scenarios, every run in the robot's "
-        f"{settings['control_rate_hz']:g} Hz loop with a friction estimator on the Section 5 sensor errors"
-        + (f", and every controller fed back the robot's own estimate of x and x_dot ({fbk['robot']})" if fbk
-           else "") + ". "
-        f"The traction-aware controller completes {len(done)} of {len(scenarios)} scenarios "
-        f"({', '.join(done) or 'none'}); 'completed' means {comp}."
-        + (f" The '{OFFSET}' variants ({', '.join(settings['offset_variants']['controllers'])}) run only where "
-           f"the sensor is in the loop ({', '.join(settings['offset_variants']['runs_on'])}): they feed back "
-           f"{settings['offset_variants']['feedback']}." if settings.get("offset_variants", {}).get("controllers")
-           else ""))
-    if checks.get("skipped"):
-        rep.paragraph("Not run: " + "; ".join(f"{s['scenario']} ({s['reason']})" for s in checks["skipped"]) + ".")
-    rows = [[s] + [_short(by[(c, s)]) if (c, s) in by else "-" for c in controllers] for s in scenarios]
-    hl = {(i, j + 1): ("#f4cccc" if by[(c, s)]["fell"] else "#d9ead3" if by[(c, s)]["completed"] else "#fff2cc")
-          for i, s in enumerate(scenarios) for j, c in enumerate(controllers) if (c, s) in by}
-    rep.table(["scenario", *[style.label(c) for c in controllers]], rows, highlight=hl,
-              col_widths=[1.6] + [1.0] * len(controllers),
-              caption="Outcome of every run: ok (completed), fell (time), or the distance covered of the commanded; "
-                      "'-': not run.")
-
-    rep.heading("Where the traction-aware controller does not complete a scenario, and why")
-    scen = {sc["name"]: sc for sc in checks["scenarios"]}
-    items = []
-    for s in scenarios:
-        r = by.get(("traction_aware", s))
-        if r is None or r["completed"]:
-            continue
-        items.append(f"<b>{s}</b>: {why_incomplete(r, scen[s], by, checks.get('sensor_ablation'))}")
-    rep.bullets(items or ["It completes every scenario that was run."])
-    _offset_table(rep, records, by, settings)
-    _ideal_table(rep, records, ideal, by)
-    if campaign is not None and camp_summary is not None:
-        _campaign_section(rep, campaign, camp_summary)
-
-    rep.heading("The course")
-    rep.bullets([f"<b>{sc['name']}</b>: {sc['description']} (surface {sc['surface']}, {sc['duration_s']:g} s"
-                 + (f", pushes {sc['pushes']}" if sc["pushes"] else "") + ")" for sc in checks["scenarios"]])
-    ic = checks["integrator"]
-    rep.paragraph(
-        f"Transitions are logistic blends of the segment laws over {ic['transition_m']:g} m (10-90 %). "
-        f"RK4 with a {ic['step_s'] * 1e3:g} ms step against a {ic['fine_step_s'] * 1e3:g} ms step, driving across "
-        f"the dry-to-ice transition ({ic['x_start_m']:.1f} to {ic['x_end_m']:.1f} m): largest state difference "
-        f"{ic['max_abs_error']['all_states']:.1e} (x {ic['max_abs_error']['x_m']:.1e} m, tilt "
-        f"{ic['max_abs_error']['theta_rad']:.1e} rad, wheel speed {ic['max_abs_error']['phi_dot_rad_s']:.1e} rad/s).")
-    main = "strip_drive_stop" if "strip_drive_stop" in scenarios else scenarios[0]
-    rep.figure(_course_figure(series, "strip_cruise" if "strip_cruise" in scenarios else main, controllers),
-               "Top: the course (peak coefficient and slope at zero slip along x). Bottom: position of every robot.")
-
-    rep.heading("Tilt and velocity")
-    for s in scenarios:
-        rep.figure(_tilt_velocity_figure(series, s, controllers), f"Tilt and forward speed, scenario {s}.")
-
-    rep.heading("Friction estimation")
-    rep.paragraph(
-        "EKF on the slip model with the friction coefficient as a random-walk state (CasADi RK4 prediction, AD "
-        "Jacobians) on tilt, tilt rate, RW and wheel encoders with the Section 5 errors; forward speed dead-reckoned "
-        "from an accelerometer's velocity increments; the slope at zero slip by a forgetting errors-in-variables fit "
-        "of high-passed (v_r, mu); the peak predicted by the slip-slope map "
-        f"mu_peak = {checks['schedule']['peak_map']['a']:.3f} k^{checks['schedule']['peak_map']['b']:.3f} through "
-        "the ice and dry laws. The traction-aware controller adds a "
-        f"{settings['dither']['amplitude_A']:g} A, {settings['dither']['frequency_hz']:g} Hz probing current to the "
-        "drive ('[passive]': without it).")
-    for key in ("traction_aware@strip_cruise", "traction_aware[passive]@strip_cruise", "traction_aware@ice_hard_start"):
-        if key in series:
-            rep.figure(_estimate_figure(series, key), f"Estimate against the truth, {key}.")
-    rows = []
-    for r in records:
-        e, k = r["mu_rms_error_by_surface"], r["k_hat_median_by_surface"]
-        rows.append([style.label(r["controller"]), r["scenario"], _fmt(e["dry"], 3), _fmt(e["ice"], 3),
-                     _fmt(e["frictionless"], 3), _fmt(k["dry"]), _fmt(k["ice"]), _fmt(k["frictionless"]),
-                     _fmt(r["mu_peak_estimate_error_pct"], 0), _fmt(r["mu_peak_lead_time_s"])])
-    rep.table(["controller", "scenario", "mu RMS err dry", "ice", "frictionless", "k_hat dry", "ice", "frictionless",
-               "peak err %", "lead s"], rows,
-              caption="Estimation error on each kind of ground (true slopes 12, 0.195 and 0 s/m); median relative "
-                      "error of the predicted peak; how long before the wheel first reaches the peak the prediction "
-                      "has been within 20 % ('-': the wheel never reached the peak; 0: not within 20 % when it did); "
-                      "ground whose peak is below 0.01 (the strip and its edges) is left out of both.")
-
-    rep.heading("Scheduling")
-    sch = checks["schedule"]["schedule"]
-    keys = [k for k in ("traction_aware@strip_cruise", "traction_aware@strip_drive_stop") if k in series]
-    if keys:
-        rep.figure(_schedule_figure(series, keys),
-                   f"Scheduling variable lambda along the course (0: {sch['rw_design']} design, "
-                   f"1: {sch['drive_design']}"
-                   f" design; k_lo = {sch['k_lo']:g}, k_hi = {sch['k_hi']:g} s/m, rate limit {sch['rate_per_s']:g}/s).")
-    certs = checks["schedule"]["certificates"]
-    rows = [[_fmt(c["k_min"], 3), _fmt(c["verified"]), _fmt(c["checks"].get("P_pd"), 2),
-             _fmt(min(v for kk, v in c["checks"].items() if kk.startswith("lyapunov")) if c["verified"] else None, 2),
-             _fmt(min(v for kk, v in c["checks"].items() if kk.startswith("hurwitz")), 3)] for c in certs]
-    rep.table(["slope k (s/m)", "CQLF over lambda in [0,1] verified", "P > 0 margin", "Lyapunov margin",
-               "decay of the slower end (1/s)"], rows, caption="Stability certificates of the schedule.")
-    fr = checks["schedule"]["frozen"]
-    rep.paragraph(
-        f"Certified (NumPy re-check of Clarabel's solution): at each slope of the table, one quadratic Lyapunov "
-        f"function for every time-varying lambda(t) in [0, 1], on the subspace a start from rest keeps "
-        f"(momentum less friction impulse zero, translation removed), so the certificate holds whatever the estimator "
-        f"and the rate limit do. Frozen check on {len(fr['k'])} x {len(fr['lambda'])} (k, lambda) points in "
-        f"[{fr['k'][0]:g}, {fr['k'][-1]:g}] x [0, 1]: largest real eigenvalue {fr['worst']:.3f} 1/s "
-        f"({'all stable' if fr['all_stable'] else 'NOT all stable'}).")
-    _time_varying_section(rep, checks["schedule"])
-
-    nmpc = [r for r in records if r["controller"].startswith("nmpc")]
-    if nmpc:
-        _nmpc_section(rep, nmpc, settings, series)
-
-    rep.heading("All metrics")
-    keys = ["max_tilt_deg", "velocity_rms_error_mps", "distance_m", "peak_drive_current_A", "peak_rw_current_A",
-            "rw_speed_max_rad_s", "drive_current_chatter_A"]
-    rows = [[style.label(r["controller"]), r["scenario"], _fmt(r["fell"])] + [_fmt(r[k]) for k in keys]
-            for r in records]
-    rep.table(["controller", "scenario", "fell", "max tilt deg", "v RMS err m/s", "distance m", "peak drive A",
-               "peak RW A", "RW speed rad/s", "drive chatter A"], rows,
-              caption="Every run ('drive chatter': RMS of the sample-to-sample change of the drive current).")
+    """The traction study report from its bundle directory alone."""
+    b = Bundle.load(Path(bundle_dir))
+    st = b.settings
+    reading = style.reading_label(st["interpretation"])
+    rep = Report("Does knowing the traction help a balancing robot on ice?",
+                 f"Reference plant: the {reading} of Table 1; the robot's {num(st['control_rate_hz'], 0)} Hz loop; "
+                 + ("quick run (the continuous-integration setting)" if st["quick"] else "full run"))
+    rep.abstract(abstract_text(b))
+    _introduction(rep, b)
+    _method(rep, b)
+    _results(rep, b)
+    _discussion(rep, b)
+    _conclusion(rep, b)
+    rep.appendices()
+    _appendix_runs(rep, b)
+    _appendix_campaign(rep, b)
+    _appendix_sensor(rep, b)
+    _appendix_estimation(rep, b)
+    _appendix_nmpc(rep, b)
+    _appendix_certificates(rep, b)
+    _appendix_numerics(rep, b)
+    _appendix_reproduce(rep)
     return rep
+
+
+def _glance_rows(b: Bundle) -> list[list[str]]:
+    """Per kind: completions on the fixed scenarios and on the campaign, traction-aware / RW LQR / best fixed."""
+    rows = []
+    for k in KINDS:
+        scs = b.scenarios_of(k)
+        best = b.best_fixed(k)
+        row = [k, str(len(scs)), str(len(b.completed(AWARE, scs))), str(len(b.completed(RW, scs))),
+               f"{len(b.completed(best, scs))} ({_lbl(best)})" if best else "n/a"]
+        f = b.finding(AWARE, k, "completed")
+        if f is not None:
+            rw = b.summary_row(RW, k)
+            row += [f"{num(100 * f['value'], 0)} %", f"{num(100 * rw['completed'] / rw['runs'], 0)} %" if rw else "n/a",
+                    f"{num(100 * f['best_fixed_value'], 0)} % ({_lbl(f['best_fixed'])})", f["verdict"]]
+        else:
+            row += ["not run"] * 4
+        rows.append(row)
+    return rows
+
+
+def _introduction(rep: Report, b: Bundle) -> None:
+    sch = b.checks["schedule"]["schedule"]
+    rep.section("Introduction")
+    rep.paragraph(
+        "The paper designs three LQRs for a two-wheeled robot with a reaction wheel, each for one surface: a baseline "
+        "for no-slip ground, a low-friction design and a reaction-wheel design for ice. A robot crossing a floor "
+        "meets all of them in one run: dry ground, an ice patch, a frictionless strip. A traction-aware controller "
+        "estimates the friction under its wheels while it drives and blends two of the paper's gains by the "
+        f"estimated traction: the {_lbl(sch['rw_design'])} where the estimated slope of the friction curve is low "
+        f"(below {num(sch['k_lo'], 2)} s/m) and the {_lbl(sch['drive_design'])} where it is high (above "
+        f"{num(sch['k_hi'], 2)} s/m). We ask whether that awareness earns its place: does it complete more of the "
+        "tasks a robot is given, or complete them better, than the paper's RW LQR and the best controller with one "
+        "fixed gain? A controller by nonlinear model predictive control (NMPC) that predicts with the estimated "
+        "friction asks the same question for a model-based "
+        "design.")
+    rows = _glance_rows(b)
+    rep.table(["kind", "fixed scenarios", "traction-aware", "RW LQR", "best fixed",
+               "campaign: traction-aware", "RW LQR", "best fixed", "verdict (paired sign test)"], rows,
+              col_widths=[0.6, 0.6, 0.7, 0.55, 1.4, 0.8, 0.55, 1.4, 1.0],
+              caption="At a glance, per scenario kind: how many fixed scenarios each completes, and the share of the "
+                      "randomized courses each completes (best fixed: the controller with one gain that completes "
+                      "most; the verdict compares the traction-aware controller with it on the same courses).")
+
+
+def _method(rep: Report, b: Bundle) -> None:
+    st = b.settings
+    rule = st["completion"]
+    fb = st.get("feedback", {})
+    rep.section("Method")
+    rep.subsection("Plant, loop and measurements")
+    rep.paragraph(
+        f"Every run simulates the reference plant, the {style.reading_label(st['interpretation'])} of Table 1, on "
+        "the nonlinear slip model with the friction law of the ground under the wheel (dry ground, the paper's ice "
+        "curve of Eq. 2, or none), in the robot's "
+        f"{num(st['control_rate_hz'], 0)} Hz loop with the 5 A current limits, integrated by RK4 with "
+        f"{st['rk4_substeps']} steps per period. Each run is checked against the plant's limits: the wheels must "
+        "stay on the ground, need no more friction than the floor gives, and turn below the motor's no-load speed; "
+        "a run that leaves these limits is not counted as completed. Every controller reads what the robot "
+        "measures, with the Section 5 sensor errors (tilt bias and drift, noise, a one-period IMU delay) in the "
+        "friction estimator: tilt and tilt rate, the wheel and RW encoders, an accelerometer. Ground position and "
+        "speed are estimated from the accelerometer, corrected by the wheel speed where the ground grips; the true "
+        "ones never reach a control law. "
+        + ("The same runs with the true position and speed fed back are reported beside them (Appendix C). "
+           if fb else ""))
+    rep.subsection("Controllers")
+    dith = st["dither"]
+    items = [
+        f"<b>{_lbl('baseline', True)}, {_lbl('low_friction')}, {_lbl('reaction_wheel')}</b>: the paper's three "
+        "designs with the tuned weights of this reading, each tracking the command through its fixed gain.",
+        f"<b>{_lbl('robust', True)}</b>: one state feedback synthesised by LMIs for every traction from "
+        "frictionless to no slip.",
+        f"<b>{_lbl(AWARE, True)}</b>: the friction estimator (an EKF with the friction coefficient as a random-walk "
+        "state, a slip-slope fit and a peak predicted from the slope) and the blend of two fixed gains described "
+        f"above, rate-limited; it adds a {num(dith['amplitude_A'], 1)} A, {num(dith['frequency_hz'], 0)} Hz probing "
+        "current to the drive so that the slip carries information (its variant without it is run too).",
+        f"<b>{_lbl(NMPC_ICE, True)}</b> and <b>{_lbl(NMPC_EST)}</b>: the NMPC predicting with the ice curve "
+        "throughout, and with the ice curve rescaled every period to the estimated slope and peak (Appendix E).",
+    ]
+    rep.bullets(items)
+    rep.subsection("Scenarios, courses and the randomized campaign")
+    rep.paragraph(
+        "Twelve fixed scenarios (Appendix A lists them) combine a course (dry ground, an ice patch from 1 to 4 m; or "
+        "dry, ice from 1 to 3 m, a frictionless strip from 3 to 4 m, dry), or constant ice, with a command: a "
+        "cruise, a step, a drive and stop, a hold from a tilt, a push. Each has a kind, which decides how it is "
+        "scored: " + "; ".join(KIND_WORDS[k] for k in KINDS) + ".")
+    if b.campaign:
+        cs = b.campaign["settings"]
+        rep.paragraph(
+            f"The randomized campaign draws {cs['n_draws']} courses, {cs['per_kind']} of each kind, from a seeded "
+            f"generator (entropy {cs['entropy']}, recorded with every draw). Each course is dry ground, an ice patch "
+            "whose peak friction is scaled by 0.5 to 1.5 and whose slip speeds by 0.5 to 2, on drive and hold courses "
+            "a frictionless strip after it with probability one half, then dry ground; speeds, positions, start "
+            "tilts and push impulses are drawn too. Every controller, with the robot's and with the ideal "
+            "feedback, runs on the same courses with the same sensor seed: the comparison is paired.")
+    rep.subsection("When a run counts as completed")
+    rep.paragraph(
+        f"A run is completed if it does not fall, stays within the plant's limits, ends within "
+        f"{num(rule['position_abs_m'], 2, 'm')} plus {num(100 * rule['position_rel'], 0)} % of the commanded distance "
+        "of the commanded position, and has an RMS speed error of at most "
+        f"{num(rule['final_speed_mps'], 2, 'm/s')} over its last {num(rule['final_window_s'], 0, 's')}. The same two "
+        "tests serve every kind; what changes is the commanded position: the moving command for a drive, the stop "
+        "point for a stop, the start for a hold and for a push while holding. So a hold or a push cannot pass by "
+        "staying up while drifting: a robot that creeps away fails the speed test, one carried off fails the "
+        "position test. The tolerance is a little more than a wheel radius; it was set from the robot, not from "
+        "the results.")
+    rep.subsection("Comparisons")
+    rep.paragraph(
+        "On the campaign the completion rate has a 95 % Wilson interval; speed errors, drifts, currents and RW "
+        "momentum are medians over the runs that did not fall. Each traction-aware controller is compared with the "
+        "best fixed controller of each kind and metric on the same courses: the draws on which it does better and "
+        f"worse, and the exact two-sided sign test; a verdict needs p &lt; {num(SIGN_TEST_ALPHA, 2)} (at least "
+        f"{_min_pairs()} courses on which the two differ).")
+
+
+def _results(rep: Report, b: Bundle) -> None:
+    rep.section("Results")
+    rep.subsection("The fixed scenarios")
+    main = [c for c in (*FIXED, AWARE, NMPC_ICE, NMPC_EST) if c in b.controllers]
+    rows = [[scenario_label(s), b.kind_of(s)] + [_outcome(b.run(c, s)) for c in main] for s in b.scenarios]
+    hl = {}
+    for i, s in enumerate(b.scenarios):
+        for j, c in enumerate(main):
+            r = b.run(c, s)
+            if r is not None:
+                hl[(i, j + 2)] = "#f4cccc" if r["fell"] else "#d9ead3" if r["completed"] else "#fff2cc"
+    rep.table(["scenario", "kind"] + [_lbl(c) for c in main], rows, highlight=hl,
+              col_widths=[1.6, 0.45] + [0.8] * len(main),
+              caption="Outcome of every run with the robot's feedback: completed (green), fell (red), or how far from "
+                      "the commanded position it ended (yellow: it stayed up but did not complete).")
+    rep.figure(scenario_figure(b), _scenario_caption(b))
+    _ta_vs_rw_table(rep, b)
+
+    if b.campaign:
+        rep.subsection("The randomized campaign")
+        fig, invalid = campaign_bars(b)
+        cap = Caption(
+            "The randomized courses per kind, robot feedback: share completed (with its 95 % interval), and the "
+            "medians of the speed RMS error and of the final distance from the commanded position over the runs that "
+            "did not fall").see(_bars_see(b))
+        if invalid:
+            cap.note("Hatched: groups with physically invalid runs (" + and_list(invalid) + "), never counted as "
+                     "completed")
+        rep.figure(fig, cap.note("The baseline LQR and the ice-model NMPC are in Appendix B").text())
+        _campaign_compare_table(rep, b)
+
+    rep.subsection("Two courses as the robot drives them")
+    for scenario, ctrls in (("strip_drive_stop", (RW, "robust", AWARE, NMPC_EST)),
+                            ("ice_push", ("low_friction", RW, "robust", AWARE))):
+        if f"{AWARE}@{scenario}" not in b.series:
+            continue
+        fig, traces = course_trace_figure(b, scenario, ctrls)
+        rep.figure(fig, _trace_caption(b, scenario, traces))
+
+    rep.subsection("What the schedule does on the course")
+    if f"{AWARE}@strip_cruise" in b.series and "lambda" in b.series[f"{AWARE}@strip_cruise"]:
+        sch = b.checks["schedule"]["schedule"]
+        blend = blend_by_ground(b)
+        rep.figure(schedule_figure(b, "strip_cruise"),
+                   Caption(f"The traction-aware controller's blend along the course of the cruise (0: the "
+                           f"{_lbl(sch['rw_design'])}'s gain, 1: the {_lbl(sch['drive_design'])}'s), with the "
+                           "true peak friction under the wheel").see(
+                       "where the blend sits on each ground; over every scenario its mean is "
+                       + and_list([f"{num(v, 2)} on {'ice' if g == 'ice' else g + ' ground'}"
+                                   for g, v in blend.items()])
+                       + f": the ice's slope at zero slip (0.195 s/m) is above the {num(sch['k_hi'], 2)} s/m where "
+                         "the blend reaches the drive design, so the schedule treats ice as ground with traction")
+                   .text())
+
+    rep.subsection("What the stability certificate covers")
+    rep.paragraph(_certificate_words(b))
+
+
+def _scenario_caption(b: Bundle) -> str:
+    ta, rw = b.completed(AWARE), b.completed(RW)
+    none = [s for s in b.scenarios if not any(r["completed"] for r in b.records if r["scenario"] == s)]
+    return (Caption("Distance from the commanded position at the end of each fixed scenario (log scale; bar inside "
+                    "the black tick: within the completion tolerance, if the speed test passes too)")
+            .see(f"the RW LQR ends closer to its command than the traction-aware controller on "
+                 f"{len(_closer(b, RW, AWARE))} scenarios that neither completes, farther on "
+                 f"{len(_closer(b, AWARE, RW))}; they complete {len(ta)} and {len(rw)}"
+                 + (f"; no controller completes {_scen_list(none)}" if none else ""))
+            .note("Crosses: falls").text())
+
+
+def _ta_vs_rw_table(rep: Report, b: Bundle) -> None:
+    rows = []
+    for s in b.scenarios:
+        ra, rr = b.run(AWARE, s), b.run(RW, s)
+        best = b.best_fixed(b.kind_of(s))
+        if ra is None or rr is None:
+            continue
+
+        def pair(key: str, digits: int, ra: dict[str, Any] = ra, rr: dict[str, Any] = rr) -> str:
+            return f"{num(ra[key], digits)} / {num(rr[key], digits)}"
+        rows.append([scenario_label(s), _outcome(ra), _outcome(rr), pair("distance_m", 2),
+                     pair("velocity_rms_error_mps", 3), pair("peak_drive_current_A", 1),
+                     pair("peak_rw_current_A", 1), pair("rw_momentum_max_Nms", 2),
+                     f"{_outcome(b.run(best, s))} ({_lbl(best)})" if best and best not in (RW,) else
+                     "the RW LQR" if best == RW else "n/a"])
+    rep.table(["scenario", "traction-aware", "RW LQR", "distance (m)", "velocity RMS error (m/s)", "peak drive (A)",
+               "peak RW (A)", "RW momentum (N m s)", "best fixed of the kind"], rows,
+              col_widths=[1.5, 0.9, 0.9, 0.75, 0.75, 0.6, 0.6, 0.7, 1.5],
+              caption="The traction-aware controller against the paper's RW LQR, scenario by scenario (pairs: "
+                      "traction-aware / RW LQR): outcome, distance travelled, velocity RMS error over the run, peak "
+                      "currents and the largest RW momentum; and the outcome of the best fixed controller of the "
+                      "scenario's kind (the one with one gain that completes most scenarios of that kind).")
+
+
+def _bars_see(b: Bundle) -> str:
+    parts = []
+    for k in KINDS:
+        f = b.finding(AWARE, k, "completed")
+        if f is None:
+            continue
+        diff = 100 * (f["value"] - f["best_fixed_value"])
+        parts.append(f"{k} {num(diff, 0, signed=True)} points against the {_lbl(f['best_fixed'])}")
+    return ("the traction-aware controller's completion differs from the best fixed controller's by "
+            + and_list(parts) if parts else "the campaign's completion per kind")
+
+
+def _campaign_compare_table(rep: Report, b: Bundle) -> None:
+    """Per kind: the traction-aware controller, the RW LQR and the best fixed controller on the campaign."""
+    rows = []
+    for k in KINDS:
+        f = b.finding(AWARE, k, "completed")
+        names = list(dict.fromkeys([AWARE, RW] + ([f["best_fixed"]] if f else [])))
+        for c in names:
+            r = b.summary_row(c, k)
+            if r is None:
+                continue
+            verdict = ""
+            if f is not None and c == AWARE:
+                verdict = f["verdict"] + (f" (p = {num(f['sign_test_p'], spec='.2g')})" if f["sign_test_p"] is not None
+                                          else " (no course differs)")
+            rows.append([k if c == AWARE else "", _lbl(c) + (" (best fixed)" if f and c == f["best_fixed"] else ""),
+                         f"{r['completed']}/{r['runs']}", f"{num(100 * r['ci_low'], 0)}-{num(100 * r['ci_high'], 0)} %",
+                         str(r["falls"]), num(r["speed_rms_error_mps"], 3), num(r["drift_m"], 2),
+                         num(r["peak_drive_current_A"], 1), num(r["peak_rw_current_A"], 1),
+                         num(r["rw_momentum_Nms"], 2), verdict])
+    rep.table(["kind", "controller", "completed", "95 % interval", "falls", "speed RMS error (m/s)", "drift (m)",
+               "peak drive (A)", "peak RW (A)", "RW momentum (N m s)", "against the best fixed"], rows,
+              col_widths=[0.45, 1.9, 0.6, 0.7, 0.4, 0.6, 0.5, 0.5, 0.5, 0.6, 1.1],
+              caption="The randomized courses per kind, robot feedback: the traction-aware controller, the paper's RW "
+                      "LQR and the best fixed controller of the kind on completion (ties: fewer falls, then less "
+                      "drift); medians over the runs that did not fall. The last column compares the traction-aware "
+                      "controller with the best fixed one on the same courses (exact sign test). Every metric's "
+                      "comparison, and "
+                      "the NMPC's, are in Appendix B.")
+
+
+def _campaign_table(rep: Report, b: Bundle) -> None:
+    rows = []
+    for k in KINDS:
+        for c in (AWARE, NMPC_EST):
+            f = b.finding(c, k, "completed")
+            if f is None:
+                continue
+            for metric, words, digits in (("completed", "completed", 0),
+                                          ("speed_rms_error_mps", "speed RMS error (m/s)", 3),
+                                          ("drift_m", "drift (m)", 2), ("peak_drive_current_A", "peak drive (A)", 1),
+                                          ("peak_rw_current_A", "peak RW (A)", 1),
+                                          ("rw_momentum_Nms", "RW momentum (N m s)", 2)):
+                g = b.finding(c, k, metric)
+                if g is None:
+                    continue
+                scale = 100 if metric == "completed" else 1
+                unit = " %" if metric == "completed" else ""
+                rows.append([k if (c == AWARE and metric == "completed") else "",
+                             _lbl(c) if metric == "completed" else "", words,
+                             num(scale * g["value"], digits) + unit if g["value"] is not None else "n/a",
+                             num(scale * g["best_fixed_value"], digits) + unit + f" ({_lbl(g['best_fixed'])})",
+                             f"{g['draws_better']} / {g['draws_worse']} of {g['pairs']}",
+                             num(g["sign_test_p"], spec=".2g", missing="no pair differs"), g["verdict"]])
+    rep.table(["kind", "controller", "metric", "value", "best fixed", "better / worse draws", "sign test p",
+               "verdict"], rows, col_widths=[0.5, 1.4, 1.1, 0.6, 1.5, 0.8, 0.7, 0.9],
+              caption="Each controller that uses the friction estimate against the best fixed controller per kind and "
+                      "metric on the same courses (robot feedback; medians over the runs that did not fall).")
+
+
+def _trace_caption(b: Bundle, scenario: str, traces: Sequence[Trace]) -> str:
+    spec = b.scenario_specs[scenario]
+    cap = Caption(f"The {scenario_label(scenario)} ({spec['description'].replace('_', ' ')}): position with the ice "
+                  "and the frictionless ground it crosses shaded (top) and speed (bottom), the command dotted")
+    if scenario == "strip_drive_stop":
+        cap.see("the controllers cross the patch and the strip alike; they end "
+                + and_list([f"{num(b.run(tr.name, scenario)['drift_m'], 2, 'm')} ({_lbl(tr.name)})" for tr in traces
+                            if not tr.fell]) + " from the stop point")
+    else:
+        up = [tr for tr in traces if not tr.fell]
+        if up:
+            rs = [b.run(tr.name, scenario) for tr in up]
+            closest = min(rs, key=lambda r: r["drift_m"])
+            fse = [r["final_speed_error_mps"] for r in rs]
+            cap.see("after the push no controller brings the robot back to where it was told to stay; over the last "
+                    f"second they still move at {num(min(fse), 2)} to {num(max(fse), 2, 'm/s')} (RMS), and the "
+                    f"closest, the {_lbl(closest['controller'])}, ends {num(closest['drift_m'], 2, 'm')} away")
+    return cap.falls(traces).invalid(traces).text()
+
+
+def _certificate_words(b: Bundle) -> str:
+    sc = b.checks["schedule"]
+    rate, cr = sc["rate"], sc["course_rates"]
+    worst = max((r["max_dk_dt_per_s"] for r in cr), default=0.0)
+    ivs = sc.get("intervals", [])
+    none_iv = all(not c["verified"] for c in ivs) if ivs else False
+    tried = rate.get("tried", [])
+    edge = bool(tried) and all(ok for _nu, ok in tried)
+    fr = sc["frozen"]
+    text = (
+        "The blend is certified at each frozen traction: one quadratic Lyapunov function (a CQLF) for every "
+        "time-varying blend between the two gains, at each slope of a table, checked outside the solver; the loop "
+        f"is stable at every frozen (slope, blend) point of a {len(fr['k'])} by {len(fr['lambda'])} grid "
+        f"(largest real part {num(fr['worst'], 3)} 1/s)" + ("" if fr["all_stable"] else ", <b>not</b> all stable")
+        + ". ")
+    if none_iv:
+        text += ("When the traction itself changes, no single Lyapunov function holds on any interval of slopes of "
+                 "the partition, so fast changes of traction are not certified at all. ")
+    if rate["verified"]:
+        text += (f"A Lyapunov function that varies with the slope certifies slopes from {num(rate['k_min'], 3)} to "
+                 f"{num(rate['k_max'], 2)} s/m changing at most {num(rate['value'], spec='.2g')} s/m per s"
+                 + (" (every rate tried passed, so this is a lower bound of what can be certified, not the largest)"
+                    if edge else "") + ". ")
+    text += (f"The courses change the slope at up to {num(worst, 0)} s/m per s where dry ground begins or ends, and "
+             "dry ground's slope is 12 s/m: the certificate "
+             + ("covers" if sc.get("course_covered") else "does <b>not</b> cover")
+             + " the courses. It also leaves out the 50 Hz sampling and the sensor delay, the current limits, large "
+               "tilts and the probing current: the course results above are simulations, not guarantees (Appendix F).")
+    return text
+
+
+def _discussion(rep: Report, b: Bundle) -> None:
+    rep.section("Discussion")
+    sch = b.checks["schedule"]["schedule"]
+    blend = blend_by_ground(b)
+    paras = []
+    drive, rwd = sch["drive_design"], sch["rw_design"]
+    if "ice" in blend:
+        on = drive if blend["ice"] > 0.5 else rwd
+        text = (f"<b>Why awareness does not help here.</b> The schedule blends by the estimated slope of the friction "
+                f"curve at zero slip, between the {_lbl(rwd)} below {num(sch['k_lo'], 2)} s/m and the {_lbl(drive)} "
+                f"above {num(sch['k_hi'], 2)} s/m. The ice of Eq. 2 has a slope of 0.195 s/m, so a correct estimate "
+                f"puts ice on the {_lbl(drive)}'s side: the mean blend is " + and_list(
+                    [f"{num(v, 2)} on {'ice' if g == 'ice' else g + ' ground'}" for g, v in blend.items()]) + ". ")
+        if on != rwd:
+            near = [s for s in _ice_compare(b, on, AWARE)[1]
+                    if abs(b.run(on, s)["drift_m"] - b.run(AWARE, s)["drift_m"]) <= CLOSER_M]
+            better, both = _ice_compare(b, RW, on)
+            n_ice = len(_ice_compare(b, on, AWARE)[1])
+            text += (f"On constant ice it therefore behaves like the {_lbl(on)}: it ends within "
+                     f"{num(100 * CLOSER_M, 0)} cm of it on {len(near)} of the {n_ice} ice "
+                     f"scenarios both survive. And the {_lbl(on)} is the weaker design on ice for these tasks: the "
+                     f"RW LQR ends closer to the command on {len(better)} of the {len(both)} ice scenarios both "
+                     "survive ("
+                     + and_list([f"{scenario_label(s)}, {num(b.run(RW, s)['drift_m'], 2)} against "
+                                 f"{num(b.run(on, s)['drift_m'], 2)} m" for s in better])
+                     + "). The better the estimate, the more surely it selects the weaker gain on ice. ")
+        text += ("On the frictionless strip the blend is at the RW design, so there it is the RW LQR (with the "
+                 "probing current), and the two end alike. Awareness pays only if the schedule maps each ground to "
+                 "the gain that is better there; this one was not designed from the tasks' outcomes.")
+        paras.append(text)
+    pt, ps = b.run(AWARE, "patch_step"), b.run(AWARE + "[passive]", "patch_step")
+    if pt is not None and ps is not None:
+        sp, spp = b.run(AWARE, "strip_push"), b.run(AWARE + "[passive]", "strip_push")
+        paras.append(
+            f"<b>What the probing current costs.</b> The {num(b.settings['dither']['amplitude_A'], 1)} A probe that "
+            "makes the slip informative also disturbs the drive: on the "
+            f"{scenario_label('patch_step')} the controller covers {num(pt['distance_m'], 2)} m with it and "
+            f"{num(ps['distance_m'], 2)} m without (the RW LQR {num(b.run(RW, 'patch_step')['distance_m'], 2)} m)"
+            + (f"; on the {scenario_label('strip_push')} it {'completes' if sp['completed'] else 'fails'} with it "
+               f"and {'completes' if spp['completed'] else 'fails'} without" if sp is not None and spp is not None
+               else "") + ".")
+    paras.append(_ice_limits(b))
+    strip = b.run(RW, "strip_start")
+    if strip is not None and not any(r["completed"] for r in b.records if r["scenario"] == "strip_start"):
+        paras.append(
+            f"<b>A task no controller can do.</b> The {scenario_label('strip_start')} starts at rest on the "
+            "frictionless strip: with no horizontal force the robot's horizontal momentum is conserved (zero), so "
+            "no input moves it towards the dry ground it is told to reach; the controllers with the RW balance in "
+            "place and the others fall. It is a check of the model, not of the controllers.")
+    sens = [r for r in b.records if r["scenario"] == "strip_drive_stop_sensors"]
+    if sens:
+        done = [r["controller"] for r in sens if r["completed"]]
+        paras.append(
+            "<b>The sensor errors on the feedback.</b> With the Section 5 tilt bias and IMU delay on the feedback "
+            f"as well, only {and_list([_lbl(c) for c in done]) if done else 'no controller'} "
+            f"complete{'s' if len(done) == 1 else ''} the drive and stop: a constant tilt "
+            "bias is held as a lean the robot must accelerate under, so it drives away from its command, unless "
+            "the controller feeds back the estimator's offset-free tilt (Appendix C).")
+    if b.campaign:
+        fb = b.campaign.get("feedback", [])
+        cost = {}
+        for r in fb:
+            cost[r["controller"]] = cost.get(r["controller"], 0) + r["cost_completed"]
+        if cost:
+            paras.append(
+                "<b>What measuring only what the robot has costs.</b> Completed runs lost on the campaign with the "
+                "robot's position and speed estimates instead of the true ones: "
+                + and_list([f"{_lbl(c)} {n}" for c, n in cost.items()]) + ".")
+    for p in paras:
+        rep.paragraph(p)
+
+
+def _ice_limits(b: Bundle) -> str:
+    """Why the ice scenarios fail: the stopping distance the ice's peak allows, against the tolerance."""
+    s = b.series.get(f"{RW}@ice_brake")
+    spec = b.scenario_specs.get("ice_brake")
+    if s is None or spec is None:
+        return ("<b>What the ice allows.</b> The ice's peak friction bounds every horizontal acceleration; the "
+                "braking scenario is not in this bundle.")
+    mu = float(np.median(s["mu_peak_true"]))
+    v = max(spec["profile"]["speeds_mps"])
+    stop = v * v / (2 * mu * G)
+    rule = b.settings["completion"]
+    tol = rule["position_abs_m"] + rule["position_rel"] * abs(b.run(RW, "ice_brake")["commanded_distance_m"])
+    best = min((r for r in b.records if r["scenario"] == "ice_brake" and not r["fell"]), key=lambda r: r["drift_m"])
+    push = [r for r in b.records if r["scenario"] == "ice_push" and not r["fell"]]
+    text = (
+        f"<b>What the ice allows.</b> The ice's peak friction coefficient, {num(mu, 3)}, bounds every horizontal "
+        f"acceleration of the robot to {num(mu * G, 2, 'm/s^2')}, whatever the controller. Braking from "
+        f"{num(v, 1, 'm/s')} at once therefore needs at least {num(stop, 2, 'm')}, inside the "
+        f"{num(tol, 2, 'm')} tolerance only if the wheel brakes at the peak throughout; the closest run, the "
+        f"{_lbl(best['controller'])}'s, overshoots by {num(best['drift_m'], 2, 'm')}. Braking harder than the peak "
+        "makes the wheel slide, and on the falling side of the curve it gives less: a controller that knew the peak "
+        "could brake at it, but the traction-aware controller's blend depends on the estimated slope only, not on "
+        "the predicted peak.")
+    if push:
+        closest = min(push, key=lambda r: r["drift_m"])
+        t_push = b.scenario_specs["ice_push"]["pushes"][0][0]
+        v0 = [float(np.max(np.abs(sr["x_dot"][sr["t"] >= t_push]))) for r in push
+              if (sr := b.series.get(f"{r['controller']}@ice_push")) is not None]
+        fse = [r["final_speed_error_mps"] for r in push]
+        if v0:
+            text += (f" The push on ice sets the robot moving at up to {num(max(v0), 2, 'm/s')}; the same peak could "
+                     f"stop it within {num(max(v0) ** 2 / (2 * mu * G), 2, 'm')}. Yet every controller that stays up "
+                     f"is still moving over the last second ({num(min(fse), 2)} to {num(max(fse), 2, 'm/s')} RMS) and "
+                     f"ends {num(closest['drift_m'], 2)} m or more away: the gains bring the robot to rest far more "
+                     "slowly than the ice allows, so here the limit is the controllers', not the ground's, and the "
+                     "position test of a push is what catches it.")
+    return text
+
+
+def _conclusion(rep: Report, b: Bundle) -> None:
+    rep.section("Conclusion")
+    ta, rw = b.completed(AWARE), b.completed(RW)
+    text = (f"On these courses, knowing the traction does not make the balancing robot better: the traction-aware "
+            f"controller completes {len(ta)} of {len(b.scenarios)} fixed scenarios against the RW LQR's {len(rw)}, ")
+    wins = [k for k in KINDS if (f := b.finding(AWARE, k, "completed")) is not None and f["verdict"] == "wins"]
+    if len(ta) > len(rw) or wins:
+        text = (f"Knowing the traction helps on some tasks: the traction-aware controller completes {len(ta)} of "
+                f"{len(b.scenarios)} fixed scenarios against the RW LQR's {len(rw)}, ")
+    text += ("and on the randomized courses it wins on " + and_list(wins) + "." if wins else
+             "and on the randomized courses no kind shows it ahead of the best fixed controller.")
+    text += (" The reason is structural: where traction is low its schedule is the RW LQR, and the limits that "
+             "decide the hard tasks (the ice's peak, a frictionless strip) bind every controller alike. Awareness "
+             "would pay where the best gain differs with the surface, or if the estimated peak entered the command "
+             "(braking at the peak, a speed the ice can carry). Its stability certificate does not cover the courses; "
+             "every course result is a simulation on the reference plant with the robot's measurements.")
+    rep.paragraph(text)
+
+
+# --------------------------------------------------------------------------- #
+# appendices                                                                  #
+# --------------------------------------------------------------------------- #
+
+def _appendix_runs(rep: Report, b: Bundle) -> None:
+    rep.section("Every scenario run")
+    rows = []
+    for s, spec in b.scenario_specs.items():
+        rows.append([scenario_label(s), spec["kind"], spec["description"].replace("_", " "),
+                     num(spec["duration_s"], 0, "s")])
+    rep.table(["scenario", "kind", "what it asks", "duration"], rows, col_widths=[1.4, 0.45, 4.2, 0.55],
+              caption="The fixed scenarios.")
+    keys = ("max_tilt_deg", "velocity_rms_error_mps", "distance_m", "drift_m", "peak_drive_current_A",
+            "peak_rw_current_A", "rw_momentum_max_Nms", "drive_current_chatter_A")
+    for s in b.scenarios:
+        rows = []
+        for c in b.controllers:
+            r = b.run(c, s)
+            if r is None:
+                continue
+            rows.append([_lbl(c), _outcome(r), *[num(r[k], 3 if k == "velocity_rms_error_mps" else 2) for k in keys]])
+        rep.table(["controller", "outcome", "max tilt (deg)", "velocity RMS error (m/s)", "distance (m)",
+                   "final position error (m)", "peak drive (A)", "peak RW (A)", "RW momentum (N m s)",
+                   "drive chatter (A)"], rows, col_widths=[2.2, 1.0, 0.5, 0.6, 0.5, 0.6, 0.5, 0.5, 0.6, 0.5],
+                  caption=f"Every run of the {scenario_label(s)} (drive chatter: RMS of the change of the drive "
+                          "current from one period to the next).")
+
+
+def _appendix_campaign(rep: Report, b: Bundle) -> None:
+    rep.section("The randomized campaign in full")
+    if not b.campaign:
+        rep.paragraph("The campaign was not run in this bundle.")
+        return
+    _campaign_table(rep, b)
+    rows = [[scenario_label(d["name"]), d["kind"], d["description"]] for d in b.campaign["draws"]]
+    rep.table(["course", "kind", "what it asks"], rows, col_widths=[0.9, 0.45, 5.0],
+              caption="The drawn courses (the same for every controller and feedback).")
+    for fb in ("robot", "ideal"):
+        rows = []
+        for k in KINDS:
+            for r in b.summary or []:
+                if r["scenario_kind"] != k or r["feedback"] != fb:
+                    continue
+                why = ", ".join(f"{n} {w}" for w, n in r["not_completed_because"].items() if n)
+                rows.append([_lbl(r["controller"]), k, f"{r['completed']}/{r['runs']}",
+                             f"{num(100 * r['ci_low'], 0)}-{num(100 * r['ci_high'], 0)} %",
+                             num(r["speed_rms_error_mps"], 3), num(r["drift_m"], 2), str(r["falls"]),
+                             str(r["invalid"]), num(r["peak_drive_current_A"], 1), num(r["peak_rw_current_A"], 1),
+                             num(r["rw_momentum_Nms"], 2), why or "all completed"])
+        if rows:
+            rep.table(["controller", "kind", "completed", "95 % interval", "speed RMS error (m/s)", "drift (m)",
+                       "falls", "invalid", "peak drive (A)", "peak RW (A)", "RW momentum (N m s)",
+                       "not completed because"], rows,
+                      col_widths=[1.6, 0.45, 0.55, 0.65, 0.6, 0.45, 0.4, 0.45, 0.5, 0.5, 0.6, 1.2],
+                      caption=("With the robot's measurements (position and speed estimated)." if fb == "robot" else
+                               "With the true position and speed fed back, the comparison.")
+                      + " Medians over the runs that did not fall.")
+    fbr = b.campaign.get("feedback", [])
+    if fbr:
+        rows = [[_lbl(r["controller"]), r["scenario_kind"], str(r["draws"]), str(r["robot"]["completed"]),
+                 str(r["ideal"]["completed"]), num(r["mcnemar_p"], spec=".2g", missing="no pair differs"),
+                 num(r["robot"]["drift_m"], 2), num(r["ideal"]["drift_m"], 2)] for r in fbr]
+        rep.table(["controller", "kind", "draws", "completed, robot", "completed, ideal", "McNemar p",
+                   "drift, robot (m)", "drift, ideal (m)"], rows,
+                  col_widths=[1.8, 0.5, 0.45, 0.7, 0.7, 0.8, 0.7, 0.7],
+                  caption="What the robot's measurements cost each controller on the same courses: completed with "
+                          "the estimated and with the true position and speed, the exact McNemar test of the "
+                          "difference, and the median drifts.")
+
+
+def _appendix_sensor(rep: Report, b: Bundle) -> None:
+    rep.section("The sensor on the feedback, and the ideal feedback")
+    scen = "strip_drive_stop_sensors"
+    rows = []
+    for r in b.records:
+        if r["scenario"] != scen:
+            continue
+        rows.append([_lbl(r["controller"]), _outcome(r), num(r["distance_m"], 2), num(r["velocity_rms_error_mps"], 3),
+                     num(r.get("saturated_fraction"), 3), num(r.get("tilt_offset_hat_final_deg"), 2,
+                                                              missing="not estimated"),
+                     num(r.get("tilt_error_final_deg"), 2, missing="not recorded")])
+    if rows:
+        rep.paragraph(
+            f"In the {scenario_label(scen)} the Section 5 errors (1 deg tilt bias, drift, noise, one-period IMU "
+            "delay) are on the feedback too. The variants with the offset-free state feed back the EKF's "
+            "current-time tilt and tilt rate less its estimated tilt offset.")
+        rep.table(["controller", "outcome", "distance (m)", "velocity RMS error (m/s)", "saturated fraction",
+                   "offset estimate (deg)", "sensor tilt error (deg)"], rows,
+                  col_widths=[2.8, 1.0, 0.6, 0.7, 0.6, 0.7, 0.7],
+                  caption="Every run with the sensor on the feedback (saturated fraction: control periods with a "
+                          "current at its limit; the offset estimate at the end against the sensor's tilt error over "
+                          "the last second).")
+    abl = b.checks.get("sensor_ablation") or []
+    case = {"bias": "the tilt bias alone", "delay": "the IMU delay alone", "no_bias": "all but the bias and drift"}
+    if abl:
+        rows = [[_lbl(a["controller"]), case.get(a["case"], a["case"]), _outcome({**a, "physically_valid": True,
+                                                                                 "drift_m": abs(
+                                                                                     a["distance_m"]
+                                                                                     - a["commanded_distance_m"]),
+                                                                                 "not_completed_because": None}),
+                 num(a["distance_m"], 2), num(a["saturated_fraction"], 3)] for a in abl]
+        rep.table(["controller", "errors on the feedback", "outcome", "distance (m)", "saturated fraction"], rows,
+                  col_widths=[2.2, 1.6, 1.0, 0.7, 0.7],
+                  caption="One part of the sensor at a time on the feedback (the outcome's distance is from the end "
+                          "of the command).")
+    rows = []
+    diff = 0
+    for r in b.ideal:
+        rob = b.run(r["controller"], r["scenario"])
+        if rob is None:
+            continue
+        diff += rob["completed"] != r["completed"]
+        rows.append([_lbl(r["controller"]), scenario_label(r["scenario"]), _outcome(rob), _outcome(r),
+                     num(rob["velocity_rms_error_mps"], 3), num(r["velocity_rms_error_mps"], 3)])
+    if rows:
+        rep.paragraph(f"The same scenarios with the true position and speed fed back (same seeds): the outcome "
+                      f"differs in {diff} of {len(rows)} runs.")
+        rep.table(["controller", "scenario", "robot feedback", "ideal feedback", "velocity RMS error, robot (m/s)",
+                   "ideal (m/s)"], rows, col_widths=[1.6, 1.8, 1.0, 1.0, 0.8, 0.6],
+                  caption="Each scenario run with the robot's and with the ideal feedback.")
+
+
+def _appendix_estimation(rep: Report, b: Bundle) -> None:
+    rep.section("The friction estimate")
+    pm = b.checks["schedule"]["peak_map"]
+    rep.paragraph(
+        "The EKF carries the friction coefficient as a random-walk state (CasADi RK4 prediction, Jacobians by "
+        "algorithmic differentiation) on the tilt, tilt rate, RW and wheel encoders with the Section 5 errors; "
+        "the slope at zero slip comes from a forgetting errors-in-variables fit of the high-passed slip and friction "
+        f"coefficient, and the peak from the slip-slope map peak = {num(pm['a'], 3)} k^{num(pm['b'], 3)} through "
+        "the ice and dry laws.")
+    key = f"{AWARE}@strip_cruise"
+    if key in b.series and "mu_hat" in b.series[key]:
+        rep.figure(estimate_figure(b, key),
+                   Caption("The friction estimate of the traction-aware controller on the cruise across the strip "
+                           "course, against the truth under the wheel").see(
+                       "the coefficient and the slope follow the change of ground within about a second; the "
+                       "predicted peak is within 20 % of the truth on dry ground and ice, not on the strip (no peak)")
+                   .text())
+    rows = []
+    for r in b.records:
+        e, k = r["mu_rms_error_by_surface"], r["k_hat_median_by_surface"]
+        if r["controller"] != AWARE:
+            continue
+        rows.append([scenario_label(r["scenario"]), num(e["dry"], 3), num(e["ice"], 3), num(e["frictionless"], 3),
+                     num(k["dry"], 2), num(k["ice"], 3), num(k["frictionless"], 3),
+                     num(r["mu_peak_estimate_error_pct"], 0), num(r["mu_peak_lead_time_s"], 2,
+                                                                  missing="peak not reached")])
+    rep.table(["scenario", "coefficient RMS error, dry", "ice", "frictionless", "slope estimate, dry (s/m)",
+               "ice (s/m)", "frictionless (s/m)", "peak error (%)", "lead time (s)"], rows,
+              col_widths=[1.6, 0.8, 0.5, 0.7, 0.8, 0.5, 0.7, 0.5, 0.7],
+              caption="The traction-aware controller's estimate on each kind of ground (true slopes 12, 0.195 and "
+                      "0 s/m): RMS error of the coefficient, median slope estimate, median relative error of the "
+                      "predicted peak, and how long before the wheel first reaches the peak the prediction has been "
+                      "within 20 % (0: not within 20 % when it did).")
+
+
+def _appendix_nmpc(rep: Report, b: Bundle) -> None:
+    rep.section("The NMPC variants")
+    nm = b.settings.get("nmpc", {})
+    em = nm.get("estimated_model")
+    text = (f"NMPC by RTI, horizon {nm.get('horizon', 'not recorded')} at {num(b.settings['control_rate_hz'], 0)} "
+            "Hz, tracking each scenario's reference; the stage cost is on the outputs' and the currents' deviations "
+            "from the reference, the terminal cost on the state's. The fixed model predicts with the ice curve "
+            "throughout. ")
+    if em:
+        text += (
+            "The estimated model has the ice curve scaled in amplitude and slip speed every period so that its slope "
+            "at zero slip is the estimated slope and its peak the predicted peak (a zero slope: a frictionless "
+            f"model); the slope is capped at {num(em['max_slope'], 2)} s/m, where the slip mode still decays "
+            f"within the integrator's {em['rk4_substeps']} RK4 steps per period. The switched model selects one of "
+            "three separately built problems by the estimated slope.")
+    rep.paragraph(text)
+    rows = []
+    for r in b.records:
+        if not r["controller"].startswith("nmpc"):
+            continue
+        m = r.get("nmpc_model", {})
+        model = (f"slope {num(m['slope_median'], 2)} s/m, peak {num(m['peak_median'], 3)}" if "slope_median" in m
+                 else f"{m['switches']} switches" if m.get("switches") else "ice curve")
+        rows.append([_lbl(r["controller"]), scenario_label(r["scenario"]), _outcome(r), num(r["distance_m"], 2),
+                     num(r["velocity_rms_error_mps"], 3), num(r["drive_current_chatter_A"], 3), model])
+    if rows:
+        rep.table(["controller", "scenario", "outcome", "distance (m)", "velocity RMS error (m/s)", "drive chatter (A)",
+                   "prediction model (median)"], rows, col_widths=[2.4, 1.6, 0.9, 0.5, 0.6, 0.5, 1.2],
+                  caption="Every NMPC run.")
+
+
+def _appendix_certificates(rep: Report, b: Bundle) -> None:
+    rep.section("The schedule's stability certificates")
+    sc = b.checks["schedule"]
+    rows = [[num(c["k_min"], 3), num(c["verified"]), num(c["checks"].get("P_pd"), 2),
+             num(min((v for kk, v in c["checks"].items() if kk.startswith("lyapunov")), default=None), 2),
+             num(min((v for kk, v in c["checks"].items() if kk.startswith("hurwitz")), default=None), 3)]
+            for c in sc["certificates"]]
+    rep.table(["slope (s/m)", "CQLF over every blend verified", "positive-definite margin", "Lyapunov margin",
+               "decay of the slower end (1/s)"], rows, col_widths=[0.8, 1.2, 1.0, 1.0, 1.0],
+              caption="At each frozen slope: one quadratic Lyapunov function for every time-varying blend, re-checked "
+                      "outside the solver.")
+    ivs = sc.get("intervals", [])
+    rate = sc.get("rate")
+    rows = [[f"{num(c['k_min'], 3)} to {num(c['k_max'], 3)}", "any" if c["verified"] else "none (infeasible)"]
+            for c in ivs]
+    if rate:
+        rows.append([f"{num(rate['k_min'], 3)} to {num(rate['k_max'], 3)} ({rate['n_intervals']} pieces)",
+                     num(rate["value"], spec=".3g") if rate["verified"] else "none"])
+    if rows:
+        rep.table(["slopes (s/m)", "certified rate of change (s/m per s)"], rows, col_widths=[2.0, 2.0],
+                  caption="Changing traction: one quadratic Lyapunov function per interval (any rate), and a "
+                          "piecewise-affine one in the slope with a rate bound (rates tried: "
+                          + ", ".join(f"{num(t[0], spec='.3g')}{'' if t[1] else ' (fails)'}"
+                                      for t in (rate or {}).get("tried", [])) + ").")
+    cr = sc.get("course_rates", [])
+    if cr:
+        rows = [[scenario_label(r["scenario"]), num(r["v_max_mps"], 2), num(r["max_dk_dx_per_m"], 1),
+                 num(r["max_dk_dt_per_s"], 1)] for r in cr]
+        rep.table(["scenario", "top speed (m/s)", "steepest slope change (s/m per m)", "rate (s/m per s)"], rows,
+                  col_widths=[1.8, 0.8, 1.2, 1.0],
+                  caption="How fast the traction slope changes on the courses' transitions at the commanded top "
+                          "speed (rate = change per metre times speed).")
+    rep.paragraph(
+        "What is certified: exponential stability of the linearised loop, with the translation and the conserved "
+        "combination of momentum and friction impulse removed, for every blend in [0, 1] (any estimator error and any "
+        "rate of the blend) and every slope in the stated range with the stated rate. What is not: slopes outside "
+        "the range and faster changes, the conserved quantity itself, the 50 Hz sampling and the sensor delay, "
+        "current saturation, large tilts, the velocity command (a moving equilibrium) and the probing current.",
+        small=True)
+
+
+def _appendix_numerics(rep: Report, b: Bundle) -> None:
+    rep.section("Numerics and provenance")
+    ic = b.checks["integrator"]
+    st = b.settings
+    err = ic["max_abs_error"]
+    rep.paragraph(
+        f"RK4 with a {num(ic['step_s'] * 1e3, 2)} ms step against a {num(ic['fine_step_s'] * 1e3, 2)} ms step, "
+        f"driving across the dry-to-ice transition ({num(ic['x_start_m'], 1)} to {num(ic['x_end_m'], 1)} m): largest "
+        f"state difference {num(err['all_states'], spec='.1e')} (position {num(err['x_m'], spec='.1e')} m, tilt "
+        f"{num(err['theta_rad'], spec='.1e')} rad, wheel speed {num(err['phi_dot_rad_s'], spec='.1e')} rad/s). "
+        f"Transitions between grounds are logistic blends of the two laws over {num(ic['transition_m'], 1)} m. "
+        f"Sensor seeds: the scenarios from {st['base_seed']} up; the campaign's from its recorded entropy.", small=True)
+    prov = b.session.get("provenance", {})
+    machine = b.session.get("machine", {})
+    load = machine.get("load_average_after") or []
+    rep.paragraph(
+        f"Provenance: commit {prov.get('git_commit', 'not recorded')}, Python {prov.get('python', 'not recorded')}; "
+        + ", ".join(f"{k} {v}" for k, v in (prov.get("versions") or {}).items() if v)
+        + f". Whole study {num(b.session.get('wall_s'), 0, 's', missing='not recorded')} of wall clock on "
+        f"{num(machine.get('cpu_count'), missing='an unknown number of')} cores, load average "
+        f"{num(load[0] if load else None, 1, missing='not recorded')} at the end (this run; not a result).",
+        small=True)
+
+
+def _appendix_reproduce(rep: Report) -> None:
+    rep.section("How to reproduce")
+    rep.paragraph(
+        "nox -s traction_study runs the scenarios, the sensor ablation, the certificates and the randomized campaign, "
+        "writes the bundle (metrics.json, ideal_feedback.json, checks.json, campaign.json, campaign_summary.json, "
+        "campaign_runs.json, certificates.json, series.npz, session.json) and renders this report from it; "
+        "python -m study.traction_study --quick --out DIR is the continuous-integration setting, and --per-kind N "
+        "sets the campaign's draws per kind. nox -s report -- traction_study renders the report again from the "
+        "saved bundle without simulating. The result files hold no wall clock: the same study on the same machine "
+        "gives the same bytes; timings are in session.json.")

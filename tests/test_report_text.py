@@ -158,7 +158,7 @@ def report_problems(name: str, bundle: Path, tmp_path: Path) -> list[str]:
     return text_problems(pages) + header_problems(rep.tables) + rep.problems
 
 
-REWRITTEN = ("reproduce_paper", "lmi_study", "mpc_study")
+REWRITTEN = ("reproduce_paper", "lmi_study", "mpc_study", "traction_study")
 """The reports already rewritten to read well; the others' checks are strict expected failures until theirs is."""
 
 
@@ -264,3 +264,30 @@ def test_reproduce_page_one_states_the_main_reading_and_the_frontier_as_saved(qu
         r["max_recovered_tilt_deg"] = tilt + 5.0 if below else tilt - 5.0
     (copy / "frontier.json").write_text(json.dumps(frontier), encoding="utf-8")
     assert (sentence in _page1("reproduce_paper", copy, tmp_path / "tampered")) == (not below)
+
+
+@pytest.mark.slow
+def test_traction_page_one_compares_with_the_rw_lqr_as_saved(quick_bundle, tmp_path):
+    """Page 1 gives both controllers' completion counts as saved, says "no better" exactly when the traction-aware
+    controller completes no more scenarios than the paper's RW LQR, and names the reference plant; a tampered copy in
+    which the traction-aware controller completes every scenario flips the verdict."""
+    bundle = quick_bundle("traction_study")
+    records = json.loads((bundle / "metrics.json").read_text(encoding="utf-8"))
+    n = len({r["scenario"] for r in records})
+
+    def done(recs, controller):
+        return sum(r["completed"] for r in recs if r["controller"] == controller)
+
+    ta, rw = done(records, "traction_aware"), done(records, "reaction_wheel")
+    text = _page1("traction_study", bundle, tmp_path)
+    assert "geared reading" in text
+    assert f"It completes {ta} of the {n} scenarios, the paper's RW LQR {rw}" in text
+    assert ("it is no better" in text) == (ta <= rw)
+    copy = _copy(bundle, tmp_path / "tampered")
+    for r in records:
+        if r["controller"] == "traction_aware":
+            r.update(completed=True, fell=False, physically_valid=True, not_completed_because=None)
+    (copy / "metrics.json").write_text(json.dumps(records), encoding="utf-8")
+    flipped = _page1("traction_study", copy, tmp_path / "tampered")
+    assert f"It completes {n} of the {n} scenarios, the paper's RW LQR {rw}" in flipped
+    assert ("it is no better" in flipped) == (n <= rw)
