@@ -81,6 +81,14 @@ def scenario_label(name: str) -> str:
     return name.replace("_", " ")
 
 
+def _description(spec: dict[str, Any]) -> str:
+    """A scenario's description with the scenario names in it in words."""
+    text = spec["description"]
+    for name in sorted(SCENARIO_WORDS, key=len, reverse=True):
+        text = re.sub(rf"\b{name}\b", "the " + SCENARIO_WORDS[name], text)
+    return text.replace("_", " ")
+
+
 def _lbl(name: str, capitalise: bool = False) -> str:
     return style.label(name, capitalise=capitalise)
 
@@ -235,9 +243,7 @@ def _fixed_scenarios_sentence(b: Bundle) -> str:
     text += ": it is no better." if len(ta) <= len(rw) else "."
     closer = _closer(b, RW, AWARE)
     if closer:
-        gap = max(b.run(AWARE, s)["drift_m"] - b.run(RW, s)["drift_m"] for s in closer)
-        text += (f" Where neither completes, the RW LQR ends closer to its command on {len(closer)} (by up to "
-                 f"{num(gap, 1, 'm')})")
+        text += f" Where neither completes, the RW LQR ends closer to its command on {len(closer)}"
     k, m = _lower_speed_error(b, RW, AWARE)
     if m:
         text += (" and its" if closer else " The RW LQR's") + f" velocity RMS error is lower on {k} of {m}"
@@ -345,12 +351,12 @@ def abstract_text(b: Bundle) -> str:
     st = b.settings
     camp = b.campaign["settings"] if b.campaign else None
     return " ".join(x for x in (
-        "Does knowing the traction under its wheels help a balancing robot with a reaction wheel (RW) on ice? "
-        f"On the {style.reading_label(st['interpretation'])} of Table 1 (the reference plant), in "
-        f"its {num(st['control_rate_hz'], 0)} Hz loop on its own measurements, a traction-aware controller, "
+        "Does knowing the traction help a balancing robot with a reaction wheel (RW) on ice? "
+        f"On the {style.reading_label(st['interpretation'])} of Table 1 (the reference plant), at "
+        f"{num(st['control_rate_hz'], 0)} Hz on its own measurements, a traction-aware controller, "
         "which estimates the friction and blends two of the paper's linear-quadratic regulators (LQRs) by it, runs "
         f"with the paper's LQRs, a robust gain and a predictive controller on {len(b.scenarios)} fixed scenarios"
-        + (f" and {camp['n_draws']} randomized courses" if camp else "")
+        + (f" and {camp['n_draws']} randomized courses, every controller on the same ones" if camp else "")
         + ". A run completes only if it stays up, physically valid, near the commanded position and speed: a hold "
         "cannot pass by drifting.",
         _fixed_scenarios_sentence(b), _campaign_sentence(b), _cause_sentence(b), _certificate_caveat(b)) if x)
@@ -585,7 +591,8 @@ def _introduction(rep: Report, b: Bundle) -> None:
     rep.section("Introduction")
     rep.paragraph(
         "The paper designs three LQRs for a two-wheeled robot with a reaction wheel, each for one surface: a baseline "
-        "for no-slip ground, a low-friction design and a reaction-wheel design for ice. A robot crossing a floor "
+        "for no-slip ground, a low-friction design for no traction and a reaction-wheel design that adds the "
+        "reaction wheel's torque. A robot crossing a floor "
         "meets all of them in one run: dry ground, an ice patch, a frictionless strip. A traction-aware controller "
         "estimates the friction under its wheels while it drives and blends two of the paper's gains by the "
         f"estimated traction: the {_lbl(sch['rw_design'])} where the estimated slope of the friction curve is low "
@@ -841,7 +848,7 @@ def _campaign_table(rep: Report, b: Bundle) -> None:
 
 def _trace_caption(b: Bundle, scenario: str, traces: Sequence[Trace]) -> str:
     spec = b.scenario_specs[scenario]
-    cap = Caption(f"The {scenario_label(scenario)} ({spec['description'].replace('_', ' ')}): position with the ice "
+    cap = Caption(f"The {scenario_label(scenario)} ({_description(spec)}): position with the ice "
                   "and the frictionless ground it crosses shaded (top) and speed (bottom), the command dotted")
     if scenario == "strip_drive_stop":
         cap.see("the controllers cross the patch and the strip alike; they end "
@@ -869,7 +876,7 @@ def _certificate_words(b: Bundle) -> str:
     edge = bool(tried) and all(ok for _nu, ok in tried)
     fr = sc["frozen"]
     text = (
-        "The blend is certified at each frozen traction: one quadratic Lyapunov function (a CQLF) for every "
+        "The blend is certified at each frozen traction: one CQLF, a single quadratic Lyapunov function for every "
         "time-varying blend between the two gains, at each slope of a table, checked outside the solver; the loop "
         f"is stable at every frozen (slope, blend) point of a {len(fr['k'])} by {len(fr['lambda'])} grid "
         f"(largest real part {num(fr['worst'], 3)} 1/s)" + ("" if fr["all_stable"] else ", <b>not</b> all stable")
@@ -935,8 +942,8 @@ def _discussion(rep: Report, b: Bundle) -> None:
     strip = b.run(RW, "strip_start")
     if strip is not None and not any(r["completed"] for r in b.records if r["scenario"] == "strip_start"):
         paras.append(
-            f"<b>A task no controller can do.</b> The {scenario_label('strip_start')} starts at rest on the "
-            "frictionless strip: with no horizontal force the robot's horizontal momentum is conserved (zero), so "
+            f"<b>A task no controller can do.</b> The {scenario_label('strip_start')} begins at rest there: with "
+            "no horizontal force the robot's horizontal momentum is conserved (zero), so "
             "no input moves it towards the dry ground it is told to reach; the controllers with the RW balance in "
             "place and the others fall. It is a check of the model, not of the controllers.")
     sens = [r for r in b.records if r["scenario"] == "strip_drive_stop_sensors"]
@@ -944,7 +951,7 @@ def _discussion(rep: Report, b: Bundle) -> None:
         done = [r["controller"] for r in sens if r["completed"]]
         paras.append(
             "<b>The sensor errors on the feedback.</b> With the Section 5 tilt bias and IMU delay on the feedback "
-            f"as well, only {and_list([_lbl(c) for c in done]) if done else 'no controller'} "
+            f"as well, only {and_list(['the ' + _lbl(c) for c in done]) if done else 'no controller'} "
             f"complete{'s' if len(done) == 1 else ''} the drive and stop: a constant tilt "
             "bias is held as a lean the robot must accelerate under, so it drives away from its command, unless "
             "the controller feeds back the estimator's offset-free tilt (Appendix C).")
@@ -954,10 +961,15 @@ def _discussion(rep: Report, b: Bundle) -> None:
         for r in fb:
             cost[r["controller"]] = cost.get(r["controller"], 0) + r["cost_completed"]
         if cost:
+            lost = {c: n for c, n in cost.items() if n}
+            draws = b.campaign["settings"]["n_draws"]
             paras.append(
-                "<b>What measuring only what the robot has costs.</b> Completed runs lost on the campaign with the "
-                "robot's position and speed estimates instead of the true ones: "
-                + and_list([f"{_lbl(c)} {n}" for c, n in cost.items()]) + ".")
+                "<b>What measuring only what the robot has costs.</b> With the robot's position and speed estimates "
+                f"instead of the true ones, over the {draws} randomized courses, "
+                + ("no controller completes fewer runs." if not lost else
+                   "the completed runs change by " + and_list([f"{-n:+d} for the {_lbl(c)}" for c, n in lost.items()])
+                   + (" (the others: no change)" if len(lost) < len(cost) else "") + ".")
+                + " Appendix C gives the same comparison on the fixed scenarios.")
     for p in paras:
         rep.paragraph(p)
 
@@ -992,12 +1004,13 @@ def _ice_limits(b: Bundle) -> str:
               if (sr := b.series.get(f"{r['controller']}@ice_push")) is not None]
         fse = [r["final_speed_error_mps"] for r in push]
         if v0:
-            text += (f" The push on ice sets the robot moving at up to {num(max(v0), 2, 'm/s')}; the same peak could "
-                     f"stop it within {num(max(v0) ** 2 / (2 * mu * G), 2, 'm')}. Yet every controller that stays up "
+            text += (f" The push on ice sets the robot moving at up to {num(max(v0), 2, 'm/s')}; the ice's peak alone "
+                     f"would allow a stop within {num(max(v0) ** 2 / (2 * mu * G), 2, 'm')}. Yet every controller that "
+                     "stays up "
                      f"is still moving over the last second ({num(min(fse), 2)} to {num(max(fse), 2, 'm/s')} RMS) and "
                      f"ends {num(closest['drift_m'], 2)} m or more away: the gains bring the robot to rest far more "
-                     "slowly than the ice allows, so here the limit is the controllers', not the ground's, and the "
-                     "position test of a push is what catches it.")
+                     "slowly than the ice's friction would allow, so here the limit is the controllers', not the "
+                     "ground's, and the position test of a push is what catches it.")
     return text
 
 
@@ -1012,11 +1025,19 @@ def _conclusion(rep: Report, b: Bundle) -> None:
                 f"{len(b.scenarios)} fixed scenarios against the RW LQR's {len(rw)}, ")
     text += ("and on the randomized courses it wins on " + and_list(wins) + "." if wins else
              "and on the randomized courses no kind shows it ahead of the best fixed controller.")
-    text += (" The reason is structural: where traction is low its schedule is the RW LQR, and the limits that "
-             "decide the hard tasks (the ice's peak, a frictionless strip) bind every controller alike. Awareness "
-             "would pay where the best gain differs with the surface, or if the estimated peak entered the command "
-             "(braking at the peak, a speed the ice can carry). Its stability certificate does not cover the courses; "
-             "every course result is a simulation on the reference plant with the robot's measurements.")
+    blend = blend_by_ground(b)
+    sch = b.checks["schedule"]["schedule"]
+    if "ice" in blend:
+        on = sch["drive_design"] if blend["ice"] > 0.5 else sch["rw_design"]
+        text += (f" The reason is in the schedule, not in the estimate: it puts ice on the {_lbl(on)}'s side"
+                 + (", which does worse than the RW LQR on ice in these tasks" if on != RW else "")
+                 + ", and on the frictionless strip it is the RW LQR. The limits that decide the hard tasks (the "
+                 "ice's peak, a strip without friction) bind every controller alike, and where they do not (a push "
+                 "on ice) the gains, not the ground, leave the robot away from its command.")
+    text += (" Awareness would pay with a schedule that maps each ground to the gain that does better there, or if "
+             "the estimated peak entered the command (braking at the peak, a speed the ice can carry). Its stability "
+             "certificate does not cover the courses; every course result is a simulation on the reference plant "
+             "with the robot's measurements.")
     rep.paragraph(text)
 
 
@@ -1028,7 +1049,7 @@ def _appendix_runs(rep: Report, b: Bundle) -> None:
     rep.section("Every scenario run")
     rows = []
     for s, spec in b.scenario_specs.items():
-        rows.append([scenario_label(s), spec["kind"], spec["description"].replace("_", " "),
+        rows.append([scenario_label(s), spec["kind"], _description(spec),
                      num(spec["duration_s"], 0, "s")])
     rep.table(["scenario", "kind", "what it asks", "duration"], rows, col_widths=[1.4, 0.45, 4.2, 0.55],
               caption="The fixed scenarios.")
@@ -1054,7 +1075,7 @@ def _appendix_campaign(rep: Report, b: Bundle) -> None:
         rep.paragraph("The campaign was not run in this bundle.")
         return
     _campaign_table(rep, b)
-    rows = [[scenario_label(d["name"]), d["kind"], d["description"]] for d in b.campaign["draws"]]
+    rows = [[scenario_label(d["name"]), d["kind"], _description(d)] for d in b.campaign["draws"]]
     rep.table(["course", "kind", "what it asks"], rows, col_widths=[0.9, 0.45, 5.0],
               caption="The drawn courses (the same for every controller and feedback).")
     for fb in ("robot", "ideal"):
