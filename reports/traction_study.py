@@ -190,7 +190,8 @@ def _outcome(r: dict[str, Any] | None) -> str:
     if r is None:
         return "not run"
     if r["fell"]:
-        return f"fell at {num(r['t_fall_s'], 1, 's')}"
+        return f"fell at {num(r['t_fall_s'], 1, 's')}" + (
+            "" if r["physically_valid"] else "; invalid (" + violation_text(r.get("validity_violations") or []) + ")")
     if not r["physically_valid"]:
         return "invalid (" + violation_text(r.get("validity_violations") or []) + ")"
     if r["completed"]:
@@ -465,6 +466,15 @@ def _bands(s: dict[str, np.ndarray]) -> list[tuple[float, float, str]]:
 _BAND_COLOR = {"ice": "#cfe3f3", "frictionless": "#e6e6e6"}
 
 
+def _trace(controller: str, t: np.ndarray, y: np.ndarray, r: dict[str, Any]) -> Trace:
+    """A curve with its run's outcome; a physically invalid run says so in its legend (the records name the
+    violations but not when they began, so the curve is not faded from a time)."""
+    label = _lbl(controller, True)
+    if not r["physically_valid"]:
+        label += " (physically invalid: " + violation_text(r.get("validity_violations") or []) + ")"
+    return Trace(controller, t, y, label=label, fell=bool(r["fell"]), t_fall=r.get("t_fall_s"))
+
+
 def course_trace_figure(b: Bundle, scenario: str, controllers: Sequence[str]) -> tuple[plt.Figure, list[Trace]]:
     """Position (with the ice and the strip shaded) and speed against time, the command in black."""
     apply_rc()
@@ -475,8 +485,8 @@ def course_trace_figure(b: Bundle, scenario: str, controllers: Sequence[str]) ->
         s, r = b.series.get(f"{c}@{scenario}"), b.run(c, scenario)
         if s is None or r is None:
             continue
-        traces.append(Trace.from_record(c, s["t"], s["x"], r))
-        speeds.append(Trace.from_record(c, s["t"], s["x_dot"], r))
+        traces.append(_trace(c, s["t"], s["x"], r))
+        speeds.append(_trace(c, s["t"], s["x_dot"], r))
     if not traces:
         raise ValueError(f"no series of {scenario!r} for {list(controllers)}")
     ref = b.series[f"{traces[0].name}@{scenario}"]
@@ -711,6 +721,7 @@ def _results(rep: Report, b: Bundle) -> None:
                      "completed")
         rep.figure(fig, cap.note("The baseline LQR and the ice-model NMPC are in Appendix B").text())
         _campaign_compare_table(rep, b)
+        rep.paragraph(" ".join(_verdict_words(b, c) for c in (AWARE, NMPC_EST)))
 
     rep.subsection("Two courses as the robot drives them")
     for scenario, ctrls in (("strip_drive_stop", (RW, "robust", AWARE, NMPC_EST)),
@@ -785,6 +796,37 @@ def _bars_see(b: Bundle) -> str:
         parts.append(f"{k} {num(diff, 0, signed=True)} points against the {_lbl(f['best_fixed'])}")
     return ("the traction-aware controller's completion differs from the best fixed controller's by "
             + and_list(parts) if parts else "the campaign's completion per kind")
+
+
+METRIC_WORDS: dict[str, str] = {"completed": "completion", "speed_rms_error_mps": "speed error", "drift_m": "drift",
+                                "peak_drive_current_A": "peak drive current", "peak_rw_current_A": "peak RW current",
+                                "rw_momentum_Nms": "RW momentum"}
+REASON_WORDS: dict[str, str] = {"fell": "fell", "invalid": "left the plant's limits",
+                                "position": "ended too far from the command", "speed": "still moved at the end"}
+
+
+def _verdict_words(b: Bundle, controller: str) -> str:
+    """Where ``controller`` wins and loses against the best fixed controller, metric by metric (the findings)."""
+    fs = [f for f in (b.campaign or {}).get("findings", []) if f["controller"] == controller]
+    if not fs:
+        return ""
+    win = [f"{METRIC_WORDS.get(f['metric'], f['metric'])} on {f['scenario_kind']}" for f in fs
+           if f["verdict"] == "wins"]
+    lose = [f"{METRIC_WORDS.get(f['metric'], f['metric'])} on {f['scenario_kind']}" for f in fs
+            if f["verdict"] == "loses"]
+    text = f"The {_lbl(controller)} against the best fixed controller of each metric and kind: "
+    if not win and not lose:
+        text += f"no metric on any kind shows a difference at p &lt; {num(SIGN_TEST_ALPHA, 2)}"
+    else:
+        text += f"it wins on {and_list(win)} and loses on {and_list(lose)}"
+    why = {}
+    for k in KINDS:
+        r = b.summary_row(controller, k)
+        if r is not None:
+            for reason, n in r["not_completed_because"].items():
+                why[reason] = why.get(reason, 0) + n
+    failed = [f"{n} {REASON_WORDS.get(w, w)}" for w, n in why.items() if n]
+    return text + ("; of its runs that did not complete, " + and_list(failed) + "." if failed else ".")
 
 
 def _campaign_compare_table(rep: Report, b: Bundle) -> None:
@@ -863,7 +905,10 @@ def _trace_caption(b: Bundle, scenario: str, traces: Sequence[Trace]) -> str:
             cap.see("after the push no controller brings the robot back to where it was told to stay; over the last "
                     f"second they still move at {num(min(fse), 2)} to {num(max(fse), 2, 'm/s')} (RMS), and the "
                     f"closest, the {_lbl(closest['controller'])}, ends {num(closest['drift_m'], 2, 'm')} away")
-    return cap.falls(traces).invalid(traces).text()
+    bad = [tr for tr in traces if not b.run(tr.name, scenario)["physically_valid"]]
+    if bad:
+        cap.note("Physically invalid, not a result: " + and_list([_lbl(tr.name) for tr in bad]))
+    return cap.falls(traces).text()
 
 
 def _certificate_words(b: Bundle) -> str:
