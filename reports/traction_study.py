@@ -18,6 +18,7 @@ import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -145,10 +146,11 @@ class Bundle:
         return {s["name"]: s for s in self.checks["scenarios"]}
 
     def run(self, controller: str, scenario: str) -> dict[str, Any] | None:
-        return self._by.get((controller, scenario))
+        return self.by.get((controller, scenario))
 
-    @property
-    def _by(self) -> dict[tuple[str, str], dict[str, Any]]:
+    @cached_property
+    def by(self) -> dict[tuple[str, str], dict[str, Any]]:
+        """(controller, scenario) -> its run record."""
         return {(r["controller"], r["scenario"]): r for r in self.records}
 
     def kind_of(self, scenario: str) -> str:
@@ -1156,6 +1158,38 @@ def _appendix_campaign(rep: Report, b: Bundle) -> None:
                           "difference, and the median drifts.")
 
 
+ABLATION_WORDS: dict[str, str] = {"bias": "the tilt bias alone", "delay": "the IMU delay alone",
+                                  "no_bias": "all but the bias and drift"}
+"""The sensor ablation's cases in words."""
+
+
+def _sat(r: dict[str, Any]) -> str:
+    f = r.get("saturated_fraction")
+    return "" if f is None else f", a current at its limit in {num(100 * f, 0 if f >= 0.1 else 1)} % of the periods"
+
+
+def sensor_evidence(controller: str, scenario: str, by: dict[tuple[str, str], dict[str, Any]],
+                    ablation: Sequence[dict[str, Any]]) -> str:
+    """What the records say about ``controller`` with the sensor on the feedback: its run, one part of the sensor
+    at a time (the ablation), and its variant with the offset-free state (``by``: (controller, scenario) -> run)."""
+    r = by[(controller, scenario)]
+    text = (f"The {_lbl(controller)}: {_outcome(r)}, {num(r['distance_m'], 2)} m of "
+            f"{num(r['commanded_distance_m'], 2)} m{_sat(r)}.")
+    parts = [f"{ABLATION_WORDS.get(a['case'], a['case'])}: "
+             + (f"fell at {num(a['t_fall_s'], 1, 's')}" if a["fell"] else "completed" if a["completed"] else "up")
+             + f", {num(a['distance_m'], 2)} m{_sat(a)}"
+             for a in ablation if a["scenario"] == scenario and a["controller"] == controller]
+    if parts:
+        text += " One part of the sensor at a time on the feedback: " + "; ".join(parts) + "."
+    fix = by.get((controller + "[offset]", scenario))
+    if fix is not None:
+        text += (f" Its variant with the offset-free state: {_outcome(fix)}, {num(fix['distance_m'], 2)} m{_sat(fix)}"
+                 + ("" if fix.get("tilt_offset_hat_final_deg") is None else
+                    f", offset estimate {num(fix['tilt_offset_hat_final_deg'], 2)} deg at the end against the "
+                    f"sensor's {num(fix.get('tilt_error_final_deg'), 2)} deg (bias plus drift)") + ".")
+    return text
+
+
 def _appendix_sensor(rep: Report, b: Bundle) -> None:
     rep.section("The sensor on the feedback, and the ideal feedback")
     scen = "strip_drive_stop_sensors"
@@ -1179,7 +1213,10 @@ def _appendix_sensor(rep: Report, b: Bundle) -> None:
                           "current at its limit; the offset estimate at the end against the sensor's tilt error over "
                           "the last second).")
     abl = b.checks.get("sensor_ablation") or []
-    case = {"bias": "the tilt bias alone", "delay": "the IMU delay alone", "no_bias": "all but the bias and drift"}
+    case = ABLATION_WORDS
+    bare = [c for c in b.controllers if (c, scen) in b.by and (c + "[offset]", scen) in b.by]
+    if bare:
+        rep.paragraph(" ".join(sensor_evidence(c, scen, b.by, abl) for c in bare))
     if abl:
         rows = [[_lbl(a["controller"]), case.get(a["case"], a["case"]), _outcome({**a, "physically_valid": True,
                                                                                  "drift_m": abs(
@@ -1222,8 +1259,9 @@ def _appendix_estimation(rep: Report, b: Bundle) -> None:
         rep.figure(estimate_figure(b, key),
                    Caption("The friction estimate of the traction-aware controller on the cruise across the strip "
                            "course, against the truth under the wheel").see(
-                       "the coefficient and the slope follow the change of ground within about a second; the "
-                       "predicted peak is within 20 % of the truth on dry ground and ice, not on the strip (no peak)")
+                       "how closely the estimate follows each change of ground; over this run the predicted peak is "
+                       f"off by {num(b.run(AWARE, 'strip_cruise')['mu_peak_estimate_error_pct'], 0)} % (median, "
+                       "ground with a peak below 0.01 left out), the coefficient's RMS error is in the table below")
                    .text())
     rows = []
     for r in b.records:

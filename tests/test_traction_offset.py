@@ -113,21 +113,24 @@ def test_nmpc_offset_variant_balances_where_the_bare_one_falls():
 
 
 def test_report_explains_the_sensor_run_from_the_records():
-    from reports.traction_study import why_incomplete
+    from reports.traction_study import sensor_evidence
 
     def rec(c: str, s: str, **kw: object) -> dict:
         r = {"controller": c, "scenario": s, "fell": False, "t_fall_s": None, "completed": False, "distance_m": -2.0,
              "commanded_distance_m": 4.0, "velocity_rms_error_mps": 0.5, "peak_drive_current_A": 5.0,
-             "peak_rw_current_A": 5.0, "rw_speed_max_rad_s": 60.0, "saturated_fraction": 0.6}
+             "peak_rw_current_A": 5.0, "rw_speed_max_rad_s": 60.0, "saturated_fraction": 0.6,
+             "physically_valid": True, "drift_m": 6.0, "not_completed_because": "position"}
         return r | kw
 
     s = SENSOR_SCENARIO.name
     by = {("traction_aware", s): rec("traction_aware", s),
           ("traction_aware[offset]", s): rec("traction_aware[offset]", s, completed=True, distance_m=4.2,
                                              saturated_fraction=0.005, tilt_offset_hat_final_deg=1.06,
-                                             tilt_error_final_deg=1.05)}
+                                             tilt_error_final_deg=1.05, drift_m=0.2, not_completed_because=None)}
     abl = [{"scenario": s, "controller": "traction_aware", "case": "delay", "fell": True, "t_fall_s": 5.0,
             "completed": False, "distance_m": 1.5, "commanded_distance_m": 4.0, "saturated_fraction": 0.65}]
-    text = why_incomplete(by[("traction_aware", s)], SENSOR_SCENARIO.record(), by, abl)
-    assert "60 % of the periods" in text and "the one-period IMU delay alone: fell at 5.0 s" in text
-    assert "'[offset]' variant" in text and "completed: 4.20 m" in text and "1.06 deg" in text
+    text = sensor_evidence("traction_aware", s, by, abl)
+    assert "6.00 m off" in text and "60 % of the periods" in text
+    assert "the IMU delay alone: fell at 5.0 s, 1.50 m, a current at its limit in 65 % of the periods" in text
+    assert "variant with the offset-free state: completed, 4.20 m" in text and "0.5 % of the periods" in text
+    assert "offset estimate 1.06 deg at the end against the sensor's 1.05 deg" in text
