@@ -242,7 +242,7 @@ def _fixed_scenarios_sentence(b: Bundle) -> str:
     else:
         parts = ([f"only the RW LQR: {_scen_list(only_rw)}"] if only_rw else []) + \
             ([f"only the traction-aware: {_scen_list(only_ta)}"] if only_ta else [])
-        text += " (" + "; ".join(parts) + ")"
+        text += " (" + "; ".join(parts) + ")" if len(only_ta) + len(only_rw) <= 2 else ""
     text += ": it is no better." if len(ta) <= len(rw) else "."
     closer = _closer(b, RW, AWARE)
     if closer:
@@ -272,8 +272,15 @@ def _campaign_sentence(b: Bundle) -> str:
     if wins or loses:
         text += f"; paired sign tests show it winning on {and_list(wins)} and losing on {and_list(loses)}."
     else:
-        text += (f"; with {st['per_kind']} draw{'s' if st['per_kind'] != 1 else ''} per kind no difference could "
-                 "show." if _min_pairs() > st["per_kind"] else "; no kind shows a difference.")
+        differ = [(k, f) for k, f in fs if abs(f["value"] - f["best_fixed_value"]) > 1e-9]
+        if _min_pairs() > st["per_kind"]:
+            text += (f"; with {st['per_kind']} draw{'s' if st['per_kind'] != 1 else ''} per kind no difference "
+                     "could show.")
+        elif differ:
+            text += ("; no difference is significant (" + ", ".join(
+                f"{k}: p = {num(f['sign_test_p'], spec='.2g', missing='no course differs')}" for k, f in differ) + ").")
+        else:
+            text += "; no kind shows a difference."
     return text
 
 
@@ -343,7 +350,7 @@ def _certificate_caveat(b: Bundle) -> str:
     worst = max(r["max_dk_dt_per_s"] for r in cr)
     if sc.get("course_covered"):
         return "Its stability certificate covers the courses' traction changes."
-    cert = (f"slopes {num(rate['k_min'], 3)} to {num(rate['k_max'], 2)} s/m changing by at most "
+    cert = (f"slopes of {num(rate['k_min'], 3)}-{num(rate['k_max'], 2)} s/m changing by at most "
             f"{num(rate['value'], spec='.2g')} s/m per s" if rate["verified"] else "no changing traction")
     return (f"Caveat: its stability certificate covers {cert}; the courses change it at up to "
             f"{num(worst, 0)} s/m per s.")
@@ -355,9 +362,9 @@ def abstract_text(b: Bundle) -> str:
     camp = b.campaign["settings"] if b.campaign else None
     return " ".join(x for x in (
         "Does knowing the traction help a balancing robot with a reaction wheel (RW) on ice? "
-        f"On the {style.reading_label(st['interpretation'])} of Table 1 (the reference plant), at "
+        f"On the {style.reading_label(st['interpretation'])} of Table 1, at "
         f"{num(st['control_rate_hz'], 0)} Hz on its own measurements, a traction-aware controller, "
-        "which estimates the friction and blends two of the paper's linear-quadratic regulators (LQRs) by it, runs "
+        "blending two of the paper's linear-quadratic regulators (LQRs) by its friction estimate, runs "
         f"with the paper's LQRs, a robust gain and a predictive controller on {len(b.scenarios)} fixed scenarios"
         + (f" and {camp['n_draws']} randomized courses, every controller on the same ones" if camp else "")
         + ". A run completes only if it stays up, physically valid, near the commanded position and speed: a hold "
