@@ -819,10 +819,15 @@ def _verdict_words(b: Bundle, controller: str) -> str:
     fs = [f for f in (b.campaign or {}).get("findings", []) if f["controller"] == controller]
     if not fs:
         return ""
-    win = [f"{METRIC_WORDS.get(f['metric'], f['metric'])} on {f['scenario_kind']}" for f in fs
-           if f["verdict"] == "wins"]
-    lose = [f"{METRIC_WORDS.get(f['metric'], f['metric'])} on {f['scenario_kind']}" for f in fs
-            if f["verdict"] == "loses"]
+    def by_kind(verdict: str) -> list[str]:
+        out = []
+        for k in KINDS:
+            ms = [METRIC_WORDS.get(f["metric"], f["metric"]) for f in fs if f["scenario_kind"] == k
+                  and f["verdict"] == verdict]
+            if ms:
+                out.append(f"{k} ({and_list(ms)})")
+        return out
+    win, lose = by_kind("wins"), by_kind("loses")
     text = f"The {_lbl(controller)} against the best fixed controller of each metric and kind: "
     if not win and not lose:
         text += f"no metric on any kind shows a difference at p &lt; {num(SIGN_TEST_ALPHA, 2)}"
@@ -834,6 +839,9 @@ def _verdict_words(b: Bundle, controller: str) -> str:
         if r is not None:
             for reason, n in r["not_completed_because"].items():
                 why[reason] = why.get(reason, 0) + n
+    if controller == AWARE and any(f["metric"] == "peak_drive_current_A" and f["verdict"] == "loses" for f in fs):
+        text += (f" (its probing current alone adds up to {num(b.settings['dither']['amplitude_A'], 1, 'A')} to the "
+                 "drive)")
     failed = [f"{n} {REASON_WORDS.get(w, w)}" for w, n in why.items() if n]
     return text + ("; of its runs that did not complete, " + and_list(failed) + "." if failed else ".")
 
