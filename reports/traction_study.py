@@ -377,7 +377,7 @@ def abstract_text(b: Bundle) -> str:
 # --------------------------------------------------------------------------- #
 
 BAR_CONTROLLERS: tuple[str, ...] = ("low_friction", "reaction_wheel", "robust", AWARE, NMPC_EST)
-"""The controllers of the per-kind bars (the baseline LQR and the ice-model NMPC are in the tables)."""
+"""The controllers of the per-kind bars, with the best fixed controller of any kind added (the others: tables)."""
 
 
 def campaign_bars(b: Bundle, controllers: Sequence[str] = BAR_CONTROLLERS) -> tuple[plt.Figure, list[str]]:
@@ -386,7 +386,9 @@ def campaign_bars(b: Bundle, controllers: Sequence[str] = BAR_CONTROLLERS) -> tu
     Returns the figure and the groups (controller, kind) with physically invalid runs (hatched).
     """
     apply_rc()
-    ctrls = [c for c in controllers if any(r["controller"] == c for r in b.summary or [])]
+    best = {f["best_fixed"] for k in KINDS if (f := b.finding(AWARE, k, "completed")) is not None}
+    wanted = [c for c in (*FIXED, *controllers) if c in controllers or c in best]
+    ctrls = [c for c in dict.fromkeys(wanted) if any(r["controller"] == c for r in b.summary or [])]
     fig, axes = plt.subplots(1, 3, figsize=(7.6, 2.9), layout="constrained")
     width = 0.8 / max(len(ctrls), 1)
     invalid = []
@@ -728,9 +730,10 @@ def _results(rep: Report, b: Bundle) -> None:
         if invalid:
             cap.note("Hatched: groups with physically invalid runs (" + and_list(invalid) + "), never counted as "
                      "completed")
-        rep.figure(fig, cap.note("The baseline LQR and the ice-model NMPC are in Appendix B").text())
+        rep.figure(fig, cap.note("The controllers not drawn are in Appendix B").text())
         _campaign_compare_table(rep, b)
-        rep.paragraph(" ".join(_verdict_words(b, c) for c in (AWARE, NMPC_EST)))
+        rep.paragraph(" ".join(x for x in [_falls_words(b)] + [_verdict_words(b, c) for c in (AWARE, NMPC_EST)]
+                               if x))
 
     rep.subsection("Two courses as the robot drives them")
     for scenario, ctrls in (("strip_drive_stop", (RW, "robust", AWARE, NMPC_EST)),
@@ -812,6 +815,21 @@ METRIC_WORDS: dict[str, str] = {"completed": "completion", "speed_rms_error_mps"
                                 "rw_momentum_Nms": "RW momentum"}
 REASON_WORDS: dict[str, str] = {"fell": "fell", "invalid": "left the plant's limits",
                                 "position": "ended too far from the command", "speed": "still moved at the end"}
+
+
+def _falls_words(b: Bundle) -> str:
+    """Kinds on which the best fixed controller by completion falls more often than the traction-aware one."""
+    parts = []
+    for k in KINDS:
+        f = b.finding(AWARE, k, "completed")
+        if f is None:
+            continue
+        best, aware = b.summary_row(f["best_fixed"], k), b.summary_row(AWARE, k)
+        if best and aware and best["falls"] > aware["falls"]:
+            parts.append(f"on {k} courses the {_lbl(f['best_fixed'])} completes {best['completed']} of "
+                         f"{best['runs']} but falls on {best['falls']}, the traction-aware controller on "
+                         f"{aware['falls']}")
+    return ("Completion is not the whole story: " + "; ".join(parts) + ".") if parts else ""
 
 
 def _verdict_words(b: Bundle, controller: str) -> str:
