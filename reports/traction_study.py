@@ -468,12 +468,14 @@ def _bands(s: dict[str, np.ndarray]) -> list[tuple[float, float, str]]:
         j = i
         while j + 1 < len(x) and cls[j + 1] == cls[i]:
             j += 1
-        if cls[i] and x[j] - x[i] > 0.02:
+        if cls[i] and x[j] - x[i] > MIN_BAND_M:
             out.append((float(x[i]), float(x[j]), "ice" if cls[i] == 1 else "frictionless"))
         i = j + 1
     return out
 
 
+MIN_BAND_M = 0.25
+"""Shortest stretch of ice or frictionless ground shaded (a transition between two grounds is 0.2 m long)."""
 _BAND_COLOR = {"ice": "#cfe3f3", "frictionless": "#e6e6e6"}
 
 
