@@ -313,6 +313,20 @@ def blend_by_ground(b: Bundle, controller: str = AWARE) -> dict[str, float]:
     return out
 
 
+def ground_slope(b: Bundle, ground: str) -> float | None:
+    """The true slope at zero slip (s/m) of a kind of ground, read from the saved runs (median over its samples)."""
+    lo, hi = GROUNDS[ground]
+    vals = [s["k_true"][(s["mu_peak_true"] > lo) & (s["mu_peak_true"] < hi)] for s in b.series.values()
+            if "k_true" in s and "mu_peak_true" in s]
+    v = np.concatenate(vals) if vals else np.zeros(0)
+    return float(np.median(v)) if v.size else None
+
+
+def _slope_text(k: float | None) -> str:
+    """A ground's slope for a caption: 3 significant figures; below 0.001 s/m (frictionless ground) 0."""
+    return num(0.0 if k is not None and k < 1e-3 else k, spec=".3g", missing="not run")
+
+
 def _ice_scenarios(b: Bundle) -> list[str]:
     return [s for s in b.scenarios if b.scenario_specs[s]["surface"] == "ice"]
 
@@ -756,7 +770,8 @@ def _results(rep: Report, b: Bundle) -> None:
                        "where the blend sits on each ground; over every scenario its mean is "
                        + and_list([f"{num(v, 2)} on {'ice' if g == 'ice' else g + ' ground'}"
                                    for g, v in blend.items()])
-                       + f": the ice's slope at zero slip (0.195 s/m) is above the {num(sch['k_hi'], 2)} s/m where "
+                       + f": the ice's slope at zero slip ({num(ground_slope(b, 'ice'), 3)} s/m) is above the "
+                         f"{num(sch['k_hi'], 2)} s/m where "
                          "the blend reaches the drive design, so the schedule treats ice as ground with traction")
                    .text())
 
@@ -972,7 +987,7 @@ def _certificate_words(b: Bundle) -> str:
                  + (" (every rate tried passed, so this is a lower bound of what can be certified, not the largest)"
                     if edge else "") + ". ")
     text += (f"The courses change the slope at up to {num(worst, 0)} s/m per s where dry ground begins or ends, and "
-             "dry ground's slope is 12 s/m: the certificate "
+             f"dry ground's slope is {num(ground_slope(b, 'dry'), 0)} s/m: the certificate "
              + ("covers" if sc.get("course_covered") else "does <b>not</b> cover")
              + " the courses. It also leaves out the 50 Hz sampling and the sensor delay, the current limits, large "
                "tilts and the probing current: the course results above are simulations, not guarantees (Appendix F).")
@@ -989,7 +1004,8 @@ def _discussion(rep: Report, b: Bundle) -> None:
         on = drive if blend["ice"] > 0.5 else rwd
         text = (f"<b>Why awareness does not help here.</b> The schedule blends by the estimated slope of the friction "
                 f"curve at zero slip, between the {_lbl(rwd)} below {num(sch['k_lo'], 2)} s/m and the {_lbl(drive)} "
-                f"above {num(sch['k_hi'], 2)} s/m. The ice of Eq. 2 has a slope of 0.195 s/m, so a correct estimate "
+                f"above {num(sch['k_hi'], 2)} s/m. The ice of Eq. 2 has a slope of {num(ground_slope(b, 'ice'), 3)} "
+                "s/m, so a correct estimate "
                 f"puts ice on the {_lbl(drive)}'s side: the mean blend is " + and_list(
                     [f"{num(v, 2)} on {'ice' if g == 'ice' else g + ' ground'}" for g, v in blend.items()]) + ". ")
         if on != rwd:
@@ -1026,8 +1042,10 @@ def _discussion(rep: Report, b: Bundle) -> None:
         paras.append(
             f"<b>A task no controller can do.</b> The {scenario_label('strip_start')} begins at rest there: with "
             "no horizontal force the robot's horizontal momentum is conserved (zero), so "
-            "no input moves it towards the dry ground it is told to reach; the controllers with the RW balance in "
-            "place and the others fall. It is a check of the model, not of the controllers.")
+            "no input moves it towards the dry ground it is told to reach. "
+            + _cap(and_list(["the " + _lbl(r["controller"]) for r in b.records
+                             if r["scenario"] == "strip_start" and not r["fell"]], empty="no controller"))
+            + " balance in place, the others fall. It is a check of the model, not of the controllers.")
     sens = [r for r in b.records if r["scenario"] == "strip_drive_stop_sensors"]
     if sens:
         done = [r["controller"] for r in sens if r["completed"]]
@@ -1111,7 +1129,8 @@ def _conclusion(rep: Report, b: Bundle) -> None:
     sch = b.checks["schedule"]["schedule"]
     if "ice" in blend:
         on = sch["drive_design"] if blend["ice"] > 0.5 else sch["rw_design"]
-        text += (f" The reason is in the schedule, not in the estimate: it puts ice on the {_lbl(on)}'s side"
+        text += (f" The reason is in the schedule's mapping more than in the estimate: it puts ice on the "
+                 f"{_lbl(on)}'s side"
                  + (", which does worse than the RW LQR on ice in these tasks" if on != RW else "")
                  + ", and on the frictionless strip it is the RW LQR. The limits that decide the hard tasks (the "
                  "ice's peak, a strip without friction) bind every controller alike, and where they do not (a push "
@@ -1310,8 +1329,9 @@ def _appendix_estimation(rep: Report, b: Bundle) -> None:
     rep.table(["scenario", "coefficient RMS error, dry", "ice", "frictionless", "slope estimate, dry (s/m)",
                "ice (s/m)", "frictionless (s/m)", "peak error (%)", "lead time (s)"], rows,
               col_widths=[1.6, 0.8, 0.5, 0.7, 0.8, 0.5, 0.7, 0.5, 0.7],
-              caption="The traction-aware controller's estimate on each kind of ground (true slopes 12, 0.195 and "
-                      "0 s/m): RMS error of the coefficient, median slope estimate, median relative error of the "
+              caption="The traction-aware controller's estimate on each kind of ground (true slopes "
+                      + and_list([_slope_text(ground_slope(b, g)) for g in GROUNDS]) + " "
+                      "s/m): RMS error of the coefficient, median slope estimate, median relative error of the "
                       "predicted peak, and how long before the wheel first reaches the peak the prediction has been "
                       "within 20 % (0: not within 20 % when it did).")
 
