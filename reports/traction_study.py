@@ -90,6 +90,11 @@ def _description(spec: dict[str, Any]) -> str:
     return text.replace("_", " ")
 
 
+def _number_word(n: int) -> str:
+    words = ("no", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine", "ten", "eleven", "twelve")
+    return words[n] if 0 <= n < len(words) else str(n)
+
+
 def _lbl(name: str, capitalise: bool = False) -> str:
     return style.label(name, capitalise=capitalise)
 
@@ -685,7 +690,8 @@ def _method(rep: Report, b: Bundle) -> None:
     rep.bullets(items)
     rep.subsection("Scenarios, courses and the randomized campaign")
     rep.paragraph(
-        "Twelve fixed scenarios (Appendix A lists them) combine a course (dry ground, an ice patch from 1 to 4 m; or "
+        f"{_cap(_number_word(len(b.scenarios)))} fixed scenarios (Appendix A lists them) combine a course "
+        "(dry ground, an ice patch from 1 to 4 m; or "
         "dry, ice from 1 to 3 m, a frictionless strip from 3 to 4 m, dry), or constant ice, with a command: a "
         "cruise, a step, a drive and stop, a hold from a tilt, a push. Each has a kind, which decides how it is "
         "scored: " + "; ".join(KIND_WORDS[k] for k in KINDS) + ".")
@@ -1257,7 +1263,8 @@ def _appendix_sensor(rep: Report, b: Bundle) -> None:
                      num(r.get("tilt_error_final_deg"), 2, missing="not recorded")])
     if rows:
         rep.paragraph(
-            f"In the {scenario_label(scen)} the Section 5 errors (1 deg tilt bias, drift, noise, one-period IMU "
+            f"In the {scenario_label(scen)} the Section 5 errors "
+            f"({num(b.settings['estimator_sensor']['tilt_bias_deg'], 1)} deg tilt bias, drift, noise, one-period IMU "
             "delay) are on the feedback too. The variants with the offset-free state feed back the EKF's "
             "current-time tilt and tilt rate less its estimated tilt offset.")
         rep.table(["controller", "outcome", "distance (m)", "velocity RMS error (m/s)", "saturated fraction",
