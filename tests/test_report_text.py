@@ -291,3 +291,24 @@ def test_traction_page_one_compares_with_the_rw_lqr_as_saved(quick_bundle, tmp_p
     flipped = _page1("traction_study", copy, tmp_path / "tampered")
     assert f"It completes {n} of the {n} scenarios, the paper's RW LQR {rw}" in flipped
     assert ("it is no better" in flipped) == (n <= rw)
+
+
+@pytest.mark.slow
+def test_traction_page_one_states_the_campaign_verdicts_as_saved(quick_bundle, tmp_path):
+    """The abstract's campaign sentence follows the saved completion findings: the traction-aware controller's share
+    per kind as saved, and "losing on push" exactly when a tampered finding says it loses there."""
+    bundle = quick_bundle("traction_study")
+    campaign = json.loads((bundle / "campaign.json").read_text(encoding="utf-8"))
+    done = {f["scenario_kind"]: f for f in campaign["findings"]
+            if f["controller"] == "traction_aware" and f["metric"] == "completed"}
+    text = _page1("traction_study", bundle, tmp_path)
+    shares = ", ".join(f"{100 * done[k]['value']:.0f}" for k in ("drive", "stop", "hold"))
+    assert f"it completes {shares} and {100 * done['push']['value']:.0f} % of the drive, stop, hold and push" in text
+    assert "losing on" not in text or any(f["verdict"] == "loses" for f in done.values())
+    copy = _copy(bundle, tmp_path / "tampered")
+    for f in campaign["findings"]:
+        if f["controller"] == "traction_aware" and f["metric"] == "completed":
+            f["verdict"] = "loses" if f["scenario_kind"] == "push" else "no difference shown"
+    (copy / "campaign.json").write_text(json.dumps(campaign), encoding="utf-8")
+    flipped = _page1("traction_study", copy, tmp_path / "tampered")
+    assert "paired sign tests show it winning on none and losing on push" in flipped
