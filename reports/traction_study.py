@@ -651,6 +651,20 @@ def _introduction(rep: Report, b: Bundle) -> None:
               caption="At a glance, per scenario kind: how many fixed scenarios each completes, and the share of the "
                       "randomized courses each completes (best fixed: the controller with one gain that completes "
                       "most; the verdict compares the traction-aware controller with it on the same courses).")
+    if b.campaign:
+        rows = []
+        for k in KINDS:
+            ta, rw = b.summary_row(AWARE, k), b.summary_row(RW, k)
+            if ta is None or rw is None:
+                continue
+            rows.append([k] + [f"{num(ta[m], d)} / {num(rw[m], d)}" for m, d in
+                               (("speed_rms_error_mps", 3), ("drift_m", 2), ("peak_drive_current_A", 1),
+                                ("peak_rw_current_A", 1), ("rw_momentum_Nms", 2))])
+        rep.table(["kind", "speed RMS error (m/s)", "drift (m)", "peak drive (A)", "peak RW (A)",
+                   "RW momentum (N m s)"], rows, col_widths=[0.6, 1.0, 1.0, 1.0, 1.0, 1.0],
+                  caption="The same randomized courses, traction-aware controller / RW LQR: medians over the runs "
+                          "that did not fall of the speed RMS error, the final distance from the commanded position "
+                          "(drift), the peak currents and the largest RW momentum.")
 
 
 def _method(rep: Report, b: Bundle) -> None:
