@@ -159,7 +159,7 @@ def report_problems(name: str, bundle: Path, tmp_path: Path) -> list[str]:
     return text_problems(pages) + header_problems(rep.tables) + rep.problems
 
 
-REWRITTEN = ("reproduce_paper", "lmi_study", "mpc_study", "robustness")
+REWRITTEN = ("reproduce_paper", "lmi_study", "mpc_study", "robustness", "traction_study")
 """The reports already rewritten to read well; the others' checks are strict expected failures until theirs is."""
 
 
@@ -357,3 +357,51 @@ def test_robustness_report_renders_the_certified_share_when_the_bundle_has_it(qu
     assert "The robust design certified over the spread: 25, 25 and 25 %" in page1
     assert "below the RW LQR on every surface (intervals disjoint)" in page1.split(
         "The robust design certified over the spread: ", 1)[1].split(". ", 1)[0]
+
+
+@pytest.mark.slow
+def test_traction_page_one_compares_with_the_rw_lqr_as_saved(quick_bundle, tmp_path):
+    """Page 1 gives both controllers' completion counts as saved, says "no better" exactly when the traction-aware
+    controller completes no more scenarios than the paper's RW LQR, and names the reference plant; a tampered copy in
+    which the traction-aware controller completes every scenario flips the verdict."""
+    bundle = quick_bundle("traction_study")
+    records = json.loads((bundle / "metrics.json").read_text(encoding="utf-8"))
+    n = len({r["scenario"] for r in records})
+
+    def done(recs, controller):
+        return sum(r["completed"] for r in recs if r["controller"] == controller)
+
+    ta, rw = done(records, "traction_aware"), done(records, "reaction_wheel")
+    text = _page1("traction_study", bundle, tmp_path)
+    assert "geared reading" in text
+    assert f"It completes {ta} of the {n} scenarios, the paper's RW LQR {rw}" in text
+    assert ("it is no better" in text) == (ta <= rw)
+    copy = _copy(bundle, tmp_path / "tampered")
+    for r in records:
+        if r["controller"] == "traction_aware":
+            r.update(completed=True, fell=False, physically_valid=True, not_completed_because=None)
+    (copy / "metrics.json").write_text(json.dumps(records), encoding="utf-8")
+    flipped = _page1("traction_study", copy, tmp_path / "tampered")
+    assert f"It completes {n} of the {n} scenarios, the paper's RW LQR {rw}" in flipped
+    assert ("it is no better" in flipped) == (n <= rw)
+
+
+@pytest.mark.slow
+def test_traction_page_one_states_the_campaign_verdicts_as_saved(quick_bundle, tmp_path):
+    """The abstract's campaign sentence follows the saved completion findings: the traction-aware controller's share
+    per kind as saved, and "losing on push" exactly when a tampered finding says it loses there."""
+    bundle = quick_bundle("traction_study")
+    campaign = json.loads((bundle / "campaign.json").read_text(encoding="utf-8"))
+    done = {f["scenario_kind"]: f for f in campaign["findings"]
+            if f["controller"] == "traction_aware" and f["metric"] == "completed"}
+    text = _page1("traction_study", bundle, tmp_path)
+    shares = ", ".join(f"{100 * done[k]['value']:.0f}" for k in ("drive", "stop", "hold"))
+    assert f"it completes {shares} and {100 * done['push']['value']:.0f} % of the drive, stop, hold and push" in text
+    assert "losing on" not in text or any(f["verdict"] == "loses" for f in done.values())
+    copy = _copy(bundle, tmp_path / "tampered")
+    for f in campaign["findings"]:
+        if f["controller"] == "traction_aware" and f["metric"] == "completed":
+            f["verdict"] = "loses" if f["scenario_kind"] == "push" else "no difference shown"
+    (copy / "campaign.json").write_text(json.dumps(campaign), encoding="utf-8")
+    flipped = _page1("traction_study", copy, tmp_path / "tampered")
+    assert "paired sign tests show it winning on none and losing on push" in flipped
