@@ -536,3 +536,16 @@ def test_plain_words_names_a_studys_words_for_readers():
     page = "A title\nAbstract\nWe ask.\n1 Introduction\n"
     assert text_problems([page, raw]) and text_problems([page, out]) == []
     assert plain_words("-3° and 12.5 deg stay") == "-3° and 12.5 deg stay"
+
+
+def test_a_trace_marks_invalid_runs_from_their_first_violation_with_either_record_form():
+    """A run outside the model's validity is marked from its first violation's time; a record that names its
+    violations without times (older records) marks it from the start instead of failing."""
+    t = np.linspace(0.0, 1.0, 11)
+    timed = F.Trace("baseline", t, t, valid=False, violations=({"name": "lift_off", "t_s": 0.4},
+                                                               {"name": "wheel_speed", "t_s": 0.7}))
+    named = F.Trace("baseline", t, t, valid=False, violations=("lift_off",))
+    assert timed.invalid_from == pytest.approx(0.4)
+    assert named.invalid_from == pytest.approx(0.0)
+    assert F.Trace("baseline", t, t, valid=True).invalid_from is None
+    assert "physically invalid from 0.40 s" in timed.legend()

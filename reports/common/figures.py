@@ -119,7 +119,8 @@ class Trace:
         """When the run first left the model's validity (``None``: valid, or not recorded)."""
         if self.valid is not False:
             return None
-        times = [v.get("t_s") for v in self.violations if v.get("t_s") is not None]
+        # a violation is a record {"name", "t_s"} or, in older records, its name alone (no time: from the start)
+        times = [v.get("t_s") for v in self.violations if isinstance(v, dict) and v.get("t_s") is not None]
         return min(times) if times else float(self.t[0])
 
     def legend(self) -> str:
