@@ -7,7 +7,9 @@ Reads ``envelope.json`` (written by ``nox -s envelope``, or the coarse one of ``
 - :func:`add_envelope`: the envelope's text, maps and tables into any report (the reproduction's uses it);
 - :func:`find_envelope`: the envelope bundle published next to another bundle (``OUT/envelope/envelope.json``);
 - :func:`envelope_maps`: the maps (no-load wheel speed x peak drive torque, one panel per gear friction scale
-  or RW torque), with the iso-power lines ``T w_0 = n V i_max`` and the named readings.
+  or RW torque), with the iso-power lines ``T w_0 = n V i_max`` and the named readings;
+- :func:`add_frontier`: the fine recoverability map of the envelope bundle (``frontier.json`` and
+  ``frontier_study.json``), drawn by :func:`reports.common.frontier_map.recoverability_map`.
 """
 
 from __future__ import annotations
@@ -24,14 +26,17 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Patch, Rectangle  # noqa: E402
 
 from reports.common.bundle import BundleError, read_json  # noqa: E402
+from reports.common.frontier_map import frontier_method, is_controller, recoverability_map, recovery_torques  # noqa: E402
 from reports.common.pdf import Report  # noqa: E402
 from reports.common.style import label, reading_label, surface_label  # noqa: E402
 from reports.common.text import plain_words  # noqa: E402
 
-__all__ = ["render", "add_envelope", "envelope_sentence", "find_envelope", "envelope_maps", "map_panels",
-           "CATEGORY_STYLE", "category", "run_label", "ordering_label"]
+__all__ = ["render", "add_envelope", "add_frontier", "envelope_sentence", "find_envelope", "envelope_maps",
+           "map_panels", "CATEGORY_STYLE", "category", "run_label", "ordering_label"]
 
 ENVELOPE_FILE = "envelope.json"
+FRONTIER_FILE = "frontier.json"
+FRONTIER_STUDY_FILE = "frontier_study.json"
 
 CATEGORY_STYLE: dict[str, tuple[str, str, str]] = {
     # category -> (face colour, hatch, legend text)
@@ -465,6 +470,102 @@ def add_envelope(rep: Report, env: Mapping[str, Any], source: str, main: str | N
 
 
 # --------------------------------------------------------------------------- #
+# the fine recoverability frontier                                             #
+# --------------------------------------------------------------------------- #
+
+
+def _on(surface: str) -> str:
+    return "on ice" if surface == "ice" else "on frictionless ground" if surface == "frictionless" else \
+        f"on {surface_label(surface)}"
+
+
+def add_frontier(rep: Report, records: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:
+    """The fine recoverability map and what it shows into ``rep`` (``records``: ``frontier.json``; ``meta``:
+    ``frontier_study.json``)."""
+    tilt = float(meta["initial_tilt_deg"])
+    g = meta["grid"]
+    main = meta["main_interpretation"]
+    free = [r for r in records if not r.get("constraints")]
+    readings = {_rn(p["interpretation"]): (float(p["peak_drive_torque_Nm"]), float(p["gear_friction_scale"]))
+                for p in meta["named_readings"]}
+    rep.paragraph(
+        "<b>What any controller could do.</b> At each point of a finer actuator grid (peak drive torques "
+        f"{_list(g['peak_drive_torques_Nm'], 'N m')} by drive gear-friction scales "
+        f"{_list(g['gear_friction_scales'], '')}, "
+        f"{g['n_points']} points per surface) on the {reading_label(main)}'s plant with that point's drive, optimal "
+        f"control over every admissible input gives the largest tilt from rest from which the robot can be brought "
+        "upright on ice and on frictionless ground, with the drive alone and with the RW; the paper's LQRs are "
+        + ("searched at every point. " if g.get("grid_controllers") else "not searched on this grid. ")
+        + "The reproduction report shows the same map on a coarse grid beside each named reading's own plant."
+    )
+    parts = [(f"from {T:g} N m" if T is not None else f"not up to {T_max:g} N m") + f" {_on(s_)} "
+             + ("with the drive alone" if act == "drive" else "with the RW")
+             for s_, act, T, T_max in recovery_torques(free, tilt)]
+    if parts:
+        rep.paragraph(f"With Table 1's gear friction, some admissible input recovers from {tilt:g} deg at these peak "
+                      "drive torques: " + "; ".join(parts) + ".")
+    method = frontier_method(free)
+    key = ("surface", "actuators", "peak_drive_torque_Nm", "gear_friction_scale")
+    anyin = {tuple(r[k] for k in key): r["max_recovered_tilt_deg"] for r in free
+             if r["controller"] == "any_input" and r["method"] == method and r.get("interpretation") is None}
+    excess = [r["max_recovered_tilt_deg"] - anyin[tuple(r[k] for k in key)] for r in free
+              if is_controller(r) and r.get("interpretation") is None and r["max_recovered_tilt_deg"] is not None
+              and anyin.get(tuple(r[k] for k in key)) is not None]
+    bis = [abs(r["max_recovered_tilt_deg"] - anyin[tuple(r[k] for k in key)]) for r in free
+           if r["controller"] == "any_input" and r["method"] != method and r["method"].startswith("ocp")
+           and r["max_recovered_tilt_deg"] is not None and anyin.get(tuple(r[k] for k in key)) is not None]
+    checks = []
+    if excess:
+        checks.append(f"over the {len(excess)} controller points the largest excess of a controller's recovered "
+                      f"tilt over the frontier at the same point is {max(excess):+.2f} deg (a controller cannot "
+                      "exceed it; a positive value within the 0.1 deg recovery bisection is its tolerance)")
+    if bis:
+        checks.append(f"bisection on feasibility problems at fixed tilt agrees with the maximised tilt within "
+                      f"{max(bis):.3f} deg at its {len(bis)} points")
+    dis = meta.get("disagreements") or []
+    why: dict[str, int] = {}
+    for d in dis:
+        why[d["reason"]] = why.get(d["reason"], 0) + 1
+    checks.append("a cross-check (the linear unstable-mode bound, constant maximum current or the bisection) differs "
+                  f"from the frontier by more than 5 % at {len(dis)} points" + (" (table below)" if why else ""))
+    rep.paragraph("<b>Checks.</b> " + "; ".join(checks) + ".")
+    if why:
+        rep.table(["why the cross-check differs from the frontier", "points"],
+                  [[plain_words(w), str(n)] for w, n in sorted(why.items(), key=lambda kv: (-kv[1], kv[0]))],
+                  "Cross-checks that differ from the optimal-control frontier by more than 5 % on the fine grid, by "
+                  "the study's reason.", col_widths=[6.0, 0.8])
+    con = [r for r in records if r.get("constraints") and r.get("interpretation") is None]
+    if con:
+        full = {tuple(r[k] for k in key): r["max_recovered_tilt_deg"] for r in free
+                if r["controller"] == "any_input" and r["method"] == "ocp_max_tilt"}
+        lower = sorted({(r["surface"], r["actuators"], r["peak_drive_torque_Nm"]) for r in con
+                        if r["max_recovered_tilt_deg"] is not None and full.get(tuple(r[k] for k in key)) is not None
+                        and r["max_recovered_tilt_deg"] < full[tuple(r[k] for k in key)] - 0.05})
+        first: dict[tuple[str, str], float] = {}
+        for s_, act, T in lower:
+            first[s_, act] = min(first.get((s_, act), T), T)
+        rep.paragraph(
+            f"<b>With physics.</b> On the row at Table 1's gear friction ({len(con)} records) the frontier is also "
+            "computed with the wheels kept on the ground and the wheel speed within the drive's no-load speed, which "
+            "on the grid falls as 1 / peak torque (the main reading's supply and current limit); it is lower than "
+            f"the paper's model's by more than 0.05 deg at {len(lower)} points"
+            + (": " + "; ".join(f"{_on(s_)} {act} from {T:g} N m" for (s_, act), T in sorted(first.items()))
+               if first else "") + "."
+        )
+    rep.figure(
+        recoverability_map(free, readings, tilt),
+        f"The recoverability map on the fine grid. Shading: the largest tilt from rest from which some admissible "
+        f"input recovers (the any-input frontier by optimal control, paper's model); red line: {tilt:g} deg, the "
+        "paper's start tilt. Right of the line (more torque) or below it (less gear friction) some input recovers "
+        f"from {tilt:g} deg, so a controller that falls there falls by its design; left of it or above it no "
+        "controller can recover, whatever its tuning. Markers: each paper LQR at each grid point, filled where it "
+        f"recovers from {tilt:g} deg, open where it does not. Stars: the named readings at their peak drive torque "
+        "and gear friction (a reading's own plant may differ from the grid's in other fields).",
+        1.0,
+    )
+
+
+# --------------------------------------------------------------------------- #
 # the envelope report                                                          #
 # --------------------------------------------------------------------------- #
 
@@ -515,6 +616,9 @@ def render(bundle_dir: str | Path) -> Report:
     )
     rep.section("Results")
     add_envelope(rep, env, "")
+    if (Path(bundle_dir) / FRONTIER_FILE).is_file():
+        rep.subsection("The recoverability frontier on the fine grid")
+        add_frontier(rep, read_json(bundle_dir, FRONTIER_FILE), read_json(bundle_dir, FRONTIER_STUDY_FILE))
     rep.appendices()
     rep.section("Provenance")
     wall = session.get("wall_s")
@@ -527,7 +631,7 @@ def render(bundle_dir: str | Path) -> Report:
         small=True,
     )
     rep.section("How to reproduce")
-    rep.code("nox -s envelope              # the fine grid and the re-tuning check, this PDF\n"
+    rep.code("nox -s envelope              # the fine grids, the re-tuning check, this PDF\n"
              "nox -s envelope -- --quick   # the coarse grid that CI runs\n"
              "nox -s report -- envelope    # re-render this PDF from its saved bundle")
     return rep

@@ -380,12 +380,16 @@ def test_reproduction_report_finds_the_envelope_published_next_to_it(tmp_path):
 
 
 def test_envelope_session_end_to_end(tmp_path, monkeypatch):
-    """The session on a two-point grid: its bundle, a PDF rendered from it, and the report's statements."""
+    """The session on a two-point grid (and a four-point frontier map): its bundle, a PDF rendered from it, and the
+    report's statements."""
+    import study.envelope.frontier as frontier
     import study.envelope.session as session
     from reports import render
     from reports.envelope import envelope_maps
+    from study.common.frontier import RECORD_KEYS, FrontierGrid
 
     monkeypatch.setattr(session, "QUICK_GRID", EnvelopeGrid((7.5, 45.0), (12.0,), (1.0,), (30.0,)))
+    monkeypatch.setattr(frontier, "QUICK_GRID", FrontierGrid((15.0, 180.0), (0.0, 1.0), grid_controllers=True))
     assert session.main(["--quick", "--out", str(tmp_path), "--workers", "1", "--no-progress"]) == 0
     bundle = tmp_path / "envelope"
     env = json.loads((bundle / "envelope.json").read_text())
@@ -409,6 +413,25 @@ def test_envelope_session_end_to_end(tmp_path, monkeypatch):
     text = " ".join(texts(rep._story))
     assert "<b>1</b> reproduce all nine outcomes" in text and "at least 45 N m" in text
     assert "is <b>outside</b> the envelope" in text and "720 W" in text
+    # the frontier: the records of the reproduction's format on the map, the report's map and sentences from them
+    recs = json.loads((bundle / "frontier.json").read_text())
+    meta = json.loads((bundle / "frontier_study.json").read_text())
+    assert all(set(r) == set(RECORD_KEYS) for r in recs) and not any(r["interpretation"] for r in recs)
+    assert {(r["surface"], r["peak_drive_torque_Nm"], r["gear_friction_scale"]) for r in recs} == {
+        (s, T, k) for s in ("ice", "frictionless") for T in (15.0, 180.0) for k in (0.0, 1.0)}
+    assert meta["grid"]["n_points"] == 4 and meta["main_interpretation"] == MAIN and meta["quick"] is True
+    assert {r["interpretation"] for r in meta["named_readings"]} == set(INTERPRETATIONS)
+    assert "The recoverability map on the fine grid" in text
+    anyin = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"]): r["max_recovered_tilt_deg"] for r in recs
+             if r["controller"] == "any_input" and r["method"] == "ocp_max_tilt" and not r["constraints"]
+             and r["gear_friction_scale"] == 1.0}
+    want = "from 15 N m" if anyin["ice", "drive+rw", 15.0] >= 10.0 else (
+        "from 180 N m" if anyin["ice", "drive+rw", 180.0] >= 10.0 else "not up to 180 N m")
+    assert f"{want} on ice with the RW" in text
+    n_ctrl = sum(1 for r in recs if r["controller"] in ("baseline", "low_friction", "reaction_wheel")
+                 and r["max_recovered_tilt_deg"] is not None)
+    assert n_ctrl > 12  # at most 2 surfaces x 4 points x 3 controllers
+    assert f"Checks.</b> over the {n_ctrl} controller points" in text
 
 
 def test_a_point_evaluated_alone_is_its_grid_record(small_envelope):

@@ -9,16 +9,23 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from study.reproduce_paper.frontier import (
+from study.common.frontier import (
+    COARSE_GRID,
     CONTROLLER_ACTUATORS,
+    FINE_GRID,
+    FRONTIER_SURFACES,
     RECORD_KEYS,
+    FrontierGrid,
+    compute_frontier,
     constant_current_deg,
+    frontier_tasks,
     grid_plant,
     linear_bound_deg,
     named_reading_points,
     reduced_linear_model,
     run_task,
 )
+from study.common.frontier.tasks import BISECTION_TORQUES_NM
 from twr.interpretation import resolve
 from twr.recoverability import (
     CONSTRAINTS,
@@ -202,12 +209,14 @@ def test_a_task_is_deterministic():
     assert run_task(task) == run_task(task)
 
 
-def test_compute_frontier_quick_covers_the_coarse_grid():
-    from study.reproduce_paper.frontier import QUICK_GEAR_FRICTION_SCALES, QUICK_PEAK_DRIVE_TORQUES_NM, compute_frontier
+SMALL_GRID = FrontierGrid(peak_drive_torques_Nm=(15.0, 60.0, 180.0), gear_friction_scales=(0.0, 1.0))
+QUICK_PEAK_DRIVE_TORQUES_NM = SMALL_GRID.peak_drive_torques_Nm
+QUICK_GEAR_FRICTION_SCALES = SMALL_GRID.gear_friction_scales
 
-    recs = compute_frontier(
-        quick=True, map_fn=map, main_interpretation="geared", named=["geared"], controllers=("low_friction",)
-    )
+
+def test_compute_frontier_covers_a_small_grid():
+    recs = compute_frontier(SMALL_GRID, map, main_interpretation="geared", named=["geared"],
+                            controllers=("low_friction",))
     grid = {
         (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"])
         for r in recs
@@ -222,7 +231,7 @@ def test_compute_frontier_quick_covers_the_coarse_grid():
     }
     assert not [
         r for r in recs if r["interpretation"] is None and r["controller"] == "low_friction"
-    ]  # quick: named only
+    ]  # no controllers on this grid: at the named reading only
     # the any-input frontier of the paper's model grows with torque and falls with gear friction
     f = {
         (r["surface"], r["actuators"], r["peak_drive_torque_Nm"], r["gear_friction_scale"]): r["max_recovered_tilt_deg"]
@@ -251,12 +260,67 @@ def test_compute_frontier_quick_covers_the_coarse_grid():
 
 
 def test_bad_arguments_are_refused_before_computing():
-    from study.reproduce_paper.frontier import compute_frontier
-
     with pytest.raises(KeyError, match="unknown controller"):
-        compute_frontier(quick=True, map_fn=map, controllers=("pid",))
+        compute_frontier(SMALL_GRID, map, controllers=("pid",))
     with pytest.raises(KeyError, match="unknown interpretation"):
-        compute_frontier(quick=True, map_fn=map, main_interpretation="optimistic")
+        compute_frontier(SMALL_GRID, map, main_interpretation="optimistic")
+    with pytest.raises(TypeError, match="FrontierGrid"):
+        compute_frontier((15.0, 1.0), map)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"peak_drive_torques_Nm": (), "gear_friction_scales": (1.0,)}, "peak_drive_torques_Nm must be a non-empty"),
+    ({"peak_drive_torques_Nm": (0.0, 15.0), "gear_friction_scales": (1.0,)}, "peak_drive_torques_Nm must hold"),
+    ({"peak_drive_torques_Nm": (15.0,), "gear_friction_scales": (1.0, 0.0)}, "gear_friction_scales must be increasing"),
+    ({"peak_drive_torques_Nm": (15.0,), "gear_friction_scales": (-1.0,)}, "gear_friction_scales must hold"),
+    ({"peak_drive_torques_Nm": (15.0,), "gear_friction_scales": (0.0,), "bisect_scales": (1.0,)},
+     "bisect_scales .* not friction scales"),
+    ({"peak_drive_torques_Nm": (15.0,), "gear_friction_scales": (0.0,), "grid_controllers": 1}, "must be a bool"),
+])
+def test_a_bad_grid_is_refused_naming_the_field(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        FrontierGrid(**kwargs)
+
+
+def _grid_tasks(tasks):
+    """``{(surface, scale): torques}`` of the grid rows of a task list."""
+    return {(t["surface"], t["scale"]): t["torques"] for t in tasks if t["interpretation"] is None}
+
+
+def test_the_reproduction_computes_the_coarse_grid_and_every_named_reading():
+    """On the task lists, without running them: the full reproduction's frontier is the coarse grid (no bisection,
+    no controllers on it) plus every named reading with the bounds and the controllers; the envelope session's is
+    the fine grid, with the bisection and the controllers at every point, and no named reading."""
+    from study.envelope.frontier import frontier_plan as envelope_plan
+    from study.reproduce_paper.session import frontier_plan
+    from study.reproduce_paper.spec import PAPER_STUDY
+
+    coarse = frontier_tasks(**frontier_plan(PAPER_STUDY, "geared", quick=False))
+    rows = _grid_tasks(coarse)
+    assert rows == {(s, k): COARSE_GRID.peak_drive_torques_Nm for s in FRONTIER_SURFACES
+                    for k in COARSE_GRID.gear_friction_scales}
+    assert len(rows) < len(FINE_GRID.gear_friction_scales) * len(FRONTIER_SURFACES)
+    assert set(COARSE_GRID.peak_drive_torques_Nm) < set(FINE_GRID.peak_drive_torques_Nm)
+    grid = [t for t in coarse if t["interpretation"] is None]
+    assert not any(t["bisect"] or t["controllers"] for t in grid)
+    assert {t["scale"] for t in grid if t["constrained"]} == {1.0}
+    named = {(t["surface"], t["interpretation"]): t for t in coarse if t["interpretation"] is not None}
+    assert set(named) == {(s, n) for s in FRONTIER_SURFACES for n in PAPER_STUDY.interpretations} | {
+        ("no_slip", "geared")}
+    for (s, _n), t in named.items():
+        assert t["constrained"]
+        assert (t["controllers"] == tuple(CONTROLLER_ACTUATORS) and t["bounds"]) == (s != "no_slip")
+
+    fine = frontier_tasks(**envelope_plan(quick=False))
+    assert _grid_tasks(fine) == {(s, k): FINE_GRID.peak_drive_torques_Nm for s in FRONTIER_SURFACES
+                                 for k in FINE_GRID.gear_friction_scales}
+    assert all(t["interpretation"] is None for t in fine)
+    assert all(t["controllers"] == tuple(CONTROLLER_ACTUATORS) for t in fine)
+    assert {t["scale"] for t in fine if t["bisect"]} == {1.0}
+    assert BISECTION_TORQUES_NM[0] in FINE_GRID.peak_drive_torques_Nm
+    # --quick: the same coarse map in both sessions (the envelope's without controllers on it)
+    assert _grid_tasks(frontier_tasks(**envelope_plan(quick=True))) == _grid_tasks(
+        frontier_tasks(**frontier_plan(PAPER_STUDY, "geared", quick=True)))
 
 
 @pytest.mark.parametrize("surface,actuators", [("ice", "drive"), ("frictionless", "drive+rw")])

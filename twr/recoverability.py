@@ -726,7 +726,7 @@ def linear_frontier_deg(case: PlantParams | Case, surface: str, actuators: Actua
     (held per substep as in the NLP: ``int e^{-lambda s} ds`` over each substep exactly).  The other modes are
     stable or marginal, so the condition is also sufficient (null controllability with bounded inputs).  The
     set of admissible ``theta_0`` is an interval; this returns its upper end (``inf`` without an unstable mode).
-    Without start, push and COM offset it is :func:`study.reproduce_paper.frontier.linear_bound_deg`.
+    Without start, push and COM offset it is :func:`study.common.frontier.linear_bound_deg`.
     """
     c = case if isinstance(case, Case) else Case(case)
     p = c.plant

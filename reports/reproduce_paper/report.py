@@ -24,6 +24,7 @@ import numpy as np
 
 from reports.common.bundle import read_json, read_series, require_files
 from reports.common.figures import Caption
+from reports.common.frontier_map import recovery_torques
 from reports.common.pdf import Report
 from reports.common.style import label, reading_label, surface_label, surface_linestyle
 from reports.common.text import NOT_SETTLED, VIOLATION_TEXT, and_list, num, plain_words
@@ -1322,40 +1323,33 @@ def _validity_table(rep: Report, B: Bundle) -> None:
 
 
 
+def _frontier_grid_words(B: Bundle) -> str:
+    """Which map the bundle holds, in one sentence: this study's coarse grid, and where the fine one is."""
+    g = B.study.get("frontier_grid")
+    if not g:
+        return ""
+    ctrl = ("each controller at every point" if g.get("grid_controllers")
+            else "the controllers at the named readings only")
+    torques = and_list([f"{t:g}" for t in g["peak_drive_torques_Nm"]])
+    scales = and_list([f"{x:g}" for x in g["gear_friction_scales"]])
+    return (f"The map is this study's coarse grid: peak drive torques {torques} N m by gear-friction scales {scales} "
+            f"({g['n_points']} points per surface, {ctrl}); the fine map, with the bisection cross-check and each "
+            "controller at every point, is in the envelope study's report.")
+
+
 def _frontier_sentence(B: Bundle) -> str:
     """The smallest grid torque at Table 1's gear friction (scale 1) from which any input recovers the start tilt."""
-    tilt = abs(B.spec["initial_tilt_deg"])
-    out = []
-    method = fg.frontier_method(B.frontier)
-    for s in ("ice", "frictionless"):
-        for act in ("drive", "drive+rw"):
-            pts = sorted(
-                (
-                    r
-                    for r in B.frontier
-                    if r["controller"] == "any_input"
-                    and r["surface"] == s
-                    and r["method"] == method
-                    and r.get("interpretation") is None
-                    and r["actuators"] == act
-                    and r["gear_friction_scale"] == 1.0
-                    and r["max_recovered_tilt_deg"] is not None
-                ),
-                key=lambda r: r["peak_drive_torque_Nm"],
-            )
-            if not pts:
-                continue
-            ok = [r for r in pts if r["max_recovered_tilt_deg"] >= tilt]
-            act_words = "with the drive alone" if act == "drive" else "with the RW"
-            out.append(
-                (f"from {ok[0]['peak_drive_torque_Nm']:g} N m" if ok
-                 else f"not up to {pts[-1]['peak_drive_torque_Nm']:g} N m") + f" {on(s)} {act_words}"
-            )
+    out = [
+        (f"from {T:g} N m" if T is not None else f"not up to {T_max:g} N m") + f" {on(s)} "
+        + ("with the drive alone" if act == "drive" else "with the RW")
+        for s, act, T, T_max in recovery_torques(B.frontier, abs(B.spec["initial_tilt_deg"]))
+    ]
     if not out:
         return ""
+    grid = " of the coarse grid" if B.study.get("frontier_grid") else ""
     return (
         f"With Table 1's gear friction, some admissible input recovers from {B.tilt} (the any-input frontier, by "
-        "optimal control) at these peak drive torques: " + "; ".join(out) + "."
+        f"optimal control) at these peak drive torques{grid}: " + "; ".join(out) + "."
     )
 
 
@@ -1387,7 +1381,7 @@ def _frontier_part(rep: Report, B: Bundle) -> None:
         f"(the any-input frontier); red line: {B.tilt}. Stars: the named readings at their peak drive torque and "
         "drive gear friction (as a multiple of two drive trains of Table 1's K_f,M). Markers: where each "
         f"controller recovers from {B.tilt} (filled) or not (open). Methods: "
-        + and_list([_method_words(m) for m in methods]) + ".",
+        + and_list([_method_words(m) for m in methods]) + ". " + _frontier_grid_words(B),
         1.0,
     )
     method = fg.frontier_method(B.frontier)
@@ -1769,6 +1763,7 @@ def _how_to_reproduce(rep: Report, B: Bundle) -> None:
         "nox -s reproduce_paper            # this study: runs, claims, frontier, Section 5, this PDF\n"
         "nox -s reproduce_paper -- --quick # the quick build that CI runs\n"
         "nox -s envelope                   # the fine actuator envelope (this report shows it when published)\n"
+        "                                  # and the fine recoverability map (in the envelope report)\n"
         f"nox -s report -- {name:<16} # re-render this PDF from its saved bundle, without simulating\n"
         f"bundle: reports/out/{name}/ (metrics.json, claims.json, study.json, runs/*.npz, curves.npz)"
     )

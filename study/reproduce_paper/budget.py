@@ -50,9 +50,9 @@ For ``b -> 0`` it is ``k i / lambda``; for ``lambda -> 0`` the free wheel's
 ``theta_max = C / (J lambda)`` (keys ``*_weighted_max_tilt_deg``).
 
 The exact linear limit, with the body rate in the friction speed and the
-friction's coupling to the body, is :func:`study.reproduce_paper.frontier.linear_bound_deg`
+friction's coupling to the body, is :func:`study.common.frontier.linear_bound_deg`
 (keys ``*_linear_max_tilt_deg``); the nonlinear limit for any admissible input
-is the frontier of :mod:`study.reproduce_paper.frontier` (optimal control).
+is the frontier of :mod:`study.common.frontier` (optimal control).
 """
 
 from __future__ import annotations
@@ -152,14 +152,13 @@ def bound_comparison(
     ratio to ``any_input`` (``ratio_to_any_input``).  The static and time-weighted keys are None on ice
     (they ignore traction).
     """
-    from study.reproduce_paper.frontier import (
+    from study.common.frontier import (
         CONTROLLER_ACTUATORS,
-        TILT_CAP_DEG,
         constant_current_deg,
         controller_recovered_tilt,
         linear_bound_deg,
     )
-    from twr.recoverability import frontier_ocp, solve_frontier
+    from twr.recoverability import TILT_CAP_DEG, frontier_ocp, solve_frontier
 
     get_interpretation(interpretation)
     p = resolve(interpretation)

@@ -14,7 +14,9 @@ The bundle (``reports/out/reproduce_paper/``; another study file writes ``study_
 - ``runs/*.npz``: the time series (``NAME.npz`` the paper's model, ``NAME_physical.npz`` the physical one);
   ``curves.npz``: the friction curves;
 - ``section5/``: the Section 5 replica under the main interpretation, ``section5_NAME/`` under the
-  alternative (paper study only); ``frontier.json``: the recoverability frontier (paper study only);
+  alternative (paper study only);
+- ``frontier.json``: the recoverability frontier at every named reading and on the coarse map (paper study only;
+  the fine map is the envelope session's, ``nox -s envelope``);
 - ``envelope.json``: the coarse actuator envelope (:mod:`study.common.envelope`; paper study only; the fine one is
   ``nox -s envelope``);
 - ``session.json`` and ``session.log``: wall clock, machine, provenance (:mod:`study.common.session`).
@@ -37,6 +39,9 @@ import numpy as np
 
 from study.common.bundle import OutputError, check_name, write_json, write_series
 from study.common.envelope import COARSE_GRID, compute_envelope
+from study.common.frontier import COARSE_GRID as FRONTIER_COARSE_GRID
+from study.common.frontier import CONTROLLER_ACTUATORS, compute_frontier, disagreements
+from study.common.frontier import QUICK_GRID as FRONTIER_QUICK_GRID
 from study.common.records import Run, metrics_record
 from study.common.session import Context, InputError, Session, run
 from study.reproduce_paper.budget import budget
@@ -44,7 +49,6 @@ from study.reproduce_paper.checks import REFERENCE_REFINEMENT, integrator_check,
 from study.reproduce_paper.claims import THRESHOLDS, evaluate_claims
 from study.reproduce_paper.criterion import choose_main, mark_calibrated, reference_plant
 from study.reproduce_paper.errata import check_errata
-from study.reproduce_paper.frontier import compute_frontier, disagreements
 from study.reproduce_paper.physics import model_comparison, validity_table, verdict_changes
 from study.reproduce_paper.runner import LONG_HORIZON_S, MODELS, run_study
 from study.reproduce_paper.section5 import run_section5
@@ -56,7 +60,7 @@ from twr.interpretation import MAIN, get_interpretation, resolve
 from twr.lqr import design, tuned_weights
 from twr.params import TABLE_1
 
-__all__ = ["ReproducePaper", "compute", "main", "SECTION5_INTERPRETATIONS", "run_file"]
+__all__ = ["ReproducePaper", "compute", "main", "SECTION5_INTERPRETATIONS", "run_file", "frontier_plan"]
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -72,6 +76,20 @@ def run_file(r: Run | dict[str, Any]) -> str:
     else:
         name, ctrl, surf, model = r["interpretation"], r["controller"], r["surface"], r.get("model", "paper")
     return f"runs/{name}_{ctrl}_{surf}" + ("" if model == "paper" else f"_{model}") + ".npz"
+
+
+def frontier_plan(spec: StudySpec, main: str, quick: bool) -> dict[str, Any]:
+    """The arguments of :func:`study.common.frontier.compute_frontier` (and of its task list,
+    :func:`study.common.frontier.frontier_tasks`) in this session.
+
+    Every named reading of the study, on its own plant, with the bounds and the paper's controllers (what the claims
+    and page 1 need: could any input meet the paper's claim under this reading?), and the coarse map
+    (:data:`study.common.frontier.COARSE_GRID`; ``--quick``: :data:`study.common.frontier.QUICK_GRID`) without the
+    bisection cross-check or the controllers on the grid: the fine map, with both, is the envelope session's
+    (``nox -s envelope``).
+    """
+    return {"grid": FRONTIER_QUICK_GRID if quick else FRONTIER_COARSE_GRID, "main_interpretation": main,
+            "named": list(spec.interpretations), "controllers": tuple(CONTROLLER_ACTUATORS)}
 
 
 def designs_summary(spec: StudySpec) -> dict[str, dict[str, Any]]:
@@ -164,10 +182,10 @@ def compute(spec: StudySpec, ctx: Context) -> dict[str, Any]:
         check = integrator_check(spec, paper_runs, main, 2.0 if quick else spec.duration_s)
         sampling = sampling_check(spec, paper_runs, main)
     frontier = None
-    if paper:
+    plan = frontier_plan(spec, main, quick)
+    if paper:  # the named readings and the coarse map (study.common.frontier; the fine map: nox -s envelope)
         with ctx.phase("recoverability frontier", unit="task"):
-            frontier = compute_frontier(quick=quick, map_fn=ctx.engine(), main_interpretation=main,
-                                        named=list(spec.interpretations))
+            frontier = compute_frontier(map_fn=ctx.engine(), **plan)
     envelope = None
     if paper:  # the actuator envelope on the coarse grid (study.common.envelope; the fine one: nox -s envelope)
         with ctx.phase("actuator envelope", unit="point"):
@@ -239,6 +257,7 @@ def compute(spec: StudySpec, ctx: Context) -> dict[str, Any]:
         "section5_alternative": section5_alt["interpretation"] if section5_alt is not None else None,
         "frontier": frontier is not None,
         "frontier_disagreements": disagreements(frontier) if frontier is not None else None,
+        "frontier_grid": plan["grid"].record() if frontier is not None else None,
         "envelope": envelope is not None,
     }
     return {"spec": spec, "runs": runs, "records": records, "claims": claims, "study": study, "section5": section5,
