@@ -488,15 +488,17 @@ def add_frontier(rep: Report, records: Sequence[Mapping[str, Any]], meta: Mappin
     free = [r for r in records if not r.get("constraints")]
     readings = {_rn(p["interpretation"]): (float(p["peak_drive_torque_Nm"]), float(p["gear_friction_scale"]))
                 for p in meta["named_readings"]}
+    where = "the coarse grid of this quick build" if meta.get("quick") else "the fine grid"
     rep.paragraph(
-        "<b>What any controller could do.</b> At each point of a finer actuator grid (peak drive torques "
+        f"<b>What any controller could do.</b> At each point of {where} (peak drive torques "
         f"{_list(g['peak_drive_torques_Nm'], 'N m')} by drive gear-friction scales "
         f"{_list(g['gear_friction_scales'], '')}, "
         f"{g['n_points']} points per surface) on the {reading_label(main)}'s plant with that point's drive, optimal "
         f"control over every admissible input gives the largest tilt from rest from which the robot can be brought "
         "upright on ice and on frictionless ground, with the drive alone and with the RW; the paper's LQRs are "
         + ("searched at every point. " if g.get("grid_controllers") else "not searched on this grid. ")
-        + "The reproduction report shows the same map on a coarse grid beside each named reading's own plant."
+        + ("The reproduction report shows the same map on a coarse grid beside each named reading's own plant."
+           if not meta.get("quick") else "")
     )
     parts = [(f"from {T:g} N m" if T is not None else f"not up to {T_max:g} N m") + f" {_on(s_)} "
              + ("with the drive alone" if act == "drive" else "with the RW")
@@ -528,11 +530,12 @@ def add_frontier(rep: Report, records: Sequence[Mapping[str, Any]], meta: Mappin
         why[d["reason"]] = why.get(d["reason"], 0) + 1
     checks.append("a cross-check (the linear unstable-mode bound, constant maximum current or the bisection) differs "
                   f"from the frontier by more than 5 % at {len(dis)} points" + (" (table below)" if why else ""))
-    rep.paragraph("<b>Checks.</b> " + "; ".join(checks) + ".")
+    text = "; ".join(checks)
+    rep.paragraph("<b>Checks.</b> " + text[:1].upper() + text[1:] + ".")
     if why:
         rep.table(["why the cross-check differs from the frontier", "points"],
                   [[plain_words(w), str(n)] for w, n in sorted(why.items(), key=lambda kv: (-kv[1], kv[0]))],
-                  "Cross-checks that differ from the optimal-control frontier by more than 5 % on the fine grid, by "
+                  f"Cross-checks that differ from the optimal-control frontier by more than 5 % on {where}, by "
                   "the study's reason.", col_widths=[6.0, 0.8])
     con = [r for r in records if r.get("constraints") and r.get("interpretation") is None]
     if con:
@@ -549,18 +552,21 @@ def add_frontier(rep: Report, records: Sequence[Mapping[str, Any]], meta: Mappin
             "computed with the wheels kept on the ground and the wheel speed within the drive's no-load speed, which "
             "on the grid falls as 1 / peak torque (the main reading's supply and current limit); it is lower than "
             f"the paper's model's by more than 0.05 deg at {len(lower)} points"
-            + (": " + "; ".join(f"{_on(s_)} {act} from {T:g} N m" for (s_, act), T in sorted(first.items()))
+            + (": " + "; ".join(f"{_on(s_)} {'with the drive alone' if act == 'drive' else 'with the RW'} from "
+                                f"{T:g} N m" for (s_, act), T in sorted(first.items()))
                if first else "") + "."
         )
     rep.figure(
         recoverability_map(free, readings, tilt),
-        f"The recoverability map on the fine grid. Shading: the largest tilt from rest from which some admissible "
+        f"The recoverability map on {where}. Shading: the largest tilt from rest from which some admissible "
         f"input recovers (the any-input frontier by optimal control, paper's model); red line: {tilt:g} deg, the "
         "paper's start tilt. Right of the line (more torque) or below it (less gear friction) some input recovers "
         f"from {tilt:g} deg, so a controller that falls there falls by its design; left of it or above it no "
-        "controller can recover, whatever its tuning. Markers: each paper LQR at each grid point, filled where it "
-        f"recovers from {tilt:g} deg, open where it does not. Stars: the named readings at their peak drive torque "
-        "and gear friction (a reading's own plant may differ from the grid's in other fields).",
+        "controller can recover, whatever its tuning. "
+        + (f"Markers: each paper LQR at each grid point, filled where it recovers from {tilt:g} deg, open where it "
+           "does not. " if g.get("grid_controllers") else "")
+        + "Stars: the named readings at their peak drive torque and gear friction (a reading's own plant may differ "
+        "from the grid's in other fields).",
         1.0,
     )
 
@@ -613,11 +619,14 @@ def render(bundle_dir: str | Path) -> Report:
         f"Every point of the map is the reference plant of the studies beyond the paper, the "
         f"<b>{reading_label(env['base'])}</b>, with the point's actuators; its LQRs have the weights tuned for the "
         f"{reading_label(env['weights_from'])}."
+        + (" A second map asks what any controller could do with each drive: the recoverability frontier, the "
+           "largest tilt from which some admissible input recovers, on a finer grid than the reproduction report's."
+           if (Path(bundle_dir) / FRONTIER_FILE).is_file() else "")
     )
     rep.section("Results")
     add_envelope(rep, env, "")
     if (Path(bundle_dir) / FRONTIER_FILE).is_file():
-        rep.subsection("The recoverability frontier on the fine grid")
+        rep.subsection("The recoverability frontier" + (" (coarse grid)" if quick else " on the fine grid"))
         add_frontier(rep, read_json(bundle_dir, FRONTIER_FILE), read_json(bundle_dir, FRONTIER_STUDY_FILE))
     rep.appendices()
     rep.section("Provenance")

@@ -421,7 +421,7 @@ def test_envelope_session_end_to_end(tmp_path, monkeypatch):
         (s, T, k) for s in ("ice", "frictionless") for T in (15.0, 180.0) for k in (0.0, 1.0)}
     assert meta["grid"]["n_points"] == 4 and meta["main_interpretation"] == MAIN and meta["quick"] is True
     assert {r["interpretation"] for r in meta["named_readings"]} == set(INTERPRETATIONS)
-    assert "The recoverability map on the fine grid" in text
+    assert "The recoverability map on the coarse grid of this quick build" in text
     anyin = {(r["surface"], r["actuators"], r["peak_drive_torque_Nm"]): r["max_recovered_tilt_deg"] for r in recs
              if r["controller"] == "any_input" and r["method"] == "ocp_max_tilt" and not r["constraints"]
              and r["gear_friction_scale"] == 1.0}
@@ -431,7 +431,7 @@ def test_envelope_session_end_to_end(tmp_path, monkeypatch):
     n_ctrl = sum(1 for r in recs if r["controller"] in ("baseline", "low_friction", "reaction_wheel")
                  and r["max_recovered_tilt_deg"] is not None)
     assert n_ctrl > 12  # at most 2 surfaces x 4 points x 3 controllers
-    assert f"Checks.</b> over the {n_ctrl} controller points" in text
+    assert f"Checks.</b> Over the {n_ctrl} controller points" in text
 
 
 def test_a_point_evaluated_alone_is_its_grid_record(small_envelope):

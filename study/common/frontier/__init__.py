@@ -34,7 +34,7 @@ relative speed); the drive has ``k_drive = T_peak / i_max`` and gear friction
 - Constant maximum current only asks that the tilt reach zero, not that the
   robot stop there; for the linear model it gives the linear bound exactly
   (the unstable mode changes sign); for the nonlinear model it agreed with the
-  frontier to within 0.011 deg at every point of the full grid (stopping costs
+  frontier to within 0.011 deg at every point of the fine grid (stopping costs
   almost nothing: once the rotor spins, the braking torque ``k i + b w``
   exceeds the accelerating one ``k i - b w``).
 - A controller uses less than every admissible input, so it can only be lower;

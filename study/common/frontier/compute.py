@@ -36,7 +36,7 @@ CHOICES: dict[str, str] = {
     "maximisation": (
         "The initial tilt is a decision variable that IPOPT maximises (one NLP per point, warm-started along the "
         "torque axis); bisection on feasibility problems at fixed tilt (bracket -0.8/+1 deg, both ends checked) "
-        "cross-checks it at 45 N m with friction scale 1 on the full grid, on both surfaces for both actuator sets "
+        "cross-checks it at 45 N m with friction scale 1 on the fine grid, on both surfaces for both actuator sets "
         "(agreement within 0.013 deg at 15, 45 and 90 N m, and within 0.04 deg on a whole-row check)."
     ),
     "grid_plant": (

@@ -225,7 +225,8 @@ PHYSICAL_NATIVE = False
 of them (each 0.2-1 s in the CasADi VM), against several tens of seconds per problem to compile."""
 
 BISECTION_TORQUES_NM: tuple[float, ...] = (45.0,)
-"""Peak drive torques at which the full grid's friction-scale-1 row is cross-checked by bisection."""
+"""Peak drive torques at which a grid's rows in ``FrontierGrid.bisect_scales`` are cross-checked by bisection (the fine
+grid: Table 1's friction)."""
 
 CONTROLLER_BRACKET_DEG = 1.0
 """A controller's search goes up to the any-input frontier plus this (deg)."""
