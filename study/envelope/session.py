@@ -55,7 +55,9 @@ class EnvelopeSession(Session):
                 retune = retuning_check(env, engine, base=MAIN)
         plan = frontier_plan(ctx.quick)
         with ctx.phase("recoverability frontier", unit="task"):
-            frontier = compute_frontier(map_fn=engine, **plan)
+            # one task per batch: a few tasks of unequal cost, slowest first
+            frontier = compute_frontier(map_fn=lambda fn, items: engine.map(fn, items, batches_per_worker=64,
+                                                                            name="frontier"), **plan)
         return {"envelope": {**env, "quick": ctx.quick, "retuning_check": retune}, "frontier": frontier,
                 "frontier_study": frontier_summary(frontier, plan, ctx.quick)}
 

@@ -185,7 +185,9 @@ def compute(spec: StudySpec, ctx: Context) -> dict[str, Any]:
     plan = frontier_plan(spec, main, quick)
     if paper:  # the named readings and the coarse map (study.common.frontier; the fine map: nox -s envelope)
         with ctx.phase("recoverability frontier", unit="task"):
-            frontier = compute_frontier(map_fn=ctx.engine(), **plan)
+            engine = ctx.engine()  # one task per batch: a few tasks of unequal cost, slowest first
+            frontier = compute_frontier(map_fn=lambda fn, items: engine.map(fn, items, batches_per_worker=64,
+                                                                            name="frontier"), **plan)
     envelope = None
     if paper:  # the actuator envelope on the coarse grid (study.common.envelope; the fine one: nox -s envelope)
         with ctx.phase("actuator envelope", unit="point"):

@@ -98,9 +98,10 @@ COARSE_GRID = FrontierGrid(
 )
 """The reproduction session's map: Table 1's torque as printed (7.5 N m), ``geared``'s 15 N m, 45 N m (where the fine
 grid's bisection cross-check sits and the actuator envelope begins) and 180 N m; no gear friction, a tenth and Table
-1's; no bisection, the controllers at the named readings only (12 points per surface).  Its tasks cost about as much
-as the former quick grid's (15, 60, 180 N m x 0, 1: 9.3 against 8.3 CPU s at load 13), a third of the frontier phase
-beside the named readings; the fine map is the envelope session's."""
+1's; no bisection, the controllers at the named readings only (12 points per surface).  Measured serially in one
+process (2026-12-21, load about 10, CPU s): its tasks 10.2 against the fine grid's 76.6, beside the named readings'
+21.3 (which both reproductions compute); the former quick grid (15, 60, 180 N m x 0, 1) cost 8.3 at load 13 against
+this grid's 9.3.  The fine map is the envelope session's."""
 
 QUICK_GRID = COARSE_GRID
 """``--quick`` (CI), in both sessions: the coarse grid."""
