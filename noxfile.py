@@ -94,9 +94,10 @@ def reproduce_paper(session: nox.Session) -> None:
 def envelope(session: nox.Session) -> None:
     """The actuator envelope: which drive torque, no-load speed, gear friction and RW torque reproduce Figs. 5-9.
 
-    Writes reports/out/envelope.pdf and its bundle (envelope.json); the reproduction report shows this envelope's
-    map when it is published next to it. ``-- --quick`` computes the reproduction's coarse grid without the
-    re-tuning check (for CI).
+    Writes reports/out/envelope.pdf and its bundle (envelope.json, and frontier.json: the recoverability frontier
+    on the fine actuator map; the reproduction computes it on a coarse one); the reproduction report shows this
+    envelope's map when it is published next to it. ``-- --quick`` computes the reproduction's coarse grids without
+    the re-tuning check (for CI).
     """
     _install(session)
     session.run("python", "-m", "study.envelope", *session.posargs, env=ENV)
