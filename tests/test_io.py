@@ -224,3 +224,33 @@ def test_every_registered_renderer_exists():
     assert reports.renderer_for("study_my_robot") == reports.RENDERERS["reproduce_paper"]
     with pytest.raises(KeyError, match="no renderer"):
         reports.renderer_for("nonsense")
+
+
+class _RaisesOnDelete:
+    def __init__(self, exc: BaseException) -> None:
+        self.exc = exc
+
+    def __del__(self) -> None:
+        raise self.exc
+
+
+def test_a_recorded_ctrl_c_in_a_finaliser_prints_no_traceback_and_is_raised_at_the_next_check(monkeypatch):
+    """Ctrl-C landing in a finaliser or a GC callback (Dask's) cannot be raised there; Python would print
+    "Exception ignored ... Traceback". The session's hook drops that one, the next check raises it, and any other
+    unraisable exception still reaches the previous hook."""
+    from study.common.session import Interrupt
+
+    seen: list[BaseException] = []
+    previous = lambda u: seen.append(u.exc_value)  # noqa: E731 (the hook the session finds installed)
+    monkeypatch.setattr(sys, "unraisablehook", previous)
+    with Interrupt() as interrupt:
+        interrupt.seen = True  # as the SIGINT handler records it
+        obj = _RaisesOnDelete(KeyboardInterrupt())
+        del obj
+        assert seen == []
+        with pytest.raises(KeyboardInterrupt):
+            interrupt.check()
+        other = _RaisesOnDelete(ValueError("a real bug"))
+        del other
+        assert [type(e) for e in seen] == [ValueError]
+    assert sys.unraisablehook is previous  # restored

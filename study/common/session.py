@@ -90,21 +90,33 @@ class Interrupt:
 
     The SIGINT handler raises ``KeyboardInterrupt`` as Python's does, and also records it, so that a library that
     catches the exception (an NLP solver that stops "on the user's request" and returns) cannot make the session
-    go on: :meth:`check` (at every phase boundary and before publishing) raises it again.
+    go on: :meth:`check` (at every phase boundary and before publishing) raises it again.  Where Python cannot
+    raise it (the signal lands in a finaliser or a garbage-collector callback, e.g. Dask's), it would print
+    "Exception ignored ... Traceback"; the session's ``sys.unraisablehook`` drops that one (it is recorded and
+    raised at the next check) and passes every other unraisable exception on.
     """
 
     def __init__(self) -> None:
         self.seen = False
         self._previous: Any = None
+        self._previous_hook: Any = None
 
     def __enter__(self) -> Interrupt:
         if threading.current_thread() is threading.main_thread():
             self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._previous_hook = sys.unraisablehook
+            sys.unraisablehook = self._unraisable
         return self
 
     def __exit__(self, *exc: object) -> None:
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
+            sys.unraisablehook = self._previous_hook
+
+    def _unraisable(self, unraisable: Any) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt) and self.seen:
+            return  # the Ctrl-C the handler recorded: check() raises it where it can be
+        self._previous_hook(unraisable)
 
     def _handle(self, signum: int, frame: Any) -> None:
         self.seen = True
