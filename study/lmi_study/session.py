@@ -1,14 +1,20 @@
 """``nox -s lmi_study``: robust stability over friction uncertainty, by LMIs.
 
-For each controller (the three LQRs of the paper and the LMI design
-``robust``) under the main interpretation (``geared``):
+For each controller (the three LQRs of the paper, the robust design over the
+campaign's spread ``robust`` and the earlier traction-only LMI design
+``robust_traction``) under the main interpretation (``geared``):
 
 - eigenvalue sweep over the traction slope ``k`` and its exact stability boundaries;
 - largest certified intervals by quadratic stability (with a circle-criterion
   cross-check), the Popov criterion and an affine parameter-dependent
   Lyapunov function; the certified decay rate next to the eigenvalue bound;
 - the largest certified saturation-free initial tilt (invariant ellipsoid)
-  next to the largest tilt recovered in nonlinear simulation (bisection).
+  next to the largest tilt recovered in nonlinear simulation (bisection);
+- for ``robust``, its certificate over the polytope of the campaign's plant
+  spreads, the traction sector and any COM offset and tilt bias
+  (``spread_invariant``, :mod:`twr.robust.spread_certificate`), re-checked at
+  every vertex; outside ``--quick`` the synthesis is run again and compared with
+  the stored design (:mod:`twr.robust.spread_design`).
 
 Publishes, atomically, the bundle ``reports/out/lmi_study/``:
 ``certificates.json`` (one record per controller and analysis, each
@@ -47,6 +53,7 @@ from twr.robust.lmi import SOLVER_SETTINGS, TOLERANCE_LADDER
 from twr.robust.pdlf import pdlf
 from twr.robust.popov import popov
 from twr.robust.quadratic import circle_criterion, decay_rate, largest_interval, quadratic_stability
+from twr.robust.spread_design import SpreadDesign, spread_design, synthesise
 from twr.robust.synthesis import robust_design
 from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
 from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN, verify_bundle
@@ -331,6 +338,66 @@ def analysis_record(res: ControllerAnalysis) -> dict[str, Any]:
     }
 
 
+def reproduction(p: PlantParams, sd: SpreadDesign) -> dict[str, Any]:
+    """The synthesis run again from its stored settings, compared with the design in use (``synthesis_s``: wall)."""
+    again = synthesise(p, settings=sd.settings)
+    K0, K1 = sd.certificate.K, again.certificate.K
+    diff = float(np.abs(K1 - K0).max() / np.abs(K0).max())
+    log.info("robust synthesis re-run: %.1f s, largest gain difference %.2g (relative)", again.solve_time_s, diff)
+    return {"max_relative_gain_difference": diff, "same_gain": diff <= REPRODUCE_RTOL, "verified": again.verified,
+            "tilt_deg": {g: again.certificate.tilt_deg(g) for g in ("slip", "no_slip")},
+            "synthesis_s": again.solve_time_s}
+
+
+REPRODUCE_RTOL = 1e-6
+"""A re-run of the synthesis reproduces the stored gain if no entry differs by more than this (relative to |K|)."""
+
+
+def spread_record(sd: SpreadDesign) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The ``spread_invariant`` record of the robust design and its matrices (``certificates.npz``)."""
+    cert = sd.certificate
+    box = cert.box
+    rec = {
+        "id": "robust.spread_invariant",
+        "controller": "robust",
+        "analysis": "spread_invariant",
+        "k_min": 0.0,
+        "k_max": cert.k_max,
+        "verified": bool(sd.verified),
+        "value": cert.tilt_deg("slip"),
+        "max_tilt_deg": None,
+        "tilt_deg": {"slip": cert.tilt_deg("slip"), "no_slip": cert.tilt_deg("no_slip")},
+        "decay_per_s": cert.alpha,
+        "structure_ratio": cert.c,
+        "tolerance_factors": {k: list(v) for k, v in box.factors.items()},
+        "slip_primitives": {k: list(v) for k, v in box.slip.items()},
+        "no_slip_primitives": {k: list(v) for k, v in box.no_slip.items() if k in ("a", "k_scale", "f_scale")},
+        "no_slip_polytope": {"vertices": int(len(box.n_vertices)), "facets": int(len(box.n_halfspaces))},
+        "interior_extensions": dict(box.interior_extensions),
+        "vertices": {"slip": 2 * sum(1 for _ in box.corners("slip")), "no_slip": sum(1 for _ in box.corners("no_slip")),
+                     "saturation": 4},
+        "checks": {k: float(v) for k, v in sd.checks.items()},
+        "note": "robust over the polytope of the campaign's plant spreads, friction mu/v_r in [0, k_max] varying in "
+                "time (frictionless and every tolerated ice law) and no-slip ground, any constant COM offset and tilt "
+                "bias (an exact shift of the steady state, K w = 0); sets of the saturated linearised loop",
+    }
+    return rec, cert.arrays()
+
+
+def spread_summary(sd: SpreadDesign, reproduced: dict[str, Any] | None) -> dict[str, Any]:
+    """What the report says about the robust design (settings, gain, sets, synthesis history)."""
+    cert = sd.certificate
+    return {
+        "verified": bool(sd.verified),
+        "gain": cert.gain.tolist(),
+        "K": cert.K.tolist(),
+        "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(sd.settings).items()},
+        "tilt_deg": {"slip": cert.tilt_deg("slip"), "no_slip": cert.tilt_deg("no_slip")},
+        "history": sd.history,
+        "reproduced": reproduced,
+    }
+
+
 def bundle_name(interpretation: str) -> str:
     """``lmi_study`` for the main interpretation, ``lmi_study_<interpretation>`` for another one."""
     return "lmi_study" if interpretation == MAIN else f"lmi_study_{interpretation}"
@@ -341,10 +408,18 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
     p = resolve(get_interpretation(interpretation))
     sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
     gains = {name: design(name, p, tuned_weights(interpretation, name)).plant_gain for name in PAPER_CONTROLLERS}
+    start = time.perf_counter()
+    sd = spread_design(p)
+    sd_wall = time.perf_counter() - start
+    log.info("robust design over the spread: certified tilt %.2f deg (slip) / %.2f deg (no-slip), NumPy-verified %s",
+             sd.certificate.tilt_deg("slip"), sd.certificate.tilt_deg("no_slip"), sd.verified)
+    reproduced = None if quick else reproduction(p, sd)
+    synthesis_s = None if reproduced is None else reproduced.pop("synthesis_s")
     rd = robust_design(p)
-    log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg,
+    log.info("traction-only synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg,
              rd.solve.status, rd.verified, rd.solve.solve_time_s)
-    gains["robust"] = rd.gain
+    gains["robust"] = sd.gain
+    gains["robust_traction"] = rd.gain
     results = [analyse_controller(name, p, G, quick, sim_cfg) for name, G in gains.items()]
     records: list[dict[str, Any]] = []
     matrices: dict[str, dict[str, np.ndarray]] = {}
@@ -352,6 +427,9 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
         r, m = certificate_records(res, timings)
         records += r
         matrices.update(m)
+    rec, mats = spread_record(sd)
+    records.append(rec)
+    matrices[rec["id"]] = mats
     prov = provenance()
     doc = clean_json({
         "metadata": {
@@ -365,7 +443,8 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
             "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
             "quotient_dimensions": {res.name: res.family.n for res in results},
             "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
-            "robust_design": {
+            "robust_design": spread_summary(sd, reproduced),
+            "robust_traction_design": {
                 "tilt_deg": rd.tilt_deg,
                 "verified": rd.verified,
                 "checks": dict(rd.checks),
@@ -382,7 +461,9 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
         },
         "records": records,
     })
-    details = {"solve_times_s": timings, "robust_design_solve_time_s": rd.solve.solve_time_s,
+    details = {"solve_times_s": timings, "robust_traction_design_solve_time_s": rd.solve.solve_time_s,
+               "robust_design_s": {"load_and_verify": sd_wall,
+                                   "synthesis": synthesis_s},
                "solves": {res.name: {an: {"n": n, "total_s": t} for an, (n, t) in res.solves.items()}
                           for res in results}}
     return {"doc": doc, "matrices": matrices, "results": results, "details": details}

@@ -22,6 +22,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from twr.tolerances import (
+    COM_OFFSET_DEG,
+    ICE_PEAK_SCALE,
+    ICE_SHAPE_SCALE,
+    PLANT_TOLERANCES,
+    TILT_BIAS_DEG,
+    Tolerance,
+)
+
 __all__ = ["Spread", "SpreadError", "DEFAULT_SPREADS", "SPREAD_NAMES", "check_spreads", "parse_spread", "draw", "Draw"]
 
 
@@ -85,70 +94,19 @@ SPREAD_NAMES: tuple[str, ...] = tuple(_DOMAINS)
 RELATIVE = frozenset({"m_P", "I_P", "c_P", "m_W", "I_W", "r", "K_t", "K_f"})
 STRICTLY_POSITIVE = frozenset({"m_P", "I_P", "c_P", "m_W", "I_W", "r", "K_t", "ice_peak_scale", "ice_shape_scale"})
 
+
+def _spread(t: Tolerance) -> Spread:
+    return Spread(t.name, t.low, t.high, t.relative, t.unit, t.source)
+
+
+# The robot's own tolerances (Table 1, the COM offset, the ice law, the tilt sensor) are written once in
+# twr.tolerances, where the robust design is certified over them too; the start, sensor and push spreads are the
+# campaign's.
 DEFAULT_SPREADS: tuple[Spread, ...] = (
-    Spread(
-        "m_P",
-        -0.10,
-        0.10,
-        True,
-        "",
-        "Body mass of Table 1 (43 kg) +-10 %: payload and battery differ from robot to robot.",
-    ),
-    Spread(
-        "I_P",
-        -0.20,
-        0.20,
-        True,
-        "",
-        "Body inertia +-20 %: Table 1's value is computed, not measured; inertias are the least certain mass property.",
-    ),
-    Spread("c_P", -0.10, 0.10, True, "", "COM height +-10 % (2 cm): found by balancing, and shifts with payload."),
-    Spread("m_W", -0.10, 0.10, True, "", "Wheel-section mass +-10 %, as the body mass."),
-    Spread("I_W", -0.20, 0.20, True, "", "Wheel inertia +-20 %, as the body inertia."),
-    Spread("r", -0.02, 0.02, True, "", "Wheel radius +-2 % (4 mm): tyre pressure and wear."),
-    Spread(
-        "K_t",
-        -0.10,
-        0.10,
-        True,
-        "",
-        "Motor torque constants (drive and RW, one factor) +-10 %: a typical datasheet tolerance of brushed DC motors.",
-    ),
-    Spread(
-        "K_f",
-        -0.30,
-        0.30,
-        True,
-        "",
-        "Gear friction constants (drive and RW, one factor) +-30 %: viscous gear losses "
-        "change with temperature and lubrication.",
-    ),
-    Spread(
-        "com_offset_deg",
-        -3.0,
-        3.0,
-        False,
-        "deg",
-        "COM offset (PlantParams.com_offset) within +-3 deg: Sec. 5.1, 'mass imbalances of around 3 deg'.",
-    ),
-    Spread(
-        "ice_peak_scale",
-        0.7,
-        1.3,
-        False,
-        "",
-        "Factor on C1 and C2 of Eq. 2 (the ice law's peak mu and its "
-        "limit, +-30 %): ice friction varies several-fold with temperature; the paper's curve is one fit.",
-    ),
-    Spread(
-        "ice_shape_scale",
-        0.7,
-        1.3,
-        False,
-        "",
-        "Factor on A1 and A2 of Eq. 2 (the slip-velocity scale: the peak moves "
-        "to v_peak / factor, the slope at zero scales with it), +-30 %, as the peak.",
-    ),
+    *(_spread(t) for t in PLANT_TOLERANCES),
+    _spread(COM_OFFSET_DEG),
+    _spread(ICE_PEAK_SCALE),
+    _spread(ICE_SHAPE_SCALE),
     Spread("tilt0_deg", 5.0, 15.0, False, "deg", "Initial tilt around the paper's 10 deg start (Sec. 3), +-5 deg."),
     Spread(
         "tilt_rate0_deg_s",
@@ -158,9 +116,7 @@ DEFAULT_SPREADS: tuple[Spread, ...] = (
         "deg/s",
         "Initial tilt rate +-20 deg/s (the paper starts at rest): a robot let go by hand.",
     ),
-    Spread(
-        "tilt_bias_deg", -1.0, 1.0, False, "deg", "Constant tilt-sensor error: Sec. 5.1, IMU 'errors of up to +-1 deg'."
-    ),
+    _spread(TILT_BIAS_DEG),
     Spread(
         "imu_delay_ms",
         0.0,

@@ -7,8 +7,13 @@ beside it, after checking that this family is the closed loop of the saved
 plant and gain.  Certificates of the traction schedule (``schedule_interval``,
 ``schedule_rate``: :mod:`twr.scheduled_certificate`) are re-checked on the saved
 ``schedule_family.<controller>`` after checking that it is the one rebuilt from
-the saved plant and the two saved gains.  One line per certificate; the exit
-status is 1 if any fails, 2 if a file of the bundle is missing or unreadable.
+the saved plant and the two saved gains.  Certificates of the robust design over
+the spread (``spread_invariant``: :mod:`twr.robust.spread_certificate`) are
+re-checked at every vertex of the polytope rebuilt from the saved plant and the
+saved tolerance factors, after checking that the saved polytope is that one and
+that the certified gain is the controller's saved gain.  One line per
+certificate; the exit status is 1 if any fails, 2 if a file of the bundle is
+missing or unreadable.
 """
 
 from __future__ import annotations
@@ -40,16 +45,20 @@ from twr.robust.uncertainty import TractionFamily, closed_loop_family
 from twr.scheduled_certificate import ScheduleFamily, verify_interval, verify_rate
 
 __all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "check_lyapunov", "check_negative",
-           "check_no_slip_end", "Recheck", "recheck_record", "verify_bundle", "main"]
+           "check_no_slip_end", "Recheck", "recheck_record", "recheck_spread", "verify_bundle", "main"]
 
 
 CERTIFICATES_JSON = "certificates.json"
 CERTIFICATES_NPZ = "certificates.npz"
 CERTIFICATE_ANALYSES = ("quadratic", "decay", "popov", "pdlf", "ellipsoid_no_saturation", "saturation_aware",
-                        "schedule_interval", "schedule_rate")
+                        "schedule_interval", "schedule_rate", "spread_invariant")
 """Records of these analyses carry matrices that certify them."""
 SCHEDULE_ANALYSES = ("schedule_interval", "schedule_rate")
 """Certificates of the traction schedule (:mod:`twr.scheduled_certificate`), checked on ``schedule_family.<name>``."""
+SPREAD_ANALYSES = ("spread_invariant",)
+"""Certificates over the campaign's spread (:mod:`twr.robust.spread_certificate`), checked on their rebuilt polytope."""
+SPREAD_POLYTOPE = ("slip_ranges", "no_slip_ranges", "no_slip_halfspaces", "no_slip_vertices")
+"""The saved arrays that describe the polytope (compared with the one rebuilt from the plant and the factors)."""
 OTHER_ANALYSES = ("eigenvalues", "circle", "simulated_max_tilt")
 """Records without matrices: eigenvalue intervals are re-checked on a grid, the other two are not certificates."""
 FAMILY_RTOL = 1e-8
@@ -162,6 +171,46 @@ def recheck_record(rec: dict[str, Any], matrices: dict[str, np.ndarray], fam: An
     return Recheck(cid, an, bool(ok), detail)
 
 
+def recheck_spread(rec: dict[str, Any], matrices: dict[str, np.ndarray], plant: Any, family: Any) -> Recheck:
+    """Re-verify a ``spread_invariant`` certificate: its polytope rebuilt from ``plant`` and the saved tolerance
+    factors, its gain the controller's (``family.G``, if a family is given), every vertex inequality in NumPy."""
+    from twr.robust.polytope import box_from_factors
+    from twr.robust.spread_certificate import SpreadCertificate, verify_spread
+    from twr.tolerances import PLANT_FACTORS
+
+    cid = rec.get("id", "?")
+    an = rec["analysis"]
+    try:
+        fr = np.asarray(matrices["factor_ranges"], float)
+        box = box_from_factors(plant, tuple((n, (float(lo), float(hi))) for n, (lo, hi) in
+                                            zip(PLANT_FACTORS, fr, strict=True)))
+        rebuilt = box.arrays()
+        for key in SPREAD_POLYTOPE:
+            a, b = np.asarray(matrices[key], float), rebuilt[key]
+            if a.shape != b.shape or not np.allclose(a, b, rtol=FAMILY_RTOL, atol=FAMILY_RTOL * max(np.abs(b).max(), 1)):
+                return Recheck(cid, an, False, f"the saved polytope ({key}) is not the one of the saved plant and "
+                                               "tolerances")
+        cert = SpreadCertificate.from_arrays(matrices, box)
+        if family is not None and not np.allclose(cert.gain, family.G, rtol=FAMILY_RTOL, atol=FAMILY_RTOL):
+            return Recheck(cid, an, False, "the certified gain is not the controller's saved gain")
+        k_max = rec.get("k_max")
+        if k_max is None or not math.isclose(float(k_max), cert.k_max, rel_tol=FAMILY_RTOL):
+            return Recheck(cid, an, False, "the recorded traction sector differs from the saved one")
+        chk = verify_spread(cert)
+        tilts = {"slip": cert.tilt_deg("slip"), "no_slip": cert.tilt_deg("no_slip")}
+        claimed = rec.get("tilt_deg") or {}
+        same = set(claimed) == set(tilts) and all(
+            abs(float(claimed[g]) - t) <= TILT_RTOL * max(abs(t), 1.0) for g, t in tilts.items())
+        ok = chk.ok and same
+        detail = (f"{chk.vertices} vertex inequalities, mu/v_r in [0, {cert.k_max:.4g}] and no-slip; tilt "
+                  f"{tilts['slip']:.3f} / {tilts['no_slip']:.3f} deg recomputed"
+                  + ("" if same else " (differs from the record)")
+                  + ("" if chk.ok else f"; failed: {', '.join(chk.failures[:4])}"))
+    except (KeyError, ValueError, TypeError, IndexError, np.linalg.LinAlgError) as exc:
+        return Recheck(cid, an, False, f"cannot re-check: {type(exc).__name__}: {exc}")
+    return Recheck(cid, an, bool(ok), detail)
+
+
 def _plant(meta: dict[str, Any]) -> Any:
     from dataclasses import fields
 
@@ -244,6 +293,9 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
             continue
         if an in CERTIFICATE_ANALYSES and rec["id"] not in arrays:
             out.append(Recheck(rec["id"], an, False, "its matrices are missing from the bundle"))
+            continue
+        if an in SPREAD_ANALYSES:
+            out.append(recheck_spread(rec, arrays[rec["id"]], plant, fam))
             continue
         out.append(recheck_record(rec, arrays.get(rec["id"], {}), fam))
     return out
