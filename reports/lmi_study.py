@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 from reports.common import style  # noqa: E402
 from reports.common.bundle import read_json, read_series  # noqa: E402
 from reports.common.pdf import Report  # noqa: E402
+from reports.common.text import and_list, num  # noqa: E402
 from twr.state import THETA, THETA_DOT  # noqa: E402
 
 __all__ = ["render", "eigen_figure", "interval_figure", "ellipsoid_figure"]
@@ -284,8 +285,8 @@ def _slice(P: np.ndarray, fam: Any, surface: str) -> np.ndarray | None:
     return Ps if np.all(np.linalg.eigvalsh(Ps) > 0) else None
 
 
-def _recovery_sentence(results: list[_Analysis]) -> str:
-    rob = next((r for r in results if r.name == "robust"), None)
+def _recovery_sentence(results: list[_Analysis], name: str = "robust") -> str:
+    rob = next((r for r in results if r.name == name), None)
     if rob is None:
         return ""
     paper = [s for s in rob.sim_tilt if s != "linear_ice"]
@@ -293,6 +294,66 @@ def _recovery_sentence(results: list[_Analysis]) -> str:
     if len(ok) == len(paper):
         return "In simulation it recovers from the paper's 10 deg start on all three surfaces."
     return f"In simulation it recovers from 10 deg only on {', '.join(ok) or 'none'} of {', '.join(paper)}."
+
+
+def _spread_section(rep: Any, doc: dict[str, Any], meta: dict[str, Any], session: dict[str, Any],
+                    results: list[_Analysis]) -> None:
+    """The robust design over the campaign's spread: its uncertainty model, certificate, sets and synthesis."""
+    rec = _rec(doc, "robust", "spread_invariant")
+    rd = meta["robust_design"]
+    rep.heading("Robust design over the campaign's spread (controller robust)")
+    if rec is None:
+        rep.paragraph("This bundle holds no certificate of the robust design over the spread.")
+        return
+    tol = rec["tolerance_factors"]
+    rows = [[name, f"{num(lo, 3)} to {num(hi, 3)}"] for name, (lo, hi) in tol.items()]
+    rep.paragraph(
+        "u = sat(K y) on the measured states y = [theta, phi, theta_dot, phi_dot, omega] (no ground position or "
+        "speed), with the wheel-angle gain c = " + num(rec["structure_ratio"], spec=".3g")
+        + " times the tilt gain, so that any constant COM offset beta and tilt-sensor bias b only move the steady "
+        "state (the body at its balance tilt, the wheel parked (beta - b)/c rad away, both currents zero): the "
+        "wheel angle is the integral action the offset needs. Certified for every plant whose model primitives "
+        "lie in a polytope that covers the "
+        "campaign's Table 1 tolerances (" + and_list([f"{k} x[{num(lo, 3)}, {num(hi, 3)}]" for k, (lo, hi) in
+                                                     tol.items()]) + "), on slip ground with any friction "
+        "0 <= mu/v<sub>r</sub> <= " + num(rec["k_max"], spec=".3g")
+        + " s/m varying in time (frictionless ground and every tolerated ice law) and on no-slip ground: two sets, "
+        "contractively invariant for the saturated linearised loop (Hu-Lin auxiliary gains within the current "
+        "limits) at every vertex ("
+        + and_list([f"{n} {g}" for g, n in rec["vertices"].items()]) + "), decay "
+        + num(rec["decay_per_s"], spec=".3g")
+        + " 1/s. The model is multi-affine in the primitives (checked against CasADi's Jacobians in the tests); "
+        "the slip primitives are bounded by a box, the no-slip ones by a polytope of "
+        + str(rec["no_slip_polytope"]["facets"]) + " facets and " + str(rec["no_slip_polytope"]["vertices"])
+        + " vertices (corner hull with its facets moved out to their support over the tolerance box). "
+        f"NumPy re-check of every vertex inequality: {'verified' if rec['verified'] else 'NOT verified'}."
+    )
+    rep.table(["tolerance factor", "range"], rows, "The plant tolerances the certificate covers.")
+    rep.paragraph(
+        "Largest certified tilt deviation from rest (no offset): " + num(rec["tilt_deg"]["slip"], 3)
+        + " deg on slip ground, " + num(rec["tilt_deg"]["no_slip"], 3) + " deg on no-slip ground. Not certified "
+        "(tested by simulation and the campaign): the nonlinear terms, the 1 kHz hold, noise, drift, IMU delay and "
+        "pushes. " + _recovery_sentence(results, "robust")
+    )
+    rep.code(
+        "K (A per rad, rad/s; columns theta, phi, theta_dot, phi_dot, omega):\n"
+        + "\n".join("  " + "  ".join(f"{v:9.4f}" for v in row) for row in rd["K"])
+    )
+    hist = rd.get("history") or {}
+    synth = (session.get("details") or {}).get("robust_design_s") or {}
+    sentence = ("The gain and sets come from a stored synthesis (twr/data/robust_design.json: an alternation of "
+                "convex cvxpy + Clarabel problems, a local method), re-checked on every load.")
+    if hist.get("tilt_deg"):
+        sentence += " Certified box of starts per size iteration: " + and_list(
+            [num(t, 3) for t in hist["tilt_deg"]]) + " deg."
+    rp = rd.get("reproduced")
+    if rp:
+        sentence += (f" Re-run in this session: {num(synth.get('synthesis'), 0)} s, largest relative gain "
+                     f"difference {num(rp['max_relative_gain_difference'], spec='.2g')} "
+                     f"({'reproduces' if rp['same_gain'] else 'does NOT reproduce'} the stored gain).")
+    else:
+        sentence += " Not re-run in this session (--quick)."
+    rep.paragraph(sentence)
 
 
 def _rec(doc: dict[str, Any], controller: str, analysis: str) -> dict[str, Any] | None:
@@ -576,12 +637,14 @@ def render(bundle_dir: Path) -> Report:
         rows,
         "Certified saturation-free initial tilt next to the simulated recoveries.",
     )
-    rep.heading("Robust synthesis (controller robust)")
-    rd = meta["robust_design"]
+    _spread_section(rep, doc, meta, session, results)
+    rep.heading("Traction-only LMI design (controller robust_traction)")
+    rd = meta["robust_traction_design"]
     rep.paragraph(
-        "A state feedback on xi = [phi - x/r, theta, x_dot, theta_dot, phi_dot, omega] (drive and RW) from one LMI in "
-        "Q = P<sup>-1</sup>, Y = K Q over every k in [0, inf]: the k = 0 vertex and Q c = -lambda b. Since the "
-        "momentum-slip "
+        "The earlier robust design, kept for comparison: a state feedback on xi = [phi - x/r, theta, x_dot, "
+        "theta_dot, phi_dot, omega] (drive and RW) from one LMI in "
+        "Q = P<sup>-1</sup>, Y = K Q over every k in [0, inf] for Table 1's plant only: the k = 0 vertex and "
+        "Q c = -lambda b. Since the momentum-slip "
         "quantity is conserved for every k whatever the feedback, the loop must keep a zero eigenvalue; the design "
         "makes its "
         "eigenvector a fixed steady roll q (Q q = sigma q, Y q = sigma u*, both linear), so the quotient by q is the "
@@ -590,14 +653,15 @@ def render(bundle_dir: Path) -> Report:
         "10 deg, "
         "tilt rate per rad/s, currents per 5 A), the current limits on the ellipsoid, and the rest tilt inside it; the "
         "tilt is "
-        f"maximised. Design tilt {rd['tilt_deg']:.2f} deg ({rd['status']}, "
-        f"{session['details']['robust_design_solve_time_s'] * 1e3:.0f} ms), recomputed in "
+        f"maximised. Design tilt {num(rd['tilt_deg'], 3)} deg ({rd['status']}, "
+        f"{num(session['details']['robust_traction_design_solve_time_s'] * 1e3, 0)} ms), recomputed in "
         "NumPy from the design solution for the returned gain (Q_bar > 0, the k = 0 vertex block, the no-slip end, the "
         f"currents on the ellipsoid: {'all verified' if rd.get('verified') else 'NOT verified'}); the gain is then "
-        "re-analysed by the same independent path as the LQRs (tables above). " + _recovery_sentence(results)
+        "re-analysed by the same independent path as the LQRs (tables above). "
+        + _recovery_sentence(results, "robust_traction")
     )
     rep.code(
-        "G_robust (u = G z, plant state [x, theta, phi, x_dot, theta_dot, phi_dot, omega]):\n"
+        "G_robust_traction (u = G z, plant state [x, theta, phi, x_dot, theta_dot, phi_dot, omega]):\n"
         + "\n".join("  " + "  ".join(f"{v:9.4f}" for v in row) for row in rd["gain"])
     )
     rep.heading("What is not certified, and caveats")

@@ -53,7 +53,7 @@ so that the campaign shows what an assumption costs where the draw's delay diffe
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
@@ -63,7 +63,7 @@ from study.robustness.spreads import Draw
 from twr.controller import Controller
 from twr.controller_spec import ControllerSpec
 from twr.disturbance import Push
-from twr.friction import ICE, Frictionless, PaperFriction
+from twr.friction import Frictionless, PaperFriction
 from twr.interpretation import MAIN, resolve
 from twr.metrics import settling_time
 from twr.params import PlantParams
@@ -71,6 +71,7 @@ from twr.rig.sensors import SECTION5_SENSOR, SensorModel
 from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import N_STATES, THETA, THETA_DOT
 from twr.surfaces import Surface
+from twr.tolerances import PLANT_FACTORS, perturbed_ice, perturbed_plant
 
 __all__ = [
     "MAIN",
@@ -166,26 +167,12 @@ def _nominal() -> PlantParams:
 
 
 def plant_for(values: dict[str, float]) -> tuple[PlantParams, PaperFriction]:
-    """The perturbed plant and ice law of a draw (quantities that are not drawn stay nominal)."""
-    p = _nominal()
-    f = {k: values.get(k, 1.0) for k in ("m_P", "I_P", "c_P", "m_W", "I_W", "r", "K_t", "K_f")}
-    plant = replace(
-        p,
-        m_P=p.m_P * f["m_P"],
-        I_P=p.I_P * f["I_P"],
-        c_P=p.c_P * f["c_P"],
-        m_W=p.m_W * f["m_W"],
-        I_W=p.I_W * f["I_W"],
-        r=p.r * f["r"],
-        k_drive=p.k_drive * f["K_t"],
-        k_rw=p.k_rw * f["K_t"],
-        b_drive=p.b_drive * f["K_f"],
-        b_rw=p.b_rw * f["K_f"],
-        com_offset=math.radians(values.get("com_offset_deg", 0.0)),
-    )
-    peak, shape = values.get("ice_peak_scale", 1.0), values.get("ice_shape_scale", 1.0)
-    law = PaperFriction(C1=ICE.C1 * peak, C2=ICE.C2 * peak, A1=ICE.A1 * shape, A2=ICE.A2 * shape, name="ice")
-    return plant, law
+    """The perturbed plant and ice law of a draw (quantities that are not drawn stay nominal), as
+    :func:`twr.tolerances.perturbed_plant` and :func:`~twr.tolerances.perturbed_ice` make them (the robust
+    design's polytope is built from the same functions)."""
+    factors = {k: values.get(k, 1.0) for k in PLANT_FACTORS}
+    plant = perturbed_plant(_nominal(), factors, values.get("com_offset_deg", 0.0))
+    return plant, perturbed_ice(values.get("ice_peak_scale", 1.0), values.get("ice_shape_scale", 1.0))
 
 
 def base_controller(name: str) -> str:

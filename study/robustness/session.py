@@ -18,6 +18,8 @@ Writes ``OUT/robustness/`` (published atomically, with ``OUT/robustness.pdf``):
 - ``delay.json``: every controller's success per surface split by the draw's IMU delay in 50 Hz
   periods (:func:`study.robustness.analysis.delay_records`): what the robot NMPC's delay assumption
   or identification costs where the draw's delay differs, beside the others on the same draws;
+- ``certified.json``: the share of each surface's draws that the robust design's certificate covers and
+  every controller's success on those draws (:func:`study.robustness.certified.certified_records`);
 - ``campaign.json``: settings, spreads with their sources, the root entropy
   of the SeedSequence, notes; ``session.json``: cluster, wall times, load.
 
@@ -38,6 +40,7 @@ from study.common.bundle import write_json
 from study.common.session import Context, InputError, Session, run
 from study.robustness.analysis import delay_records, estimator_records, sensitivity, summary_records
 from study.robustness.campaign import DEFAULT_ENTROPY, CampaignSettings, run_campaign, spread_ranges
+from study.robustness.certified import CERTIFIED_CONTROLLER, certified_records
 from study.robustness.spreads import DEFAULT_SPREADS, SpreadError, check_spreads, parse_spread
 
 __all__ = ["main", "settings_from_args", "write_bundle", "Robustness", "NAME", "NOTES"]
@@ -115,6 +118,8 @@ def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: A
     write_json(bundle / "sensitivity.json", sensitivity(runs, spread_ranges(settings)))
     write_json(bundle / "estimator.json", estimator_records(runs))
     write_json(bundle / "delay.json", delay_records(runs))
+    if CERTIFIED_CONTROLLER in set(runs["controller"]):
+        write_json(bundle / "certified.json", certified_records(runs, settings.duration_s))
     campaign = settings.as_dict()
     campaign["seed_sequence"] = {"entropy": settings.entropy, "child": "SeedSequence(entropy, spawn_key=(draw,))"}
     campaign["counts"] = (

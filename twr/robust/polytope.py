@@ -43,18 +43,21 @@ over-bounds the set of plants (conservative, never optimistic).
 **The bound, and its check.**  *Slip ground*: the primitives multiply one another,
 so their set is over-bounded by a box, each range the extremes at the 64 corners of
 the six inertial factors (``k_scale`` and ``f_scale`` are factors themselves), then
-searched inside the box from every corner for a value beyond them (SciPy's bounded
-L-BFGS-B on the primitive's closed form; anything found widens the range and is
-recorded in ``PrimitiveBox.interior_extensions``: nothing for the campaign's
-tolerances).  *No-slip ground*: the model is affine in the vector
+searched inside the box for a value beyond them (a fixed scrambled Sobol sample of
+``2^13`` points, then SciPy's bounded L-BFGS-B on the primitive's closed form from the
+extreme corner, the centre and the most extreme sample points; anything found widens
+the range and is recorded in ``PrimitiveBox.interior_extensions``).  *No-slip ground*: the model is affine in the vector
 ``n = (n11, n12, n22, an11, an12)`` (``an11 = a n11``, ``an12 = a n12``, the gravity
 terms; they never multiply one another), so any polytope that holds ``n`` will do;
 a box would not (its corner ``n11 n22 < n12^2`` is a mass matrix that is not
 positive definite, and no gain stabilises it; and it would pair the largest
 gravity with the smallest inertia).  The polytope is the hull of ``n`` at the 64
 corners with each facet moved out to the largest value of its normal over the
-whole tolerance box (its *support*, searched from the facet's best corner as the
-ranges are; every move is recorded in ``interior_extensions``), so it contains ``n``
+whole tolerance box (its *support*, searched as the ranges are; every move is
+recorded in ``interior_extensions``.  The image of the box is thin in the directions
+of ``an11 ~ a n11`` and ``an12 ~ a n12``, and curved, so points inside the box lie
+beyond the corner hull's facets by up to 1 % of their offsets: a search from the
+corners alone misses them; the sample finds them), so it contains ``n``
 of every tolerated plant; its vertices (many: the moved facets cut the hull's
 corners), times the corners of ``k_scale`` and ``f_scale``, are the no-slip vertices.  The tests
 sample the tolerance box and check every sample lies in both sets.
@@ -80,7 +83,7 @@ from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from twr.friction import PaperFriction
 from twr.params import PlantParams
-from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, THETA_DOT, X, X_DOT
+from twr.state import N_STATES, OMEGA, PHI, PHI_DOT, THETA, THETA_DOT, X_DOT, X
 from twr.tolerances import (
     ICE_PEAK_SCALE,
     ICE_SHAPE_SCALE,
@@ -127,6 +130,12 @@ _N = len(MEASURED_STATES)
 _WIDEN = 1e-12
 """A value found inside the box beyond the corners by more than this (relative) is recorded as an extension."""
 _TH, _PH, _THD, _PHD, _OM, _P = range(6)
+SEARCH_SEED = 20100
+"""Seed of the search's Sobol sample of the tolerance box (the tests check the sets on another sample)."""
+SEARCH_SAMPLE_LOG2 = 13
+"""The search samples ``2^13`` points of the box; L-BFGS-B starts from the best corner, the centre and the
+``_TOP`` most extreme sample points of each bound."""
+_TOP = 3
 
 
 def _inertial(p: PlantParams, f: Mapping[str, float]) -> dict[str, float]:
@@ -328,6 +337,7 @@ def box_from_factors(p: PlantParams, factor_ranges: tuple[tuple[str, tuple[float
     lo = np.array([factors[k][0] for k in INERTIAL_FACTORS])
     hi = np.array([factors[k][1] for k in INERTIAL_FACTORS])
     corners = [np.array(c) for c in itertools.product(*zip(lo, hi, strict=True))]
+    sample = _sample(lo, hi)
     extensions: dict[str, float] = {}
 
     def box_of(prims, names: tuple[str, ...]) -> dict[str, tuple[float, float]]:
@@ -343,10 +353,12 @@ def box_from_factors(p: PlantParams, factor_ranges: tuple[tuple[str, tuple[float
 
             vals = np.array([fun(c) for c in corners])
             cmin, cmax = float(vals.min()), float(vals.max())
-            starts = [corners[int(vals.argmin())], 0.5 * (lo + hi)]
-            imin = _search_interior(fun, lo, hi, starts, -1.0)
-            starts = [corners[int(vals.argmax())], 0.5 * (lo + hi)]
-            imax = _search_interior(fun, lo, hi, starts, +1.0)
+            svals = prims(p, {**dict(zip(INERTIAL_FACTORS, sample.T, strict=True)), **unit})[name]
+            order = np.argsort(svals)
+            starts = [corners[int(vals.argmin())], 0.5 * (lo + hi), *sample[order[:_TOP]]]
+            imin = min(_search_interior(fun, lo, hi, starts, -1.0), float(svals.min()))
+            starts = [corners[int(vals.argmax())], 0.5 * (lo + hi), *sample[order[-_TOP:]]]
+            imax = max(_search_interior(fun, lo, hi, starts, +1.0), float(svals.max()))
             if imin < cmin - _WIDEN * abs(cmin):
                 extensions[f"{name}_min"] = cmin - imin
             if imax > cmax + _WIDEN * abs(cmax):
@@ -356,27 +368,39 @@ def box_from_factors(p: PlantParams, factor_ranges: tuple[tuple[str, tuple[float
 
     slip = box_of(slip_primitives, SLIP_PRIMITIVES)
     no_slip = box_of(no_slip_primitives, NO_SLIP_PRIMITIVES)
-    H, V, C = _n_polytope(p, lo, hi, corners, extensions)
+    H, V, C = _n_polytope(p, lo, hi, corners, sample, extensions)
     return PrimitiveBox(plant=p, factors=factors, slip=slip, no_slip=no_slip, n_halfspaces=H, n_vertices=V,
                         n_corner_hull=C, interior_extensions=extensions)
 
 
 def _n_of(p: PlantParams, x: np.ndarray) -> np.ndarray:
+    """``n`` of the inertial factors ``x`` (6,), or of columns of factors ``(6, m)`` (then ``(5, m)``)."""
     q = no_slip_primitives(p, {**dict(zip(INERTIAL_FACTORS, x, strict=True)), "K_t": 1.0, "K_f": 1.0})
     return np.array([q[k] for k in NO_SLIP_GROUP])
 
 
-def _n_polytope(p: PlantParams, lo: np.ndarray, hi: np.ndarray, corners: list[np.ndarray],
+def _sample(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The search's fixed sample of the inertial factor box (scrambled Sobol, seed :data:`SEARCH_SEED`)."""
+    from scipy.stats import qmc
+
+    u = qmc.Sobol(d=len(lo), scramble=True, seed=SEARCH_SEED).random_base2(SEARCH_SAMPLE_LOG2)
+    return lo + u * (hi - lo)
+
+
+def _n_polytope(p: PlantParams, lo: np.ndarray, hi: np.ndarray, corners: list[np.ndarray], sample: np.ndarray,
                 extensions: dict[str, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Halfspaces ``[nu, h]`` and vertices of the polytope holding ``n`` (:data:`NO_SLIP_GROUP`) over the tolerance
     box (the corner hull's facets, each moved out to its support over the box), and the corner hull's vertices."""
     pts = np.array([_n_of(p, c) for c in corners])
+    ns = _n_of(p, sample.T).T
     hull = ConvexHull(pts)
     rows = []
     for i, eq in enumerate(hull.equations):
         nu, b = eq[:-1], -eq[-1]  # nu . x <= b on the hull
         best = corners[int((pts @ nu).argmax())]
-        h = _search_interior(lambda x, nu=nu: float(nu @ _n_of(p, x)), lo, hi, [best], +1.0)
+        sv = ns @ nu
+        starts = [best, *sample[np.argsort(sv)[-_TOP:]]]
+        h = max(_search_interior(lambda x, nu=nu: float(nu @ _n_of(p, x)), lo, hi, starts, +1.0), float(sv.max()))
         if h > b + _WIDEN * max(abs(b), 1.0):
             extensions[f"n_facet_{i}"] = float(h - b)
         rows.append(np.r_[nu, max(h, b)])

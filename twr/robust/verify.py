@@ -182,12 +182,18 @@ def recheck_spread(rec: dict[str, Any], matrices: dict[str, np.ndarray], plant: 
     an = rec["analysis"]
     try:
         fr = np.asarray(matrices["factor_ranges"], float)
+        claimed_tol = rec.get("tolerance_factors") or {}
+        if list(claimed_tol) != list(PLANT_FACTORS) or not np.allclose(
+                np.array([claimed_tol[k] for k in PLANT_FACTORS], float), fr, rtol=FAMILY_RTOL, atol=0.0):
+            return Recheck(cid, an, False, "the recorded tolerances are not the ones the saved polytope was built on")
         box = box_from_factors(plant, tuple((n, (float(lo), float(hi))) for n, (lo, hi) in
                                             zip(PLANT_FACTORS, fr, strict=True)))
         rebuilt = box.arrays()
         for key in SPREAD_POLYTOPE:
             a, b = np.asarray(matrices[key], float), rebuilt[key]
-            if a.shape != b.shape or not np.allclose(a, b, rtol=FAMILY_RTOL, atol=FAMILY_RTOL * max(np.abs(b).max(), 1)):
+            tol = FAMILY_RTOL * max(np.abs(b).max(), 1)
+            same = a.shape == b.shape and np.allclose(a, b, rtol=FAMILY_RTOL, atol=tol)
+            if not same:
                 return Recheck(cid, an, False, f"the saved polytope ({key}) is not the one of the saved plant and "
                                                "tolerances")
         cert = SpreadCertificate.from_arrays(matrices, box)

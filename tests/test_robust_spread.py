@@ -1,0 +1,263 @@
+"""The robust design over the campaign's spread: its uncertainty model, its certificate and the runs it covers."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from twr.friction import Frictionless
+from twr.interpretation import resolve
+from twr.linearize import linearize
+from twr.rig.sensors import SensorModel
+from twr.robust.coverage import GROUNDS, coverage, start_deviation
+from twr.robust.polytope import (
+    MEASURED_STATES,
+    NO_SLIP_GROUP,
+    NO_SLIP_PRIMITIVES,
+    SLIP_PRIMITIVES,
+    ice_slope_max,
+    is_multi_affine,
+    no_slip_model,
+    no_slip_primitives,
+    primitive_box,
+    slip_model,
+    slip_primitives,
+)
+from twr.robust.spread_certificate import SpreadCertificate, structure_direction, verify_spread
+from twr.robust.spread_design import spread_design, stored_design
+from twr.simulate import SimConfig, simulate
+from twr.state import N_STATES, PHI, PHI_DOT, THETA, THETA_DOT, X_DOT, X
+from twr.surfaces import Surface, get_surface, linear_traction_surface
+from twr.tolerances import (
+    COM_OFFSET_DEG,
+    ICE_PEAK_SCALE,
+    ICE_SHAPE_SCALE,
+    PLANT_FACTORS,
+    PLANT_TOLERANCES,
+    TILT_BIAS_DEG,
+    factor_range,
+    perturbed_ice,
+    perturbed_plant,
+)
+
+MODEL_RTOL = 1e-10
+"""Our closed forms against CasADi's Jacobians: both exact, so they agree to rounding of entries up to ~1e2."""
+
+
+@pytest.fixture(scope="module")
+def geared():
+    return resolve("geared")
+
+
+@pytest.fixture(scope="module")
+def box(geared):
+    return primitive_box(geared)
+
+
+@pytest.fixture(scope="module")
+def design(geared):
+    d = stored_design(geared)
+    assert d is not None, "the stored robust design (twr/data/robust_design.json) is not the one of this plant"
+    return d
+
+
+def _factors(rng: np.random.Generator) -> dict[str, float]:
+    return {t.name: float(rng.uniform(*factor_range(t))) for t in PLANT_TOLERANCES}
+
+
+def _slip_coordinates(q) -> np.ndarray:
+    """``(theta, phi, theta_dot, phi_dot, omega, p)`` from the plant state (``x`` dropped)."""
+    T = np.zeros((6, N_STATES))
+    for i, s in enumerate(MEASURED_STATES):
+        T[i, s] = 1.0
+    T[5, X_DOT], T[5, THETA_DOT] = q.m_T, q.a
+    return T
+
+
+@pytest.mark.parametrize("k", [0.0, 0.7, 25.0])
+def test_slip_model_is_the_linearisation_of_the_perturbed_plant(geared, k: float) -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        f = _factors(rng)
+        q = perturbed_plant(geared, f)
+        lin = linearize(q, linear_traction_surface(k))
+        assert not lin.A[:, X].any()  # nothing depends on x: the coordinates may drop it
+        T = _slip_coordinates(q)
+        A6, B6 = T @ lin.A @ np.linalg.pinv(T), T @ lin.B
+        A, B = slip_model(geared, slip_primitives(geared, f), k)
+        assert np.allclose(A, A6, rtol=MODEL_RTOL, atol=MODEL_RTOL * np.abs(A6).max())
+        assert np.allclose(B, B6, rtol=MODEL_RTOL, atol=MODEL_RTOL * np.abs(B6).max())
+
+
+def test_no_slip_model_is_the_linearisation_of_the_perturbed_plant(geared) -> None:
+    rng = np.random.default_rng(2)
+    idx = list(MEASURED_STATES)
+    for _ in range(3):
+        f = _factors(rng)
+        lin = linearize(perturbed_plant(geared, f), get_surface("no_slip"))
+        assert not lin.A[np.ix_(idx, [X, X_DOT])].any()
+        A, B = no_slip_model(geared, no_slip_primitives(geared, f))
+        assert np.allclose(A, lin.A[np.ix_(idx, idx)], rtol=MODEL_RTOL, atol=MODEL_RTOL * np.abs(A).max())
+        assert np.allclose(B, lin.B[idx], rtol=MODEL_RTOL, atol=MODEL_RTOL * np.abs(B).max())
+
+
+def test_models_are_multi_affine_in_their_primitives(geared) -> None:
+    f = {k: 1.0 for k in PLANT_FACTORS}
+    ps, pn = slip_primitives(geared, f), no_slip_primitives(geared, f)
+    for k in (0.0, 3.0):
+        assert is_multi_affine(lambda pr, k=k: np.hstack(slip_model(geared, pr, k)), SLIP_PRIMITIVES, ps)
+    assert is_multi_affine(lambda pr: np.hstack(no_slip_model(geared, pr)), NO_SLIP_PRIMITIVES, pn)
+    # the check can fail: the no-slip model is not affine in the inertial factor of I_O through D
+    def through_factor(pr):
+        return np.hstack(no_slip_model(geared, no_slip_primitives(geared, {**f, "I_P": pr["I_P"]})))
+    assert not is_multi_affine(through_factor, ("I_P",), {"I_P": 1.0})
+
+
+def test_polytope_holds_every_sampled_plant_and_rejects_one_outside(box) -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        assert box.contains(_factors(rng))
+    assert not box.contains({"m_P": 1.3})  # 30 % heavier than the tolerance allows: its primitives leave the box
+    assert not box.contains({"I_P": 0.6})
+
+
+def test_no_slip_polytope_is_needed_box_corner_is_not_a_plant(box) -> None:
+    """The no-slip polytope is inside the box of its primitives: the box corner n11 n22 < n12^2 is excluded."""
+    lo = {k: box.no_slip[k][0] for k in NO_SLIP_GROUP}
+    hi = {k: box.no_slip[k][1] for k in NO_SLIP_GROUP}
+    corner = np.array([lo["n11"], hi["n12"], lo["n22"], lo["an11"], hi["an12"]])
+    H = box.n_halfspaces
+    assert corner[0] * corner[2] < corner[1] ** 2
+    assert np.any(H[:, :-1] @ corner > H[:, -1])
+
+
+def test_ice_laws_of_the_tolerance_lie_in_the_sector() -> None:
+    """``0 <= mu(v) / v <= k_max`` for the tolerated ice laws.  ``mu_{P,S}(v) = P mu(S v)``, so
+    ``mu_{P,S}(v) / v = P S mu(w) / w`` at ``w = S v``: the corners bound every law of the box, and the grid in ``v``
+    (up to 50 m/s, beyond any slip of the campaign) times the shape factors covers ``w`` to 65 m/s."""
+    k_max = ice_slope_max()
+    v = np.geomspace(1e-6, 50.0, 4000)
+    for peak in factor_range(ICE_PEAK_SCALE):
+        for shape in factor_range(ICE_SHAPE_SCALE):
+            law = perturbed_ice(peak, shape)
+            mu = np.asarray(law(v), float)
+            assert np.all(mu >= 0.0)
+            assert np.all(mu / v <= k_max * (1.0 + 1e-9))
+    assert perturbed_ice(1.0, 1.0).slope_at_zero < k_max
+
+
+def test_stored_design_verifies_and_is_the_robust_controller(geared, design) -> None:
+    assert design.verified
+    chk = verify_spread(design.certificate)
+    assert chk.ok and chk.vertices > 0, chk.failures
+    assert np.allclose(spread_design(geared).gain, design.gain, rtol=0, atol=0)
+    from study.common.controllers import EXTRA_CONTROLLERS
+
+    ctrl = EXTRA_CONTROLLERS["robust"]("geared", geared)
+    assert np.array_equal(ctrl.gain, design.gain)
+    assert not ctrl.gain[:, [X, X_DOT]].any()  # it feeds back no ground position or speed
+    K = design.certificate.K
+    assert np.abs(K @ structure_direction(design.certificate.c)).max() <= 1e-12 * np.abs(K).max()
+
+
+@pytest.mark.parametrize("tamper", ["gain", "P_slip", "P_no_slip", "H_no_slip", "k_max", "box"])
+def test_a_tampered_certificate_is_rejected(geared, design, tamper: str) -> None:
+    cert = design.certificate
+    if tamper == "gain":
+        K = cert.K.copy()
+        K[0, 2] *= 1.5  # the tilt-rate gain of the drive
+        bad = dataclasses.replace(cert, K=K)
+    elif tamper in ("P_slip", "P_no_slip"):
+        P = getattr(cert, tamper).copy()
+        P[0, 2] = P[2, 0] = P[0, 2] + 0.9 * math.sqrt(P[0, 0] * P[2, 2]) * (1 if P[0, 2] <= 0 else -1)
+        bad = dataclasses.replace(cert, **{tamper: P})
+    elif tamper == "H_no_slip":
+        bad = dataclasses.replace(cert, H_no_slip=3.0 * cert.H_no_slip)
+    elif tamper == "k_max":
+        bad = dataclasses.replace(cert, k_max=50.0 * cert.k_max)
+    else:  # a wider plant family than the one certified
+        wide = tuple(dataclasses.replace(t, low=2 * t.low, high=2 * t.high) for t in PLANT_TOLERANCES)
+        bad = dataclasses.replace(cert, box=primitive_box(geared, wide))
+    assert not verify_spread(bad).ok
+
+
+def test_spread_certificate_round_trips_through_arrays(design) -> None:
+    cert = design.certificate
+    again = SpreadCertificate.from_arrays(cert.arrays(), cert.box)
+    assert verify_spread(again).ok
+    for name in ("K", "P_slip", "P_no_slip", "H_slip", "H_no_slip"):
+        assert np.array_equal(getattr(again, name), getattr(cert, name))
+
+
+def test_coverage_of_a_start(design, geared) -> None:
+    cert = design.certificate
+    t = math.radians(0.5 * cert.tilt_deg("no_slip"))
+    inside = coverage(cert, "no_slip", {"tilt0_deg": math.degrees(t)})
+    assert inside.covered and inside.level == pytest.approx(0.25, rel=1e-9)
+    assert not coverage(cert, "no_slip", {"tilt0_deg": 3 * cert.tilt_deg("no_slip")}).covered
+    assert not coverage(cert, "ice", {"tilt0_deg": 0.1, "ice_peak_scale": 3.0}).ground_inside
+    assert not coverage(cert, "frictionless", {"tilt0_deg": 0.1, "m_P": 1.5}).plant_inside
+    with pytest.raises(KeyError, match="unknown surface"):
+        coverage(cert, "sand", {})
+    # the deviation is measured from the offset's steady state: a robot at its balance tilt with its wheel
+    # parked at (beta - b) / c is at the origin
+    beta, b = math.radians(2.0), math.radians(-0.5)
+    e = start_deviation(cert, -beta, 0.0, beta, b)
+    assert e[0] == pytest.approx(0.0, abs=1e-15) and e[1] == pytest.approx(-(beta - b) / cert.c, rel=1e-12)
+
+
+def _surface(name: str, rng: np.random.Generator) -> Surface:
+    if name == "no_slip":
+        return get_surface("no_slip")
+    if name == "frictionless":
+        return Surface("frictionless", "slip", Frictionless())
+    law = perturbed_ice(rng.uniform(*factor_range(ICE_PEAK_SCALE)), rng.uniform(*factor_range(ICE_SHAPE_SCALE)))
+    return Surface("ice", "slip", law)
+
+
+LEVEL_SLACK = 0.05
+"""The level may rise along a run by this much over the start's: the certificate is of the linearised loop, the run
+of the nonlinear plant at 1 kHz (sin/cos terms of a few degrees change the model by well under 1 %, and the set's
+decay margin alpha covers the hold)."""
+
+
+@pytest.mark.parametrize("surface", list(GROUNDS))
+def test_no_draw_inside_the_certified_set_falls(geared, design, surface: str) -> None:
+    """Plants in the polytope, starts inside the set, COM offset and tilt bias within the campaign's spreads: no fall,
+    and the level stays in the set (a failure here is a bug in the certificate)."""
+    cert = design.certificate
+    ctrl = design.feedback()
+    rng = np.random.default_rng({"no_slip": 11, "ice": 12, "frictionless": 13}[surface])
+    ground = GROUNDS[surface]
+    P = cert.P_slip if ground == "slip" else cert.P_no_slip
+    L = np.linalg.cholesky(np.linalg.inv(P))  # e = L u, |u| <= 1 is the set
+    for _ in range(4):
+        f = _factors(rng)
+        beta = math.radians(rng.uniform(COM_OFFSET_DEG.low, COM_OFFSET_DEG.high))
+        b = math.radians(rng.uniform(TILT_BIAS_DEG.low, TILT_BIAS_DEG.high))
+        q = perturbed_plant(geared, f, math.degrees(beta))
+        assert cert.box.contains(f)
+        u = rng.normal(size=5)
+        level = 0.9 if ground == "no_slip" else 0.9 * (1.0 - 1e-3)
+        e = L @ (math.sqrt(level) * u / np.linalg.norm(u))
+        d = beta - b
+        z0 = np.zeros(N_STATES)
+        z0[THETA] = e[0] - beta
+        z0[PHI] = e[1] + d / cert.c
+        z0[THETA_DOT], z0[PHI_DOT], z0[6] = e[2], e[3], e[4]
+        if ground == "slip":
+            z0[X_DOT] = -q.a * e[2] / q.m_T  # zero momentum: the start is on the set's p = 0 slice
+        else:
+            z0[X], z0[X_DOT] = q.r * z0[PHI], q.r * e[3]
+        r = simulate(q, _surface(surface, rng), ctrl, z0, SimConfig(duration_s=8.0),
+                     sensor=SensorModel(tilt_bias_deg=math.degrees(b)))
+        assert not r.fell, (surface, f, math.degrees(beta), math.degrees(b), e)
+        y = r.z[:, list(MEASURED_STATES)].copy()
+        y[:, 0] += b  # what the controller measures
+        p = q.m_T * r.z[:, X_DOT] + q.a * r.z[:, THETA_DOT]
+        dev = y - (d / cert.c) * structure_direction(cert.c)
+        lv = np.einsum("ti,ij,tj->t", dev, P, dev) + (cert.gamma * p**2 if ground == "slip" else 0.0)
+        assert lv.max() <= level + LEVEL_SLACK, (surface, lv.max())
