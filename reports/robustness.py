@@ -211,6 +211,26 @@ def _estimator_section(rep: Report, est: list[dict[str, Any]]) -> None:
         rep.bullets(split)
 
 
+def _certified_section(rep: Report, cert: dict[str, Any]) -> None:
+    """The share of the draws the robust design's certificate covers, and every controller's success there."""
+    rep.heading("Where the robust design is certified")
+    shares = cert["shares"]
+    rep.paragraph(
+        f"Draws covered by the certificate of {label(cert['controller'])} (plant in its polytope, ice law in its "
+        "traction sector, start inside its set around the offset's steady state): "
+        + "; ".join(f"{surface_label(s['surface'])}: {s['covered']} of {s['draws']} ({_pct(s['covered_share'])}; "
+                    f"plant inside in {_pct(s['plant_inside_share'])})" for s in shares)
+        + ". " + cert["note"] + " Falls of the certified controller on covered draws without a push: "
+        f"{cert['robust_falls_without_push']}."
+    )
+    rows = [[label(r["controller"]), surface_label(r["surface"]), _pct(r["success_rate"]),
+             f"{r['covered_runs']}", f"{_pct(r['covered_success_rate'])} ({_pct(r['covered_ci_low'])} - "
+             f"{_pct(r['covered_ci_high'])})", f"{r['covered_without_push_runs']}",
+             _pct(r["covered_without_push_success_rate"])] for r in cert["controllers"]]
+    rep.table(["controller", "surface", "all draws", "covered runs", "success on covered", "covered, no push",
+               "success"], rows, caption="Success on the covered draws (the same draws for every controller).")
+
+
 def render(bundle_dir: Path) -> Report:
     """The report from the files of ``bundle_dir``."""
     bundle_dir = Path(bundle_dir)
@@ -271,6 +291,9 @@ def render(bundle_dir: Path) -> Report:
     est = read_json(bundle_dir, "estimator.json") if (bundle_dir / "estimator.json").exists() else []
     if est:
         _estimator_section(rep, est)
+
+    if (bundle_dir / "certified.json").exists():
+        _certified_section(rep, read_json(bundle_dir, "certified.json"))
 
     rep.heading("Distributions")
     rep.figure(

@@ -184,3 +184,40 @@ def test_certificates_json_holds_no_wall_clock(bundle):
     found = {k for k in keys(json.loads((bundle / "certificates.json").read_text())) if "time" in k or "wall" in k
              or "created" in k}
     assert not found
+
+
+SPREAD_ID = "robust.spread_invariant"
+
+
+@pytest.mark.parametrize("tamper", ["gain", "P_no_slip", "no_slip_vertices", "factor_ranges", "record_tolerances",
+                                    "record_tilt"])
+@pytest.mark.slow
+def test_a_tampered_spread_certificate_is_rejected(bundle, tmp_path, tamper):
+    """The certificate over the spread: a changed matrix, polytope, tolerance box or claim fails its re-check alone."""
+    dst = _copy(bundle, tmp_path)
+    mats, meta = read_series(dst / "certificates.npz")
+    doc = json.loads((dst / "certificates.json").read_text())
+    rec = next(r for r in doc["records"] if r["id"] == SPREAD_ID)
+    assert rec["verified"] and rec["controller"] == "robust"
+    m = mats[SPREAD_ID]
+    if tamper == "gain":
+        m["K"] = m["K"] * np.array([[1.0, 1.0, 1.3, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0, 1.0]])
+    elif tamper == "P_no_slip":
+        P = m["P_no_slip"].copy()  # the tilt / tilt-rate coupling turned over: still positive definite
+        P[0, 2] = P[2, 0] = P[0, 2] + 0.9 * np.sqrt(P[0, 0] * P[2, 2]) * (1 if P[0, 2] <= 0 else -1)
+        m["P_no_slip"] = P
+    elif tamper == "no_slip_vertices":
+        m["no_slip_vertices"] = 0.9 * m["no_slip_vertices"]  # a smaller polytope than the plant's
+    elif tamper == "factor_ranges":
+        m["factor_ranges"] = np.column_stack([1.0 - 0.5 * (1.0 - m["factor_ranges"][:, 0]),
+                                              1.0 + 0.5 * (m["factor_ranges"][:, 1] - 1.0)])  # half the tolerances
+    elif tamper == "record_tolerances":
+        rec["tolerance_factors"]["m_P"] = [0.5, 1.5]
+    else:
+        rec["tilt_deg"]["no_slip"] *= 1.5
+    write_series(dst / "certificates.npz", mats, meta)
+    (dst / "certificates.json").write_text(json.dumps(doc))
+    results = {r.id: r for r in verify.verify_bundle(dst)}
+    assert not results[SPREAD_ID].ok, results[SPREAD_ID]
+    assert all(r.ok for i, r in results.items() if i != SPREAD_ID)
+    assert verify.main([str(dst)]) == 1

@@ -51,7 +51,9 @@ NAME = "robustness"
 
 NOTES: dict[str, str] = {
     "designs": "Every controller is designed once from Table 1's nominal plant under the 'geared' reading (the tuned "
-    "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.common.controllers, the NMPC with "
+    "LQR weights of twr/data/tuned_weights.json, the robust design of study.common.controllers, certified over the polytope of these very plant spreads, the "
+    "ice sector and any COM offset and tilt bias (twr.robust.spread_design; certified.json gives the share of draws "
+    "its set covers), the NMPC with "
     "the nominal model of the surface it runs on) and reused unchanged on every perturbed plant: the "
     "designer does not know the perturbation.",
     "outcome": "Success = not fallen (|theta| stays below 45 deg for the whole run). Overshoot and settling time "
