@@ -261,3 +261,25 @@ def test_no_draw_inside_the_certified_set_falls(geared, design, surface: str) ->
         dev = y - (d / cert.c) * structure_direction(cert.c)
         lv = np.einsum("ti,ij,tj->t", dev, P, dev) + (cert.gamma * p**2 if ground == "slip" else 0.0)
         assert lv.max() <= level + LEVEL_SLACK, (surface, lv.max())
+
+
+def test_certified_records_count_the_covered_draws(design) -> None:
+    """Two draws per surface, one inside the set and one far outside; the share and rates follow."""
+    import pandas as pd
+
+    from study.robustness.certified import certified_records
+
+    cert = design.certificate
+    small = 0.3 * min(cert.tilt_deg("slip"), cert.tilt_deg("no_slip"))
+    rows = []
+    for surface in GROUNDS:
+        for draw, tilt in ((0, small), (1, 40.0)):
+            for ctrl, fell in (("robust", draw == 1), ("reaction_wheel", False)):
+                rows.append({"controller": ctrl, "surface": surface, "draw": draw, "fell": fell, "p_tilt0_deg": tilt,
+                             "p_m_P": 1.05, "p_push_time_s": 9.0, "p_push_impulse_Ns": 2.0})
+    out = certified_records(pd.DataFrame(rows), duration_s=5.0, cert=cert)
+    assert [s["covered"] for s in out["shares"]] == [1, 1, 1]
+    assert all(s["covered_share"] == pytest.approx(0.5, abs=1e-12) for s in out["shares"])
+    rob = [r for r in out["controllers"] if r["controller"] == "robust"]
+    assert all(r["covered_runs"] == 1 and r["covered_falls"] == 0 and r["success_rate"] == 0.5 for r in rob)
+    assert out["robust_falls_without_push"] == 0

@@ -85,7 +85,11 @@ class DesignSettings:
         Shape of the box of starts whose size ``t`` is maximised: offset ``d = offset_per_tilt t`` and tilt rate
         ``rate_per_tilt t`` (1/s) at tilt ``t``: the campaign's 4 deg of offset and 20 deg/s at 10 deg.
     iterations
-        Largest number of alternations of each stage.
+        Largest number of alternations of the decay stage (and of the polytope stage).
+    size_iterations
+        Largest number of alternations of the size stage.  Each takes minutes (saturation LMIs at every active
+        vertex) and the certified box of starts still grew by about 6 % per alternation when it was stopped at 5:
+        the set is the one this budget found, not the largest this method would reach.
     rel_tol
         Stop the size stage when ``t`` grows by less than this.
     scale, p_scale
@@ -99,6 +103,7 @@ class DesignSettings:
     offset_per_tilt: float = 0.4
     rate_per_tilt: float = 2.0
     iterations: int = 30
+    size_iterations: int = 5
     rel_tol: float = 2e-3
     scale: tuple[float, ...] = (0.1, 1.0, 1.0, 3.0, 20.0)
     p_scale: float = 3.0
@@ -108,6 +113,8 @@ class DesignSettings:
         for name in ("c", "rel_tol", "p_scale", "eps"):
             if not (getattr(self, name) > 0):
                 raise ValueError(f"DesignSettings.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.iterations < 1 or self.size_iterations < 1:
+            raise ValueError("DesignSettings.iterations and size_iterations must be >= 1")
         if self.alpha < 0 or self.offset_per_tilt < 0 or self.rate_per_tilt < 0:
             raise ValueError("DesignSettings.alpha, offset_per_tilt and rate_per_tilt must be >= 0")
         if len(self.scale) != 5 or min(self.scale) <= 0:
@@ -443,7 +450,8 @@ def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERAN
     # 3. size: Hu-Lin sets for the gain, then the gain that uses least current on them
     pts = _points(settings, box.slip["a"][1])
     best_design: tuple[np.ndarray, dict[str, dict[str, Any]]] | None = None
-    for _ in range(settings.iterations):
+    log.info("robust synthesis: gain after the decay stage %s", np.array2string(K, precision=17, separator=","))
+    for _ in range(settings.size_iterations):
         new: dict[str, dict[str, Any]] = {}
         for g, gr in grounds.items():
             st, s, act = _active_solve(
