@@ -360,8 +360,10 @@ def _points(settings: DesignSettings, a_max: float) -> list[tuple[np.ndarray, fl
 
 
 def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERANCES, k_max: float | None = None,
-               settings: DesignSettings = DesignSettings()) -> SpreadDesign:
+               settings: DesignSettings = DesignSettings(), start_gain: np.ndarray | None = None) -> SpreadDesign:
     """Run the synthesis of the module docstring for the nominal plant ``p`` and the tolerance box ``tolerances``.
+
+    ``start_gain`` (2, 5), if given, replaces stage 1 (a gain with ``K w = 0`` from an earlier run's decay stage).
 
     Raises
     ------
@@ -371,7 +373,7 @@ def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERAN
     start = time.perf_counter()
     box = primitive_box(p, tuple(tolerances))
     k_max = ice_slope_max() if k_max is None else float(k_max)
-    grounds = _grounds(box, k_max)
+    grounds = _grounds(box, k_max, "no_slip")  # every vertex of the no-slip polytope (the corner hull is not enough)
     u_max = np.array([p.i_max_drive, p.i_max_rw])
     S5 = np.array(settings.scale, float)
     ps = settings.p_scale
@@ -389,11 +391,15 @@ def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERAN
 
     # 1. start: the unstructured robust feedback on slip ground, its wheel-angle gain replaced by c times its tilt
     #    gain (so K w = 0)
-    log.info("robust synthesis: unstructured start on slip ground")
-    st, s0, _ = solve_lyapunov("slip", None, settings.alpha, active["slip"])
-    if s0 is None:
-        raise RuntimeError(f"robust synthesis: no unstructured robust feedback on slip ground ({st})")
-    K = np.array(s0["K"], float)
+    if start_gain is None:
+        log.info("robust synthesis: unstructured start on slip ground")
+        st, s0, _ = solve_lyapunov("slip", None, settings.alpha, active["slip"])
+        if s0 is None:
+            raise RuntimeError(f"robust synthesis: no unstructured robust feedback on slip ground ({st})")
+        K = np.array(s0["K"], float)
+    else:
+        K = np.array(start_gain, float).reshape(2, 5)
+        hist["start_gain"] = K.ravel().tolist()
     K[:, 1] = settings.c * K[:, 0]
     sol: dict[str, dict[str, Any]] = {}
 
