@@ -299,9 +299,9 @@ def _recovery_sentence(results: list[_Analysis], name: str = "robust") -> str:
 def _spread_section(rep: Any, doc: dict[str, Any], meta: dict[str, Any], session: dict[str, Any],
                     results: list[_Analysis]) -> None:
     """The robust design over the campaign's spread: its uncertainty model, certificate, sets and synthesis."""
-    rec = _rec(doc, "robust", "spread_invariant")
-    rd = meta["robust_design"]
-    rep.heading("Robust design over the campaign's spread (controller robust)")
+    rec = _rec(doc, "robust_spread", "spread_invariant")
+    rd = meta.get("robust_spread_design") or {}
+    rep.heading("Robust design over the campaign's spread (controller robust_spread)")
     if rec is None:
         rep.paragraph("This bundle holds no certificate of the robust design over the spread.")
         return
@@ -333,14 +333,14 @@ def _spread_section(rep: Any, doc: dict[str, Any], meta: dict[str, Any], session
         "Largest certified tilt deviation from rest (no offset): " + num(rec["tilt_deg"]["slip"], 3)
         + " deg on slip ground, " + num(rec["tilt_deg"]["no_slip"], 3) + " deg on no-slip ground. Not certified "
         "(tested by simulation and the campaign): the nonlinear terms, the 1 kHz hold, noise, drift, IMU delay and "
-        "pushes. " + _recovery_sentence(results, "robust")
+        "pushes. " + _recovery_sentence(results, "robust_spread")
     )
     rep.code(
         "K (A per rad, rad/s; columns theta, phi, theta_dot, phi_dot, omega):\n"
         + "\n".join("  " + "  ".join(f"{v:9.4f}" for v in row) for row in rd["K"])
     )
     hist = rd.get("history") or {}
-    synth = (session.get("details") or {}).get("robust_design_s") or {}
+    synth = (session.get("details") or {}).get("robust_spread_design_s") or {}
     sentence = ("The gain and sets come from a stored synthesis (twr/data/robust_design.json: an alternation of "
                 "convex cvxpy + Clarabel problems, a local method), re-checked on every load.")
     if hist.get("tilt_deg"):
@@ -638,10 +638,10 @@ def render(bundle_dir: Path) -> Report:
         "Certified saturation-free initial tilt next to the simulated recoveries.",
     )
     _spread_section(rep, doc, meta, session, results)
-    rep.heading("Traction-only LMI design (controller robust_traction)")
-    rd = meta["robust_traction_design"]
+    rep.heading("Robust synthesis (controller robust)")
+    rd = meta["robust_design"]
     rep.paragraph(
-        "The earlier robust design, kept for comparison: a state feedback on xi = [phi - x/r, theta, x_dot, "
+        "A state feedback on xi = [phi - x/r, theta, x_dot, "
         "theta_dot, phi_dot, omega] (drive and RW) from one LMI in "
         "Q = P<sup>-1</sup>, Y = K Q over every k in [0, inf] for Table 1's plant only: the k = 0 vertex and "
         "Q c = -lambda b. Since the momentum-slip "
@@ -654,14 +654,14 @@ def render(bundle_dir: Path) -> Report:
         "tilt rate per rad/s, currents per 5 A), the current limits on the ellipsoid, and the rest tilt inside it; the "
         "tilt is "
         f"maximised. Design tilt {num(rd['tilt_deg'], 3)} deg ({rd['status']}, "
-        f"{num(session['details']['robust_traction_design_solve_time_s'] * 1e3, 0)} ms), recomputed in "
+        f"{num(session['details']['robust_design_solve_time_s'] * 1e3, 0)} ms), recomputed in "
         "NumPy from the design solution for the returned gain (Q_bar > 0, the k = 0 vertex block, the no-slip end, the "
         f"currents on the ellipsoid: {'all verified' if rd.get('verified') else 'NOT verified'}); the gain is then "
         "re-analysed by the same independent path as the LQRs (tables above). "
-        + _recovery_sentence(results, "robust_traction")
+        + _recovery_sentence(results, "robust")
     )
     rep.code(
-        "G_robust_traction (u = G z, plant state [x, theta, phi, x_dot, theta_dot, phi_dot, omega]):\n"
+        "G_robust (u = G z, plant state [x, theta, phi, x_dot, theta_dot, phi_dot, omega]):\n"
         + "\n".join("  " + "  ".join(f"{v:9.4f}" for v in row) for row in rd["gain"])
     )
     rep.heading("What is not certified, and caveats")

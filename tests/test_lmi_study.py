@@ -186,7 +186,7 @@ def test_certificates_json_holds_no_wall_clock(bundle):
     assert not found
 
 
-SPREAD_ID = "robust.spread_invariant"
+SPREAD_ID = "robust_spread.spread_invariant"
 
 
 @pytest.mark.parametrize("tamper", ["gain", "P_no_slip", "no_slip_vertices", "factor_ranges", "record_tolerances",
@@ -198,7 +198,7 @@ def test_a_tampered_spread_certificate_is_rejected(bundle, tmp_path, tamper):
     mats, meta = read_series(dst / "certificates.npz")
     doc = json.loads((dst / "certificates.json").read_text())
     rec = next(r for r in doc["records"] if r["id"] == SPREAD_ID)
-    assert rec["verified"] and rec["controller"] == "robust"
+    assert rec["verified"] and rec["controller"] == "robust_spread"
     m = mats[SPREAD_ID]
     if tamper == "gain":
         m["K"] = m["K"] * np.array([[1.0, 1.0, 1.3, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0, 1.0]])

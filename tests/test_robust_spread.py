@@ -156,7 +156,7 @@ def test_stored_design_verifies_and_is_the_robust_controller(geared, design) -> 
     assert np.allclose(spread_design(geared).gain, design.gain, rtol=0, atol=0)
     from study.common.controllers import EXTRA_CONTROLLERS
 
-    ctrl = EXTRA_CONTROLLERS["robust"]("geared", geared)
+    ctrl = EXTRA_CONTROLLERS["robust_spread"]("geared", geared)
     assert np.array_equal(ctrl.gain, design.gain)
     assert not ctrl.gain[:, [X, X_DOT]].any()  # it feeds back no ground position or speed
     K = design.certificate.K
@@ -274,12 +274,12 @@ def test_certified_records_count_the_covered_draws(design) -> None:
     rows = []
     for surface in GROUNDS:
         for draw, tilt in ((0, small), (1, 40.0)):
-            for ctrl, fell in (("robust", draw == 1), ("reaction_wheel", False)):
+            for ctrl, fell in (("robust_spread", draw == 1), ("reaction_wheel", False)):
                 rows.append({"controller": ctrl, "surface": surface, "draw": draw, "fell": fell, "p_tilt0_deg": tilt,
                              "p_m_P": 1.05, "p_push_time_s": 9.0, "p_push_impulse_Ns": 2.0})
     out = certified_records(pd.DataFrame(rows), duration_s=5.0, cert=cert)
     assert [s["covered"] for s in out["shares"]] == [1, 1, 1]
     assert all(s["covered_share"] == pytest.approx(0.5, abs=1e-12) for s in out["shares"])
-    rob = [r for r in out["controllers"] if r["controller"] == "robust"]
+    rob = [r for r in out["controllers"] if r["controller"] == "robust_spread"]
     assert all(r["covered_runs"] == 1 and r["covered_falls"] == 0 and r["success_rate"] == 0.5 for r in rob)
     assert out["robust_falls_without_push"] == 0

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from twr.controller import Controller, LinearStateFeedback
+from twr.controller import Controller
 from twr.params import PlantParams
 
 __all__ = ["ControllerFactory", "EXTRA_CONTROLLERS"]
@@ -18,19 +18,19 @@ ControllerFactory = Callable[[str, PlantParams], Controller]
 
 
 def _robust(interpretation: str, plant: PlantParams) -> Controller:
-    from twr.robust.spread_design import robust_controller_factory  # cvxpy only when used
+    from twr.robust.synthesis import robust_controller_factory  # cvxpy only when used
 
     return robust_controller_factory(interpretation, plant)
 
 
-def _robust_traction(interpretation: str, plant: PlantParams) -> Controller:
-    from twr.robust.synthesis import robust_controller_factory
+def _robust_spread(interpretation: str, plant: PlantParams) -> Controller:
+    from twr.robust.spread_design import robust_controller_factory
 
-    ctrl = robust_controller_factory(interpretation, plant)
-    return LinearStateFeedback("robust_traction", ctrl.gain)
+    return robust_controller_factory(interpretation, plant)
 
 
-EXTRA_CONTROLLERS: dict[str, ControllerFactory] = {"robust": _robust, "robust_traction": _robust_traction}
-"""``robust``: the design certified over the campaign's plant spreads, the traction sector and any COM offset and
-tilt bias (:mod:`twr.robust.spread_design`); ``robust_traction``: the earlier LMI design certified over the traction
-slope of Table 1's plant only (:mod:`twr.robust.synthesis`), kept for comparison."""
+EXTRA_CONTROLLERS: dict[str, ControllerFactory] = {"robust": _robust, "robust_spread": _robust_spread}
+"""``robust``: the LMI design certified over the traction slope of the reading's own plant (:mod:`twr.robust.synthesis`,
+milliseconds for any reading); ``robust_spread``: the design certified over the polytope of the campaign's plant
+spreads, the traction sector and any COM offset and tilt bias (:mod:`twr.robust.spread_design`: stored for the main
+reading; another plant runs its synthesis, tens of minutes)."""

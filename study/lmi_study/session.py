@@ -1,8 +1,8 @@
 """``nox -s lmi_study``: robust stability over friction uncertainty, by LMIs.
 
-For each controller (the three LQRs of the paper, the robust design over the
-campaign's spread ``robust`` and the earlier traction-only LMI design
-``robust_traction``) under the main interpretation (``geared``):
+For each controller (the three LQRs of the paper, the LMI design ``robust``
+and the design over the campaign's spread ``robust_spread``) under the main
+interpretation (``geared``):
 
 - eigenvalue sweep over the traction slope ``k`` and its exact stability boundaries;
 - largest certified intervals by quadratic stability (with a circle-criterion
@@ -10,7 +10,7 @@ campaign's spread ``robust`` and the earlier traction-only LMI design
   Lyapunov function; the certified decay rate next to the eigenvalue bound;
 - the largest certified saturation-free initial tilt (invariant ellipsoid)
   next to the largest tilt recovered in nonlinear simulation (bisection);
-- for ``robust``, its certificate over the polytope of the campaign's plant
+- for ``robust_spread``, its certificate over the polytope of the campaign's plant
   spreads, the traction sector and any COM offset and tilt bias
   (``spread_invariant``, :mod:`twr.robust.spread_certificate`), re-checked at
   every vertex; outside ``--quick`` the synthesis is run again and compared with
@@ -53,7 +53,7 @@ from twr.robust.lmi import SOLVER_SETTINGS, TOLERANCE_LADDER
 from twr.robust.pdlf import pdlf
 from twr.robust.popov import popov
 from twr.robust.quadratic import circle_criterion, decay_rate, largest_interval, quadratic_stability
-from twr.robust.spread_design import SpreadDesign, spread_design, synthesise
+from twr.robust.spread_design import SpreadDesign, stored_design, synthesise
 from twr.robust.synthesis import robust_design
 from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
 from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN, verify_bundle
@@ -340,7 +340,8 @@ def analysis_record(res: ControllerAnalysis) -> dict[str, Any]:
 
 def reproduction(p: PlantParams, sd: SpreadDesign) -> dict[str, Any]:
     """The synthesis run again from its stored settings, compared with the design in use (``synthesis_s``: wall)."""
-    again = synthesise(p, settings=sd.settings)
+    sg = sd.history.get("start_gain")  # a design warm-started from an earlier run's gain is re-run from it
+    again = synthesise(p, settings=sd.settings, start_gain=None if sg is None else np.reshape(sg, (2, 5)))
     K0, K1 = sd.certificate.K, again.certificate.K
     diff = float(np.abs(K1 - K0).max() / np.abs(K0).max())
     log.info("robust synthesis re-run: %.1f s, largest gain difference %.2g (relative)", again.solve_time_s, diff)
@@ -354,12 +355,12 @@ REPRODUCE_RTOL = 1e-6
 
 
 def spread_record(sd: SpreadDesign) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """The ``spread_invariant`` record of the robust design and its matrices (``certificates.npz``)."""
+    """The ``spread_invariant`` record of ``robust_spread`` and its matrices (``certificates.npz``)."""
     cert = sd.certificate
     box = cert.box
     rec = {
-        "id": "robust.spread_invariant",
-        "controller": "robust",
+        "id": "robust_spread.spread_invariant",
+        "controller": "robust_spread",
         "analysis": "spread_invariant",
         "k_min": 0.0,
         "k_max": cert.k_max,
@@ -409,17 +410,21 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
     sim_cfg = SimConfig(duration_s=5.0 if quick else 10.0)
     gains = {name: design(name, p, tuned_weights(interpretation, name)).plant_gain for name in PAPER_CONTROLLERS}
     start = time.perf_counter()
-    sd = spread_design(p)
+    sd = stored_design(p)  # the synthesis takes tens of minutes: only the stored design (main reading) is analysed
     sd_wall = time.perf_counter() - start
-    log.info("robust design over the spread: certified tilt %.2f deg (slip) / %.2f deg (no-slip), NumPy-verified %s",
-             sd.certificate.tilt_deg("slip"), sd.certificate.tilt_deg("no_slip"), sd.verified)
-    reproduced = None if quick else reproduction(p, sd)
+    if sd is None:
+        log.warning("robust_spread: no stored design for the %s reading; not analysed", interpretation)
+    else:
+        log.info("robust_spread: certified tilt %.2f deg (slip) / %.2f deg (no-slip), NumPy-verified %s",
+                 sd.certificate.tilt_deg("slip"), sd.certificate.tilt_deg("no_slip"), sd.verified)
+    reproduced = None if quick or sd is None else reproduction(p, sd)
     synthesis_s = None if reproduced is None else reproduced.pop("synthesis_s")
     rd = robust_design(p)
-    log.info("traction-only synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg,
+    log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg,
              rd.solve.status, rd.verified, rd.solve.solve_time_s)
-    gains["robust"] = sd.gain
-    gains["robust_traction"] = rd.gain
+    gains["robust"] = rd.gain
+    if sd is not None:
+        gains["robust_spread"] = sd.gain
     results = [analyse_controller(name, p, G, quick, sim_cfg) for name, G in gains.items()]
     records: list[dict[str, Any]] = []
     matrices: dict[str, dict[str, np.ndarray]] = {}
@@ -427,9 +432,10 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
         r, m = certificate_records(res, timings)
         records += r
         matrices.update(m)
-    rec, mats = spread_record(sd)
-    records.append(rec)
-    matrices[rec["id"]] = mats
+    if sd is not None:
+        rec, mats = spread_record(sd)
+        records.append(rec)
+        matrices[rec["id"]] = mats
     prov = provenance()
     doc = clean_json({
         "metadata": {
@@ -443,8 +449,8 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
             "verification": {"rel_margin": REL_MARGIN, "k_verified_min": K_VERIFIED_MIN},
             "quotient_dimensions": {res.name: res.family.n for res in results},
             "removed_conserved_modes": {res.name: int(res.family.V0.shape[1]) for res in results},
-            "robust_design": spread_summary(sd, reproduced),
-            "robust_traction_design": {
+            "robust_spread_design": None if sd is None else spread_summary(sd, reproduced),
+            "robust_design": {
                 "tilt_deg": rd.tilt_deg,
                 "verified": rd.verified,
                 "checks": dict(rd.checks),
@@ -461,9 +467,8 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
         },
         "records": records,
     })
-    details = {"solve_times_s": timings, "robust_traction_design_solve_time_s": rd.solve.solve_time_s,
-               "robust_design_s": {"load_and_verify": sd_wall,
-                                   "synthesis": synthesis_s},
+    details = {"solve_times_s": timings, "robust_design_solve_time_s": rd.solve.solve_time_s,
+               "robust_spread_design_s": {"load_and_verify": sd_wall, "synthesis": synthesis_s},
                "solves": {res.name: {an: {"n": n, "total_s": t} for an, (n, t) in res.solves.items()}
                           for res in results}}
     return {"doc": doc, "matrices": matrices, "results": results, "details": details}

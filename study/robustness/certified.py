@@ -20,7 +20,7 @@ from study.robustness.analysis import wilson
 
 __all__ = ["certified_records", "draw_coverage", "CERTIFIED_CONTROLLER"]
 
-CERTIFIED_CONTROLLER = "robust"
+CERTIFIED_CONTROLLER = "robust_spread"
 """The controller whose certificate is checked."""
 
 

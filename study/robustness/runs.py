@@ -99,7 +99,7 @@ __all__ = [
     "RECOVERED_WITHIN_DEG",
 ]
 
-LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
+LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "robust_spread")
 """Linear state feedback designs (the compiled closed loop of twr.simulate)."""
 ESTIMATED = "[est]"
 """Suffix of a controller behind the delay/offset estimator (as study.mpc_study.session)."""
@@ -221,10 +221,10 @@ def _design(name: str, surface: str, control_rate_hz: float) -> Controller:
         from twr.lqr import design, tuned_weights
 
         return design(name, p, tuned_weights(MAIN, name)).feedback()
-    if name == "robust":
+    if name in ("robust", "robust_spread"):
         from study.common.controllers import EXTRA_CONTROLLERS
 
-        return EXTRA_CONTROLLERS["robust"](MAIN, p)
+        return EXTRA_CONTROLLERS[name](MAIN, p)
     if name == "nmpc_rti":
         from mpc import MPCConfig, make_nmpc
 

@@ -51,8 +51,8 @@ NAME = "robustness"
 
 NOTES: dict[str, str] = {
     "designs": "Every controller is designed once from Table 1's nominal plant under the 'geared' reading (the tuned "
-    "LQR weights of twr/data/tuned_weights.json, the robust design of study.common.controllers, certified over "
-    "the polytope of these very plant spreads, the "
+    "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.common.controllers and "
+    "robust_spread, certified over the polytope of these very plant spreads, the "
     "ice sector and any COM offset and tilt bias (twr.robust.spread_design; certified.json gives the share of draws "
     "its set covers), the NMPC with "
     "the nominal model of the surface it runs on) and reused unchanged on every perturbed plant: the "

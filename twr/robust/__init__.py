@@ -12,11 +12,11 @@ One concept per module:
 - :mod:`twr.robust.popov`: the Popov criterion (memoryless, time-invariant friction);
 - :mod:`twr.robust.pdlf`: affine parameter-dependent Lyapunov functions (constant friction);
 - :mod:`twr.robust.ellipsoid`: invariant ellipsoids without saturation;
-- :mod:`twr.robust.synthesis`: the traction-only LMI state feedback (controller ``robust_traction``);
+- :mod:`twr.robust.synthesis`: the traction-only LMI state feedback (controller ``robust``);
 - :mod:`twr.robust.polytope`: the uncertainty model over the campaign's plant tolerances (:mod:`twr.tolerances`):
   the multi-affine linearised models on the measured states and the primitive box and polytope that hold them;
 - :mod:`twr.robust.spread_certificate`: the invariant-set certificate over that polytope, the traction sector
   and any COM offset and tilt bias, and its NumPy check;
-- :mod:`twr.robust.spread_design`: its synthesis and the stored design (controller ``robust``);
+- :mod:`twr.robust.spread_design`: its synthesis and the stored design (controller ``robust_spread``);
 - :mod:`twr.robust.coverage`: whether a campaign draw lies inside the certified set.
 """

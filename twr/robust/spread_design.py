@@ -1,4 +1,4 @@
-r"""The robust design over the campaign's spread (controller ``robust``): its synthesis and its stored result.
+r"""The robust design over the campaign's spread (controller ``robust_spread``): its synthesis and its stored result.
 
 The gain ``u = sat(K y)`` on the measured states, with ``K w = 0`` (module
 :mod:`twr.robust.spread_certificate`), is sought together with its certified sets
@@ -139,8 +139,8 @@ class SpreadDesign:
         return self.certificate.gain
 
     def feedback(self) -> LinearStateFeedback:
-        """The controller as the simulator runs it (name ``robust``)."""
-        return LinearStateFeedback("robust", self.gain)
+        """The controller as the simulator runs it (name ``robust_spread``)."""
+        return LinearStateFeedback("robust_spread", self.gain)
 
 
 # -- the vertices --------------------------------------------------------------------------------------------------
@@ -583,7 +583,7 @@ def spread_design(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLE
 
 
 def robust_controller_factory(interpretation: str, plant: PlantParams) -> LinearStateFeedback:  # noqa: ARG001
-    """A :data:`study.common.controllers.ControllerFactory`: the ``robust`` controller for ``plant``."""
+    """A :data:`study.common.controllers.ControllerFactory`: the ``robust_spread`` controller for ``plant``."""
     return spread_design(plant).feedback()
 
 
