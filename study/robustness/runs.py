@@ -99,7 +99,7 @@ __all__ = [
     "RECOVERED_WITHIN_DEG",
 ]
 
-LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "robust_spread")
+LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
 """Linear state feedback designs (the compiled closed loop of twr.simulate)."""
 ESTIMATED = "[est]"
 """Suffix of a controller behind the delay/offset estimator (as study.mpc_study.session)."""
