@@ -65,6 +65,18 @@ def design(geared):
     return d
 
 
+@pytest.fixture(scope="module")
+def toy_certificate(box):
+    """A certificate-shaped object that certifies nothing (coverage only reads its sets): tilt axis 4 deg."""
+    c = 0.025
+    K = np.zeros((2, 5))
+    K[:, 0] = [100.0, 20.0]
+    K[:, 1] = c * K[:, 0]
+    P = np.diag([1.0 / math.radians(4.0) ** 2, 0.1, 1.0, 1.0, 1e-3])
+    return SpreadCertificate(box=box, k_max=ice_slope_max(), c=c, alpha=0.0, K=K, P_slip=P, gamma=1.0,
+                             H_slip=K, P_no_slip=P, H_no_slip=K)
+
+
 def _factors(rng: np.random.Generator) -> dict[str, float]:
     return {t.name: float(rng.uniform(*factor_range(t))) for t in PLANT_TOLERANCES}
 
@@ -193,8 +205,8 @@ def test_spread_certificate_round_trips_through_arrays(design) -> None:
         assert np.array_equal(getattr(again, name), getattr(cert, name))
 
 
-def test_coverage_of_a_start(design, geared) -> None:
-    cert = design.certificate
+def test_coverage_of_a_start(toy_certificate) -> None:
+    cert = toy_certificate
     t = math.radians(0.5 * cert.tilt_deg("no_slip"))
     inside = coverage(cert, "no_slip", {"tilt0_deg": math.degrees(t)})
     assert inside.covered and inside.level == pytest.approx(0.25, rel=1e-9)
@@ -264,13 +276,13 @@ def test_no_draw_inside_the_certified_set_falls(geared, design, surface: str) ->
         assert lv.max() <= level + LEVEL_SLACK, (surface, lv.max())
 
 
-def test_certified_records_count_the_covered_draws(design) -> None:
+def test_certified_records_count_the_covered_draws(toy_certificate) -> None:
     """Two draws per surface, one inside the set and one far outside; the share and rates follow."""
     import pandas as pd
 
     from study.robustness.certified import certified_records
 
-    cert = design.certificate
+    cert = toy_certificate
     small = 0.3 * min(cert.tilt_deg("slip"), cert.tilt_deg("no_slip"))
     rows = []
     for surface in GROUNDS:
