@@ -252,8 +252,8 @@ class PrimitiveBox:
     def corners(self, model: str) -> Iterator[dict[str, float]]:
         """Every vertex of the ``"slip"`` box (``2^8``) or of the ``"no_slip"`` polytope (``n``-vertices times the
         corners of ``k_scale`` and ``f_scale``); ``"no_slip_hull"``: the same with the vertices of the corner hull
-        only (inside the polytope, by a fraction of a percent: the synthesis works on them, the certificate is
-        checked on the polytope)."""
+        only (inside the polytope, by up to 1 % in its thin directions: sets fitted to these alone did not extend to
+        the polytope, so the synthesis and the certificate both use the polytope's vertices)."""
         if model == "slip":
             names = list(self.slip)
             for values in itertools.product(*(self.slip[n] for n in names)):
