@@ -25,7 +25,8 @@ from matplotlib.patches import Patch, Rectangle  # noqa: E402
 
 from reports.common.bundle import BundleError, read_json  # noqa: E402
 from reports.common.pdf import Report  # noqa: E402
-from reports.common.style import label, surface_label  # noqa: E402
+from reports.common.style import label, reading_label, surface_label  # noqa: E402
+from reports.common.text import plain_words  # noqa: E402
 
 __all__ = ["render", "add_envelope", "envelope_sentence", "find_envelope", "envelope_maps", "map_panels",
            "CATEGORY_STYLE", "category", "run_label", "ordering_label"]
@@ -42,6 +43,10 @@ CATEGORY_STYLE: dict[str, tuple[str, str, str]] = {
 }
 """How each kind of point is drawn; a point inside only with the modelled contact gets dots on top."""
 
+PLANT_FIELDS = {"b_rw": "RW gear friction", "b_drive": "drive gear friction", "k_rw": "RW torque constant",
+                "k_drive": "drive torque constant", "friction_speed": "speed in the friction term",
+                "i_max_rw": "RW current limit", "i_max_drive": "drive current limit"}
+"""Plant fields a named reading may differ in from the grid's plant, in words."""
 _NAMED_MARKERS = {"literal": "v", "geared": "o", "geared_lossless": "s", "motor_side": "D"}
 _PAPER_RW_NM = 30.0  # Sec. 4.1: "an additional 30 N m"
 _TABLE1_SCALE = 1.0
@@ -60,6 +65,18 @@ def ordering_label(name: str) -> str:
     if sf == ss:
         return f"{label(cf)} settles before {label(cs)} on {surface_label(sf)}"
     return f"{run_label(fast)} settles before {run_label(slow)}"
+
+
+def _rn(name: str) -> str:
+    """A reading in a table cell or a map label: ``motor-side``."""
+    return reading_label(name).removesuffix(" reading")
+
+
+def _plain(env: Mapping[str, Any], text: str) -> str:
+    """A text of the envelope file in words: its readings named, no code names."""
+    names = [r["interpretation"] for r in env.get("named_readings", [])]
+    names += [env.get("base", ""), env.get("main_reading", "")]
+    return plain_words(str(text), {n: _rn(n) for n in names if n})
 
 
 def _violation_label(text: str) -> str:
@@ -203,7 +220,7 @@ def envelope_maps(env: Mapping[str, Any]) -> list[tuple[plt.Figure, str]]:
                            marker=_NAMED_MARKERS.get(name, "*"), s=46, zorder=5, lw=1.2, edgecolor="k",
                            facecolor="#ffd700" if rec["inside"] else "white",
                            )
-                ax.annotate(name, (rec["no_load_wheel_speed_rad_s"], rec["peak_drive_torque_Nm"]), fontsize=6,
+                ax.annotate(_rn(name), (rec["no_load_wheel_speed_rad_s"], rec["peak_drive_torque_Nm"]), fontsize=6,
                             xytext=(4, 4), textcoords="offset points", zorder=6)
             ax.set_xscale("log")
             ax.set_yscale("log")
@@ -326,13 +343,13 @@ def _named_table(rep: Report, env: Mapping[str, Any]) -> None:
     rows, hl = [], {}
     for k, r in enumerate(env.get("named_readings", [])):
         rows.append([
-            r["interpretation"], f"{r['peak_drive_torque_Nm']:g}", f"{r['no_load_wheel_speed_rad_s']:.3g}",
+            _rn(r["interpretation"]), f"{r['peak_drive_torque_Nm']:g}", f"{r['no_load_wheel_speed_rad_s']:.3g}",
             f"{r['supply_voltage_V']:.3g}", f"{r['electrical_power_W']:.4g}", f"{r['gear_friction_scale']:g}",
             f"{r['peak_rw_torque_Nm']:g}", f"{r['n_outcomes_matched']} of 9",
             "yes" if r["physically_valid"] else "no: " + "; ".join(_violation_label(v) for v in r["violations"][:3]),
             "inside" if r["inside"] else "outside",
             {True: "all hold", False: "some fail", None: "not evaluated"}[r["orderings_matched"]],
-            ", ".join(r.get("differs_from_grid_plant") or []) or "-",
+            ", ".join(PLANT_FIELDS.get(x, plain_words(x)) for x in r.get("differs_from_grid_plant") or []) or "none",
         ])
         hl[(k, 9)] = "#d8efd8" if r["inside"] else "#f6d5d5"
         if not r["physically_valid"]:
@@ -380,7 +397,8 @@ def envelope_sentence(env: Mapping[str, Any], main: str | None = None) -> str:
             f"paper's three LQRs reproduce all nine outcomes of Figs. 5-9 with physically valid runs at "
             f"{s['n_inside']} ({where}); the paper's settling-time orderings all hold at "
             f"{s['n_inside_orderings_matched']} of them"
-            + (f"; the main reading {main} is {'inside' if rec['inside'] else 'outside'}" if rec is not None else "")
+            + (f"; the main reading, the {reading_label(main)}, is {'inside' if rec['inside'] else 'outside'}"
+               if rec is not None else "")
             + ".")
 
 
@@ -388,12 +406,14 @@ def add_envelope(rep: Report, env: Mapping[str, Any], source: str, main: str | N
     """The envelope's findings, maps and tables into ``rep`` (``source``: where the file came from, one sentence;
     ``main``: the reading whose place is stated, default the file's main reading)."""
     rep.paragraph(
-        "<b>The physical argument.</b> A DC motor with torque constant k at the wheel (in SI units equal to its "
-        "back-EMF constant), current limit i_max and supply V has the stall torque T = k i_max and the no-load speed "
+        "<b>The physical argument.</b> A direct-current (DC) motor with torque constant k at the wheel (in SI units "
+        "equal to its back electromotive force (back-EMF) constant), current limit i_max and supply V has the stall "
+        "torque T = k i_max and the no-load speed "
         "w_0 = V / k, so T w_0 = V i_max: the product is its electrical power at the current limit, and a gearbox "
         "trades one for the other without changing it. For the robot's n drive motors T w_0 = n V i_max. Table 1's "
-        "5 A with the Segway's 72 V on two motors is 720 W, the bold line on the maps: geared (15 N m, 48 rad/s) and "
-        "motor_side (360 N m, 2 rad/s) both lie on it, one with a 24 times larger torque constant at the wheel than "
+        "5 A with the Segway's 72 V on two motors is 720 W, the bold line on the maps: the geared reading (15 N m, "
+        "48 rad/s) and the motor-side reading (360 N m, 2 rad/s) both lie on it, one with a 24 times larger torque "
+        "constant at the wheel than "
         "the other. Along an iso-power line only the torque constant (or the gear ratio) changes; across it the "
         "supply or the current limit does. The envelope is therefore a statement about torque, speed and electrical "
         "power at once; the dashed lines are other powers."
@@ -404,7 +424,8 @@ def add_envelope(rep: Report, env: Mapping[str, Any], source: str, main: str | N
     main_rec = _named(env, main)
     if main_rec is not None:
         rep.paragraph(
-            f"The main reading, {main}, is <b>{'inside' if main_rec['inside'] else 'outside'}</b> the "
+            f"The main reading, the {reading_label(main)}, is "
+            f"<b>{'inside' if main_rec['inside'] else 'outside'}</b> the "
             f"envelope ({main_rec['n_outcomes_matched']} of 9 outcomes"
             + (f"; missed: {', '.join(run_label(k) for k in main_rec['outcomes_missed'])}"
                if main_rec["outcomes_missed"] else "")
@@ -430,15 +451,15 @@ def add_envelope(rep: Report, env: Mapping[str, Any], source: str, main: str | N
     elif rc is None and "retuning_check" in env:
         rep.paragraph("The re-tuning check was not computed in this build (quick).", small=True)
     rep.paragraph("<b>How the envelope is computed.</b>", small=True)
-    rep.bullets([f"<i>{k.replace('_', ' ')}</i>: {v}" for k, v in env["choices"].items() if k != "question"])
+    rep.bullets([f"<i>{plain_words(k)}</i>: {_plain(env, v)}" for k, v in env["choices"].items() if k != "question"])
     rep.paragraph(
         f"Grid: peak drive torques {_list(env['grid']['peak_drive_torques_Nm'], 'N m')}; no-load wheel speeds "
         f"{_list(env['grid']['no_load_wheel_speeds_rad_s'], 'rad/s')}; gear friction x "
         f"{_list(env['grid']['gear_friction_scales'], '')}; RW torques "
         f"{_list(env['grid']['peak_rw_torques_Nm'], 'N m')}"
         f" ({env['grid']['n_points']} points, {env['n_runs']} runs with the two-sided models and "
-        f"{env['n_contact_runs']} with the unilateral contact). Base plant: {env['base']}; weights: "
-        f"{env['weights_from']}'s.",
+        f"{env['n_contact_runs']} with the unilateral contact). Base plant: the {reading_label(env['base'])}; "
+        f"weights: those tuned for the {reading_label(env['weights_from'])}.",
         small=True,
     )
 
@@ -448,25 +469,54 @@ def add_envelope(rep: Report, env: Mapping[str, Any], source: str, main: str | N
 # --------------------------------------------------------------------------- #
 
 
+def _abstract(env: Mapping[str, Any]) -> str:
+    """The envelope report's abstract: the question, the method, the findings with their numbers, the caveat."""
+    s = env["summary"]
+    main = env["main_reading"]
+    rec = _named(env, main)
+    n_out = len(env.get("expected_outcomes") or {}) or 9
+    parts = [
+        "Which actuators must the robot of Jones and Stol (2010) have had for the paper's three LQR controllers to "
+        "reproduce the outcomes of its Figs. 5-9 from 10 deg? We vary the peak drive torque, the drive's no-load "
+        "wheel speed, the gear friction and the RW torque over a grid, run the three controllers on the three "
+        "surfaces at each point, and count a point only if every run stays physically valid (wheels on the ground, "
+        "friction within the floor's, wheel speed below the no-load speed).",
+        f"Of {s['n_points']} points, {s['n_inside']} reproduce all {n_out} outcomes"
+        + (f": all have at least {_fmt(s['least_torque_inside_Nm'], 'N m')} of drive torque, a no-load speed of at "
+           f"least {_fmt(s['least_speed_inside_rad_s'], 'rad/s')} and so an electrical power at the current limit "
+           f"of at least {_fmt(s['least_power_inside_W'], 'W')}" if s["n_inside"] else "")
+        + f"; the paper's settling-time orderings all hold at {s['n_inside_orderings_matched']} of them.",
+    ]
+    if rec is not None:
+        parts.append(f"The main reading, the {reading_label(main)}, is {'inside' if rec['inside'] else 'outside'} "
+                     f"({rec['n_outcomes_matched']} of {n_out} outcomes).")
+    parts.append("Caveat: the weights are those tuned for the " + reading_label(env["weights_from"])
+                 + ", not re-tuned at each point" + ("; this is the coarse grid of the quick build." if env.get("quick")
+                                                    else "."))
+    return " ".join(parts)
+
+
 def render(bundle_dir: str | Path) -> Report:
     """The envelope report of the bundle in ``bundle_dir`` (files only)."""
     env = read_json(bundle_dir, ENVELOPE_FILE)
     session = read_json(bundle_dir, "session.json")
     prov = session["provenance"]
     quick = bool(env.get("quick"))
-    rep = Report("The actuator envelope of Jones and Stol (ACRA 2010), Figs. 5-9",
-                 f"twr-lowtraction, commit {prov['git_commit'][:12]}, {prov['created_utc']}"
-                 + (" - QUICK BUILD (CI): the coarse grid, no re-tuning check" if quick else ""))
-    rep.heading("1 The question")
-    rep.paragraph(env["choices"]["question"])
+    rep = Report("Which actuators reproduce Jones and Stol (ACRA 2010)? The actuator envelope of Figs. 5-9",
+                 f"Envelope study, commit {prov['git_commit'][:12]}, {prov['created_utc']}"
+                 + (" (quick build: the coarse grid, no re-tuning check)" if quick else ""))
+    rep.abstract(_abstract(env))
+    rep.section("Introduction")
+    rep.paragraph(_plain(env, env["choices"]["question"]))
     rep.paragraph(
-        f"Reference plant of the studies beyond the paper: <b>{env['base']}</b>; every "
-        f"point of the map is that plant with the point's actuators, and its LQRs have {env['weights_from']}'s tuned "
-        "weights."
+        f"Every point of the map is the reference plant of the studies beyond the paper, the "
+        f"<b>{reading_label(env['base'])}</b>, with the point's actuators; its LQRs have the weights tuned for the "
+        f"{reading_label(env['weights_from'])}."
     )
-    rep.heading("2 The envelope")
+    rep.section("Results")
     add_envelope(rep, env, "")
-    rep.heading("3 Provenance")
+    rep.appendices()
+    rep.section("Provenance")
     wall = session.get("wall_s")
     load = session.get("machine", {}).get("load_average_before")
     rep.paragraph(
@@ -476,4 +526,8 @@ def render(bundle_dir: str | Path) -> Report:
         + "; phases: " + ", ".join(f"{k} {v:.1f} s" for k, v in session.get("timings_s", {}).items()) + ".",
         small=True,
     )
+    rep.section("How to reproduce")
+    rep.code("nox -s envelope              # the fine grid and the re-tuning check, this PDF\n"
+             "nox -s envelope -- --quick   # the coarse grid that CI runs\n"
+             "nox -s report -- envelope    # re-render this PDF from its saved bundle")
     return rep

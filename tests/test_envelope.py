@@ -32,7 +32,7 @@ from twr.actuators import (
     point_plant,
 )
 from twr.contact import Contact
-from twr.interpretation import MAIN, get_interpretation, resolve
+from twr.interpretation import INTERPRETATIONS, MAIN, get_interpretation, resolve
 from twr.lqr import design
 from twr.params import PlantParams
 from twr.rig.voltage_motor import current_window, drive_for
@@ -180,7 +180,9 @@ def test_orderings_are_the_claims_settling_time_comparisons():
     assert named <= set(by_id)
 
     def records(table):
-        return {k: {**r, "final_tilt_deg": 0.0, "overshoot_pct": 0.0, "t_fall_s": 1.0 if r["fell"] else None}
+        # the claims resolve a settling-time difference by the 2 % and the 5 % band: both are given (equal)
+        return {k: {**r, "final_tilt_deg": 0.0, "overshoot_pct": 0.0, "t_fall_s": 1.0 if r["fell"] else None,
+                    "settling_time_5pct_s": r["settling_time_s"]}
                 for k, r in table.items()}
 
     base = records(_table())
@@ -389,8 +391,7 @@ def test_envelope_session_end_to_end(tmp_path, monkeypatch):
     env = json.loads((bundle / "envelope.json").read_text())
     assert env["quick"] is True and env["retuning_check"] is None
     assert [r["inside"] for r in env["records"]] == [False, True]
-    assert {r["interpretation"] for r in env["named_readings"]} == {"literal", "geared", "geared_lossless",
-                                                                    "motor_side"}
+    assert {r["interpretation"] for r in env["named_readings"]} == set(INTERPRETATIONS)
     assert env["main_reading"] == MAIN and env["main_reading_inside"] is False
     assert (tmp_path / "envelope.pdf").read_bytes()[:5] == b"%PDF-"
     figs = envelope_maps(env)

@@ -11,6 +11,9 @@ Writes ``OUT/robustness/`` (published atomically, with ``OUT/robustness.pdf``):
 - ``summary.json``: per controller x surface: runs, falls, success rate and
   its 95 % Wilson interval, medians and 95th percentiles of the outcomes;
 - ``sensitivity.json``: logistic fits of the falls on the drawn quantities;
+- ``feedback.json``: each controller with the robot's sensor set (its default entry: ``x`` and ``x_dot``
+  estimated by :mod:`twr.estimation.ground_speed`) against its ``NAME[ideal]`` entry (measured ``x`` and
+  ``x_dot``) on the same draws (:func:`study.robustness.feedback.feedback_records`);
 - ``estimator.json``: each controller behind the delay/offset estimator
   (``NAME[est]``) against the bare one on the same draws, per surface, over
   all draws and split by the draw's IMU delay
@@ -20,8 +23,13 @@ Writes ``OUT/robustness/`` (published atomically, with ``OUT/robustness.pdf``):
   or identification costs where the draw's delay differs, beside the others on the same draws;
 - ``certified.json``: the share of each surface's draws that the robust design's certificate covers and
   every controller's success on those draws (:func:`study.robustness.certified.certified_records`);
+- ``recoverability.parquet``: per draw and surface, whether some admissible
+  input recovers it (:mod:`study.robustness.recoverable`: ``recoverable``,
+  ``recoverability_method``, the OCP's and the linear model's frontier tilt);
+  ``runs.parquet`` carries each run's ``recoverable`` and ``recoverability_method``,
+  ``summary.json`` the success over recoverable draws (``recoverable_*``);
 - ``campaign.json``: settings, spreads with their sources, the root entropy
-  of the SeedSequence, notes; ``session.json``: cluster, wall times, load.
+  of the SeedSequence, notes, the recoverability surrogates; ``session.json``: cluster, wall times, load.
 
 Options beyond the session skeleton's (:mod:`study.common.session`): ``--runs N`` (draws per controller x
 surface), ``--nmpc-runs N``, ``--duration S``, ``--seed N``, ``--spread NAME=PCT%`` / ``NAME=LOW:HIGH`` (change
@@ -39,8 +47,16 @@ from typing import Any
 from study.common.bundle import write_json
 from study.common.session import Context, InputError, Session, run
 from study.robustness.analysis import delay_records, estimator_records, sensitivity, summary_records
-from study.robustness.campaign import DEFAULT_ENTROPY, CampaignSettings, run_campaign, spread_ranges
+from study.robustness.campaign import (
+    DEFAULT_ENTROPY,
+    CampaignSettings,
+    classify_campaign,
+    run_campaign,
+    spread_ranges,
+    with_recoverability,
+)
 from study.robustness.certified import CERTIFIED_CONTROLLER, certified_records
+from study.robustness.feedback import feedback_records
 from study.robustness.spreads import DEFAULT_SPREADS, SpreadError, check_spreads, parse_spread
 
 __all__ = ["main", "settings_from_args", "write_bundle", "Robustness", "NAME", "NOTES"]
@@ -66,7 +82,15 @@ NOTES: dict[str, str] = {
     "sensor": "Section 5 sensor model (twr.rig.sensors.SensorModel): tilt bias as drawn, tilt drift 0.01 deg/sqrt(s), "
     "white noise 0.1 deg, 0.3 deg/s, 0.05 rad/s, 0.05 rad/s per 50 Hz sample (scaled by sqrt(rate/50 Hz) at "
     "1 kHz: the same noise density), the drawn delay on the IMU channels (tilt, tilt rate), none on the "
-    "encoders; x, phi and x_dot are fed back exactly.",
+    "encoders.",
+    "feedback": "The robot's sensor set by default: a robot measures tilt, tilt rate, wheel angle and speed and RW "
+    "speed, not its ground position x or speed x_dot; every controller feeds back x and x_dot from the "
+    "steady-state Kalman filter of twr.estimation.ground_speed, designed on Table 1's nominal plant and the nominal "
+    "surface (the rolling constraint on no-slip ground, the horizontal momentum on frictionless ground, the slip "
+    "dynamics on ice), at the controller's rate; with a linear design the filter and gain are one linear "
+    "controller in the compiled loop, any other controller is wrapped. NAME[ideal] feeds back the measured x and "
+    "x_dot (the true ones: the sensor model puts no noise on them) as the campaign did before, on the first "
+    "nmpc_runs draws, paired with the default entries (feedback.json).",
     "rates": "LQR and robust designs at the paper's 1 kHz; the NMPC at the robot's 50 Hz (real-time iteration); the "
     "estimator entries at 50 Hz too (the Python loop: the wrapper is not a linear controller), so reaction_wheel[est] "
     "is a different loop from the 1 kHz reaction_wheel, not the same loop with an estimator added.",
@@ -89,10 +113,35 @@ NOTES: dict[str, str] = {
     "pushes": "One push per run (twr.disturbance.Push, 20 ms), its force held per control period as in "
     "twr.simulate (twr.disturbance.period_forces), entering the equations of motion as the generalised forces of "
     "twr.dynamics (Q_x = F, Q_theta = c_P cos(theta + beta) F).",
+    "recoverable": "A draw is recoverable on a surface if some admissible input (drive and RW currents within "
+    "+-5 A) brings the draw's plant from its start, through its push (known in advance), to an upright equilibrium "
+    "within 45 deg while the wheels keep contact, the no-slip floor's friction stays within mu = 1 and the wheel "
+    "speed within the drive's no-load speed (study.robustness.recoverable: the frontier OCP of twr.recoverability "
+    "on the draw). The sensor errors do not enter. Exact on the first recoverable_exact_draws draws of each "
+    "surface; the rest are screened by the linear model's frontier mapped by a line fitted on the exact draws, "
+    "outside 1.5 x its largest leave-one-out residual, and the OCP decides the others. The recoverable success "
+    "rate counts the runs on recoverable draws only.",
     "simulator": "twr.simulate.simulate, the one closed loop (sensor model and pushes as its options); its compiled "
     "loop takes the plant's numbers and the ice law's coefficients as inputs (twr.symbolic), so the perturbed plants "
     "of one structure (controller, surface, IMU delay) share one compiled function.",
 }
+
+
+def recoverability_counts(classes: Any) -> dict[str, Any]:
+    """Per surface: draws, recoverable, not recoverable, unclassified, and how many by each method."""
+    out = []
+    for surf, g in classes.groupby("surface", sort=False):
+        v = g["recoverable"]
+        out.append({
+            "surface": surf,
+            "draws": len(g),
+            "recoverable": int((v == True).sum()),  # noqa: E712 (nullable boolean)
+            "not_recoverable": int((v == False).sum()),  # noqa: E712
+            "unclassified": int(v.isna().sum()),
+            "by_method": {m: int(k) for m, k in g["recoverability_method"].value_counts().sort_index().items()},
+            "constraints_bind": int(g["constraints_bind"].fillna(False).astype(bool).sum()),
+        })
+    return {"by_surface": out}
 
 
 def settings_from_args(args: argparse.Namespace) -> CampaignSettings:
@@ -102,7 +151,8 @@ def settings_from_args(args: argparse.Namespace) -> CampaignSettings:
         s = parse_spread(text, spreads)
         spreads[s.name] = s
     chosen = check_spreads(tuple(spreads.values()))
-    base = CampaignSettings(runs=40, nmpc_runs=3, duration_s=5.0, quick=True) if args.quick else CampaignSettings()
+    base = (CampaignSettings(runs=40, nmpc_runs=3, duration_s=5.0, quick=True, recoverable_exact_draws=10)
+            if args.quick else CampaignSettings())
     over: dict[str, Any] = {"spreads": chosen, "entropy": args.seed, "notes": NOTES}
     if args.runs is not None:
         over["runs"] = args.runs
@@ -113,13 +163,17 @@ def settings_from_args(args: argparse.Namespace) -> CampaignSettings:
     return replace(base, **over)
 
 
-def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: Any) -> None:
+def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: Any, classes: Any = None,
+                 surrogates: list[dict[str, Any]] | None = None) -> None:
     """Write the bundle files (everything but the PDF) into ``bundle``."""
     runs.to_parquet(bundle / "runs.parquet", index=False)
     timings.to_parquet(bundle / "timings.parquet", index=False)
+    if classes is not None:
+        classes.to_parquet(bundle / "recoverability.parquet", index=False)
     write_json(bundle / "summary.json", summary_records(runs))
     write_json(bundle / "sensitivity.json", sensitivity(runs, spread_ranges(settings)))
     write_json(bundle / "estimator.json", estimator_records(runs))
+    write_json(bundle / "feedback.json", feedback_records(runs))
     write_json(bundle / "delay.json", delay_records(runs))
     if CERTIFIED_CONTROLLER in set(runs["controller"]):
         write_json(bundle / "certified.json", certified_records(runs, settings.duration_s))
@@ -128,6 +182,8 @@ def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: A
     campaign["counts"] = (
         runs.groupby(["controller", "surface"], sort=False).size().reset_index(name="runs").to_dict(orient="records")
     )
+    if classes is not None:
+        campaign["recoverability"] = {"surrogates": surrogates or [], **recoverability_counts(classes)}
     write_json(bundle / "campaign.json", campaign)
 
 
@@ -153,12 +209,17 @@ class Robustness(Session):
         except (SpreadError, ValueError) as exc:
             raise InputError(str(exc)) from None
 
-    def compute(self, ctx: Context) -> tuple[Any, Any]:
+    def compute(self, ctx: Context) -> tuple[Any, ...]:
         runs, timings, stats = run_campaign(self.campaign, ctx.engine())
         self.details.update(stats)
-        return runs, timings
+        if not self.campaign.recoverability:
+            return runs, timings
+        with ctx.phase("recoverable draws", unit="task"):
+            classes, surrogates, rstats = classify_campaign(self.campaign, ctx.engine())
+        self.details.update(rstats)
+        return with_recoverability(runs, classes), timings, classes, surrogates
 
-    def write(self, ctx: Context, results: tuple[Any, Any]) -> None:
+    def write(self, ctx: Context, results: tuple[Any, ...]) -> None:
         write_bundle(ctx.bundle, self.campaign, *results)
 
     def settings(self, args: argparse.Namespace, results: Any) -> dict[str, Any]:
