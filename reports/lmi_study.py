@@ -721,6 +721,7 @@ def render(bundle_dir: Path) -> Report:
     _appendix_decay(rep, results)
     _appendix_crossings(rep, results)
     _appendix_robust(rep, rd, results)
+    _appendix_spread(rep, doc, meta)
     _appendix_numerics(rep, results, meta, session)
     _appendix_reproduce(rep, session)
     return rep
@@ -909,6 +910,36 @@ def _appendix_robust(rep: Report, rd: dict[str, Any], results: list[_Analysis]) 
         rep.table(["state", "drive current (A per unit)", "RW current (A per unit)"], rows,
                   caption="The robust gain u = G z (currents per unit of each state, as the simulator applies it).",
                   col_widths=[1.6, 1.2, 1.2])
+
+
+def _appendix_spread(rep: Report, doc: dict[str, Any], meta: dict[str, Any]) -> None:
+    """The robust design over a share of the campaign's spread, if the bundle holds its certificate."""
+    rec = next((r for r in doc["records"] if r["analysis"] == "spread_invariant"), None)
+    if rec is None:
+        return
+    sd = meta.get("robust_spread_design") or {}
+    search = sd.get("search") or {}
+    rep.section("The robust gain over the campaign's spread")
+    tol = rec.get("tolerance_factors") or {}
+    rep.paragraph(
+        "A second robust gain feeds back only what the robot measures (tilt, wheel angle, their rates and the RW "
+        "speed) with its wheel-angle gain tied to its tilt gain, so that any constant COM offset or tilt-sensor "
+        "bias only moves its steady state. It is certified, for the saturated linearised loop, over every plant "
+        f"whose Table 1 factors lie within rho = {num(rec.get('rho', 1.0), 3)} times the Monte Carlo campaign's "
+        "tolerances (" + and_list([f"{k} {num(lo, 3)} to {num(hi, 3)}" for k, (lo, hi) in tol.items()])
+        + f"), on slip ground with any traction slope from 0 to {num(rec['k_max'], 3)} s/m varying in time and on "
+        f"no-slip ground, with decay {num(rec['decay_per_s'], 2)} 1/s. Certified tilt from rest: "
+        f"{num(rec['tilt_deg']['slip'], 2)} deg on slip ground, {num(rec['tilt_deg']['no_slip'], 2)} deg on "
+        "no-slip ground. " + ("Every vertex inequality was re-checked outside the solver." if rec["verified"] else
+                              "The re-check outside the solver <b>failed</b>."))
+    b = search.get("bisection") or {}
+    if b.get("steps"):
+        rep.paragraph(
+            "How rho was chosen: a bisection with a cheap feasibility test, one SDP per rho ("
+            + and_list([f"rho {num(st['rho'], 3)} {'feasible' if st['feasible'] else 'infeasible'}"
+                        for st in b["steps"]]) + "), then the full synthesis at the largest feasible rho ("
+            + and_list([f"rho {num(a['rho'], 3)}: {a['outcome']}" for a in search.get("synthesis_attempts", [])])
+            + ").", small=True)
 
 
 def _appendix_numerics(rep: Report, results: list[_Analysis], meta: dict[str, Any], session: dict[str, Any]) -> None:

@@ -275,16 +275,25 @@ def _estimator_section(rep: Report, est: list[dict[str, Any]]) -> None:
 
 
 def _certified_section(rep: Report, cert: dict[str, Any]) -> None:
-    """The share of the draws the robust design's certificate covers, and every controller's success there."""
+    """The share of the draws the robust design's certificate covers, its replays, and every controller's success
+    on the covered draws."""
     rep.heading("Where the robust design is certified")
     shares = cert["shares"]
+    replay = cert.get("replay") or {}
+    tol = cert.get("tolerance_factors") or {}
     rep.paragraph(
-        f"Draws covered by the certificate of {label(cert['controller'])} (plant in its polytope, ice law in its "
-        "traction sector, start inside its set around the offset's steady state): "
+        f"The certificate of {label(cert['controller'])} holds over the campaign's plant tolerances scaled by "
+        f"rho = {cert['rho']:.3g} about Table 1's values (the largest share the synthesis certified; "
+        + ", ".join(f"{k} {lo:.3g} to {hi:.3g}" for k, (lo, hi) in tol.items())
+        + "), the whole ice sector and any COM offset and tilt bias. It covers "
+        f"{cert['covered_draws']} of {cert['draws']} draws ({_pct(cert['covered_share'])}): "
         + "; ".join(f"{surface_label(s['surface'])}: {s['covered']} of {s['draws']} ({_pct(s['covered_share'])}; "
-                    f"plant inside in {_pct(s['plant_inside_share'])})" for s in shares)
-        + ". " + cert["note"] + " Falls of the certified controller on covered draws without a push: "
-        f"{cert['robust_falls_without_push']}."
+                    f"plant inside in {_pct(s['plant_inside_share'])}, start inside in "
+                    f"{_pct(s.get('start_inside_share'))})" for s in shares)
+        + ". " + cert["note"] + " Replays of the covered draws without noise, delay or push: "
+        f"{replay.get('replayed_draws', 0)}, falls {replay.get('falls', 0)}"
+        + (f", outside the model's validity {replay['outside_validity']}" if replay.get("outside_validity") else "")
+        + "."
     )
     rows = [[label(r["controller"]), surface_label(r["surface"]), _pct(r["success_rate"]),
              f"{r['covered_runs']}", f"{_pct(r['covered_success_rate'])} ({_pct(r['covered_ci_low'])} - "

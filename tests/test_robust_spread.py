@@ -13,6 +13,7 @@ from twr.interpretation import resolve
 from twr.linearize import linearize
 from twr.rig.sensors import SensorModel
 from twr.robust.coverage import GROUNDS, coverage, start_deviation
+from twr.robust.design_file import DesignFileError, read_design, stored_design, stored_gain, write_design
 from twr.robust.polytope import (
     MEASURED_STATES,
     NO_SLIP_GROUP,
@@ -27,7 +28,6 @@ from twr.robust.polytope import (
     slip_primitives,
 )
 from twr.robust.spread_certificate import SpreadCertificate, structure_direction, verify_spread
-from twr.robust.spread_design import spread_design, stored_design
 from twr.simulate import SimConfig, simulate
 from twr.state import N_STATES, PHI, PHI_DOT, THETA, THETA_DOT, X_DOT, X
 from twr.surfaces import Surface, get_surface, linear_traction_surface
@@ -41,6 +41,7 @@ from twr.tolerances import (
     factor_range,
     perturbed_ice,
     perturbed_plant,
+    scaled,
 )
 
 MODEL_RTOL = 1e-10
@@ -60,8 +61,8 @@ def box(geared):
 @pytest.fixture(scope="module")
 def design(geared):
     d = stored_design(geared)
-    if d is None:  # the synthesis takes tens of minutes: python -m twr.robust.spread_design --write stores it
-        pytest.skip("no stored robust_spread design (twr/data/robust_design.json) for this plant and tolerance box")
+    if d is None:  # the search and synthesis take many minutes: python -m twr.robust.design_file --write stores it
+        pytest.skip("no stored robust_spread design (twr/data/robust_design.json) for this plant")
     return d
 
 
@@ -166,7 +167,7 @@ def test_stored_design_verifies_and_is_the_robust_controller(geared, design) -> 
     assert design.verified
     chk = verify_spread(design.certificate)
     assert chk.ok and chk.vertices > 0, chk.failures
-    assert np.allclose(spread_design(geared).gain, design.gain, rtol=0, atol=0)
+    assert np.array_equal(stored_gain(geared), design.gain)  # what a campaign worker loads
     from study.common.controllers import EXTRA_CONTROLLERS
 
     ctrl = EXTRA_CONTROLLERS["robust_spread"]("geared", geared)
@@ -191,8 +192,10 @@ def test_a_tampered_certificate_is_rejected(geared, design, tamper: str) -> None
         bad = dataclasses.replace(cert, H_no_slip=3.0 * cert.H_no_slip)
     elif tamper == "k_max":
         bad = dataclasses.replace(cert, k_max=50.0 * cert.k_max)
-    else:  # a wider plant family than the one certified
-        wide = tuple(dataclasses.replace(t, low=2 * t.low, high=2 * t.high) for t in PLANT_TOLERANCES)
+    else:  # a wider plant family than the one certified (twice its rho, or the full spread if rho > 1/2)
+        wide = scaled(min(1.0, 2.0 * cert.rho))
+        if cert.rho > 0.5:
+            wide = tuple(dataclasses.replace(t, low=2 * t.low, high=2 * t.high) for t in PLANT_TOLERANCES)
         bad = dataclasses.replace(cert, box=primitive_box(geared, wide))
     assert not verify_spread(bad).ok
 
@@ -280,7 +283,7 @@ def test_certified_records_count_the_covered_draws(toy_certificate) -> None:
     """Two draws per surface, one inside the set and one far outside; the share and rates follow."""
     import pandas as pd
 
-    from study.robustness.certified import certified_records
+    from study.robustness.certified import certified_records, draw_coverage, summary_columns
 
     cert = toy_certificate
     small = 0.3 * min(cert.tilt_deg("slip"), cert.tilt_deg("no_slip"))
@@ -290,9 +293,137 @@ def test_certified_records_count_the_covered_draws(toy_certificate) -> None:
             for ctrl, fell in (("robust_spread", draw == 1), ("reaction_wheel", False)):
                 rows.append({"controller": ctrl, "surface": surface, "draw": draw, "fell": fell, "p_tilt0_deg": tilt,
                              "p_m_P": 1.05, "p_push_time_s": 9.0, "p_push_impulse_Ns": 2.0})
-    out = certified_records(pd.DataFrame(rows), duration_s=5.0, cert=cert)
+    df = pd.DataFrame(rows)
+    out = certified_records(df, duration_s=5.0, cov=draw_coverage(df, cert), cert=cert)
     assert [s["covered"] for s in out["shares"]] == [1, 1, 1]
+    assert out["covered_share"] == pytest.approx(0.5, abs=1e-12) and out["rho"] == cert.rho
     assert all(s["covered_share"] == pytest.approx(0.5, abs=1e-12) for s in out["shares"])
     rob = [r for r in out["controllers"] if r["controller"] == "robust_spread"]
     assert all(r["covered_runs"] == 1 and r["covered_falls"] == 0 and r["success_rate"] == 0.5 for r in rob)
-    assert out["robust_falls_without_push"] == 0
+    cols = summary_columns(out)
+    assert cols[("reaction_wheel", "ice")]["covered_success_rate"] == 1.0
+    assert cols[("robust_spread", "ice")]["certified_share"] == pytest.approx(0.5, abs=1e-12)
+
+
+def test_scaled_tolerances() -> None:
+    full = scaled(1.0)
+    assert full == PLANT_TOLERANCES
+    half = scaled(0.5)
+    for t, h in zip(PLANT_TOLERANCES, half, strict=True):
+        assert h.name == t.name and h.low == pytest.approx(0.5 * t.low, rel=1e-15)
+        assert h.high == pytest.approx(0.5 * t.high, rel=1e-15)
+    one = {t.name: t for t in scaled(0.8, only="K_f", rest=0.1)}
+    assert one["K_f"].high == pytest.approx(0.8 * 0.3, rel=1e-15) and one["m_P"].high == pytest.approx(0.01, rel=1e-12)
+    for bad in (0.0, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="spread scale rho"):
+            scaled(bad)
+    with pytest.raises(ValueError, match="unknown plant factor"):
+        scaled(0.5, only="mass")
+    with pytest.raises(ValueError, match="not relative"):
+        scaled(0.5, (COM_OFFSET_DEG,))
+
+
+def _replay_frame(fell: bool):
+    import pandas as pd
+
+    return pd.DataFrame([{"surface": "ice", "draw": 3, "fell": fell, "physically_valid": True},
+                         {"surface": "no_slip", "draw": 5, "fell": False, "physically_valid": True}])
+
+
+def test_a_fall_in_a_replay_is_a_certificate_bug() -> None:
+    from study.robustness.certified import CertificateBug, check_replays
+
+    ok = check_replays(_replay_frame(False))
+    assert ok["replayed_draws"] == 2 and ok["falls"] == 0 and ok["outside_validity"] == 0
+    with pytest.raises(CertificateBug, match="CERTIFICATE BUG: 1 of 2 .*ice draw 3"):
+        check_replays(_replay_frame(True))
+
+
+def test_replays_are_the_covered_draws_without_noise_delay_or_push(toy_certificate) -> None:
+    """Only covered draws are replayed, and a replay's sensor has the draw's bias and nothing else, with no push."""
+    import pandas as pd
+
+    from study.robustness.certified import draw_coverage, replay_specs
+    from study.robustness.runs import push_for, sensor_for, simulate_run
+
+    cert = toy_certificate
+    small = 0.3 * min(cert.tilt_deg("slip"), cert.tilt_deg("no_slip"))
+    rows = [{"controller": "robust_spread", "surface": "no_slip", "draw": d, "seed": 7 + d, "fell": False,
+             "p_tilt0_deg": tilt, "p_tilt_bias_deg": 0.4, "p_imu_delay_ms": 20.0, "p_push_time_s": 1.0,
+             "p_push_impulse_Ns": 30.0} for d, tilt in ((0, small), (1, 40.0))]
+    df = pd.DataFrame(rows)
+    specs = replay_specs(df, draw_coverage(df, cert), duration_s=2.0)
+    assert [s.draw.index for s in specs] == [0] and specs[0].replay and specs[0].draw.seed == 7
+    sensor = sensor_for(specs[0])
+    assert sensor.tilt_bias_deg == pytest.approx(0.4, rel=1e-15) and sensor.tilt_noise_deg == 0.0
+    assert not any(sensor.delay_steps)
+    assert push_for(specs[0].draw.values, 2.0)  # the draw has a push; the replay does not apply it
+    ordinary = dataclasses.replace(specs[0], replay=False)
+    assert any(sensor_for(ordinary).delay_steps) and sensor_for(ordinary).tilt_noise_deg > 0
+    del simulate_run  # run by the session on the engine (the campaign test covers the loop)
+
+
+def _tampered_file(design, tmp_path, how: str):
+    import json
+
+    from twr.robust.design_file import design_path
+
+    doc = json.loads(design_path().read_text(encoding="utf-8"))
+    if how == "gain":
+        doc["matrices"]["K"][0][2] *= 1.5
+    elif how == "P_no_slip":
+        P = np.array(doc["matrices"]["P_no_slip"])
+        P[0, 2] = P[2, 0] = P[0, 2] + 0.9 * math.sqrt(P[0, 0] * P[2, 2]) * (1 if P[0, 2] <= 0 else -1)
+        doc["matrices"]["P_no_slip"] = P.tolist()
+    elif how == "rho":
+        doc["rho"] = min(1.0, 1.5 * doc["rho"])  # a wider spread than the tolerances recorded
+        if doc["rho"] == design.rho:
+            doc["rho"] = 0.5 * design.rho
+    elif how == "tolerances":
+        doc["tolerances"]["m_P"] = [0.5, 1.5]
+    elif how == "polytope":
+        doc["polytope"]["no_slip_vertices"] = (0.9 * np.array(doc["polytope"]["no_slip_vertices"])).tolist()
+    elif how == "tilt":
+        doc["tilt_deg"]["no_slip"] *= 1.5
+    path = tmp_path / f"design_{how}.json"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("how", ["gain", "P_no_slip", "rho", "tolerances", "polytope", "tilt"])
+def test_a_tampered_design_file_is_rejected_with_exit_2(design, tmp_path, how: str, capsys) -> None:
+    from twr.robust import verify
+
+    path = _tampered_file(design, tmp_path, how)
+    with pytest.raises(DesignFileError):
+        read_design(path)
+    assert verify.main(["--design", str(path)]) == 2
+    assert "stored robust design" in capsys.readouterr().err
+
+
+def test_the_stored_design_file_verifies_with_exit_0(design, tmp_path, capsys) -> None:
+    from twr.robust import verify
+
+    assert verify.main([]) == 0
+    assert "OK" in capsys.readouterr().out
+    # written again from what was read, it reads back to the same certificate
+    path = tmp_path / "again.json"
+    write_design(design, path, {"git_commit": "test"})
+    again = read_design(path)
+    assert np.array_equal(again.certificate.K, design.certificate.K) and again.rho == design.rho
+
+
+def test_an_unreadable_design_file_is_exit_2(tmp_path, capsys) -> None:
+    from twr.robust import verify
+
+    bad = tmp_path / "garbage.json"
+    bad.write_text("{not json", encoding="utf-8")
+    assert verify.main(["--design", str(bad)]) == 2
+    assert "cannot read" in capsys.readouterr().err
+    missing = tmp_path / "missing.json"
+    assert verify.main(["--design", str(missing)]) == 2
+    assert "no stored robust design" in capsys.readouterr().err
+    partial = tmp_path / "partial.json"
+    partial.write_text('{"rho": 0.5}', encoding="utf-8")
+    with pytest.raises(DesignFileError, match="lacks"):
+        read_design(partial)

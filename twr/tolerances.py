@@ -35,6 +35,8 @@ __all__ = [
     "perturbed_plant",
     "perturbed_ice",
     "factor_range",
+    "scaled",
+    "REST_SCALE",
 ]
 
 
@@ -139,3 +141,33 @@ def perturbed_ice(peak_scale: float = 1.0, shape_scale: float = 1.0) -> PaperFri
     """The ice law of Eq. 2 with ``C1, C2`` scaled by ``peak_scale`` and ``A1, A2`` by ``shape_scale``."""
     return PaperFriction(C1=ICE.C1 * peak_scale, C2=ICE.C2 * peak_scale, A1=ICE.A1 * shape_scale,
                          A2=ICE.A2 * shape_scale, name="ice")
+
+
+REST_SCALE = 0.01
+"""The scale of the other factors when one factor alone is scaled (:func:`scaled`): not zero, as the polytope of a
+one-factor family is flat."""
+
+
+def scaled(rho: float, tolerances: tuple[Tolerance, ...] = PLANT_TOLERANCES, only: str | None = None,
+           rest: float = REST_SCALE) -> tuple[Tolerance, ...]:
+    """The relative tolerances with every range scaled by ``rho`` about the nominal value (``value = nominal (1 + rho
+    x)``), or, with ``only``, that factor by ``rho`` and the others by ``rest``.
+
+    Raises
+    ------
+    ValueError
+        ``rho`` or ``rest`` outside ``(0, 1]``, an absolute tolerance, or an unknown ``only``.
+    """
+    for name, v in (("rho", rho), ("rest", rest)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 < v <= 1.0):
+            raise ValueError(f"the spread scale {name} must lie in (0, 1], got {v!r}")
+    if only is not None and only not in {t.name for t in tolerances}:
+        raise ValueError(f"unknown plant factor {only!r}; known: {', '.join(t.name for t in tolerances)}")
+    out = []
+    for t in tolerances:
+        if not t.relative:
+            raise ValueError(f"tolerance {t.name!r} is not relative: only the Table 1 factors are scaled")
+        s = float(rho) if only is None or t.name == only else float(rest)
+        out.append(t if s == 1.0 else replace(t, low=s * t.low, high=s * t.high,
+                                               source=f"{t.source} (scaled by {s:g} for the certificate)"))
+    return tuple(out)

@@ -24,7 +24,7 @@ def _robust(interpretation: str, plant: PlantParams) -> Controller:
 
 
 def _robust_spread(interpretation: str, plant: PlantParams) -> Controller:
-    from twr.robust.spread_design import robust_controller_factory
+    from twr.robust.design_file import robust_controller_factory
 
     return robust_controller_factory(interpretation, plant)
 
@@ -32,5 +32,5 @@ def _robust_spread(interpretation: str, plant: PlantParams) -> Controller:
 EXTRA_CONTROLLERS: dict[str, ControllerFactory] = {"robust": _robust, "robust_spread": _robust_spread}
 """``robust``: the LMI design certified over the traction slope of the reading's own plant (:mod:`twr.robust.synthesis`,
 milliseconds for any reading); ``robust_spread``: the design certified over the polytope of the campaign's plant
-spreads, the traction sector and any COM offset and tilt bias (:mod:`twr.robust.spread_design`: stored for the main
-reading; another plant runs its synthesis, tens of minutes)."""
+spreads scaled by its rho, the traction sector and any COM offset and tilt bias (:mod:`twr.robust.design_file`: the
+stored gain, for the main reading only; it never runs the synthesis)."""

@@ -47,13 +47,14 @@ from twr.interpretation import MAIN, get_interpretation, resolve
 from twr.lqr import PAPER_CONTROLLERS, design, tuned_weights
 from twr.params import PlantParams
 from twr.robust.certificate import Certificate
+from twr.robust.design_file import stored_design
 from twr.robust.eigen import EigenSweep, eigen_sweep, spectral_abscissa, stable_intervals
 from twr.robust.ellipsoid import no_saturation_ellipsoid, saturation_aware
 from twr.robust.lmi import SOLVER_SETTINGS, TOLERANCE_LADDER
 from twr.robust.pdlf import pdlf
 from twr.robust.popov import popov
 from twr.robust.quadratic import circle_criterion, decay_rate, largest_interval, quadratic_stability
-from twr.robust.spread_design import SpreadDesign, stored_design, synthesise
+from twr.robust.spread_design import SpreadDesign, synthesise
 from twr.robust.synthesis import robust_design
 from twr.robust.uncertainty import ICE_SLOPE, TractionFamily, closed_loop_family
 from twr.robust.verify import K_VERIFIED_MIN, REL_MARGIN, verify_bundle
@@ -345,7 +346,7 @@ def analysis_record(res: ControllerAnalysis) -> dict[str, Any]:
 def reproduction(p: PlantParams, sd: SpreadDesign) -> dict[str, Any]:
     """The synthesis run again from its stored settings, compared with the design in use (``synthesis_s``: wall)."""
     sg = sd.history.get("start_gain")  # a design warm-started from an earlier run's gain is re-run from it
-    again = synthesise(p, settings=sd.settings, start_gain=None if sg is None else np.reshape(sg, (2, 5)))
+    again = synthesise(p, sd.rho, settings=sd.settings, start_gain=None if sg is None else np.reshape(sg, (2, 5)))
     K0, K1 = sd.certificate.K, again.certificate.K
     diff = float(np.abs(K1 - K0).max() / np.abs(K0).max())
     log.info("robust synthesis re-run: %.1f s, largest gain difference %.2g (relative)", again.solve_time_s, diff)
@@ -368,6 +369,7 @@ def spread_record(sd: SpreadDesign) -> tuple[dict[str, Any], dict[str, np.ndarra
         "analysis": "spread_invariant",
         "k_min": 0.0,
         "k_max": cert.k_max,
+        "rho": cert.rho,
         "verified": bool(sd.verified),
         "value": cert.tilt_deg("slip"),
         "max_tilt_deg": None,
@@ -382,9 +384,10 @@ def spread_record(sd: SpreadDesign) -> tuple[dict[str, Any], dict[str, np.ndarra
         "vertices": {"slip": 2 * sum(1 for _ in box.corners("slip")), "no_slip": sum(1 for _ in box.corners("no_slip")),
                      "saturation": 4},
         "checks": {k: float(v) for k, v in sd.checks.items()},
-        "note": "robust over the polytope of the campaign's plant spreads, friction mu/v_r in [0, k_max] varying in "
-                "time (frictionless and every tolerated ice law) and no-slip ground, any constant COM offset and tilt "
-                "bias (an exact shift of the steady state, K w = 0); sets of the saturated linearised loop",
+        "note": "robust over the polytope of the campaign's plant spreads scaled by rho, friction mu/v_r in "
+                "[0, k_max] varying in time (frictionless and every tolerated ice law) and no-slip ground, any "
+                "constant COM offset and tilt bias (an exact shift of the steady state, K w = 0); sets of the "
+                "saturated linearised loop",
     }
     return rec, cert.arrays()
 
@@ -398,6 +401,8 @@ def spread_summary(sd: SpreadDesign, reproduced: dict[str, Any] | None) -> dict[
         "K": cert.K.tolist(),
         "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(sd.settings).items()},
         "tilt_deg": {"slip": cert.tilt_deg("slip"), "no_slip": cert.tilt_deg("no_slip")},
+        "rho": cert.rho,
+        "search": sd.search,
         "history": sd.history,
         "reproduced": reproduced,
     }

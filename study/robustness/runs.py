@@ -123,8 +123,12 @@ __all__ = [
     "RECOVERED_WITHIN_DEG",
 ]
 
-LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
-"""Linear state feedback designs (the compiled closed loop of twr.simulate)."""
+LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "robust_spread")
+"""Linear state feedback designs (the compiled closed loop of twr.simulate).  ``robust_spread`` is the stored
+design certified over a share of the spread (:mod:`twr.robust.design_file`: a worker loads its gain, never
+synthesises)."""
+NO_GROUND_FEEDBACK: tuple[str, ...] = ("robust_spread",)
+"""Designs with zero gain on ``x`` and ``x_dot``: their ``[ideal]`` twin would be the same loop, so it is not run."""
 ESTIMATED = "[est]"
 """Suffix of a controller behind the delay/offset estimator (as study.mpc_study.session)."""
 ESTIMATED_CONTROLLERS: tuple[str, ...] = ("nmpc_rti[est]", "reaction_wheel[est]")
@@ -140,7 +144,8 @@ IDEAL = "ideal"
 """Option of a controller fed the measured ``x`` and ``x_dot`` instead of the robot's estimate (``NAME[ideal]``)."""
 IDEAL_CONTROLLERS: tuple[str, ...] = tuple(
     str(replace(spec, options=(*spec.options, IDEAL)))
-    for spec in map(ControllerSpec.parse, LQR_CONTROLLERS + ("nmpc_rti",) + ESTIMATED_CONTROLLERS))
+    for spec in map(ControllerSpec.parse, tuple(c for c in LQR_CONTROLLERS if c not in NO_GROUND_FEEDBACK)
+                    + ("nmpc_rti",) + ESTIMATED_CONTROLLERS))
 """Every controller with the ideal feedback (module docstring), run on the first ``nmpc_runs`` draws."""
 CONTROLLERS: tuple[str, ...] = LQR_CONTROLLERS + FIFTY_HZ_CONTROLLERS + IDEAL_CONTROLLERS
 NOMINAL_IMU_DELAY_MS = 20.0
@@ -176,6 +181,9 @@ class RunSpec:
     sensor: bool = True
     substeps: int = SUBSTEPS
     fall_angle_deg: float = 45.0
+    replay: bool = False
+    """A certificate replay (:mod:`study.robustness.certified`): the draw's plant, ground, start, COM offset and
+    tilt bias, without what the certificate does not cover (sensor noise and drift, IMU delay, the push)."""
 
     @property
     def group(self) -> tuple[str, str, float]:
@@ -318,7 +326,10 @@ def _sensor(values: dict[str, float], control_rate_hz: float, errors: bool) -> S
 
 
 def sensor_for(spec: RunSpec) -> SensorModel:
-    """The run's sensor: Sec. 5's errors (if ``spec.sensor``) and the draw's IMU delay (tilt and tilt rate)."""
+    """The run's sensor: Sec. 5's errors (if ``spec.sensor``) and the draw's IMU delay (tilt and tilt rate); a
+    replay's: the draw's tilt bias alone."""
+    if spec.replay:
+        return SensorModel(tilt_bias_deg=spec.draw.values.get("tilt_bias_deg", 0.0))
     return _sensor(spec.draw.values, spec.control_rate_hz, spec.sensor)
 
 
@@ -345,7 +356,7 @@ def simulate_run(spec: RunSpec) -> tuple[SimResult, PlantParams]:
         spec.config(),
         sensor=sensor_for(spec),
         seed=spec.draw.seed,
-        pushes=push_for(v, spec.duration_s),
+        pushes=() if spec.replay else push_for(v, spec.duration_s),
     )
     return res, plant
 
@@ -403,6 +414,9 @@ def _record(spec: RunSpec, tr: SimResult, plant: PlantParams) -> dict[str, Any]:
         )
     for k, val in spec.draw.values.items():
         rec[f"p_{k}"] = val
+    if spec.replay:  # the certificate's check (study.robustness.certified) also asks whether the run stayed valid
+        rec["physically_valid"] = bool(tr.validity.physically_valid)
+        rec["validity_violations"] = ", ".join(v.name for v in tr.validity.validity_violations)
     return rec
 
 

@@ -44,6 +44,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from study.common.bundle import write_json
 from study.common.session import Context, InputError, Session, run
 from study.robustness.analysis import delay_records, estimator_records, sensitivity, summary_records
@@ -55,8 +57,16 @@ from study.robustness.campaign import (
     spread_ranges,
     with_recoverability,
 )
-from study.robustness.certified import CERTIFIED_CONTROLLER, certified_records
+from study.robustness.certified import (
+    CERTIFIED_CONTROLLER,
+    certified_records,
+    check_replays,
+    draw_coverage,
+    replay_specs,
+    summary_columns,
+)
 from study.robustness.feedback import feedback_records
+from study.robustness.runs import run_batch
 from study.robustness.spreads import DEFAULT_SPREADS, SpreadError, check_spreads, parse_spread
 
 __all__ = ["main", "settings_from_args", "write_bundle", "Robustness", "NAME", "NOTES"]
@@ -163,20 +173,52 @@ def settings_from_args(args: argparse.Namespace) -> CampaignSettings:
     return replace(base, **over)
 
 
+def certificate_check(settings: CampaignSettings, runs: Any, engine: Any) -> dict[str, Any]:
+    """``certified.json`` (:mod:`study.robustness.certified`): the stored design re-checked, the covered share, the
+    success on covered draws, and the replays of every covered draw on the engine (a fall raises
+    :class:`~study.robustness.certified.CertificateBug`)."""
+    from twr.interpretation import MAIN, resolve
+    from twr.robust.design_file import stored_design
+
+    design = stored_design(resolve(MAIN))  # re-checked completely (the polytope rebuilt, every vertex)
+    if design is None:
+        raise RuntimeError("robust_spread is in the campaign but no stored design exists for the main reading "
+                           "(python -m twr.robust.design_file --write)")
+    cert = design.certificate
+    cov = draw_coverage(runs, cert)
+    specs = replay_specs(runs, cov, settings.duration_s)
+    log.info("certified set (rho %.3g): %d of %d draws covered; replaying them", cert.rho, int(cov["covered"].sum()),
+             len(cov))
+    records = engine.map_batches(run_batch, specs, [list(range(i, min(i + settings.lqr_batch_runs, len(specs))))
+                                                    for i in range(0, len(specs), settings.lqr_batch_runs)],
+                                 name="replays", desc="certificate replays") if specs else []
+    replays = pd.DataFrame.from_records(records)
+    if len(replays):
+        replays = replays[[c for c in replays.columns if not c.startswith("timing_")]]
+    replay = check_replays(replays)
+    return certified_records(runs, settings.duration_s, cov, cert, replay)
+
+
 def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: Any, classes: Any = None,
-                 surrogates: list[dict[str, Any]] | None = None) -> None:
-    """Write the bundle files (everything but the PDF) into ``bundle``."""
+                 surrogates: list[dict[str, Any]] | None = None, certified: dict[str, Any] | None = None) -> None:
+    """Write the bundle files (everything but the PDF) into ``bundle``; ``certified``: the record of
+    :func:`certificate_check` (``certified.json``; its share and covered success rates also join ``summary.json``)."""
     runs.to_parquet(bundle / "runs.parquet", index=False)
     timings.to_parquet(bundle / "timings.parquet", index=False)
     if classes is not None:
         classes.to_parquet(bundle / "recoverability.parquet", index=False)
-    write_json(bundle / "summary.json", summary_records(runs))
+    summary = summary_records(runs)
+    if certified is not None:
+        cols = summary_columns(certified)
+        for rec in summary:
+            rec.update(cols.get((rec["controller"], rec["surface"]), {}))
+    write_json(bundle / "summary.json", summary)
     write_json(bundle / "sensitivity.json", sensitivity(runs, spread_ranges(settings)))
     write_json(bundle / "estimator.json", estimator_records(runs))
     write_json(bundle / "feedback.json", feedback_records(runs))
     write_json(bundle / "delay.json", delay_records(runs))
-    if CERTIFIED_CONTROLLER in set(runs["controller"]):
-        write_json(bundle / "certified.json", certified_records(runs, settings.duration_s))
+    if certified is not None:
+        write_json(bundle / "certified.json", certified)
     campaign = settings.as_dict()
     campaign["seed_sequence"] = {"entropy": settings.entropy, "child": "SeedSequence(entropy, spawn_key=(draw,))"}
     campaign["counts"] = (
@@ -212,6 +254,10 @@ class Robustness(Session):
     def compute(self, ctx: Context) -> tuple[Any, ...]:
         runs, timings, stats = run_campaign(self.campaign, ctx.engine())
         self.details.update(stats)
+        self.certified = None
+        if CERTIFIED_CONTROLLER in self.campaign.controllers:
+            with ctx.phase("certified set: coverage and replays", unit="run"):
+                self.certified = certificate_check(self.campaign, runs, ctx.engine())
         if not self.campaign.recoverability:
             return runs, timings
         with ctx.phase("recoverable draws", unit="task"):
@@ -220,7 +266,7 @@ class Robustness(Session):
         return with_recoverability(runs, classes), timings, classes, surrogates
 
     def write(self, ctx: Context, results: tuple[Any, ...]) -> None:
-        write_bundle(ctx.bundle, self.campaign, *results)
+        write_bundle(ctx.bundle, self.campaign, *results, certified=self.certified)
 
     def settings(self, args: argparse.Namespace, results: Any) -> dict[str, Any]:
         return self.campaign.as_dict()

@@ -104,6 +104,8 @@ class SpreadCertificate:
         Slip set ``e' P_slip e + gamma p^2 <= 1`` and its auxiliary gain.
     P_no_slip, H_no_slip
         No-slip set and its auxiliary gain.
+    rho
+        The share of the campaign's tolerances the box covers (:func:`twr.tolerances.scaled`; 1: all of them).
     """
 
     box: PrimitiveBox
@@ -116,6 +118,7 @@ class SpreadCertificate:
     H_slip: np.ndarray
     P_no_slip: np.ndarray
     H_no_slip: np.ndarray
+    rho: float = 1.0
     notes: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @property
@@ -155,7 +158,7 @@ class SpreadCertificate:
         """Every matrix and number of the certificate, and the box (for ``certificates.npz``)."""
         out = {"K": self.K, "P_slip": self.P_slip, "gamma": np.array(self.gamma), "H_slip": self.H_slip,
                "P_no_slip": self.P_no_slip, "H_no_slip": self.H_no_slip, "c": np.array(self.c),
-               "alpha": np.array(self.alpha), "k_max": np.array(self.k_max)}
+               "alpha": np.array(self.alpha), "k_max": np.array(self.k_max), "rho": np.array(self.rho)}
         out.update(self.box.arrays())
         return {k: np.asarray(v, float) for k, v in out.items()}
 
@@ -165,7 +168,7 @@ class SpreadCertificate:
         a = {k: np.asarray(v, float) for k, v in arrays.items()}
         return cls(box=box, k_max=float(a["k_max"]), c=float(a["c"]), alpha=float(a["alpha"]), K=a["K"],
                    P_slip=a["P_slip"], gamma=float(a["gamma"]), H_slip=a["H_slip"], P_no_slip=a["P_no_slip"],
-                   H_no_slip=a["H_no_slip"])
+                   H_no_slip=a["H_no_slip"], rho=float(a["rho"]) if "rho" in a else 1.0)
 
 
 @dataclass(frozen=True)

@@ -36,13 +36,10 @@ it reproduces the stored gain.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass, field
-from functools import lru_cache
-from importlib import resources
+from dataclasses import dataclass, field
 from typing import Any
 
 import cvxpy as cp
@@ -50,19 +47,21 @@ import numpy as np
 
 from twr.controller import LinearStateFeedback
 from twr.params import PlantParams
+from twr.robust.checks import REL_MARGIN
 from twr.robust.lmi import solve, sym
 from twr.robust.polytope import PrimitiveBox, ice_slope_max, primitive_box
 from twr.robust.spread_certificate import (
     SATURATION_VERTICES,
     SpreadCertificate,
     lyapunov_eigs,
+    structure_direction,
     verify_spread,
     vertex_models,
 )
-from twr.tolerances import PLANT_TOLERANCES, Tolerance
+from twr.tolerances import Tolerance, scaled
 
-__all__ = ["DesignSettings", "SpreadDesign", "synthesise", "spread_design", "stored_design", "write_stored",
-           "robust_controller_factory", "DATA_FILE", "main"]
+__all__ = ["DesignSettings", "SpreadDesign", "Feasibility", "quadratic_feasibility",
+           "structured_feasibility", "decay_feasibility", "synthesise"]
 
 log = logging.getLogger(__name__)
 
@@ -132,6 +131,13 @@ class SpreadDesign:
     checks: dict[str, float] = field(default_factory=dict)
     solve_time_s: float | None = field(default=None, compare=False)
     """Wall time of the synthesis (``None`` for a stored design); never written to a result file."""
+    search: dict[str, Any] = field(default_factory=dict, compare=False)
+    """How the design's spread was chosen (:mod:`twr.robust.spread_scale`; stored with the design)."""
+
+    @property
+    def rho(self) -> float:
+        """The share of the campaign's tolerances the design is certified over (:mod:`twr.robust.spread_scale`)."""
+        return self.certificate.rho
 
     @property
     def gain(self) -> np.ndarray:
@@ -345,6 +351,163 @@ def _k_step(grounds: dict[str, _Ground], active: dict[str, list[int]], sol: dict
     return rec.status, out
 
 
+# -- the cheap test: quadratic stabilisability over the vertices -------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Feasibility:
+    """Whether some (unstructured) gain makes each ground quadratically stable with decay ``alpha`` at every vertex.
+
+    Attributes
+    ----------
+    feasible
+        Both grounds feasible *and* re-checked in NumPy at every vertex (the solver's status is not the verdict).
+    status
+        ``ground -> cvxpy status`` of the last solve (or why the active set stopped).
+    worst_margin
+        ``ground -> `` the largest scaled eigenvalue plus ``eps`` over every vertex of the gain found (``< 0``
+        holds; ``None`` where the solver returned no point).
+    vertices
+        ``ground -> `` number of vertex models (slip: box corners x the two traction ends).
+    active
+        ``ground -> `` vertices the last solve carried (the active set).
+    """
+
+    feasible: bool
+    status: dict[str, str]
+    worst_margin: dict[str, float | None]
+    vertices: dict[str, int]
+    active: dict[str, int]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"feasible": self.feasible, "status": dict(self.status), "worst_margin": dict(self.worst_margin),
+                "vertices": dict(self.vertices), "active": dict(self.active)}
+
+
+def quadratic_feasibility(p: PlantParams, rho: float = 1.0, k_max: float | None = None,
+                          settings: DesignSettings = DesignSettings(), grounds: tuple[str, ...] = ("slip", "no_slip"),
+                          tolerances: tuple[Tolerance, ...] | None = None) -> Feasibility:
+    """The cheap necessary condition of the synthesis: per ground, a gain ``Y Q^{-1}`` and ``Q > 0`` with
+    ``A_i Q + B_i Y + (.)' + 2 alpha Q_y < 0`` at every vertex (Q-form, one SDP per ground on an active set of
+    vertices, every vertex re-checked in NumPy).
+
+    The synthesis needs one structured gain with a quadratic Lyapunov function of decay ``alpha`` per ground and
+    saturation on top; if even a free gain per ground has none, the synthesis is infeasible for these tolerances
+    (the converse does not hold: feasible here is necessary, not sufficient).  The polytope is that of the
+    campaign's tolerances scaled by ``rho`` (:func:`twr.tolerances.scaled`), or of ``tolerances`` if given.
+    """
+    box = primitive_box(p, scaled(rho) if tolerances is None else tuple(tolerances))
+    k_max = ice_slope_max() if k_max is None else float(k_max)
+    grs = {g: gr for g, gr in _grounds(box, k_max, "no_slip").items() if g in grounds}
+    u_max = np.array([p.i_max_drive, p.i_max_rw])
+    S5 = np.array(settings.scale, float)
+    status: dict[str, str] = {}
+    worst: dict[str, float | None] = {}
+    active: dict[str, int] = {}
+    ok = True
+    for g, gr in grs.items():
+        st, sol, act = _active_solve(
+            gr, lambda s, gr=gr: gr.violations(s["K"], s["K"], s["P5"], s["gamma"], settings.alpha, (_I2,),
+                                               settings.eps),
+            lambda a, gr=gr: _q_step(gr, a, None, S5, settings.p_scale, u_max, settings.alpha, settings.eps, None,
+                                     False), [0, len(gr) // 2, len(gr) - 1])
+        status[g], active[g] = st, len(act)
+        if sol is None:
+            worst[g] = None
+            ok = False
+            continue
+        v = gr.violations(sol["K"], sol["K"], sol["P5"], sol["gamma"], settings.alpha, (_I2,), REL_MARGIN)
+        worst[g] = float(v.max())
+        ok = ok and bool(v.max() < 0.0)
+    return Feasibility(ok, status, worst, {g: len(gr) for g, gr in grs.items()}, active)
+
+
+def _joint_step(grounds: dict[str, _Ground], active: dict[str, list[int]], c: float, S5: np.ndarray, ps: float,
+                u_max: np.ndarray, alpha: float, eps: float) -> tuple[str, dict[str, Any] | None]:
+    """Q-form step on both grounds at once: one ``Q5`` (the slip ground's ``blkdiag(Q5, q_p)``) and one ``Y``, with
+    ``Q5 w = lambda w`` and ``Y w = 0`` for the offset direction ``w`` (so the gain ``K = Y Q5^{-1}`` has ``K w = 0``),
+    in the scaled coordinates of :func:`_q_step`."""
+    n = 5
+    Q5 = cp.Variable((n, n), symmetric=True)
+    gq = cp.Variable()
+    lam = cp.Variable()
+    Y = cp.Variable((2, n))
+    w = structure_direction(c) / S5  # the offset direction in the scaled coordinates
+    cons = [Q5 >> np.eye(n), Q5 << 1e6 * np.eye(n), gq >= eps, Q5 @ w == lam * w, Y @ w == 0]
+    for g, gr in grounds.items():
+        Q = _full(Q5, gq) if gr.slip else Q5
+        Qy = _measured_block(Q5) if gr.slip else Q5
+        S = np.r_[S5, ps] if gr.slip else S5
+        Yf = _pad(Y) if gr.slip else Y
+        for i in active[g]:
+            A = gr.A[i] * S[None, :] / S[:, None]
+            B = gr.B[i] * u_max[None, :] / S[:, None]
+            sc = max(np.linalg.norm(A, 2), 1.0)
+            M = A @ Q + B @ Yf
+            L = M + M.T + 2.0 * alpha * Qy
+            if gr.slip and gr.k[i] == 0.0:
+                cons.append(_lmi(L[:n, :n], n, sc, eps))
+            else:
+                cons.append(_lmi(L, Q.shape[0], sc, eps))
+    rec = solve(cp.Problem(cp.Minimize(0), cons))
+    if not rec.solved or Q5.value is None:
+        return rec.status, None
+    Q5v = 0.5 * (Q5.value + Q5.value.T)
+    Sm = np.diag(S5)
+    P5 = np.linalg.inv(Sm @ Q5v @ Sm)
+    K = u_max[:, None] * (Y.value @ np.linalg.inv(Q5v)) @ np.diag(1.0 / S5)
+    K[:, 1] = c * K[:, 0]  # exact structure (the solver's equality holds to its tolerance)
+    return rec.status, {"K": K, "P5": 0.5 * (P5 + P5.T), "gamma": 1.0 / (float(gq.value) * ps**2)}
+
+
+def structured_feasibility(p: PlantParams, rho: float = 1.0, k_max: float | None = None,
+                           settings: DesignSettings = DesignSettings(), rounds: int = 40, add: int = 12,
+                           tolerances: tuple[Tolerance, ...] | None = None) -> tuple[Feasibility, np.ndarray | None]:
+    """The cheap test of the design's own structure: *one* gain with ``K w = 0`` (wheel-angle gain ``c`` times the
+    tilt gain) and one quadratic Lyapunov function on the measured states (the slip ground's with a momentum term)
+    that decays at ``alpha`` at every vertex of both grounds (one SDP on an active set of vertices, every vertex
+    re-checked in NumPy with the gain made exactly structured).
+
+    Sufficient for the synthesis's first two stages (the gain it returns is their start), not necessary for them
+    (they allow one Lyapunov function per ground), and silent on the saturation stage.
+
+    Returns
+    -------
+    (Feasibility, gain)
+        The verdict and the ``(2, 5)`` gain on the measured states (``None`` if none was found).  The polytope
+        is that of the campaign's tolerances scaled by ``rho``, or of ``tolerances`` if given.
+    """
+    box = primitive_box(p, scaled(rho) if tolerances is None else tuple(tolerances))
+    k_max = ice_slope_max() if k_max is None else float(k_max)
+    grs = _grounds(box, k_max, "no_slip")
+    u_max = np.array([p.i_max_drive, p.i_max_rw])
+    S5 = np.array(settings.scale, float)
+    active = {g: [0, len(gr) // 2, len(gr) - 1] for g, gr in grs.items()}
+    status, worst = "active set did not converge", {g: None for g in grs}
+    for _ in range(rounds):
+        status, sol = _joint_step(grs, active, settings.c, S5, settings.p_scale, u_max, settings.alpha, settings.eps)
+        if sol is None:
+            break
+        bad_any = False
+        for g, gr in grs.items():
+            v = gr.violations(sol["K"], sol["K"], sol["P5"], sol["gamma"], settings.alpha, (_I2,), REL_MARGIN)
+            worst[g] = float(v.max())
+            v[active[g]] = -np.inf
+            bad = [int(i) for i in np.argsort(-v) if v[i] > 0]
+            if bad:
+                bad_any = True
+                active[g] += bad[:add]
+        if not bad_any:
+            ok = all(w is not None and w < 0 for w in worst.values())
+            f = Feasibility(ok, {g: status for g in grs}, worst, {g: len(gr) for g, gr in grs.items()},
+                            {g: len(a) for g, a in active.items()})
+            return f, sol["K"] if ok else None
+    else:
+        status = "active set did not converge"
+    return Feasibility(False, {g: status for g in grs}, {g: None for g in grs}, {g: len(gr) for g, gr in grs.items()},
+                       {g: len(a) for g, a in active.items()}), None
+
+
 # -- the synthesis ---------------------------------------------------------------------------------------------------
 
 
@@ -359,9 +522,31 @@ def _points(settings: DesignSettings, a_max: float) -> list[tuple[np.ndarray, fl
     return out
 
 
-def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERANCES, k_max: float | None = None,
+def decay_feasibility(p: PlantParams, rho: float = 1.0, k_max: float | None = None,
+                      settings: DesignSettings = DesignSettings()) -> tuple[bool, str, np.ndarray | None, list[float]]:
+    """Stages 1 and 2 of the synthesis alone: whether a structured gain with a Lyapunov function of decay ``alpha``
+    on each ground exists at every vertex of the polytope of ``rho`` (as far as the alternation finds one).
+
+    This is what decides whether the synthesis is feasible: its size stage starts from that gain and is feasible
+    with it (the auxiliary gains equal to the gain and a small enough set satisfy every inequality).
+
+    Returns
+    -------
+    (feasible, message, gain, decays)
+        The verdict, the failure's message (empty if feasible), the ``(2, 5)`` gain and the decay certified after
+        each alternation.
+    """
+    try:
+        K, hist = _synthesis(p, rho, k_max, settings, None, decay_only=True)
+    except RuntimeError as exc:
+        return False, str(exc), None, []
+    return True, "", K, list(hist["decay"])
+
+
+def synthesise(p: PlantParams, rho: float = 1.0, k_max: float | None = None,
                settings: DesignSettings = DesignSettings(), start_gain: np.ndarray | None = None) -> SpreadDesign:
-    """Run the synthesis of the module docstring for the nominal plant ``p`` and the tolerance box ``tolerances``.
+    """Run the synthesis of the module docstring for the nominal plant ``p`` over the campaign's tolerances scaled
+    by ``rho`` (:func:`twr.tolerances.scaled`; 1: the full spread).
 
     ``start_gain`` (2, 5), if given, replaces stage 1 (a gain with ``K w = 0`` from an earlier run's decay stage).
 
@@ -370,8 +555,14 @@ def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERAN
     RuntimeError
         A stage found no feasible point (the message names it).
     """
+    return _synthesis(p, rho, k_max, settings, start_gain, decay_only=False)
+
+
+def _synthesis(p: PlantParams, rho: float, k_max: float | None, settings: DesignSettings,
+               start_gain: np.ndarray | None, decay_only: bool) -> Any:
+    """:func:`synthesise` (``decay_only``: stop after stage 2 and return ``(gain, history)``)."""
     start = time.perf_counter()
-    box = primitive_box(p, tuple(tolerances))
+    box = primitive_box(p, scaled(rho))
     k_max = ice_slope_max() if k_max is None else float(k_max)
     grounds = _grounds(box, k_max, "no_slip")  # every vertex of the no-slip polytope (the corner hull is not enough)
     u_max = np.array([p.i_max_drive, p.i_max_rw])
@@ -453,6 +644,8 @@ def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERAN
     if beta < settings.alpha:
         raise RuntimeError(f"robust synthesis: the structured gain reached decay {beta:.3g} 1/s, "
                            f"not {settings.alpha:g} 1/s")
+    if decay_only:
+        return K, hist
     # 3. size: Hu-Lin sets for the gain, then the gain that uses least current on them
     pts = _points(settings, box.slip["a"][1])
     best_design: tuple[np.ndarray, dict[str, dict[str, Any]]] | None = None
@@ -509,117 +702,6 @@ def synthesise(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERAN
         sets["no_slip"], active["no_slip"] = s, act
     cert = SpreadCertificate(box=box, k_max=k_max, c=settings.c, alpha=settings.alpha, K=K,
                              P_slip=sets["slip"]["P5"], gamma=sets["slip"]["gamma"], H_slip=sets["slip"]["H"],
-                             P_no_slip=sets["no_slip"]["P5"], H_no_slip=sets["no_slip"]["H"])
+                             P_no_slip=sets["no_slip"]["P5"], H_no_slip=sets["no_slip"]["H"], rho=float(rho))
     chk = verify_spread(cert)
     return SpreadDesign(cert, settings, hist, chk.ok, chk.checks, time.perf_counter() - start)
-
-
-# -- the stored design -----------------------------------------------------------------------------------------------
-
-
-def _plant_record(p: PlantParams) -> dict[str, Any]:
-    return {k: v for k, v in p.as_dict().items() if k not in ("a", "I_O", "m_T", "m_O")}
-
-
-def write_stored(design: SpreadDesign, path: Any, provenance: dict[str, Any] | None = None) -> None:
-    """Write ``design`` as the stored design (plain JSON: settings, plant, tolerances, matrices, history)."""
-    cert = design.certificate
-    doc = {
-        "note": "written by python -m twr.robust.spread_design --write; re-checked on every load (verify_spread)",
-        "provenance": provenance or {},
-        "settings": asdict(design.settings),
-        "plant": _plant_record(cert.plant),
-        "tolerances": {k: list(v) for k, v in cert.box.factors.items()},
-        "k_max": cert.k_max,
-        "history": design.history,
-        "matrices": {k: np.asarray(v, float).tolist() for k, v in cert.arrays().items()
-                     if k in ("K", "P_slip", "gamma", "H_slip", "P_no_slip", "H_no_slip")},
-    }
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(doc, fh, indent=1, sort_keys=True)
-        fh.write("\n")
-
-
-def _stored_doc() -> dict[str, Any] | None:
-    try:
-        return json.loads(resources.files("twr").joinpath(DATA_FILE).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return None
-
-
-def stored_design(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERANCES,
-                  k_max: float | None = None) -> SpreadDesign | None:
-    """The stored design if it was made for this plant, these tolerances and this ``k_max`` (re-checked), else None."""
-    doc = _stored_doc()
-    if doc is None:
-        return None
-    k_max = ice_slope_max() if k_max is None else float(k_max)
-    box = primitive_box(p, tuple(tolerances))
-    same = (doc["plant"] == _plant_record(p) and doc["tolerances"] == {k: list(v) for k, v in box.factors.items()}
-            and math.isclose(doc["k_max"], k_max, rel_tol=1e-12))
-    if not same:
-        return None
-    m = {k: np.asarray(v, float) for k, v in doc["matrices"].items()}
-    s = doc["settings"]
-    settings = DesignSettings(**{**s, "scale": tuple(s["scale"])})
-    cert = SpreadCertificate(box=box, k_max=k_max, c=settings.c, alpha=settings.alpha, K=m["K"], P_slip=m["P_slip"],
-                             gamma=float(m["gamma"]), H_slip=m["H_slip"], P_no_slip=m["P_no_slip"],
-                             H_no_slip=m["H_no_slip"])
-    chk = verify_spread(cert)
-    return SpreadDesign(cert, settings, {k: list(v) for k, v in doc["history"].items()}, chk.ok, chk.checks, None)
-
-
-@lru_cache(maxsize=4)
-def spread_design(p: PlantParams, tolerances: tuple[Tolerance, ...] = PLANT_TOLERANCES) -> SpreadDesign:
-    """The robust design for plant ``p``: the stored one if it applies (re-checked), else a fresh synthesis (cached)."""
-    stored = stored_design(p, tolerances)
-    if stored is not None:
-        if not stored.verified:
-            raise RuntimeError("the stored robust design does not re-verify: "
-                               + ", ".join(k for k, v in stored.checks.items() if v <= 0))
-        return stored
-    log.info("robust design: no stored design for this plant; running the synthesis (minutes)")
-    return synthesise(p, tuple(tolerances))
-
-
-def robust_controller_factory(interpretation: str, plant: PlantParams) -> LinearStateFeedback:  # noqa: ARG001
-    """A :data:`study.common.controllers.ControllerFactory`: the ``robust_spread`` controller for ``plant``."""
-    return spread_design(plant).feedback()
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m twr.robust.spread_design [--write]``: run the synthesis for the main reading; print or store it."""
-    import argparse
-    from pathlib import Path
-
-    from twr.interpretation import MAIN, resolve
-
-    ap = argparse.ArgumentParser(prog="python -m twr.robust.spread_design", description=main.__doc__)
-    ap.add_argument("--write", action="store_true", help=f"store the result in twr/{DATA_FILE}")
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    d = synthesise(resolve(MAIN))
-    cert = d.certificate
-    print(f"synthesis {d.solve_time_s:.1f} s, verified {d.verified}; tilt certified from rest: "
-          f"{cert.tilt_deg('slip'):.2f} deg (slip), {cert.tilt_deg('no_slip'):.2f} deg (no-slip)")
-    print("gain K (A per rad, rad/s; columns theta, phi, theta_dot, phi_dot, omega):")
-    print(np.array2string(cert.K, precision=4))
-    if args.write:
-        if not d.verified:
-            print("not written: the design does not verify")
-            return 1
-        import subprocess
-
-        try:
-            commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                    check=False).stdout.strip()
-        except OSError:
-            commit = ""
-        path = Path(str(resources.files("twr").joinpath(DATA_FILE)))
-        write_stored(d, path, {"git_commit": commit, "cvxpy": cp.__version__})
-        print(f"written {path}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

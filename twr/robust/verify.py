@@ -45,7 +45,7 @@ from twr.robust.uncertainty import TractionFamily, closed_loop_family
 from twr.scheduled_certificate import ScheduleFamily, verify_interval, verify_rate
 
 __all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "check_lyapunov", "check_negative",
-           "check_no_slip_end", "Recheck", "recheck_record", "recheck_spread", "verify_bundle", "main"]
+           "check_no_slip_end", "Recheck", "recheck_record", "recheck_spread", "verify_bundle", "verify_design", "main"]
 
 
 CERTIFICATES_JSON = "certificates.json"
@@ -307,17 +307,51 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
     return out
 
 
+def verify_design(path: Any = None) -> Recheck:
+    """Re-check the stored robust design over the spread (:func:`twr.robust.design_file.read_design`).
+
+    Raises
+    ------
+    twr.robust.design_file.DesignFileError
+        The file is missing, unreadable or does not re-check (the message names the problem).
+    """
+    from twr.robust.design_file import read_design
+
+    d = read_design(path)
+    c = d.certificate
+    return Recheck("robust_spread.stored_design", "spread_invariant", True,
+                   f"rho {c.rho:.4g}: polytope rebuilt ({len(c.box.n_vertices)} no-slip vertices x 4, 2^8 x 2 slip "
+                   f"corners), every vertex inequality holds; tilt {c.tilt_deg('slip'):.3f} / "
+                   f"{c.tilt_deg('no_slip'):.3f} deg")
+
+
 def main(argv: list[str] | None = None) -> int:
-    """CLI: one line per certificate; exit 1 if any fails, 2 if the bundle cannot be read."""
+    """CLI: one line per certificate; exit 1 if any fails, 2 if the bundle cannot be read.  Without a bundle, or
+    with ``--design [FILE]``: the stored robust design (exit 0 if it holds, 2 if it is unreadable or tampered)."""
     import argparse
     import sys
 
+    from twr.robust.design_file import DesignFileError
+
     ap = argparse.ArgumentParser(
         prog="python -m twr.robust.verify",
-        description="Re-check every saved LMI certificate of a lmi_study bundle in NumPy.",
+        description="Re-check every saved LMI certificate of a lmi_study bundle in NumPy, or the stored robust "
+                    "design over the campaign's spread (twr/data/robust_design.json).",
     )
-    ap.add_argument("bundle", help="bundle directory, e.g. reports/out/lmi_study")
+    ap.add_argument("bundle", nargs="?", default=None, help="bundle directory, e.g. reports/out/lmi_study")
+    ap.add_argument("--design", nargs="?", const="", default=None, metavar="FILE",
+                    help="re-check a stored robust design (default: twr/data/robust_design.json)")
     args = ap.parse_args(argv)
+    if args.bundle is None or args.design is not None:
+        path = args.design or None
+        try:
+            r = verify_design(path)
+        except DesignFileError as exc:
+            print(f"FAIL  stored robust design: {exc}", file=sys.stderr)
+            return 2
+        print(f"OK    {r.id:<45s} {r.analysis:<24s} {r.detail}")
+        if args.bundle is None:
+            return 0
     try:
         results = verify_bundle(args.bundle)
     except BundleReadError as exc:
