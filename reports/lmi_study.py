@@ -933,13 +933,17 @@ def _appendix_spread(rep: Report, doc: dict[str, Any], meta: dict[str, Any]) -> 
         "no-slip ground. " + ("Every vertex inequality was re-checked outside the solver." if rec["verified"] else
                               "The re-check outside the solver <b>failed</b>."))
     b = search.get("bisection") or {}
+    words = []
     if b.get("steps"):
-        rep.paragraph(
-            "How rho was chosen: a bisection with a cheap feasibility test, one SDP per rho ("
-            + and_list([f"rho {num(st['rho'], 3)} {'feasible' if st['feasible'] else 'infeasible'}"
-                        for st in b["steps"]]) + "), then the full synthesis at the largest feasible rho ("
-            + and_list([f"rho {num(a['rho'], 3)}: {a['outcome']}" for a in search.get("synthesis_attempts", [])])
-            + ").", small=True)
+        words.append("a bisection with a feasibility test (" + and_list(
+            [f"rho {num(st['rho'], 3)} {'feasible' if st['feasible'] else 'infeasible'}" for st in b["steps"]]) + ")")
+    attempts = search.get("synthesis_attempts") or []
+    if attempts:
+        words.append("the full synthesis (" + and_list(
+            [f"rho {num(a['rho'], 3)}: {'certified' if a['outcome'] == 'verified' else 'failed'}" for a in attempts])
+            + ")")
+    if words:
+        rep.paragraph("How rho was chosen: " + ", then ".join(words) + ".", small=True)
 
 
 def _appendix_numerics(rep: Report, results: list[_Analysis], meta: dict[str, Any], session: dict[str, Any]) -> None:

@@ -397,6 +397,9 @@ def test_a_tampered_design_file_is_rejected_with_exit_2(design, tmp_path, how: s
     path = _tampered_file(design, tmp_path, how)
     with pytest.raises(DesignFileError):
         read_design(path)
+    if how != "polytope":  # the campaign's read (no rebuild) still checks every vertex inequality and the claims
+        with pytest.raises(DesignFileError):
+            read_design(path, rebuild=False)
     assert verify.main(["--design", str(path)]) == 2
     assert "stored robust design" in capsys.readouterr().err
 

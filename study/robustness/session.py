@@ -78,9 +78,9 @@ NAME = "robustness"
 NOTES: dict[str, str] = {
     "designs": "Every controller is designed once from Table 1's nominal plant under the 'geared' reading (the tuned "
     "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.common.controllers and "
-    "robust_spread, certified over the polytope of these very plant spreads, the "
-    "ice sector and any COM offset and tilt bias (twr.robust.spread_design; certified.json gives the share of draws "
-    "its set covers), the NMPC with "
+    "robust_spread, certified over the polytope of these plant spreads scaled by its rho (the largest share the "
+    "synthesis certified), the ice sector and any COM offset and tilt bias (the stored design of "
+    "twr.robust.design_file; certified.json gives the share of draws its set covers), the NMPC with "
     "the nominal model of the surface it runs on) and reused unchanged on every perturbed plant: the "
     "designer does not know the perturbation.",
     "outcome": "Success = not fallen (|theta| stays below 45 deg for the whole run). Overshoot and settling time "
@@ -180,7 +180,9 @@ def certificate_check(settings: CampaignSettings, runs: Any, engine: Any) -> dic
     from twr.interpretation import MAIN, resolve
     from twr.robust.design_file import stored_design
 
-    design = stored_design(resolve(MAIN))  # re-checked completely (the polytope rebuilt, every vertex)
+    # every vertex inequality re-checked on the stored polytope (python -m twr.robust.verify and the tests also
+    # rebuild the polytope from rho, minutes of support search)
+    design = stored_design(resolve(MAIN), rebuild=False)
     if design is None:
         raise RuntimeError("robust_spread is in the campaign but no stored design exists for the main reading "
                            "(python -m twr.robust.design_file --write)")
@@ -273,8 +275,16 @@ class Robustness(Session):
 
     def summary(self, results: tuple[Any, Any]) -> list[str]:
         rows = summary_records(results[0])
-        return [f"{r['controller']} on {r['surface']}: stays up in {100 * r['success_rate']:.0f} % of {r['runs']} runs"
-                for r in rows if r["controller"] in ("reaction_wheel", "nmpc_rti", "nmpc_rti[offset-free]")]
+        out = [f"{r['controller']} on {r['surface']}: stays up in {100 * r['success_rate']:.0f} % of {r['runs']} runs"
+               for r in rows if r["controller"] in ("reaction_wheel", "robust_spread", "nmpc_rti",
+                                                    "nmpc_rti[offset-free]")]
+        cert = getattr(self, "certified", None)
+        if cert is not None:
+            rp = cert["replay"]
+            out.append(f"robust_spread certified over rho = {cert['rho']:.3g} of the spread: covers "
+                       f"{cert['covered_draws']} of {cert['draws']} draws; replays {rp.get('replayed_draws')}, "
+                       f"falls {rp.get('falls')}")
+        return out
 
 
 def main(argv: list[str] | None = None) -> int:

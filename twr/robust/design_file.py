@@ -39,7 +39,7 @@ import numpy as np
 
 from twr.controller import LinearStateFeedback
 from twr.params import PlantParams
-from twr.robust.polytope import plant_gain, primitive_box
+from twr.robust.polytope import PrimitiveBox, plant_gain, primitive_box
 from twr.robust.spread_certificate import SpreadCertificate, verify_spread
 from twr.robust.spread_design import DesignSettings, SpreadDesign, synthesise
 from twr.tolerances import PLANT_FACTORS, scaled
@@ -124,8 +124,12 @@ def _plant(doc: dict[str, Any], path: Path) -> PlantParams:
         raise DesignFileError(f"the plant of the stored robust design {path} is not a plant: {exc}") from exc
 
 
-def read_design(path: Path | None = None) -> SpreadDesign:
+def read_design(path: Path | None = None, rebuild: bool = True) -> SpreadDesign:
     """The stored design, re-checked completely (module docstring).
+
+    ``rebuild=False`` takes the stored polytope as built (the rebuild, a support search over the tolerance box, takes
+    minutes) and still checks every vertex inequality on it: what a campaign needs; ``python -m twr.robust.verify``
+    and the tests rebuild it.
 
     Raises
     ------
@@ -154,13 +158,20 @@ def read_design(path: Path | None = None) -> SpreadDesign:
         k_max = float(doc["k_max"])
     except (KeyError, TypeError, ValueError) as exc:
         raise DesignFileError(f"the stored robust design {path} is incomplete: {type(exc).__name__}: {exc}") from exc
-    box = primitive_box(p, tol)
-    rebuilt = box.arrays()
-    for key in POLYTOPE:
-        a, b = stored_poly[key], rebuilt[key]
-        if a.shape != b.shape or not np.allclose(a, b, rtol=0.0, atol=POLYTOPE_RTOL * max(np.abs(b).max(), 1e-300)):
-            raise DesignFileError(f"the stored robust design {path}: its polytope ({key}) is not the one rebuilt from "
-                                  f"its plant and rho = {rho:g}")
+    if rebuild:
+        box = primitive_box(p, tol)
+        rebuilt = box.arrays()
+        for key in POLYTOPE:
+            a, b = stored_poly[key], rebuilt[key]
+            if a.shape != b.shape or not np.allclose(a, b, rtol=0.0,
+                                                     atol=POLYTOPE_RTOL * max(np.abs(b).max(), 1e-300)):
+                raise DesignFileError(f"the stored robust design {path}: its polytope ({key}) is not the one rebuilt "
+                                      f"from its plant and rho = {rho:g}")
+    else:
+        if not np.allclose(stored_poly["factor_ranges"], np.array([want[k] for k in PLANT_FACTORS]),
+                           rtol=TOLERANCE_RTOL, atol=0.0):
+            raise DesignFileError(f"the stored robust design {path}: its polytope was built on other tolerances")
+        box = PrimitiveBox.from_arrays(p, {**stored_poly, "no_slip_corner_hull": np.zeros((0, 5))})
     try:
         cert = SpreadCertificate(box=box, k_max=k_max, c=settings.c, alpha=settings.alpha, K=m["K"],
                                  P_slip=m["P_slip"], gamma=float(m["gamma"]), H_slip=m["H_slip"],
@@ -178,9 +189,10 @@ def read_design(path: Path | None = None) -> SpreadDesign:
     return SpreadDesign(cert, settings, history, True, chk.checks, None, doc.get("search") or {})
 
 
-@lru_cache(maxsize=2)
-def stored_design(p: PlantParams) -> SpreadDesign | None:
-    """The stored design, re-checked, if it was made for the nominal plant ``p``; ``None`` if there is none for it.
+@lru_cache(maxsize=4)
+def stored_design(p: PlantParams, rebuild: bool = True) -> SpreadDesign | None:
+    """The stored design, re-checked (:func:`read_design`), if it was made for the nominal plant ``p``; ``None`` if
+    there is none for it.
 
     Raises
     ------
@@ -195,7 +207,7 @@ def stored_design(p: PlantParams) -> SpreadDesign | None:
         raise
     if doc["plant"] != _plant_record(p):
         return None
-    return read_design()
+    return read_design(rebuild=rebuild)
 
 
 @lru_cache(maxsize=2)
@@ -224,9 +236,10 @@ def robust_controller_factory(interpretation: str, plant: PlantParams) -> Linear
 
 
 def search_and_synthesise(p: PlantParams, rho: float | None, budget_s: float, factors: bool = True,
-                          settings: DesignSettings | None = None) -> SpreadDesign:
+                          settings: DesignSettings | None = None, step: float = 0.9, rho_tol: float = 0.01,
+                          rho_low: float = 0.05, rho_high: float = 1.0) -> SpreadDesign:
     """The largest ``rho`` by the cheap test (unless given), the per-factor test at ``rho = 1``, then the synthesis
-    at that ``rho``, stepping down by 10 % while it fails and the time budget lasts.
+    at that ``rho``, stepping down by the factor ``step`` while it fails and the time budget lasts.
 
     Raises
     ------
@@ -237,11 +250,12 @@ def search_and_synthesise(p: PlantParams, rho: float | None, budget_s: float, fa
 
     settings = settings or DesignSettings()
     start = time.perf_counter()
-    search: dict[str, Any] = {"method": "bisection on rho with the cheap test (quadratic stabilisability per "
-                                        "ground), then the synthesis at the rho found, 10 % lower while it fails"}
+    search: dict[str, Any] = {"method": "bisection on rho with a feasibility test (twr.robust.spread_scale), then the "
+                                        f"synthesis at the rho found, rho times {step:g} while it fails",
+                              "size_iterations": settings.size_iterations}
     start_gain = None
     if rho is None:
-        b = largest_rho(p, settings)
+        b = largest_rho(p, settings, low=rho_low, high=rho_high, tol=rho_tol)
         search["bisection"] = b.as_dict()
         if b.feasible_rho is None:
             raise RuntimeError(f"no rho down to {b.infeasible_rho:g} passes the cheap test: nothing to certify")
@@ -259,12 +273,12 @@ def search_and_synthesise(p: PlantParams, rho: float | None, budget_s: float, fa
                 search["synthesis_attempts"] = attempts
                 raise RuntimeError(f"the synthesis failed at every rho tried within {budget_s:.0f} s: "
                                    f"{attempts}") from exc
-            rho, start_gain = round(0.9 * rho, 6), None
+            rho, start_gain = round(step * rho, 6), None
             continue
         attempts.append({"rho": rho, "outcome": "verified" if d.verified else "not verified"})
         if d.verified:
             break
-        rho, start_gain = round(0.9 * rho, 6), None
+        rho, start_gain = round(step * rho, 6), None
     search["synthesis_attempts"] = attempts
     return SpreadDesign(d.certificate, d.settings, d.history, d.verified, d.checks, d.solve_time_s, search)
 
@@ -281,20 +295,32 @@ def main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m twr.robust.design_file", description=main.__doc__)
     ap.add_argument("--write", action="store_true", help=f"store the result in twr/{DATA_FILE}")
+    ap.add_argument("--out", type=Path, default=None, help="with --write: store it here instead")
     ap.add_argument("--rho", type=float, default=None, help="skip the bisection; synthesise at this rho")
     ap.add_argument("--no-factors", action="store_true", help="skip the per-factor test at rho = 1")
     ap.add_argument("--budget-min", type=float, default=60.0, help="stop stepping rho down after this (minutes)")
+    ap.add_argument("--size-iterations", type=int, default=DesignSettings.size_iterations,
+                    help="alternations of the size stage (the slow one)")
+    ap.add_argument("--step", type=float, default=0.9, help="factor on rho after a failed synthesis")
+    ap.add_argument("--rho-tol", type=float, default=0.01, help="width of the bisection's final bracket")
+    ap.add_argument("--rho-low", type=float, default=0.05, help="smallest rho the bisection tries")
+    ap.add_argument("--rho-high", type=float, default=1.0, help="largest rho the bisection tries (first)")
+    ap.add_argument("--iterations", type=int, default=DesignSettings.iterations,
+                    help="alternations of the decay stage (the feasibility test's budget)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
-    d = search_and_synthesise(resolve(MAIN), args.rho, 60.0 * args.budget_min, not args.no_factors)
+    settings = DesignSettings(size_iterations=args.size_iterations, iterations=args.iterations)
+    d = search_and_synthesise(resolve(MAIN), args.rho, 60.0 * args.budget_min, not args.no_factors, settings,
+                              args.step, args.rho_tol, args.rho_low, args.rho_high)
     cert = d.certificate
     print(f"rho {cert.rho:g}: synthesis {d.solve_time_s:.1f} s, verified {d.verified}; tilt certified from rest: "
           f"{cert.tilt_deg('slip'):.2f} deg (slip), {cert.tilt_deg('no_slip'):.2f} deg (no-slip)")
     if args.write:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False,
                                 cwd=Path(__file__).parent).stdout.strip()
-        write_design(d, design_path(), {"git_commit": commit, "cvxpy": cp.__version__})
-        print(f"written {design_path()}")
+        out = args.out or design_path()
+        write_design(d, out, {"git_commit": commit, "cvxpy": cp.__version__})
+        print(f"written {out}")
     return 0
 
 

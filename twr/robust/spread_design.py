@@ -523,7 +523,8 @@ def _points(settings: DesignSettings, a_max: float) -> list[tuple[np.ndarray, fl
 
 
 def decay_feasibility(p: PlantParams, rho: float = 1.0, k_max: float | None = None,
-                      settings: DesignSettings = DesignSettings()) -> tuple[bool, str, np.ndarray | None, list[float]]:
+                      settings: DesignSettings = DesignSettings(), tolerances: tuple[Tolerance, ...] | None = None
+                      ) -> tuple[bool, str, np.ndarray | None, list[float]]:
     """Stages 1 and 2 of the synthesis alone: whether a structured gain with a Lyapunov function of decay ``alpha``
     on each ground exists at every vertex of the polytope of ``rho`` (as far as the alternation finds one).
 
@@ -537,7 +538,7 @@ def decay_feasibility(p: PlantParams, rho: float = 1.0, k_max: float | None = No
         each alternation.
     """
     try:
-        K, hist = _synthesis(p, rho, k_max, settings, None, decay_only=True)
+        K, hist = _synthesis(p, rho, k_max, settings, None, decay_only=True, tolerances=tolerances)
     except RuntimeError as exc:
         return False, str(exc), None, []
     return True, "", K, list(hist["decay"])
@@ -559,10 +560,10 @@ def synthesise(p: PlantParams, rho: float = 1.0, k_max: float | None = None,
 
 
 def _synthesis(p: PlantParams, rho: float, k_max: float | None, settings: DesignSettings,
-               start_gain: np.ndarray | None, decay_only: bool) -> Any:
+               start_gain: np.ndarray | None, decay_only: bool, tolerances: tuple[Tolerance, ...] | None = None) -> Any:
     """:func:`synthesise` (``decay_only``: stop after stage 2 and return ``(gain, history)``)."""
     start = time.perf_counter()
-    box = primitive_box(p, scaled(rho))
+    box = primitive_box(p, scaled(rho) if tolerances is None else tuple(tolerances))
     k_max = ice_slope_max() if k_max is None else float(k_max)
     grounds = _grounds(box, k_max, "no_slip")  # every vertex of the no-slip polytope (the corner hull is not enough)
     u_max = np.array([p.i_max_drive, p.i_max_rw])
@@ -650,7 +651,7 @@ def _synthesis(p: PlantParams, rho: float, k_max: float | None, settings: Design
     pts = _points(settings, box.slip["a"][1])
     best_design: tuple[np.ndarray, dict[str, dict[str, Any]]] | None = None
     log.info("robust synthesis: gain after the decay stage %s", np.array2string(K, precision=17, separator=","))
-    for _ in range(settings.size_iterations):
+    for it in range(settings.size_iterations):
         new: dict[str, dict[str, Any]] = {}
         for g, gr in grounds.items():
             st, s, act = _active_solve(
@@ -670,8 +671,8 @@ def _synthesis(p: PlantParams, rho: float, k_max: float | None, settings: Design
             best_design = (K, new)
         hist["tilt_deg"].append(math.degrees(t))
         log.info("robust synthesis: certified box of starts at %.3f deg", math.degrees(t))
-        if t < previous * (1.0 + settings.rel_tol):
-            break
+        if t < previous * (1.0 + settings.rel_tol) or it == settings.size_iterations - 1:
+            break  # (a gain update after the last sizing would not be sized)
         st, ks = _k_step(grounds, active, new, settings.c, u_max, settings.alpha, eps, True)
         if ks is None:
             break
@@ -685,8 +686,9 @@ def _synthesis(p: PlantParams, rho: float, k_max: float | None, settings: Design
     for _ in range(settings.iterations):
         s = sets["no_slip"]
         v = full.violations(K, s["H"], s["P5"], 0.0, settings.alpha, SATURATION_VERTICES, 0.0)
-        bad = np.flatnonzero(v > -0.5 * eps)
+        bad = np.flatnonzero(v > -REL_MARGIN)  # the rule of verify_spread (the active set used its own scaling)
         hist.setdefault("polytope_vertices_added", []).append(float(bad.size))
+        log.info("robust synthesis: %d polytope vertices within half the margin; sets fitted again", bad.size)
         if not bad.size:
             break
         gr = grounds["no_slip"]
@@ -703,5 +705,6 @@ def _synthesis(p: PlantParams, rho: float, k_max: float | None, settings: Design
     cert = SpreadCertificate(box=box, k_max=k_max, c=settings.c, alpha=settings.alpha, K=K,
                              P_slip=sets["slip"]["P5"], gamma=sets["slip"]["gamma"], H_slip=sets["slip"]["H"],
                              P_no_slip=sets["no_slip"]["P5"], H_no_slip=sets["no_slip"]["H"], rho=float(rho))
+    log.info("robust synthesis: verifying every vertex inequality")
     chk = verify_spread(cert)
     return SpreadDesign(cert, settings, hist, chk.ok, chk.checks, time.perf_counter() - start)

@@ -125,15 +125,14 @@ def largest_rho(p: PlantParams, settings: DesignSettings | None = None, k_max: f
 
 def factor_limits(p: PlantParams, rho: float = 1.0, settings: DesignSettings | None = None,
                   k_max: float | None = None, rest: float = REST_SCALE) -> dict[str, dict[str, Any]]:
-    """Per Table 1 factor, with that factor scaled by ``rho`` and the others by ``rest``: the structured test
-    (``structured``, the bisection's) and the necessary one (``free_gain_per_ground``)."""
+    """Per Table 1 factor, with that factor scaled by ``rho`` and the others by ``rest``: the decay-stage test
+    (``decay``, the bisection's) and the necessary one (``free_gain_per_ground``)."""
     out: dict[str, dict[str, Any]] = {}
     st = settings or DesignSettings()
     for name in PLANT_FACTORS:
         tol = scaled(rho, only=name, rest=rest)
-        f, _ = structured_feasibility(p, rho, k_max, st, tolerances=tol)
-        out[name] = {"structured": f.as_dict(),
+        ok, msg, _, decays = decay_feasibility(p, rho, k_max, st, tolerances=tol)
+        out[name] = {"decay": {"feasible": ok, "message": msg, "decay_history": decays},
                      "free_gain_per_ground": quadratic_feasibility(p, rho, k_max, st, tolerances=tol).as_dict()}
-        log.info("factor %s alone at rho = %g: structured test %s", name, rho,
-                 "feasible" if f.feasible else "infeasible")
+        log.info("factor %s alone at rho = %g: decay stage %s", name, rho, "feasible" if ok else f"infeasible ({msg})")
     return out
