@@ -146,7 +146,7 @@ def read_design(path: Path | None = None, rebuild: bool = True) -> SpreadDesign:
         raise DesignFileError(f"the stored robust design {path}: rho {doc['rho']!r}: {exc}") from exc
     want = _factor_ranges(rho)
     got = doc["tolerances"]
-    if not isinstance(got, dict) or list(got) != list(PLANT_FACTORS) or not all(
+    if not isinstance(got, dict) or set(got) != set(PLANT_FACTORS) or not all(
             np.allclose(np.asarray(got[k], float), want[k], rtol=TOLERANCE_RTOL, atol=0.0) for k in PLANT_FACTORS):
         raise DesignFileError(f"the stored robust design {path}: its tolerances are not the campaign's scaled by "
                               f"rho = {rho:g}")
