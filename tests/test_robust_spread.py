@@ -78,8 +78,8 @@ def toy_certificate(box):
                              H_slip=K, P_no_slip=P, H_no_slip=K)
 
 
-def _factors(rng: np.random.Generator) -> dict[str, float]:
-    return {t.name: float(rng.uniform(*factor_range(t))) for t in PLANT_TOLERANCES}
+def _factors(rng: np.random.Generator, tolerances=PLANT_TOLERANCES) -> dict[str, float]:
+    return {t.name: float(rng.uniform(*factor_range(t))) for t in tolerances}
 
 
 def _slip_coordinates(q) -> np.ndarray:
@@ -251,7 +251,7 @@ def test_no_draw_inside_the_certified_set_falls(geared, design, surface: str) ->
     P = cert.P_slip if ground == "slip" else cert.P_no_slip
     L = np.linalg.cholesky(np.linalg.inv(P))  # e = L u, |u| <= 1 is the set
     for _ in range(4):
-        f = _factors(rng)
+        f = _factors(rng, scaled(cert.rho))  # plants of the certified share of the spread
         beta = math.radians(rng.uniform(COM_OFFSET_DEG.low, COM_OFFSET_DEG.high))
         b = math.radians(rng.uniform(TILT_BIAS_DEG.low, TILT_BIAS_DEG.high))
         q = perturbed_plant(geared, f, math.degrees(beta))
