@@ -283,7 +283,7 @@ def _certified_section(rep: Report, cert: dict[str, Any]) -> None:
     tol = cert.get("tolerance_factors") or {}
     rep.paragraph(
         f"The certificate of {label(cert['controller'])} holds over the campaign's plant tolerances scaled by "
-        f"rho = {cert['rho']:.3g} about Table 1's values (the largest share the synthesis certified; "
+        f"rho = {cert['rho']:.3g} about Table 1's values (the share the stored design is certified for; "
         + ", ".join(f"{k} {lo:.3g} to {hi:.3g}" for k, (lo, hi) in tol.items())
         + "), the whole ice sector and any COM offset and tilt bias. It covers "
         f"{cert['covered_draws']} of {cert['draws']} draws ({_pct(cert['covered_share'])}): "

@@ -540,6 +540,7 @@ def test_session_writes_the_bundle_and_the_report(tmp_path):
         "campaign.json",
         "session.json",
         "recoverability.parquet",
+        "certified.json",
         "robustness.pdf",
     ):
         assert (bundle / name).is_file(), name
@@ -553,6 +554,11 @@ def test_session_writes_the_bundle_and_the_report(tmp_path):
 
     summary = json.loads((bundle / "summary.json").read_text())
     assert len(summary) == len(CONTROLLERS) * 3
+    cert = json.loads((bundle / "certified.json").read_text())
+    assert 0 < cert["rho"] <= 1 and cert["draws"] == 3 * 3 and cert["replay"]["falls"] == 0
+    for rec in summary:  # the certified set's share and the success on covered draws, beside every controller's
+        if rec["controller"] in ("robust_spread", "reaction_wheel"):
+            assert {"certified_rho", "certified_share", "covered_runs", "covered_success_rate"} <= set(rec)
     assert {r["controller"] for r in summary} >= {"nmpc_rti", "nmpc_rti[est]", "reaction_wheel[est]",
                                                   "reaction_wheel[ideal]", "nmpc_rti[ideal][est]",
                                                   *ROBOT_NMPC_CONTROLLERS}
