@@ -432,8 +432,9 @@ def compute(interpretation: str, quick: bool, timings: dict[str, dict[str, float
     log.info("robust synthesis: design tilt %.2f deg (%s, NumPy-verified %s, %.3f s)", rd.tilt_deg,
              rd.solve.status, rd.verified, rd.solve.solve_time_s)
     gains["robust"] = rd.gain
-    if sd is not None:
-        gains["robust_spread"] = sd.gain
+    # robust_spread is not analysed over the traction slope like the others: it feeds back no x, so its loop keeps
+    # a neutral mode the quotient of those analyses does not remove (their re-check found Re = 0); its own
+    # certificate over the spread is the spread_invariant record
     limits = limits_for(interpretation)
     results = [analyse_controller(name, p, G, quick, sim_cfg, limits) for name, G in gains.items()]
     records: list[dict[str, Any]] = []

@@ -274,6 +274,12 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
             out.append(Recheck(rec["id"], str(an), False, f"unknown analysis {an!r} claims to be verified"))
             continue
         name = rec["controller"]
+        if an in SPREAD_ANALYSES:  # its own polytope and gain (the controller has no traction family)
+            if rec["id"] not in arrays:
+                out.append(Recheck(rec["id"], an, False, "its matrices are missing from the bundle"))
+            else:
+                out.append(recheck_spread(rec, arrays[rec["id"]], plant, None))
+            continue
         if an in SCHEDULE_ANALYSES:
             key = f"schedule_family.{name}"
             if key not in schedules:
@@ -299,9 +305,6 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
             continue
         if an in CERTIFICATE_ANALYSES and rec["id"] not in arrays:
             out.append(Recheck(rec["id"], an, False, "its matrices are missing from the bundle"))
-            continue
-        if an in SPREAD_ANALYSES:
-            out.append(recheck_spread(rec, arrays[rec["id"]], plant, fam))
             continue
         out.append(recheck_record(rec, arrays.get(rec["id"], {}), fam))
     return out
