@@ -84,7 +84,7 @@ from study.robustness.spreads import Draw
 from twr.controller import Controller, LinearStateFeedback
 from twr.controller_spec import ControllerSpec
 from twr.disturbance import Push
-from twr.friction import ICE, Frictionless, PaperFriction
+from twr.friction import Frictionless, PaperFriction
 from twr.interpretation import MAIN, resolve
 from twr.metrics import settling_time
 from twr.params import PlantParams
@@ -92,6 +92,7 @@ from twr.rig.sensors import SECTION5_SENSOR, SensorModel
 from twr.simulate import SimConfig, SimResult, simulate
 from twr.state import N_STATES, THETA, THETA_DOT
 from twr.surfaces import Surface
+from twr.tolerances import PLANT_FACTORS, perturbed_ice, perturbed_plant
 from twr.validity import ValidityLimits, limits_for
 
 __all__ = [
@@ -123,8 +124,12 @@ __all__ = [
     "RECOVERED_WITHIN_DEG",
 ]
 
-LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust")
-"""Linear state feedback designs (the compiled closed loop of twr.simulate)."""
+LQR_CONTROLLERS: tuple[str, ...] = ("baseline", "low_friction", "reaction_wheel", "robust", "robust_spread")
+"""Linear state feedback designs (the compiled closed loop of twr.simulate).  ``robust_spread`` is the stored
+design certified over a share of the spread (:mod:`twr.robust.design_file`: a worker loads its gain, never
+synthesises)."""
+NO_GROUND_FEEDBACK: tuple[str, ...] = ("robust_spread",)
+"""Designs with zero gain on ``x`` and ``x_dot``: their ``[ideal]`` twin would be the same loop, so it is not run."""
 ESTIMATED = "[est]"
 """Suffix of a controller behind the delay/offset estimator (as study.mpc_study.session)."""
 ESTIMATED_CONTROLLERS: tuple[str, ...] = ("nmpc_rti[est]", "reaction_wheel[est]")
@@ -140,7 +145,8 @@ IDEAL = "ideal"
 """Option of a controller fed the measured ``x`` and ``x_dot`` instead of the robot's estimate (``NAME[ideal]``)."""
 IDEAL_CONTROLLERS: tuple[str, ...] = tuple(
     str(replace(spec, options=(*spec.options, IDEAL)))
-    for spec in map(ControllerSpec.parse, LQR_CONTROLLERS + ("nmpc_rti",) + ESTIMATED_CONTROLLERS))
+    for spec in map(ControllerSpec.parse, tuple(c for c in LQR_CONTROLLERS if c not in NO_GROUND_FEEDBACK)
+                    + ("nmpc_rti",) + ESTIMATED_CONTROLLERS))
 """Every controller with the ideal feedback (module docstring), run on the first ``nmpc_runs`` draws."""
 CONTROLLERS: tuple[str, ...] = LQR_CONTROLLERS + FIFTY_HZ_CONTROLLERS + IDEAL_CONTROLLERS
 NOMINAL_IMU_DELAY_MS = 20.0
@@ -176,6 +182,9 @@ class RunSpec:
     sensor: bool = True
     substeps: int = SUBSTEPS
     fall_angle_deg: float = 45.0
+    replay: bool = False
+    """A certificate replay (:mod:`study.robustness.certified`): the draw's plant, ground, start, COM offset and
+    tilt bias, without what the certificate does not cover (sensor noise and drift, IMU delay, the push)."""
 
     @property
     def group(self) -> tuple[str, str, float]:
@@ -197,26 +206,12 @@ def _nominal() -> PlantParams:
 
 
 def plant_for(values: dict[str, float]) -> tuple[PlantParams, PaperFriction]:
-    """The perturbed plant and ice law of a draw (quantities that are not drawn stay nominal)."""
-    p = _nominal()
-    f = {k: values.get(k, 1.0) for k in ("m_P", "I_P", "c_P", "m_W", "I_W", "r", "K_t", "K_f")}
-    plant = replace(
-        p,
-        m_P=p.m_P * f["m_P"],
-        I_P=p.I_P * f["I_P"],
-        c_P=p.c_P * f["c_P"],
-        m_W=p.m_W * f["m_W"],
-        I_W=p.I_W * f["I_W"],
-        r=p.r * f["r"],
-        k_drive=p.k_drive * f["K_t"],
-        k_rw=p.k_rw * f["K_t"],
-        b_drive=p.b_drive * f["K_f"],
-        b_rw=p.b_rw * f["K_f"],
-        com_offset=math.radians(values.get("com_offset_deg", 0.0)),
-    )
-    peak, shape = values.get("ice_peak_scale", 1.0), values.get("ice_shape_scale", 1.0)
-    law = PaperFriction(C1=ICE.C1 * peak, C2=ICE.C2 * peak, A1=ICE.A1 * shape, A2=ICE.A2 * shape, name="ice")
-    return plant, law
+    """The perturbed plant and ice law of a draw (quantities that are not drawn stay nominal), as
+    :func:`twr.tolerances.perturbed_plant` and :func:`~twr.tolerances.perturbed_ice` make them (the robust
+    design's polytope is built from the same functions)."""
+    factors = {k: values.get(k, 1.0) for k in PLANT_FACTORS}
+    plant = perturbed_plant(_nominal(), factors, values.get("com_offset_deg", 0.0))
+    return plant, perturbed_ice(values.get("ice_peak_scale", 1.0), values.get("ice_shape_scale", 1.0))
 
 
 def base_controller(name: str) -> str:
@@ -287,10 +282,10 @@ def _design(name: str, surface: str, control_rate_hz: float) -> Controller:
         from twr.lqr import design, tuned_weights
 
         return design(name, p, tuned_weights(MAIN, name)).feedback()
-    if name == "robust":
+    if name in ("robust", "robust_spread"):
         from study.common.controllers import EXTRA_CONTROLLERS
 
-        return EXTRA_CONTROLLERS["robust"](MAIN, p)
+        return EXTRA_CONTROLLERS[name](MAIN, p)
     if name == "nmpc_rti":
         from mpc import MPCConfig, make_nmpc
 
@@ -332,7 +327,10 @@ def _sensor(values: dict[str, float], control_rate_hz: float, errors: bool) -> S
 
 
 def sensor_for(spec: RunSpec) -> SensorModel:
-    """The run's sensor: Sec. 5's errors (if ``spec.sensor``) and the draw's IMU delay (tilt and tilt rate)."""
+    """The run's sensor: Sec. 5's errors (if ``spec.sensor``) and the draw's IMU delay (tilt and tilt rate); a
+    replay's: the draw's tilt bias alone."""
+    if spec.replay:
+        return SensorModel(tilt_bias_deg=spec.draw.values.get("tilt_bias_deg", 0.0))
     return _sensor(spec.draw.values, spec.control_rate_hz, spec.sensor)
 
 
@@ -367,7 +365,7 @@ def simulate_run(spec: RunSpec) -> tuple[SimResult, PlantParams]:
         spec.config(),
         sensor=sensor_for(spec),
         seed=spec.draw.seed,
-        pushes=push_for(v, spec.duration_s),
+        pushes=() if spec.replay else push_for(v, spec.duration_s),
         limits=limits_for_draw(v),
     )
     return res, plant
@@ -432,6 +430,9 @@ def _record(spec: RunSpec, tr: SimResult, plant: PlantParams) -> dict[str, Any]:
         )
     for k, val in spec.draw.values.items():
         rec[f"p_{k}"] = val
+    if spec.replay:  # the certificate's check (study.robustness.certified) also asks whether the run stayed valid
+        rec["physically_valid"] = bool(tr.validity.physically_valid)
+        rec["validity_violations"] = ", ".join(v.name for v in tr.validity.validity_violations)
     return rec
 
 

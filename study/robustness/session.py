@@ -23,6 +23,8 @@ Writes ``OUT/robustness/`` (published atomically, with ``OUT/robustness.pdf``):
 - ``delay.json``: every controller's success per surface split by the draw's IMU delay in 50 Hz
   periods (:func:`study.robustness.analysis.delay_records`): what the robot NMPC's delay assumption
   or identification costs where the draw's delay differs, beside the others on the same draws;
+- ``certified.json``: the share of each surface's draws that the robust design's certificate covers and
+  every controller's success on those draws (:func:`study.robustness.certified.certified_records`);
 - ``recoverability.parquet``: per draw and surface, whether some admissible
   input recovers it (:mod:`study.robustness.recoverable`: ``recoverable``,
   ``recoverability_method``, the OCP's and the linear model's frontier tilt);
@@ -44,6 +46,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from study.common.bundle import write_json
 from study.common.session import Context, InputError, Session, run
 from study.robustness.analysis import delay_records, estimator_records, sensitivity, summary_records
@@ -55,7 +59,16 @@ from study.robustness.campaign import (
     spread_ranges,
     with_recoverability,
 )
+from study.robustness.certified import (
+    CERTIFIED_CONTROLLER,
+    certified_records,
+    check_replays,
+    draw_coverage,
+    replay_specs,
+    summary_columns,
+)
 from study.robustness.feedback import feedback_records
+from study.robustness.runs import run_batch
 from study.robustness.spreads import DEFAULT_SPREADS, SpreadError, check_spreads, parse_spread
 
 __all__ = ["main", "settings_from_args", "write_bundle", "Robustness", "NAME", "NOTES"]
@@ -66,7 +79,10 @@ NAME = "robustness"
 
 NOTES: dict[str, str] = {
     "designs": "Every controller is designed once from Table 1's nominal plant under the 'geared' reading (the tuned "
-    "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.common.controllers, the NMPC with "
+    "LQR weights of twr/data/tuned_weights.json, the robust LMI design of study.common.controllers and "
+    "robust_spread, certified over the polytope of these plant spreads scaled by its rho (the largest share the "
+    "synthesis certified), the ice sector and any COM offset and tilt bias (the stored design of "
+    "twr.robust.design_file; certified.json gives the share of draws its set covers), the NMPC with "
     "the nominal model of the surface it runs on) and reused unchanged on every perturbed plant: the "
     "designer does not know the perturbation.",
     "outcome": "Success = not fallen (|theta| stays below 45 deg for the whole run). Overshoot and settling time "
@@ -163,18 +179,54 @@ def settings_from_args(args: argparse.Namespace) -> CampaignSettings:
     return replace(base, **over)
 
 
+def certificate_check(settings: CampaignSettings, runs: Any, engine: Any) -> dict[str, Any]:
+    """``certified.json`` (:mod:`study.robustness.certified`): the stored design re-checked, the covered share, the
+    success on covered draws, and the replays of every covered draw on the engine (a fall raises
+    :class:`~study.robustness.certified.CertificateBug`)."""
+    from twr.interpretation import MAIN, resolve
+    from twr.robust.design_file import stored_design
+
+    # every vertex inequality re-checked on the stored polytope (python -m twr.robust.verify and the tests also
+    # rebuild the polytope from rho, minutes of support search)
+    design = stored_design(resolve(MAIN), rebuild=False)
+    if design is None:
+        raise RuntimeError("robust_spread is in the campaign but no stored design exists for the main reading "
+                           "(python -m twr.robust.design_file --write)")
+    cert = design.certificate
+    cov = draw_coverage(runs, cert)
+    specs = replay_specs(runs, cov, settings.duration_s)
+    log.info("certified set (rho %.3g): %d of %d draws covered; replaying them", cert.rho, int(cov["covered"].sum()),
+             len(cov))
+    records = engine.map_batches(run_batch, specs, [list(range(i, min(i + settings.lqr_batch_runs, len(specs))))
+                                                    for i in range(0, len(specs), settings.lqr_batch_runs)],
+                                 name="replays", desc="certificate replays") if specs else []
+    replays = pd.DataFrame.from_records(records)
+    if len(replays):
+        replays = replays[[c for c in replays.columns if not c.startswith("timing_")]]
+    replay = check_replays(replays)
+    return certified_records(runs, settings.duration_s, cov, cert, replay)
+
+
 def write_bundle(bundle: Path, settings: CampaignSettings, runs: Any, timings: Any, classes: Any = None,
-                 surrogates: list[dict[str, Any]] | None = None) -> None:
-    """Write the bundle files (everything but the PDF) into ``bundle``."""
+                 surrogates: list[dict[str, Any]] | None = None, certified: dict[str, Any] | None = None) -> None:
+    """Write the bundle files (everything but the PDF) into ``bundle``; ``certified``: the record of
+    :func:`certificate_check` (``certified.json``; its share and covered success rates also join ``summary.json``)."""
     runs.to_parquet(bundle / "runs.parquet", index=False)
     timings.to_parquet(bundle / "timings.parquet", index=False)
     if classes is not None:
         classes.to_parquet(bundle / "recoverability.parquet", index=False)
-    write_json(bundle / "summary.json", summary_records(runs))
+    summary = summary_records(runs)
+    if certified is not None:
+        cols = summary_columns(certified)
+        for rec in summary:
+            rec.update(cols.get((rec["controller"], rec["surface"]), {}))
+    write_json(bundle / "summary.json", summary)
     write_json(bundle / "sensitivity.json", sensitivity(runs, spread_ranges(settings)))
     write_json(bundle / "estimator.json", estimator_records(runs))
     write_json(bundle / "feedback.json", feedback_records(runs))
     write_json(bundle / "delay.json", delay_records(runs))
+    if certified is not None:
+        write_json(bundle / "certified.json", certified)
     campaign = settings.as_dict()
     campaign["seed_sequence"] = {"entropy": settings.entropy, "child": "SeedSequence(entropy, spawn_key=(draw,))"}
     campaign["counts"] = (
@@ -210,6 +262,10 @@ class Robustness(Session):
     def compute(self, ctx: Context) -> tuple[Any, ...]:
         runs, timings, stats = run_campaign(self.campaign, ctx.engine())
         self.details.update(stats)
+        self.certified = None
+        if CERTIFIED_CONTROLLER in self.campaign.controllers:
+            with ctx.phase("certified set: coverage and replays", unit="run"):
+                self.certified = certificate_check(self.campaign, runs, ctx.engine())
         if not self.campaign.recoverability:
             return runs, timings
         with ctx.phase("recoverable draws", unit="task"):
@@ -218,15 +274,23 @@ class Robustness(Session):
         return with_recoverability(runs, classes), timings, classes, surrogates
 
     def write(self, ctx: Context, results: tuple[Any, ...]) -> None:
-        write_bundle(ctx.bundle, self.campaign, *results)
+        write_bundle(ctx.bundle, self.campaign, *results, certified=self.certified)
 
     def settings(self, args: argparse.Namespace, results: Any) -> dict[str, Any]:
         return self.campaign.as_dict()
 
     def summary(self, results: tuple[Any, Any]) -> list[str]:
         rows = summary_records(results[0])
-        return [f"{r['controller']} on {r['surface']}: stays up in {100 * r['success_rate']:.0f} % of {r['runs']} runs"
-                for r in rows if r["controller"] in ("reaction_wheel", "nmpc_rti", "nmpc_rti[offset-free]")]
+        out = [f"{r['controller']} on {r['surface']}: stays up in {100 * r['success_rate']:.0f} % of {r['runs']} runs"
+               for r in rows if r["controller"] in ("reaction_wheel", "robust_spread", "nmpc_rti",
+                                                    "nmpc_rti[offset-free]")]
+        cert = getattr(self, "certified", None)
+        if cert is not None:
+            rp = cert["replay"]
+            out.append(f"robust_spread certified over rho = {cert['rho']:.3g} of the spread: covers "
+                       f"{cert['covered_draws']} of {cert['draws']} draws; replays {rp.get('replayed_draws')}, "
+                       f"falls {rp.get('falls')}")
+        return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,8 +7,13 @@ beside it, after checking that this family is the closed loop of the saved
 plant and gain.  Certificates of the traction schedule (``schedule_interval``,
 ``schedule_rate``: :mod:`twr.scheduled_certificate`) are re-checked on the saved
 ``schedule_family.<controller>`` after checking that it is the one rebuilt from
-the saved plant and the two saved gains.  One line per certificate; the exit
-status is 1 if any fails, 2 if a file of the bundle is missing or unreadable.
+the saved plant and the two saved gains.  Certificates of the robust design over
+the spread (``spread_invariant``: :mod:`twr.robust.spread_certificate`) are
+re-checked at every vertex of the polytope rebuilt from the saved plant and the
+saved tolerance factors, after checking that the saved polytope is that one and
+that the certified gain is the controller's saved gain.  One line per
+certificate; the exit status is 1 if any fails, 2 if a file of the bundle is
+missing or unreadable.
 """
 
 from __future__ import annotations
@@ -40,16 +45,20 @@ from twr.robust.uncertainty import TractionFamily, closed_loop_family
 from twr.scheduled_certificate import ScheduleFamily, verify_interval, verify_rate
 
 __all__ = ["REL_MARGIN", "K_VERIFIED_MIN", "Check", "check_positive_definite", "check_lyapunov", "check_negative",
-           "check_no_slip_end", "Recheck", "recheck_record", "verify_bundle", "main"]
+           "check_no_slip_end", "Recheck", "recheck_record", "recheck_spread", "verify_bundle", "verify_design", "main"]
 
 
 CERTIFICATES_JSON = "certificates.json"
 CERTIFICATES_NPZ = "certificates.npz"
 CERTIFICATE_ANALYSES = ("quadratic", "decay", "popov", "pdlf", "ellipsoid_no_saturation", "saturation_aware",
-                        "schedule_interval", "schedule_rate")
+                        "schedule_interval", "schedule_rate", "spread_invariant")
 """Records of these analyses carry matrices that certify them."""
 SCHEDULE_ANALYSES = ("schedule_interval", "schedule_rate")
 """Certificates of the traction schedule (:mod:`twr.scheduled_certificate`), checked on ``schedule_family.<name>``."""
+SPREAD_ANALYSES = ("spread_invariant",)
+"""Certificates over the campaign's spread (:mod:`twr.robust.spread_certificate`), checked on their rebuilt polytope."""
+SPREAD_POLYTOPE = ("slip_ranges", "no_slip_ranges", "no_slip_halfspaces", "no_slip_vertices")
+"""The saved arrays that describe the polytope (compared with the one rebuilt from the plant and the factors)."""
 OTHER_ANALYSES = ("eigenvalues", "circle", "simulated_max_tilt")
 """Records without matrices: eigenvalue intervals are re-checked on a grid, the other two are not certificates."""
 FAMILY_RTOL = 1e-8
@@ -162,6 +171,52 @@ def recheck_record(rec: dict[str, Any], matrices: dict[str, np.ndarray], fam: An
     return Recheck(cid, an, bool(ok), detail)
 
 
+def recheck_spread(rec: dict[str, Any], matrices: dict[str, np.ndarray], plant: Any, family: Any) -> Recheck:
+    """Re-verify a ``spread_invariant`` certificate: its polytope rebuilt from ``plant`` and the saved tolerance
+    factors, its gain the controller's (``family.G``, if a family is given), every vertex inequality in NumPy."""
+    from twr.robust.polytope import box_from_factors
+    from twr.robust.spread_certificate import SpreadCertificate, verify_spread
+    from twr.tolerances import PLANT_FACTORS
+
+    cid = rec.get("id", "?")
+    an = rec["analysis"]
+    try:
+        fr = np.asarray(matrices["factor_ranges"], float)
+        claimed_tol = rec.get("tolerance_factors") or {}
+        if list(claimed_tol) != list(PLANT_FACTORS) or not np.allclose(
+                np.array([claimed_tol[k] for k in PLANT_FACTORS], float), fr, rtol=FAMILY_RTOL, atol=0.0):
+            return Recheck(cid, an, False, "the recorded tolerances are not the ones the saved polytope was built on")
+        box = box_from_factors(plant, tuple((n, (float(lo), float(hi))) for n, (lo, hi) in
+                                            zip(PLANT_FACTORS, fr, strict=True)))
+        rebuilt = box.arrays()
+        for key in SPREAD_POLYTOPE:
+            a, b = np.asarray(matrices[key], float), rebuilt[key]
+            tol = FAMILY_RTOL * max(np.abs(b).max(), 1)
+            same = a.shape == b.shape and np.allclose(a, b, rtol=FAMILY_RTOL, atol=tol)
+            if not same:
+                return Recheck(cid, an, False, f"the saved polytope ({key}) is not the one of the saved plant and "
+                                               "tolerances")
+        cert = SpreadCertificate.from_arrays(matrices, box)
+        if family is not None and not np.allclose(cert.gain, family.G, rtol=FAMILY_RTOL, atol=FAMILY_RTOL):
+            return Recheck(cid, an, False, "the certified gain is not the controller's saved gain")
+        k_max = rec.get("k_max")
+        if k_max is None or not math.isclose(float(k_max), cert.k_max, rel_tol=FAMILY_RTOL):
+            return Recheck(cid, an, False, "the recorded traction sector differs from the saved one")
+        chk = verify_spread(cert)
+        tilts = {"slip": cert.tilt_deg("slip"), "no_slip": cert.tilt_deg("no_slip")}
+        claimed = rec.get("tilt_deg") or {}
+        same = set(claimed) == set(tilts) and all(
+            abs(float(claimed[g]) - t) <= TILT_RTOL * max(abs(t), 1.0) for g, t in tilts.items())
+        ok = chk.ok and same
+        detail = (f"{chk.vertices} vertex inequalities, mu/v_r in [0, {cert.k_max:.4g}] and no-slip; tilt "
+                  f"{tilts['slip']:.3f} / {tilts['no_slip']:.3f} deg recomputed"
+                  + ("" if same else " (differs from the record)")
+                  + ("" if chk.ok else f"; failed: {', '.join(chk.failures[:4])}"))
+    except (KeyError, ValueError, TypeError, IndexError, np.linalg.LinAlgError) as exc:
+        return Recheck(cid, an, False, f"cannot re-check: {type(exc).__name__}: {exc}")
+    return Recheck(cid, an, bool(ok), detail)
+
+
 def _plant(meta: dict[str, Any]) -> Any:
     from dataclasses import fields
 
@@ -219,6 +274,12 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
             out.append(Recheck(rec["id"], str(an), False, f"unknown analysis {an!r} claims to be verified"))
             continue
         name = rec["controller"]
+        if an in SPREAD_ANALYSES:  # its own polytope and gain (the controller has no traction family)
+            if rec["id"] not in arrays:
+                out.append(Recheck(rec["id"], an, False, "its matrices are missing from the bundle"))
+            else:
+                out.append(recheck_spread(rec, arrays[rec["id"]], plant, None))
+            continue
         if an in SCHEDULE_ANALYSES:
             key = f"schedule_family.{name}"
             if key not in schedules:
@@ -249,17 +310,51 @@ def verify_bundle(bundle_dir: Any) -> list[Recheck]:
     return out
 
 
+def verify_design(path: Any = None) -> Recheck:
+    """Re-check the stored robust design over the spread (:func:`twr.robust.design_file.read_design`).
+
+    Raises
+    ------
+    twr.robust.design_file.DesignFileError
+        The file is missing, unreadable or does not re-check (the message names the problem).
+    """
+    from twr.robust.design_file import read_design
+
+    d = read_design(path)
+    c = d.certificate
+    return Recheck("robust_spread.stored_design", "spread_invariant", True,
+                   f"rho {c.rho:.4g}: polytope rebuilt ({len(c.box.n_vertices)} no-slip vertices x 4, 2^8 x 2 slip "
+                   f"corners), every vertex inequality holds; tilt {c.tilt_deg('slip'):.3f} / "
+                   f"{c.tilt_deg('no_slip'):.3f} deg")
+
+
 def main(argv: list[str] | None = None) -> int:
-    """CLI: one line per certificate; exit 1 if any fails, 2 if the bundle cannot be read."""
+    """CLI: one line per certificate; exit 1 if any fails, 2 if the bundle cannot be read.  Without a bundle, or
+    with ``--design [FILE]``: the stored robust design (exit 0 if it holds, 2 if it is unreadable or tampered)."""
     import argparse
     import sys
 
+    from twr.robust.design_file import DesignFileError
+
     ap = argparse.ArgumentParser(
         prog="python -m twr.robust.verify",
-        description="Re-check every saved LMI certificate of a lmi_study bundle in NumPy.",
+        description="Re-check every saved LMI certificate of a lmi_study bundle in NumPy, or the stored robust "
+                    "design over the campaign's spread (twr/data/robust_design.json).",
     )
-    ap.add_argument("bundle", help="bundle directory, e.g. reports/out/lmi_study")
+    ap.add_argument("bundle", nargs="?", default=None, help="bundle directory, e.g. reports/out/lmi_study")
+    ap.add_argument("--design", nargs="?", const="", default=None, metavar="FILE",
+                    help="re-check a stored robust design (default: twr/data/robust_design.json)")
     args = ap.parse_args(argv)
+    if args.bundle is None or args.design is not None:
+        path = args.design or None
+        try:
+            r = verify_design(path)
+        except DesignFileError as exc:
+            print(f"FAIL  stored robust design: {exc}", file=sys.stderr)
+            return 2
+        print(f"OK    {r.id:<45s} {r.analysis:<24s} {r.detail}")
+        if args.bundle is None:
+            return 0
     try:
         results = verify_bundle(args.bundle)
     except BundleReadError as exc:
