@@ -53,9 +53,14 @@ DATA_FILE = "data/robust_design.json"
 """The stored design, relative to the ``twr`` package."""
 MATRICES = ("K", "P_slip", "gamma", "H_slip", "P_no_slip", "H_no_slip")
 POLYTOPE = ("factor_ranges", "slip_ranges", "no_slip_ranges", "no_slip_halfspaces", "no_slip_vertices")
-POLYTOPE_RTOL = 1e-8
-"""The stored polytope must equal the rebuilt one to this (relative to each array's largest entry): the support
-search is deterministic, but its last bits may differ between machines."""
+POLYTOPE_RTOL = 1e-4
+"""The stored polytope must cover the rebuilt one to this (relative to each array's largest entry).  The support
+search (L-BFGS-B from sampled starts, then a hull) is deterministic on one machine, but another BLAS or SIMD kernel
+moves its optima and changes which near-coplanar facets the hull keeps, so the two are compared by what the
+certificate needs, not entry by entry (:func:`_covers`).  L-BFGS-B stops at a projected gradient of 1e-5 (SciPy's
+default), which fixes each support to about that relative accuracy; the tolerance is ten times it.  Measured with
+another OpenBLAS kernel and NumPy's baseline SIMD (``nox -s tests_other_numerics``): the rebuilt polytope has 2219
+vertices against the stored 2197, the farthest 4.1e-5 outside the stored hull (largest entry 11.2)."""
 TOLERANCE_RTOL = 1e-12
 """The stored tolerance factors must be the campaign's scaled by ``rho`` to rounding."""
 TILT_RTOL = 1e-9
@@ -124,6 +129,52 @@ def _plant(doc: dict[str, Any], path: Path) -> PlantParams:
         raise DesignFileError(f"the plant of the stored robust design {path} is not a plant: {exc}") from exc
 
 
+def _covers(stored: dict[str, np.ndarray], rebuilt: dict[str, np.ndarray]) -> str | None:
+    """Why the stored polytope does not cover the rebuilt one (``None``: it does), to :data:`POLYTOPE_RTOL`.
+
+    What the certificate's soundness needs: the factor ranges are the rebuilt ones; every primitive range holds
+    the rebuilt range; the hull of the stored no-slip vertices (where the vertex inequalities are checked) holds
+    every rebuilt vertex; the stored halfspaces hold every stored and rebuilt vertex and each is tight at some
+    stored vertex (none loosened beyond the vertices).
+    """
+    from scipy.spatial import ConvexHull
+
+    def tol(a: np.ndarray) -> float:
+        return POLYTOPE_RTOL * max(float(np.abs(a).max()), 1e-300)
+
+    fr, fb = stored["factor_ranges"], rebuilt["factor_ranges"]
+    if fr.shape != fb.shape or not np.allclose(fr, fb, rtol=0.0, atol=tol(fb)):
+        return "factor_ranges differ"
+    for key in ("slip_ranges", "no_slip_ranges"):
+        a, b = stored[key], rebuilt[key]
+        if a.shape != b.shape or np.any(a[:, 0] > b[:, 0] + tol(b)) or np.any(a[:, 1] < b[:, 1] - tol(b)):
+            return f"{key} narrower"
+    v_stored, v_new = stored["no_slip_vertices"], rebuilt["no_slip_vertices"]
+    if v_stored.ndim != 2 or v_stored.shape[1] != v_new.shape[1]:
+        return "no_slip_vertices malformed"
+    t = tol(v_new)
+    try:
+        # rows [a, c]: a . x + c <= 0 inside, |a| = 1; joggled ("QJ", points moved by about 1e-11 relative, far
+        # below the tolerance) so that near-coplanar facets cannot end the hull in a qhull topology error
+        eq = ConvexHull(v_stored, qhull_options="QJ").equations
+    except Exception as exc:  # noqa: BLE001 (qhull's errors name no common type)
+        return f"no hull of the stored vertices: {exc}"
+    if np.any(v_new @ eq[:, :-1].T + eq[:, -1] > t):
+        return "a rebuilt vertex lies outside the hull of the stored vertices"
+    h = stored["no_slip_halfspaces"]
+    if h.ndim != 2 or h.shape[1] != v_new.shape[1] + 1:
+        return "no_slip_halfspaces malformed"
+    nu, rhs = h[:, :-1], h[:, -1]
+    scale = np.maximum(np.linalg.norm(nu, axis=1), 1e-300)
+    slack = (rhs[:, None] - nu @ v_stored.T) / scale[:, None]  # per halfspace and stored vertex
+    slack_new = (rhs[:, None] - nu @ v_new.T) / scale[:, None]
+    if np.any(slack < -t) or np.any(slack_new < -t):
+        return "a vertex lies outside the stored halfspaces"
+    if np.any(slack.min(axis=1) > t):
+        return "a stored halfspace is tight at no stored vertex"
+    return None
+
+
 def read_design(path: Path | None = None, rebuild: bool = True) -> SpreadDesign:
     """The stored design, re-checked completely (module docstring).
 
@@ -161,12 +212,10 @@ def read_design(path: Path | None = None, rebuild: bool = True) -> SpreadDesign:
     if rebuild:
         box = primitive_box(p, tol)
         rebuilt = box.arrays()
-        for key in POLYTOPE:
-            a, b = stored_poly[key], rebuilt[key]
-            if a.shape != b.shape or not np.allclose(a, b, rtol=0.0,
-                                                     atol=POLYTOPE_RTOL * max(np.abs(b).max(), 1e-300)):
-                raise DesignFileError(f"the stored robust design {path}: its polytope ({key}) is not the one rebuilt "
-                                      f"from its plant and rho = {rho:g}")
+        problem = _covers(stored_poly, rebuilt)
+        if problem:
+            raise DesignFileError(f"the stored robust design {path}: its polytope does not cover the one rebuilt "
+                                  f"from its plant and rho = {rho:g} ({problem})")
     else:
         if not np.allclose(stored_poly["factor_ranges"], np.array([want[k] for k in PLANT_FACTORS]),
                            rtol=TOLERANCE_RTOL, atol=0.0):
