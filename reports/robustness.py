@@ -358,14 +358,17 @@ def _shown(c: Campaign) -> list[str]:
     return [n for n in MAIN if c.has(n)]
 
 
+def _rows_by_surface(n_rows: int, n_surfaces: int, row_height: float) -> tuple[Any, np.ndarray, np.ndarray]:
+    """One panel per surface sharing a row per controller (top to bottom): the figure, its axes, the rows' y."""
+    fig, axes = plt.subplots(1, n_surfaces, figsize=(9.5, row_height * n_rows + 1.6), sharey=True,
+                             layout="constrained")
+    return fig, np.atleast_1d(axes), np.arange(n_rows)[::-1]
+
+
 def success_figure(c: Campaign) -> Any:
     """Success rate per controller and surface with 95 % intervals: over recoverable draws (filled) and all (open)."""
-    names = _shown(c)
-    surfaces = c.surfaces
-    fig, axes = plt.subplots(1, len(surfaces), figsize=(9.5, 0.32 * len(names) + 1.6), sharey=True,
-                             layout="constrained")
-    axes = np.atleast_1d(axes)
-    y = np.arange(len(names))[::-1]
+    names, surfaces = _shown(c), c.surfaces
+    fig, axes, y = _rows_by_surface(len(names), len(surfaces), 0.32)
     for ax, s in zip(axes, surfaces, strict=True):
         for yi, name in zip(y, names, strict=True):
             col = style.color(name)
@@ -396,12 +399,8 @@ def _falls_split(r: dict[str, Any]) -> tuple[int, int, int]:
 
 def falls_figure(c: Campaign) -> Any:
     """Share of runs that fell, split into falls on recoverable draws and on draws no input recovers."""
-    names = _shown(c)
-    surfaces = c.surfaces
-    fig, axes = plt.subplots(1, len(surfaces), figsize=(9.5, 0.3 * len(names) + 1.6), sharey=True,
-                             layout="constrained")
-    axes = np.atleast_1d(axes)
-    y = np.arange(len(names))[::-1]
+    names, surfaces = _shown(c), c.surfaces
+    fig, axes, y = _rows_by_surface(len(names), len(surfaces), 0.3)
     for ax, s in zip(axes, surfaces, strict=True):
         for yi, name in zip(y, names, strict=True):
             r = c.summary[(name, s)]
